@@ -59,7 +59,9 @@ def plot_environment(env: Environment, ax: Any = None, path: np.ndarray | None =
         present = [c for c in Place if np.any(env.places == c)]
         handles = [Patch(color=style.PLACE_COLORS[int(c)], label=style.PLACE_NAMES[int(c)]) for c in present]
         if handles:
-            ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8)
+            ax.legend(
+                handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8
+            )
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(env.meta.get("label", env.name) if title is None else title)

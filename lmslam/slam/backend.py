@@ -116,16 +116,23 @@ class Backend:
         params.setRelinearizeThreshold(config.relinearize_threshold)
         params.relinearizeSkip = config.relinearize_skip
         params.setFactorization(config.factorization)
-        gauss_newton = gtsam.ISAM2GaussNewtonParams()
-        gauss_newton.setWildfireThreshold(config.wildfire_threshold)
-        params.setOptimizationParams(gauss_newton)
+        if config.optimizer == "dogleg":
+            step: gtsam.ISAM2DoglegParams | gtsam.ISAM2GaussNewtonParams = gtsam.ISAM2DoglegParams()
+        else:
+            step = gtsam.ISAM2GaussNewtonParams()
+        step.setWildfireThreshold(config.wildfire_threshold)
+        params.setOptimizationParams(step)
         self._isam = gtsam.ISAM2(params)
+        self._max_iterations = config.max_iterations
+        self._threshold = config.relinearize_threshold
         self._odometry_noise = _NoiseCache(_gaussian)
         self._measurement_noise = _NoiseCache(_bearing_range)
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self._pending_odometry: list[tuple[tuple[float, float, float], gtsam.noiseModel.Base]] = []
         self.timings: dict[str, float] = {"update": 0.0, "estimate": 0.0, "marginal": 0.0}
+        #: iSAM2 iterations beyond the one of each update (``SlamConfig.max_iterations``).
+        self.iterations = 0
         sigmas = np.asarray(prior_sigmas, dtype=float)
         pose = gtsam.Pose2(*(float(v) for v in np.asarray(prior_pose, dtype=float)))
         with _gtsam_errors("the prior"):
@@ -179,6 +186,11 @@ class Backend:
         t0 = _now()
         with _gtsam_errors("ISAM2.update"):
             self._isam.update(self._graph, self._values)
+            for _ in range(self._max_iterations):  # relinearize now what a loop closure moved
+                if not np.abs(self._isam.getDelta().vector()).max(initial=0.0) > self._threshold:
+                    break
+                self._isam.update(force_relinearize=True)
+                self.iterations += 1
         self.timings["update"] += _now() - t0
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()

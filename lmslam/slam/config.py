@@ -48,12 +48,20 @@ class SlamConfig:
     index_refresh_scans: int = 50
     #: iSAM2: relinearize a variable when its delta exceeds this (tangent-space max norm) ...
     relinearize_threshold: float = 0.1
-    #: ... checking only every this many updates.
+    #: ... checking only every this many updates (the iterations below relinearize whenever needed).
     relinearize_skip: int = 10
+    #: iSAM2 step: "dogleg" (a trust region) or "gauss-newton". One Gauss-Newton step from poses drifted by
+    #: dead reckoning, closed by a loop, can overshoot and diverge (measured: 10 of 16 manhattan episodes
+    #: ended with the estimate metres worse than odometry, with true associations); dogleg does not.
+    optimizer: Literal["dogleg", "gauss-newton"] = "dogleg"
+    #: After each update, iSAM2 iterates with forced relinearization while some variable's step exceeds
+    #: ``relinearize_threshold`` (a loop closure moved it), at most this many times (0: iSAM2's single
+    #: step per update, which left the manhattan estimate far from the optimum after loop closures).
+    max_iterations: int = 10
     #: iSAM2 elimination: "QR" survives the ill-conditioning of long pose chains without loop closures (a
     #: lost robot), where "CHOLESKY" reports an indeterminant system.
     factorization: Literal["QR", "CHOLESKY"] = "QR"
-    #: iSAM2 Gauss-Newton wildfire threshold: back-substitution stops where the solution changes less.
+    #: iSAM2 wildfire threshold: back-substitution stops where the solution changes less.
     wildfire_threshold: float = 0.001
 
     def __post_init__(self) -> None:
@@ -86,5 +94,9 @@ class SlamConfig:
             raise ConfigError("relinearize_threshold", f"must be > 0, got {self.relinearize_threshold}")
         if self.relinearize_skip < 1:
             raise ConfigError("relinearize_skip", f"must be >= 1, got {self.relinearize_skip}")
+        if self.optimizer not in ("dogleg", "gauss-newton"):
+            raise ConfigError("optimizer", f"must be 'dogleg' or 'gauss-newton', got {self.optimizer!r}")
+        if self.max_iterations < 0:
+            raise ConfigError("max_iterations", f"must be >= 0, got {self.max_iterations}")
         if self.wildfire_threshold < 0.0:
             raise ConfigError("wildfire_threshold", f"must be >= 0, got {self.wildfire_threshold}")

@@ -207,3 +207,21 @@ def test_planned_observations_are_in_range_in_sight_and_noisy() -> None:
     err[:, 1] = wrap_angle(err[:, 1])
     assert len(err) > 100
     np.testing.assert_allclose(err.std(axis=0), [det.range_sigma, det.bearing_sigma], rtol=0.2)
+
+
+@pytest.mark.parametrize("fixed", [True, False])
+def test_smoothing_with_true_associations_beats_dead_reckoning(fixed: bool) -> None:
+    """With true associations the smoothed path must be better than odometry. A single Gauss-Newton step
+    per iSAM2 update diverges after long loops (the estimate ended metres worse than dead reckoning); the
+    default dogleg steps iterated to convergence do not. The ``fixed=False`` case documents the failure."""
+    slam = {"slam.association": "gt"}
+    if not fixed:
+        slam |= {"slam.optimizer": "gauss-newton", "slam.max_iterations": 0}
+    config = replace(EpisodeConfig(), **{"sim.markers": 0, "sim.battery.capacity_m": 150.0, **slam})
+    worse = 0
+    for seed in run_seeds(7, 8):
+        r = run_episode(ENV, NeverPolicy(), config, seed)
+        est = np.hypot(*(r.est_path[:, :2] - r.true_path[:, :2]).T)
+        odo = np.hypot(*(r.odom_path[:, :2] - r.true_path[:, :2]).T)
+        worse += int(est.max() > odo.max())
+    assert (worse == 0) if fixed else (worse > 0)

@@ -21,6 +21,8 @@ def test_round_trip_through_plain_data() -> None:
         ("local_map_scans", 0),
         ("odometry_noise_scale", [1.0, 0.0, 1.0]),
         ("factorization", "LU"),
+        ("optimizer", "newton"),
+        ("max_iterations", -1),
         ("association", ""),
     ],
 )
