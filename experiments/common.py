@@ -27,8 +27,9 @@ import numpy as np
 from lmslam.config import from_dict, parse_override, read_toml, set_dotted, to_dict
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
-from lmslam.results import ResultsFolder, RunsJournal, fingerprint, summarize_runs
+from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
+from lmslam.stats import format_p
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 RESULTS_DIR = Path("results")
@@ -711,3 +712,78 @@ def cell(row: Mapping[str, Any] | None, digits: int = 2) -> str:
 
 def approach_label(name: str) -> str:
     return APPROACH_LABELS.get(name, name)
+
+
+def significance_table(
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    association: str,
+    group: Sequence[Any] = (),
+) -> str:
+    """Approach x (E, translational, rotational error): mean ± 95 % CI, ratio of E to Never, and the
+    two-sided Welch and paired t-tests of ours against the approach."""
+    by = lookup(summary, *(["association"] if not group else [*group]))
+    head = [
+        "Approach",
+        "E",
+        "E / Never",
+        "transl. error [m]",
+        "rot. error [rad]",
+        "p (Welch) E / tr / rot",
+        "p (paired) E / tr / rot",
+        "runs (failed)",
+    ]
+    rows = []
+    gkey = (association,) if not group else tuple(group)
+    for a in approaches:
+        if (*gkey, a, "E") not in by:
+            continue
+        e = by[(*gkey, a, "E")]
+        tr, rot = by.get((*gkey, a, "trans_err")), by.get((*gkey, a, "rot_err"))
+        ratio = e["ratio_to_reference"]
+        pw = " / ".join(format_p(by[(*gkey, a, m)]["p_welch"]) for m in METRICS[:3])
+        pp = " / ".join(format_p(by[(*gkey, a, m)]["p_paired"]) for m in METRICS[:3])
+        rows.append(
+            [
+                approach_label(a),
+                cell(e),
+                f"{ratio:.2f}" if math.isfinite(ratio) else "–",
+                cell(tr, 3),
+                cell(rot, 3),
+                pw if a != "ours" else "",
+                pp if a != "ours" else "",
+                f"{e['n'] + e['failed']} ({e['failed']})",
+            ]
+        )
+    return markdown_table(head, rows)
+
+
+def association_table(
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    associations: Sequence[str],
+    metric: str = "E",
+) -> str:
+    """Approach x association method: mean ± CI of ``metric`` (the association variants beyond the paper)."""
+    by = lookup(summary, "association")
+    rows = [[approach_label(a), *(cell(by.get((m, a, metric))) for m in associations)] for a in approaches]
+    return markdown_table(["Approach", *(f"{metric} ({m.upper()})" for m in associations)], rows)
+
+
+def results_sections(
+    summary: Sequence[Mapping[str, Any]], evaluation: Evaluation, variants_note: str = "the same policies"
+) -> list[str]:
+    """The Markdown sections every driver's table.md shares: the significance table of the first (the
+    paper's) association method and, when more were run, E per association method."""
+    nn = evaluation.associations[0]
+    text = [
+        f"## Association {nn.upper()} (the paper's setting)\n",
+        significance_table(summary, evaluation.approaches, nn),
+    ]
+    if len(evaluation.associations) > 1:
+        runs = evaluation.runs_for(evaluation.associations[-1])
+        text += [
+            f"## E with other association front ends (beyond the paper; {runs} runs each, {variants_note})\n",
+            association_table(summary, evaluation.approaches, evaluation.associations),
+        ]
+    return text

@@ -31,8 +31,8 @@ from experiments.common import (
     make_approach,
     planned_policy,
     resolve_environment,
+    results_sections,
 )
-from experiments.manhattan import association_table, significance_table
 from lmslam.learn.config import LearnConfig
 from lmslam.results import summarize_runs
 from lmslam.sim.episode import EpisodeConfig
@@ -120,14 +120,8 @@ class RealRobot(Experiment):
             f"{det.bearing_sigma:g} rad; {ev.runs} runs ({self.mode} run); policy learned in simulation in "
             f"{learned.episodes} episodes ({learned.generations} critic generations, stop: "
             f"{learned.stop_reason}).\n",
-            f"## Association {nn.upper()} (the paper's setting)\n",
-            significance_table(summary, ev.approaches, nn),
+            *results_sections(summary, ev),
         ]
-        if len(ev.associations) > 1:
-            text += [
-                "## Other association front ends (beyond the paper)\n",
-                association_table(summary, ev.approaches, ev.associations),
-            ]
         self.write_outputs(
             rows,
             ["association"],

@@ -34,8 +34,9 @@ from experiments.common import (
     make_approach,
     planned_policy,
     policy_identity,
+    results_sections,
 )
-from experiments.manhattan import association_table, representative_seed, significance_table
+from experiments.manhattan import representative_seed
 from lmslam.config import replace, to_dict
 from lmslam.learn.config import LearnConfig
 from lmslam.results import fingerprint, summarize_runs
@@ -181,14 +182,8 @@ class VictoriaPark(Experiment):
             f"({', '.join(c.single_run)}: one, it cannot vary), {self.mode} run. Pose errors against the "
             f"ground-truth-association trajectory. Policy learned on the same run in {learned.episodes} "
             f"episodes ({learned.generations} critic generations, stop: {learned.stop_reason}).\n",
-            f"## Association {nn.upper()} (the paper's setting)\n",
-            significance_table(summary, ev.approaches, nn),
+            *results_sections(summary, ev),
         ]
-        if len(ev.associations) > 1:
-            text += [
-                "## Other association front ends (beyond the paper; the same policies)\n",
-                association_table(summary, ev.approaches, ev.associations),
-            ]
         self.write_outputs(
             rows,
             ["association"],

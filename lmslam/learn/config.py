@@ -26,11 +26,11 @@ class LearnConfig:
     Learning stops when the greedy action of no state changes significantly between two actors for
     ``patience`` generations in a row, at ``max_generations`` actors, or after ``episodes`` episodes.
 
-    Defaults (confidence 95 %, tolerance 2 E, at least 15 visits, pairs seen in >= 10 % of the episodes):
-    E varies between episodes with a standard deviation of about 5, so a pair needs n ~ (t sigma / tol)^2
-    first visits: ~25 at 2 E, ~100 at 1 E. Drop actions are rare (5 per episode), so a critic needs a few
-    hundred episodes at 2 E and well over a thousand at 1 E; 2 E lets learning on one environment converge
-    in minutes on two cores, and it is the resolution at which the policy's choices are trusted.
+    Defaults (confidence 95 %, tolerance 1 E, at least 15 visits, pairs seen in >= 10 % of the episodes):
+    E varies between manhattan episodes with a standard deviation of about 3.5 (mean about 3), so a pair
+    needs n ~ (t sigma / tol)^2 first visits: ~12 at 2 E, ~50 at 1 E. The approaches differ by about one E
+    (Fig. 3 here), so 2 E cannot tell them apart: it stopped a manhattan run as "stable" after 454
+    episodes with the first actor barely changed. 1 E is the coarsest tolerance that resolves them.
     """
 
     environments: tuple[str, ...] = ("manhattan",)  # round robin: episode i runs in environments[i % n]
@@ -39,7 +39,7 @@ class LearnConfig:
     seed: int = 0  # root of the SeedSequence all episode seeds derive from
     episodes: int = 4000  # budget (about 7 minutes of manhattan episodes on two idle cores)
     alpha: float = 0.05
-    tolerance: float = 2.0
+    tolerance: float = 1.0
     min_count: int = 15
     min_fraction: float = 0.1
     max_generations: int = 10

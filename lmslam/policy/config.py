@@ -13,18 +13,18 @@ class PolicyConfig:
     """How the learned policy sees the state and how greedily it acts.
 
     ``tau`` is the softmax temperature of Eq. 6 in units of E (wrong correspondences): a Q difference of
-    ``tau`` between drop and keep makes the better action e times as likely. ``prior_drop`` is p(drop | s)
-    in states the critic has not estimated (both actions need a converged Q-hat), so it is also the first
-    actor of a learning run. 0.5 would be the uninformed choice per decision, but with about 140 decision
-    points per episode it drops all markers in the first few metres; the default 0.035 (about 5 markers /
-    140 decisions of the default robot) spreads them over the episode, as the Random baseline does.
-    ``tau`` = 1 E, half the learner's default tolerance (2 E): a Q difference the convergence test can just
-    resolve makes the better action e^2 ~ 7 times as likely, while differences within the noise of a
-    converged critic do not become near-certain choices (0.25 and 0.1 did worse on validation seeds).
+    ``tau`` between drop and keep makes the better action e times as likely as ``prior_drop`` makes it.
+    ``prior_drop`` weights the softmax (``lmslam.policy.tabular``: Eq. 6 when it is 0.5) and is p(drop | s)
+    where the critic has not estimated both actions, so it is also the first actor of a learning run. 0.5
+    would be the uninformed choice per decision, but with about 140 decision points per episode it drops
+    all markers in the first few metres; the default 0.035 (about 5 markers / 140 decisions of the default
+    robot) spreads them over the episode, as the Random baseline does. ``tau`` = 0.5 E, half the learner's
+    default tolerance (1 E): a Q difference the convergence test can just resolve moves the odds by e^2 ~ 7,
+    while differences within the noise of a converged critic do not become near-certain choices.
     """
 
     bins: StateBins = field(default_factory=StateBins)
-    tau: float = 1.0
+    tau: float = 0.5
     prior_drop: float = 0.035
 
     def __post_init__(self) -> None:

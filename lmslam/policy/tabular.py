@@ -1,8 +1,12 @@
 """The learned policy: a softmax over a tabular Q-hat on the binned state (Eq. 6), and its ``policy.json``.
 
 ``q[s, a]`` holds Q-hat for action ``a`` (0 = keep, 1 = drop) in flat state ``s`` of ``bins``; NaN where the
-critic had no estimate. A state needs both actions' Q-hat to be decided by the softmax; otherwise the
-policy falls back to ``prior_drop`` there (documented prior: 0.5 = no preference).
+critic had no estimate. The softmax is weighted by the prior policy, pi(a | s) ~ pi0(a) exp(Q(s, a) / tau)
+with pi0(drop) = ``prior_drop``: Eq. 6 exactly when the prior is 0.5. Why the weight: the robot is asked
+at about 150 decision points per episode for 5 markers, so Eq. 6's p = 0.5 for two equal Q-hats (a
+difference inside the critic's noise) drops every marker in the first metres; weighted, equal Q-hats keep
+the prior's rate and only a Q difference of several tau moves a state towards dropping (the
+KL-regularised policy improvement of entropy-regularised RL). A state without both Q-hats keeps the prior.
 
 The file holds the bins, Q-hat, the critic's counts and converged mask, tau, the prior and metadata, and
 nothing that differs between two identical learning runs (no timestamps, wall times or host names), so
@@ -31,11 +35,14 @@ ACTIONS = ("keep", "drop")
 
 
 def drop_probability(q: np.ndarray, tau: float, prior_drop: float) -> np.ndarray:
-    """p(drop | s) of Eq. 6 for every row of ``q`` (n, 2); ``prior_drop`` where either Q-hat is NaN."""
+    """p(drop | s) ~ prior_drop exp(Q(s, drop) / tau) for every row of ``q`` (n, 2), see the module
+    docstring; ``prior_drop`` where either Q-hat is NaN."""
     q = np.asarray(q, dtype=float)
+    if prior_drop in (0.0, 1.0):  # a certain prior stays certain
+        return np.full(len(q), prior_drop)
     known = np.all(np.isfinite(q), axis=1)
-    diff = np.where(known, q[:, 1] - q[:, 0], 0.0) / tau
-    p = 0.5 * (1.0 + np.tanh(0.5 * diff))  # the logistic function, without overflow for large |diff|
+    logit = np.where(known, q[:, 1] - q[:, 0], 0.0) / tau + math.log(prior_drop / (1.0 - prior_drop))
+    p = 0.5 * (1.0 + np.tanh(0.5 * logit))  # the logistic function, without overflow for large |logit|
     return np.where(known, p, prior_drop)
 
 

@@ -1,6 +1,7 @@
 """experiments.manhattan helpers: the representative seed of Fig. 1 / Fig. 5 and the significance table."""
 
-from experiments.manhattan import representative_seed, significance_table
+from experiments.common import significance_table
+from experiments.manhattan import representative_seed
 from lmslam.results import summarize_runs
 
 
@@ -14,6 +15,7 @@ def test_representative_seed_is_the_median_gain() -> None:
     rows = [row("never", s, e) for s, e in ((1, 4), (2, 8), (3, 12), (4, 9))]
     rows += [row("ours", 1, 3), row("ours", 2, 3), row("ours", 3, 3), row("ours", 4, 0, failed=True)]
     assert representative_seed(rows, "nn") == 2
+    assert representative_seed(rows, "nn", quantile=0.9) == 3
     assert representative_seed(rows, "jcbb") is None
     # a Never that ran once stands for every seed (a recorded run)
     single = [row("never", 9, 10)] + [row("ours", s, e) for s, e in ((1, 2), (2, 6), (3, 9))]

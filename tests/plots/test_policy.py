@@ -27,11 +27,12 @@ def test_cells_average_over_battery_and_markers_weighted_by_visits():
     q[d], counts[d], converged[d] = [0.0, 9.0], [50, 50], [True, False]  # one action not converged
     policy = SoftmaxPolicy(BINS, q, tau=1.0, prior_drop=0.2, counts=counts, converged=converged)
     cell, ok = policy_grid(policy)
-    pa, pb = 1 / (1 + np.exp(-5.0)), 1 / (1 + np.exp(5.0))
+    prior = 0.2 / 0.8  # odds of the prior that weights the softmax
+    pa, pb = 1 / (1 + np.exp(-5.0) / prior), 1 / (1 + np.exp(5.0) / prior)
     corridor, junction = Place.CORRIDOR + 1, Place.JUNCTION + 1
     assert cell[0, corridor] == pytest.approx((40 * pa + 10 * pb) / 50)
     assert ok[0, corridor]
-    assert cell[2, junction] == pytest.approx(0.5)  # "none deployed" row: only the converged state counts
+    assert cell[2, junction] == pytest.approx(0.2)  # "none deployed" row: only the converged state counts
     assert ok[2, junction]
     assert cell[1, corridor] == pytest.approx(0.2) and not ok[1, corridor]  # the prior, hatched
 

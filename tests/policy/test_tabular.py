@@ -23,14 +23,24 @@ def make_policy(seed: int = 0) -> SoftmaxPolicy:
                          metadata={"environments": ["x"], "episodes": 12})
 
 
-def test_drop_probability_is_eq6_and_uses_the_prior_where_unknown():
+def test_drop_probability_is_eq6_with_an_even_prior():
     q = np.array([[-3.0, -1.0], [-1.0, -3.0], [np.nan, -1.0], [-1000.0, 0.0]])
-    p = drop_probability(q, tau=2.0, prior_drop=0.25)
+    p = drop_probability(q, tau=2.0, prior_drop=0.5)
     expected = np.exp(-1.0 / 2) / (np.exp(-3.0 / 2) + np.exp(-1.0 / 2))
     assert p[0] == pytest.approx(expected)
     assert p[1] == pytest.approx(1 - expected)
-    assert p[2] == 0.25
+    assert p[2] == 0.5
     assert p[3] == 1.0  # no overflow for a huge difference
+
+
+def test_drop_probability_weights_the_softmax_by_the_prior():
+    q = np.array([[-2.0, -2.0], [-3.0, -1.0], [np.nan, -1.0]])
+    p = drop_probability(q, tau=2.0, prior_drop=0.25)
+    assert p[0] == pytest.approx(0.25)  # equal Q-hats keep the prior's rate
+    w_drop, w_keep = 0.25 * np.exp(-1.0 / 2), 0.75 * np.exp(-3.0 / 2)
+    assert p[1] == pytest.approx(w_drop / (w_drop + w_keep))
+    assert p[2] == 0.25  # undecided: the prior
+    assert np.all(drop_probability(q, tau=2.0, prior_drop=0.0) == 0.0)
 
 
 def test_act_draws_with_the_table_probability():
