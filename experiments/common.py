@@ -33,6 +33,8 @@ from lmslam.stats import format_p
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 RESULTS_DIR = Path("results")
+#: Where ``--quick`` runs go by default, so a quick run never mixes its runs into a full run's results.
+QUICK_RESULTS_DIR = RESULTS_DIR / "quick"
 
 #: Approach keys in the paper's table order, and how tables name them.
 APPROACH_LABELS = {
@@ -66,7 +68,11 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
     p.add_argument("--quick", action="store_true", help="the reduced version (fewer runs, small budgets)")
     p.add_argument("--force", action="store_true", help="recompute everything, learned policies included")
     p.add_argument("--workers", type=int, help="worker processes (default: one per core; 1 = serial)")
-    p.add_argument("--out", type=Path, help=f"results folder (default {RESULTS_DIR / name})")
+    p.add_argument(
+        "--out",
+        type=Path,
+        help=f"results folder (default {RESULTS_DIR / name}, {QUICK_RESULTS_DIR / name} with --quick)",
+    )
     p.add_argument("--config", type=Path, help=f"TOML config (default {CONFIG_DIR / (name + '.toml')})")
     p.add_argument(
         "--set",
@@ -79,7 +85,7 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
     args = p.parse_args(argv)
     args.name = name
     if args.out is None:
-        args.out = RESULTS_DIR / name
+        args.out = (QUICK_RESULTS_DIR if args.quick else RESULTS_DIR) / name
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {args.workers}")
     return args

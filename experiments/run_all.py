@@ -16,7 +16,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from experiments.common import RESULTS_DIR, Experiment, format_duration, run_experiments
+from experiments.common import QUICK_RESULTS_DIR, RESULTS_DIR, Experiment, format_duration, run_experiments
 from experiments.crossval import Crossval
 from experiments.manhattan import Manhattan
 from experiments.real_robot import RealRobot
@@ -33,10 +33,15 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--quick", action="store_true", help="the reduced version of every experiment")
     p.add_argument("--force", action="store_true", help="recompute everything, learned policies included")
     p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
-    p.add_argument("--out", type=Path, default=RESULTS_DIR, help=f"results root (default {RESULTS_DIR})")
+    p.add_argument(
+        "--out", type=Path, help=f"results root (default {RESULTS_DIR}, {QUICK_RESULTS_DIR} with --quick)"
+    )
     p.add_argument("--only", help="comma-separated experiment names (default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.out is None:
+        args.out = QUICK_RESULTS_DIR if args.quick else RESULTS_DIR
+    return args
 
 
 def main(argv: Sequence[str] | None = None) -> int:
