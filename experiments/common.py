@@ -24,9 +24,10 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from lmslam.config import from_dict, parse_override, read_toml, set_dotted, to_dict
+from lmslam.config import from_dict, parse_override, read_toml, set_dotted, to_dict, toml_dumps
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
+from lmslam.report import LABELS
 from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 from lmslam.stats import format_p
@@ -36,16 +37,7 @@ RESULTS_DIR = Path("results")
 #: Where ``--quick`` runs go by default, so a quick run never mixes its runs into a full run's results.
 QUICK_RESULTS_DIR = RESULTS_DIR / "quick"
 
-#: Approach keys in the paper's table order, and how tables name them.
-APPROACH_LABELS = {
-    "ours": "Our approach",
-    "density": "Density",
-    "uncertainty": "Uncertainty",
-    "always": "Always",
-    "equidistant": "Equidistant",
-    "random": "Random",
-    "never": "Never",
-}
+APPROACH_LABELS = LABELS
 #: Per-run metrics of the journal that the summaries average.
 METRICS = ("E", "trans_err", "rot_err", "ate")
 METRIC_LABELS = {
@@ -416,7 +408,7 @@ def learn(
     policy_file = folder / cli.POLICY_FILE
     if not policy_file.is_file():
         folder.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(folder / cli.CONFIG_FILE, cli.toml_dumps(to_dict(config)))
+        atomic_write_text(folder / cli.CONFIG_FILE, toml_dumps(to_dict(config)))
         runner = runner or runner_for(config)
         ckpt, log = folder / cli.CHECKPOINT_FILE, folder / cli.LOG_FILE
         if ckpt.is_file():

@@ -75,7 +75,7 @@ def tune(executor: Executor, scenarios: list[str], runs: int) -> dict[str, np.nd
 
 
 def main() -> None:
-    from lmslam.cli.learn import toml_dumps
+    from lmslam.config import toml_dumps
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))

@@ -8,6 +8,8 @@ overrides from the command line.
 from __future__ import annotations
 
 import dataclasses
+import json
+import math
 import tomllib
 import types
 import typing
@@ -162,3 +164,34 @@ def replace(obj: T, **changes: Any) -> T:
     for head, sub in nested.items():
         direct[head] = replace(getattr(obj, head), **sub)
     return dataclasses.replace(obj, **direct)  # type: ignore[type-var]
+
+
+def toml_dumps(data: dict[str, Any]) -> str:
+    """TOML text of a nested dict of numbers, strings, booleans and lists (None values are left out)."""
+
+    def value(v: Any) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float) and not math.isfinite(v):
+            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        if isinstance(v, int | float):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, list | tuple):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+    lines: list[str] = []
+
+    def table(d: dict[str, Any], name: str) -> None:
+        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and v is not None}
+        if name and (scalars or not any(isinstance(v, dict) for v in d.values())):
+            lines.append(f"\n[{name}]")
+        lines.extend(f"{k} = {value(v)}" for k, v in scalars.items())
+        for k, v in d.items():
+            if isinstance(v, dict):
+                table(v, f"{name}.{k}" if name else k)
+
+    table(data, "")
+    return "\n".join(lines).lstrip("\n") + "\n"

@@ -44,6 +44,7 @@ PAPER_TABLE1 = {
 #: Sec. V-A: learning took 2,800 episodes in 37.48 minutes (multi-threaded, Intel Core i7 2.8 GHz).
 PAPER_LEARNING = {"episodes": 2800, "minutes": 37.48}
 
+#: Approach keys in the paper's table order, and how tables name them.
 LABELS = {
     "ours": "Our approach",
     "density": "Density",

@@ -346,7 +346,7 @@ class ResultsFolder:
 
     def write_manifest(self, config: Mapping[str, Any], seeds: Mapping[str, Any]) -> None:
         """The resolved config (TOML), the seeds and the package versions."""
-        from lmslam.cli.learn import toml_dumps
+        from lmslam.config import toml_dumps
 
         atomic_write_text(self.path / CONFIG_FILE, toml_dumps(_plain(config)))
         atomic_write_text(self.path / SEEDS_FILE, json.dumps(_json(seeds), indent=1) + "\n")

@@ -58,66 +58,20 @@ def resolve_config(args: argparse.Namespace) -> Any:
     return load(LearnConfig, args.config, overrides)
 
 
-def toml_dumps(data: dict[str, Any]) -> str:
-    """TOML text of a nested dict of numbers, strings, booleans and lists (None values are left out)."""
-    import json
-    import math
-
-    def value(v: Any) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float) and not math.isfinite(v):
-            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-        if isinstance(v, int | float):
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, list | tuple):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-    lines: list[str] = []
-
-    def table(d: dict[str, Any], name: str) -> None:
-        scalars = {k: v for k, v in d.items() if not isinstance(v, dict) and v is not None}
-        if name and (scalars or not any(isinstance(v, dict) for v in d.values())):
-            lines.append(f"\n[{name}]")
-        lines.extend(f"{k} = {value(v)}" for k, v in scalars.items())
-        for k, v in d.items():
-            if isinstance(v, dict):
-                table(v, f"{name}.{k}" if name else k)
-
-    table(data, "")
-    return "\n".join(lines).lstrip("\n") + "\n"
-
-
-def versions() -> dict[str, str]:
-    """Versions of the toolkit and of what decides its numbers."""
-    import platform
-    from importlib import metadata
-
-    out = {"python": platform.python_version()}
-    for pkg in ("lmslam", "gtsam", "numpy", "scipy"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
-
-
 def handler(args: argparse.Namespace) -> int:
     import json
     import time
 
     from tqdm import tqdm
 
-    from lmslam.config import from_dict, to_dict
+    from lmslam.config import from_dict, to_dict, toml_dumps
     from lmslam.errors import ConfigError
     from lmslam.learn.actor_critic import ActorCritic, runner_for
     from lmslam.learn.checkpoint import atomic_write_text, load_checkpoint
     from lmslam.learn.config import LearnConfig
     from lmslam.learn.executors import default_workers, make_executor
     from lmslam.plots.learning import plot_learning_curve, read_log
+    from lmslam.results import package_versions
 
     out: Path = args.out
     ckpt = out / CHECKPOINT_FILE
@@ -143,7 +97,7 @@ def handler(args: argparse.Namespace) -> int:
         log.unlink(missing_ok=True)  # a --resume of a run killed before its first checkpoint starts afresh
         learner = ActorCritic(config, runner)
     atomic_write_text(out / CONFIG_FILE, toml_dumps(to_dict(config)))
-    atomic_write_text(out / VERSIONS_FILE, json.dumps(versions(), indent=2, sort_keys=True) + "\n")
+    atomic_write_text(out / VERSIONS_FILE, json.dumps(package_versions(), indent=2, sort_keys=True) + "\n")
 
     batch = args.batch or 4 * (args.workers or default_workers())
     bar = tqdm(total=config.episodes, initial=learner.state.episode, unit="ep", desc="learn",
