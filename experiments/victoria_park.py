@@ -51,6 +51,10 @@ class VictoriaParkConfig:
     dataset: str = "victoria-park"
     deployment: ReplayDeploymentConfig = dataclasses.field(default_factory=ReplayDeploymentConfig)
     slam: SlamConfig = dataclasses.field(default_factory=SlamConfig)
+    #: Scale the data set's odometry heading noise by `lmslam.slam.replay.calibrate_odometry` (a ground-truth
+    #: replay) before anything else: Victoria Park understates it about ninefold, and gated association
+    #: with an over-confident heading fails wholesale (E ~370 instead of ~110 with NN, no markers).
+    calibrate_odometry: bool = True
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(
         default_factory=lambda: Evaluation(
@@ -93,6 +97,7 @@ class VictoriaPark(Experiment):
                 f"{sorted(unusable)} need a map or an online estimate, which a replayed run does not have",
             )
         self.deployment: ReplayDeployment | None = None
+        self._odometry_scale: tuple[float, float, float] | None = None
 
     def _tag(self) -> str:
         c = self.config
@@ -106,7 +111,16 @@ class VictoriaPark(Experiment):
         )
 
     def _slam(self, association: str) -> SlamConfig:
-        return replace(self.config.slam, association=association)
+        c = self.config
+        slam = replace(c.slam, association=association)
+        if not c.calibrate_odometry:
+            return slam
+        if self._odometry_scale is None:  # one ground-truth replay, cached
+            from lmslam.sim.replay_deployment import dataset_slice
+            from lmslam.slam.replay import calibrate_odometry
+
+            self._odometry_scale = calibrate_odometry(dataset_slice(c.dataset, c.deployment.poses), c.slam)
+        return replace(slam, odometry_noise_scale=self._odometry_scale)
 
     def _tasks(self, deployment: ReplayDeployment | None, learned: Any) -> list[ReplayTask]:
         """Every (association, approach, seed) run; the first association is the one learned with."""
@@ -180,7 +194,10 @@ class VictoriaPark(Experiment):
             f"markers simulated on the ground-truth-association trajectory, detected with probability "
             f"{deployment.detection_probability:.3f} per pose in view; {ev.runs} runs per approach "
             f"({', '.join(c.single_run)}: one, it cannot vary), {self.mode} run. Pose errors against the "
-            f"ground-truth-association trajectory. Policy learned on the same run in {learned.episodes} "
+            f"ground-truth-association trajectory. Odometry heading variance scaled by "
+            f"{self._slam(nn).odometry_noise_scale[2]:g} (calibrated from a ground-truth replay: "
+            f"{'yes' if c.calibrate_odometry else 'no, as stated by the data set'}). "
+            f"Policy learned on the same run in {learned.episodes} "
             f"episodes ({learned.generations} critic generations, stop: {learned.stop_reason}).\n",
             *results_sections(summary, ev),
         ]

@@ -86,7 +86,7 @@ class ReplayDeploymentConfig:
 
 
 @cache
-def _dataset(name: str, poses: int) -> LandmarkDataset:
+def dataset_slice(name: str, poses: int) -> LandmarkDataset:
     """The data set (cached per process), cut to its first ``poses`` poses when asked."""
     data = load_dataset(name)
     return data.slice(poses) if 0 < poses < data.n_poses else data
@@ -118,7 +118,7 @@ class Reference:
 
 def reference_run(dataset: str, config: ReplayDeploymentConfig, slam: SlamConfig) -> Reference:
     """Replay the data set with the ground-truth associations; measure its detection rate on that path."""
-    data = _dataset(dataset, config.poses)
+    data = dataset_slice(dataset, config.poses)
     result = replay(data, replace(slam, association="gt"))
     path = np.asarray(result.path, dtype=float)
     est = result.estimate
@@ -152,7 +152,7 @@ class ReplayDeployment:
 
     @property
     def data(self) -> LandmarkDataset:
-        return _dataset(self.dataset, self.config.poses)
+        return dataset_slice(self.dataset, self.config.poses)
 
     @property
     def name(self) -> str:
