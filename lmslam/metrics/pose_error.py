@@ -112,3 +112,12 @@ def ate(true_path: ArrayLike, est_path: ArrayLike) -> float:
     c, s = np.cos(angle), np.sin(angle)
     moved = b @ np.array([[c, s], [-s, c]]) + shift
     return float(np.sqrt(np.mean(np.sum((moved - a) ** 2, axis=1))))
+
+
+def pose_errors(
+    true_path: ArrayLike, est_path: ArrayLike, every: int = 1, distance: float | None = None
+) -> tuple[float, float, float]:
+    """The three pose errors an episode reports: mean relative translational and rotational error over
+    ``relations(true_path, every, distance=distance)``, and the ATE."""
+    rpe = relative_pose_error(true_path, est_path, relations(true_path, every, distance=distance))
+    return rpe.trans_mean, rpe.rot_mean, ate(true_path, est_path)

@@ -55,7 +55,7 @@ import numpy as np
 
 from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, inverse_transform_points
-from lmslam.metrics import association_error, ate, relations, relative_pose_error
+from lmslam.metrics import association_error, pose_errors
 from lmslam.sim import motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
@@ -337,10 +337,7 @@ def _result(
             markers_est[int(i)] = xy
         e = float(association_error(estimate.true_ids, estimate.est_ids))
         ev = config.evaluation
-        rel = relations(plan.true_path, every=ev.relation_every, distance=ev.relation_distance_m)
-        err = relative_pose_error(plan.true_path, est_path, rel)
-        trans, rot = err.trans_mean, err.rot_mean
-        abs_err = ate(plan.true_path, est_path)
+        trans, rot, abs_err = pose_errors(plan.true_path, est_path, ev.relation_every, ev.relation_distance_m)
         timings["metrics"] = time.perf_counter() - t0
     wall = time.perf_counter() - t_start
     timings["total"] = wall

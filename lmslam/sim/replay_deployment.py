@@ -42,7 +42,7 @@ from lmslam.config import replace
 from lmslam.datasets import LandmarkDataset, load_dataset
 from lmslam.errors import ConfigError
 from lmslam.geometry import inverse_transform_points, to_range_bearing
-from lmslam.metrics import ate, relations, relative_pose_error
+from lmslam.metrics import pose_errors
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
 from lmslam.slam import MarkerObservations, SlamConfig, SlamFailure, replay
 from lmslam.world.types import NO_PLACE
@@ -258,10 +258,7 @@ class ReplayDeployment:
             for i, xy in result.estimate.markers.items():
                 markers_est[int(i)] = xy
             e = float(result.E)
-            rel = relations(ref, distance=self.config.relation_distance_m)
-            rpe = relative_pose_error(ref, est_path, rel)
-            trans, rot = rpe.trans_mean, rpe.rot_mean
-            abs_err = ate(ref, est_path)
+            trans, rot, abs_err = pose_errors(ref, est_path, distance=self.config.relation_distance_m)
             timings = dict(result.timings)
         return EpisodeResult(
             seed=seed,

@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import minimize
 
 from lmslam.geometry import accumulate, compose
-from lmslam.metrics import align, ate, relation_errors, relations, relative_pose_error
+from lmslam.metrics import align, ate, pose_errors, relation_errors, relations, relative_pose_error
 
 
 def _line(n: int) -> np.ndarray:
@@ -126,3 +126,12 @@ def test_ate_matches_numerical_minimum() -> None:
     )
     assert ate(true, est) == pytest.approx(best.fun, rel=1e-6)
     assert ate(true, est) <= best.fun + 1e-12
+
+
+def test_pose_errors_bundle_the_relative_errors_and_the_ate() -> None:
+    rng = np.random.default_rng(3)
+    truth = np.cumsum(rng.normal(size=(60, 3)) * [0.5, 0.5, 0.1], axis=0)
+    est = truth + rng.normal(size=truth.shape) * 0.05
+    rel = relations(truth, 2, distance=5.0)
+    rpe = relative_pose_error(truth, est, rel)
+    assert pose_errors(truth, est, 2, 5.0) == (rpe.trans_mean, rpe.rot_mean, ate(truth, est))
