@@ -27,7 +27,7 @@ import numpy as np
 from lmslam.config import from_dict, parse_override, read_toml, set_dotted, to_dict, toml_dumps
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
-from lmslam.report import LABELS
+from lmslam.report import LABELS as APPROACH_LABELS
 from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 from lmslam.stats import format_p
@@ -37,7 +37,6 @@ RESULTS_DIR = Path("results")
 #: Where ``--quick`` runs go by default, so a quick run never mixes its runs into a full run's results.
 QUICK_RESULTS_DIR = RESULTS_DIR / "quick"
 
-APPROACH_LABELS = LABELS
 #: Per-run metrics of the journal that the summaries average.
 METRICS = ("E", "trans_err", "rot_err", "ate")
 METRIC_LABELS = {
@@ -768,9 +767,7 @@ def association_table(
     return markdown_table(["Approach", *(f"{metric} ({m.upper()})" for m in associations)], rows)
 
 
-def results_sections(
-    summary: Sequence[Mapping[str, Any]], evaluation: Evaluation, variants_note: str = "the same policies"
-) -> list[str]:
+def results_sections(summary: Sequence[Mapping[str, Any]], evaluation: Evaluation) -> list[str]:
     """The Markdown sections every driver's table.md shares: the significance table of the first (the
     paper's) association method and, when more were run, E per association method."""
     nn = evaluation.associations[0]
@@ -781,7 +778,8 @@ def results_sections(
     if len(evaluation.associations) > 1:
         runs = evaluation.runs_for(evaluation.associations[-1])
         text += [
-            f"## E with other association front ends (beyond the paper; {runs} runs each, {variants_note})\n",
+            f"## E with other association front ends "
+            f"(beyond the paper; {runs} runs each, the same policies)\n",
             association_table(summary, evaluation.approaches, evaluation.associations),
         ]
     return text

@@ -131,8 +131,6 @@ class Backend:
         self._values = gtsam.Values()
         self._pending_odometry: list[tuple[tuple[float, float, float], gtsam.noiseModel.Base]] = []
         self.timings: dict[str, float] = {"update": 0.0, "estimate": 0.0, "marginal": 0.0}
-        #: iSAM2 iterations beyond the one of each update (``SlamConfig.max_iterations``).
-        self.iterations = 0
         sigmas = np.asarray(prior_sigmas, dtype=float)
         pose = gtsam.Pose2(*(float(v) for v in np.asarray(prior_pose, dtype=float)))
         with _gtsam_errors("the prior"):
@@ -190,7 +188,6 @@ class Backend:
                 if not np.abs(self._isam.getDelta().vector()).max(initial=0.0) > self._threshold:
                     break
                 self._isam.update(force_relinearize=True)
-                self.iterations += 1
         self.timings["update"] += _now() - t0
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()

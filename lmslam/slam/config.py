@@ -51,8 +51,9 @@ class SlamConfig:
     #: ... checking only every this many updates (the iterations below relinearize whenever needed).
     relinearize_skip: int = 10
     #: iSAM2 step: "dogleg" (a trust region) or "gauss-newton". One Gauss-Newton step from poses drifted by
-    #: dead reckoning, closed by a loop, can overshoot and diverge (measured: 10 of 16 manhattan episodes
-    #: ended with the estimate metres worse than odometry, with true associations); dogleg does not.
+    #: dead reckoning, closed by a loop, can overshoot and diverge (measured on a manhattan episode with true
+    #: associations: the estimate ended 34.7 m off where odometry was never more than 3.7 m off, at a graph
+    #: error of 6.0e6 against 244.7 for batch Levenberg-Marquardt); dogleg does not.
     optimizer: Literal["dogleg", "gauss-newton"] = "dogleg"
     #: After each update, iSAM2 iterates with forced relinearization while some variable's step exceeds
     #: ``relinearize_threshold`` (a loop closure moved it), at most this many times (0: iSAM2's single
