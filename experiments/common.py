@@ -378,9 +378,29 @@ class Learned:
 
 
 def learn_folder(root: Path, tag: str, config: Any) -> Path:
-    """Where the learning run of ``config`` lives: named by a tag and the config's fingerprint, so a changed
-    config learns anew and the quick and full runs keep their own policies."""
-    return root / "learn" / f"{tag}-{fingerprint(to_dict(config))}"
+    """Where the learning run of ``config`` lives: named by a tag and the fingerprint of the config without
+    its budget, so a changed config learns anew while a larger budget continues the run (see `learn`)."""
+    return root / "learn" / f"{tag}-{fingerprint({**to_dict(config), 'episodes': None})}"
+
+
+def finished_run(policy_file: Path, config: Any) -> bool:
+    """Whether ``policy_file`` holds the finished run of ``config``: not when that run used up a smaller
+    budget (`learn` continues it, ending where a run given this budget from the start would). A run
+    that went past this budget cannot be cut back: a clear error, not a silently longer run."""
+    from lmslam.learn.actor_critic import BUDGET_USED_UP
+    from lmslam.policy.tabular import SoftmaxPolicy
+
+    if not policy_file.is_file():
+        return False
+    meta = SoftmaxPolicy.load(policy_file).metadata
+    done = int(meta.get("episodes", 0))
+    if done > config.episodes:
+        raise ConfigError(
+            "learn.episodes",
+            f"budget {config.episodes} is below the {done} episodes of the run in {policy_file.parent}; "
+            "pass --force or another --out to learn anew",
+        )
+    return not (meta.get("stop_reason") == BUDGET_USED_UP and done < config.episodes)
 
 
 def learn(
@@ -393,7 +413,8 @@ def learn(
     quiet: bool = False,
 ) -> Learned:
     """Learn a policy with ``lmslam.learn.ActorCritic`` into ``folder`` (policy.json, checkpoint, log.csv,
-    learning_curve.png, config.toml), resuming a checkpointed run and reusing a finished one."""
+    learning_curve.png, config.toml), resuming a checkpointed run, continuing one whose budget was smaller and
+    reusing a finished one."""
     from tqdm import tqdm
 
     from lmslam.cli import learn as cli
@@ -405,7 +426,7 @@ def learn(
     timing = folder / "timing.json"
     earlier = json.loads(timing.read_text())["wall_s"] if timing.is_file() else 0.0
     policy_file = folder / cli.POLICY_FILE
-    if not policy_file.is_file():
+    if not finished_run(policy_file, config):
         folder.mkdir(parents=True, exist_ok=True)
         atomic_write_text(folder / cli.CONFIG_FILE, toml_dumps(to_dict(config)))
         runner = runner or runner_for(config)

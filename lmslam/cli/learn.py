@@ -1,7 +1,8 @@
 """``lmslam learn``: learn a deployment policy by actor-critic Monte Carlo (checkpointed, resumable).
 
 Writes into ``--out``: ``policy.json`` (the learned policy: the same bytes for the same config, whatever
-the workers or executor), ``checkpoint`` (after every batch; ``--resume`` continues from it), ``log.csv``
+the workers or executor), ``checkpoint`` (after every batch; ``--resume`` continues from it, and
+``--resume --set episodes=N`` extends a run that used up its budget), ``log.csv``
 (one row per episode), ``learning_curve.png``, ``config.toml`` (the resolved config) and ``versions.json``.
 """
 
@@ -35,7 +36,8 @@ def register(subparsers: Any) -> None:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, help="local worker processes (default: 1 per core; 1: serial)")
     where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://HOST:8786")
-    p.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out")
+    p.add_argument("--resume", action="store_true", help="continue the run checkpointed in --out "
+                   "(with --set episodes=N, a larger budget extends a run that used up its own)")  # fmt: skip
     p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. --set tolerance=0.5 (repeatable)")  # fmt: skip
@@ -64,7 +66,7 @@ def handler(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from lmslam.config import from_dict, to_dict, toml_dumps
+    from lmslam.config import from_dict, parse_override, set_dotted, to_dict, toml_dumps
     from lmslam.errors import ConfigError
     from lmslam.learn.actor_critic import ActorCritic, runner_for
     from lmslam.learn.checkpoint import atomic_write_text, load_checkpoint
@@ -75,8 +77,11 @@ def handler(args: argparse.Namespace) -> int:
 
     out: Path = args.out
     ckpt = out / CHECKPOINT_FILE
-    if args.resume and ckpt.is_file() and not (args.env or args.config or args.set or args.sensor_range):
-        config = from_dict(LearnConfig, load_checkpoint(ckpt)["config"])  # continue as configured
+    if args.resume and ckpt.is_file() and not (args.env or args.config or args.sensor_range):
+        stored = load_checkpoint(ckpt)["config"]  # continue as configured, e.g. --set episodes=N to extend
+        for key, value in (parse_override(s) for s in args.set):
+            set_dotted(stored, key, value)
+        config = from_dict(LearnConfig, stored)
     else:
         if not args.env and not args.config:
             raise ConfigError("env", "name the environment(s) with --env (or give a --config that does)")

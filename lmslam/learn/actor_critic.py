@@ -37,6 +37,9 @@ from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 _MARKERS = DECISION_COLUMNS.index("markers_left")
 _DROP = DECISION_COLUMNS.index("drop")
 
+#: The stop reason of a run that ran out of episodes (the one a larger budget can continue).
+BUDGET_USED_UP = "episode budget used up"
+
 #: Columns of the per-episode learning log (log.csv).
 LOG_COLUMNS = (
     "episode", "generation", "environment", "seed", "failed", "E", "trans_err", "rot_err", "markers_dropped",
@@ -167,17 +170,27 @@ class ActorCritic:
 
     @classmethod
     def resume(cls, path: Path, config: LearnConfig, runner: Runner, log: Path | None = None) -> ActorCritic:
-        """Continue the run checkpointed at ``path`` (its config must equal ``config``); its ``log`` is cut
-        back to the checkpointed episodes."""
+        """Continue the run checkpointed at ``path``; its ``log`` is cut back to the checkpointed episodes.
+
+        ``config`` must equal the checkpointed one except for the budget ``episodes``, which may grow: a
+        run that used up its budget then goes on, and ends exactly as a run given the larger budget from
+        the start would (episode seeds depend on the index only)."""
         data = load_checkpoint(path)
-        stored, wanted = data.get("config"), to_dict(config)
+        stored, wanted = dict(data.get("config") or {}), to_dict(config)
+        stored["episodes"] = wanted["episodes"]
         if stored != wanted:
-            diff = sorted(_diff_keys(stored or {}, wanted))
+            diff = sorted(_diff_keys(stored, wanted))
             raise ConfigError(", ".join(diff) or "config", f"differs from the checkpointed run in {path}")
         try:
             state = LearnState.from_json(data["state"])
         except (KeyError, TypeError, ValueError) as err:
             raise DataFormatError(path, None, f"damaged checkpoint: {err}") from None
+        if config.episodes < state.episode:
+            raise ConfigError(
+                "episodes", f"budget {config.episodes} is below the {state.episode} episodes run in {path}"
+            )
+        if state.reason == BUDGET_USED_UP and config.episodes > state.episode:
+            state.done, state.reason = False, ""
         if log is not None:
             rows = truncate_rows(log, LOG_COLUMNS, state.episode)
             state.rows = [[t(v) for t, v in zip(_LOG_TYPES, row, strict=True)] for row in rows]
@@ -222,7 +235,7 @@ class ActorCritic:
             first_reason = st.rows[0][LOG_COLUMNS.index("reason")]
             raise LmslamError(f"all of the first {st.episode} episodes failed; the first: {first_reason}")
         if st.episode >= cfg.episodes and not st.done:
-            st.done, st.reason = True, "episode budget used up"
+            st.done, st.reason = True, BUDGET_USED_UP
 
     def _fold(self, index: int, out: Outcome) -> bool:
         """Fold episode ``index`` into the critic; True when the critic converged and became the actor."""

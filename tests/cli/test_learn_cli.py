@@ -115,6 +115,20 @@ def test_sigkill_and_resume_give_the_policy_of_an_uninterrupted_run(tmp_path):
     assert log_without_wall(killed / "log.csv") == log_without_wall(whole / "log.csv")
 
 
+def test_resume_with_a_larger_budget_extends_a_run_to_the_uninterrupted_one(tmp_path):
+    cfg = write_config(tmp_path)
+    whole, short = tmp_path / "whole", tmp_path / "short"
+    args = ["learn", "--workers", "1", "--batch", "16", "--quiet"]
+    assert main([*args, "--config", str(cfg), "--out", str(whole)]) == 0
+    meta = SoftmaxPolicy.load(whole / "policy.json").metadata
+    budget, used = meta["config"]["episodes"], meta["episodes"]
+    assert main([*args, "--config", str(cfg), "--out", str(short), "--set", f"episodes={used // 2}"]) == 0
+    assert SoftmaxPolicy.load(short / "policy.json").metadata["stop_reason"] == "episode budget used up"
+    assert main([*args, "--out", str(short), "--resume", "--set", f"episodes={budget}"]) == 0
+    assert (short / "policy.json").read_bytes() == (whole / "policy.json").read_bytes()
+    assert log_without_wall(short / "log.csv") == log_without_wall(whole / "log.csv")
+
+
 def test_workers_and_scheduler_are_exclusive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["learn", "--env", "synthetic", "--out", str(tmp_path), "--workers", "2", "--scheduler", "x"])

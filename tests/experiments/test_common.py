@@ -1,7 +1,12 @@
 from pathlib import Path
 
-from experiments.common import parse_args
+import pytest
+
+from experiments.common import finished_run, learn, learn_folder, parse_args
 from experiments.run_all import parse_args as run_all_args
+from lmslam.errors import ConfigError
+from lmslam.learn.executors import SerialExecutor
+from tests.learn.helpers import small_config, small_runner
 
 
 def test_quick_runs_default_to_their_own_results_folder() -> None:
@@ -11,3 +16,17 @@ def test_quick_runs_default_to_their_own_results_folder() -> None:
     assert parse_args("manhattan", "t", ["--quick", "--out", "x"]).out == Path("x")
     assert run_all_args([]).out == Path("results")
     assert run_all_args(["--quick"]).out == Path("results/quick")
+
+
+def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused(tmp_path: Path) -> None:
+    short, long = small_config(episodes=30), small_config(episodes=60)
+    folder = learn_folder(tmp_path, "t", short)
+    assert folder == learn_folder(tmp_path, "t", long)  # the budget does not name the run
+    assert folder != learn_folder(tmp_path, "t", small_config(tolerance=2.0))
+    first = learn(folder, short, SerialExecutor(), 1, small_runner(), quiet=True)
+    assert first.episodes == 30 and finished_run(folder / "policy.json", short)
+    assert not finished_run(folder / "policy.json", long)
+    second = learn(folder, long, SerialExecutor(), 1, small_runner(), quiet=True)
+    assert second.episodes == 60 and second.stop_reason == "episode budget used up"
+    with pytest.raises(ConfigError, match="learn.episodes"):
+        finished_run(folder / "policy.json", short)

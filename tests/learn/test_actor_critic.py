@@ -107,6 +107,23 @@ def test_resume_continues_bit_identically(tmp_path):
         ActorCritic.resume(ckpt, small_config(tolerance=2.0), runner)
 
 
+def test_a_larger_budget_continues_a_run_that_used_up_its_own(tmp_path):
+    """Extending a budget-stopped run ends exactly where a run given the larger budget from the start ends."""
+    config, runner = small_config(), small_runner()
+    _, whole = learn(config, runner, batch=16)
+    short = ActorCritic(small_config(episodes=40), runner)
+    short.run(SerialExecutor(), batch=16, checkpoint=tmp_path / "checkpoint")
+    assert short.state.reason == "episode budget used up"
+    extended = ActorCritic.resume(tmp_path / "checkpoint", config, runner)
+    assert not extended.state.done
+    rest = extended.run(SerialExecutor(), batch=16)
+    whole.save(tmp_path / "a.json")
+    rest.save(tmp_path / "b.json")
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+    with pytest.raises(ConfigError, match="budget 39 is below the 40 episodes run"):
+        ActorCritic.resume(tmp_path / "checkpoint", small_config(episodes=39), runner)
+
+
 def test_runner_sees_names_round_robin():
     seen = []
 
