@@ -614,11 +614,16 @@ class Experiment:
         )
         return Plan(runs=len(tasks), done=done, seconds=cost / self.workers)
 
-    def estimate_learning(self, folder: Path, episodes: int, episode_s: float) -> Plan:
-        """Plan of one learning run with a budget of ``episodes`` (none if it already finished)."""
-        if (folder / "policy.json").is_file():
+    def estimate_learning(self, folder: Path, config: Any, episode_s: float) -> Plan:
+        """Plan of the learning run of ``config`` in ``folder``: the episodes its budget has left."""
+        from lmslam.learn.checkpoint import load_checkpoint
+
+        if finished_run(folder / "policy.json", config):
             return Plan()
-        return Plan(learn_episodes=episodes, seconds=episodes * episode_s / self.workers)
+        ckpt = folder / "checkpoint"
+        done = int(load_checkpoint(ckpt)["state"]["episode"]) if ckpt.is_file() else 0
+        left = max(config.episodes - done, 0)
+        return Plan(learn_episodes=left, seconds=left * episode_s / self.workers)
 
     def plan(self) -> Plan:
         raise NotImplementedError

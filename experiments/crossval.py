@@ -155,7 +155,7 @@ class Crossval(Experiment):
             lc = self._fold(env)
             folder = learn_folder(self.folder.path, f"fold-{env}", lc)
             ep_s = self.episode_seconds(c.timing.episode_s, env)
-            plan += self.estimate_learning(folder, lc.episodes, ep_s)
+            plan += self.estimate_learning(folder, lc, ep_s)
             tasks = self._tasks(env, planned_policy(folder, lc))
             plan += self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
         return plan

@@ -68,7 +68,7 @@ class Manhattan(Experiment):
         lc = self._learn_config()
         folder = learn_folder(self.folder.path, c.environment, lc)
         ep_s = self.episode_seconds(c.timing.episode_s)
-        plan = self.estimate_learning(folder, lc.episodes, ep_s)
+        plan = self.estimate_learning(folder, lc, ep_s)
         tasks = self._tasks(planned_policy(folder, lc))
         plan += self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
         return plan

@@ -84,7 +84,7 @@ class RealRobot(Experiment):
         c = self.config
         lc = self._learn_config()
         ep_s = self.episode_seconds(c.timing.episode_s)
-        plan = self.estimate_learning(self._folder(), lc.episodes, ep_s)
+        plan = self.estimate_learning(self._folder(), lc, ep_s)
         if not self.real:
             plan.notes.append(f"real maps not found: procedural office building {self.environment}")
         tasks = self._tasks(planned_policy(self._folder(), lc))

@@ -148,7 +148,7 @@ class VictoriaPark(Experiment):
         n = load_dataset(c.dataset).n_poses
         share = min(c.deployment.poses, n) / n if c.deployment.poses else 1.0  # cost ~ poses replayed
         ep_s = self.episode_seconds(c.timing.episode_s * share)
-        plan = self.estimate_learning(folder, lc.episodes, ep_s)
+        plan = self.estimate_learning(folder, lc, ep_s)
         plan += self.estimate_tasks(self._tasks(None, planned_policy(folder, lc)), ep_s)
         plan.seconds += ep_s  # the reference replay
         return plan
