@@ -534,10 +534,12 @@ def _victoria_park(res: Results) -> tuple[str, list[str]]:
             "trees into several features than the paper's did; the paper itself notes that the vanilla "
             "NN filter performs especially badly here. Compare the ratios to Never.\n"
         )
-    if not m.get("learning", {}).get("converged"):
+    learning = m.get("learning", {})
+    if not learning.get("converged"):
         lines.append(
-            "The Victoria Park policy did not converge: each episode replays the whole 4 km run "
-            "(tens of seconds), so the learning budget allows only a few hundred episodes.\n"
+            "The Victoria Park policy did not converge by the paper's criterion: learning stopped after "
+            f"{learning.get('episodes', '?')} episodes ({learning.get('stop_reason', 'reason unknown')}), "
+            "each a replay of the whole 4 km run.\n"
         )
     return "\n".join(lines + [_failures(res), "\n", _figure(res, "fig5.png", "Fig. 5")]), notes
 
