@@ -385,22 +385,16 @@ def learn_folder(root: Path, tag: str, config: Any) -> Path:
 
 def finished_run(policy_file: Path, config: Any) -> bool:
     """Whether ``policy_file`` holds the finished run of ``config``: not when that run used up a smaller
-    budget (`learn` continues it, ending where a run given this budget from the start would). A run
-    that went past this budget cannot be cut back: a clear error, not a silently longer run."""
-    from lmslam.learn.actor_critic import BUDGET_USED_UP
+    budget (`learn` continues it, ending where a run given this budget from the start would; the rule is
+    `lmslam.learn.actor_critic.extends`)."""
+    from lmslam.learn.actor_critic import extends
     from lmslam.policy.tabular import SoftmaxPolicy
 
     if not policy_file.is_file():
         return False
     meta = SoftmaxPolicy.load(policy_file).metadata
-    done = int(meta.get("episodes", 0))
-    if done > config.episodes:
-        raise ConfigError(
-            "learn.episodes",
-            f"budget {config.episodes} is below the {done} episodes of the run in {policy_file.parent}; "
-            "pass --force or another --out to learn anew",
-        )
-    return not (meta.get("stop_reason") == BUDGET_USED_UP and done < config.episodes)
+    done, reason = int(meta.get("episodes", 0)), str(meta.get("stop_reason", ""))
+    return not extends(done, reason, config.episodes, policy_file.parent, key="learn.episodes")
 
 
 def learn(

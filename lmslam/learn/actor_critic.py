@@ -40,6 +40,17 @@ _DROP = DECISION_COLUMNS.index("drop")
 #: The stop reason of a run that ran out of episodes (the one a larger budget can continue).
 BUDGET_USED_UP = "episode budget used up"
 
+
+def extends(episodes_run: int, reason: str, budget: int, where: Path, key: str = "episodes") -> bool:
+    """Whether a run that stopped after ``episodes_run`` episodes for ``reason`` goes on under ``budget``:
+    only one that used up a smaller budget. A budget below the episodes run is an error (config ``key``):
+    that run cannot be cut back to what the smaller budget would have learned."""
+    if budget < episodes_run:
+        raise ConfigError(
+            key, f"budget {budget} is below the {episodes_run} episodes run in {where}; learn anew elsewhere"
+        )
+    return reason == BUDGET_USED_UP and budget > episodes_run
+
 #: Columns of the per-episode learning log (log.csv).
 LOG_COLUMNS = (
     "episode", "generation", "environment", "seed", "failed", "E", "trans_err", "rot_err", "markers_dropped",
@@ -185,11 +196,7 @@ class ActorCritic:
             state = LearnState.from_json(data["state"])
         except (KeyError, TypeError, ValueError) as err:
             raise DataFormatError(path, None, f"damaged checkpoint: {err}") from None
-        if config.episodes < state.episode:
-            raise ConfigError(
-                "episodes", f"budget {config.episodes} is below the {state.episode} episodes run in {path}"
-            )
-        if state.reason == BUDGET_USED_UP and config.episodes > state.episode:
+        if extends(state.episode, state.reason, config.episodes, path):
             state.done, state.reason = False, ""
         if log is not None:
             rows = truncate_rows(log, LOG_COLUMNS, state.episode)
