@@ -47,7 +47,7 @@ def plot_learning_curve(log: dict[str, np.ndarray], out: str | Path) -> Path:
             ax.plot([], [], " ", label=f"{int((~ok).sum())} failed episodes (not shown)")
         if ok.any():  # a few outliers should not flatten the curve
             top = max(float(np.percentile(e[ok], 99)), float(np.nanmax(log["actor_mean_E"])))
-            ax.set_ylim(0.0, 1.15 * top)
+            ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)  # every E zero: a flat line at the bottom
         ax.legend(loc="upper right", fontsize=8)
     ax.set_xlabel("episode")
     ax.set_ylabel("wrong correspondences E")
