@@ -627,10 +627,16 @@ class Experiment:
 
     # -- shared outputs -----------------------------------------------------------------------------------
     def write_outputs(
-        self, rows: Sequence[Mapping[str, Any]], group_by: Sequence[str], table: str, meta: Mapping[str, Any]
+        self,
+        rows: Sequence[Mapping[str, Any]],
+        group_by: Sequence[str],
+        table: str,
+        meta: Mapping[str, Any],
+        ours: str = "ours",
     ) -> list[dict[str, Any]]:
-        """summary.csv (from the rows of this run's tasks), table.md and meta.json."""
-        summary = summarize_runs(rows, group_by, METRICS)
+        """summary.csv (from the rows of this run's tasks; t-tests of ``ours`` against each approach),
+        table.md and meta.json."""
+        summary = summarize_runs(rows, group_by, METRICS, ours=ours)
         self.folder.write_summary(summary)
         self.folder.write_table(table)
         self.folder.write_meta(

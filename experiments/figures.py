@@ -1,6 +1,7 @@
 """Figures the experiments share: bars of the errors per approach with 95 % CIs (Fig. 3, Table I, Victoria
-Park), and estimated maps side by side (Fig. 1, Fig. 5), in the paper's conventions
-(``lmslam.plots.style``: features blue, markers red triangles, path grey). Each is saved as PNG and PDF."""
+Park), E against the odometry noise (marker_benefit), and estimated maps side by side (Fig. 1, Fig. 5), in
+the paper's conventions (``lmslam.plots.style``: features blue, markers red triangles, path grey). Each is
+saved as PNG and PDF."""
 
 from __future__ import annotations
 
@@ -95,6 +96,52 @@ def grouped_bars(
     ax.grid(axis="y", color="0.9", zorder=0)
     ax.legend(fontsize=7, frameon=False, ncol=4)
     ax.set_title(title, fontsize=9)
+    style.save(fig, out, pdf=True)
+    return out
+
+
+def benefit_curves(
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    scales: Sequence[float],
+    out: str,
+    title: str,
+    paper_ratio: Mapping[str, float] | None = None,
+) -> str:
+    """Two panels over the odometry-noise scale (log axis): E per approach with its 95 % CI, and E relative
+    to Never's at the same scale; ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed
+    lines in the approach's colour, so the gap between the paper's regime and ours is one glance."""
+    rows = {(float(r["noise_scale"]), r["approach"]): r for r in summary if r["metric"] == "E"}
+    xs = np.asarray(scales, dtype=float)
+    fig, (left, right) = style.new_figure(ncols=2, width=4.2, height=3.6)
+    for k, a in enumerate(approaches):
+        cells = [rows.get((float(s), a)) for s in scales]
+        mean = np.array([c["mean"] if c else np.nan for c in cells])
+        half = np.array([c["half"] if c else np.nan for c in cells])
+        ratio = np.array([c["ratio_to_reference"] if c else np.nan for c in cells])
+        color = APPROACH_COLORS.get(a, "0.5")
+        dodge = xs * 1.04 ** (k - (len(approaches) - 1) / 2)  # side by side, so the CIs stay readable
+        left.errorbar(dodge, mean, yerr=np.nan_to_num(half), color=color, marker="o", ms=3, capsize=2, lw=1,
+                      label=approach_label(a))  # fmt: skip
+        if a != "never":
+            right.plot(xs, ratio, color=color, marker="o", ms=3, lw=1, label=approach_label(a))
+            if paper_ratio and a in paper_ratio:
+                right.axhline(paper_ratio[a], color=color, lw=0.8, ls="--")
+    for ax in (left, right):
+        ax.set_aspect("auto")
+        ax.set_xscale("log")
+        ax.set_xticks(xs, [f"x{s:g}" for s in scales])
+        ax.minorticks_off()
+        ax.set_xlabel("odometry noise (sigma scale)")
+        ax.grid(color="0.9", zorder=0)
+    left.set_ylabel("E")
+    left.set_ylim(bottom=0)
+    left.legend(fontsize=7, frameon=False)
+    right.axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8)
+    right.set_ylim(0, max(1.2, float(np.nanmax([r["ratio_to_reference"] for r in rows.values()] + [1.0]))))
+    right.set_ylabel("E / E of Never")
+    right.set_title("dashed: the paper's Table II averages", fontsize=8)
+    fig.suptitle(title, fontsize=10)
     style.save(fig, out, pdf=True)
     return out
 

@@ -1,4 +1,5 @@
-"""Every experiment of the paper's Sec. V, then ``results/REPORT.md`` (``make experiments``).
+"""Every experiment of the paper's Sec. V (and marker_benefit, beyond it), then ``results/REPORT.md``
+(``make experiments``).
 
 Prints the estimate of each experiment and of all at the start, the wall time of each and the total at the
 end. Each experiment writes ``results/<name>/`` and resumes where it stopped when run again; a failing
@@ -19,13 +20,16 @@ from pathlib import Path
 from experiments.common import QUICK_RESULTS_DIR, RESULTS_DIR, Experiment, format_duration, run_experiments
 from experiments.crossval import Crossval
 from experiments.manhattan import Manhattan
+from experiments.marker_benefit import MarkerBenefit
 from experiments.real_robot import RealRobot
 from experiments.sensor_range import SensorRange
 from experiments.victoria_park import VictoriaPark
 from lmslam.errors import LmslamError
 
 #: In the order they run: the cheap and central ones first.
-EXPERIMENTS: tuple[type[Experiment], ...] = (Manhattan, RealRobot, SensorRange, Crossval, VictoriaPark)
+EXPERIMENTS: tuple[type[Experiment], ...] = (
+    Manhattan, RealRobot, MarkerBenefit, SensorRange, Crossval, VictoriaPark
+)
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:

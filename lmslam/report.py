@@ -32,6 +32,8 @@ PAPER_TABLE2 = {
     "random": (6.65, 4.93, 7.68, 7.34, 13.07, 7.93),
     "never": (14.32, 10.24, 15.58, 14.64, 26.67, 16.29),
 }
+#: E relative to Never in the paper (Table II averages): how much each deployment gains there.
+PAPER_RATIOS = {a: v[-1] / PAPER_TABLE2["never"][-1] for a, v in PAPER_TABLE2.items() if a != "never"}
 #: Our environments in the order of the paper's columns (FR101 stands in for FR106).
 TABLE2_REAL = ("intel-a", "intel-b", "fr079-a", "fr079-b", "fr101")
 #: Sec. V-E, Victoria Park: E per approach.
@@ -55,7 +57,7 @@ LABELS = {
     "never": "Never",
 }
 METRIC_NAMES = {"E": "E", "trans_err": "translational error", "rot_err": "rotational error"}
-ORDER = ("manhattan", "crossval", "sensor_range", "victoria_park", "real_robot")
+ORDER = ("manhattan", "crossval", "sensor_range", "victoria_park", "real_robot", "marker_benefit")
 
 
 class Results:
@@ -613,12 +615,65 @@ def _real_robot(res: Results) -> tuple[str, list[str]]:
     ), notes
 
 
+def _marker_benefit(res: Results) -> tuple[str, list[str]]:
+    """Beyond the paper: E relative to Never per odometry-noise scale, against the paper's Table II ratios."""
+    m = res.meta
+    scales = [float(s) for s in m.get("noise_scales", [])]
+    approaches = [a for a in m.get("approaches", []) if a != "never"]
+    paper = PAPER_RATIOS
+
+    def ratio(a: str, s: float) -> float:
+        return _f((res.row(a, "E", noise_scale=s) or {}).get("ratio_to_reference"))
+
+    lines = ["## Beyond the paper: how much markers can gain at all\n", _mode_line(res)]
+    lines.append(
+        f"`{m.get('environment')}`, {m.get('runs')} runs per approach and noise scale, the same seeds at "
+        "every scale; every odometry-noise sigma (simulation and SLAM model) times the scale. E relative to "
+        "Never's at the same scale, against the paper's Table II averages:\n"
+    )
+    rows = [
+        [LABELS.get(a, a), *(_num(ratio(a, s)) for s in scales), _num(paper.get(a, math.nan))]
+        for a in approaches
+    ]
+    never_paper = f"1 ({PAPER_TABLE2['never'][-1]:.2f})"
+    rows.append(["Never (its E)", *(_ci(res.row("never", "E", noise_scale=s)) for s in scales), never_paper])
+    lines.append(markdown_table(["Approach", *(f"x{s:g}" for s in scales), "paper"], rows))
+    best = {s: min((ratio(a, s), a) for a in approaches) for s in scales if approaches}
+    finite = {s: b for s, b in best.items() if math.isfinite(b[0])}
+    notes = []
+    if finite:
+        at = min(finite, key=lambda s: finite[s])
+        low, who = finite[at]
+        span = f"x{min(finite):g} to x{max(finite):g}"
+        text = (
+            f"\nThe best deployment keeps at least {low:.2f} of Never's E at every noise scale from {span} "
+            f"(lowest: {LABELS.get(who, who)} at x{at:g}); in the paper, Always alone keeps "
+            f"{paper['always']:.2f} and the learned policy {paper['ours']:.2f}."
+        )
+        if low > paper["always"]:
+            never = res.row("never", "E", noise_scale=at) or {}
+            gain = _f(never.get("mean")) * (1.0 - low)
+            text += (
+                " Markers gain less in this simulator than in the paper's at every noise level tried, so a "
+                f"policy has less to win: at x{at:g} the best deployment removes {gain:.2f} E on average, "
+                f"against a run-to-run standard deviation of Never's E of {_f(never.get('std')):.2f}."
+            )
+            notes.append(
+                f"Markers gain less here than in the paper: the best deployment keeps >= {low:.2f} of "
+                f"Never's E at every odometry noise from {span} (the paper's Always "
+                f"{paper['always']:.2f}); see the marker_benefit section."
+            )
+        lines.append(text + "\n")
+    return "\n".join(lines + ["\n", _figure(res, "benefit.png", "Marker benefit")]), notes
+
+
 SECTIONS = {
     "manhattan": _manhattan,
     "crossval": _crossval,
     "sensor_range": _sensor_range,
     "victoria_park": _victoria_park,
     "real_robot": _real_robot,
+    "marker_benefit": _marker_benefit,
 }
 
 

@@ -1,0 +1,207 @@
+"""Beyond the paper: how much can markers gain at all? E of the naive deployments and the heuristics, and its
+ratio to Never, as the odometry noise grows, in one environment (the Manhattan world by default).
+
+The paper's tables imply that markers remove most wrong associations (its Always, five markers dropped at
+the start, has 0.35 of Never's E in Table II). Whether a simulator reproduces that decides whether a policy
+has anything to learn: when the best deployment removes a fifth of E, the gain between policies is smaller
+than the run-to-run spread and no test over a hundred runs separates them. This experiment measures that
+ceiling, and whether it is a matter of the noise level: every sigma of ``[episode.sim.motion]`` (not the
+floors) is multiplied by each of ``noise_scales``, for the simulated odometry and the SLAM's model of it.
+Nothing is learned; the same seeds run at every scale.
+
+    python -m experiments.marker_benefit [--quick] [--force] [--workers N] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from typing import Any
+
+from experiments.common import (
+    METRICS,
+    EpisodeTask,
+    Evaluation,
+    Experiment,
+    Plan,
+    Timing,
+    approach_label,
+    episode_seeds,
+    episode_tasks,
+    evaluate,
+    lookup,
+    main,
+    make_approach,
+    resolve_environment,
+)
+from lmslam.config import replace
+from lmslam.errors import ConfigError
+from lmslam.report import PAPER_RATIOS
+from lmslam.results import markdown_table, summarize_runs
+from lmslam.sim.episode import EpisodeConfig
+from lmslam.stats import format_p
+
+#: The motion-noise sigmas a noise scale multiplies (the floors only keep covariances positive definite).
+SCALED_SIGMAS = ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad")
+
+
+@dataclasses.dataclass(frozen=True)
+class MarkerBenefitConfig:
+    environment: str = "manhattan"
+    world_seed: int = 0
+    n_features: int = 0  # 0 = the environment's default
+    noise_scales: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
+    evaluation: Evaluation = dataclasses.field(
+        default_factory=lambda: Evaluation(
+            runs=50,
+            seed=2020,
+            approaches=("density", "uncertainty", "always", "equidistant", "random", "never"),
+            associations=("nn",),
+        )
+    )
+    timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        if not self.noise_scales or not all(s > 0 and math.isfinite(s) for s in self.noise_scales):
+            raise ConfigError("noise_scales", f"must be positive numbers, got {list(self.noise_scales)}")
+        if "ours" in self.evaluation.approaches:
+            raise ConfigError(
+                "evaluation.approaches", "this experiment learns nothing: 'ours' is not available"
+            )
+        if "never" not in self.evaluation.approaches:
+            raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+
+
+def scaled_noise(episode: EpisodeConfig, scale: float) -> EpisodeConfig:
+    """``episode`` with every odometry-noise sigma (``SCALED_SIGMAS``) times ``scale``."""
+    motion = episode.sim.motion
+    return replace(episode, **{f"sim.motion.{k}": getattr(motion, k) * scale for k in SCALED_SIGMAS})
+
+
+def ratio_table(
+    summary: Sequence[Mapping[str, Any]], approaches: Sequence[str], scales: Sequence[float]
+) -> str:
+    """Approach x noise scale: mean E ± 95 % CI and, in brackets, its ratio to Never's E at that scale and
+    the two-sided paired t-test against Never (same seeds)."""
+    by = lookup(summary, "noise_scale")
+    rows = []
+    for a in approaches:
+        cells = []
+        for s in scales:
+            r = by.get((s, a, "E"))
+            if r is None:
+                cells.append("–")
+                continue
+            ratio = r["ratio_to_reference"]
+            tail = (
+                f" ({ratio:.2f}, p {format_p(r['p_paired'])})"
+                if a != "never" and math.isfinite(ratio)
+                else ""
+            )
+            cells.append(f"{r['mean']:.2f} ± {r['half']:.2f}{tail}")
+        rows.append([approach_label(a), *cells])
+    return markdown_table(["Approach", *(f"noise x{s:g}" for s in scales)], rows)
+
+
+def best_ratio(summary: Sequence[Mapping[str, Any]], scale: float) -> tuple[str, float]:
+    """The approach with the lowest E relative to Never at ``scale``, and that ratio."""
+    ratios = {
+        r["approach"]: float(r["ratio_to_reference"])
+        for r in summary
+        if r["metric"] == "E" and r["noise_scale"] == scale and r["approach"] != "never"
+    }
+    ratios = {a: v for a, v in ratios.items() if math.isfinite(v)}
+    if not ratios:
+        return "", math.nan
+    best = min(ratios, key=lambda a: ratios[a])
+    return best, ratios[best]
+
+
+class MarkerBenefit(Experiment):
+    name = "marker_benefit"
+    title = "Beyond the paper: how much markers can gain, as the odometry noise grows"
+    config_cls = MarkerBenefitConfig
+    groups = {"noise_scale": float}
+
+    def _tasks(self) -> list[EpisodeTask]:
+        c = self.config
+        policies = {a: make_approach(a, c.environment, None) for a in c.evaluation.approaches}
+        env = resolve_environment(c.environment)
+        return [
+            t
+            for s in c.noise_scales
+            for t in episode_tasks(
+                {"noise_scale": s}, env, c.world_seed, c.n_features, policies, scaled_noise(c.episode, s),
+                c.evaluation,
+            )
+        ]  # fmt: skip
+
+    def plan(self) -> Plan:
+        return self.estimate_tasks(self._tasks(), self.episode_seconds(self.config.timing.episode_s))
+
+    def run(self, executor: Executor) -> None:
+        c, ev = self.config, self.config.evaluation
+        self.write_manifest(
+            {
+                "evaluation_root": ev.seed,
+                "world_seed": c.world_seed,
+                "evaluation": episode_seeds(ev.seed, ev.runs),
+                "environment": c.environment,
+            }
+        )
+        rows = evaluate(self._tasks(), self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        summary = summarize_runs(rows, ["noise_scale", "association"], METRICS, ours="never")
+        scales = list(c.noise_scales)
+        by = lookup(summary, "noise_scale")
+        nevers = ", ".join(
+            f"x{s:g}: {by[(s, 'never', 'E')]['mean']:.2f}" for s in scales if (s, "never", "E") in by
+        )
+        best = [best_ratio(summary, s) for s in scales]
+        lowest = ", ".join(
+            f"x{s:g}: {approach_label(a)} {r:.2f}" for s, (a, r) in zip(scales, best, strict=True) if a
+        )
+        paper = ", ".join(f"{approach_label(a)} {r:.2f}" for a, r in PAPER_RATIOS.items())
+        text = [
+            f"# {self.title}\n",
+            f"Environment `{c.environment}`, {ev.runs} runs per approach and noise scale ({self.mode} run), "
+            f"association {ev.associations[0].upper()}, the same seeds at every scale. Each scale multiplies "
+            f"every odometry-noise sigma ({', '.join(SCALED_SIGMAS)}) of the simulation and of the SLAM's "
+            "model of it. Nothing is learned. p: two-sided paired t-test against Never.\n",
+            "## E (ratio to Never at the same noise)\n",
+            ratio_table(summary, ev.approaches, scales),
+            "",
+            f"Never's E per scale: {nevers}. The lowest ratio to Never per scale: {lowest}. For comparison, "
+            f"the paper's Table II averages: {paper}.\n",
+        ]
+        self.write_outputs(
+            rows,
+            ["noise_scale", "association"],
+            "\n".join(text),
+            {
+                "environment": c.environment,
+                "runs": ev.runs,
+                "noise_scales": scales,
+                "approaches": list(ev.approaches),
+                "associations": list(ev.associations),
+                "figures": ["benefit.png"],
+            },
+            ours="never",
+        )
+        from experiments.figures import benefit_curves
+
+        benefit_curves(
+            summary,
+            ev.approaches,
+            scales,
+            self.figure("benefit"),
+            f"What markers can gain in {c.environment} as the odometry noise grows "
+            f"({ev.runs} runs per point, 95 % CI)",
+            paper_ratio=PAPER_RATIOS,
+        )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(MarkerBenefit))
