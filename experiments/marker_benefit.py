@@ -3,8 +3,9 @@ ratio to Never, as the odometry noise grows, in one environment (the Manhattan w
 
 The paper's tables imply that markers remove most wrong associations (its Always, five markers dropped at
 the start, has 0.35 of Never's E in Table II). Whether a simulator reproduces that decides whether a policy
-has anything to learn: when the best deployment removes a fifth of E, the gain between policies is smaller
-than the run-to-run spread and no test over a hundred runs separates them. This experiment measures that
+has much to learn: when the best deployment removes a fifth of E, the differences between policies are a
+fraction of that, small against the run-to-run spread of E, and a hundred runs barely separate them. This
+experiment measures that
 ceiling, and whether it is a matter of the noise level: every sigma of ``[episode.sim.motion]`` (not the
 floors) is multiplied by each of ``noise_scales``, for the simulated odometry and the SLAM's model of it.
 Nothing is learned; the same seeds run at every scale.
@@ -106,20 +107,6 @@ def ratio_table(
     return markdown_table(["Approach", *(f"noise x{s:g}" for s in scales)], rows)
 
 
-def best_ratio(summary: Sequence[Mapping[str, Any]], scale: float) -> tuple[str, float]:
-    """The approach with the lowest E relative to Never at ``scale``, and that ratio."""
-    ratios = {
-        r["approach"]: float(r["ratio_to_reference"])
-        for r in summary
-        if r["metric"] == "E" and r["noise_scale"] == scale and r["approach"] != "never"
-    }
-    ratios = {a: v for a, v in ratios.items() if math.isfinite(v)}
-    if not ratios:
-        return "", math.nan
-    best = min(ratios, key=lambda a: ratios[a])
-    return best, ratios[best]
-
-
 class MarkerBenefit(Experiment):
     name = "marker_benefit"
     title = "Beyond the paper: how much markers can gain, as the odometry noise grows"
@@ -159,10 +146,6 @@ class MarkerBenefit(Experiment):
         nevers = ", ".join(
             f"x{s:g}: {by[(s, 'never', 'E')]['mean']:.2f}" for s in scales if (s, "never", "E") in by
         )
-        best = [best_ratio(summary, s) for s in scales]
-        lowest = ", ".join(
-            f"x{s:g}: {approach_label(a)} {r:.2f}" for s, (a, r) in zip(scales, best, strict=True) if a
-        )
         paper = ", ".join(f"{approach_label(a)} {r:.2f}" for a, r in PAPER_RATIOS.items())
         text = [
             f"# {self.title}\n",
@@ -173,8 +156,8 @@ class MarkerBenefit(Experiment):
             "## E (ratio to Never at the same noise)\n",
             ratio_table(summary, ev.approaches, scales),
             "",
-            f"Never's E per scale: {nevers}. The lowest ratio to Never per scale: {lowest}. For comparison, "
-            f"the paper's Table II averages: {paper}.\n",
+            f"Never's E per scale: {nevers}. For comparison, the paper's Table II averages of E / Never: "
+            f"{paper}.\n",
         ]
         self.write_outputs(
             rows,
