@@ -39,6 +39,10 @@ _DROP = DECISION_COLUMNS.index("drop")
 
 #: The stop reason of a run that ran out of episodes (the one a larger budget can continue).
 BUDGET_USED_UP = "episode budget used up"
+#: The stop reason of a run whose critic could compare the two actions of no state: the next actor would be
+#: the current one again, and a fresh critic of it would be stuck the same way (typically an actor that has
+#: all but stopped exploring: tau small against the differences of Q-hat).
+NOTHING_TO_COMPARE = "no state had converged estimates of both actions"
 
 
 def extends(episodes_run: int, reason: str, budget: int, where: Path, key: str = "episodes") -> bool:
@@ -298,6 +302,8 @@ class ActorCritic:
         st.e_sum = 0.0
         if st.stable >= cfg.patience:
             st.done, st.reason = True, "policy stable"
+        elif not updated.any():
+            st.done, st.reason = True, NOTHING_TO_COMPARE
         elif st.generation >= cfg.max_generations:
             st.done, st.reason = True, "max generations"
 

@@ -24,7 +24,8 @@ class LearnConfig:
     ``min_fraction`` of the critic's episodes are not tested (0 tests every visited pair, the paper's
     literal rule; situations that rare barely change the expected E but would hold learning up for ever).
     Learning stops when the greedy action of no state changes significantly between two actors for
-    ``patience`` generations in a row, at ``max_generations`` actors, or after ``episodes`` episodes.
+    ``patience`` generations in a row, when a critic could compare the actions of no state (the next actor
+    would repeat this one), at ``max_generations`` actors, or after ``episodes`` episodes.
 
     Defaults (confidence 95 %, tolerance 1 E, at least 15 visits, pairs seen in >= 10 % of the episodes):
     E varies between manhattan episodes with a standard deviation of about 3.5 (mean about 3), so a pair

@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 
 from lmslam.errors import ConfigError, LmslamError
-from lmslam.learn.actor_critic import ActorCritic
+from lmslam.learn.actor_critic import NOTHING_TO_COMPARE, ActorCritic
 from lmslam.learn.executors import SerialExecutor
 from lmslam.learn.synthetic import SyntheticConfig, SyntheticRunner
+from lmslam.policy.config import PolicyConfig
 from lmslam.world.types import Place
 
 from .helpers import BINS, small_config, small_runner
@@ -134,3 +135,15 @@ def test_runner_sees_names_round_robin():
 
     learn(small_config(environments=("a", "b", "c"), episodes=7), Recording(SyntheticConfig()), batch=3)
     assert seen == ["a", "b", "c", "a", "b", "c", "a"]
+
+
+def test_a_critic_that_can_compare_no_state_ends_the_run_instead_of_repeating_the_actor():
+    # tau far below the Q differences: the first learned actor all but stops exploring, so its critic
+    # converges on one action per state and can change nothing; another generation would be the same again
+    ac, policy = learn(config=small_config(policy=PolicyConfig(bins=BINS, tau=0.01, prior_drop=0.5)))
+    history = ac.state.history
+    assert ac.state.reason == NOTHING_TO_COMPARE and not policy.metadata["converged"]
+    assert history[0]["updated"] > 0 and history[-1]["updated"] == 0
+    assert len(history) == ac.state.generation < small_config().max_generations
+    p = policy.p_drop_
+    assert np.all((p < 0.01) | (p > 0.99) | (p == 0.5))  # deterministic where learned, the prior elsewhere
