@@ -654,13 +654,13 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
             never = res.row("never", "E", noise_scale=at) or {}
             gain = _f(never.get("mean")) * (1.0 - low)
             text += (
-                " Markers gain less in this simulator than in the paper's at every noise level tried, so a "
+                " Markers gain less in this environment than in the paper's at every noise level tried, so a "
                 f"policy has less to win: at x{at:g} the best deployment removes {gain:.2f} E on average, "
                 f"against a run-to-run standard deviation of Never's E of {_f(never.get('std')):.2f}."
             )
             notes.append(
-                f"Markers gain less here than in the paper: the best deployment keeps >= {low:.2f} of "
-                f"Never's E at every odometry noise from {span} (the paper's Always "
+                f"Markers gain less in `{m.get('environment')}` than in the paper: the best deployment "
+                f"keeps >= {low:.2f} of Never's E at every odometry noise from {span} (the paper's Always "
                 f"{paper['always']:.2f}); see the marker_benefit section."
             )
         lines.append(text + "\n")
