@@ -29,6 +29,7 @@ from experiments.common import (
     Plan,
     Timing,
     approach_label,
+    cell,
     episode_seeds,
     episode_tasks,
     evaluate,
@@ -102,7 +103,7 @@ def ratio_table(
                 if a != "never" and math.isfinite(ratio)
                 else ""
             )
-            cells.append(f"{r['mean']:.2f} ± {r['half']:.2f}{tail}")
+            cells.append(cell(r) + tail)
         rows.append([approach_label(a), *cells])
     return markdown_table(["Approach", *(f"noise x{s:g}" for s in scales)], rows)
 

@@ -620,7 +620,6 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
     m = res.meta
     scales = [float(s) for s in m.get("noise_scales", [])]
     approaches = [a for a in m.get("approaches", []) if a != "never"]
-    paper = PAPER_RATIOS
 
     def ratio(a: str, s: float) -> float:
         return _f((res.row(a, "E", noise_scale=s) or {}).get("ratio_to_reference"))
@@ -632,25 +631,25 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
         "Never's at the same scale, against the paper's Table II averages:\n"
     )
     rows = [
-        [LABELS.get(a, a), *(_num(ratio(a, s)) for s in scales), _num(paper.get(a, math.nan))]
+        [LABELS.get(a, a), *(_num(ratio(a, s)) for s in scales), _num(PAPER_RATIOS.get(a, math.nan))]
         for a in approaches
     ]
     never_paper = f"1 ({PAPER_TABLE2['never'][-1]:.2f})"
     rows.append(["Never (its E)", *(_ci(res.row("never", "E", noise_scale=s)) for s in scales), never_paper])
     lines.append(markdown_table(["Approach", *(f"x{s:g}" for s in scales), "paper"], rows))
-    best = {s: min((ratio(a, s), a) for a in approaches) for s in scales if approaches}
-    finite = {s: b for s, b in best.items() if math.isfinite(b[0])}
+    finite = {s: [(r, a) for a in approaches if math.isfinite(r := ratio(a, s))] for s in scales}
+    best = {s: min(pairs) for s, pairs in finite.items() if pairs}  # per scale: (lowest ratio, approach)
     notes = []
-    if finite:
-        at = min(finite, key=lambda s: finite[s])
-        low, who = finite[at]
-        span = f"x{min(finite):g} to x{max(finite):g}"
+    if best:
+        at = min(best, key=lambda s: best[s])
+        low, who = best[at]
+        span = f"x{min(best):g} to x{max(best):g}"
         text = (
             f"\nThe best deployment keeps at least {low:.2f} of Never's E at every noise scale from {span} "
             f"(lowest: {LABELS.get(who, who)} at x{at:g}); in the paper, Always alone keeps "
-            f"{paper['always']:.2f} and the learned policy {paper['ours']:.2f}."
+            f"{PAPER_RATIOS['always']:.2f} and the learned policy {PAPER_RATIOS['ours']:.2f}."
         )
-        if low > paper["always"]:
+        if low > PAPER_RATIOS["always"]:
             never = res.row("never", "E", noise_scale=at) or {}
             gain = _f(never.get("mean")) * (1.0 - low)
             text += (
@@ -661,7 +660,7 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
             notes.append(
                 f"Markers gain less in `{m.get('environment')}` than in the paper: the best deployment "
                 f"keeps >= {low:.2f} of Never's E at every odometry noise from {span} (the paper's Always "
-                f"{paper['always']:.2f}); see the marker_benefit section."
+                f"{PAPER_RATIOS['always']:.2f}); see the marker_benefit section."
             )
         lines.append(text + "\n")
     return "\n".join(lines + ["\n", _figure(res, "benefit.png", "Marker benefit")]), notes

@@ -55,6 +55,7 @@ def extends(episodes_run: int, reason: str, budget: int, where: Path, key: str =
         )
     return reason == BUDGET_USED_UP and budget > episodes_run
 
+
 #: Columns of the per-episode learning log (log.csv).
 LOG_COLUMNS = (
     "episode", "generation", "environment", "seed", "failed", "E", "trans_err", "rot_err", "markers_dropped",
