@@ -3,7 +3,8 @@
 The actor is a fixed ``SoftmaxPolicy``; the critic collects episodes that follow it. The only reward is
 -E at the episode's end (Eq. 10), so the return of every state-action pair an episode visits is -E; the
 critic folds in each pair's first visit. After every episode the convergence test runs (``Critic.test``);
-once it passes, the critic's Q-hat becomes the new actor (Eq. 6) and a fresh critic starts.
+once it passes, the critic's Q-hat becomes the new actor (Eq. 6; or is added to the actor's, see
+``LearnConfig.improvement``) and a fresh critic starts.
 
 Episodes run in batches on an executor. Episode ``i`` always gets ``episode_seed(seed, i)`` and
 environment ``environments[i % n]``, and results are folded in index order; when a critic converges in the
@@ -23,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lmslam.config import to_dict
+from lmslam.config import from_dict, to_dict
 from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
 from lmslam.learn.config import SYNTHETIC, LearnConfig
@@ -192,7 +193,11 @@ class ActorCritic:
         run that used up its budget then goes on, and ends exactly as a run given the larger budget from
         the start would (episode seeds depend on the index only)."""
         data = load_checkpoint(path)
-        stored, wanted = dict(data.get("config") or {}), to_dict(config)
+        try:  # read through today's LearnConfig: a key added since the checkpoint takes its default
+            stored = to_dict(from_dict(LearnConfig, dict(data.get("config") or {})))
+        except ConfigError as err:
+            raise DataFormatError(path, None, f"the checkpointed config: {err}") from None
+        wanted = to_dict(config)
         stored["episodes"] = wanted["episodes"]
         if stored != wanted:
             diff = sorted(_diff_keys(stored, wanted))
@@ -282,12 +287,16 @@ class ActorCritic:
         # A state changes its choice only on converged evidence for both actions; elsewhere (rare
         # situations, or an action the actor has all but stopped taking) the old actor's row stays.
         updated = np.all(converged, axis=1)[:, None]
-        q = np.where(updated, critic.q_hat(), old.q)
+        q_hat = critic.q_hat()
+        if cfg.improvement == "accumulate":  # rows the old actor has no Q for start from this critic's
+            q = np.where(updated, np.where(np.isnan(old.q), q_hat, old.q + q_hat), old.q)
+        else:
+            q = np.where(updated, q_hat, old.q)
         counts = np.where(updated, critic.count_, old.counts)
         new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
                             np.where(updated, converged, old.converged))  # fmt: skip
         hw = critic.half_width(cfg.alpha)
-        significant = np.abs(q[:, 1] - q[:, 0]) > hw[:, 0] + hw[:, 1]
+        significant = np.abs(q_hat[:, 1] - q_hat[:, 0]) > hw[:, 0] + hw[:, 1]
         comparable = updated[:, 0] & np.all(old.converged, axis=1)
         changed = comparable & significant & (new.greedy() != old.greedy())
         stable = bool(comparable.any()) and not changed.any()

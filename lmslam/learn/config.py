@@ -11,6 +11,8 @@ from lmslam.sim.episode import EpisodeConfig
 
 #: The environment name that selects the synthetic toy problem instead of the simulator.
 SYNTHETIC = "synthetic"
+#: How a converged critic changes the actor (see `LearnConfig`).
+IMPROVEMENTS = ("replace", "accumulate")
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,13 @@ class LearnConfig:
     needs n ~ (t sigma / tol)^2 first visits: ~12 at 2 E, ~50 at 1 E. The approaches differ by about one E
     (Fig. 3 here), so 2 E cannot tell them apart: it stopped a manhattan run as "stable" after 454
     episodes with the first actor barely changed. 1 E is the coarsest tolerance that resolves them.
+
+    Improvement: ``"replace"`` (the paper's) makes the critic's Q-hat the new actor's. ``"accumulate"``
+    adds it to the actor's: pi_k+1 ~ pi_k exp(Q-hat_k / tau), mirror-descent policy iteration, so the
+    prior-weighted softmax becomes pi0 exp(sum of the critics' Q-hats / tau). Why: the weighted softmax
+    leaves the prior in a state only while that state's Q difference lasts; once an actor takes the better
+    action there, the next critic measures a smaller difference and ``"replace"`` hands the state back to
+    the prior, undoing the step (measured on Victoria Park: see its config).
     """
 
     environments: tuple[str, ...] = ("manhattan",)  # round robin: episode i runs in environments[i % n]
@@ -45,6 +54,7 @@ class LearnConfig:
     min_fraction: float = 0.1
     max_generations: int = 10
     patience: int = 2
+    improvement: str = "replace"  # "replace" (the paper's) | "accumulate" (see above)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)  # for environments = ["synthetic"]
@@ -71,3 +81,5 @@ class LearnConfig:
         for key, ok in checks.items():
             if not ok:
                 raise ConfigError(key, f"must be {rules[key]}, got {getattr(self, key)!r}")
+        if self.improvement not in IMPROVEMENTS:
+            raise ConfigError("improvement", f"must be one of {list(IMPROVEMENTS)}, got {self.improvement!r}")

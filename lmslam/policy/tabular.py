@@ -1,12 +1,14 @@
 """The learned policy: a softmax over a tabular Q-hat on the binned state (Eq. 6), and its ``policy.json``.
 
-``q[s, a]`` holds Q-hat for action ``a`` (0 = keep, 1 = drop) in flat state ``s`` of ``bins``; NaN where the
-critic had no estimate. The softmax is weighted by the prior policy, pi(a | s) ~ pi0(a) exp(Q(s, a) / tau)
-with pi0(drop) = ``prior_drop``: Eq. 6 exactly when the prior is 0.5. Why the weight: the robot is asked
-at about 150 decision points per episode for 5 markers, so Eq. 6's p = 0.5 for two equal Q-hats (a
-difference inside the critic's noise) drops every marker in the first metres; weighted, equal Q-hats keep
-the prior's rate and only a Q difference of several tau moves a state towards dropping (the
-KL-regularised policy improvement of entropy-regularised RL). A state without both Q-hats keeps the prior.
+``q[s, a]`` holds Q-hat for action ``a`` (0 = keep, 1 = drop) in flat state ``s`` of ``bins`` (the sum over
+the critics when learning accumulates them, ``lmslam.learn.config.LearnConfig.improvement``; only the
+difference of a row matters); NaN where the critic had no estimate. The softmax is weighted by the prior
+policy, pi(a | s) ~ pi0(a) exp(Q(s, a) / tau) with pi0(drop) = ``prior_drop``: Eq. 6 exactly when the prior
+is 0.5. Why the weight: the robot is asked at about 150 decision points per episode for 5 markers, so
+Eq. 6's p = 0.5 for two equal Q-hats (a difference inside the critic's noise) drops every marker in the
+first metres; weighted, equal Q-hats keep the prior's rate and only a Q difference of several tau moves a
+state towards dropping (the KL-regularised policy improvement of entropy-regularised RL). A state without
+both Q-hats keeps the prior.
 
 The file holds the bins, Q-hat, the critic's counts and converged mask, tau, the prior and metadata, and
 nothing that differs between two identical learning runs (no timestamps, wall times or host names), so

@@ -1,11 +1,15 @@
+import json
+
 import numpy as np
 import pytest
 
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.learn.actor_critic import NOTHING_TO_COMPARE, ActorCritic
+from lmslam.learn.critic import Critic
 from lmslam.learn.executors import SerialExecutor
 from lmslam.learn.synthetic import SyntheticConfig, SyntheticRunner
 from lmslam.policy.config import PolicyConfig
+from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.world.types import Place
 
 from .helpers import BINS, small_config, small_runner
@@ -147,3 +151,57 @@ def test_a_critic_that_can_compare_no_state_ends_the_run_instead_of_repeating_th
     assert len(history) == ac.state.generation < small_config().max_generations
     p = policy.p_drop_
     assert np.all((p < 0.01) | (p > 0.99) | (p == 0.5))  # deterministic where learned, the prior elsewhere
+
+
+def _converged_critic(returns: dict[tuple[int, int], float], n: int = 12) -> Critic:
+    """A critic whose pairs (state, action) saw ``n`` first visits with returns around ``returns[pair]``."""
+    critic = Critic(BINS.n_states, 2)
+    for k in range(n):
+        for (s, a), ret in returns.items():
+            critic.update(np.array([s]), np.array([a]), ret + (0.1 if k % 2 else -0.1))
+    return critic
+
+
+@pytest.mark.parametrize("improvement", ["replace", "accumulate"])
+def test_a_converged_critic_replaces_or_adds_to_the_actors_q(improvement):
+    config = small_config(improvement=improvement)
+    ac = ActorCritic(config, small_runner())
+    q0 = np.full((BINS.n_states, 2), np.nan)
+    q0[0] = (-5.0, -3.0)  # the actor prefers drop in state 0 ...
+    q0[1] = (-4.0, -6.0)  # ... and keep in state 1, which the critic below does not update
+    ac.state.actor = SoftmaxPolicy(BINS, q0, 0.5, 0.5, np.full(q0.shape, 20), np.isfinite(q0))
+    # state 0: drop is now worth only a little more; state 2 is new; state 1 only one action: not updated
+    returns = {(0, 0): -4.0, (0, 1): -3.5, (2, 0): -1.0, (2, 1): -2.0, (1, 0): -9.0}
+    ac.state.critic = _converged_critic(returns)
+    ac._promote(tested=5)
+    q = ac.state.actor.q
+    if improvement == "replace":
+        np.testing.assert_allclose(q[0], [-4.0, -3.5])
+    else:
+        np.testing.assert_allclose(q[0], [-9.0, -6.5])  # the differences add: 2 + 0.5
+    np.testing.assert_allclose(q[1], [-4.0, -6.0])  # kept: the critic cannot compare its actions
+    np.testing.assert_allclose(q[2], [-1.0, -2.0])  # the old actor had no Q there: the critic's
+    assert np.isnan(q[3:]).all()
+
+
+def test_accumulating_critics_learns_the_known_best_policy_too():
+    ac, policy = learn(config=small_config(improvement="accumulate"))
+    assert policy.metadata["config"]["improvement"] == "accumulate"
+    f = BINS.unravel(np.arange(BINS.n_states))
+    corridor = (policy.greedy() >= 0) & (f[:, 3] - 1 == Place.CORRIDOR)
+    assert corridor.sum() >= 2 and np.all(policy.greedy()[corridor] == 0)
+    history = policy.metadata["history"]
+    assert history[-1]["mean_E"] < history[0]["mean_E"] - 0.5
+
+
+def test_a_checkpoint_from_before_a_config_key_existed_resumes_with_its_default(tmp_path):
+    config, runner = small_config(), small_runner()
+    part = ActorCritic(config, runner)
+    part.learn_batch(SerialExecutor(), 16)
+    ckpt = part.save(tmp_path / "checkpoint")
+    data = json.loads(ckpt.read_text())
+    del data["config"]["improvement"]  # as written before `improvement` was added
+    ckpt.write_text(json.dumps(data))
+    assert ActorCritic.resume(ckpt, config, runner).state.episode == 16
+    with pytest.raises(ConfigError, match="improvement"):
+        ActorCritic.resume(ckpt, small_config(improvement="accumulate"), runner)

@@ -15,6 +15,7 @@ from lmslam.learn.config import LearnConfig
         ({"environments": []}, "environments"),
         ({"environments": ["synthetic", "manhattan"]}, "environments"),
         ({"policy": {"tau": 0.0}}, "policy.tau"),
+        ({"improvement": "greedy"}, "improvement"),
         ({"episode": {"sim": {"detector": {"radius": -1.0}}}}, "detector.radius"),
         ({"nonsense": 1}, "nonsense"),
     ],
