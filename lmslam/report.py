@@ -513,8 +513,13 @@ def _victoria_park(res: Results) -> tuple[str, list[str]]:
         )
     )
     means = {a: res.mean(a, "E", association=nn) for a in approaches}
+
+    def p_vs_ours(b: str) -> str:  # a pair with ours: is the difference more than the runs' spread?
+        r = res.row(b, "E", association=nn)
+        return f", p = {format_p(r['p_welch'])} (Welch)" if r and math.isfinite(r["p_welch"]) else ""
+
     broken = [
-        f"{LABELS[a]} ({means[a]:.1f}) ≥ {LABELS[b]} ({means[b]:.1f})"
+        f"{LABELS[a]} ({means[a]:.1f}) ≥ {LABELS[b]} ({means[b]:.1f}){p_vs_ours(b) if a == 'ours' else ''}"
         for a, b in zip(approaches, approaches[1:], strict=False)
         if not means[a] < means[b]
     ]

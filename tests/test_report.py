@@ -75,9 +75,9 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
             "approaches": ["ours", "always", "never"],
         },
     )
-    # Victoria Park: always (30) beats equidistant (40): the paper's ordering breaks there
+    # Victoria Park: equidistant (40) beats ours (41), always (30) beats both: the paper's ordering breaks
     vp = fake_rows(
-        {"ours": 12.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0}, association="nn"
+        {"ours": 41.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0}, association="nn"
     )
     make(
         tmp_path,
@@ -123,7 +123,9 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     # Victoria Park: paper 130 / 78 / 26 / 20 / 10 beside ours, and the broken pair named
     for v in ("| 130 |", "| 78 |", "| 26 |", "| 20 |", "| 10 |"):
         assert v in text
-    assert "the ordering does not hold: Equidistant (40.0) ≥ Always (30.0)" in text
+    # a pair with ours says whether the difference is more than the spread of the runs
+    assert "the ordering does not hold: Our approach (41.0) ≥ Equidistant (40.0), p = 0." in text
+    assert "; Equidistant (40.0) ≥ Always (30.0)." in text
     assert "Victoria Park: the paper's ordering does not hold." in text
     assert "E = 300 against the paper's 130" in text  # our Never is far off: the explanation is given
     assert "did not converge" in text
