@@ -364,6 +364,7 @@ class Learned:
     failures: int
     stop_reason: str
     converged: bool
+    improvement: str  # LearnConfig.improvement: "replace" (the paper's) or "accumulate"
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -374,6 +375,7 @@ class Learned:
             "failures": self.failures,
             "stop_reason": self.stop_reason,
             "converged": self.converged,
+            "improvement": self.improvement,
         }
 
 
@@ -470,6 +472,7 @@ def learn(
         int(meta.get("failures", 0)),
         str(meta.get("stop_reason", "")),
         bool(meta.get("converged", False)),
+        str((meta.get("config") or {}).get("improvement", "replace")),
     )
 
 

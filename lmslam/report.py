@@ -159,9 +159,15 @@ def _learning_line(learning: Mapping[str, Any]) -> str:
         if learning.get("converged")
         else f"stopped: {learning.get('stop_reason')}"
     )
+    rule = (
+        "; each critic's Q-hat added to the actor's (mirror-descent policy iteration, not the paper's "
+        "replacement: lmslam.learn.config.LearnConfig.improvement)"
+        if learning.get("improvement") == "accumulate"
+        else ""
+    )
     return (
         f"{learning.get('episodes')} episodes, {learning.get('generations')} critic generations, "
-        f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}"
+        f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}{rule}"
     )
 
 

@@ -89,7 +89,8 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
             "runs": 8,
             "approaches": ["ours", "equidistant", "always", "random", "never"],
             "associations": ["nn"],
-            "learning": {**LEARNING, "converged": False, "stop_reason": "episode budget"},
+            "learning": {**LEARNING, "converged": False, "stop_reason": "episode budget",
+                         "improvement": "accumulate"},
             "detection_probability": 1.0,
             "decision_points": 201,
             "length_m": 4026.0,
@@ -129,6 +130,8 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     assert "Victoria Park: the paper's ordering does not hold." in text
     assert "E = 300 against the paper's 130" in text  # our Never is far off: the explanation is given
     assert "did not converge" in text
+    # the one run whose critics accumulated says so; the paper's rule goes unmentioned
+    assert text.count("mirror-descent policy iteration, not the paper's replacement") == 1
 
     # Manhattan: ours significantly lower than both others in all three errors
     assert "**Here:** holds: ours is significantly lower in all 6 approach/error pairs." in text
