@@ -472,7 +472,7 @@ def learn(
         int(meta.get("failures", 0)),
         str(meta.get("stop_reason", "")),
         bool(meta.get("converged", False)),
-        str((meta.get("config") or {}).get("improvement", "replace")),
+        config.improvement,
     )
 
 

@@ -288,10 +288,9 @@ class ActorCritic:
         # situations, or an action the actor has all but stopped taking) the old actor's row stays.
         updated = np.all(converged, axis=1)[:, None]
         q_hat = critic.q_hat()
-        if cfg.improvement == "accumulate":  # rows the old actor has no Q for start from this critic's
-            q = np.where(updated, np.where(np.isnan(old.q), q_hat, old.q + q_hat), old.q)
-        else:
-            q = np.where(updated, q_hat, old.q)
+        # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's)
+        q_new = np.nan_to_num(old.q) + q_hat if cfg.improvement == "accumulate" else q_hat
+        q = np.where(updated, q_new, old.q)
         counts = np.where(updated, critic.count_, old.counts)
         new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
                             np.where(updated, converged, old.converged))  # fmt: skip
