@@ -159,16 +159,20 @@ def _learning_line(learning: Mapping[str, Any]) -> str:
         if learning.get("converged")
         else f"stopped: {learning.get('stop_reason')}"
     )
-    rule = (
-        "; each critic's Q-hat added to the actor's (mirror-descent policy iteration, not the paper's "
-        "replacement: lmslam.learn.config.LearnConfig.improvement)"
-        if learning.get("improvement") == "accumulate"
-        else ""
-    )
     return (
         f"{learning.get('episodes')} episodes, {learning.get('generations')} critic generations, "
-        f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}{rule}"
+        f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}"
     )
+
+
+def _learning_runs(meta: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """Every learning summary of an experiment: one, one per fold (crossval) or one per range (Fig. 4)."""
+    if "folds" in meta:
+        return list(meta["folds"].values())
+    learning = meta.get("learning", {})
+    if learning and all(isinstance(v, Mapping) for v in learning.values()):
+        return list(learning.values())
+    return [learning] if learning else []
 
 
 def _significance(
@@ -753,6 +757,17 @@ def build_report(root: str | Path) -> str:
         "**Association variants (beyond the paper)**: the same evaluations with JCBB as the front end, "
         "with the policies learned with NN.",
     ]
+    accumulated = [
+        n
+        for n, v in present.items()
+        if any(lr.get("improvement") == "accumulate" for lr in _learning_runs(v.meta))
+    ]
+    if accumulated:
+        subs.append(
+            f"**Policy improvement (beyond the paper)** in {', '.join(accumulated)}: each converged critic's "
+            "Q-hat is added to the actor's (mirror-descent policy iteration) instead of replacing it; "
+            "`improvement = \"replace\"` is the paper's rule (lmslam.learn.config.LearnConfig says why)."
+        )
     if any(not v.meta.get("real_maps", True) for v in present.values()):
         subs.append(
             "**No real maps here**: the indoor experiments ran on procedural office buildings "

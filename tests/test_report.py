@@ -73,6 +73,7 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
             "runs": 8,
             "associations": ["nn"],
             "approaches": ["ours", "always", "never"],
+            "folds": {env: {**LEARNING, "improvement": "accumulate"} for env in ENVS},
         },
     )
     # Victoria Park: equidistant (40) beats ours (41), always (30) beats both: the paper's ordering breaks
@@ -130,8 +131,9 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     assert "Victoria Park: the paper's ordering does not hold." in text
     assert "E = 300 against the paper's 130" in text  # our Never is far off: the explanation is given
     assert "did not converge" in text
-    # the one run whose critics accumulated says so; the paper's rule goes unmentioned
-    assert text.count("mirror-descent policy iteration, not the paper's replacement") == 1
+    # the experiments whose critics accumulated are named, once; manhattan (the paper's rule) is not
+    assert text.count("mirror-descent policy iteration") == 1
+    assert "**Policy improvement (beyond the paper)** in crossval, victoria_park:" in text
 
     # Manhattan: ours significantly lower than both others in all three errors
     assert "**Here:** holds: ours is significantly lower in all 6 approach/error pairs." in text
