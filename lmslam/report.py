@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from lmslam.results import META_FILE, SUMMARY_FILE, TABLE_FILE, VERSIONS_FILE, markdown_table, read_summary
-from lmslam.stats import format_p
+from lmslam.stats import format_p, significance_threshold
 
 REPORT_FILE = "REPORT.md"
 #: Significance level of the paper's tests (Sec. V-B: "on a 95 % confidence level").
@@ -203,12 +203,17 @@ def _significance(
 
 
 def _why_not(
-    means: Mapping[str, float], learning: Sequence[Mapping[str, Any]], paper_gain: float, source: str
+    means: Mapping[str, float],
+    learning: Sequence[Mapping[str, Any]],
+    paper_gain: float,
+    source: str,
+    spread: Mapping[str, tuple[float, int]] | None = None,
 ) -> str:
     """The best explanation the measurements offer when ours does not win: how much markers can gain at
-    all here (the best baseline's E relative to Never, against the paper's), and whether the learning
-    converged. ``means`` maps approaches to mean E; ``paper_gain`` is ours / Never in the paper's
-    ``source``."""
+    all here (the best baseline's E relative to Never, against the paper's), how low ours would have to be
+    to beat that baseline significantly with these runs, and whether the learning converged. ``means``
+    maps approaches to mean E, ``spread`` to (standard deviation, runs); ``paper_gain`` is ours / Never in
+    the paper's ``source``."""
     parts = []
     never = means.get("never", math.nan)
     baselines = {a: v for a, v in means.items() if a not in ("ours", "never") and math.isfinite(v)}
@@ -217,14 +222,17 @@ def _why_not(
         gain = baselines[best] / never
         parts.append(
             f"the best baseline ({LABELS.get(best, best)}) reaches {gain:.2f} of Never's E here, while the "
-            f"paper's ours reaches {paper_gain:.2f} ({source}): "
-            + (
-                "markers help little in this setting, so there is little for a policy to win and the "
-                "differences drown in the run-to-run spread"
-                if gain > 0.75
-                else "markers do help here, so the learned policy is what falls short"
-            )
+            f"paper's ours reaches {paper_gain:.2f} ({source})"
         )
+        std, n = (spread or {}).get(best, (math.nan, 0))
+        edge = significance_threshold(baselines[best], std, n, ALPHA)
+        if math.isfinite(edge):
+            parts.append(
+                f"to be significantly below it with {n} runs (at its spread), ours would need E <= "
+                f"{edge:.2f} ({edge / never:.2f} of Never's)"
+                if edge > 0
+                else f"no E >= 0 is significantly below it with {n} runs at its spread"
+            )
     unconverged = [lr for lr in learning if not lr.get("converged")]
     if unconverged:
         eps = ", ".join(str(lr.get("episodes")) for lr in unconverged)
@@ -233,6 +241,12 @@ def _why_not(
             f"the policy was stable ({eps} episodes)"
         )
     return ("Why, as far as we can tell: " + "; ".join(parts) + ".\n") if parts else ""
+
+
+def _spreads(res: Results, approaches: Sequence[str], association: str) -> dict[str, tuple[float, int]]:
+    """(standard deviation of E, runs) per approach, for _why_not."""
+    rows = {a: res.row(a, "E", association=association) for a in approaches}
+    return {a: (_f(r["std"]), int(r["n"])) for a, r in rows.items() if r is not None}
 
 
 # --- sections ------------------------------------------------------------------------------------------
@@ -293,7 +307,9 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
             "not in all."
         )
         means = {a: res.mean(a, "E", association=nn) for a in approaches}
-        verdict += "\n\n" + _why_not(means, [m.get("learning", {})], 3.01 / 16.29, "Table II average")
+        verdict += "\n\n" + _why_not(
+            means, [m.get("learning", {})], 3.01 / 16.29, "Table II average", _spreads(res, approaches, nn)
+        )
     else:
         verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
     lines += [f"\n{claim} {verdict}\n"]
@@ -539,7 +555,8 @@ def _victoria_park(res: Results) -> tuple[str, list[str]]:
         verdict = f"**Here:** the ordering does not hold: {'; '.join(broken)}."
         notes.append("Victoria Park: the paper's ordering does not hold.")
         gain = PAPER_VICTORIA_PARK["ours"] / PAPER_VICTORIA_PARK["never"]
-        verdict += "\n\n" + _why_not(means, [], gain, "Sec. V-E")  # convergence: said below
+        spread = _spreads(res, approaches, nn)
+        verdict += "\n\n" + _why_not(means, [], gain, "Sec. V-E", spread)  # convergence: said below
     else:
         verdict = "**Here:** the ordering holds."
     lines.append(f"\n{claim} {verdict}\n")

@@ -123,6 +123,15 @@ def paired_ttest(a: ArrayLike, b: ArrayLike) -> TTest:
     return TTest(t, float(n - 1), _two_sided(t, n - 1), mean, n, n)
 
 
+def significance_threshold(mean: float, std: float, n: int, alpha: float = 0.05) -> float:
+    """The highest mean a second sample of ``n`` runs with the same spread could have and still be
+    significantly below this one (two-sided Welch test at ``alpha``): whether a comparison can be won at
+    all with this many runs. NaN for fewer than two runs or an unknown spread."""
+    if n < 2 or not (math.isfinite(mean) and math.isfinite(std)):
+        return math.nan
+    return mean - t_quantile(1.0 - alpha, 2 * (n - 1)) * std * math.sqrt(2.0 / n)
+
+
 def ratio(a: float, b: float) -> float:
     """``a / b``, NaN when ``b`` is zero or either is not finite (e.g. "ours / never")."""
     if not (math.isfinite(a) and math.isfinite(b)) or b == 0.0:

@@ -7,7 +7,7 @@ import numpy as np
 
 from lmslam.report import build_report, write_report
 from lmslam.results import ResultsFolder, summarize_runs
-from lmslam.stats import mean_ci
+from lmslam.stats import mean_ci, significance_threshold
 
 METRICS = ("E", "trans_err", "rot_err", "ate")
 
@@ -131,6 +131,9 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     assert "Victoria Park: the paper's ordering does not hold." in text
     assert "E = 300 against the paper's 130" in text  # our Never is far off: the explanation is given
     assert "did not converge" in text
+    # how low ours would have to be to beat the best baseline (Always, 30) significantly with 8 runs
+    edge = significance_threshold(30.0, float(np.linspace(-1.5, 1.5, 8).std(ddof=1)), 8)
+    assert f"with 8 runs (at its spread), ours would need E <= {edge:.2f} ({edge / 300:.2f} of Never" in text
     # the experiments whose critics accumulated are named, once; manhattan (the paper's rule) is not
     assert text.count("mirror-descent policy iteration") == 1
     assert "**Policy improvement (beyond the paper)** in crossval, victoria_park:" in text

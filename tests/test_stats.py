@@ -86,3 +86,14 @@ def test_ratio_and_formatting() -> None:
     assert stats.format_ci(stats.mean_ci([])) == "–"
     assert stats.format_ci(stats.mean_ci([5.0]), 1) == "5.0"
     assert [stats.format_p(p) for p in (1e-5, 0.0123, 0.43, math.nan)] == ["<0.001", "0.012", "0.43", "–"]
+
+
+@pytest.mark.parametrize("n", [5, 10, 100])
+def test_a_sample_at_the_significance_threshold_has_p_alpha(n: int) -> None:
+    rng = np.random.default_rng(n)
+    a = rng.normal(3.0, 2.0, n)
+    edge = stats.significance_threshold(float(a.mean()), float(a.std(ddof=1)), n)
+    b = a - (a.mean() - edge)  # same size and spread, mean at the threshold
+    assert stats.welch_ttest(b, a).p_value == pytest.approx(0.05, rel=1e-6)
+    assert stats.welch_ttest(b - 1e-3, a).p_value < 0.05 < stats.welch_ttest(b + 1e-3, a).p_value
+    assert math.isnan(stats.significance_threshold(1.0, 1.0, 1))
