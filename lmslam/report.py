@@ -387,7 +387,7 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
             f"{'the lowest' if avg_low else 'not the lowest'} average."
         )
         notes.append("Table II: ours is not the lowest everywhere.")
-        learning = list(m.get("folds", {}).values())
+        learning = _learning_runs(m)
         verdict += "\n\n" + _why_not(
             averages, learning, PAPER_TABLE2["ours"][-1] / PAPER_TABLE2["never"][-1], "Table II"
         )
