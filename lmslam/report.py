@@ -308,7 +308,7 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
         )
         means = {a: res.mean(a, "E", association=nn) for a in approaches}
         verdict += "\n\n" + _why_not(
-            means, [m.get("learning", {})], 3.01 / 16.29, "Table II average", _spreads(res, approaches, nn)
+            means, _learning_runs(m), 3.01 / 16.29, "Table II average", _spreads(res, approaches, nn)
         )
     else:
         verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
@@ -631,7 +631,7 @@ def _real_robot(res: Results) -> tuple[str, list[str]]:
     if len(lower) < 3:
         notes.append("Table I analog: ours is not lower than Never in every error.")
         means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
-        verdict += " " + _why_not(means, [m.get("learning", {})], 19.30 / 23.10, "Table I")
+        verdict += " " + _why_not(means, _learning_runs(m), 19.30 / 23.10, "Table I")
     lines.append(
         f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power, as the paper's "
         "ten real runs had.\n"
