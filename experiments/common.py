@@ -39,6 +39,9 @@ QUICK_RESULTS_DIR = RESULTS_DIR / "quick"
 
 #: Per-run metrics of the journal that the summaries average.
 METRICS = ("E", "trans_err", "rot_err", "ate")
+#: Averaged beside them in summary.csv, to say why E is what it is: the part of E from features seen again
+#: and taken for new ones, and how often a deployed marker came back into view (lmslam.metrics).
+DIAGNOSTICS = ("E_unrecognised", "marker_returns")
 METRIC_LABELS = {
     "E": "E",
     "trans_err": "translational error [m]",
@@ -191,7 +194,9 @@ def journal_columns(groups: Mapping[str, type]) -> dict[str, Any]:
     cols.update({m: float for m in METRICS})
     cols.update(
         {
+            "E_unrecognised": float,
             "markers_dropped": int,
+            "marker_returns": int,
             "steps": int,
             "distance_m": float,
             "observations": int,
@@ -226,7 +231,9 @@ def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
     row.update({m: float(getattr(r, m)) for m in METRICS})
     row.update(
         {
+            "E_unrecognised": float(r.E_unrecognised),
             "markers_dropped": int(r.markers_dropped),
+            "marker_returns": int(r.marker_returns),
             "steps": int(r.steps),
             "distance_m": float(r.distance_m),
             "observations": int(r.observations),
@@ -639,7 +646,7 @@ class Experiment:
     ) -> list[dict[str, Any]]:
         """summary.csv (from the rows of this run's tasks; t-tests of ``ours`` against each approach),
         table.md and meta.json."""
-        summary = summarize_runs(rows, group_by, METRICS, ours=ours)
+        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), ours=ours)
         self.folder.write_summary(summary)
         self.folder.write_table(table)
         self.folder.write_meta(

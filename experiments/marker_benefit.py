@@ -22,6 +22,7 @@ from concurrent.futures import Executor
 from typing import Any
 
 from experiments.common import (
+    DIAGNOSTICS,
     METRICS,
     EpisodeTask,
     Evaluation,
@@ -108,6 +109,27 @@ def ratio_table(
     return markdown_table(["Approach", *(f"noise x{s:g}" for s in scales)], rows)
 
 
+def cause_table(
+    summary: Sequence[Mapping[str, Any]], approaches: Sequence[str], scales: Sequence[float]
+) -> str:
+    """Approach x noise scale: the share of E from features seen again and taken for new ones (a drifted
+    prediction, what markers can prevent) and the mean number of marker returns per run (the loop closures
+    a deployment offered)."""
+    by = lookup(summary, "noise_scale")
+    rows = []
+    for a in approaches:
+        cells = []
+        for s in scales:
+            e, new, back = (by.get((s, a, m)) for m in ("E", "E_unrecognised", "marker_returns"))
+            if e is None or new is None or back is None:
+                cells.append("–")
+                continue
+            share = new["mean"] / e["mean"] if e["mean"] > 0 else math.nan
+            cells.append(f"{share:.2f}; {back['mean']:.1f}" if a != "never" else f"{share:.2f}")
+        rows.append([approach_label(a), *cells])
+    return markdown_table(["Approach", *(f"noise x{s:g}" for s in scales)], rows)
+
+
 class MarkerBenefit(Experiment):
     name = "marker_benefit"
     title = "Beyond the paper: how much markers can gain, as the odometry noise grows"
@@ -141,7 +163,7 @@ class MarkerBenefit(Experiment):
             }
         )
         rows = evaluate(self._tasks(), self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
-        summary = summarize_runs(rows, ["noise_scale", "association"], METRICS, ours="never")
+        summary = summarize_runs(rows, ["noise_scale", "association"], (*METRICS, *DIAGNOSTICS), ours="never")
         scales = list(c.noise_scales)
         by = lookup(summary, "noise_scale")
         nevers = ", ".join(
@@ -159,6 +181,13 @@ class MarkerBenefit(Experiment):
             "",
             f"Never's E per scale: {nevers}. For comparison, the paper's Table II averages of E / Never: "
             f"{paper}.\n",
+            "## Where E comes from, and how often the markers were seen again\n",
+            "Per cell: the share of E from features seen again and taken for new ones (the prediction had "
+            "drifted out of the gate: what a marker seen shortly before can prevent; the rest are pairings "
+            "with another feature), then the mean number of times per run a marker came back into view after "
+            "the robot had driven a detector diameter without it (each one loop closure).\n",
+            cause_table(summary, ev.approaches, scales),
+            "",
         ]
         self.write_outputs(
             rows,

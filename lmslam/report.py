@@ -208,12 +208,14 @@ def _why_not(
     paper_gain: float,
     source: str,
     spread: Mapping[str, tuple[float, int]] | None = None,
+    causes: Mapping[str, Mapping[str, float]] | None = None,
 ) -> str:
     """The best explanation the measurements offer when ours does not win: how much markers can gain at
     all here (the best baseline's E relative to Never, against the paper's), how low ours would have to be
-    to beat that baseline significantly with these runs, and whether the learning converged. ``means``
-    maps approaches to mean E, ``spread`` to (standard deviation, runs); ``paper_gain`` is ours / Never in
-    the paper's ``source``."""
+    to beat that baseline significantly with these runs, how often the markers were seen again and how
+    much of E they could prevent, and whether the learning converged. ``means`` maps approaches to mean E,
+    ``spread`` to (standard deviation, runs), ``causes`` to their mean diagnostics (`_causes`);
+    ``paper_gain`` is ours / Never in the paper's ``source``."""
     parts = []
     never = means.get("never", math.nan)
     baselines = {a: v for a, v in means.items() if a not in ("ours", "never") and math.isfinite(v)}
@@ -233,6 +235,7 @@ def _why_not(
                 if edge > 0
                 else f"no E >= 0 is significantly below it with {n} runs at its spread"
             )
+    parts += _cause_parts(causes or {})
     unconverged = [lr for lr in learning if not lr.get("converged")]
     if unconverged:
         eps = ", ".join(str(lr.get("episodes")) for lr in unconverged)
@@ -241,6 +244,43 @@ def _why_not(
             f"the policy was stable ({eps} episodes)"
         )
     return ("Why, as far as we can tell: " + "; ".join(parts) + ".\n") if parts else ""
+
+
+def _cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
+    """How often the markers came back into view (each a loop closure) and the share of Never's E that
+    is features seen again and taken for new ones (what such a loop closure can prevent)."""
+    parts = []
+    returns = {a: c["marker_returns"] for a, c in causes.items() if a != "never" and "marker_returns" in c}
+    if returns:
+        others = [v for a, v in returns.items() if a != "ours"]
+        ours = f"{returns['ours']:.1f} times per run under ours" if "ours" in returns else ""
+        most = f"at most {max(others):.1f} under any baseline" if others else ""
+        parts.append(
+            f"the deployed markers came back into view after the robot had left them "
+            f"{' and '.join(x for x in (ours, most) if x)} (each return is one loop closure)"
+        )
+    never = causes.get("never", {})
+    if never.get("E", 0) > 0 and "E_unrecognised" in never:
+        parts.append(
+            f"{never['E_unrecognised'] / never['E']:.2f} of Never's E are features seen again and taken for "
+            "new ones, which only a marker seen shortly before the revisit can prevent"
+        )
+    return parts
+
+
+def _causes(
+    res: Results, approaches: Sequence[str], *groups: Mapping[str, Any]
+) -> dict[str, dict[str, float]]:
+    """Per approach, E and the diagnostics ``E_unrecognised`` and ``marker_returns`` averaged over the
+    summary groups ``groups`` (one per held-out environment in Table II); missing where a summary predates
+    them."""
+    out: dict[str, dict[str, float]] = {}
+    for a in approaches:
+        for metric in ("E", "E_unrecognised", "marker_returns"):
+            values = [res.mean(a, metric, **g) for g in groups]
+            if values and all(math.isfinite(v) for v in values):
+                out.setdefault(a, {})[metric] = sum(values) / len(values)
+    return out
 
 
 def _spreads(res: Results, approaches: Sequence[str], association: str) -> dict[str, tuple[float, int]]:
@@ -308,7 +348,8 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
         )
         means = {a: res.mean(a, "E", association=nn) for a in approaches}
         verdict += "\n\n" + _why_not(
-            means, _learning_runs(m), 3.01 / 16.29, "Table II average", _spreads(res, approaches, nn)
+            means, _learning_runs(m), 3.01 / 16.29, "Table II average", _spreads(res, approaches, nn),
+            _causes(res, approaches, {"association": nn}),
         )
     else:
         verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
@@ -388,8 +429,9 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
         )
         notes.append("Table II: ours is not the lowest everywhere.")
         learning = _learning_runs(m)
+        causes = _causes(res, approaches, *({"association": nn, "environment": e} for e in envs))
         verdict += "\n\n" + _why_not(
-            averages, learning, PAPER_TABLE2["ours"][-1] / PAPER_TABLE2["never"][-1], "Table II"
+            averages, learning, PAPER_TABLE2["ours"][-1] / PAPER_TABLE2["never"][-1], "Table II", None, causes
         )
     lines.append(f"\n{claim} {verdict}\n")
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
@@ -556,7 +598,8 @@ def _victoria_park(res: Results) -> tuple[str, list[str]]:
         notes.append("Victoria Park: the paper's ordering does not hold.")
         gain = PAPER_VICTORIA_PARK["ours"] / PAPER_VICTORIA_PARK["never"]
         spread = _spreads(res, approaches, nn)
-        verdict += "\n\n" + _why_not(means, [], gain, "Sec. V-E", spread)  # convergence: said below
+        causes = _causes(res, approaches, {"association": nn})
+        verdict += "\n\n" + _why_not(means, [], gain, "Sec. V-E", spread, causes)  # convergence: said below
     else:
         verdict = "**Here:** the ordering holds."
     lines.append(f"\n{claim} {verdict}\n")
@@ -631,7 +674,8 @@ def _real_robot(res: Results) -> tuple[str, list[str]]:
     if len(lower) < 3:
         notes.append("Table I analog: ours is not lower than Never in every error.")
         means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
-        verdict += " " + _why_not(means, _learning_runs(m), 19.30 / 23.10, "Table I")
+        causes = _causes(res, ("ours", "never"), {"association": nn})
+        verdict += " " + _why_not(means, _learning_runs(m), 19.30 / 23.10, "Table I", None, causes)
     lines.append(
         f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power, as the paper's "
         "ten real runs had.\n"
@@ -695,6 +739,11 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
                 f"{PAPER_RATIOS['always']:.2f}); see the marker_benefit section."
             )
         lines.append(text + "\n")
+    if scales:
+        at = 1.0 if 1.0 in scales else scales[0]
+        parts = _cause_parts(_causes(res, [*approaches, "never"], {"noise_scale": at}))
+        if parts:
+            lines.append(f"Where E comes from, at x{at:g}: " + "; ".join(parts) + ".\n")
     return "\n".join(lines + ["\n", _figure(res, "benefit.png", "Marker benefit")]), notes
 
 

@@ -147,6 +147,27 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     assert "ground-truth" in text and "procedural office buildings (office-<seed>)" not in text
     assert "## real_robot\n\nNot run" in text and "## sensor_range\n\nNot run" in text
     assert "<summary>crossval/table.md</summary>" in text
+    assert "came back into view" not in text  # summaries without the diagnostics: no claim about them
+
+
+def test_report_explains_with_marker_returns_and_unrecognised_features(tmp_path: Path) -> None:
+    returns = {"ours": 3.0, "equidistant": 2.0, "always": 1.0, "random": 0.5, "never": 0.0}
+    rows = fake_rows({"ours": 41.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0})
+    for r in rows:
+        r.update(association="nn", E_unrecognised=0.8 * r["E"], marker_returns=returns[r["approach"]])
+    folder = ResultsFolder(tmp_path / "victoria_park")
+    folder.write_summary(summarize_runs(rows, ["association"], (*METRICS, "E_unrecognised", "marker_returns")))
+    folder.write_meta(
+        {"experiment": "victoria_park", "mode": "full", "workers": 2, "wall_s": 60.0, "runs": 8,
+         "approaches": list(returns), "associations": ["nn"], "dataset": "victoria-park"}
+    )  # fmt: skip
+    folder.write_table("# victoria_park table\n")
+    text = build_report(tmp_path)
+    assert (
+        "the deployed markers came back into view after the robot had left them 3.0 times per run under ours "
+        "and at most 2.0 under any baseline (each return is one loop closure)" in text
+    )
+    assert "0.80 of Never's E are features seen again and taken for new ones" in text
 
 
 def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:

@@ -1,6 +1,12 @@
-"""Evaluation metrics: the paper's data-association error E (Eq. 8-9) and pose errors (Table I)."""
+"""Evaluation metrics: the paper's data-association error E (Eq. 8-9) and its parts, pose errors (Table I)
+and how often the deployed markers were seen again."""
 
-from lmslam.metrics.association_error import association_error, wrong_associations
+from lmslam.metrics.association_error import (
+    association_error,
+    association_error_parts,
+    wrong_associations,
+)
+from lmslam.metrics.markers import marker_returns
 from lmslam.metrics.pose_error import (
     RelativeError,
     align,
@@ -15,7 +21,9 @@ __all__ = [
     "RelativeError",
     "align",
     "association_error",
+    "association_error_parts",
     "ate",
+    "marker_returns",
     "pose_errors",
     "relation_errors",
     "relations",

@@ -3,7 +3,8 @@
 E counts, for every true feature, how many distinct estimated features its observations went to, minus
 one. It measures *splits* (one true feature mapped to several estimates). A *merge* (several true features
 mapped to one estimate) leaves every N(m*) = 1 and so adds nothing to E unless it also splits a feature;
-:func:`wrong_associations` is the diagnostic that sees merges.
+:func:`wrong_associations` is the diagnostic that sees merges; :func:`association_error_parts` says
+where E came from (a revisit not recognised, or a match to another feature's estimate).
 """
 
 from __future__ import annotations
@@ -52,3 +53,27 @@ def wrong_associations(true_ids: ArrayLike, est_ids: ArrayLike) -> int:
     # pairs are sorted by estimate: the largest count within each estimate's run is its majority
     starts = np.flatnonzero(np.r_[True, pairs[1:, 0] != pairs[:-1, 0]])
     return int(t.size - np.maximum.reduceat(counts, starts).sum())
+
+
+def association_error_parts(true_ids: ArrayLike, est_ids: ArrayLike) -> tuple[int, int]:
+    """E split by cause, ``(unrecognised, mismatched)``, summing to E; the observations in time order.
+
+    Every estimate a true feature's observations went to after the first one counts once, as in E. It is
+    *unrecognised* when that feature's own observation created it (the feature was seen again and taken for
+    a new one: the prediction had drifted out of the gate) and *mismatched* when another feature created it
+    (the observation was paired with the wrong feature). Markers can cure the first kind only by keeping the
+    pose from drifting between visits, so the split says what a deployment can fix.
+    """
+    t, e = _pairs(true_ids, est_ids)
+    if t.size == 0:
+        return 0, 0
+    all_t, all_e = np.asarray(true_ids), np.asarray(est_ids)
+    associated = all_e >= 0  # clutter included: an estimate clutter created is no feature's own
+    estimates, created_at = np.unique(all_e[associated], return_index=True)
+    creator = dict(zip(estimates.tolist(), all_t[associated][created_at].tolist(), strict=True))
+    pairs, first = np.unique(np.stack([t, e], axis=1), axis=0, return_index=True)
+    order = np.lexsort((first, pairs[:, 0]))  # by true feature, then by when the pairing first occurred
+    pairs = pairs[order]
+    later = np.r_[False, pairs[1:, 0] == pairs[:-1, 0]]  # not the first estimate of its true feature
+    own = np.array([creator[est] == true for true, est in pairs.tolist()], dtype=bool)
+    return int(np.sum(later & own)), int(np.sum(later & ~own))

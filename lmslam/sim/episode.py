@@ -55,7 +55,7 @@ import numpy as np
 
 from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, inverse_transform_points
-from lmslam.metrics import association_error, pose_errors
+from lmslam.metrics import association_error_parts, marker_returns, pose_errors
 from lmslam.sim import motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
@@ -216,6 +216,8 @@ def episode_steps(
     rng_markers = np.random.default_rng(plan.streams["markers"])
     decision_at = set(plan.decision_poses.tolist())
     markers_xy: list[np.ndarray] = []
+    sighted_at: list[int] = []  # pose and marker id of every marker observation
+    sighted_ids: list[int] = []
     rows: list[tuple[float, float, float, float, float]] = []
     timings = {"plan": plan.wall_s, "decide": 0.0}
     n_decisions = 0
@@ -239,6 +241,8 @@ def episode_steps(
                 seen = sensors.visible(environment.map, det, pose[None], points, np.zeros_like(ids), ids)
                 if seen.any():
                     marker_ids = ids[seen]
+                    sighted_at += [t] * len(marker_ids)
+                    sighted_ids += marker_ids.tolist()
                     marker_z = sensors.measure(
                         det, np.repeat(pose[None], seen.sum(), 0), points[seen], rng_markers
                     )
@@ -269,8 +273,10 @@ def episode_steps(
         failed, reason = True, f"{type(err).__name__}: {err}"
     if slam is not None:
         timings.update({f"slam.{k}": float(v) for k, v in slam.timings.items()})
+    returns = marker_returns(sighted_at, sighted_ids, plan.travelled, 2 * det.radius)
     return _result(
-        environment, config, plan, policy_name, estimate, failed, reason, markers_xy, rows, timings, t_start
+        environment, config, plan, policy_name, estimate, failed, reason, markers_xy, returns, rows, timings,
+        t_start,
     )
 
 
@@ -319,6 +325,7 @@ def _result(
     failed: bool,
     reason: str,
     markers_xy: list[np.ndarray],
+    returns: int,
     rows: list[tuple[float, float, float, float, float]],
     timings: dict[str, float],
     t_start: float,
@@ -328,14 +335,15 @@ def _result(
     markers_est = np.full_like(markers_true, np.nan)
     est_path = np.zeros((0, 3))
     features_est = np.zeros((0, 2))
-    e = trans = rot = abs_err = nan
+    e = unrecognised = trans = rot = abs_err = nan
     if estimate is not None:
         t0 = time.perf_counter()
         est_path = np.asarray(estimate.path, dtype=float)
         features_est = np.asarray(estimate.features, dtype=float).reshape(-1, 2)
         for i, xy in estimate.markers.items():
             markers_est[int(i)] = xy
-        e = float(association_error(estimate.true_ids, estimate.est_ids))
+        parts = association_error_parts(estimate.true_ids, estimate.est_ids)
+        e, unrecognised = float(sum(parts)), float(parts[0])
         ev = config.evaluation
         trans, rot, abs_err = pose_errors(plan.true_path, est_path, ev.relation_every, ev.relation_distance_m)
         timings["metrics"] = time.perf_counter() - t0
@@ -348,10 +356,12 @@ def _result(
         failed=failed,
         reason=reason,
         E=e,
+        E_unrecognised=unrecognised,
         trans_err=trans,
         rot_err=rot,
         ate=abs_err,
         markers_dropped=len(markers_xy),
+        marker_returns=returns,
         steps=plan.steps,
         distance_m=float(plan.travelled[-1]),
         observations=int(plan.obs_ids.size),

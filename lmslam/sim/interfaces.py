@@ -65,10 +65,12 @@ class EpisodeResult:
     failed: bool  # True when SLAM raised (e.g. gtsam's IndeterminantLinearSystem); metrics are then NaN
     reason: str  # why it failed, "" otherwise
     E: float  # Eq. 9, wrong feature correspondences
+    E_unrecognised: float  # part of E: features seen again and taken for new (association_error_parts)
     trans_err: float  # mean relative translational error over pose-pair relations, metres
     rot_err: float  # mean relative rotational error, radians
     ate: float  # absolute trajectory error after SE(2) alignment, metres (RMSE)
     markers_dropped: int
+    marker_returns: int  # a marker back in view after the robot had left it (metrics.marker_returns)
     steps: int  # motion steps (SLAM poses)
     distance_m: float  # metres travelled
     observations: int  # ambiguous-feature observations made

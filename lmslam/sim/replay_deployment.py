@@ -42,7 +42,7 @@ from lmslam.config import replace
 from lmslam.datasets import LandmarkDataset, load_dataset
 from lmslam.errors import ConfigError
 from lmslam.geometry import inverse_transform_points, to_range_bearing
-from lmslam.metrics import pose_errors
+from lmslam.metrics import association_error_parts, marker_returns, pose_errors
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
 from lmslam.slam import MarkerObservations, SlamConfig, SlamFailure, replay
 from lmslam.world.types import NO_PLACE
@@ -92,12 +92,17 @@ def dataset_slice(name: str, poses: int) -> LandmarkDataset:
     return data.slice(poses) if 0 < poses < data.n_poses else data
 
 
+def detector_radius(data: LandmarkDataset, config: ReplayDeploymentConfig) -> float:
+    """The marker detector's range: ``config.radius_m``, or the data set's largest observed range."""
+    return config.radius_m or (float(data.obs_z[:, 0].max()) if data.n_observations else 10.0)
+
+
 def view(
     data: LandmarkDataset, config: ReplayDeploymentConfig, poses: np.ndarray, points: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """(range-bearing (m, 2), in view (m,)) of ``points[i]`` from ``poses[i]`` for the marker detector."""
     z = data.obs_z
-    radius = config.radius_m or (float(z[:, 0].max()) if len(z) else 10.0)
+    radius = detector_radius(data, config)
     half = (
         math.radians(config.fov_deg) / 2
         if config.fov_deg
@@ -243,7 +248,7 @@ class ReplayDeployment:
         ref = self.reference.path
         markers_true = ref[drops, :2].reshape(-1, 2)
         nan = math.nan
-        e = trans = rot = abs_err = nan
+        e = unrecognised = trans = rot = abs_err = nan
         est_path, features_est = np.zeros((0, 3)), np.zeros((0, 2))
         markers_est = np.full_like(markers_true, np.nan)
         failed, reason, observations = False, "", self.data.n_observations
@@ -258,6 +263,8 @@ class ReplayDeployment:
             for i, xy in result.estimate.markers.items():
                 markers_est[int(i)] = xy
             e = float(result.E)
+            estimate = result.estimate
+            unrecognised = float(association_error_parts(estimate.true_ids, estimate.est_ids)[0])
             trans, rot, abs_err = pose_errors(ref, est_path, distance=self.config.relation_distance_m)
             timings = dict(result.timings)
         return EpisodeResult(
@@ -267,10 +274,14 @@ class ReplayDeployment:
             failed=failed,
             reason=reason,
             E=e,
+            E_unrecognised=unrecognised,
             trans_err=trans,
             rot_err=rot,
             ate=abs_err,
             markers_dropped=len(drops),
+            marker_returns=marker_returns(
+                markers.pose, markers.ids, self._travelled(), 2 * detector_radius(self.data, self.config)
+            ),
             steps=len(ref) - 1,
             distance_m=float(self._travelled()[-1]),
             observations=observations,

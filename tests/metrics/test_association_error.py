@@ -1,11 +1,11 @@
-"""E (Eq. 8-9) and wrong_associations: hand-made split / merge / correct / mixed cases and brute force."""
+"""E (Eq. 8-9), its parts and wrong_associations: hand-made cases (split, merge, mixed) and brute force."""
 
 from collections import Counter, defaultdict
 
 import numpy as np
 import pytest
 
-from lmslam.metrics import association_error, wrong_associations
+from lmslam.metrics import association_error, association_error_parts, wrong_associations
 
 
 def _brute_e(true_ids: list[int], est_ids: list[int]) -> int:
@@ -82,3 +82,46 @@ def test_against_brute_force_on_random_instances() -> None:
         assert wrong_associations(true, est) == _brute_wrong(true.tolist(), est.tolist())
         perm = rng.permutation(m)  # order of observations does not matter
         assert association_error(true[perm], est[perm]) == association_error(true, est)
+
+
+def _brute_parts(true_ids: list[int], est_ids: list[int]) -> tuple[int, int]:
+    """Walk the observations in time order: a new estimate for a feature that already has one is
+    unrecognised when that very observation created it, mismatched otherwise."""
+    creator: dict[int, int] = {}
+    seen: dict[int, set[int]] = defaultdict(set)
+    unrecognised = mismatched = 0
+    for t, e in zip(true_ids, est_ids, strict=True):
+        if e < 0:
+            continue
+        creator.setdefault(e, t)
+        if t < 0 or e in seen[t]:
+            continue
+        if seen[t]:
+            if creator[e] == t:
+                unrecognised += 1
+            else:
+                mismatched += 1
+        seen[t].add(e)
+    return unrecognised, mismatched
+
+
+def test_parts_of_e_hand_made() -> None:
+    # feature 1 seen again and taken for new (estimate 11, created by its own observation): unrecognised;
+    # feature 2 then paired with 11, feature 1's duplicate: mismatched; 3 created 12 alone: no error
+    true, est = [1, 2, 1, 2, 3], [10, 20, 11, 11, 12]
+    assert association_error_parts(true, est) == (1, 1)
+    assert association_error(true, est) == 2
+    # an estimate clutter created is no feature's own: pairing with it is a mismatch
+    assert association_error_parts([-1, 4, 4], [30, 31, 30]) == (0, 1)
+    assert association_error_parts([], []) == (0, 0)
+
+
+def test_parts_of_e_sum_to_e_and_match_brute_force() -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        m = int(rng.integers(0, 40))
+        true = rng.integers(-1, 8, m)
+        est = rng.integers(-1, 10, m)
+        parts = association_error_parts(true, est)
+        assert parts == _brute_parts(true.tolist(), est.tolist())
+        assert sum(parts) == association_error(true, est)

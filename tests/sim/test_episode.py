@@ -60,6 +60,7 @@ def test_episode_result_contents() -> None:
     assert 28.0 < r.distance_m <= 30.0  # the battery also pays for turning
     np.testing.assert_allclose(r.odom_path[0], r.true_path[0])
     assert r.observations > 0 and r.E >= 0 and r.E == int(r.E)
+    assert 0 <= r.E_unrecognised <= r.E and r.E_unrecognised == int(r.E_unrecognised)
     assert np.isfinite([r.trans_err, r.rot_err, r.ate]).all()
     # Always drops at its first five decision points, one metre apart, at the robot's true positions.
     assert r.markers_dropped == 5 and r.decisions.shape == (5, 5)
@@ -111,6 +112,29 @@ def test_markers_are_observed_with_identity_after_the_drop(monkeypatch: pytest.M
     ranges = np.concatenate([c[1][:, 0] for c in seen])
     assert ranges.min() > 0 and ranges.max() < CONFIG.sim.detector.radius + 0.3
     assert sorted({int(i) for c in seen for i in c[0]}) == list(range(r.markers_dropped))
+
+
+def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    sighted: list[tuple[int, int]] = []  # (pose, marker id) of every marker observation the SLAM got
+    original = episode_module.LandmarkSLAM.step
+
+    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None):  # noqa: ANN001
+        pose = self.n_poses  # the pose this step adds
+        sighted.extend((pose, int(i)) for i in ([] if marker_ids is None else marker_ids))
+        return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids)
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
+    config = replace(CONFIG, **{"sim.battery.capacity_m": 120.0})
+    r = run_episode(ENV, AlwaysPolicy(), config, 4)
+    travelled = plan_episode(ENV, config.sim, 4).travelled
+    away = 2 * config.sim.detector.radius
+    expected = 0
+    for marker in range(r.markers_dropped):
+        poses = sorted(p for p, i in sighted if i == marker)
+        expected += sum(travelled[b] - travelled[a] >= away for a, b in zip(poses, poses[1:], strict=False))
+    assert r.marker_returns == expected > 0
 
 
 def test_generator_form_matches_run_episode() -> None:
