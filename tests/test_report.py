@@ -156,7 +156,8 @@ def test_report_explains_with_marker_returns_and_unrecognised_features(tmp_path:
     for r in rows:
         r.update(association="nn", E_unrecognised=0.8 * r["E"], marker_returns=returns[r["approach"]])
     folder = ResultsFolder(tmp_path / "victoria_park")
-    folder.write_summary(summarize_runs(rows, ["association"], (*METRICS, "E_unrecognised", "marker_returns")))
+    diagnostics = ("E_unrecognised", "marker_returns")
+    folder.write_summary(summarize_runs(rows, ["association"], (*METRICS, *diagnostics)))
     folder.write_meta(
         {"experiment": "victoria_park", "mode": "full", "workers": 2, "wall_s": 60.0, "runs": 8,
          "approaches": list(returns), "associations": ["nn"], "dataset": "victoria-park"}

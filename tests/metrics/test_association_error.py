@@ -72,18 +72,6 @@ def test_bad_inputs() -> None:
         association_error([1.0, 2.0], [1.0, 2.0])
 
 
-def test_against_brute_force_on_random_instances() -> None:
-    rng = np.random.default_rng(7)
-    for _ in range(300):
-        m = int(rng.integers(0, 40))
-        true = rng.integers(-1, 8, m)
-        est = rng.integers(-1, 10, m)
-        assert association_error(true, est) == _brute_e(true.tolist(), est.tolist())
-        assert wrong_associations(true, est) == _brute_wrong(true.tolist(), est.tolist())
-        perm = rng.permutation(m)  # order of observations does not matter
-        assert association_error(true[perm], est[perm]) == association_error(true, est)
-
-
 def _brute_parts(true_ids: list[int], est_ids: list[int]) -> tuple[int, int]:
     """Walk the observations in time order: a new estimate for a feature that already has one is
     unrecognised when that very observation created it, mismatched otherwise."""
@@ -116,12 +104,16 @@ def test_parts_of_e_hand_made() -> None:
     assert association_error_parts([], []) == (0, 0)
 
 
-def test_parts_of_e_sum_to_e_and_match_brute_force() -> None:
-    rng = np.random.default_rng(11)
+def test_against_brute_force_on_random_instances() -> None:
+    rng = np.random.default_rng(7)
     for _ in range(300):
         m = int(rng.integers(0, 40))
         true = rng.integers(-1, 8, m)
         est = rng.integers(-1, 10, m)
+        e = association_error(true, est)
+        assert e == _brute_e(true.tolist(), est.tolist())
+        assert wrong_associations(true, est) == _brute_wrong(true.tolist(), est.tolist())
         parts = association_error_parts(true, est)
-        assert parts == _brute_parts(true.tolist(), est.tolist())
-        assert sum(parts) == association_error(true, est)
+        assert parts == _brute_parts(true.tolist(), est.tolist()) and sum(parts) == e
+        perm = rng.permutation(m)  # order of observations does not matter to E (it does to its parts)
+        assert association_error(true[perm], est[perm]) == e
