@@ -12,8 +12,11 @@ import argparse
 import sys
 from typing import Any
 
-#: Per-episode columns of ``runs`` and ``summary``.
-COLUMNS = ("E", "trans_err", "rot_err", "markers_dropped", "steps", "distance_m", "wall_s", "failed")
+#: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics).
+COLUMNS = (
+    "E", "E_unrecognised", "trans_err", "rot_err", "markers_dropped", "marker_returns", "steps", "distance_m",
+    "wall_s", "failed",
+)  # fmt: skip
 
 
 def register(subparsers: Any) -> None:
@@ -64,6 +67,7 @@ def run_row(result: Any) -> dict[str, Any]:
     """The ``runs`` entry of one EpisodeResult."""
     row = {c: getattr(result, c) for c in COLUMNS}
     row["markers_dropped"] = int(row["markers_dropped"])
+    row["marker_returns"] = int(row["marker_returns"])
     row["steps"] = int(row["steps"])
     row["failed"] = bool(row["failed"])
     row["seed"] = int(result.seed)
