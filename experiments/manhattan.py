@@ -31,6 +31,7 @@ from experiments.common import (
     results_sections,
 )
 from lmslam.learn.config import LearnConfig
+from lmslam.results import plural
 from lmslam.sim.episode import EpisodeConfig
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
@@ -117,7 +118,7 @@ class Manhattan(Experiment):
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach "
             f"({self.mode} run), policy learned in {learned.episodes} episodes "
-            f"({learned.generations} critic generations, stop: {learned.stop_reason}).\n",
+            f"({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
             *results_sections(summary, ev),
         ]
         self.write_outputs(

@@ -34,7 +34,7 @@ from experiments.common import (
     results_sections,
 )
 from lmslam.learn.config import LearnConfig
-from lmslam.results import summarize_runs
+from lmslam.results import plural, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 
 
@@ -118,7 +118,7 @@ class RealRobot(Experiment):
             f"**Simulated**, not a real robot. Environment `{self.label}`{where}, {c.n_features} "
             f"features, detector radius {det.radius:g} m, range noise {det.range_sigma:g} m, bearing noise "
             f"{det.bearing_sigma:g} rad; {ev.runs} runs ({self.mode} run); policy learned in simulation in "
-            f"{learned.episodes} episodes ({learned.generations} critic generations, stop: "
+            f"{learned.episodes} episodes ({plural(learned.generations, 'critic generation')}, stop: "
             f"{learned.stop_reason}).\n",
             *results_sections(summary, ev),
         ]

@@ -39,7 +39,7 @@ from experiments.common import (
 from experiments.manhattan import representative_seed
 from lmslam.config import replace, to_dict
 from lmslam.learn.config import LearnConfig
-from lmslam.results import fingerprint, summarize_runs
+from lmslam.results import fingerprint, plural, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.sim.interfaces import EpisodeResult, Policy
 from lmslam.sim.replay_deployment import ReplayDeployment, ReplayDeploymentConfig
@@ -198,7 +198,7 @@ class VictoriaPark(Experiment):
             f"{self._slam(nn).odometry_noise_scale[2]:g} (calibrated from a ground-truth replay: "
             f"{'yes' if c.calibrate_odometry else 'no, as stated by the data set'}). "
             f"Policy learned on the same run in {learned.episodes} "
-            f"episodes ({learned.generations} critic generations, stop: {learned.stop_reason}).\n",
+            f"episodes ({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
             *results_sections(summary, ev),
         ]
         self.write_outputs(

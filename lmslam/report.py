@@ -15,7 +15,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lmslam.results import META_FILE, SUMMARY_FILE, TABLE_FILE, VERSIONS_FILE, markdown_table, read_summary
+from lmslam.results import (
+    META_FILE,
+    SUMMARY_FILE,
+    TABLE_FILE,
+    VERSIONS_FILE,
+    markdown_table,
+    plural,
+    read_summary,
+)
 from lmslam.stats import format_p, significance_threshold
 
 REPORT_FILE = "REPORT.md"
@@ -160,7 +168,7 @@ def _learning_line(learning: Mapping[str, Any]) -> str:
         else f"stopped: {learning.get('stop_reason')}"
     )
     return (
-        f"{learning.get('episodes')} episodes, {learning.get('generations')} critic generations, "
+        f"{learning.get('episodes')} episodes, {plural(learning.get('generations'), 'critic generation')}, "
         f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}"
     )
 
@@ -254,7 +262,7 @@ def _cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
     if returns:
         others = [v for a, v in returns.items() if a != "ours"]
         ours = f"{returns['ours']:.1f} times per run under ours" if "ours" in returns else ""
-        most = f"at most {max(others):.1f} under any baseline" if others else ""
+        most = f"at most {max(others):.1f} times per run under any baseline" if others else ""
         parts.append(
             f"the deployed markers came back into view after the robot had left them "
             f"{' and '.join(x for x in (ours, most) if x)} (each return is one loop closure)"

@@ -382,6 +382,11 @@ class ResultsFolder:
         return self.path / f"{name}.png"
 
 
+def plural(n: object, noun: str) -> str:
+    """``n`` and ``noun``, in the plural unless ``n`` is 1: "1 critic generation", "3 critic generations"."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]], align: str | None = None) -> str:
     """A GitHub-flavoured markdown table; ``align`` is one of ``l``/``r``/``c`` per column (default: the
     first left, the rest right)."""

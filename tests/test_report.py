@@ -166,7 +166,7 @@ def test_report_explains_with_marker_returns_and_unrecognised_features(tmp_path:
     text = build_report(tmp_path)
     assert (
         "the deployed markers came back into view after the robot had left them 3.0 times per run under ours "
-        "and at most 2.0 under any baseline (each return is one loop closure)" in text
+        "and at most 2.0 times per run under any baseline (each return is one loop closure)" in text
     )
     assert "0.80 of Never's E are features seen again and taken for new ones" in text
 
