@@ -1,7 +1,7 @@
 """Figures the experiments share: bars of the errors per approach with 95 % CIs (Fig. 3, Table I, Victoria
-Park), E against the odometry noise (marker_benefit), and estimated maps side by side (Fig. 1, Fig. 5), in
-the paper's conventions (``lmslam.plots.style``: features blue, markers red triangles, path grey). Each is
-saved as PNG and PDF."""
+Park), E against the odometry noise and against the marker returns (marker_benefit), and estimated maps side
+by side (Fig. 1, Fig. 5), in the paper's conventions (``lmslam.plots.style``: features blue, markers red
+triangles, path grey). Each is saved as PNG and PDF."""
 
 from __future__ import annotations
 
@@ -157,6 +157,29 @@ class MapPanel:
     markers: np.ndarray  # (j, 2), may be empty
     features_true: np.ndarray | None = None
     path_true: np.ndarray | None = None
+
+
+def gain_curves(gains: Mapping[float, Mapping[int, Any]], out: str, title: str, cap: int) -> str:
+    """E minus Never's E on the same seed against the number of marker returns in the run (the last bin
+    ``cap`` and more), one line with 95 % CIs per noise scale (``MeanCI`` per bin, from
+    experiments.marker_benefit.gain_by_returns)."""
+    fig, (ax,) = style.new_figure(width=6.0, height=3.8)
+    for k, (scale, bins) in enumerate(gains.items()):
+        xs = np.asarray(list(bins), dtype=float) + 0.08 * (k - (len(gains) - 1) / 2)  # dodge the CIs
+        mean = np.array([ci.mean for ci in bins.values()])
+        half = np.nan_to_num(np.array([ci.half for ci in bins.values()]))
+        ax.errorbar(xs, mean, yerr=half, marker="o", ms=3, capsize=2, lw=1, label=f"noise x{scale:g}")
+    ax.set_aspect("auto")
+    ax.axhline(0.0, color=APPROACH_COLORS["never"], lw=0.8)
+    ticks = sorted({k for bins in gains.values() for k in bins})
+    ax.set_xticks(ticks, [f">={k}" if k == cap else str(k) for k in ticks])
+    ax.set_xlabel("times the run's markers came back into view")
+    ax.set_ylabel("E - E of Never (same seed)")
+    ax.grid(color="0.9", zorder=0)
+    ax.legend(fontsize=7, frameon=False)
+    fig.suptitle(title, fontsize=10)
+    style.save(fig, out, pdf=True)
+    return out
 
 
 def map_panels(panels: Sequence[MapPanel], out: str, title: str, occupancy: Any = None) -> str:

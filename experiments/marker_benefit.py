@@ -44,10 +44,12 @@ from lmslam.errors import ConfigError
 from lmslam.report import PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
-from lmslam.stats import format_p
+from lmslam.stats import MeanCI, format_p, mean_ci
 
 #: The motion-noise sigmas a noise scale multiplies (the floors only keep covariances positive definite).
 SCALED_SIGMAS = ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad")
+#: Runs with at least this many marker returns share the last bin of `gain_by_returns`.
+RETURNS_CAP = 6
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,6 +132,41 @@ def cause_table(
     return markdown_table(["Approach", *(f"noise x{s:g}" for s in scales)], rows)
 
 
+def gain_by_returns(
+    rows: Sequence[Mapping[str, Any]], scales: Sequence[float], cap: int = RETURNS_CAP
+) -> dict[float, dict[int, MeanCI]]:
+    """Per noise scale and number of marker returns in a run (``cap`` and more share one bin): the mean
+    and 95 % CI of the run's E minus Never's E on the same seed, pooled over the deploying approaches.
+    Pairing by seed takes out how hard the run's path was for the association; a run with more returns
+    also revisits more, so this is what the returns went with, not a controlled effect."""
+    never = {
+        (r["noise_scale"], r["seed"]): float(r["E"])
+        for r in rows
+        if r["approach"] == "never" and not r["failed"]
+    }
+    gains: dict[float, dict[int, list[float]]] = {float(s): {} for s in scales}
+    for r in rows:
+        ref = never.get((r["noise_scale"], r["seed"]))
+        if r["approach"] == "never" or r["failed"] or ref is None or float(r["noise_scale"]) not in gains:
+            continue
+        bins = gains[float(r["noise_scale"])]
+        bins.setdefault(min(int(r["marker_returns"]), cap), []).append(float(r["E"]) - ref)
+    return {s: {k: mean_ci(v) for k, v in sorted(b.items())} for s, b in gains.items()}
+
+
+def gain_table(gains: Mapping[float, Mapping[int, MeanCI]], cap: int = RETURNS_CAP) -> str:
+    """Marker returns x noise scale: E minus Never's E (mean ± 95 % CI, runs)."""
+    counts = sorted({k for b in gains.values() for k in b})
+    rows = []
+    for k in counts:
+        cells = []
+        for b in gains.values():
+            ci = b.get(k)
+            cells.append("–" if ci is None else f"{ci.mean:+.2f} ± {ci.half:.2f} ({ci.n})")
+        rows.append([f">= {k}" if k == cap else str(k), *cells])
+    return markdown_table(["Marker returns", *(f"noise x{s:g}" for s in gains)], rows)
+
+
 class MarkerBenefit(Experiment):
     name = "marker_benefit"
     title = "Beyond the paper: how much markers can gain, as the odometry noise grows"
@@ -170,6 +207,7 @@ class MarkerBenefit(Experiment):
             f"x{s:g}: {by[(s, 'never', 'E')]['mean']:.2f}" for s in scales if (s, "never", "E") in by
         )
         paper = ", ".join(f"{approach_label(a)} {r:.2f}" for a, r in PAPER_RATIOS.items())
+        gains = gain_by_returns(rows, scales)
         text = [
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach and noise scale ({self.mode} run), "
@@ -188,6 +226,11 @@ class MarkerBenefit(Experiment):
             "the robot had driven a detector diameter without it (each one loop closure).\n",
             cause_table(summary, ev.approaches, scales),
             "",
+            "## What a marker seen again is worth\n",
+            "E minus Never's E on the same seed (mean ± 95 % CI, runs in brackets), by how many times the "
+            "run's markers came back into view, pooled over the deploying approaches:\n",
+            gain_table(gains),
+            "",
         ]
         self.write_outputs(
             rows,
@@ -199,11 +242,15 @@ class MarkerBenefit(Experiment):
                 "noise_scales": scales,
                 "approaches": list(ev.approaches),
                 "associations": list(ev.associations),
-                "figures": ["benefit.png"],
+                "figures": ["benefit.png", "returns.png"],
+                "gain_by_returns": {  # noise scale -> marker returns -> E minus Never's (same seed)
+                    f"{s:g}": {str(k): {"mean": ci.mean, "half": ci.half, "n": ci.n} for k, ci in b.items()}
+                    for s, b in gains.items()
+                },
             },
             ours="never",
         )
-        from experiments.figures import benefit_curves
+        from experiments.figures import benefit_curves, gain_curves
 
         benefit_curves(
             summary,
@@ -213,6 +260,12 @@ class MarkerBenefit(Experiment):
             f"What markers can gain in {c.environment} as the odometry noise grows "
             f"({ev.runs} runs per point, 95 % CI)",
             paper_ratio=PAPER_RATIOS,
+        )
+        gain_curves(
+            gains,
+            self.figure("returns"),
+            f"What a marker seen again is worth ({c.environment})",
+            cap=RETURNS_CAP,
         )
 
 

@@ -752,7 +752,22 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
         parts = _cause_parts(_causes(res, [*approaches, "never"], {"noise_scale": at}))
         if parts:
             lines.append(f"Where E comes from, at x{at:g}: " + "; ".join(parts) + ".\n")
-    return "\n".join(lines + ["\n", _figure(res, "benefit.png", "Marker benefit")]), notes
+        gains = m.get("gain_by_returns", {}).get(f"{at:g}", {})
+        if gains:
+            lo, hi = min(gains, key=int), max(gains, key=int)
+            lines.append(
+                f"What a return is worth, at x{at:g}, pooled over the deploying approaches: E minus Never's "
+                f"E on the same seed is {_gain(gains[lo])} in runs whose markers came back {lo} times and "
+                f"{_gain(gains[hi])} in runs with {hi} or more returns (more returns also mean a path that "
+                "revisits more, so this is an association, not a controlled effect).\n"
+            )
+    figures = [_figure(res, "benefit.png", "Marker benefit"), _figure(res, "returns.png", "Marker returns")]
+    return "\n".join(lines + ["\n", *figures]), notes
+
+
+def _gain(cell: Mapping[str, Any]) -> str:
+    """'-0.96 ± 1.08 (26 runs)' from a gain_by_returns cell."""
+    return f"{_f(cell.get('mean')):+.2f} ± {_f(cell.get('half')):.2f} ({cell.get('n')} runs)"
 
 
 SECTIONS = {

@@ -9,7 +9,13 @@ from pathlib import Path
 import pytest
 
 from experiments.common import main
-from experiments.marker_benefit import SCALED_SIGMAS, MarkerBenefit, MarkerBenefitConfig, scaled_noise
+from experiments.marker_benefit import (
+    SCALED_SIGMAS,
+    MarkerBenefit,
+    MarkerBenefitConfig,
+    gain_by_returns,
+    scaled_noise,
+)
 from lmslam.errors import ConfigError
 from lmslam.report import build_report
 from lmslam.sim.episode import EpisodeConfig
@@ -70,6 +76,7 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
         "table.md",
         "meta.json",
         "benefit.png",
+        "returns.png",
     ):
         assert (out / name).is_file(), name
     with (out / "runs.csv").open() as fh:
@@ -90,3 +97,25 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     report = build_report(tmp_path)
     assert "## Beyond the paper: how much markers can gain at all" in report
     assert "![Marker benefit](marker_benefit/benefit.png)" in report
+    assert "![Marker returns](marker_benefit/returns.png)" in report
+    assert "What a return is worth, at x0.5, pooled over the deploying approaches" in report
+    assert "## What a marker seen again is worth" in table and "| Marker returns |" in table
+
+
+def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:
+    def run(approach: str, seed: int, e: float, returns: int = 0, scale: float = 1.0, failed: bool = False):
+        return {"approach": approach, "seed": seed, "E": e, "marker_returns": returns, "noise_scale": scale,
+                "failed": failed}  # fmt: skip
+
+    rows = [
+        run("never", 1, 10.0), run("never", 2, 4.0), run("never", 3, 7.0, failed=True),
+        run("always", 1, 9.0, returns=0), run("random", 1, 6.0, returns=7),  # 7 >= cap 6: last bin
+        run("always", 2, 1.0, returns=6), run("random", 2, 5.0, returns=0),
+        run("always", 3, 0.0, returns=0),  # its Never failed: no pair, left out
+        run("always", 1, 0.0, returns=0, scale=2.0),  # another scale, whose Never is missing
+    ]  # fmt: skip
+    gains = gain_by_returns(rows, [1.0, 2.0], cap=6)
+    assert list(gains) == [1.0, 2.0] and gains[2.0] == {}
+    assert sorted(gains[1.0]) == [0, 6]
+    assert gains[1.0][0].n == 2 and gains[1.0][0].mean == pytest.approx(0.0)  # -1 and +1
+    assert gains[1.0][6].n == 2 and gains[1.0][6].mean == pytest.approx(-3.5)  # -4 and -3
