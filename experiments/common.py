@@ -248,6 +248,18 @@ def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
     return row
 
 
+def place_shares(rows: Sequence[Mapping[str, Any]]) -> tuple[dict[str, float], dict[str, float], int]:
+    """(share of drops per place class, share of decision points per place class, drops) over ``rows``."""
+    drops = {p: sum(r[f"drops_{p}"] for r in rows if not r["failed"]) for p in PLACE_KEYS}
+    decisions = {p: sum(r[f"decisions_{p}"] for r in rows if not r["failed"]) for p in PLACE_KEYS}
+    nd, nc = sum(drops.values()), sum(decisions.values())
+    return (
+        {p: drops[p] / nd if nd else float("nan") for p in PLACE_KEYS},
+        {p: decisions[p] / nc if nc else float("nan") for p in PLACE_KEYS},
+        nd,
+    )
+
+
 def execute(task: Task, keep: bool = False) -> tuple[dict[str, Any], EpisodeResult | None]:
     """Worker entry point: run one task; its journal row, and the whole result when ``keep``."""
     result = task()

@@ -13,12 +13,14 @@ from typing import Any
 
 from experiments.common import (
     METRICS,
+    PLACE_KEYS,
     EpisodeTask,
     Evaluation,
     Experiment,
     Learned,
     Plan,
     Timing,
+    approach_label,
     episode_seeds,
     episode_tasks,
     evaluate,
@@ -27,11 +29,12 @@ from experiments.common import (
     learning_config,
     main,
     make_approach,
+    place_shares,
     planned_policy,
     results_sections,
 )
 from lmslam.learn.config import LearnConfig
-from lmslam.results import plural
+from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
@@ -48,6 +51,24 @@ class ManhattanConfig:
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
     timing: Timing = dataclasses.field(default_factory=Timing)
+
+
+def place_table(
+    shares: Mapping[str, tuple[dict[str, float], dict[str, float], int]],
+    rows: Sequence[Mapping[str, Any]],
+    association: str,
+) -> str:
+    """Approach x place class: share of the drops (share of the decision points), and marker returns per
+    run; only the place classes with decision points."""
+    present = [p for p in PLACE_KEYS if any(s[1].get(p, 0) > 0 for s in shares.values())]
+    out = []
+    for a, (drops, decisions, _) in shares.items():
+        runs = [r for r in rows if r["approach"] == a and r["association"] == association and not r["failed"]]
+        back = sum(int(r["marker_returns"]) for r in runs) / len(runs) if runs else float("nan")
+        out.append(
+            [approach_label(a), *(f"{drops[p]:.2f} ({decisions[p]:.2f})" for p in present), f"{back:.1f}"]
+        )
+    return markdown_table(["Approach", *present, "marker returns per run"], out)
 
 
 class Manhattan(Experiment):
@@ -113,13 +134,25 @@ class Manhattan(Experiment):
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
+        nn = ev.associations[0]
         summary = summarize_runs(rows, ["association"], METRICS)
+        shares = {
+            a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
+            for a in ev.approaches
+            if a != "never"
+        }
         text = [
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach "
             f"({self.mode} run), policy learned in {learned.episodes} episodes "
             f"({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
             *results_sections(summary, ev),
+            f"## Where the markers go ({nn.upper()})\n",
+            "Share of the drops per place class (in brackets: share of the decision points there, what "
+            "dropping without regard to place would give), and how often per run a marker came back into "
+            "view after the robot had left it:\n",
+            place_table(shares, rows, nn),
+            "",
         ]
         self.write_outputs(
             rows,
@@ -131,6 +164,7 @@ class Manhattan(Experiment):
                 "associations": list(ev.associations),
                 "approaches": list(ev.approaches),
                 "learning": learned.summary(),
+                "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
         )

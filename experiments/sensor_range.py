@@ -35,6 +35,7 @@ from experiments.common import (
     lookup,
     main,
     make_approach,
+    place_shares,
     planned_policy,
 )
 from lmslam.config import replace
@@ -57,18 +58,6 @@ class SensorRangeConfig:
         default_factory=lambda: Evaluation(runs=30, approaches=("ours", "never"), associations=("nn",))
     )
     timing: Timing = dataclasses.field(default_factory=Timing)
-
-
-def place_shares(rows: Sequence[Mapping[str, Any]]) -> tuple[dict[str, float], dict[str, float], int]:
-    """(share of drops per place class, share of decision points per place class, drops) over ``rows``."""
-    drops = {p: sum(r[f"drops_{p}"] for r in rows if not r["failed"]) for p in PLACE_KEYS}
-    decisions = {p: sum(r[f"decisions_{p}"] for r in rows if not r["failed"]) for p in PLACE_KEYS}
-    nd, nc = sum(drops.values()), sum(decisions.values())
-    return (
-        {p: drops[p] / nd if nd else float("nan") for p in PLACE_KEYS},
-        {p: decisions[p] / nc if nc else float("nan") for p in PLACE_KEYS},
-        nd,
-    )
 
 
 def policy_spread(policy: Any) -> dict[str, float]:

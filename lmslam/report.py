@@ -291,6 +291,22 @@ def _causes(
     return out
 
 
+def _place_preference(shares: Mapping[str, Any]) -> str:
+    """Where ours drops most above the share of the decision points a place class holds (one sentence;
+    empty when ours drops nowhere above that share or the summary is missing)."""
+    drops, decisions = shares.get("drops", {}), shares.get("decisions", {})
+    lift = {p: _f(drops.get(p)) / d for p, d in decisions.items() if p != "none" and _f(d) > 0}
+    lift = {p: v for p, v in lift.items() if math.isfinite(v)}
+    if not lift or max(lift.values()) <= 1.0:
+        return ""
+    p = max(lift, key=lambda k: lift[k])
+    return (
+        f"Where ours puts its markers: {_f(drops[p]):.2f} of its drops are at {p}s, which hold "
+        f"{_f(decisions[p]):.2f} of the decision points (a place preference it learned; "
+        "manhattan/table.md has every approach's).\n"
+    )
+
+
 def _spreads(res: Results, approaches: Sequence[str], association: str) -> dict[str, tuple[float, int]]:
     """(standard deviation of E, runs) per approach, for _why_not."""
     rows = {a: res.row(a, "E", association=association) for a in approaches}
@@ -361,7 +377,7 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
         )
     else:
         verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
-    lines += [f"\n{claim} {verdict}\n"]
+    lines += [f"\n{claim} {verdict}\n", _place_preference(m.get("place_shares", {}).get("ours", {}))]
     if len(assoc) > 1:
         rows = [[LABELS.get(a, a), *(_ci(res.row(a, "E", association=x)) for x in assoc)] for a in approaches]
         lines += [

@@ -108,6 +108,12 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
             "associations": ["nn"],
             "approaches": ["ours", "random", "never"],
             "learning": LEARNING,
+            "place_shares": {
+                "ours": {
+                    "drops": {"corridor": 0.5, "junction": 0.5},
+                    "decisions": {"corridor": 0.8, "junction": 0.2},
+                }
+            },
         },
     )
     text = build_report(tmp_path)
@@ -140,6 +146,8 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
 
     # Manhattan: ours significantly lower than both others in all three errors
     assert "**Here:** holds: ours is significantly lower in all 6 approach/error pairs." in text
+    # the place class ours prefers most above its share of the decision points
+    assert "Where ours puts its markers: 0.50 of its drops are at junctions, which hold 0.20 of" in text
     # learning time against the paper's 2,800 episodes in 37.48 min
     assert "2,800 episodes in 37.48 min" in text and "1,400 episodes in 9.00 min (0.39 s per episode)" in text
     # substitutions, and the experiments that did not run

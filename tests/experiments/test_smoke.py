@@ -63,6 +63,11 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     meta = json.loads((out / "meta.json").read_text())
     assert meta["learning"]["episodes"] == 4 and meta["mode"] == "full"
     assert "| Our approach |" in (out / "table.md").read_text()
+    # where the markers went: the meta's counts are the journal's
+    always = [r for r in first if r["approach"] == "always"]
+    assert meta["place_shares"]["always"]["n"] == sum(int(r["markers_dropped"]) for r in always) > 0
+    assert "never" not in meta["place_shares"]
+    assert "## Where the markers go (NN)" in (out / "table.md").read_text()
 
     # a second run finds everything done: same journal, nothing recomputed
     stamp = (out / "runs.csv").stat().st_mtime_ns
