@@ -162,7 +162,8 @@ def gain_table(gains: Mapping[float, Mapping[int, MeanCI]], cap: int = RETURNS_C
         cells = []
         for b in gains.values():
             ci = b.get(k)
-            cells.append("–" if ci is None else f"{ci.mean:+.2f} ± {ci.half:.2f} ({ci.n})")
+            spread = f" ± {ci.half:.2f}" if ci is not None and math.isfinite(ci.half) else ""
+            cells.append("–" if ci is None else f"{ci.mean:+.2f}{spread} ({ci.n})")
         rows.append([f">= {k}" if k == cap else str(k), *cells])
     return markdown_table(["Marker returns", *(f"noise x{s:g}" for s in gains)], rows)
 

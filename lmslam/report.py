@@ -782,8 +782,10 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
 
 
 def _gain(cell: Mapping[str, Any]) -> str:
-    """'-0.96 ± 1.08 (26 runs)' from a gain_by_returns cell."""
-    return f"{_f(cell.get('mean')):+.2f} ± {_f(cell.get('half')):.2f} ({cell.get('n')} runs)"
+    """'-0.96 ± 1.08 (26 runs)' from a gain_by_returns cell; no interval from a single run."""
+    half = _f(cell.get("half"))
+    spread = f" ± {half:.2f}" if math.isfinite(half) else ""
+    return f"{_f(cell.get('mean')):+.2f}{spread} ({plural(cell.get('n'), 'run')})"
 
 
 SECTIONS = {

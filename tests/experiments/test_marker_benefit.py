@@ -14,6 +14,7 @@ from experiments.marker_benefit import (
     MarkerBenefit,
     MarkerBenefitConfig,
     gain_by_returns,
+    gain_table,
     scaled_noise,
 )
 from lmslam.errors import ConfigError
@@ -119,3 +120,5 @@ def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:
     assert sorted(gains[1.0]) == [0, 6]
     assert gains[1.0][0].n == 2 and gains[1.0][0].mean == pytest.approx(0.0)  # -1 and +1
     assert gains[1.0][6].n == 2 and gains[1.0][6].mean == pytest.approx(-3.5)  # -4 and -3
+    single = gain_by_returns(rows[:2] + rows[3:4], [1.0])[1.0]  # one pair: a mean, no interval
+    assert "| 0 | -1.00 (1) |" in gain_table({1.0: single})
