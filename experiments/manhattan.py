@@ -12,6 +12,7 @@ from concurrent.futures import Executor
 from typing import Any
 
 from experiments.common import (
+    DIAGNOSTICS,
     METRICS,
     PLACE_KEYS,
     EpisodeTask,
@@ -27,6 +28,7 @@ from experiments.common import (
     learn,
     learn_folder,
     learning_config,
+    lookup,
     main,
     make_approach,
     place_shares,
@@ -55,16 +57,16 @@ class ManhattanConfig:
 
 def place_table(
     shares: Mapping[str, tuple[dict[str, float], dict[str, float], int]],
-    rows: Sequence[Mapping[str, Any]],
+    summary: Sequence[Mapping[str, Any]],
     association: str,
 ) -> str:
-    """Approach x place class: share of the drops (share of the decision points), and marker returns per
-    run; only the place classes with decision points."""
+    """Approach x place class: share of the drops (share of the decision points), and the mean marker
+    returns per run from ``summary``; only the place classes with decision points."""
     present = [p for p in PLACE_KEYS if any(s[1].get(p, 0) > 0 for s in shares.values())]
+    returns = lookup(summary, "association")
     out = []
     for a, (drops, decisions, _) in shares.items():
-        runs = [r for r in rows if r["approach"] == a and r["association"] == association and not r["failed"]]
-        back = sum(int(r["marker_returns"]) for r in runs) / len(runs) if runs else float("nan")
+        back = returns.get((association, a, "marker_returns"), {}).get("mean", float("nan"))
         out.append(
             [approach_label(a), *(f"{drops[p]:.2f} ({decisions[p]:.2f})" for p in present), f"{back:.1f}"]
         )
@@ -135,7 +137,7 @@ class Manhattan(Experiment):
 
         c, ev = self.config, self.config.evaluation
         nn = ev.associations[0]
-        summary = summarize_runs(rows, ["association"], METRICS)
+        summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS))
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -151,7 +153,7 @@ class Manhattan(Experiment):
             "Share of the drops per place class (in brackets: share of the decision points there, what "
             "dropping without regard to place would give), and how often per run a marker came back into "
             "view after the robot had left it:\n",
-            place_table(shares, rows, nn),
+            place_table(shares, summary, nn),
             "",
         ]
         self.write_outputs(

@@ -70,10 +70,10 @@ def association_error_parts(true_ids: ArrayLike, est_ids: ArrayLike) -> tuple[in
     all_t, all_e = np.asarray(true_ids), np.asarray(est_ids)
     associated = all_e >= 0  # clutter included: an estimate clutter created is no feature's own
     estimates, created_at = np.unique(all_e[associated], return_index=True)
-    creator = dict(zip(estimates.tolist(), all_t[associated][created_at].tolist(), strict=True))
+    creator = all_t[associated][created_at]  # the true id of each estimate's first observation
     pairs, first = np.unique(np.stack([t, e], axis=1), axis=0, return_index=True)
     order = np.lexsort((first, pairs[:, 0]))  # by true feature, then by when the pairing first occurred
     pairs = pairs[order]
     later = np.r_[False, pairs[1:, 0] == pairs[:-1, 0]]  # not the first estimate of its true feature
-    own = np.array([creator[est] == true for true, est in pairs.tolist()], dtype=bool)
+    own = creator[np.searchsorted(estimates, pairs[:, 1])] == pairs[:, 0]
     return int(np.sum(later & own)), int(np.sum(later & ~own))
