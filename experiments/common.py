@@ -143,7 +143,7 @@ class Evaluation:
 @dataclasses.dataclass(frozen=True)
 class Timing:
     """Seconds of one episode on one core, for the estimate printed before any run of this experiment
-    finished (afterwards the journal's measured median is used)."""
+    finished (afterwards the journal's measured mean is used)."""
 
     episode_s: float = 1.0
     variant_factor: float = 1.0  # the extra association methods cost this much more (JCBB: about the same)
@@ -608,10 +608,12 @@ class Experiment:
 
     # -- estimates ----------------------------------------------------------------------------------------
     def episode_seconds(self, default: float, environment: str | None = None) -> float:
-        """Median wall time of this experiment's finished runs (in ``environment``), else ``default``."""
+        """Mean wall time of this experiment's finished runs (in ``environment``), else ``default``. The mean,
+        not the median: the estimate is a sum, and episode times are skewed to the right (the means of the
+        journals here are 5-15 % above their medians)."""
         rows = self.journal.rows()
         walls = [r["wall_s"] for r in rows if environment is None or r["environment"] == environment]
-        return float(np.median(walls)) if len(walls) >= 3 else default
+        return float(np.mean(walls)) if len(walls) >= 3 else default
 
     def estimate_tasks(
         self,

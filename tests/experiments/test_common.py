@@ -30,3 +30,17 @@ def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused
     assert second.episodes == 60 and second.stop_reason == "episode budget used up"
     with pytest.raises(ConfigError, match="learn.episodes"):
         finished_run(folder / "policy.json", short)
+
+
+def test_the_estimate_uses_the_mean_episode_time_of_the_finished_runs(tmp_path: Path) -> None:
+    """The estimate is a sum over runs, so it needs their mean time; the config's default stands in until
+    three runs of the environment have finished."""
+    from experiments.manhattan import Manhattan
+
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quiet"]))
+    assert exp.episode_seconds(0.3, "manhattan") == 0.3
+    key = {"approach": "never", "environment": "manhattan", "association": "nn", "fingerprint": "f"}
+    for seed, wall in enumerate([1.0, 1.0, 4.0]):
+        exp.journal.append({**key, "seed": seed, "wall_s": wall})
+    assert exp.episode_seconds(0.3, "manhattan") == pytest.approx(2.0)  # the median would say 1.0
+    assert exp.episode_seconds(0.3, "fr101") == 0.3
