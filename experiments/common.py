@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -437,9 +436,9 @@ def learn(
     from lmslam.learn.checkpoint import atomic_write_text
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.policy.tabular import SoftmaxPolicy
+    from lmslam.results import TIMING_FILE, WallClock
 
-    timing = folder / "timing.json"
-    earlier = json.loads(timing.read_text())["wall_s"] if timing.is_file() else 0.0
+    clock = WallClock(folder / TIMING_FILE)
     policy_file = folder / cli.POLICY_FILE
     if not finished_run(policy_file, config):
         folder.mkdir(parents=True, exist_ok=True)
@@ -460,10 +459,8 @@ def learn(
             file=sys.stderr,
             dynamic_ncols=True,
         )
-        start = time.perf_counter()
 
         def on_batch(state: Any) -> None:
-            atomic_write_text(timing, json.dumps({"wall_s": earlier + time.perf_counter() - start}) + "\n")
             bar.update(state.episode - bar.n)
             bar.set_postfix(
                 gen=state.generation,
@@ -473,11 +470,10 @@ def learn(
             )
 
         try:
-            policy = learner.run(executor, max(4 * workers, 1), ckpt, on_batch, log)
+            with clock:
+                policy = learner.run(executor, max(4 * workers, 1), ckpt, on_batch, log)
         finally:
             bar.close()
-        earlier += time.perf_counter() - start
-        atomic_write_text(timing, json.dumps({"wall_s": earlier}) + "\n")
         plot_learning_curve(read_log(log), folder / cli.CURVE_FILE)
         policy.save(policy_file)
     policy = SoftmaxPolicy.load(policy_file)
@@ -485,7 +481,7 @@ def learn(
     return Learned(
         policy,
         folder,
-        float(earlier),
+        clock.seconds,
         int(meta.get("episodes", 0)),
         int(meta.get("generations", 0)),
         int(meta.get("failures", 0)),
@@ -721,9 +717,10 @@ def run_experiments(
     with make_executor(workers) as executor:
         for exp in experiments:
             t0 = time.perf_counter()
-            earlier = 0.0 if exp.args.force else float(exp.folder.read_meta().get("wall_s", 0.0))
+            clock = exp.folder.clock()
             try:
-                exp.run(executor)
+                with clock:
+                    exp.run(executor)
             except LmslamError as err:
                 codes.append(2)
                 print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
@@ -732,8 +729,8 @@ def run_experiments(
                 print(f"[{exp.name}] failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)
             wall = time.perf_counter() - t0
             meta = exp.folder.read_meta()
-            if meta:  # the report gives each experiment's wall time, summed over resumed sessions
-                exp.folder.write_meta({**meta, "wall_s": round(earlier + wall, 1)})
+            if meta:  # the report gives the wall time of every session, killed ones too
+                exp.folder.write_meta({**meta, "wall_s": round(clock.seconds, 1)})
             print(f"[{exp.name}] done in {format_duration(wall)} -> {exp.folder.path}", flush=True)
             if on_done is not None:
                 on_done(exp, wall)

@@ -11,7 +11,9 @@
   recomputed, and a changed config recomputes exactly the runs it changes. A kill loses at most the runs
   in progress; a line torn by the kill is cut off when the journal is opened again.
 * ``summary.csv`` (mean, 95 % CI, t-tests per group, approach and metric), ``table.md``, ``meta.json`` (what
-  the report needs to know), and the figures as PNG and PDF.
+  the report needs to know), and the figures as PNG and PDF;
+* ``timing.json``: the wall time spent on the experiment, summed over every session that worked on it,
+  killed ones included (`WallClock`).
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ import os
 import platform
 import shutil
 import subprocess
+import threading
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -40,6 +44,7 @@ META_FILE = "meta.json"
 CONFIG_FILE = "config.toml"
 SEEDS_FILE = "seeds.json"
 VERSIONS_FILE = "versions.json"
+TIMING_FILE = "timing.json"
 #: Sub-folders a ``--force`` run clears besides the journal (learned policies and their checkpoints).
 DERIVED_DIRS = ("learn",)
 
@@ -330,6 +335,55 @@ def read_summary(path: str | Path) -> list[dict[str, Any]]:
     return out
 
 
+class WallClock:
+    """Wall time of a job summed over the sessions that worked on it, kept in a JSON file (``{"wall_s": s}``).
+
+    A context manager: inside it a daemon thread rewrites the file every ``every_s`` seconds (atomically),
+    so a session that is killed still counts, up to its last write. ``reset`` starts from zero instead of
+    adding to the file's total (a ``--force`` rerun)."""
+
+    def __init__(self, path: str | Path, reset: bool = False, every_s: float = 10.0) -> None:
+        self.path = Path(path)
+        self.earlier = 0.0 if reset else self.read(self.path)
+        self.every_s = every_s
+        self._start: float | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @staticmethod
+    def read(path: str | Path) -> float:
+        """The total recorded in ``path`` (0 when there is none)."""
+        path = Path(path)
+        return float(json.loads(path.read_text(encoding="utf-8"))["wall_s"]) if path.is_file() else 0.0
+
+    @property
+    def seconds(self) -> float:
+        """The total so far: earlier sessions plus this one."""
+        running = time.perf_counter() - self._start if self._start is not None else 0.0
+        return self.earlier + running
+
+    def write(self) -> None:
+        atomic_write_text(self.path, json.dumps({"wall_s": round(self.seconds, 3)}) + "\n")
+
+    def __enter__(self) -> WallClock:
+        self._start = time.perf_counter()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._tick, name=f"wallclock {self.path}", daemon=True)
+        self._thread.start()
+        return self
+
+    def _tick(self) -> None:
+        while not self._stop.wait(self.every_s):
+            self.write()
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        self.earlier, self._start = self.seconds, None
+        self.write()
+
+
 class ResultsFolder:
     """``results/<experiment>/`` and the files every experiment writes there (see the module docstring).
 
@@ -376,6 +430,10 @@ class ResultsFolder:
     def read_meta(self) -> dict[str, Any]:
         path = self.path / META_FILE
         return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+
+    def clock(self) -> WallClock:
+        """The wall clock of this experiment (``timing.json``), from zero when ``force``."""
+        return WallClock(self.path / TIMING_FILE, reset=self.force)
 
     def figure(self, name: str) -> Path:
         """Path of figure ``name`` (PNG; ``lmslam.plots.style.save(..., pdf=True)`` writes the PDF beside)."""

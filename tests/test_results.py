@@ -182,3 +182,34 @@ def test_meta_is_strict_json_and_config_keeps_infinities(tmp_path: Path) -> None
     assert json.loads(text) == {"spread": {"distance": None}, "n": 3}
     folder.write_manifest({"goal_radius_m": math.inf}, {})
     assert tomllib.loads((folder.path / "config.toml").read_text()) == {"goal_radius_m": math.inf}
+
+
+def test_the_wall_clock_adds_up_sessions_and_counts_a_killed_one(tmp_path: Path) -> None:
+    from lmslam.results import WallClock
+
+    path = tmp_path / "timing.json"
+    with WallClock(path) as clock:
+        time.sleep(0.05)
+    first = WallClock.read(path)
+    assert first == pytest.approx(clock.seconds, abs=1e-3) and first >= 0.05
+    # a session killed with SIGKILL: no __exit__, only the ticks of its thread reach the file
+    code = (
+        "import time, sys\n"
+        "from lmslam.results import WallClock\n"
+        "with WallClock(sys.argv[1], every_s=0.05):\n"
+        "    time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code, str(path)])
+    deadline = time.monotonic() + 30.0
+    while WallClock.read(path) < first + 0.3 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    killed = WallClock.read(path)
+    assert killed >= first + 0.3  # the killed session's time was added to the first one's
+    with WallClock(path) as clock:
+        pass
+    assert WallClock.read(path) == pytest.approx(killed, abs=0.01)
+    with WallClock(path, reset=True):
+        pass
+    assert WallClock.read(path) < 0.01

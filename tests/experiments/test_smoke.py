@@ -3,6 +3,7 @@ the same numbers with one worker and with two."""
 
 import csv
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -55,6 +56,7 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
         "fig3.pdf",
         "fig1.png",
         "fig1.pdf",
+        "timing.json",
     ):
         assert (out / name).is_file(), name
     first = rows(out)
@@ -69,17 +71,24 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert "never" not in meta["place_shares"]
     assert "## Where the markers go (NN)" in (out / "table.md").read_text()
 
-    # a second run finds everything done: same journal, nothing recomputed
+    wall = json.loads((out / "timing.json").read_text())["wall_s"]
+    assert meta["wall_s"] == pytest.approx(wall, abs=0.1) and wall > 0
+
+    # a second run finds everything done: same journal, nothing recomputed, its time added
     stamp = (out / "runs.csv").stat().st_mtime_ns
     assert run(tmp_path, "a", "--workers", "1") == 0
     assert (out / "runs.csv").stat().st_mtime_ns == stamp
+    assert json.loads((out / "timing.json").read_text())["wall_s"] > wall
 
     # same seeds, same numbers with two workers, and after --force
     assert run(tmp_path, "b", "--workers", "2") == 0
     key = lambda r: (r["approach"], r["seed"])  # noqa: E731
     assert sorted(rows(tmp_path / "b"), key=key) == sorted(first, key=key)
+    t0 = time.perf_counter()
     assert run(tmp_path, "a", "--workers", "1", "--force") == 0
+    forced = time.perf_counter() - t0
     assert sorted(rows(out), key=key) == sorted(first, key=key)
+    assert json.loads((out / "meta.json").read_text())["wall_s"] <= forced + 0.1  # --force: from zero
 
     root = tmp_path / "root"  # a results root holding only this experiment
     root.mkdir()
