@@ -75,6 +75,7 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
         help="override a config value, e.g. --set evaluation.runs=20 (repeatable)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--estimate", action="store_true", help="print the estimate, run nothing")
     args = p.parse_args(argv)
     args.name = name
     if args.out is None:
@@ -688,17 +689,19 @@ def main(cls: type[Experiment], argv: Sequence[str] | None = None) -> int:
     except LmslamError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    return run_experiments([experiment], args.workers)
+    return run_experiments([experiment], args.workers, estimate_only=args.estimate)
 
 
 def run_experiments(
     experiments: Sequence[Experiment],
     workers: int | None,
     on_done: Callable[[Experiment, float], None] | None = None,
+    estimate_only: bool = False,
 ) -> int:
     """Run experiments one after the other on one process pool, printing the estimate at the start and the
-    wall time of each and of all at the end. A failing experiment is reported and the others still run;
-    the exit code is 1 if any failed with a bug, 2 if any failed on bad input or missing data, else 0."""
+    wall time of each and of all at the end (``estimate_only``: the estimate alone). A failing experiment
+    is reported and the others still run; the exit code is 1 if any failed with a bug, 2 if any failed on
+    bad input or missing data, else 0."""
     import traceback
 
     from lmslam.learn.executors import make_executor
@@ -712,6 +715,8 @@ def run_experiments(
             print(f"[{exp.name}]   {note}", flush=True)
     if len(experiments) > 1:
         print(f"[all] estimate {total.text()}", flush=True)
+    if estimate_only:
+        return 0
     start = time.perf_counter()
     codes = [0]
     with make_executor(workers) as executor:

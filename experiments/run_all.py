@@ -5,7 +5,7 @@ Prints the estimate of each experiment and of all at the start, the wall time of
 end. Each experiment writes ``results/<name>/`` and resumes where it stopped when run again; a failing
 experiment is reported and the others still run.
 
-    python -m experiments.run_all [--quick] [--force] [--workers N] [--out DIR] [--only NAME,...]
+    python -m experiments.run_all [--quick] [--force] [--workers N] [--out DIR] [--only NAME,...] [--estimate]
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--only", help="comma-separated experiment names (default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--estimate", action="store_true", help="print the estimates, run nothing")
     args = p.parse_args(argv)
     if args.out is None:
         args.out = QUICK_RESULTS_DIR if args.quick else RESULTS_DIR
@@ -73,7 +74,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except LmslamError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    code = run_experiments(experiments, args.workers)
+    code = run_experiments(experiments, args.workers, estimate_only=args.estimate)
+    if args.estimate:
+        return code
     if len(chosen) == len(EXPERIMENTS):
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "timing.json").write_text(

@@ -44,3 +44,14 @@ def test_the_estimate_uses_the_mean_episode_time_of_the_finished_runs(tmp_path: 
         exp.journal.append({**key, "seed": seed, "wall_s": wall})
     assert exp.episode_seconds(0.3, "manhattan") == pytest.approx(2.0)  # the median would say 1.0
     assert exp.episode_seconds(0.3, "fr101") == 0.3
+
+
+def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from experiments.common import main
+    from experiments.manhattan import Manhattan
+
+    assert main(Manhattan, ["--estimate", "--out", str(tmp_path / "m"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "[manhattan] full run" in out and "estimate at most" in out
+    assert "1050 of 1050 evaluation runs to do" in out  # 7 approaches x 100 (NN) + 7 x 50 (JCBB)
+    assert not (tmp_path / "m" / "runs.csv").exists() and not (tmp_path / "m" / "learn").exists()
