@@ -354,7 +354,12 @@ class WallClock:
     def read(path: str | Path) -> float:
         """The total recorded in ``path`` (0 when there is none)."""
         path = Path(path)
-        return float(json.loads(path.read_text(encoding="utf-8"))["wall_s"]) if path.is_file() else 0.0
+        if not path.is_file():
+            return 0.0
+        try:
+            return float(json.loads(path.read_text(encoding="utf-8"))["wall_s"])
+        except (ValueError, KeyError, TypeError):
+            raise DataFormatError(path, 1, 'expected {"wall_s": seconds}; delete it to count anew') from None
 
     @property
     def seconds(self) -> float:

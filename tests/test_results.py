@@ -213,3 +213,6 @@ def test_the_wall_clock_adds_up_sessions_and_counts_a_killed_one(tmp_path: Path)
     with WallClock(path, reset=True):
         pass
     assert WallClock.read(path) < 0.01
+    path.write_text("{}")
+    with pytest.raises(DataFormatError, match="timing.json:1: expected"):
+        WallClock(path)
