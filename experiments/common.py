@@ -722,8 +722,9 @@ def run_experiments(
     with make_executor(workers) as executor:
         for exp in experiments:
             t0 = time.perf_counter()
-            clock = exp.folder.clock()
+            clock = None
             try:
+                clock = exp.folder.clock()
                 with clock:
                     exp.run(executor)
             except LmslamError as err:
@@ -734,7 +735,7 @@ def run_experiments(
                 print(f"[{exp.name}] failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)
             wall = time.perf_counter() - t0
             meta = exp.folder.read_meta()
-            if meta:  # the report gives the wall time of every session, killed ones too
+            if meta and clock is not None:  # the report gives the wall time of every session, killed ones too
                 exp.folder.write_meta({**meta, "wall_s": round(clock.seconds, 1)})
             print(f"[{exp.name}] done in {format_duration(wall)} -> {exp.folder.path}", flush=True)
             if on_done is not None:
