@@ -607,7 +607,7 @@ class Experiment:
     def episode_seconds(self, default: float, environment: str | None = None) -> float:
         """Mean wall time of this experiment's finished runs (in ``environment``), else ``default``. The mean,
         not the median: the estimate is a sum, and episode times are skewed to the right (the means of the
-        journals here are 5-15 % above their medians)."""
+        journals here are 0-16 % above their medians)."""
         rows = self.journal.rows()
         walls = [r["wall_s"] for r in rows if environment is None or r["environment"] == environment]
         return float(np.mean(walls)) if len(walls) >= 3 else default
