@@ -9,6 +9,10 @@
 3. Sanity of the whole loop: mean E of ``always`` vs ``never`` over 30 runs on ``manhattan`` and a
    two-sided Welch t-test (``scipy.stats.ttest_ind(equal_var=False)``), plus a paired t-test (same seeds,
    same trajectories) and the same comparison with 60 markers instead of 5.
+4. Consistency of the pose covariance (`lmslam.sim.consistency`), with the true associations so that only
+   the estimator is judged: the share of poses whose NEES lies beyond chi2_3(0.999) (0.1 % if consistent)
+   and the median NEES (2.37), for the default local map and for one rebuilt every scan, with the CPU time
+   per episode of each.
 
 Timed episodes run the ``equidistant`` baseline (5 markers spread over the episode: the SLAM load of a
 deployment policy). One warm-up episode per environment builds the cached planner first; its one-time
@@ -109,6 +113,24 @@ def sanity(runs: int, config: EpisodeConfig) -> None:
               f"{welch.pvalue:.4f}; paired t = {paired.statistic:.2f}, p = {paired.pvalue:.4f}")  # fmt: skip
 
 
+def consistency(runs: int, config: EpisodeConfig) -> None:
+    from scipy import stats
+
+    from lmslam.config import replace
+    from lmslam.sim.consistency import episode_pose_nees
+
+    environment = load_environment("manhattan")
+    tail = stats.chi2.ppf(0.999, 3)
+    for scans in (config.slam.local_map_scans, 1):
+        cfg = replace(config, **{"slam.association": "gt", "slam.local_map_scans": scans})
+        c0 = time.process_time()
+        nees = np.concatenate([episode_pose_nees(environment, cfg, s) for s in range(runs)])
+        cpu = (time.process_time() - c0) / runs
+        share = f"{np.mean(nees > tail):.1%} of {nees.size} poses beyond chi2_3(0.999)"
+        print(f"  local map rebuilt every {scans:2d} scans: {share}, median NEES {np.median(nees):.2f}; "
+              f"{cpu:.2f} CPU s/episode")  # fmt: skip
+
+
 def profile(config: EpisodeConfig) -> None:
     from pyinstrument import Profiler
 
@@ -128,6 +150,7 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=15, help="timed episodes per environment")
     parser.add_argument("--sanity-runs", type=int, default=30)
     parser.add_argument("--skip-sanity", action="store_true")
+    parser.add_argument("--consistency-runs", type=int, default=10, help="0 skips the consistency check")
     parser.add_argument("--profile", action="store_true", help="pyinstrument profile of 5 manhattan episodes")
     args = parser.parse_args()
     cpu = pin_one_core()
@@ -148,6 +171,9 @@ def main() -> None:
     if not args.skip_sanity:
         print(f"sanity: {args.sanity_runs} runs on manhattan")
         sanity(args.sanity_runs, config)
+    if args.consistency_runs:
+        print(f"consistency: {args.consistency_runs} runs on manhattan, true associations")
+        consistency(args.consistency_runs, config)
 
 
 if __name__ == "__main__":

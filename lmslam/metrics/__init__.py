@@ -1,5 +1,5 @@
-"""Evaluation metrics: the paper's data-association error E (Eq. 8-9) and its parts, pose errors (Table I)
-and how often the deployed markers were seen again."""
+"""Evaluation metrics: the paper's data-association error E (Eq. 8-9) and its parts, pose errors (Table I),
+the consistency of the pose covariance, and how often the deployed markers were seen again."""
 
 from lmslam.metrics.association_error import (
     association_error,
@@ -12,6 +12,7 @@ from lmslam.metrics.pose_error import (
     align,
     ate,
     pose_errors,
+    pose_nees,
     relation_errors,
     relations,
     relative_pose_error,
@@ -25,6 +26,7 @@ __all__ = [
     "ate",
     "marker_returns",
     "pose_errors",
+    "pose_nees",
     "relation_errors",
     "relations",
     "relative_pose_error",

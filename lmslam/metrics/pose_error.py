@@ -121,3 +121,15 @@ def pose_errors(
     ``relations(true_path, every, distance=distance)``, and the ATE."""
     rpe = relative_pose_error(true_path, est_path, relations(true_path, every, distance=distance))
     return rpe.trans_mean, rpe.rot_mean, ate(true_path, est_path)
+
+
+def pose_nees(true_poses: ArrayLike, est_poses: ArrayLike, body_covs: ArrayLike) -> NDArray[np.float64]:
+    """Normalised estimation error squared per pose: ``e^T P^-1 e`` with ``e = est^-1 ∘ true`` (gtsam's body
+    frame, where a Pose2 marginal lives) and ``P`` (n, 3, 3). A consistent estimator gives chi2_3 values; too
+    many in its upper tail mean an over-confident covariance, which shrinks every association gate."""
+    est = _path(est_poses, "est_poses")
+    err = between(est, _path(true_poses, "true_poses"))
+    covs = np.asarray(body_covs, dtype=np.float64)
+    if covs.shape != (len(est), 3, 3):
+        raise ValueError(f"body_covs must have shape ({len(est)}, 3, 3), got {covs.shape}")
+    return np.einsum("ni,ni->n", err, np.linalg.solve(covs, err[..., None])[..., 0])

@@ -7,6 +7,7 @@
   and the laser scan, on exact vectorised grid ray casting.
 * ``episode``: ``EpisodeConfig``, ``run_episode`` and its inverted-control form ``episode_steps``
   (documented semantics: decision cadence, state, seeds, failures).
+* ``consistency``: the NEES of the SLAM's pose covariance along an episode (is it honest?).
 * ``interfaces``: ``DecisionState``, ``EpisodeInfo``, ``Policy``, ``EpisodeResult``.
 
 This package's ``__init__`` imports nothing, so that ``lmslam.sim.interfaces`` (which every policy

@@ -31,6 +31,10 @@ class SlamConfig:
     #: (0: plain association; inf: the pairing must be the only one inside the ambiguity gate).
     pairing_margin: float = 0.0
     #: The local map (an EKF between iSAM2 queries) is rebuilt from iSAM2 at least every this many scans ...
+    #: A trade of honesty for speed, measured (bench/bench_episode.py): the EKF, linearised at moving
+    #: estimates, grows over-confident between rebuilds; with the true associations 29 % of Manhattan's poses
+    #: lie beyond chi2_3(0.999) at 50 and 2.2 % at 1, which costs 3-4.5x the CPU time per episode (one
+    #: iSAM2 update and joint marginal per scan) and lowers Never's E on 60 Manhattan runs from 4.05 to 3.47.
     local_map_scans: int = 50
     #: ... over the landmarks within this multiple of the longest range observed so far.
     local_map_scale: float = 2.5

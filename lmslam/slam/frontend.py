@@ -16,6 +16,10 @@ smoothed, relinearised iSAM2 estimate flows back. A scan with observations
    ``C`` (``lmslam.association.METHODS[name]``, or the true ids for ``"gt"``),
 4. applies the rival test and the new-feature rule (see `SlamConfig`), updates the local map, queues the
    factors for iSAM2 and records the true and estimated feature of every observation.
+
+A marker seen again updates the local map together with the scan's pairings, after the association. Updating
+with it first (its identity is known) was measured on 60 Manhattan runs with Always and Uncertainty: it
+changed E in 11 and 21 of them, the means within noise (paired p 0.51 both), so the simpler order stays.
 """
 
 from __future__ import annotations

@@ -5,7 +5,9 @@ and the Bayes-tree shortcuts of old landmarks), far more than the association it
 initialised from one ``jointMarginalCovariance`` call over the newest committed pose and the landmarks near
 it; afterwards every odometry step and every scan's pairings update it exactly as the pending factors would
 update that marginal (linear-Gaussian conditioning: the factors only involve local variables), until the
-front end commits the pending factors and re-initialises it (a *reset*).
+front end commits the pending factors and re-initialises it (a *reset*). Exact only for linear models: the
+EKF keeps each scan's linearisation while its estimates move, and grows over-confident with the number of
+scans since the reset (`SlamConfig.local_map_scans` says by how much).
 
 Conventions are those of `lmslam.slam.jacobians`: the pose block is a body-frame (right) perturbation, point
 blocks are world-frame. Slots index the landmarks in state order; ``keys[slot]`` is the gtsam key.

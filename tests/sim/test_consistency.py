@@ -1,0 +1,31 @@
+"""The front end's pose covariance against the true pose error (the NEES must follow chi2_3)."""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from lmslam.config import replace
+from lmslam.metrics import pose_nees
+from lmslam.sim.consistency import episode_pose_nees
+from lmslam.sim.episode import EpisodeConfig
+from lmslam.world import load_environment
+
+
+def test_pose_nees_on_hand_made_cases() -> None:
+    est = np.array([[0.0, 0.0, np.pi / 2], [1.0, 1.0, 0.0]])
+    true = np.array([[0.0, 2.0, np.pi / 2], [1.0, 1.0, 0.3]])  # 2 m ahead in the body frame; 0.3 rad turned
+    covs = np.array([np.diag([4.0, 1.0, 1.0]), np.diag([1.0, 1.0, 0.09])])
+    np.testing.assert_allclose(pose_nees(true, est, covs), [1.0, 1.0])
+    with pytest.raises(ValueError, match="body_covs"):
+        pose_nees(true, est, covs[:1])
+
+
+def test_rebuilding_the_local_map_every_scan_keeps_the_pose_covariance_consistent() -> None:
+    # With the true associations, 10 Manhattan runs (2981 poses), measured: 2.2 % of the poses beyond
+    # chi2_3(0.999) when the local map is rebuilt from iSAM2 every scan (median NEES 2.2; chi2_3's is 2.37).
+    # The default, every 50 scans, gives 29 % (median 6.0): bench/bench_episode.py reports both and the cost.
+    config = replace(EpisodeConfig(), **{"slam.association": "gt", "slam.local_map_scans": 1})
+    env = load_environment("manhattan")
+    nees = np.concatenate([episode_pose_nees(env, config, seed) for seed in range(10)])
+    assert np.mean(nees > stats.chi2.ppf(0.999, 3)) < 0.05
+    assert 1.5 < np.median(nees) < 3.5
