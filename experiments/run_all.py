@@ -25,6 +25,7 @@ from experiments.real_robot import RealRobot
 from experiments.sensor_range import SensorRange
 from experiments.victoria_park import VictoriaPark
 from lmslam.errors import LmslamError
+from lmslam.results import TIMING_FILE, WallClock
 
 #: In the order they run: the cheap and central ones first.
 EXPERIMENTS: tuple[type[Experiment], ...] = (
@@ -77,6 +78,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     code = run_experiments(experiments, args.workers, estimate_only=args.estimate)
     if args.estimate:
         return code
+    session = time.perf_counter() - start
+    # Each experiment's clock counts all its sessions, killed ones too: their sum is the time of a
+    # `make experiments` that was interrupted and resumed, where this session alone would be a part.
+    total = sum(WallClock.read(exp.folder.path / TIMING_FILE) for exp in experiments)
     if len(chosen) == len(EXPERIMENTS):
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "timing.json").write_text(
@@ -84,15 +89,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                 {
                     "mode": "quick" if args.quick else "full",
                     "workers": experiments[0].workers,
-                    "total_s": round(time.perf_counter() - start, 1),
+                    "total_s": round(total, 1),
+                    "session_s": round(session, 1),
                 },
                 indent=1,
             )
             + "\n"
         )
-    total = time.perf_counter() - start
     report = write_report(args.out)
-    print(f"[all] {format_duration(total)} in all; report -> {report}", flush=True)
+    print(
+        f"[all] {format_duration(session)} in all, {format_duration(total)} over every session of these "
+        f"experiments; report -> {report}",
+        flush=True,
+    )
     return code
 
 

@@ -841,8 +841,9 @@ def build_report(root: str | Path) -> str:
     run = f"Mode: {', '.join(modes) or 'nothing run'}."
     if timing:
         run += (
-            f" Total wall time of `run_all`: {_f(timing.get('total_s')) / 60:.1f} min "
-            f"({timing.get('mode')}, {timing.get('workers')} workers)."
+            f" Wall time of all experiments: {_f(timing.get('total_s')) / 60:.1f} min over every session "
+            f"(the last `run_all`: {_f(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
+            f"{timing.get('mode')}, {timing.get('workers')} workers)."
         )
     if versions:
         run += " Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + "."

@@ -1,6 +1,7 @@
 """lmslam.report on hand-made results folders: the paper's numbers beside ours, verdicts that follow the
 measurements, substitutions, missing experiments."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -197,9 +198,13 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
             "learning": LEARNING,
         },
     )
+    timing = {"mode": "full", "workers": 2, "total_s": 600.0, "session_s": 120.0}
+    (tmp_path / "timing.json").write_text(json.dumps(timing))
     path = write_report(tmp_path)
     text = path.read_text()
     assert path.name == "REPORT.md"
+    # a run_all resumed after a kill: all sessions, and the last one apart
+    assert "Wall time of all experiments: 10.0 min over every session (the last `run_all`: 2.0 min;" in text
     h = half(10)
     assert (
         f"| Our approach | 19.30 | 18.00 ± {h:.2f} | 0.88 | 1.80 ± {h / 10:.2f} | 0.09 | 0.180 ± "
