@@ -11,8 +11,8 @@
    same trajectories) and the same comparison with 60 markers instead of 5.
 4. Consistency of the pose covariance (`lmslam.sim.consistency`), with the true associations so that only
    the estimator is judged: the share of poses whose NEES lies beyond chi2_3(0.999) (0.1 % if consistent)
-   and the median NEES (2.37), for the default local map and for one rebuilt every scan, with the CPU time
-   per episode of each.
+   and the median NEES (2.37), for the default local map, one rebuilt every scan and one rebuilt once its
+   updates moved the pose 0.3 (``local_map_drift``), with the CPU time per episode of each.
 
 Timed episodes run the ``equidistant`` baseline (5 markers spread over the episode: the SLAM load of a
 deployment policy). One warm-up episode per environment builds the cached planner first; its one-time
@@ -121,13 +121,18 @@ def consistency(runs: int, config: EpisodeConfig) -> None:
 
     environment = load_environment("manhattan")
     tail = stats.chi2.ppf(0.999, 3)
-    for scans in (config.slam.local_map_scans, 1):
-        cfg = replace(config, **{"slam.association": "gt", "slam.local_map_scans": scans})
+    slam = config.slam
+    for label, rebuild in (
+        (f"every {slam.local_map_scans} scans, drift {slam.local_map_drift} (default)", {}),
+        ("every scan", {"slam.local_map_scans": 1}),
+        ("at drift 0.3", {"slam.local_map_drift": 0.3}),
+    ):
+        cfg = replace(config, **{"slam.association": "gt", **rebuild})
         c0 = time.process_time()
         nees = np.concatenate([episode_pose_nees(environment, cfg, s) for s in range(runs)])
         cpu = (time.process_time() - c0) / runs
         share = f"{np.mean(nees > tail):.1%} of {nees.size} poses beyond chi2_3(0.999)"
-        print(f"  local map rebuilt every {scans:2d} scans: {share}, median NEES {np.median(nees):.2f}; "
+        print(f"  local map rebuilt {label}: {share}, median NEES {np.median(nees):.2f}; "
               f"{cpu:.2f} CPU s/episode")  # fmt: skip
 
 

@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
-from lmslam.config import from_dict, parse_override, read_toml, set_dotted, to_dict, toml_dumps
+from lmslam.config import from_dict, identity, parse_override, read_toml, set_dotted, to_dict, toml_dumps
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
 from lmslam.report import LABELS as APPROACH_LABELS
@@ -355,7 +355,7 @@ def episode_tasks(
         seeds = episode_seeds(evaluation.seed, evaluation.runs_for(association))
         for approach in evaluation.approaches:
             policy = policies[approach]
-            fp = fingerprint(policy_identity(policy), to_dict(config), world_seed, n_features)
+            fp = fingerprint(policy_identity(policy), identity(config), world_seed, n_features)
             for seed in seeds:
                 key = {
                     **groups,
@@ -401,7 +401,7 @@ class Learned:
 def learn_folder(root: Path, tag: str, config: Any) -> Path:
     """Where the learning run of ``config`` lives: named by a tag and the fingerprint of the config without
     its budget, so a changed config learns anew while a larger budget continues the run (see `learn`)."""
-    return root / "learn" / f"{tag}-{fingerprint({**to_dict(config), 'episodes': None})}"
+    return root / "learn" / f"{tag}-{fingerprint({**identity(config), 'episodes': None})}"
 
 
 def finished_run(policy_file: Path, config: Any) -> bool:

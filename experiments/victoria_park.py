@@ -37,7 +37,7 @@ from experiments.common import (
     results_sections,
 )
 from experiments.manhattan import representative_seed
-from lmslam.config import replace, to_dict
+from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig
 from lmslam.results import fingerprint, plural, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
@@ -102,7 +102,7 @@ class VictoriaPark(Experiment):
     def _tag(self) -> str:
         c = self.config
         slam = self._slam(c.evaluation.associations[0])
-        return f"vp-{fingerprint(c.dataset, to_dict(c.deployment), to_dict(slam))}"
+        return f"vp-{fingerprint(c.dataset, identity(c.deployment), identity(slam))}"
 
     def _learn_config(self) -> LearnConfig:
         c = self.config
@@ -131,7 +131,7 @@ class VictoriaPark(Experiment):
             variant = dataclasses.replace(deployment, slam=slam) if deployment is not None else None
             for approach in ev.approaches:
                 policy = make_approach(approach, c.dataset, learned)
-                fp = fingerprint(policy_identity(policy), c.dataset, to_dict(c.deployment), to_dict(slam))
+                fp = fingerprint(policy_identity(policy), c.dataset, identity(c.deployment), identity(slam))
                 runs = 1 if approach in c.single_run else ev.runs_for(association)
                 for seed in episode_seeds(ev.seed, runs):
                     key = {"approach": approach, "environment": c.dataset, "association": association,

@@ -94,17 +94,33 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     return obj
 
 
+#: Field metadata of an option added after results were recorded whose default does what the code did
+#: before the option existed: `identity` leaves the option out while it is at that default, so the
+#: fingerprints of finished runs stay valid and an upgrade does not recompute them.
+NEUTRAL_DEFAULT: dict[str, bool] = {"neutral_default": True}
+
+
 def to_dict(obj: Any) -> dict[str, Any]:
     """The plain-data form of a config dataclass (tuples become lists), fit for TOML/JSON."""
+    return _plain(obj, identity=False)
 
-    def plain(v: Any) -> Any:
-        if dataclasses.is_dataclass(v):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
-        if isinstance(v, tuple | list):
-            return [plain(x) for x in v]
-        return v
 
-    return plain(obj)
+def identity(obj: Any) -> dict[str, Any]:
+    """`to_dict` without the `NEUTRAL_DEFAULT` options at their defaults: what decides a result, for
+    fingerprints."""
+    return _plain(obj, identity=True)
+
+
+def _plain(v: Any, identity: bool) -> Any:
+    if dataclasses.is_dataclass(v):
+        return {
+            f.name: _plain(getattr(v, f.name), identity)
+            for f in dataclasses.fields(v)
+            if not (identity and f.metadata.get("neutral_default") and getattr(v, f.name) == f.default)
+        }
+    if isinstance(v, tuple | list):
+        return [_plain(x, identity) for x in v]
+    return v
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Literal
 
+from lmslam.config import NEUTRAL_DEFAULT
 from lmslam.errors import ConfigError
 
 
@@ -36,6 +38,11 @@ class SlamConfig:
     #: lie beyond chi2_3(0.999) at 50 and 2.2 % at 1, which costs 3-4.5x the CPU time per episode (one
     #: iSAM2 update and joint marginal per scan) and lowers Never's E on 60 Manhattan runs from 4.05 to 3.47.
     local_map_scans: int = 50
+    #: ... and as soon as its updates have moved the pose estimate this far since the rebuild (the sum over
+    #: scans of each update's largest pose correction, in m or rad, as iSAM2's relinearize_threshold): the
+    #: earlier scans' linearisations no longer hold. inf: by scan count alone. Measured on Manhattan with the
+    #: true associations: 0.3 leaves 2.8 % of the poses beyond chi2_3(0.999), at 1.6-1.8x the CPU time.
+    local_map_drift: float = field(default=math.inf, metadata=NEUTRAL_DEFAULT)
     #: ... over the landmarks within this multiple of the longest range observed so far.
     local_map_scale: float = 2.5
     #: Variance scale of the odometry noise per component (dx, dy, dtheta): every odometry covariance given to
@@ -85,6 +92,8 @@ class SlamConfig:
             raise ConfigError("pairing_margin", f"must be >= 0, got {self.pairing_margin}")
         if self.local_map_scans < 1:
             raise ConfigError("local_map_scans", f"must be >= 1, got {self.local_map_scans}")
+        if not self.local_map_drift > 0.0:
+            raise ConfigError("local_map_drift", f"must be > 0 (inf: off), got {self.local_map_drift}")
         if self.local_map_scale <= 0.0:
             raise ConfigError("local_map_scale", f"must be > 0, got {self.local_map_scale}")
         if len(self.odometry_noise_scale) != 3 or not all(v > 0.0 for v in self.odometry_noise_scale):

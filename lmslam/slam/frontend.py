@@ -5,8 +5,9 @@ One ``step`` per robot pose. The front end predicts with a `LocalMap` (an EKF ov
 landmarks near it) that starts from *one* iSAM2 ``jointMarginalCovariance`` call over the newest pose and
 the nearby landmarks; pending factors reach iSAM2 in one update when the local map is *reset*: when a scan
 may involve a landmark outside it (a candidate found by the spatial index under a conservative covariance
-bound, a known marker, a true id's feature for ``"gt"``), or every ``local_map_scans`` scans so that the
-smoothed, relinearised iSAM2 estimate flows back. A scan with observations
+bound, a known marker, a true id's feature for ``"gt"``), every ``local_map_scans`` scans so that the
+smoothed, relinearised iSAM2 estimate flows back, or once the local map's updates have moved its pose by
+``local_map_drift`` (its linearisations no longer hold). A scan with observations
 
 1. moves the local map by the odometry composed since the last scan (pose block through ``Ad``: Pose2
    covariances live in the body frame),
@@ -298,7 +299,8 @@ class LandmarkSLAM:
             R = self._R if z_cov is None or m == 0 else covs.mean(axis=0)
             involved = self._involved(zs, truth, covs, mids)
             missing = any(k not in local.slot for k in involved)
-            if missing or self._scans_since_reset >= self.config.local_map_scans:
+            stale = local.drift > self.config.local_map_drift
+            if missing or stale or self._scans_since_reset >= self.config.local_map_scans:
                 self._reset(i, involved)
             est = self._associate(zs, truth, R) if m else est
             self._commit(i, zs, est, truth, covs, mz, mids)

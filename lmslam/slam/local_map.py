@@ -37,6 +37,7 @@ class LocalMap:
         """Start from a joint marginal ``cov`` over [pose, keys...] (3 + 2n square) , means pose, xy."""
         n = len(keys)
         self.pose = pose
+        self.drift = 0.0  # the pose corrections of the updates since the reset, summed (largest component)
         self.keys = list(keys)
         self.slot = {k: s for s, k in enumerate(self.keys)}
         cap = max(8, 2 * n)
@@ -112,6 +113,7 @@ class LocalMap:
         S += block_diag(R)
         K = PHt @ np.linalg.inv(S)
         delta = K @ nu
+        self.drift += float(np.abs(delta[:3]).max())
         moved = gtsam.Pose2(*self.pose).retract(delta[:3])  # the chart the covariance lives in
         self.pose = (moved.x(), moved.y(), moved.theta())
         self._xy[: self.n] += delta[3:].reshape(-1, 2)

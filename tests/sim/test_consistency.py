@@ -20,11 +20,13 @@ def test_pose_nees_on_hand_made_cases() -> None:
         pose_nees(true, est, covs[:1])
 
 
-def test_rebuilding_the_local_map_every_scan_keeps_the_pose_covariance_consistent() -> None:
+@pytest.mark.parametrize("rebuild", [{"slam.local_map_scans": 1}, {"slam.local_map_drift": 0.3}])
+def test_rebuilding_the_local_map_often_keeps_the_pose_covariance_consistent(rebuild: dict) -> None:
     # With the true associations, 10 Manhattan runs (2981 poses), measured: 2.2 % of the poses beyond
-    # chi2_3(0.999) when the local map is rebuilt from iSAM2 every scan (median NEES 2.2; chi2_3's is 2.37).
-    # The default, every 50 scans, gives 29 % (median 6.0): bench/bench_episode.py reports both and the cost.
-    config = replace(EpisodeConfig(), **{"slam.association": "gt", "slam.local_map_scans": 1})
+    # chi2_3(0.999) when the local map is rebuilt from iSAM2 every scan (median NEES 2.2; chi2_3's is 2.37),
+    # 2.8 % when rebuilt once its pose moved 0.3 by its updates. The default, every 50 scans, gives 29 %
+    # (median 6.0): bench/bench_episode.py reports these and their cost.
+    config = replace(EpisodeConfig(), **{"slam.association": "gt", **rebuild})
     env = load_environment("manhattan")
     nees = np.concatenate([episode_pose_nees(env, config, seed) for seed in range(10)])
     assert np.mean(nees > stats.chi2.ppf(0.999, 3)) < 0.05

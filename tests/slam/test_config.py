@@ -19,6 +19,7 @@ def test_round_trip_through_plain_data() -> None:
         ("new_feature_confidence", 0.5),  # below confidence
         ("pairing_margin", -1.0),
         ("local_map_scans", 0),
+        ("local_map_drift", 0.0),
         ("odometry_noise_scale", [1.0, 0.0, 1.0]),
         ("factorization", "LU"),
         ("optimizer", "newton"),
@@ -29,3 +30,16 @@ def test_round_trip_through_plain_data() -> None:
 def test_bad_values_name_their_key(key: str, value: object) -> None:
     with pytest.raises(ConfigError, match=key):
         from_dict(SlamConfig, {key: value})
+
+
+def test_a_new_option_at_its_neutral_default_keeps_old_fingerprints() -> None:
+    from lmslam.config import identity
+    from lmslam.results import fingerprint
+    from lmslam.sim.episode import EpisodeConfig
+
+    plain = identity(SlamConfig())
+    assert "local_map_drift" not in plain and plain["local_map_scans"] == 50  # ordinary defaults stay
+    assert identity(SlamConfig(local_map_drift=0.3))["local_map_drift"] == 0.3
+    # The default episode's fingerprint from before local_map_drift existed (commit dc43b48): finished
+    # results keyed by it stay valid after the upgrade.
+    assert fingerprint(identity(EpisodeConfig())) == "9a45ab4f0d32"
