@@ -36,7 +36,8 @@ class SlamConfig:
     #: A trade of honesty for speed, measured (bench/bench_episode.py): the EKF, linearised at moving
     #: estimates, grows over-confident between rebuilds; with the true associations 29 % of Manhattan's poses
     #: lie beyond chi2_3(0.999) at 50 and 2.2 % at 1, which costs 3-4.5x the CPU time per episode (one
-    #: iSAM2 update and joint marginal per scan) and lowers Never's E on 60 Manhattan runs from 4.05 to 3.47.
+    #: iSAM2 update and joint marginal per scan). E moved little where measured (60 Manhattan runs, Never:
+    #: 4.05 -> 3.47 at 1; on other seeds 3.52 -> 3.60 with local_map_drift 0.3, the deployments alike).
     local_map_scans: int = 50
     #: ... and as soon as its updates have moved the pose estimate this far since the rebuild (the sum over
     #: scans of each update's largest pose correction, in m or rad, as iSAM2's relinearize_threshold): the
