@@ -10,7 +10,7 @@ import sys
 from lmslam.errors import LmslamError
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMANDS = ("replay", "world", "simulate", "learn", "evaluate", "policy")
+COMMANDS = ("replay", "world", "simulate", "consistency", "learn", "evaluate", "policy")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -11,6 +11,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from lmslam.cli.simulate import add_config_arguments
+
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
@@ -26,10 +28,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--runs", type=int, default=100, help="episodes (default 100)")
     p.add_argument("--seed", type=int, default=0, help="root seed of the episode seeds (default 0)")
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
-    p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres (default 2)")
-    p.add_argument("--association", metavar="NAME", help="data association: nn (default) or jcbb")
-    p.add_argument("--config", metavar="FILE", help="TOML file of episode settings ([sim], [slam], ...)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config value")
+    add_config_arguments(p)
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)

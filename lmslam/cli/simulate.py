@@ -31,15 +31,22 @@ def register(subparsers: Any) -> None:
     p.add_argument("--policy", default="never", help="policy name: never, always, random, equidistant, ...")
     p.add_argument("--runs", type=int, default=10, help="episodes (default 10)")
     p.add_argument("--seed", type=int, default=0, help="root seed; episode seeds derive from it (default 0)")
-    p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres (default 2)")
-    p.add_argument("--association", metavar="NAME", help="data association: nn (default) or jcbb")
-    p.add_argument("--config", metavar="FILE", help="TOML episode settings: [sim], [slam], [evaluation]")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. sim.battery.capacity_m=80 (repeatable)")  # fmt: skip
+    add_config_arguments(p)
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
+
+
+def add_config_arguments(p: argparse.ArgumentParser, association_default: str | None = None) -> None:
+    """The episode-settings options `resolve_config` reads (every command that runs episodes has them)."""
+    p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres (default 2)")
+    default = association_default or "nn"
+    p.add_argument("--association", metavar="NAME", default=association_default,
+                   help=f"data association: gt, nn or jcbb (default {default})")  # fmt: skip
+    p.add_argument("--config", metavar="FILE", help="TOML episode settings: [sim], [slam], [evaluation]")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. sim.battery.capacity_m=80 (repeatable)")  # fmt: skip
 
 
 def resolve_config(args: argparse.Namespace) -> Any:

@@ -57,3 +57,16 @@ def test_bad_input_is_one_line_exit_2(
     assert main(["simulate", *argv, "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0] and "Traceback" not in err[0]
+
+
+def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.CaptureFixture[str]) -> None:
+    import re
+
+    rc = main(["consistency", "manhattan", "--runs", "3", "--set", "slam.local_map_scans=1", "--quiet"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "association=gt" in out
+    share = float(re.search(r"beyond chi2_3\(0\.999\)\s+([\d.]+)%", out).group(1))  # type: ignore[union-attr]
+    median = float(re.search(r"median NEES\s+([\d.]+)", out).group(1))  # type: ignore[union-attr]
+    assert share < 5.0 and 1.0 < median < 4.0
+    assert main(["consistency", "manhattan", "--runs", "0"]) == 2
+    assert "--runs" in capsys.readouterr().err

@@ -1,0 +1,64 @@
+"""``lmslam consistency``: is the SLAM's pose covariance honest in an environment, with these settings?
+
+Runs episodes without markers (`lmslam.sim.consistency`) and prints the share of poses whose NEES lies beyond
+chi2_3(0.999) (0.1 % for a consistent estimator) and the median NEES (chi2_3's is 2.37). The true
+associations by default, so that only the estimator is judged; ``--association nn`` adds its errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from lmslam.cli.simulate import add_config_arguments
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "consistency",
+        help="check the SLAM's pose covariance against the true pose error (NEES)",
+        description="Run episodes without markers and compare the SLAM's newest pose and its covariance with "
+        "the truth after every step: the normalised estimation error squared (NEES) of a consistent "
+        "estimator follows chi2_3.",
+    )
+    p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
+    p.add_argument("--runs", type=int, default=10, help="episodes (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="root seed; episode seeds derive from it (default 0)")
+    add_config_arguments(p, association_default="gt")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    import numpy as np
+    from scipy import stats
+    from tqdm import tqdm
+
+    from lmslam.cli.simulate import resolve_config
+    from lmslam.errors import ConfigError
+    from lmslam.sim.consistency import episode_pose_nees
+    from lmslam.sim.episode import run_seeds
+    from lmslam.slam import SlamFailure
+    from lmslam.world import load_environment
+
+    if args.runs < 1:
+        raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
+    config = resolve_config(args)
+    environment = load_environment(args.env)
+    nees, failed = [], []
+    seeds = run_seeds(args.seed, args.runs)
+    for seed in tqdm(seeds, desc=environment.name, unit="ep", disable=args.quiet or None):
+        try:
+            nees.append(episode_pose_nees(environment, config, seed))
+        except SlamFailure as err:
+            failed.append(f"seed {seed}: {err}")
+    print(f"{environment.name}  association={config.slam.association}  runs={args.runs}  seed={args.seed}")
+    if nees:
+        values = np.concatenate(nees)
+        tail = float(np.mean(values > stats.chi2.ppf(0.999, 3)))
+        print(f"  poses                    {values.size}")
+        print(f"  beyond chi2_3(0.999)     {tail:.1%}   (0.1 % if consistent)")
+        print(f"  median NEES              {np.median(values):.2f}   (chi2_3: 2.37)")
+    for line in failed:
+        print(f"  failed {line}")
+    return 0 if nees else 1
