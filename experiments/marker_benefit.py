@@ -58,6 +58,8 @@ class MarkerBenefitConfig:
     world_seed: int = 0
     n_features: int = 0  # 0 = the environment's default
     noise_scales: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
+    #: Episodes per noise scale and front end of the pose-covariance check (true associations, no markers).
+    consistency_runs: int = 10
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     evaluation: Evaluation = dataclasses.field(
         default_factory=lambda: Evaluation(
@@ -78,6 +80,56 @@ class MarkerBenefitConfig:
             )
         if "never" not in self.evaluation.approaches:
             raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+        if self.consistency_runs < 0:
+            raise ConfigError("consistency_runs", f"must be >= 0 (0: no check), got {self.consistency_runs}")
+
+
+#: The front ends of the pose-covariance check: the configured one, and its local map rebuilt every scan.
+FRONT_ENDS = {"as configured": {}, "rebuilt every scan": {"slam.local_map_scans": 1}}
+
+
+@dataclasses.dataclass(frozen=True)
+class NeesTask:
+    """The NEES of the pose covariance along one episode (`lmslam.sim.consistency`), with the true
+    associations so that only the estimator is judged."""
+
+    environment: str
+    world_seed: int
+    n_features: int
+    episode: EpisodeConfig
+    seed: int
+
+    def __call__(self) -> Any:
+        from lmslam.sim.consistency import episode_pose_nees
+        from lmslam.world import load_environment
+
+        world = load_environment(self.environment, seed=self.world_seed, n_features=self.n_features or None)
+        return episode_pose_nees(world, replace(self.episode, **{"slam.association": "gt"}), self.seed)
+
+
+def pose_consistency(c: MarkerBenefitConfig, env: str, executor: Executor) -> dict[str, dict[str, Any]]:
+    """Per front end and noise scale: the share of poses beyond chi2_3(0.999) (0.001 if consistent) and the
+    median NEES (2.37), over ``consistency_runs`` episodes."""
+    import numpy as np
+    from scipy import stats
+
+    seeds = episode_seeds(c.evaluation.seed, c.consistency_runs)
+    out: dict[str, dict[str, Any]] = {}
+    for label, rebuild in FRONT_ENDS.items():
+        for s in c.noise_scales:
+            episode = replace(scaled_noise(c.episode, s), **rebuild)
+            tasks = [NeesTask(env, c.world_seed, c.n_features, episode, seed) for seed in seeds]
+            nees = np.concatenate(list(executor.map(_call, tasks)))
+            out.setdefault(label, {})[f"{s:g}"] = {
+                "beyond_999": float(np.mean(nees > stats.chi2.ppf(0.999, 3))),
+                "median": float(np.median(nees)),
+                "poses": int(nees.size),
+            }
+    return out
+
+
+def _call(task: NeesTask) -> Any:
+    return task()
 
 
 def scaled_noise(episode: EpisodeConfig, scale: float) -> EpisodeConfig:
@@ -168,6 +220,18 @@ def gain_table(gains: Mapping[float, Mapping[int, MeanCI]], cap: int = RETURNS_C
     return markdown_table(["Marker returns", *(f"noise x{s:g}" for s in gains)], rows)
 
 
+def consistency_table(consistency: Mapping[str, Mapping[str, Any]], scales: Sequence[float]) -> str:
+    """Front end x noise scale: the NEES tail share (median NEES)."""
+    rows = []
+    for label, by_scale in consistency.items():
+        cells = [by_scale.get(f"{s:g}") for s in scales]
+        rows.append([
+            f"local map {label}",
+            *("–" if x is None else f"{x['beyond_999']:.1%} ({x['median']:.2f})" for x in cells),
+        ])  # fmt: skip
+    return markdown_table(["Front end", *(f"noise x{s:g}" for s in scales)], rows)
+
+
 class MarkerBenefit(Experiment):
     name = "marker_benefit"
     title = "Beyond the paper: how much markers can gain, as the odometry noise grows"
@@ -186,6 +250,22 @@ class MarkerBenefit(Experiment):
                 c.evaluation,
             )
         ]  # fmt: skip
+
+    def _consistency(self, executor: Executor) -> tuple[str, dict[str, Any]]:
+        """The pose-covariance check and the fingerprint of its inputs; reused from meta.json while they are
+        unchanged (its episodes are not journalled)."""
+        from lmslam.config import identity
+        from lmslam.results import fingerprint
+
+        c = self.config
+        if not c.consistency_runs:
+            return "", {}
+        key = fingerprint(identity(c.episode), list(c.noise_scales), c.consistency_runs, c.evaluation.seed,
+                          c.environment, c.world_seed, c.n_features, FRONT_ENDS)  # fmt: skip
+        meta = self.folder.read_meta() or {}
+        if meta.get("pose_consistency_key") == key and not self.folder.force:
+            return key, dict(meta.get("pose_consistency") or {})
+        return key, pose_consistency(c, resolve_environment(c.environment), executor)
 
     def plan(self) -> Plan:
         return self.estimate_tasks(self._tasks(), self.episode_seconds(self.config.timing.episode_s))
@@ -209,6 +289,7 @@ class MarkerBenefit(Experiment):
         )
         paper = ", ".join(f"{approach_label(a)} {r:.2f}" for a, r in PAPER_RATIOS.items())
         gains = gain_by_returns(rows, scales)
+        consistency_key, consistency = self._consistency(executor)
         text = [
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach and noise scale ({self.mode} run), "
@@ -233,6 +314,17 @@ class MarkerBenefit(Experiment):
             gain_table(gains),
             "",
         ]
+        if consistency:
+            text += [
+                "## Is the SLAM's pose covariance honest?\n",
+                f"With the true associations and no markers ({c.consistency_runs} runs per cell): the share "
+                "of poses whose NEES lies beyond chi2_3(0.999), 0.1 % for a consistent estimator, and the "
+                "median NEES (chi2_3's: 2.37). An over-confident covariance shrinks the association gates, "
+                "so features seen again fall outside them whatever the deployment; `lmslam consistency` "
+                "checks any setting.\n",
+                consistency_table(consistency, scales),
+                "",
+            ]
         self.write_outputs(
             rows,
             ["noise_scale", "association"],
@@ -244,6 +336,8 @@ class MarkerBenefit(Experiment):
                 "approaches": list(ev.approaches),
                 "associations": list(ev.associations),
                 "figures": ["benefit.png", "returns.png"],
+                "pose_consistency": consistency,  # front end -> noise scale -> NEES tail share, median
+                "pose_consistency_key": consistency_key,
                 "gain_by_returns": {  # noise scale -> marker returns -> E minus Never's (same seed)
                     f"{s:g}": {str(k): {"mean": ci.mean, "half": ci.half, "n": ci.n} for k, ci in b.items()}
                     for s, b in gains.items()

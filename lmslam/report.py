@@ -768,6 +768,23 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
         parts = _cause_parts(_causes(res, [*approaches, "never"], {"noise_scale": at}))
         if parts:
             lines.append(f"Where E comes from, at x{at:g}: " + "; ".join(parts) + ".\n")
+        honest = {k: v.get(f"{at:g}") for k, v in (m.get("pose_consistency") or {}).items()}
+        if honest.get("as configured") and honest.get("rebuilt every scan"):
+            mine, every = honest["as configured"], honest["rebuilt every scan"]
+            share = _f(mine.get("beyond_999"))
+            verdict = (  # ten times the tail of a consistent estimator
+                "over-confident: the EKF local map gains information between its rebuilds from iSAM2, and "
+                "every association gate shrinks with it"
+                if share > 0.01
+                else "about consistent"
+            )
+            lines.append(
+                f"Is the SLAM's pose covariance honest? With the true associations, at x{at:g}, {share:.1%} "
+                f"of the poses lie beyond chi2_3(0.999) (0.1 % if consistent; median NEES "
+                f"{_f(mine.get('median')):.2f} against 2.37): {verdict}. Rebuilt every scan "
+                f"(`slam.local_map_scans = 1`) it is {_f(every.get('beyond_999')):.1%} "
+                f"({_f(every.get('median')):.2f}).\n"
+            )
         gains = m.get("gain_by_returns", {}).get(f"{at:g}", {})
         if gains:
             lo, hi = min(gains, key=int), max(gains, key=int)

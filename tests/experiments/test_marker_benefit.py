@@ -101,6 +101,32 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert "![Marker returns](marker_benefit/returns.png)" in report
     assert "What a return is worth, at x0.5, pooled over the deploying approaches" in report
     assert "## What a marker seen again is worth" in table and "| Marker returns |" in table
+    # the pose-covariance check: both front ends at every scale, in the table, meta.json and the report
+    honest = json.loads((out / "meta.json").read_text())["pose_consistency"]
+    assert set(honest) == {"as configured", "rebuilt every scan"}
+    assert set(honest["as configured"]) == {"0.5", "2"}
+    cells = [cell for by_scale in honest.values() for cell in by_scale.values()]
+    assert all(0.0 <= cell["beyond_999"] <= 1.0 and cell["poses"] > 0 for cell in cells)
+    assert "## Is the SLAM's pose covariance honest?" in table and "| local map rebuilt every scan |" in table
+    assert "Is the SLAM's pose covariance honest? With the true associations, at x0.5" in report
+
+
+def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import experiments.marker_benefit as mb
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    args = ["--config", str(cfg), "--out", str(tmp_path / "mb"), "--quiet", "--workers", "1",
+            "--set", "consistency_runs=1"]  # fmt: skip
+    assert main(MarkerBenefit, args) == 0
+    first = json.loads((tmp_path / "mb" / "meta.json").read_text())["pose_consistency"]
+
+    def again(*_: object) -> None:
+        raise AssertionError("recomputed although nothing changed")
+
+    monkeypatch.setattr(mb, "pose_consistency", again)
+    assert main(MarkerBenefit, args) == 0
+    assert json.loads((tmp_path / "mb" / "meta.json").read_text())["pose_consistency"] == first
 
 
 def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:
