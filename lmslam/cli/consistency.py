@@ -22,9 +22,7 @@ def register(subparsers: Any) -> None:
         "estimator follows chi2_3.",
     )
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
-    p.add_argument("--runs", type=int, default=10, help="episodes (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="root seed; episode seeds derive from it (default 0)")
-    add_config_arguments(p, association_default="gt")
+    add_config_arguments(p, runs=10, association_default="gt")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 

@@ -29,17 +29,20 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
     p.add_argument("--policy", default="never", help="policy name: never, always, random, equidistant, ...")
-    p.add_argument("--runs", type=int, default=10, help="episodes (default 10)")
-    p.add_argument("--seed", type=int, default=0, help="root seed; episode seeds derive from it (default 0)")
-    add_config_arguments(p)
+    add_config_arguments(p, runs=10)
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
 
-def add_config_arguments(p: argparse.ArgumentParser, association_default: str | None = None) -> None:
-    """The episode-settings options `resolve_config` reads (every command that runs episodes has them)."""
+def add_config_arguments(
+    p: argparse.ArgumentParser, runs: int, association_default: str | None = None
+) -> None:
+    """How many episodes, their seeds, and the episode-settings options `resolve_config` reads (every command
+    that runs episodes has them)."""
+    p.add_argument("--runs", type=int, default=runs, help=f"episodes (default {runs})")
+    p.add_argument("--seed", type=int, default=0, help="root seed; episode seeds derive from it (default 0)")
     p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres (default 2)")
     default = association_default or "nn"
     p.add_argument("--association", metavar="NAME", default=association_default,
