@@ -114,22 +114,22 @@ def pose_consistency(c: MarkerBenefitConfig, env: str, executor: Executor) -> di
     from scipy import stats
 
     seeds = episode_seeds(c.evaluation.seed, c.consistency_runs)
-    out: dict[str, dict[str, Any]] = {}
+    futures = {}  # all submitted before any is awaited, so that every worker has work
     for label, rebuild in FRONT_ENDS.items():
         for s in c.noise_scales:
             episode = replace(scaled_noise(c.episode, s), **rebuild)
-            tasks = [NeesTask(env, c.world_seed, c.n_features, episode, seed) for seed in seeds]
-            nees = np.concatenate(list(executor.map(_call, tasks)))
-            out.setdefault(label, {})[f"{s:g}"] = {
-                "beyond_999": float(np.mean(nees > stats.chi2.ppf(0.999, 3))),
-                "median": float(np.median(nees)),
-                "poses": int(nees.size),
-            }
+            futures[label, s] = [
+                executor.submit(NeesTask(env, c.world_seed, c.n_features, episode, seed)) for seed in seeds
+            ]
+    out: dict[str, dict[str, Any]] = {}
+    for (label, s), pending in futures.items():
+        nees = np.concatenate([f.result() for f in pending])
+        out.setdefault(label, {})[f"{s:g}"] = {
+            "beyond_999": float(np.mean(nees > stats.chi2.ppf(0.999, 3))),
+            "median": float(np.median(nees)),
+            "poses": int(nees.size),
+        }
     return out
-
-
-def _call(task: NeesTask) -> Any:
-    return task()
 
 
 def scaled_noise(episode: EpisodeConfig, scale: float) -> EpisodeConfig:
