@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lmslam.config import from_dict, to_dict
+from lmslam.config import from_dict, identity, to_dict
 from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
 from lmslam.learn.config import SYNTHETIC, LearnConfig
@@ -327,7 +327,7 @@ class ActorCritic:
             "stop_reason": st.reason,
             "converged": st.reason == "policy stable",
             "history": st.history,
-            "config": to_dict(cfg),
+            "config": identity(cfg),  # without new options at their neutral defaults, as fingerprints
         }
         a = st.actor
         return SoftmaxPolicy(a.bins, a.q, a.tau, a.prior_drop, a.counts, a.converged, meta)

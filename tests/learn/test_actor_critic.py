@@ -37,6 +37,9 @@ def test_learns_the_known_best_policy_of_the_synthetic_problem():
     # the learned actor beats the uninformed prior it started from
     history = policy.metadata["history"]
     assert history[-1]["mean_E"] < history[0]["mean_E"] - 0.5
+    # policy.json is strict JSON, and a new option at its neutral default (inf) leaves it as it was
+    json.dumps(policy.metadata, allow_nan=False)
+    assert "local_map_drift" not in policy.metadata["config"]["episode"]["slam"]
 
 
 def test_every_episode_is_accounted_for_and_the_log_is_per_episode():
@@ -192,6 +195,9 @@ def test_accumulating_critics_learns_the_known_best_policy_too():
     assert corridor.sum() >= 2 and np.all(policy.greedy()[corridor] == 0)
     history = policy.metadata["history"]
     assert history[-1]["mean_E"] < history[0]["mean_E"] - 0.5
+    # policy.json is strict JSON, and a new option at its neutral default (inf) leaves it as it was
+    json.dumps(policy.metadata, allow_nan=False)
+    assert "local_map_drift" not in policy.metadata["config"]["episode"]["slam"]
 
 
 def test_a_checkpoint_from_before_a_config_key_existed_resumes_with_its_default(tmp_path):
