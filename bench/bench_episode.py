@@ -114,13 +114,11 @@ def sanity(runs: int, config: EpisodeConfig) -> None:
 
 
 def consistency(runs: int, config: EpisodeConfig) -> None:
-    from scipy import stats
-
     from lmslam.config import replace
+    from lmslam.metrics import nees_summary
     from lmslam.sim.consistency import episode_pose_nees
 
     environment = load_environment("manhattan")
-    tail = stats.chi2.ppf(0.999, 3)
     slam = config.slam
     for label, rebuild in (
         (f"every {slam.local_map_scans} scans, drift {slam.local_map_drift} (default)", {}),
@@ -129,10 +127,10 @@ def consistency(runs: int, config: EpisodeConfig) -> None:
     ):
         cfg = replace(config, **{"slam.association": "gt", **rebuild})
         c0 = time.process_time()
-        nees = np.concatenate([episode_pose_nees(environment, cfg, s) for s in range(runs)])
+        v = nees_summary(np.concatenate([episode_pose_nees(environment, cfg, s) for s in range(runs)]))
         cpu = (time.process_time() - c0) / runs
-        share = f"{np.mean(nees > tail):.1%} of {nees.size} poses beyond chi2_3(0.999)"
-        print(f"  local map rebuilt {label}: {share}, median NEES {np.median(nees):.2f}; "
+        share = f"{v['beyond_999']:.1%} of {v['poses']} poses beyond chi2_3(0.999)"
+        print(f"  local map rebuilt {label}: {share}, median NEES {v['median']:.2f}; "
               f"{cpu:.2f} CPU s/episode")  # fmt: skip
 
 

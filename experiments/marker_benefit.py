@@ -111,7 +111,8 @@ def pose_consistency(c: MarkerBenefitConfig, env: str, executor: Executor) -> di
     """Per front end and noise scale: the share of poses beyond chi2_3(0.999) (0.001 if consistent) and the
     median NEES (2.37), over ``consistency_runs`` episodes."""
     import numpy as np
-    from scipy import stats
+
+    from lmslam.metrics import nees_summary
 
     seeds = episode_seeds(c.evaluation.seed, c.consistency_runs)
     futures = {}  # all submitted before any is awaited, so that every worker has work
@@ -123,12 +124,7 @@ def pose_consistency(c: MarkerBenefitConfig, env: str, executor: Executor) -> di
             ]
     out: dict[str, dict[str, Any]] = {}
     for (label, s), pending in futures.items():
-        nees = np.concatenate([f.result() for f in pending])
-        out.setdefault(label, {})[f"{s:g}"] = {
-            "beyond_999": float(np.mean(nees > stats.chi2.ppf(0.999, 3))),
-            "median": float(np.median(nees)),
-            "poses": int(nees.size),
-        }
+        out.setdefault(label, {})[f"{s:g}"] = nees_summary(np.concatenate([f.result() for f in pending]))
     return out
 
 

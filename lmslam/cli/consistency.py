@@ -29,11 +29,11 @@ def register(subparsers: Any) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     import numpy as np
-    from scipy import stats
     from tqdm import tqdm
 
     from lmslam.cli.simulate import resolve_config
     from lmslam.errors import ConfigError
+    from lmslam.metrics import nees_summary
     from lmslam.sim.consistency import episode_pose_nees
     from lmslam.sim.episode import run_seeds
     from lmslam.slam import SlamFailure
@@ -52,11 +52,10 @@ def handler(args: argparse.Namespace) -> int:
             failed.append(f"seed {seed}: {err}")
     print(f"{environment.name}  association={config.slam.association}  runs={args.runs}  seed={args.seed}")
     if nees:
-        values = np.concatenate(nees)
-        tail = float(np.mean(values > stats.chi2.ppf(0.999, 3)))
-        print(f"  poses                    {values.size}")
-        print(f"  beyond chi2_3(0.999)     {tail:.1%}   (0.1 % if consistent)")
-        print(f"  median NEES              {np.median(values):.2f}   (chi2_3: 2.37)")
+        summary = nees_summary(np.concatenate(nees))
+        print(f"  poses                    {summary['poses']}")
+        print(f"  beyond chi2_3(0.999)     {summary['beyond_999']:.1%}   (0.1 % if consistent)")
+        print(f"  median NEES              {summary['median']:.2f}   (chi2_3: 2.37)")
     for line in failed:
         print(f"  failed {line}")
     return 0 if nees else 1

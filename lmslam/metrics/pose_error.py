@@ -133,3 +133,16 @@ def pose_nees(true_poses: ArrayLike, est_poses: ArrayLike, body_covs: ArrayLike)
     if covs.shape != (len(est), 3, 3):
         raise ValueError(f"body_covs must have shape ({len(est)}, 3, 3), got {covs.shape}")
     return np.einsum("ni,ni->n", err, np.linalg.solve(covs, err[..., None])[..., 0])
+
+
+def nees_summary(nees: ArrayLike) -> dict[str, float | int]:
+    """The consistency verdict of pooled pose NEES values: ``beyond_999``, the share above chi2_3(0.999)
+    (0.001 if consistent), ``median`` (chi2_3's: 2.37) and the number of ``poses``."""
+    from scipy import stats
+
+    values = np.asarray(nees, dtype=np.float64).reshape(-1)
+    return {
+        "beyond_999": float(np.mean(values > stats.chi2.ppf(0.999, 3))),
+        "median": float(np.median(values)),
+        "poses": int(values.size),
+    }

@@ -5,7 +5,7 @@ import pytest
 from scipy import stats
 
 from lmslam.config import replace
-from lmslam.metrics import pose_nees
+from lmslam.metrics import nees_summary, pose_nees
 from lmslam.sim.consistency import episode_pose_nees
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.world import load_environment
@@ -18,6 +18,7 @@ def test_pose_nees_on_hand_made_cases() -> None:
     np.testing.assert_allclose(pose_nees(true, est, covs), [1.0, 1.0])
     with pytest.raises(ValueError, match="body_covs"):
         pose_nees(true, est, covs[:1])
+    assert nees_summary([0.0, 1.0, 17.0]) == {"beyond_999": pytest.approx(1 / 3), "median": 1.0, "poses": 3}
 
 
 @pytest.mark.parametrize("rebuild", [{"slam.local_map_scans": 1}, {"slam.local_map_drift": 0.3}])
