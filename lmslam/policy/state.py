@@ -43,7 +43,10 @@ class StateBins:
     (bin 0 below the first edge, the last finite bin at or above the last edge)."""
 
     # Defaults are coarse on purpose: every (state, action) pair the actor visits must pass the convergence
-    # test, so each bin multiplies the episodes a critic needs (2 x 2 x 4 x 5 = 80 states).
+    # test, so each bin multiplies the episodes a critic needs (2 x 2 x 4 x 5 = 80 states). Distance bins at
+    # the scale of the markers' spacing (~30 m of route per marker) do not help: on manhattan, (2, 8, 16)
+    # learned in 1389 episodes gave E 3.18 over the experiment's 100 seeds against (2, 4)'s 3.00
+    # (paired p 0.49).
     battery_edges: tuple[float, ...] = (50.0,)  # percent: first and second half of the battery
     markers_edges: tuple[float, ...] = (3.0,)  # markers left: 1-2 and >= 3
     distance_edges: tuple[float, ...] = (2.0, 4.0)  # metres (the detector radius is 2 m); plus "none"
