@@ -23,8 +23,10 @@ from typing import Any, ClassVar, Protocol
 
 import numpy as np
 
+from lmslam.association import method
 from lmslam.config import from_dict, identity, parse_override, read_toml, set_dotted, to_dict, toml_dumps
 from lmslam.errors import ConfigError, LmslamError
+from lmslam.plugins import is_spec, load
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
 from lmslam.report import LABELS as APPROACH_LABELS
 from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
@@ -127,12 +129,18 @@ class Evaluation:
             raise ConfigError("evaluation.runs", f"must be >= 1, got {self.runs}")
         if self.variant_runs < 0:
             raise ConfigError("evaluation.variant_runs", f"must be >= 0, got {self.variant_runs}")
-        unknown = [a for a in self.approaches if a not in APPROACH_LABELS]
+        unknown = [a for a in self.approaches if a not in APPROACH_LABELS and not is_spec(a)]
         if unknown:
             known = ", ".join(APPROACH_LABELS)
-            raise ConfigError("evaluation.approaches", f"unknown {unknown} (known: {known})")
+            raise ConfigError(
+                "evaluation.approaches", f"unknown {unknown} (known: {known}, or package.module:attribute)"
+            )
+        for spec in filter(is_spec, self.approaches):
+            load(spec, "evaluation.approaches")  # a spec that does not import fails before any run
         if not self.associations:
             raise ConfigError("evaluation.associations", "name at least one association method")
+        for name in self.associations:
+            method(name, "evaluation.associations")
 
     def runs_for(self, association: str) -> int:
         if association == self.associations[0] or not self.variant_runs:
@@ -764,6 +772,11 @@ def approach_label(name: str) -> str:
     return APPROACH_LABELS.get(name, name)
 
 
+def association_label(name: str) -> str:
+    """How tables name an association method: NN, JCBB; a user's import spec as written."""
+    return name if is_spec(name) else name.upper()
+
+
 def significance_table(
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
@@ -817,7 +830,7 @@ def association_table(
     """Approach x association method: mean ± CI of ``metric`` (the association variants beyond the paper)."""
     by = lookup(summary, "association")
     rows = [[approach_label(a), *(cell(by.get((m, a, metric))) for m in associations)] for a in approaches]
-    return markdown_table(["Approach", *(f"{metric} ({m.upper()})" for m in associations)], rows)
+    return markdown_table(["Approach", *(f"{metric} ({association_label(m)})" for m in associations)], rows)
 
 
 def results_sections(summary: Sequence[Mapping[str, Any]], evaluation: Evaluation) -> list[str]:
@@ -825,7 +838,7 @@ def results_sections(summary: Sequence[Mapping[str, Any]], evaluation: Evaluatio
     paper's) association method and, when more were run, E per association method."""
     nn = evaluation.associations[0]
     text = [
-        f"## Association {nn.upper()} (the paper's setting)\n",
+        f"## Association {association_label(nn)} (the paper's setting)\n",
         significance_table(summary, evaluation.approaches, nn),
     ]
     if len(evaluation.associations) > 1:

@@ -25,6 +25,7 @@ from experiments.common import (
     Plan,
     Timing,
     approach_label,
+    association_label,
     cell,
     episode_seeds,
     episode_tasks,
@@ -202,15 +203,15 @@ class Crossval(Experiment):
             f"# {self.title}\n",
             f"Environments: {', '.join(envs)} ({where}); {ev.runs} runs per approach and environment "
             f"({self.mode} run). Each column: the policy learned in the other four environments.\n",
-            f"## E, association {nn.upper()} (the paper's Table II)\n",
+            f"## E, association {association_label(nn)} (the paper's Table II)\n",
             cv_table(summary, ev.approaches, envs, nn),
             "\nTwo-sided p-values of ours against each approach (Welch / paired by seed):\n",
             p_table(summary, ev.approaches, envs, nn),
         ]
         for assoc in ev.associations[1:]:
             text += [
-                f"\n## E, association {assoc.upper()} (beyond the paper; {ev.runs_for(assoc)} runs, the "
-                "same policies)\n",
+                f"\n## E, association {association_label(assoc)} (beyond the paper; {ev.runs_for(assoc)} "
+                "runs, the same policies)\n",
                 cv_table(summary, ev.approaches, envs, assoc),
             ]
         self.write_outputs(
@@ -237,7 +238,8 @@ class Crossval(Experiment):
             paper = {(g, a): v for a, row in PAPER_TABLE2.items() for g, v in zip(labels, row, strict=True)}
         grouped_bars(cells, [*(env_label(e) for e in envs), "Average"], ev.approaches, self.figure("table2"),
                      f"Table II: E in the held-out environment, mean and 95 % CI over {ev.runs} runs "
-                     f"({nn.upper()})" + ("; diamonds: the paper" if paper else ""), paper=paper)  # fmt: skip
+                     f"({association_label(nn)})" + ("; diamonds: the paper" if paper else ""),
+                     paper=paper)  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from experiments.common import (
     Plan,
     Timing,
     approach_label,
+    association_label,
     episode_seeds,
     episode_tasks,
     evaluate,
@@ -149,7 +150,7 @@ class Manhattan(Experiment):
             f"({self.mode} run), policy learned in {learned.episodes} episodes "
             f"({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
             *results_sections(summary, ev),
-            f"## Where the markers go ({nn.upper()})\n",
+            f"## Where the markers go ({association_label(nn)})\n",
             "Share of the drops per place class (in brackets: share of the decision points there, what "
             "dropping without regard to place would give), and how often per run a marker came back into "
             "view after the robot had left it:\n",
@@ -189,7 +190,8 @@ class Manhattan(Experiment):
             ev.approaches,
             METRICS[:3],
             self.figure("fig3"),
-            f"Fig. 3: errors in the Manhattan world, mean and 95 % CI over {ev.runs} runs ({nn.upper()})",
+            f"Fig. 3: errors in the Manhattan world, mean and 95 % CI over {ev.runs} runs "
+            f"({association_label(nn)})",
             where={"association": nn},
         )
         # the paper's Fig. 1 illustrates what markers do; the median run of a weak effect shows nothing, so

@@ -30,6 +30,7 @@ from experiments.common import (
     Plan,
     Timing,
     approach_label,
+    association_label,
     cell,
     episode_seeds,
     episode_tasks,
@@ -289,9 +290,9 @@ class MarkerBenefit(Experiment):
         text = [
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach and noise scale ({self.mode} run), "
-            f"association {ev.associations[0].upper()}, the same seeds at every scale. Each scale multiplies "
-            f"every odometry-noise sigma ({', '.join(SCALED_SIGMAS)}) of the simulation and of the SLAM's "
-            "model of it. Nothing is learned. p: two-sided paired t-test against Never.\n",
+            f"association {association_label(ev.associations[0])}, the same seeds at every scale. Each scale "
+            f"multiplies every odometry-noise sigma ({', '.join(SCALED_SIGMAS)}) of the simulation and of "
+            "the SLAM's model of it. Nothing is learned. p: two-sided paired t-test against Never.\n",
             "## E (ratio to Never at the same noise)\n",
             ratio_table(summary, ev.approaches, scales),
             "",

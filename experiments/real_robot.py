@@ -19,6 +19,7 @@ from experiments.common import (
     Experiment,
     Plan,
     Timing,
+    association_label,
     environment_label,
     episode_seeds,
     episode_tasks,
@@ -150,7 +151,7 @@ class RealRobot(Experiment):
             ev.approaches,
             METRICS[:3],
             self.figure("table1"),
-            f"Table I analog (simulated): mean and 95 % CI over {ev.runs} runs ({nn.upper()}); "
+            f"Table I analog (simulated): mean and 95 % CI over {ev.runs} runs ({association_label(nn)}); "
             "diamonds: the paper's real robot",
             where={"association": nn},
             paper=PAPER_TABLE1,

@@ -24,6 +24,7 @@ from experiments.common import (
     Plan,
     Timing,
     approach_label,
+    association_label,
     cell,
     episode_seeds,
     episode_tasks,
@@ -202,7 +203,7 @@ class SensorRange(Experiment):
             f"{ev.runs} evaluation runs each ({self.mode} run).\n",
             "## Share of drops per place class (share of decision points in brackets)\n",
             markdown_table(["Range", "drops", *present], share_rows),
-            f"\n## E of the learned policy ({nn.upper()})\n",
+            f"\n## E of the learned policy ({association_label(nn)})\n",
             markdown_table(["Range", "Approach", "E", "p (Welch) vs ours"], e_rows),
         ]
         self.write_outputs(

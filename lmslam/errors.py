@@ -1,4 +1,8 @@
-"""The toolkit's exceptions: every user-facing failure is one of these, printed by the CLI as one line."""
+"""The toolkit's exceptions: every user-facing failure is one of these, printed by the CLI as one line.
+
+They pickle with their fields (``__reduce__``), so one raised in a worker process (a process pool's, a Dask
+worker's) reaches the caller as itself instead of breaking the pool.
+"""
 
 from __future__ import annotations
 
@@ -19,6 +23,9 @@ class DataFormatError(LmslamError, ValueError):
         where = f"{self.path}:{line}" if line is not None else self.path
         super().__init__(f"{where}: {why}")
 
+    def __reduce__(self) -> tuple[type, tuple[str, int | None, str]]:
+        return type(self), (self.path, self.line, self.why)
+
 
 class ConfigError(LmslamError, ValueError):
     """A configuration value is missing, unknown or out of range; names the key."""
@@ -27,6 +34,9 @@ class ConfigError(LmslamError, ValueError):
         self.key = key
         self.why = why
         super().__init__(f"config key '{key}': {why}")
+
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        return type(self), (self.key, self.why)
 
 
 class MissingDataError(LmslamError, FileNotFoundError):

@@ -1,8 +1,9 @@
 """Data association for range-bearing landmark SLAM, pure numpy (no gtsam).
 
 Every method has one signature, ``method(z, z_hat, C, R, confidence=0.95) -> (m,) int array`` (see
-`nearest_neighbour`), so the SLAM front end picks one by name from `METHODS`; users add their own with
-`register`.
+`nearest_neighbour`), so the SLAM front end picks one by name (`method`): from `METHODS`, where users add
+their own with `register`, or by an import spec ``"package.module:function"``, which worker processes
+resolve by themselves (a name registered at run time exists only in the process that registered it).
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from collections.abc import Callable
 from lmslam.association.gating import IntArray
 from lmslam.association.jcbb import jcbb
 from lmslam.association.nearest_neighbour import nearest_neighbour
+from lmslam.errors import ConfigError
+from lmslam.plugins import is_spec, load
 
 AssociationMethod = Callable[..., IntArray]
 
@@ -29,4 +32,20 @@ def register(name: str, fn: AssociationMethod, *, replace: bool = False) -> None
     METHODS[name] = fn
 
 
-__all__ = ["METHODS", "AssociationMethod", "jcbb", "nearest_neighbour", "register"]
+def method(name: str, key: str = "association") -> AssociationMethod | None:
+    """The method ``name`` selects: None for ``"gt"`` (the true ids), a registered method, or the function an
+    import spec names; anything else is a ConfigError naming the config key ``key``."""
+    if name == "gt":
+        return None
+    if name in METHODS:
+        return METHODS[name]
+    if not is_spec(name):
+        known = ", ".join(["gt", *METHODS])
+        raise ConfigError(key, f"unknown method {name!r} (known: {known}, or package.module:function)")
+    fn = load(name, key)
+    if not callable(fn):
+        raise ConfigError(key, f"{name!r} is not callable")
+    return fn  # type: ignore[no-any-return]
+
+
+__all__ = ["METHODS", "AssociationMethod", "jcbb", "method", "nearest_neighbour", "register"]

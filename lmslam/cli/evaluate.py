@@ -20,11 +20,13 @@ def register(subparsers: Any) -> None:
         help="evaluate a deployment policy (a name or a learned policy.json) over simulated runs",
         description="Run N simulated episodes with a policy and report E and the pose errors, as "
         "'lmslam simulate' does. POLICY is never, always, random, equidistant, density (tuned for the "
-        "environment, see data/density_tuned.toml), uncertainty, another registered name, or "
-        "PATH/policy.json written by 'lmslam learn'.",
+        "environment, see data/density_tuned.toml), uncertainty, another registered name, your own "
+        "policy's factory as package.module:attribute, or PATH/policy.json written by 'lmslam learn'.",
     )
     p.add_argument("--env", required=True, help="environment name or ROS map YAML")
-    p.add_argument("--policy", required=True, metavar="POLICY", help="policy name or PATH/policy.json")
+    p.add_argument(
+        "--policy", required=True, metavar="POLICY", help="name, package.module:attribute or PATH/policy.json"
+    )
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
     add_config_arguments(p, runs=100)
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")

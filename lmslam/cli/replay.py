@@ -21,7 +21,7 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--association",
         default="nn",
-        help="gt (true ids), nn, jcbb, or a registered lmslam.association method",
+        help="gt (true ids), nn, jcbb, a registered lmslam.association method or package.module:function",
     )
     parser.add_argument("--config", metavar="TOML", help="SlamConfig keys from a TOML file")
     parser.add_argument(
@@ -46,16 +46,13 @@ def handler(args: argparse.Namespace) -> int:
     import dataclasses
 
     from lmslam import config as cfg
-    from lmslam.association import METHODS
+    from lmslam.association import method
     from lmslam.datasets import load_dataset
     from lmslam.errors import ConfigError
     from lmslam.slam import SlamConfig, replay
     from lmslam.slam.replay import calibrate_odometry
 
-    if args.association != "gt" and args.association not in METHODS:
-        raise ConfigError(
-            "association", f"unknown method {args.association!r} (known: gt, {', '.join(METHODS)})"
-        )
+    method(args.association)  # an unknown name fails here, before the data set is read
     overrides = dict(cfg.parse_override(text) for text in args.set)
     overrides["association"] = args.association
     config = cfg.load(SlamConfig, args.config, overrides)

@@ -28,7 +28,9 @@ def register(subparsers: Any) -> None:
         "and the pose errors.",
     )
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
-    p.add_argument("--policy", default="never", help="policy name: never, always, random, equidistant, ...")
+    p.add_argument(
+        "--policy", default="never", help="never, always, random, equidistant, ..., or package.module:attr"
+    )
     add_config_arguments(p, runs=10)
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
@@ -46,7 +48,7 @@ def add_config_arguments(
     p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres (default 2)")
     default = association_default or "nn"
     p.add_argument("--association", metavar="NAME", default=association_default,
-                   help=f"data association: gt, nn or jcbb (default {default})")  # fmt: skip
+                   help=f"gt, nn, jcbb or package.module:function (default {default})")  # fmt: skip
     p.add_argument("--config", metavar="FILE", help="TOML episode settings: [sim], [slam], [evaluation]")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. sim.battery.capacity_m=80 (repeatable)")  # fmt: skip
@@ -64,12 +66,9 @@ def resolve_config(args: argparse.Namespace) -> Any:
         overrides["slam.association"] = args.association
     overrides.update(parse_override(s) for s in args.set)
     config = load(EpisodeConfig, args.config, overrides)
-    from lmslam.association import METHODS
-    from lmslam.errors import ConfigError
+    from lmslam.association import method
 
-    if config.slam.association != "gt" and config.slam.association not in METHODS:
-        known = ", ".join([*METHODS, "gt"])
-        raise ConfigError("slam.association", f"unknown method {config.slam.association!r} (known: {known})")
+    method(config.slam.association, "slam.association")  # fail before any episode runs
     return config
 
 

@@ -2,16 +2,18 @@
 
 A registry entry is a factory called with the keyword options of ``make_policy``: either a callable or a
 ``"module:attribute"`` string imported on first use, so policies with heavy dependencies cost nothing
-until asked for. Add your own with ``register_policy(name, factory)``.
+until asked for. Add your own with ``register_policy(name, factory)``, or name the factory by its import
+spec instead of a registered name (``make_policy("mypkg.policies:MyPolicy")``, ``--policy
+mypkg.policies:MyPolicy``): worker processes find it by themselves (`lmslam.plugins`).
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
 from lmslam.errors import ConfigError
+from lmslam.plugins import is_spec, load
 from lmslam.sim.interfaces import Policy
 
 PolicyFactory = Callable[..., Policy] | str
@@ -39,15 +41,22 @@ def policy_names() -> list[str]:
 
 
 def make_policy(name: str, **options: Any) -> Policy:
-    """A new policy of registered ``name``, built with ``options``; an unknown name or option is a
-    ConfigError naming the key ``policy``."""
-    if name not in POLICIES:
-        raise ConfigError("policy", f"unknown policy {name!r} (known: {', '.join(policy_names())})")
-    factory = POLICIES[name]
+    """A new policy of registered ``name`` (or of the factory an import spec names), built with ``options``;
+    an unknown name or option is a ConfigError naming the key ``policy``."""
+    factory = POLICIES.get(name, name if is_spec(name) else None)
+    if factory is None:
+        raise ConfigError(
+            "policy",
+            f"unknown policy {name!r} (known: {', '.join(policy_names())}, or package.module:attribute)",
+        )
     if isinstance(factory, str):
-        module, _, attr = factory.partition(":")
-        factory = getattr(importlib.import_module(module), attr)
+        factory = load(factory, "policy")
+    if not callable(factory):
+        raise ConfigError("policy", f"{name}: {factory!r} is not callable")
     try:
-        return factory(**options)
+        policy = factory(**options)
     except TypeError as err:
         raise ConfigError("policy", f"{name}: {err}") from None
+    if not isinstance(policy, Policy):
+        raise ConfigError("policy", f"{name}: {policy!r} has not the name, reset and act of a Policy")
+    return policy

@@ -15,7 +15,8 @@ class SlamConfig:
     """How the front end associates and when it creates features; how iSAM2 relinearizes.
 
     Association: ``"gt"`` uses the true ids given to ``step`` (one estimated feature per true id); any other
-    name is looked up in ``lmslam.association.METHODS`` (``"nn"``, ``"jcbb"``, or one a user registered).
+    name is looked up by ``lmslam.association.method``: ``"nn"``, ``"jcbb"``, one a user registered, or an
+    import spec ``"package.module:function"`` (which worker processes find by themselves).
 
     New-feature rule (two gates): an observation the association leaves unpaired becomes a new feature only
     if it lies outside the *ambiguity gate* of every candidate, the chi2_2(``new_feature_confidence``) region

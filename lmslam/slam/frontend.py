@@ -14,7 +14,7 @@ smoothed, relinearised iSAM2 estimate flows back, or once the local map's update
 2. resets it if needed (above),
 3. forms ``z_hat`` and the individual blocks of ``C = H Sigma H^T`` for all local features, keeps those
    inside the ambiguity gate of some observation as candidates, and runs the association on their joint
-   ``C`` (``lmslam.association.METHODS[name]``, or the true ids for ``"gt"``),
+   ``C`` (``lmslam.association.method(name)``, or the true ids for ``"gt"``),
 4. applies the rival test and the new-feature rule (see `SlamConfig`), updates the local map, queues the
    factors for iSAM2 and records the true and estimated feature of every observation.
 
@@ -35,7 +35,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lmslam.association.gating import chi2_threshold, innovations
-from lmslam.errors import ConfigError
 from lmslam.slam.backend import Backend, feature_key, is_feature_key, key_index, marker_key, pose_key
 from lmslam.slam.config import SlamConfig
 from lmslam.slam.index import FeatureIndex
@@ -127,14 +126,9 @@ class LandmarkSLAM:
         self.config = config
         self._R = _matrix(range_bearing_cov, (2, 2), "range_bearing_cov")
         self._R_stacks: dict[int, FloatArray] = {}
-        self._method: Callable[..., IntArray] | None = None
-        if config.association != "gt":
-            from lmslam.association import METHODS
+        from lmslam.association import method
 
-            if config.association not in METHODS:
-                known = ", ".join(["gt", *METHODS])
-                raise ConfigError("association", f"unknown method {config.association!r} (known: {known})")
-            self._method = METHODS[config.association]
+        self._method: Callable[..., IntArray] | None = method(config.association)
         self._wide = chi2_threshold(2, config.new_feature_confidence)
         scale = np.sqrt(np.asarray(config.odometry_noise_scale, dtype=float))
         self._odometry_scale = None if np.all(scale == 1.0) else scale

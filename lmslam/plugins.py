@@ -1,0 +1,38 @@
+"""User code named by an import spec, ``"package.module:attribute"``.
+
+A policy or association method registered at run time (``register_policy``, ``association.register``) exists
+only in the process that registered it: the learner's and the experiments' process pools start their
+workers from a fresh interpreter (forkserver), and a Dask worker runs on another machine. An import spec
+travels in the config as text and every process resolves it by importing the module, so user code works
+with any number of workers, as long as the module is importable where the workers run.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from lmslam.errors import ConfigError
+
+
+def is_spec(name: str) -> bool:
+    """Whether ``name`` is an import spec rather than a registered name (registered names have no colon)."""
+    return ":" in name
+
+
+def load(spec: str, key: str) -> Any:
+    """The object ``spec`` names (``"package.module:attribute"``, the attribute may be dotted); a spec that
+    does not import is a ConfigError naming the config key ``key``."""
+    module, _, attr = spec.partition(":")
+    if not module or not attr:
+        raise ConfigError(key, f"{spec!r} is not an import spec 'package.module:attribute'")
+    try:
+        obj: Any = importlib.import_module(module)
+    except Exception as err:  # a user module may fail in any way while it imports
+        raise ConfigError(key, f"cannot import {module!r} ({type(err).__name__}: {err})") from None
+    for part in attr.split("."):
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            raise ConfigError(key, f"module {module!r} has no attribute {attr!r}") from None
+    return obj

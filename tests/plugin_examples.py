@@ -1,0 +1,32 @@
+"""User code as a researcher would write it, outside lmslam: a policy and an association method that the
+tests name by import spec (``tests.plugin_examples:...``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lmslam.association import nearest_neighbour
+from lmslam.sim.interfaces import DecisionState, EpisodeInfo
+
+
+class DropAtStart:
+    """Drops every marker at the first decision points."""
+
+    name = "drop-at-start"
+
+    def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
+        pass
+
+    def act(self, state: DecisionState, rng: np.random.Generator) -> bool:
+        return True
+
+
+def counting_nn(z, z_hat, C, R, confidence=0.95):
+    """Nearest neighbour that also counts its calls in the process it runs in (``calls``)."""
+    global calls
+    calls += 1
+    return nearest_neighbour(z, z_hat, C, R, confidence)
+
+
+calls = 0
+not_callable = 42

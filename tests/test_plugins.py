@@ -1,0 +1,120 @@
+import concurrent.futures
+import math
+import multiprocessing
+import os.path
+
+import numpy as np
+import pytest
+
+from lmslam.association import METHODS, method, nearest_neighbour, register
+from lmslam.config import replace
+from lmslam.errors import ConfigError
+from lmslam.plugins import is_spec, load
+from lmslam.policy import make_policy
+from lmslam.sim.episode import EpisodeConfig, run_episode
+
+from . import plugin_examples
+from .sim.maps import manhattan
+
+ENV = manhattan(rows=3, n_features=40, seed=1)
+CONFIG = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 30.0})
+
+
+def test_load_resolves_module_and_dotted_attribute():
+    assert load("math:sqrt", "k") is math.sqrt
+    assert load("os:path.join", "k") is os.path.join
+    assert is_spec("math:sqrt") and not is_spec("nn")
+
+
+@pytest.mark.parametrize(
+    "spec, why",
+    [
+        ("math", "not an import spec"),
+        (":sqrt", "not an import spec"),
+        ("lmslam_no_such_module:f", "cannot import 'lmslam_no_such_module' \\(ModuleNotFoundError"),
+        ("math:no_such_function", "module 'math' has no attribute 'no_such_function'"),
+    ],
+)
+def test_load_names_the_key_when_the_spec_does_not_import(spec, why):
+    with pytest.raises(ConfigError, match=f"config key 'policy': .*{why}"):
+        load(spec, "policy")
+
+
+def test_make_policy_by_import_spec():
+    policy = make_policy("tests.plugin_examples:DropAtStart")
+    assert isinstance(policy, plugin_examples.DropAtStart)
+    with pytest.raises(ConfigError, match="not callable"):
+        make_policy("tests.plugin_examples:not_callable")
+    with pytest.raises(ConfigError, match="name, reset and act"):
+        make_policy("builtins:dict")  # a callable, but what it makes is no policy
+    with pytest.raises(ConfigError, match="unknown policy 'nope'.*package.module:attribute"):
+        make_policy("nope")
+
+
+def test_association_method_by_name_or_import_spec():
+    assert method("gt") is None
+    assert method("nn") is nearest_neighbour
+    assert method("tests.plugin_examples:counting_nn") is plugin_examples.counting_nn
+    with pytest.raises(ConfigError, match="config key 'slam.association': .*not callable"):
+        method("tests.plugin_examples:not_callable", "slam.association")
+    with pytest.raises(ConfigError, match="unknown method 'bogus' \\(known: gt, nn, jcbb"):
+        method("bogus")
+
+
+def _episode(association: str, seed: int) -> tuple[float, int, np.ndarray]:
+    """An episode with ``association``; E, how often this process called counting_nn, and the estimate."""
+    config = replace(CONFIG, **{"slam.association": association})
+    r = run_episode(ENV, make_policy("tests.plugin_examples:DropAtStart"), config, seed)
+    assert not r.failed, r.reason
+    return r.E, plugin_examples.calls, r.est_path
+
+
+def test_import_specs_work_in_fresh_worker_processes_where_registered_names_do_not():
+    """What a forkserver pool (the learner's and the experiments') or a Dask worker sees: the spec resolves
+    there and gives the run of the built-in method; a name registered in this process does not exist."""
+    reference = _episode("nn", 4)
+    register("counting-here", plugin_examples.counting_nn, replace=True)
+    try:
+        ctx = multiprocessing.get_context("forkserver")
+        with concurrent.futures.ProcessPoolExecutor(1, mp_context=ctx) as pool:
+            E, calls, path = pool.submit(_episode, "tests.plugin_examples:counting_nn", 4).result()
+            with pytest.raises(ConfigError, match="unknown method 'counting-here'"):
+                pool.submit(_episode, "counting-here", 4).result()
+    finally:
+        METHODS.pop("counting-here")
+    assert calls > 0  # the user's function ran, in the worker
+    assert E == reference[0] and np.array_equal(path, reference[2])
+
+
+def test_an_experiment_evaluates_user_code_named_by_import_spec(tmp_path):
+    """A researcher's policy and association method in an experiment's table, run on a two-worker pool."""
+    import csv
+
+    from experiments.common import main
+    from experiments.marker_benefit import MarkerBenefit
+
+    from .experiments.test_marker_benefit import TINY
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    mine, assoc = "tests.plugin_examples:DropAtStart", "tests.plugin_examples:counting_nn"
+    argv = ["--config", str(cfg), "--out", str(tmp_path / "mb"), "--quiet", "--workers", "2",
+            "--set", f"evaluation.approaches=['{mine}', 'never']",
+            "--set", f"evaluation.associations=['{assoc}']", "--set", "consistency_runs=1"]  # fmt: skip
+    assert main(MarkerBenefit, argv) == 0
+    with (tmp_path / "mb" / "runs.csv").open() as fh:
+        runs = list(csv.DictReader(fh))
+    assert {r["approach"] for r in runs} == {mine, "never"} and {r["association"] for r in runs} == {assoc}
+    assert all(r["failed"] == "0" for r in runs)
+    assert {int(r["markers_dropped"]) for r in runs if r["approach"] == mine} == {5}  # drops them all at once
+    assert f"| {mine} |" in (tmp_path / "mb" / "table.md").read_text()
+
+
+def test_an_experiment_names_the_key_of_a_spec_that_does_not_import(tmp_path, capsys):
+    from experiments.common import main
+    from experiments.marker_benefit import MarkerBenefit
+
+    for key, value in (("approaches", "['mypkg_missing:Policy', 'never']"), ("associations", "['nope']")):
+        assert main(MarkerBenefit, ["--out", str(tmp_path), "--set", f"evaluation.{key}={value}"]) == 2
+        err = capsys.readouterr().err
+        assert f"evaluation.{key}" in err and "Traceback" not in err
