@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from lmslam.association import method
 from lmslam.errors import ConfigError
 from lmslam.learn.synthetic import SyntheticConfig
 from lmslam.policy.config import PolicyConfig
@@ -83,3 +84,4 @@ class LearnConfig:
                 raise ConfigError(key, f"must be {rules[key]}, got {getattr(self, key)!r}")
         if self.improvement not in IMPROVEMENTS:
             raise ConfigError("improvement", f"must be one of {list(IMPROVEMENTS)}, got {self.improvement!r}")
+        method(self.episode.slam.association, "episode.slam.association")  # here, not in every episode

@@ -17,6 +17,8 @@ from lmslam.learn.config import LearnConfig
         ({"policy": {"tau": 0.0}}, "policy.tau"),
         ({"improvement": "greedy"}, "improvement"),
         ({"episode": {"sim": {"detector": {"radius": -1.0}}}}, "detector.radius"),
+        ({"episode": {"slam": {"association": "bogus"}}}, "episode.slam.association"),
+        ({"episode": {"slam": {"association": "no_such_pkg:fn"}}}, "episode.slam.association"),
         ({"nonsense": 1}, "nonsense"),
     ],
 )
