@@ -45,7 +45,7 @@ def method(name: str, key: str = "association") -> AssociationMethod | None:
     fn = load(name, key)
     if not callable(fn):
         raise ConfigError(key, f"{name!r} is not callable")
-    return fn  # type: ignore[no-any-return]
+    return fn
 
 
 __all__ = ["METHODS", "AssociationMethod", "jcbb", "method", "nearest_neighbour", "register"]

@@ -15,6 +15,15 @@ from lmslam.world.types import Place
 from .helpers import BINS, small_config, small_runner
 
 
+def assert_improved_with_strict_metadata(policy) -> None:
+    """The learned actor beats the uninformed prior it started from, and policy.json is strict JSON in which
+    a new option at its neutral default (inf) leaves the recorded config as it was."""
+    history = policy.metadata["history"]
+    assert history[-1]["mean_E"] < history[0]["mean_E"] - 0.5
+    json.dumps(policy.metadata, allow_nan=False)
+    assert "local_map_drift" not in policy.metadata["config"]["episode"]["slam"]
+
+
 def learn(config=None, runner=None, batch=32):
     ac = ActorCritic(config or small_config(), runner or small_runner())
     policy = ac.run(SerialExecutor(), batch=batch)
@@ -34,12 +43,7 @@ def test_learns_the_known_best_policy_of_the_synthetic_problem():
     assert corridor.sum() >= 2 and uncovered_junction.sum() >= 1
     assert np.all(greedy[corridor] == 0)  # dropping in a corridor wastes a marker
     assert np.all(greedy[uncovered_junction] == 1)
-    # the learned actor beats the uninformed prior it started from
-    history = policy.metadata["history"]
-    assert history[-1]["mean_E"] < history[0]["mean_E"] - 0.5
-    # policy.json is strict JSON, and a new option at its neutral default (inf) leaves it as it was
-    json.dumps(policy.metadata, allow_nan=False)
-    assert "local_map_drift" not in policy.metadata["config"]["episode"]["slam"]
+    assert_improved_with_strict_metadata(policy)
 
 
 def test_every_episode_is_accounted_for_and_the_log_is_per_episode():
@@ -193,11 +197,7 @@ def test_accumulating_critics_learns_the_known_best_policy_too():
     f = BINS.unravel(np.arange(BINS.n_states))
     corridor = (policy.greedy() >= 0) & (f[:, 3] - 1 == Place.CORRIDOR)
     assert corridor.sum() >= 2 and np.all(policy.greedy()[corridor] == 0)
-    history = policy.metadata["history"]
-    assert history[-1]["mean_E"] < history[0]["mean_E"] - 0.5
-    # policy.json is strict JSON, and a new option at its neutral default (inf) leaves it as it was
-    json.dumps(policy.metadata, allow_nan=False)
-    assert "local_map_drift" not in policy.metadata["config"]["episode"]["slam"]
+    assert_improved_with_strict_metadata(policy)
 
 
 def test_a_checkpoint_from_before_a_config_key_existed_resumes_with_its_default(tmp_path):
