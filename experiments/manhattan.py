@@ -1,5 +1,6 @@
 """Fig. 1 and Fig. 3 (Sec. V-B): learn in the Manhattan world, then evaluate every approach over held-out
-seeds: E, translational and rotational error with 95 % CIs, two-sided t-tests of ours against each.
+seeds: E, translational and rotational error with 95 % CIs, two-sided t-tests of ours against each; and,
+beyond the paper, the same comparison on a second, independent set of seeds (``[replication]``).
 
     python -m experiments.manhattan [--quick] [--force] [--workers N] [--out DIR]
 """
@@ -35,7 +36,9 @@ from experiments.common import (
     place_shares,
     planned_policy,
     results_sections,
+    significance_table,
 )
+from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
 from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
@@ -46,6 +49,22 @@ PAPER_CLAIM = "ours significantly lower than every other approach in E, translat
 
 
 @dataclasses.dataclass(frozen=True)
+class Replication:
+    """A second set of evaluation seeds (another root) for the paper's association method, run with the
+    same policies: whether the differences found on the first set hold on fresh episodes. Why: E varies
+    between the seeds with a standard deviation of about 3.4 against differences between the approaches of
+    a few tenths, so one set of 100 seeds can rank approaches by chance (on manhattan the best baseline of
+    the first set, Uncertainty at 2.48, had 3.22 on this one). 0 runs: none."""
+
+    runs: int = 0
+    seed: int = 2014  # its root; its seeds must not overlap the evaluation's
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("replication.runs", f"must be >= 0, got {self.runs}")
+
+
+@dataclasses.dataclass(frozen=True)
 class ManhattanConfig:
     environment: str = "manhattan"
     world_seed: int = 0
@@ -53,7 +72,15 @@ class ManhattanConfig:
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
+    replication: Replication = dataclasses.field(default_factory=Replication)
     timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def replication_evaluation(self) -> Evaluation | None:
+        """The replication's runs as an evaluation: the first association only; None without runs."""
+        ev, rep = self.evaluation, self.replication
+        if not rep.runs:
+            return None
+        return dataclasses.replace(ev, runs=rep.runs, seed=rep.seed, associations=ev.associations[:1])
 
 
 def place_table(
@@ -84,9 +111,27 @@ class Manhattan(Experiment):
         return learning_config(c.learn, [c.environment], c.episode, c.world_seed, c.n_features)
 
     def _tasks(self, learned: Any) -> list[EpisodeTask]:
+        """The evaluation's runs, then the replication's (if any)."""
         c = self.config
         policies = {a: make_approach(a, c.environment, learned) for a in c.evaluation.approaches}
-        return episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, c.evaluation)
+        tasks = []
+        for ev in (c.evaluation, c.replication_evaluation()):
+            if ev is not None:
+                tasks += episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, ev)
+        return tasks
+
+    def _replication_seeds(self) -> set[int]:
+        """Seeds of the replication, checked to share none with the evaluation's (a shared seed would be
+        one run counted in both)."""
+        c, rep = self.config, self.config.replication
+        seeds = set(episode_seeds(rep.seed, rep.runs))
+        shared = seeds & set(episode_seeds(c.evaluation.seed, c.evaluation.runs))
+        if shared:
+            raise ConfigError(
+                "replication.seed",
+                f"its seeds share {len(shared)} with evaluation.seed's; choose another root",
+            )
+        return seeds
 
     def plan(self) -> Plan:
         c = self.config
@@ -102,12 +147,15 @@ class Manhattan(Experiment):
         c = self.config
         lc = self._learn_config()
         ev = c.evaluation
+        replication = self._replication_seeds()
         self.write_manifest(
             {
                 "learning_root": lc.seed,
                 "evaluation_root": ev.seed,
                 "world_seed": c.world_seed,
                 "evaluation": episode_seeds(ev.seed, ev.runs),
+                "replication_root": c.replication.seed,
+                "replication": episode_seeds(c.replication.seed, c.replication.runs),
             }
         )
         learned = learn(
@@ -130,15 +178,21 @@ class Manhattan(Experiment):
             keep=lambda k: k["approach"] in ("ours", "never") and k["association"] == nn,
             kept=kept,
         )
-        summary = self.summarize(rows, learned)
-        self.figures(summary, rows, tasks, kept)
+        first = [r for r in rows if r["seed"] not in replication]
+        summary = self.summarize(first, learned, [r for r in rows if r["seed"] in replication])
+        self.figures(summary, first, tasks, kept)
 
-    def summarize(self, rows: list[dict[str, Any]], learned: Learned) -> list[dict[str, Any]]:
+    def summarize(
+        self, rows: list[dict[str, Any]], learned: Learned, replication: Sequence[Mapping[str, Any]] = ()
+    ) -> list[dict[str, Any]]:
+        """table.md, summary.csv and meta.json from the evaluation's ``rows`` and the ``replication``'s
+        (its summary goes to meta.json, so that summary.csv holds one row per approach and metric)."""
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
         nn = ev.associations[0]
         summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS))
+        repeated = summarize_runs(replication, ["association"], METRICS) if replication else []
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -156,6 +210,7 @@ class Manhattan(Experiment):
             "view after the robot had left it:\n",
             place_table(shares, summary, nn),
             "",
+            *replication_section(repeated, summary, ev.approaches, nn, c.replication),
         ]
         self.write_outputs(
             rows,
@@ -168,6 +223,12 @@ class Manhattan(Experiment):
                 "approaches": list(ev.approaches),
                 "learning": learned.summary(),
                 "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},
+                "replication": {
+                    "runs": c.replication.runs,
+                    "seed": c.replication.seed,
+                    "association": nn,
+                    "summary": repeated,
+                },
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
         )
@@ -224,6 +285,34 @@ class Manhattan(Experiment):
             "(the run at the 90th percentile of the gain of ours over Never)",
             occupancy=world.map,
         )
+
+
+def replication_section(
+    repeated: Sequence[Mapping[str, Any]],
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    association: str,
+    replication: Replication,
+) -> list[str]:
+    """The replication's significance table and the order of the approaches by E on both seed sets (no
+    lines without a replication)."""
+    if not repeated:
+        return []
+
+    def order(rows: Sequence[Mapping[str, Any]]) -> str:
+        by = lookup(rows, "association")
+        means = {a: by[(association, a, "E")]["mean"] for a in approaches if (association, a, "E") in by}
+        return " < ".join(f"{approach_label(a)} {means[a]:.2f}" for a in sorted(means, key=means.__getitem__))
+
+    return [
+        f"## Replication: the same policies on {replication.runs} further seeds (root {replication.seed}, "
+        f"{association_label(association)})\n",
+        "Beyond the paper: whether the differences above hold on fresh episodes.\n",
+        significance_table(repeated, approaches, association),
+        "",
+        f"Order by mean E, first seeds: {order(summary)}.\n",
+        f"Order by mean E, replication: {order(repeated)}.\n",
+    ]
 
 
 def representative_seed(

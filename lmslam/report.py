@@ -99,6 +99,14 @@ class Results:
         r = self.row(approach, metric, **where)
         return float(r["mean"]) if r is not None else math.nan
 
+    def with_summary(self, rows: Sequence[Mapping[str, Any]]) -> Results:
+        """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
+        NaN was written as null)."""
+        other = Results.__new__(Results)
+        other.__dict__.update(self.__dict__)
+        other.summary = [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
+        return other
+
 
 def _same(a: Any, b: Any) -> bool:
     try:
@@ -372,12 +380,19 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
         )
         means = {a: res.mean(a, "E", association=nn) for a in approaches}
         verdict += "\n\n" + _why_not(
-            means, _learning_runs(m), 3.01 / 16.29, "Table II average", _spreads(res, approaches, nn),
+            means,
+            _learning_runs(m),
+            3.01 / 16.29,
+            "Table II average",
+            _spreads(res, approaches, nn),
             _causes(res, approaches, {"association": nn}),
         )
     else:
         verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
     lines += [f"\n{claim} {verdict}\n", _place_preference(m.get("place_shares", {}).get("ours", {}))]
+    replication, note = _replication(res, approaches, nn)
+    lines += replication
+    notes += note
     if len(assoc) > 1:
         rows = [[LABELS.get(a, a), *(_ci(res.row(a, "E", association=x)) for x in assoc)] for a in approaches]
         lines += [
@@ -391,6 +406,60 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
         _figure(res, "fig1.png", "Fig. 1"),
     ]
     return "\n".join(lines), notes
+
+
+def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list[str], list[str]]:
+    """The Manhattan comparison on the replication's seeds beside the first seeds' E (lines of the
+    section), and a note when ours and the first seeds' best baseline swap places there."""
+    rep = res.meta.get("replication") or {}
+    again = res.with_summary(rep.get("summary") or [])
+    if not again.summary:
+        return [], []
+    errors = ("E", "trans_err", "rot_err")
+    rows = []
+    for a in approaches:
+        ps = [again.row(a, k, association=nn) for k in errors]
+        if ps[0] is None:
+            continue
+        welch = "" if a == "ours" else " / ".join(format_p(x["p_welch"]) if x else "–" for x in ps)
+        rows.append([LABELS.get(a, a), _ci(res.row(a, "E", association=nn)), _ci(ps[0]), welch, _runs(ps[0])])
+    better, tested, _ = _significance(again, approaches, errors, association=nn)
+    head = [
+        "Approach",
+        "E, first seeds",
+        "E, replication",
+        "p (Welch) ours vs. it: E / tr / rot",
+        "runs (failed)",
+    ]
+    lines = [
+        f"\n**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds "
+        f"(root {rep.get('seed')}). Ours is significantly lower in {better} of {tested} approach/error "
+        "pairs there.\n",
+        markdown_table(head, rows),
+    ]
+    first = {a: res.mean(a, "E", association=nn) for a in approaches if a not in ("ours", "never")}
+    first = {a: v for a, v in first.items() if math.isfinite(v)}
+    if not first:
+        return lines, []
+    best = min(first, key=first.__getitem__)
+    name = LABELS.get(best, best)
+    ours = (res.mean("ours", "E", association=nn), again.mean("ours", "E", association=nn))
+    theirs = (first[best], again.mean(best, "E", association=nn))
+    if not all(map(math.isfinite, (*ours, *theirs))):
+        return lines, []
+    kept = (theirs[0] < ours[0]) == (theirs[1] < ours[1])
+    lines.append(
+        f"\nThe first seeds' best baseline, {name}, has E {theirs[0]:.2f} there and {theirs[1]:.2f} here; "
+        f"ours {ours[0]:.2f} and {ours[1]:.2f}: "
+        + ("the order of the two holds.\n" if kept else "their order flips.\n")
+    )
+    if kept:
+        return lines, []
+    return lines, [
+        f"Manhattan: the differences between the approaches do not replicate: on {rep.get('runs')} further "
+        f"seeds the first seeds' best baseline ({name}, {theirs[0]:.2f}) has {theirs[1]:.2f}, ours "
+        f"{ours[0]:.2f} -> {ours[1]:.2f}."
+    ]
 
 
 def _crossval(res: Results) -> tuple[str, list[str]]:
@@ -891,7 +960,7 @@ def build_report(root: str | Path) -> str:
         subs.append(
             f"**Policy improvement (beyond the paper)** in {', '.join(accumulated)}: each converged critic's "
             "Q-hat is added to the actor's (mirror-descent policy iteration) instead of replacing it; "
-            "`improvement = \"replace\"` is the paper's rule (lmslam.learn.config.LearnConfig says why)."
+            '`improvement = "replace"` is the paper\'s rule (lmslam.learn.config.LearnConfig says why).'
         )
     if any(not v.meta.get("real_maps", True) for v in present.values()):
         subs.append(

@@ -261,3 +261,32 @@ def test_report_reads_null_numbers_back(tmp_path: Path) -> None:
     }  # fmt: skip
     make(tmp_path, "sensor_range", rows, ["association", "sensor_range"], meta)
     assert "Too few learned cells" in build_report(tmp_path)
+
+
+def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Path) -> None:
+    approaches = ["ours", "uncertainty", "never"]
+    first = fake_rows({"ours": 3.0, "uncertainty": 2.5, "never": 3.5}, association="nn")
+    again = fake_rows({"ours": 2.9, "uncertainty": 3.2, "never": 3.4}, association="nn")
+    meta = {
+        "environment": "manhattan", "runs": 8, "associations": ["nn"], "approaches": approaches,
+        "learning": LEARNING,  # the summary in meta.json: ours' p-values are NaN, written as null
+        "replication": {"runs": 8, "seed": 2014, "association": "nn",
+                        "summary": summarize_runs(again, ["association"], METRICS)},
+    }  # fmt: skip
+    make(tmp_path, "manhattan", first, ["association"], meta)
+    text = build_report(tmp_path)
+    assert "the same policies on 8 further seeds (root 2014). Ours is significantly lower in 0 of 6" in text
+    assert f"| Uncertainty | 2.50 ± {half(8):.2f} | 3.20 ± {half(8):.2f} |" in text
+    assert "has E 2.50 there and 3.20 here; ours 3.00 and" in text and "their order flips." in text
+    # the verdict list names it
+    assert "- Manhattan: the differences between the approaches do not replicate: on 8 further seeds the " \
+        "first seeds' best baseline (Uncertainty, 2.50) has 3.20, ours 3.00 -> " in text  # fmt: skip
+
+    # where the order holds, nothing is claimed; without a replication, no paragraph
+    meta["replication"]["summary"] = summarize_runs(first, ["association"], METRICS)
+    make(tmp_path, "manhattan", first, ["association"], meta)
+    text = build_report(tmp_path)
+    assert "the order of the two holds." in text and "do not replicate" not in text
+    del meta["replication"]
+    make(tmp_path, "manhattan", first, ["association"], meta)
+    assert "**Replication**" not in build_report(tmp_path)

@@ -21,6 +21,9 @@ runs = 3
 seed = 5
 approaches = ["ours", "always", "never"]
 associations = ["nn"]
+[replication]
+runs = 2
+seed = 6
 [learn]
 episodes = 4
 seed = 9
@@ -60,13 +63,22 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     ):
         assert (out / name).is_file(), name
     first = rows(out)
-    assert len(first) == 9 and {r["approach"] for r in first} == {"ours", "always", "never"}
+    assert len(first) == 9 + 6 and {r["approach"] for r in first} == {"ours", "always", "never"}
     assert len(list((out / "learn").glob("*/policy.json"))) == 1
     meta = json.loads((out / "meta.json").read_text())
+    # the replication's runs are journalled with the others but summarised apart, over their own seeds
+    seeds = json.loads((out / "seeds.json").read_text())
+    assert {int(r["seed"]) for r in first} == {*seeds["evaluation"], *seeds["replication"]}
+    assert len(seeds["replication"]) == 2 and not set(seeds["replication"]) & set(seeds["evaluation"])
+    again = [r for r in meta["replication"]["summary"] if r["metric"] == "E"]
+    assert {r["approach"]: r["n"] for r in again} == {"ours": 2, "always": 2, "never": 2}
+    with (out / "summary.csv").open() as fh:
+        assert {r["n"] for r in csv.DictReader(fh) if r["metric"] == "E"} == {"3"}
+    assert "## Replication: the same policies on 2 further seeds (root 6, NN)" in (out / "table.md").read_text()
     assert meta["learning"]["episodes"] == 4 and meta["mode"] == "full"
     assert "| Our approach |" in (out / "table.md").read_text()
     # where the markers went: the meta's counts are the journal's
-    always = [r for r in first if r["approach"] == "always"]
+    always = [r for r in first if r["approach"] == "always" and int(r["seed"]) in seeds["evaluation"]]
     assert meta["place_shares"]["always"]["n"] == sum(int(r["markers_dropped"]) for r in always) > 0
     assert "never" not in meta["place_shares"]
     assert "## Where the markers go (NN)" in (out / "table.md").read_text()
@@ -103,3 +115,14 @@ def test_bad_config_key_is_one_clear_error(tmp_path: Path, capsys: pytest.Captur
     assert run(tmp_path, "c", "--set", "evaluation.bogus=1") == 2
     err = capsys.readouterr().err
     assert "evaluation.bogus" in err and "Traceback" not in err
+    assert run(tmp_path, "c", "--set", "replication.runs=-1") == 2
+    assert "'replication.runs'" in capsys.readouterr().err
+
+
+def test_a_replication_on_the_evaluation_seeds_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run(tmp_path, "d", "--set", "replication.seed=5") == 2  # the evaluation's root
+    err = capsys.readouterr().err
+    assert "'replication.seed'" in err and "share 2 with evaluation.seed's" in err and "Traceback" not in err
+    assert not (tmp_path / "d" / "learn").exists()  # refused before learning
