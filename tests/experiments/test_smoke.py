@@ -74,7 +74,8 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert {r["approach"]: r["n"] for r in again} == {"ours": 2, "always": 2, "never": 2}
     with (out / "summary.csv").open() as fh:
         assert {r["n"] for r in csv.DictReader(fh) if r["metric"] == "E"} == {"3"}
-    assert "## Replication: the same policies on 2 further seeds (root 6, NN)" in (out / "table.md").read_text()
+    table = (out / "table.md").read_text()
+    assert "## Replication: the same policies on 2 further seeds (root 6, NN)" in table
     assert meta["learning"]["episodes"] == 4 and meta["mode"] == "full"
     assert "| Our approach |" in (out / "table.md").read_text()
     # where the markers went: the meta's counts are the journal's
