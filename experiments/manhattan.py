@@ -42,6 +42,7 @@ from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
 from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
+from lmslam.stats import format_p
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
 #: approach in all three errors at the 95 % level.
@@ -193,6 +194,9 @@ class Manhattan(Experiment):
         nn = ev.associations[0]
         summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS))
         repeated = summarize_runs(replication, ["association"], METRICS) if replication else []
+        # both seed sets as one sample of paired runs: the best estimate of each difference
+        both = [*(r for r in rows if r["association"] == nn), *replication]
+        pooled = summarize_runs(both, ["association"], ("E",)) if replication else []
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -210,7 +214,7 @@ class Manhattan(Experiment):
             "view after the robot had left it:\n",
             place_table(shares, summary, nn),
             "",
-            *replication_section(repeated, summary, ev.approaches, nn, c.replication),
+            *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication),
         ]
         self.write_outputs(
             rows,
@@ -228,6 +232,7 @@ class Manhattan(Experiment):
                     "seed": c.replication.seed,
                     "association": nn,
                     "summary": repeated,
+                    "pooled": pooled,
                 },
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
@@ -289,13 +294,14 @@ class Manhattan(Experiment):
 
 def replication_section(
     repeated: Sequence[Mapping[str, Any]],
+    pooled: Sequence[Mapping[str, Any]],
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
     association: str,
     replication: Replication,
 ) -> list[str]:
-    """The replication's significance table and the order of the approaches by E on both seed sets (no
-    lines without a replication)."""
+    """The replication's significance table, the order of the approaches by E on each seed set, and the
+    paired tests over both sets together (``pooled``); no lines without a replication."""
     if not repeated:
         return []
 
@@ -304,6 +310,12 @@ def replication_section(
         means = {a: by[(association, a, "E")]["mean"] for a in approaches if (association, a, "E") in by}
         return " < ".join(f"{approach_label(a)} {means[a]:.2f}" for a in sorted(means, key=means.__getitem__))
 
+    by = lookup(pooled, "association")
+    paired = ", ".join(
+        f"{approach_label(a)} {format_p(by[(association, a, 'E')]['p_paired'])}"
+        for a in approaches
+        if a != "ours" and (association, a, "E") in by
+    )
     return [
         f"## Replication: the same policies on {replication.runs} further seeds (root {replication.seed}, "
         f"{association_label(association)})\n",
@@ -312,6 +324,7 @@ def replication_section(
         "",
         f"Order by mean E, first seeds: {order(summary)}.\n",
         f"Order by mean E, replication: {order(repeated)}.\n",
+        f"Both sets together, paired by seed: {order(pooled)}; p (paired) of ours against each: {paired}.\n",
     ]
 
 

@@ -415,6 +415,7 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     again = res.with_summary(rep.get("summary") or [])
     if not again.summary:
         return [], []
+    both = res.with_summary(rep.get("pooled") or [])
     errors = ("E", "trans_err", "rot_err")
     rows = []
     for a in approaches:
@@ -422,19 +423,30 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         if ps[0] is None:
             continue
         welch = "" if a == "ours" else " / ".join(format_p(x["p_welch"]) if x else "–" for x in ps)
-        rows.append([LABELS.get(a, a), _ci(res.row(a, "E", association=nn)), _ci(ps[0]), welch, _runs(ps[0])])
+        pooled = both.row(a, "E", association=nn)
+        paired = "" if a == "ours" or pooled is None else format_p(pooled["p_paired"])
+        rows.append(
+            [LABELS.get(a, a), _ci(res.row(a, "E", association=nn)), _ci(ps[0]), welch, _ci(pooled), paired]
+        )
     better, tested, _ = _significance(again, approaches, errors, association=nn)
-    head = [
-        "Approach",
-        "E, first seeds",
-        "E, replication",
-        "p (Welch) ours vs. it: E / tr / rot",
-        "runs (failed)",
+    ours_both = both.mean("ours", "E", association=nn)
+    below = [
+        LABELS.get(a, a)
+        for a in approaches
+        if (r := both.row(a, "E", association=nn)) is not None
+        and a != "ours"
+        and r["p_paired"] < ALPHA
+        and ours_both < r["mean"]
     ]
+    head = [
+        "Approach", "E, first seeds", "E, replication", "p (Welch) ours vs. it, replication: E / tr / rot",
+        "E, both sets", "p (paired) ours vs. it, both sets",
+    ]  # fmt: skip
     lines = [
         f"\n**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds "
         f"(root {rep.get('seed')}). Ours is significantly lower in {better} of {tested} approach/error "
-        "pairs there.\n",
+        "pairs there. Over both seed sets, paired by seed, ours has a significantly lower E than "
+        f"{', '.join(below) if below else 'no other approach'}.\n",
         markdown_table(head, rows),
     ]
     first = {a: res.mean(a, "E", association=nn) for a in approaches if a not in ("ours", "never")}

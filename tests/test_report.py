@@ -271,12 +271,17 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
         "environment": "manhattan", "runs": 8, "associations": ["nn"], "approaches": approaches,
         "learning": LEARNING,  # the summary in meta.json: ours' p-values are NaN, written as null
         "replication": {"runs": 8, "seed": 2014, "association": "nn",
-                        "summary": summarize_runs(again, ["association"], METRICS)},
+                        "summary": summarize_runs(again, ["association"], METRICS),
+                        "pooled": summarize_runs(first + [{**r, "seed": r["seed"] + 8} for r in again],
+                                                 ["association"], ["E"])},
     }  # fmt: skip
     make(tmp_path, "manhattan", first, ["association"], meta)
     text = build_report(tmp_path)
     assert "the same policies on 8 further seeds (root 2014). Ours is significantly lower in 0 of 6" in text
-    assert f"| Uncertainty | 2.50 ± {half(8):.2f} | 3.20 ± {half(8):.2f} |" in text
+    # pooled, 16 paired seeds: ours (2.95) below never (3.45) by 0.5 on every seed, above uncertainty (2.85)
+    assert "Over both seed sets, paired by seed, ours has a significantly lower E than Never.\n" in text
+    line = f"| Uncertainty | 2.50 ± {half(8):.2f} | 3.20 ± {half(8):.2f} | "
+    assert line in text and "| 2.85 ± " in next(x for x in text.splitlines() if x.startswith(line))
     assert "has E 2.50 there and 3.20 here; ours 3.00 and" in text and "their order flips." in text
     # the verdict list names it
     assert "- Manhattan: the differences between the approaches do not replicate: on 8 further seeds the " \
