@@ -77,7 +77,8 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
         assert {r["n"] for r in csv.DictReader(fh) if r["metric"] == "E"} == {"3"}
     table = (out / "table.md").read_text()
     assert "## Replication: the same policies on 2 further seeds (root 6, NN)" in table
-    assert "Both sets together, paired by seed: " in table and "p (paired) of ours against each: Always " in table
+    assert "Both sets together, paired by seed: " in table
+    assert "p (paired) of ours against each: Always " in table
     assert meta["learning"]["episodes"] == 4 and meta["mode"] == "full"
     assert "| Our approach |" in (out / "table.md").read_text()
     # where the markers went: the meta's counts are the journal's
