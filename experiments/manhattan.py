@@ -121,12 +121,12 @@ class Manhattan(Experiment):
                 tasks += episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, ev)
         return tasks
 
-    def _replication_seeds(self) -> set[int]:
+    def _replication_seeds(self) -> list[int]:
         """Seeds of the replication, checked to share none with the evaluation's (a shared seed would be
         one run counted in both)."""
         c, rep = self.config, self.config.replication
-        seeds = set(episode_seeds(rep.seed, rep.runs))
-        shared = seeds & set(episode_seeds(c.evaluation.seed, c.evaluation.runs))
+        seeds = episode_seeds(rep.seed, rep.runs)
+        shared = set(seeds) & set(episode_seeds(c.evaluation.seed, c.evaluation.runs))
         if shared:
             raise ConfigError(
                 "replication.seed",
@@ -156,7 +156,7 @@ class Manhattan(Experiment):
                 "world_seed": c.world_seed,
                 "evaluation": episode_seeds(ev.seed, ev.runs),
                 "replication_root": c.replication.seed,
-                "replication": episode_seeds(c.replication.seed, c.replication.runs),
+                "replication": replication,
             }
         )
         learned = learn(
@@ -179,12 +179,13 @@ class Manhattan(Experiment):
             keep=lambda k: k["approach"] in ("ours", "never") and k["association"] == nn,
             kept=kept,
         )
-        first = [r for r in rows if r["seed"] not in replication]
-        summary = self.summarize(first, learned, [r for r in rows if r["seed"] in replication])
+        again = set(replication)
+        first = [r for r in rows if r["seed"] not in again]
+        summary = self.summarize(first, learned, [r for r in rows if r["seed"] in again])
         self.figures(summary, first, tasks, kept)
 
     def summarize(
-        self, rows: list[dict[str, Any]], learned: Learned, replication: Sequence[Mapping[str, Any]] = ()
+        self, rows: list[dict[str, Any]], learned: Learned, replication: Sequence[Mapping[str, Any]]
     ) -> list[dict[str, Any]]:
         """table.md, summary.csv and meta.json from the evaluation's ``rows`` and the ``replication``'s
         (its summary goes to meta.json, so that summary.csv holds one row per approach and metric)."""

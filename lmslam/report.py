@@ -9,6 +9,7 @@ explanation we have. A missing experiment is reported as not run.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -102,8 +103,7 @@ class Results:
     def with_summary(self, rows: Sequence[Mapping[str, Any]]) -> Results:
         """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
         NaN was written as null)."""
-        other = Results.__new__(Results)
-        other.__dict__.update(self.__dict__)
+        other = copy.copy(self)
         other.summary = [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
         return other
 
@@ -234,16 +234,15 @@ def _why_not(
     ``paper_gain`` is ours / Never in the paper's ``source``."""
     parts = []
     never = means.get("never", math.nan)
-    baselines = {a: v for a, v in means.items() if a not in ("ours", "never") and math.isfinite(v)}
-    if baselines and math.isfinite(never) and never > 0:
-        best = min(baselines, key=lambda a: baselines[a])
-        gain = baselines[best] / never
+    best = _best_baseline(means)
+    if best is not None and math.isfinite(never) and never > 0:
+        gain = means[best] / never
         parts.append(
             f"the best baseline ({LABELS.get(best, best)}) reaches {gain:.2f} of Never's E here, while the "
             f"paper's ours reaches {paper_gain:.2f} ({source})"
         )
         std, n = (spread or {}).get(best, (math.nan, 0))
-        edge = significance_threshold(baselines[best], std, n, ALPHA)
+        edge = significance_threshold(means[best], std, n, ALPHA)
         if math.isfinite(edge):
             parts.append(
                 f"to be significantly below it with {n} runs (at its spread), ours would need E <= "
@@ -260,6 +259,12 @@ def _why_not(
             f"the policy was stable ({eps} episodes)"
         )
     return ("Why, as far as we can tell: " + "; ".join(parts) + ".\n") if parts else ""
+
+
+def _best_baseline(means: Mapping[str, float]) -> str | None:
+    """The approach other than ours and Never with the lowest finite mean E; None if there is none."""
+    baselines = {a: v for a, v in means.items() if a not in ("ours", "never") and math.isfinite(v)}
+    return min(baselines, key=baselines.__getitem__) if baselines else None
 
 
 def _cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
@@ -449,14 +454,12 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         f"{', '.join(below) if below else 'no other approach'}.\n",
         markdown_table(head, rows),
     ]
-    first = {a: res.mean(a, "E", association=nn) for a in approaches if a not in ("ours", "never")}
-    first = {a: v for a, v in first.items() if math.isfinite(v)}
-    if not first:
+    best = _best_baseline({a: res.mean(a, "E", association=nn) for a in approaches})
+    if best is None:
         return lines, []
-    best = min(first, key=first.__getitem__)
     name = LABELS.get(best, best)
     ours = (res.mean("ours", "E", association=nn), again.mean("ours", "E", association=nn))
-    theirs = (first[best], again.mean(best, "E", association=nn))
+    theirs = (res.mean(best, "E", association=nn), again.mean(best, "E", association=nn))
     if not all(map(math.isfinite, (*ours, *theirs))):
         return lines, []
     kept = (theirs[0] < ours[0]) == (theirs[1] < ours[1])
