@@ -34,7 +34,10 @@ class LearnConfig:
     E varies between manhattan episodes with a standard deviation of about 3.5 (mean about 3), so a pair
     needs n ~ (t sigma / tol)^2 first visits: ~12 at 2 E, ~50 at 1 E. The approaches differ by about one E
     (Fig. 3 here), so 2 E cannot tell them apart: it stopped a manhattan run as "stable" after 454
-    episodes with the first actor barely changed. 1 E is the coarsest tolerance that resolves them.
+    episodes with the first actor barely changed. 1 E is the coarsest tolerance that resolves them, and a
+    finer one did not pay: 0.5 E (tau 0.25) on manhattan converged in 4698 episodes (12.7 min, 2 workers)
+    instead of 918, and its policy's E over the Fig. 3 driver's 200 seeds was 3.15 against 2.93 (paired
+    p 0.15): the differences between deployments are smaller than a critic can resolve at any budget here.
 
     Improvement: ``"replace"`` (the paper's) makes the critic's Q-hat the new actor's. ``"accumulate"``
     adds it to the actor's: pi_k+1 ~ pi_k exp(Q-hat_k / tau), mirror-descent policy iteration, so the

@@ -46,7 +46,9 @@ class StateBins:
     # test, so each bin multiplies the episodes a critic needs (2 x 2 x 4 x 5 = 80 states). Distance bins at
     # the scale of the markers' spacing (~30 m of route per marker) do not help: on manhattan, (2, 8, 16)
     # learned in 1389 episodes gave E 3.18 over the experiment's 100 seeds against (2, 4)'s 3.00
-    # (paired p 0.49).
+    # (paired p 0.49). What the Uncertainty heuristic sees instead of the distance (the position sigma's
+    # growth since the last marker, bins 0.15 and 0.4 m) learned in 1267 episodes and gave E 3.13 over the
+    # driver's 200 seeds against the distance bins' 2.93 (paired p 0.28), so it is not a feature here.
     battery_edges: tuple[float, ...] = (50.0,)  # percent: first and second half of the battery
     markers_edges: tuple[float, ...] = (3.0,)  # markers left: 1-2 and >= 3
     distance_edges: tuple[float, ...] = (2.0, 4.0)  # metres (the detector radius is 2 m); plus "none"
