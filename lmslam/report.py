@@ -104,8 +104,13 @@ class Results:
         """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
         NaN was written as null)."""
         other = copy.copy(self)
-        other.summary = [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
+        other.summary = _nan_for_null(rows)
         return other
+
+
+def _nan_for_null(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Rows read back from JSON, where NaN was written as null."""
+    return [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -265,6 +270,31 @@ def _best_baseline(means: Mapping[str, float]) -> str | None:
     """The approach other than ours and Never with the lowest finite mean E; None if there is none."""
     baselines = {a: v for a, v in means.items() if a not in ("ours", "never") and math.isfinite(v)}
     return min(baselines, key=baselines.__getitem__) if baselines else None
+
+
+def power_sentence(power: Sequence[Mapping[str, Any]]) -> str:
+    """How far the paired comparison of ours with each other approach can see, from
+    ``lmslam.results.paired_power`` rows: one sentence, "" without rows."""
+    rows = [r for r in power if r["n"] >= 2 and math.isfinite(r["sd_diff"])]
+    if not rows:
+        return ""
+
+    def span(key: str, digits: int) -> str:
+        lo, hi = (f"{f(r[key] for r in rows):.{digits}f}" for f in (min, max))
+        return lo if lo == hi else f"{lo} to {hi}"
+
+    def seeds(x: float) -> str:  # not finite: no difference measured (inf, written to JSON as null)
+        return f"{x:,.0f}" if math.isfinite(x) else "∞"
+
+    needed = ", ".join(f"{LABELS.get(r['approach'], r['approach'])} {seeds(r['runs_needed'])}" for r in rows)
+    first = rows[0]
+    return (
+        f"How far {span('n', 0)} paired seeds can see (two-sided paired t-test at {first['alpha']:g}, "
+        f"{100 * first['power']:g} % power): the per-seed differences of {first['metric']} between ours and "
+        f"the others have standard deviations of {span('sd_diff', 2)}, so only true differences of "
+        f"{span('detectable', 2)} {first['metric']} or more are found reliably; a true difference as large "
+        f"as each measured one would take {needed} seeds."
+    )
 
 
 def _cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
@@ -454,6 +484,8 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         f"{', '.join(below) if below else 'no other approach'}.\n",
         markdown_table(head, rows),
     ]
+    if sentence := power_sentence(_nan_for_null(rep.get("power") or [])):
+        lines.append(f"\n{sentence}\n")
     best = _best_baseline({a: res.mean(a, "E", association=nn) for a in approaches})
     if best is None:
         return lines, []

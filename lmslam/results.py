@@ -304,15 +304,61 @@ def summarize_runs(
     return out
 
 
-def _paired(a: Sequence[Mapping[str, Any]], b: Sequence[Mapping[str, Any]], metric: str) -> stats.TTest:
-    """Paired t-test over the seeds both lists ran (failed runs count as missing)."""
+def _pairs(
+    a: Sequence[Mapping[str, Any]], b: Sequence[Mapping[str, Any]], metric: str
+) -> tuple[list[float], list[float]]:
+    """``metric`` of both lists over the seeds both ran, in seed order (failed runs as NaN)."""
 
     def by_seed(runs: Sequence[Mapping[str, Any]]) -> dict[int, float]:
         return {int(r["seed"]): (math.nan if r["failed"] else float(r[metric])) for r in runs}
 
     x, y = by_seed(a), by_seed(b)
     common = sorted(set(x) & set(y))
-    return stats.paired_ttest([x[s] for s in common], [y[s] for s in common])
+    return [x[s] for s in common], [y[s] for s in common]
+
+
+def _paired(a: Sequence[Mapping[str, Any]], b: Sequence[Mapping[str, Any]], metric: str) -> stats.TTest:
+    """Paired t-test over the seeds both lists ran (failed runs count as missing)."""
+    return stats.paired_ttest(*_pairs(a, b, metric))
+
+
+def paired_power(
+    rows: Iterable[Mapping[str, Any]],
+    metric: str = "E",
+    ours: str = "ours",
+    alpha: float = 0.05,
+    power: float = 0.8,
+) -> list[dict[str, Any]]:
+    """How far the paired comparison of ``ours`` with each other approach can see: per approach, the
+    pairs (``n``), the mean and standard deviation of the per-seed differences ours - it, the smallest
+    true difference a paired test at ``alpha`` finds with ``power`` from these ``n`` pairs
+    (``detectable``), and the pairs a true difference as large as the measured one would need
+    (``runs_needed``), with ``alpha`` and ``power``. Rows of one group (e.g. one association); none
+    without ``ours``."""
+    by_approach: dict[str, list[Mapping[str, Any]]] = {}
+    for row in rows:
+        by_approach.setdefault(str(row["approach"]), []).append(row)
+    if ours not in by_approach:
+        return []
+    out = []
+    for approach, runs in by_approach.items():
+        if approach == ours:
+            continue
+        d = stats.mean_ci([a - b for a, b in zip(*_pairs(by_approach[ours], runs, metric), strict=True)])
+        out.append(
+            {
+                "approach": approach,
+                "metric": metric,
+                "n": d.n,
+                "mean_diff": d.mean,
+                "sd_diff": d.std,
+                "detectable": stats.paired_detectable(d.std, d.n, alpha, power),
+                "runs_needed": stats.paired_runs_needed(d.mean, d.std, alpha, power),
+                "alpha": alpha,
+                "power": power,
+            }
+        )
+    return out
 
 
 def read_summary(path: str | Path) -> list[dict[str, Any]]:

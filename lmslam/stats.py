@@ -132,6 +132,58 @@ def significance_threshold(mean: float, std: float, n: int, alpha: float = 0.05)
     return mean - t_quantile(1.0 - alpha, 2 * (n - 1)) * std * math.sqrt(2.0 / n)
 
 
+def paired_power(effect: float, n: int, alpha: float = 0.05) -> float:
+    """Power of the two-sided paired t-test at ``alpha`` with ``n`` pairs when the true mean difference is
+    ``effect`` standard deviations of the differences (noncentral t); NaN for fewer than two pairs."""
+    from scipy import stats
+
+    if n < 2 or not math.isfinite(effect):
+        return math.nan
+    df = n - 1
+    crit = float(stats.t.ppf(1.0 - alpha / 2.0, df))
+    shift = abs(effect) * math.sqrt(n)
+    # the far tail as the upper tail of -T: scipy's nct.cdf returns NaN there for large shifts
+    return float(stats.nct.sf(crit, df, shift) + stats.nct.sf(crit, df, -shift))
+
+
+def paired_runs_needed(mean_diff: float, sd_diff: float, alpha: float = 0.05, power: float = 0.8) -> float:
+    """Fewest pairs (seeds) with which the two-sided paired t-test at ``alpha`` finds a true mean difference
+    ``mean_diff`` with probability ``power``, when the differences have standard deviation ``sd_diff``:
+    what it would take to settle a comparison. inf for no difference, 2 for a difference without spread
+    (as ``paired_ttest`` treats it), NaN for an unknown spread."""
+    from scipy import stats
+
+    if not (math.isfinite(mean_diff) and math.isfinite(sd_diff)) or sd_diff < 0.0:
+        return math.nan
+    if mean_diff == 0.0:
+        return math.inf
+    if sd_diff == 0.0:
+        return 2.0
+    effect = abs(mean_diff) / sd_diff
+    z = float(stats.norm.ppf(1.0 - alpha / 2.0) + stats.norm.ppf(power))
+    n = max(2, math.ceil((z / effect) ** 2))  # the normal approximation never overshoots the t-test's n
+    while paired_power(effect, n, alpha) < power:
+        n += 1
+    return float(n)
+
+
+def paired_detectable(sd_diff: float, n: int, alpha: float = 0.05, power: float = 0.8) -> float:
+    """Smallest true mean difference the two-sided paired t-test at ``alpha`` finds with probability
+    ``power`` from ``n`` pairs whose differences have standard deviation ``sd_diff``; NaN for fewer than
+    two pairs or an unknown spread."""
+    from scipy import optimize
+
+    if n < 2 or not math.isfinite(sd_diff) or sd_diff < 0.0:
+        return math.nan
+    if sd_diff == 0.0:
+        return 0.0
+    hi = 1.0
+    while paired_power(hi, n, alpha) < power:
+        hi *= 2.0
+    effect = optimize.brentq(lambda e: paired_power(e, n, alpha) - power, 0.0, hi, xtol=1e-10)
+    return float(effect) * sd_diff
+
+
 def ratio(a: float, b: float) -> float:
     """``a / b``, NaN when ``b`` is zero or either is not finite (e.g. "ours / never")."""
     if not (math.isfinite(a) and math.isfinite(b)) or b == 0.0:

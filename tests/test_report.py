@@ -5,9 +5,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from lmslam.report import build_report, write_report
-from lmslam.results import ResultsFolder, summarize_runs
+from lmslam.results import ResultsFolder, paired_power, summarize_runs
 from lmslam.stats import mean_ci, significance_threshold
 
 METRICS = ("E", "trans_err", "rot_err", "ate")
@@ -273,7 +274,8 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
         "replication": {"runs": 8, "seed": 2014, "association": "nn",
                         "summary": summarize_runs(again, ["association"], METRICS),
                         "pooled": summarize_runs(first + [{**r, "seed": r["seed"] + 8} for r in again],
-                                                 ["association"], ["E"])},
+                                                 ["association"], ["E"]),
+                        "power": paired_power(first + [{**r, "seed": r["seed"] + 8} for r in again])},
     }  # fmt: skip
     make(tmp_path, "manhattan", first, ["association"], meta)
     text = build_report(tmp_path)
@@ -283,6 +285,11 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     line = f"| Uncertainty | 2.50 ± {half(8):.2f} | 3.20 ± {half(8):.2f} | "
     assert line in text and "| 2.85 ± " in next(x for x in text.splitlines() if x.startswith(line))
     assert "has E 2.50 there and 3.20 here; ours 3.00 and" in text and "their order flips." in text
+    # how far the 16 pairs see, with each approach's seeds needed in the sentence
+    assert "How far 16 paired seeds can see (two-sided paired t-test at 0.05, 80 % power)" in text
+    power = {r["approach"]: r for r in meta["replication"]["power"]}
+    assert power["never"]["mean_diff"] == pytest.approx(-0.5) and power["never"]["n"] == 16
+    assert f"Uncertainty {power['uncertainty']['runs_needed']:,.0f}, Never " in text
     # the verdict list names it
     assert "- Manhattan: the differences between the approaches do not replicate: on 8 further seeds the " \
         "first seeds' best baseline (Uncertainty, 2.50) has 3.20, ours 3.00 -> " in text  # fmt: skip

@@ -20,6 +20,7 @@ from lmslam.results import (
     RunsJournal,
     fingerprint,
     markdown_table,
+    paired_power,
     read_summary,
     summarize_runs,
 )
@@ -142,6 +143,21 @@ def test_summarize_runs_against_stats() -> None:
         stats.paired_ttest(np.delete(e_ours, 3), never_ok).p_value
     )
     assert math.isnan(by["ours"]["p_welch"])  # ours is not tested against itself
+
+
+def test_paired_power_pairs_the_seeds_both_ran() -> None:
+    ours = [1.0, 4.0, 2.0, 6.0, 3.0]
+    other = {0: 2.0, 1: 3.0, 2: 5.0, 3: 6.0, 4: 9.0, 7: 1.0}  # seed 7: ours did not run it
+    rows = [row("ours", s, e, failed=s == 4) for s, e in enumerate(ours)]
+    rows += [row("never", s, e) for s, e in other.items()]
+    (r,) = paired_power(rows)
+    d = np.array([1 - 2, 4 - 3, 2 - 5, 6 - 6])  # seed 4 failed for ours, seed 7 is not a pair
+    assert r["approach"] == "never" and r["n"] == 4
+    assert r["mean_diff"] == pytest.approx(d.mean()) and r["sd_diff"] == pytest.approx(d.std(ddof=1))
+    assert r["detectable"] == pytest.approx(stats.paired_detectable(d.std(ddof=1), 4))
+    assert r["runs_needed"] == stats.paired_runs_needed(d.mean(), d.std(ddof=1))
+    assert (r["alpha"], r["power"]) == (0.05, 0.8)
+    assert paired_power([row("never", 0, 1.0)]) == []  # nothing to compare without ours
 
 
 def test_results_folder_writes_manifest_summary_and_table(tmp_path: Path) -> None:

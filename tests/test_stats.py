@@ -97,3 +97,41 @@ def test_a_sample_at_the_significance_threshold_has_p_alpha(n: int) -> None:
     assert stats.welch_ttest(b, a).p_value == pytest.approx(0.05, rel=1e-6)
     assert stats.welch_ttest(b - 1e-3, a).p_value < 0.05 < stats.welch_ttest(b + 1e-3, a).p_value
     assert math.isnan(stats.significance_threshold(1.0, 1.0, 1))
+
+
+@pytest.mark.parametrize(("effect", "pairs"), [(0.2, 199), (0.5, 34), (0.8, 15)])
+def test_paired_runs_needed_matches_the_power_tables(effect: float, pairs: int) -> None:
+    # the two-sided paired t-test at 0.05 and 80 % power needs these pairs for these effect sizes (G*Power)
+    assert stats.paired_runs_needed(effect * 2.5, 2.5) == pairs
+    assert stats.paired_runs_needed(-effect, 1.0) == pairs  # the sign does not matter
+    assert stats.paired_power(effect, pairs) >= 0.8 > stats.paired_power(effect, pairs - 1)
+
+
+def test_paired_power_matches_simulated_t_tests() -> None:
+    rng = np.random.default_rng(3)
+    n, effect, trials = 34, 0.5, 20000
+    d = rng.normal(effect, 1.0, size=(trials, n))
+    t = d.mean(axis=1) / (d.std(axis=1, ddof=1) / math.sqrt(n))
+    rejected = float(np.mean(np.abs(t) > sps.t.ppf(0.975, n - 1)))
+    expected = stats.paired_power(effect, n)
+    assert abs(rejected - expected) < 4 * math.sqrt(expected * (1 - expected) / trials)
+    assert stats.paired_power(0.0, n) == pytest.approx(0.05)  # no difference: the test's level
+    assert stats.paired_power(10.0, 200) == 1.0  # far in the tail, where scipy's cdf gives NaN
+
+
+def test_paired_detectable_inverts_the_power() -> None:
+    for sd, n in ((1.0, 34), (2.6, 200), (0.1, 5)):
+        d = stats.paired_detectable(sd, n)
+        assert stats.paired_power(d / sd, n) == pytest.approx(0.8, abs=1e-6)
+        assert stats.paired_runs_needed(d * 1.001, sd) <= n < stats.paired_runs_needed(d * 0.999, sd)
+    assert stats.paired_detectable(1.0, 34) < 0.5 < stats.paired_detectable(1.0, 33)
+    assert stats.paired_detectable(0.0, 10) == 0.0
+
+
+def test_paired_power_without_a_difference_or_a_spread() -> None:
+    assert stats.paired_runs_needed(0.0, 1.0) == math.inf
+    assert stats.paired_runs_needed(1.0, 0.0) == 2.0  # certain, as paired_ttest's degenerate case
+    assert stats.paired_runs_needed(0.0, 0.0) == math.inf
+    assert math.isnan(stats.paired_runs_needed(1.0, math.nan))
+    assert math.isnan(stats.paired_detectable(1.0, 1))
+    assert math.isnan(stats.paired_power(0.5, 1))
