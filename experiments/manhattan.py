@@ -41,7 +41,7 @@ from experiments.common import (
 from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
 from lmslam.report import power_sentence
-from lmslam.results import markdown_table, paired_power, plural
+from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
 
@@ -199,7 +199,6 @@ class Manhattan(Experiment):
         # both seed sets as one sample of paired runs: the best estimate of each difference
         both = [*(r for r in rows if r["association"] == nn), *replication]
         pooled = summarize_runs(both, ["association"], ("E",)) if replication else []
-        power = paired_power(both) if replication else []
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -217,7 +216,7 @@ class Manhattan(Experiment):
             "view after the robot had left it:\n",
             place_table(shares, summary, nn),
             "",
-            *replication_section(repeated, pooled, power, summary, ev.approaches, nn, c.replication),
+            *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication),
         ]
         self.write_outputs(
             rows,
@@ -236,7 +235,6 @@ class Manhattan(Experiment):
                     "association": nn,
                     "summary": repeated,
                     "pooled": pooled,
-                    "power": power,
                 },
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
@@ -299,15 +297,14 @@ class Manhattan(Experiment):
 def replication_section(
     repeated: Sequence[Mapping[str, Any]],
     pooled: Sequence[Mapping[str, Any]],
-    power: Sequence[Mapping[str, Any]],
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
     association: str,
     replication: Replication,
 ) -> list[str]:
     """The replication's significance table, the order of the approaches by E on each seed set, and the
-    paired tests over both sets together (``pooled``) with how far they can see (``power``); no lines
-    without a replication."""
+    paired tests over both sets together (``pooled``) and how far they can see; no lines without a
+    replication."""
     if not repeated:
         return []
 
@@ -331,7 +328,7 @@ def replication_section(
         f"Order by mean E, first seeds: {order(summary)}.\n",
         f"Order by mean E, replication: {order(repeated)}.\n",
         f"Both sets together, paired by seed: {order(pooled)}; p (paired) of ours against each: {paired}.\n",
-        f"{power_sentence(power)}\n",
+        *filter(None, [power_sentence([r for r in pooled if r["association"] == association])]),
     ]
 
 

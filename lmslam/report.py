@@ -25,11 +25,13 @@ from lmslam.results import (
     plural,
     read_summary,
 )
-from lmslam.stats import format_p, significance_threshold
+from lmslam.stats import format_p, paired_detectable, paired_runs_needed, significance_threshold
 
 REPORT_FILE = "REPORT.md"
 #: Significance level of the paper's tests (Sec. V-B: "on a 95 % confidence level").
 ALPHA = 0.05
+#: Power at which the report says how large a difference its runs can find.
+POWER = 0.8
 
 #: Table II of the paper (E per held-out environment), FR106 is the fifth column.
 PAPER_TABLE2_ENVS = ("Intel A", "Intel B", "FR079 A", "FR079 B", "FR106")
@@ -85,16 +87,14 @@ class Results:
     def ok(self) -> bool:
         return bool(self.summary and self.meta)
 
+    def rows(self, metric: str = "E", **where: Any) -> list[dict[str, Any]]:
+        """The summary rows of ``metric`` whose group columns match ``where``, every approach."""
+        match = [r for r in self.summary if r["metric"] == metric]
+        return [r for r in match if all(_same(r.get(k), v) for k, v in where.items())]
+
     def row(self, approach: str, metric: str = "E", **where: Any) -> dict[str, Any] | None:
         """The summary row of ``approach`` and ``metric`` whose group columns match ``where``."""
-        for r in self.summary:
-            if (
-                r["approach"] == approach
-                and r["metric"] == metric
-                and all(_same(r.get(k), v) for k, v in where.items())
-            ):
-                return r
-        return None
+        return next((r for r in self.rows(metric, **where) if r["approach"] == approach), None)
 
     def mean(self, approach: str, metric: str = "E", **where: Any) -> float:
         r = self.row(approach, metric, **where)
@@ -104,13 +104,8 @@ class Results:
         """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
         NaN was written as null)."""
         other = copy.copy(self)
-        other.summary = _nan_for_null(rows)
+        other.summary = [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
         return other
-
-
-def _nan_for_null(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Rows read back from JSON, where NaN was written as null."""
-    return [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -272,28 +267,30 @@ def _best_baseline(means: Mapping[str, float]) -> str | None:
     return min(baselines, key=baselines.__getitem__) if baselines else None
 
 
-def power_sentence(power: Sequence[Mapping[str, Any]]) -> str:
-    """How far the paired comparison of ours with each other approach can see, from
-    ``lmslam.results.paired_power`` rows: one sentence, "" without rows."""
-    rows = [r for r in power if r["n"] >= 2 and math.isfinite(r["sd_diff"])]
+def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
+    """How far the paired comparisons of ours with the other approaches can see, from ``summarize_runs``
+    rows of one metric: the smallest true difference the paired test finds with ``POWER`` from these pairs,
+    and the pairs a true difference as large as each measured one would need. "" without pairs."""
+    rows = [r for r in rows if r.get("n_paired", 0) >= 2 and math.isfinite(r.get("sd_paired", math.nan))]
     if not rows:
         return ""
+    detectable = [paired_detectable(r["sd_paired"], r["n_paired"], ALPHA, POWER) for r in rows]
 
-    def span(key: str, digits: int) -> str:
-        lo, hi = (f"{f(r[key] for r in rows):.{digits}f}" for f in (min, max))
+    def span(values: Sequence[float], digits: int) -> str:
+        lo, hi = (f"{f(values):.{digits}f}" for f in (min, max))
         return lo if lo == hi else f"{lo} to {hi}"
 
-    def seeds(x: float) -> str:  # not finite: no difference measured (inf, written to JSON as null)
-        return f"{x:,.0f}" if math.isfinite(x) else "∞"
+    def seeds(r: Mapping[str, Any]) -> str:  # inf: no difference measured
+        n = paired_runs_needed(r["diff_paired"], r["sd_paired"], ALPHA, POWER)
+        return f"{LABELS.get(r['approach'], r['approach'])} {f'{n:,.0f}' if math.isfinite(n) else '∞'}"
 
-    needed = ", ".join(f"{LABELS.get(r['approach'], r['approach'])} {seeds(r['runs_needed'])}" for r in rows)
-    first = rows[0]
+    metric = rows[0]["metric"]
     return (
-        f"How far {span('n', 0)} paired seeds can see (two-sided paired t-test at {first['alpha']:g}, "
-        f"{100 * first['power']:g} % power): the per-seed differences of {first['metric']} between ours and "
-        f"the others have standard deviations of {span('sd_diff', 2)}, so only true differences of "
-        f"{span('detectable', 2)} {first['metric']} or more are found reliably; a true difference as large "
-        f"as each measured one would take {needed} seeds."
+        f"How far {span([r['n_paired'] for r in rows], 0)} paired seeds can see (two-sided paired t-test "
+        f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between ours and the "
+        f"others have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
+        f"differences of {span(detectable, 2)} {metric} or more are found reliably; a true difference as "
+        f"large as each measured one would take {', '.join(map(seeds, rows))} seeds."
     )
 
 
@@ -484,7 +481,7 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         f"{', '.join(below) if below else 'no other approach'}.\n",
         markdown_table(head, rows),
     ]
-    if sentence := power_sentence(_nan_for_null(rep.get("power") or [])):
+    if sentence := power_sentence(both.rows("E", association=nn)):
         lines.append(f"\n{sentence}\n")
     best = _best_baseline({a: res.mean(a, "E", association=nn) for a in approaches})
     if best is None:
@@ -742,7 +739,7 @@ def _victoria_park(res: Results) -> tuple[str, list[str]]:
         verdict += "\n\n" + _why_not(means, [], gain, "Sec. V-E", spread, causes)  # convergence: said below
     else:
         verdict = "**Here:** the ordering holds."
-    lines.append(f"\n{claim} {verdict}\n")
+    lines.append(f"\n{claim} {verdict} {power_sentence(res.rows('E', association=nn))}\n")
     never = means.get("never", math.nan)
     if math.isfinite(never) and never > 1.5 * PAPER_VICTORIA_PARK["never"]:
         lines.append(
@@ -818,7 +815,7 @@ def _real_robot(res: Results) -> tuple[str, list[str]]:
         verdict += " " + _why_not(means, _learning_runs(m), 19.30 / 23.10, "Table I", None, causes)
     lines.append(
         f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power, as the paper's "
-        "ten real runs had.\n"
+        f"ten real runs had. {power_sentence(res.rows('E', association=nn))}\n"
     )
     if len(assoc) > 1:
         rows = [[LABELS[a], *(_ci(res.row(a, "E", association=x)) for x in assoc)] for a in ("ours", "never")]

@@ -10,8 +10,8 @@
   numbers), so an interrupted experiment resumes where it stopped, a run already in the journal is never
   recomputed, and a changed config recomputes exactly the runs it changes. A kill loses at most the runs
   in progress; a line torn by the kill is cut off when the journal is opened again.
-* ``summary.csv`` (mean, 95 % CI, t-tests per group, approach and metric), ``table.md``, ``meta.json`` (what
-  the report needs to know), and the figures as PNG and PDF;
+* ``summary.csv`` (mean, 95 % CI, t-tests and the paired differences per group, approach and metric),
+  ``table.md``, ``meta.json`` (what the report needs to know), and the figures as PNG and PDF;
 * ``timing.json``: the wall time spent on the experiment, summed over every session that worked on it,
   killed ones included (`WallClock`).
 """
@@ -252,6 +252,9 @@ SUMMARY_COLUMNS = (
     "ratio_to_reference",
     "p_welch",
     "p_paired",
+    "n_paired",
+    "diff_paired",
+    "sd_paired",
 )
 
 
@@ -265,7 +268,9 @@ def summarize_runs(
 ) -> list[dict[str, Any]]:
     """One summary row per (group, approach, metric): mean and CI over the runs that did not fail, the
     ratio of the mean to ``reference``'s in the same group, and two-sided t-tests of ``ours`` against the
-    approach (Welch, and paired by seed). Groups and approaches keep their first-seen order."""
+    approach (Welch, and paired by seed, with the pairs' count, mean and standard deviation of ours - it:
+    what ``lmslam.stats.paired_detectable`` and ``paired_runs_needed`` take). Groups and approaches keep
+    their first-seen order."""
     groups: dict[tuple[Any, ...], dict[str, list[Mapping[str, Any]]]] = {}
     for row in rows:
         by_approach = groups.setdefault(tuple(row[g] for g in group_by), {})
@@ -280,10 +285,13 @@ def summarize_runs(
                 ref = [float(r[metric]) for r in by_approach.get(reference, []) if not r["failed"]]
                 ref_mean = stats.mean_ci(ref).mean if ref else math.nan
                 p_welch = p_paired = math.nan
+                diff = stats.mean_ci([])
                 if approach != ours and ours in by_approach:
                     mine = [r for r in by_approach[ours] if not r["failed"]]
                     p_welch = stats.welch_ttest([float(r[metric]) for r in mine], values).p_value
-                    p_paired = _paired(by_approach[ours], runs, metric).p_value
+                    x, y = _pairs(by_approach[ours], runs, metric)
+                    p_paired = stats.paired_ttest(x, y).p_value
+                    diff = stats.mean_ci([a - b for a, b in zip(x, y, strict=True)])
                 out.append(
                     {
                         **dict(zip(group_by, gkey, strict=True)),
@@ -299,6 +307,9 @@ def summarize_runs(
                         "ratio_to_reference": stats.ratio(ci.mean, ref_mean),
                         "p_welch": p_welch,
                         "p_paired": p_paired,
+                        "n_paired": diff.n,
+                        "diff_paired": diff.mean,
+                        "sd_paired": diff.std,
                     }
                 )
     return out
@@ -317,50 +328,6 @@ def _pairs(
     return [x[s] for s in common], [y[s] for s in common]
 
 
-def _paired(a: Sequence[Mapping[str, Any]], b: Sequence[Mapping[str, Any]], metric: str) -> stats.TTest:
-    """Paired t-test over the seeds both lists ran (failed runs count as missing)."""
-    return stats.paired_ttest(*_pairs(a, b, metric))
-
-
-def paired_power(
-    rows: Iterable[Mapping[str, Any]],
-    metric: str = "E",
-    ours: str = "ours",
-    alpha: float = 0.05,
-    power: float = 0.8,
-) -> list[dict[str, Any]]:
-    """How far the paired comparison of ``ours`` with each other approach can see: per approach, the
-    pairs (``n``), the mean and standard deviation of the per-seed differences ours - it, the smallest
-    true difference a paired test at ``alpha`` finds with ``power`` from these ``n`` pairs
-    (``detectable``), and the pairs a true difference as large as the measured one would need
-    (``runs_needed``), with ``alpha`` and ``power``. Rows of one group (e.g. one association); none
-    without ``ours``."""
-    by_approach: dict[str, list[Mapping[str, Any]]] = {}
-    for row in rows:
-        by_approach.setdefault(str(row["approach"]), []).append(row)
-    if ours not in by_approach:
-        return []
-    out = []
-    for approach, runs in by_approach.items():
-        if approach == ours:
-            continue
-        d = stats.mean_ci([a - b for a, b in zip(*_pairs(by_approach[ours], runs, metric), strict=True)])
-        out.append(
-            {
-                "approach": approach,
-                "metric": metric,
-                "n": d.n,
-                "mean_diff": d.mean,
-                "sd_diff": d.std,
-                "detectable": stats.paired_detectable(d.std, d.n, alpha, power),
-                "runs_needed": stats.paired_runs_needed(d.mean, d.std, alpha, power),
-                "alpha": alpha,
-                "power": power,
-            }
-        )
-    return out
-
-
 def read_summary(path: str | Path) -> list[dict[str, Any]]:
     """Rows of a ``summary.csv``; numeric columns as floats (ints for counts)."""
     path = Path(path)
@@ -371,7 +338,7 @@ def read_summary(path: str | Path) -> list[dict[str, Any]]:
     for row in rows:
         parsed: dict[str, Any] = {}
         for key, text in row.items():
-            if key in ("n", "failed"):
+            if key in ("n", "failed", "n_paired"):
                 parsed[key] = int(text)
             elif key in numeric:
                 parsed[key] = float(text) if text != "" else math.nan

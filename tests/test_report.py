@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from lmslam.report import build_report, write_report
-from lmslam.results import ResultsFolder, paired_power, summarize_runs
-from lmslam.stats import mean_ci, significance_threshold
+from lmslam.results import ResultsFolder, summarize_runs
+from lmslam.stats import mean_ci, paired_detectable, paired_runs_needed, significance_threshold
 
 METRICS = ("E", "trans_err", "rot_err", "ate")
 
@@ -179,6 +179,8 @@ def test_report_explains_with_marker_returns_and_unrecognised_features(tmp_path:
         "and at most 2.0 times per run under any baseline (each return is one loop closure)" in text
     )
     assert "0.80 of Never's E are features seen again and taken for new ones" in text
+    # the same offsets on every seed: paired differences without spread, settled by any two seeds
+    assert "How far 8 paired seeds can see" in text and "Random 2, Never 2 seeds." in text
 
 
 def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
@@ -206,6 +208,7 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     assert path.name == "REPORT.md"
     # a run_all resumed after a kill: all sessions, and the last one apart
     assert "Wall time of all experiments: 10.0 min over every session (the last `run_all`: 2.0 min;" in text
+    assert "the test has little power, as the paper's ten real runs had. How far 10 paired seeds" in text
     h = half(10)
     assert (
         f"| Our approach | 19.30 | 18.00 ± {h:.2f} | 0.88 | 1.80 ± {h / 10:.2f} | 0.09 | 0.180 ± "
@@ -274,8 +277,7 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
         "replication": {"runs": 8, "seed": 2014, "association": "nn",
                         "summary": summarize_runs(again, ["association"], METRICS),
                         "pooled": summarize_runs(first + [{**r, "seed": r["seed"] + 8} for r in again],
-                                                 ["association"], ["E"]),
-                        "power": paired_power(first + [{**r, "seed": r["seed"] + 8} for r in again])},
+                                                 ["association"], ["E"])},
     }  # fmt: skip
     make(tmp_path, "manhattan", first, ["association"], meta)
     text = build_report(tmp_path)
@@ -287,9 +289,11 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     assert "has E 2.50 there and 3.20 here; ours 3.00 and" in text and "their order flips." in text
     # how far the 16 pairs see, with each approach's seeds needed in the sentence
     assert "How far 16 paired seeds can see (two-sided paired t-test at 0.05, 80 % power)" in text
-    power = {r["approach"]: r for r in meta["replication"]["power"]}
-    assert power["never"]["mean_diff"] == pytest.approx(-0.5) and power["never"]["n"] == 16
-    assert f"Uncertainty {power['uncertainty']['runs_needed']:,.0f}, Never " in text
+    pooled = {r["approach"]: r for r in meta["replication"]["pooled"]}
+    sd, diff = pooled["uncertainty"]["sd_paired"], pooled["uncertainty"]["diff_paired"]
+    assert pooled["never"]["diff_paired"] == pytest.approx(-0.5) and pooled["never"]["n_paired"] == 16
+    assert f"Uncertainty {paired_runs_needed(diff, sd):,.0f}, Never 2 seeds." in text  # never: no spread
+    assert f"differences of {paired_detectable(0.0, 16):.2f} to {paired_detectable(sd, 16):.2f} E" in text
     # the verdict list names it
     assert "- Manhattan: the differences between the approaches do not replicate: on 8 further seeds the " \
         "first seeds' best baseline (Uncertainty, 2.50) has 3.20, ours 3.00 -> " in text  # fmt: skip

@@ -20,7 +20,6 @@ from lmslam.results import (
     RunsJournal,
     fingerprint,
     markdown_table,
-    paired_power,
     read_summary,
     summarize_runs,
 )
@@ -145,19 +144,16 @@ def test_summarize_runs_against_stats() -> None:
     assert math.isnan(by["ours"]["p_welch"])  # ours is not tested against itself
 
 
-def test_paired_power_pairs_the_seeds_both_ran() -> None:
+def test_summary_keeps_the_paired_differences() -> None:
     ours = [1.0, 4.0, 2.0, 6.0, 3.0]
     other = {0: 2.0, 1: 3.0, 2: 5.0, 3: 6.0, 4: 9.0, 7: 1.0}  # seed 7: ours did not run it
     rows = [row("ours", s, e, failed=s == 4) for s, e in enumerate(ours)]
     rows += [row("never", s, e) for s, e in other.items()]
-    (r,) = paired_power(rows)
+    by = {r["approach"]: r for r in summarize_runs(rows, [], ["E"])}
     d = np.array([1 - 2, 4 - 3, 2 - 5, 6 - 6])  # seed 4 failed for ours, seed 7 is not a pair
-    assert r["approach"] == "never" and r["n"] == 4
-    assert r["mean_diff"] == pytest.approx(d.mean()) and r["sd_diff"] == pytest.approx(d.std(ddof=1))
-    assert r["detectable"] == pytest.approx(stats.paired_detectable(d.std(ddof=1), 4))
-    assert r["runs_needed"] == stats.paired_runs_needed(d.mean(), d.std(ddof=1))
-    assert (r["alpha"], r["power"]) == (0.05, 0.8)
-    assert paired_power([row("never", 0, 1.0)]) == []  # nothing to compare without ours
+    assert by["never"]["n_paired"] == 4 and by["never"]["diff_paired"] == pytest.approx(d.mean())
+    assert by["never"]["sd_paired"] == pytest.approx(d.std(ddof=1))
+    assert by["ours"]["n_paired"] == 0 and math.isnan(by["ours"]["sd_paired"])  # not paired with itself
 
 
 def test_results_folder_writes_manifest_summary_and_table(tmp_path: Path) -> None:
@@ -223,12 +219,15 @@ def test_the_wall_clock_adds_up_sessions_and_counts_a_killed_one(tmp_path: Path)
     proc.wait()
     killed = WallClock.read(path)
     assert killed >= first + 0.3  # the killed session's time was added to the first one's
-    with WallClock(path) as clock:
+    # a new session adds its own time to the total, however long a loaded machine makes it
+    t0 = time.perf_counter()
+    with WallClock(path):
         pass
-    assert WallClock.read(path) == pytest.approx(killed, abs=0.01)
+    assert killed <= WallClock.read(path) <= killed + time.perf_counter() - t0 + 1e-3
+    t0 = time.perf_counter()
     with WallClock(path, reset=True):
         pass
-    assert WallClock.read(path) < 0.01
+    assert WallClock.read(path) <= time.perf_counter() - t0 + 1e-3
     path.write_text("{}")
     with pytest.raises(DataFormatError, match="timing.json:1: expected"):
         WallClock(path)

@@ -73,16 +73,16 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     again = [r for r in meta["replication"]["summary"] if r["metric"] == "E"]
     assert {r["approach"]: r["n"] for r in again} == {"ours": 2, "always": 2, "never": 2}
     assert {r["n"] for r in meta["replication"]["pooled"]} == {3 + 2}  # both sets, E only
-    assert {r["approach"]: r["n"] for r in meta["replication"]["power"]} == {"always": 5, "never": 5}
+    assert {r["approach"]: r["n_paired"] for r in meta["replication"]["pooled"]} == {
+        "ours": 0, "always": 5, "never": 5
+    }  # fmt: skip
     with (out / "summary.csv").open() as fh:
         assert {r["n"] for r in csv.DictReader(fh) if r["metric"] == "E"} == {"3"}
     table = (out / "table.md").read_text()
     assert "## Replication: the same policies on 2 further seeds (root 6, NN)" in table
     assert "Both sets together, paired by seed: " in table
     assert "p (paired) of ours against each: Always " in table
-    assert "How far 5 paired seeds can see" in table or all(  # unless no pair of runs differed at all
-        not r["sd_diff"] > 0 for r in meta["replication"]["power"]
-    )
+    assert "How far 5 paired seeds can see" in table
     assert meta["learning"]["episodes"] == 4 and meta["mode"] == "full"
     assert "| Our approach |" in (out / "table.md").read_text()
     # where the markers went: the meta's counts are the journal's
