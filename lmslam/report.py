@@ -285,10 +285,11 @@ def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
         return f"{LABELS.get(r['approach'], r['approach'])} {f'{n:,.0f}' if math.isfinite(n) else '∞'}"
 
     metric = rows[0]["metric"]
+    others = "the others" if len(rows) > 1 else LABELS.get(rows[0]["approach"], rows[0]["approach"])
     return (
         f"How far {span([r['n_paired'] for r in rows], 0)} paired seeds can see (two-sided paired t-test "
-        f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between ours and the "
-        f"others have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
+        f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between ours and "
+        f"{others} have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
         f"differences of {span(detectable, 2)} {metric} or more are found reliably; a true difference as "
         f"large as each measured one would take {', '.join(map(seeds, rows))} seeds."
     )

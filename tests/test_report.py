@@ -209,6 +209,7 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     # a run_all resumed after a kill: all sessions, and the last one apart
     assert "Wall time of all experiments: 10.0 min over every session (the last `run_all`: 2.0 min;" in text
     assert "the test has little power, as the paper's ten real runs had. How far 10 paired seeds" in text
+    assert "differences of E between ours and Never have standard deviations of 0.00" in text
     h = half(10)
     assert (
         f"| Our approach | 19.30 | 18.00 ± {h:.2f} | 0.88 | 1.80 ± {h / 10:.2f} | 0.09 | 0.180 ± "
