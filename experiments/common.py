@@ -41,8 +41,9 @@ QUICK_RESULTS_DIR = RESULTS_DIR / "quick"
 #: Per-run metrics of the journal that the summaries average.
 METRICS = ("E", "trans_err", "rot_err", "ate")
 #: Averaged beside them in summary.csv, to say why E is what it is: the part of E from features seen again
-#: and taken for new ones, and how often a deployed marker came back into view (lmslam.metrics).
-DIAGNOSTICS = ("E_unrecognised", "marker_returns")
+#: and taken for new ones, how often a deployed marker came back into view (lmslam.metrics), and how many
+#: markers went down (a heuristic such as Doorway may leave some on board).
+DIAGNOSTICS = ("E_unrecognised", "marker_returns", "markers_dropped")
 METRIC_LABELS = {
     "E": "E",
     "trans_err": "translational error [m]",

@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from experiments.common import (
+    DIAGNOSTICS,
     METRICS,
     PLACE_KEYS,
     EpisodeTask,
@@ -165,8 +166,13 @@ class SensorRange(Experiment):
 
         c, ev = self.config, self.config.evaluation
         nn = ev.associations[0]
-        summary = summarize_runs(rows, ["association", "sensor_range"], METRICS)
+        summary = summarize_runs(rows, ["association", "sensor_range"], (*METRICS, *DIAGNOSTICS))
         by = lookup(summary, "association", "sensor_range")
+
+        def mean(r: float, a: str, metric: str) -> str:
+            row = by.get((nn, r, a, metric))
+            return f"{row['mean']:.1f}" if row is not None else "–"
+
         ours = {
             r: [
                 x
@@ -185,6 +191,8 @@ class SensorRange(Experiment):
                     approach_label(a),
                     cell(by.get((nn, r, a, "E"))),
                     format_p(by[(nn, r, a, "E")]["p_welch"]) if a != "ours" and (nn, r, a, "E") in by else "",
+                    mean(r, a, "markers_dropped"),
+                    mean(r, a, "marker_returns"),
                 ]
                 for a in ev.approaches
             ]
@@ -204,7 +212,10 @@ class SensorRange(Experiment):
             "## Share of drops per place class (share of decision points in brackets)\n",
             markdown_table(["Range", "drops", *present], share_rows),
             f"\n## E of the learned policy ({association_label(nn)})\n",
-            markdown_table(["Range", "Approach", "E", "p (Welch) vs ours"], e_rows),
+            markdown_table(
+                ["Range", "Approach", "E", "p (Welch) vs ours", "markers dropped", "marker returns per run"],
+                e_rows,
+            ),
         ]
         self.write_outputs(
             rows,

@@ -62,6 +62,7 @@ LABELS = {
     "ours": "Our approach",
     "density": "Density",
     "uncertainty": "Uncertainty",
+    "doorway": "Doorway",
     "always": "Always",
     "equidistant": "Equidistant",
     "random": "Random",
@@ -646,6 +647,7 @@ def _sensor_range(res: Results) -> tuple[str, list[str]]:
                 notes.append(
                     "Fig. 4: the small-range policy does not prefer doorways more than the large-range one."
                 )
+        lines += _doorway_line(res, small)
         spread = m.get("policy_spread", {})
         sp = {r: spread.get(f"{r:g}", {}) for r in (small, large)}
         dist = [_f(sp[r].get("distance")) for r in (small, large)]
@@ -668,6 +670,34 @@ def _sensor_range(res: Results) -> tuple[str, list[str]]:
         _figure(res, "fig4_places.png", "Fig. 4, drops per place"),
     ]
     return "\n".join(lines), notes
+
+
+def _doorway_line(res: Results, radius: float) -> list[str]:
+    """The Doorway heuristic beside the learned policy at ``radius``: whether markers in doorways, which
+    the paper's Fig. 4 says a small detector should prefer, come back more often and lower E here."""
+    door = res.row("doorway", "E", sensor_range=radius)
+    if door is None or res.row("ours", "E", sensor_range=radius) is None:
+        return []
+
+    def per_marker(a: str) -> float:
+        dropped = res.mean(a, "markers_dropped", sensor_range=radius)
+        return res.mean(a, "marker_returns", sensor_range=radius) / dropped if dropped > 0 else math.nan
+
+    e = {a: res.mean(a, "E", sensor_range=radius) for a in ("doorway", "ours", "never")}
+    back = {a: per_marker(a) for a in ("doorway", "ours")}
+    line = (
+        f"Doorway (beyond the paper: a marker at every doorway passed, Fig. 4's explanation as a rule) at "
+        f"{radius:g} m: E {e['doorway']:.2f} against ours {e['ours']:.2f} (paired p "
+        f"{format_p(door['p_paired'])}) and Never {e['never']:.2f}; its "
+        f"{res.mean('doorway', 'markers_dropped', sensor_range=radius):.1f} markers per run came back into "
+        f"view {back['doorway']:.2f} times each, ours {back['ours']:.2f}"
+    )
+    if back["doorway"] > back["ours"] and not (door["p_paired"] < ALPHA and e["doorway"] < e["ours"]):
+        line += (
+            ": markers in doorways are seen again more often here, but they do not lower E, so a learner "
+            "has nothing to gain from preferring doorways"
+        )
+    return [line + ".\n"]
 
 
 def _victoria_park(res: Results) -> tuple[str, list[str]]:

@@ -257,6 +257,29 @@ def test_report_sensor_range_verdicts(tmp_path: Path) -> None:
     assert "Fig. 4:" not in text.split("## Where the paper's claims do not hold here")[1].split("##")[0]
 
 
+def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path) -> None:
+    dropped = {"ours": 5, "never": 0, "doorway": 2}
+    returns = {"ours": 1.0, "never": 0.0, "doorway": 1.6}  # per run: 0.2 per marker against 0.8
+    rows = fake_rows({"ours": 3.0, "never": 3.1, "doorway": 3.2}, association="nn", sensor_range=0.5)
+    for r in rows:
+        r.update(markers_dropped=dropped[r["approach"]], marker_returns=returns[r["approach"]])
+    folder = ResultsFolder(tmp_path / "sensor_range")
+    metrics = (*METRICS, "markers_dropped", "marker_returns")
+    folder.write_summary(summarize_runs(rows, ["association", "sensor_range"], metrics))
+    folder.write_meta(
+        {"experiment": "sensor_range", "mode": "full", "workers": 2, "wall_s": 60.0, "environment": "fr101",
+         "real_maps": True, "ranges": [0.5], "runs": 8, "learning": {"0.5": LEARNING},
+         "place_shares": {"0.5": {"drops": {"doorway": 0.0}, "decisions": {"doorway": 0.02}, "n": 40}}}
+    )  # fmt: skip
+    folder.write_table("# sensor_range table\n")
+    text = build_report(tmp_path)
+    assert (
+        "at 0.5 m: E 3.20 against ours 3.00 (paired p <0.001) and Never 3.10; its 2.0 markers per run came "
+        "back into view 0.80 times each, ours 0.20: markers in doorways are seen again more often here, but "
+        "they do not lower E" in text
+    )
+
+
 def test_report_reads_null_numbers_back(tmp_path: Path) -> None:
     rows = fake_rows({"ours": 3.0, "never": 6.0}, association="nn", sensor_range=1.0)
     meta = {

@@ -26,6 +26,7 @@ POLICIES: dict[str, PolicyFactory] = {
     "equidistant": "lmslam.policy.baselines:EquidistantPolicy",
     "density": "lmslam.policy.density:density_policy",
     "uncertainty": "lmslam.policy.uncertainty:UncertaintyPolicy",
+    "doorway": "lmslam.policy.place:PlacePolicy",
     "learned": "lmslam.policy.tabular:load_policy",
 }
 
