@@ -104,6 +104,19 @@ def _bearing_range(cov: FloatArray) -> gtsam.noiseModel.Base:
     return _gaussian(cov[::-1, ::-1].copy())
 
 
+def _robust_bearing_range(kernel: str, scale: float) -> Callable[[FloatArray], gtsam.noiseModel.Base]:
+    """``_bearing_range`` under the M-estimator ``kernel`` ("none": as it is)."""
+    if kernel == "none":
+        return _bearing_range
+    estimators = gtsam.noiseModel.mEstimator
+    loss = (estimators.Huber if kernel == "huber" else estimators.Cauchy).Create(scale)
+
+    def make(cov: FloatArray) -> gtsam.noiseModel.Base:
+        return gtsam.noiseModel.Robust.Create(loss, _bearing_range(cov))
+
+    return make
+
+
 class Backend:
     """iSAM2 over poses, features and markers, with pending odometry and batched updates.
 
@@ -127,6 +140,7 @@ class Backend:
         self._threshold = config.relinearize_threshold
         self._odometry_noise = _NoiseCache(_gaussian)
         self._measurement_noise = _NoiseCache(_bearing_range)
+        self._feature_noise = _NoiseCache(_robust_bearing_range(config.robust_kernel, config.robust_scale))
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self._pending_odometry: list[tuple[tuple[float, float, float], gtsam.noiseModel.Base]] = []
@@ -156,11 +170,11 @@ class Backend:
         self._values.insert(key, np.asarray(xy, dtype=float))
 
     def add_range_bearing(self, pose: int, key: int, z: FloatArray, cov: FloatArray) -> None:
-        """A [range, bearing] observation of point ``key`` from pose index ``pose``."""
+        """A [range, bearing] observation of point ``key`` from pose index ``pose`` (a feature's under the
+        configured robust kernel)."""
+        noise = (self._feature_noise if is_feature_key(key) else self._measurement_noise)(cov)
         self._graph.add(
-            gtsam.BearingRangeFactor2D(
-                pose_key(pose), key, gtsam.Rot2(float(z[1])), float(z[0]), self._measurement_noise(cov)
-            )
+            gtsam.BearingRangeFactor2D(pose_key(pose), key, gtsam.Rot2(float(z[1])), float(z[0]), noise)
         )
 
     def flush(self, initial: dict[int, tuple[float, float, float]] | None = None) -> None:

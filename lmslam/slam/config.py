@@ -77,6 +77,16 @@ class SlamConfig:
     factorization: Literal["QR", "CHOLESKY"] = "QR"
     #: iSAM2 wildfire threshold: back-substitution stops where the solution changes less.
     wildfire_threshold: float = 0.001
+    #: M-estimator on the feature observations in iSAM2 ("none": Gaussian; "huber", "cauchy"), with its
+    #: scale in standard deviations of the observation. Markers stay Gaussian: their identity is known, so
+    #: a robust kernel lets a marker's loop closure win against features that were associated wrongly,
+    #: which a Gaussian graph averages in. Measured on manhattan's 200 replication-table seeds with NN
+    #: ("cauchy", 1.0 against "none"): every deploying approach's translational error fell (ours 0.190 ->
+    #: 0.173 m, paired p 0.001; Density 0.202 -> 0.175), Never's did not (0.181 -> 0.184), so ours is then
+    #: below Never in all three errors (paired p < 0.001); E moved within the noise (ours 2.93 -> 2.72,
+    #: p 0.14). Huber 1.345 changed little (100 seeds). Off by default: every result was computed without.
+    robust_kernel: Literal["none", "huber", "cauchy"] = field(default="none", metadata=NEUTRAL_DEFAULT)
+    robust_scale: float = field(default=1.0, metadata=NEUTRAL_DEFAULT)
 
     def __post_init__(self) -> None:
         if not isinstance(self.association, str) or not self.association:
@@ -116,3 +126,9 @@ class SlamConfig:
             raise ConfigError("max_iterations", f"must be >= 0, got {self.max_iterations}")
         if self.wildfire_threshold < 0.0:
             raise ConfigError("wildfire_threshold", f"must be >= 0, got {self.wildfire_threshold}")
+        if self.robust_kernel not in ("none", "huber", "cauchy"):
+            raise ConfigError(
+                "robust_kernel", f"must be 'none', 'huber' or 'cauchy', got {self.robust_kernel!r}"
+            )
+        if not (self.robust_scale > 0.0 and math.isfinite(self.robust_scale)):
+            raise ConfigError("robust_scale", f"must be a finite number > 0, got {self.robust_scale}")

@@ -57,3 +57,31 @@ def test_gtsam_errors_become_slam_failure() -> None:
     with pytest.raises(SlamFailure, match="positive definite"):
         backend.add_odometry((1.0, 0.0, 0.0), np.diag([1e-4, 0.0, 1e-4]))
         backend.flush()
+
+
+def test_a_robust_kernel_lets_the_consistent_observations_outvote_a_wrong_one() -> None:
+    """A feature seen from three poses, once associated wrongly (2 m off): the Gaussian graph moves it,
+    Cauchy keeps it where the two consistent observations put it. Markers stay Gaussian."""
+
+    def estimate(kernel: str, key: int) -> np.ndarray:
+        config = SlamConfig(robust_kernel=kernel, robust_scale=1.0)
+        backend = Backend(config, (0.0, 0.0, 0.0), (1e-3, 1e-3, 1e-3))
+        for _ in range(2):
+            backend.add_odometry((1.0, 0.0, 0.0), np.diag([1e-6, 1e-6, 1e-7]))
+        backend.add_point(key, np.array([1.0, 1.0]))
+        cov = np.diag([0.01**2, 0.01**2])
+        # the point in each pose's frame (pose i at (i, 0)): (1, 1) from the first two, (3, 3) from the third
+        for pose, (dx, dy) in ((0, (1.0, 1.0)), (1, (0.0, 1.0)), (2, (1.0, 3.0))):
+            backend.add_range_bearing(pose, key, np.array([np.hypot(dx, dy), np.arctan2(dy, dx)]), cov)
+        backend.flush()
+        return backend.points([key])[0]
+
+    gaussian, cauchy = estimate("none", feature_key(0)), estimate("cauchy", feature_key(0))
+    assert np.linalg.norm(gaussian - [1.0, 1.0]) > 0.3  # averaged in
+    assert np.linalg.norm(cauchy - [1.0, 1.0]) < 0.02  # outvoted
+    marker = estimate("cauchy", marker_key(0))
+    np.testing.assert_allclose(marker, gaussian, atol=1e-6)  # the kernel is for features only
+    with pytest.raises(LmslamError, match="robust_kernel"):
+        SlamConfig(robust_kernel="tukey")
+    with pytest.raises(LmslamError, match="robust_scale"):
+        SlamConfig(robust_scale=0.0)
