@@ -84,7 +84,10 @@ class SlamConfig:
     #: ("cauchy", 1.0 against "none"): every deploying approach's translational error fell (ours 0.190 ->
     #: 0.173 m, paired p 0.001; Density 0.202 -> 0.175), Never's did not (0.181 -> 0.184), so ours is then
     #: below Never in all three errors (paired p < 0.001); E moved within the noise (ours 2.93 -> 2.72,
-    #: p 0.14). Huber 1.345 changed little (100 seeds). Off by default: every result was computed without.
+    #: p 0.14). Huber 1.345 changed little (100 seeds). In fr079-a (100 seeds, NN) E relative to Never fell
+    #: from 0.67-0.75 to 0.59-0.61 for Always, Equidistant and Density, Never's own E rising 5.57 -> 6.30
+    #: (p 0.27); the Victoria Park replay without markers went from E 100 to 68. Off by default: every
+    #: shipped result was computed without.
     robust_kernel: Literal["none", "huber", "cauchy"] = field(default="none", metadata=NEUTRAL_DEFAULT)
     robust_scale: float = field(default=1.0, metadata=NEUTRAL_DEFAULT)
 
