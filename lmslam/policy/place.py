@@ -38,12 +38,12 @@ class PlaceParams:
 class PlacePolicy:
     """Drop at the given place classes, one marker per spot. Picklable."""
 
-    name = "doorway"
     needs_scan = False
     needs_pose_cov = False
 
     def __init__(self, params: PlaceParams | None = None) -> None:
         self.params = params or PlaceParams()
+        self.name = "+".join(self.params.places)  # "doorway" by default
         self._places = frozenset(int(Place[p.upper()]) for p in self.params.places)
 
     def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:

@@ -28,6 +28,7 @@ def test_other_places_and_bad_parameters() -> None:
     policy = PlacePolicy(PlaceParams(places=("junction", "doorway"), min_gap_m=0.0))
     rng = np.random.default_rng(0)
     assert [policy.act(at(p, nearest=0.0), rng) for p in Place] == [False, True, False, True]
+    assert policy.name == "junction+doorway" and make_policy("doorway").name == "doorway"
     with pytest.raises(ConfigError, match="place.places"):
         PlaceParams(places=("hallway",))
     with pytest.raises(ConfigError, match="place.places"):
