@@ -692,10 +692,12 @@ def _doorway_line(res: Results, radius: float) -> list[str]:
         f"{res.mean('doorway', 'markers_dropped', sensor_range=radius):.1f} markers per run came back into "
         f"view {back['doorway']:.2f} times each, ours {back['ours']:.2f}"
     )
-    if back["doorway"] > back["ours"] and not (door["p_paired"] < ALPHA and e["doorway"] < e["ours"]):
+    if door["p_paired"] < ALPHA and e["doorway"] < e["ours"]:
+        line += ": markers in doorways lower E here, a preference the learned policy did not find"
+    elif back["doorway"] > back["ours"]:
         line += (
-            ": markers in doorways are seen again more often here, but they do not lower E, so a learner "
-            "has nothing to gain from preferring doorways"
+            ": markers in doorways are seen again more often here, but E is not significantly lower with "
+            "them than with the learned policy's, so it has little to gain from preferring doorways"
         )
     return [line + ".\n"]
 

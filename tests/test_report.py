@@ -276,7 +276,12 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
     assert (
         "at 0.5 m: E 3.20 against ours 3.00 (paired p <0.001) and Never 3.10; its 2.0 markers per run came "
         "back into view 0.80 times each, ours 0.20: markers in doorways are seen again more often here, but "
-        "they do not lower E" in text
+        "E is not significantly lower with them" in text
+    )
+    lower = [{**r, "E": r["E"] - 0.4} if r["approach"] == "doorway" else r for r in rows]  # 2.80 < 3.00
+    folder.write_summary(summarize_runs(lower, ["association", "sensor_range"], metrics))
+    assert "markers in doorways lower E here, a preference the learned policy did not find" in build_report(
+        tmp_path
     )
 
 
