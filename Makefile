@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export LMSLAM_DATA ?= $(abspath ../shared/data)
 QUICK ?=
 
-.PHONY: venv test bench lint experiments experiments-quick fig-1 fig-3 fig-4 fig-5 table-1 table-2 marker-benefit clean
+.PHONY: venv test bench lint experiments experiments-quick fig-1 fig-3 fig-4 fig-5 table-1 table-2 marker-benefit robust-backend clean
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -44,6 +44,8 @@ table-1: $(STAMP)
 	$(PY) -m experiments.real_robot $(QUICK)
 marker-benefit: $(STAMP)
 	$(PY) -m experiments.marker_benefit $(QUICK)
+robust-backend: $(STAMP)
+	$(PY) -m experiments.robust_backend $(QUICK)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

@@ -22,6 +22,7 @@ from experiments.crossval import Crossval
 from experiments.manhattan import Manhattan
 from experiments.marker_benefit import MarkerBenefit
 from experiments.real_robot import RealRobot
+from experiments.robust_backend import RobustBackend
 from experiments.sensor_range import SensorRange
 from experiments.victoria_park import VictoriaPark
 from lmslam.errors import LmslamError
@@ -29,7 +30,7 @@ from lmslam.results import TIMING_FILE, WallClock
 
 #: In the order they run: the cheap and central ones first.
 EXPERIMENTS: tuple[type[Experiment], ...] = (
-    Manhattan, RealRobot, MarkerBenefit, SensorRange, Crossval, VictoriaPark
+    Manhattan, RealRobot, MarkerBenefit, RobustBackend, SensorRange, Crossval, VictoriaPark
 )
 
 

@@ -285,6 +285,24 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
     )
 
 
+def test_report_says_what_the_robust_kernel_changes(tmp_path: Path) -> None:
+    rows = []
+    for kernel, means in (("none", {"always": 3.0, "never": 4.0}), ("cauchy", {"always": 2.0, "never": 5.0})):
+        rows += fake_rows(means, association="nn", environment="manhattan", robust_kernel=kernel)
+    make(
+        tmp_path, "robust_backend", rows, ["environment", "robust_kernel", "association"],
+        {"environments": ["manhattan"], "kernels": ["none", "cauchy"], "robust_scale": 1.0, "runs": 8,
+         "approaches": ["always", "never"]},
+    )  # fmt: skip
+    text = build_report(tmp_path)
+    assert "| Always | 0.75 / 0.300 | 0.40 / 0.200 |" in text and "| Never (its E) | 4.00 / 0.400 |" in text
+    assert (
+        "In `manhattan`, cauchy instead of none takes the best deployment from 0.75 to 0.40 of Never's E "
+        "(Never's own E 4.00 -> 5.00) and the deploying approaches' translational error from 0.300-0.300 to "
+        "0.200-0.200 m (Never's 0.400 -> 0.500)." in text
+    )
+
+
 def test_report_reads_null_numbers_back(tmp_path: Path) -> None:
     rows = fake_rows({"ours": 3.0, "never": 6.0}, association="nn", sensor_range=1.0)
     meta = {
