@@ -148,6 +148,21 @@ class Evaluation:
             return self.runs
         return self.variant_runs
 
+    @classmethod
+    def of_baselines(cls, runs: int, seed: int) -> Evaluation:
+        """What an experiment that learns nothing compares by default: every heuristic and baseline, NN."""
+        approaches = ("density", "uncertainty", "always", "equidistant", "random", "never")
+        return cls(runs=runs, seed=seed, approaches=approaches, associations=("nn",))
+
+    def check_nothing_learned(self) -> None:
+        """For an experiment that learns nothing: no 'ours', and 'never', the reference of every ratio."""
+        if "ours" in self.approaches:
+            raise ConfigError(
+                "evaluation.approaches", "this experiment learns nothing: 'ours' is not available"
+            )
+        if "never" not in self.approaches:
+            raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+
 
 @dataclasses.dataclass(frozen=True)
 class Timing:

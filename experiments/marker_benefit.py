@@ -62,25 +62,13 @@ class MarkerBenefitConfig:
     #: Episodes per noise scale and front end of the pose-covariance check (true associations, no markers).
     consistency_runs: int = 10
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
-    evaluation: Evaluation = dataclasses.field(
-        default_factory=lambda: Evaluation(
-            runs=50,
-            seed=2020,
-            approaches=("density", "uncertainty", "always", "equidistant", "random", "never"),
-            associations=("nn",),
-        )
-    )
+    evaluation: Evaluation = dataclasses.field(default_factory=lambda: Evaluation.of_baselines(50, 2020))
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
         if not self.noise_scales or not all(s > 0 and math.isfinite(s) for s in self.noise_scales):
             raise ConfigError("noise_scales", f"must be positive numbers, got {list(self.noise_scales)}")
-        if "ours" in self.evaluation.approaches:
-            raise ConfigError(
-                "evaluation.approaches", "this experiment learns nothing: 'ours' is not available"
-            )
-        if "never" not in self.evaluation.approaches:
-            raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+        self.evaluation.check_nothing_learned()
         if self.consistency_runs < 0:
             raise ConfigError("consistency_runs", f"must be >= 0 (0: no check), got {self.consistency_runs}")
 

@@ -54,14 +54,7 @@ class RobustBackendConfig:
     world_seed: int = 0
     n_features: int = 0  # 0 = each environment's default
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
-    evaluation: Evaluation = dataclasses.field(
-        default_factory=lambda: Evaluation(
-            runs=100,
-            seed=2021,
-            approaches=("density", "uncertainty", "always", "equidistant", "random", "never"),
-            associations=("nn",),
-        )
-    )
+    evaluation: Evaluation = dataclasses.field(default_factory=lambda: Evaluation.of_baselines(100, 2021))
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
@@ -69,12 +62,7 @@ class RobustBackendConfig:
             raise ConfigError("kernels", f"name at least two different kernels, got {list(self.kernels)}")
         for k in self.kernels:
             SlamConfig(robust_kernel=k, robust_scale=self.robust_scale)  # one clear error for a bad one
-        if "ours" in self.evaluation.approaches:
-            raise ConfigError(
-                "evaluation.approaches", "this experiment learns nothing: 'ours' is not available"
-            )
-        if "never" not in self.evaluation.approaches:
-            raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+        self.evaluation.check_nothing_learned()
 
 
 def kernel_table(
