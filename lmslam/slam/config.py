@@ -88,7 +88,9 @@ class SlamConfig:
     #: from 0.67-0.75 to 0.59-0.61 for Always, Equidistant and Density, Never's own E rising 5.57 -> 6.30
     #: (p 0.27); the Victoria Park replay without markers went from E 100 to 68. The scale matters: at 2.5
     #: the replay stays at 101 (Huber 1.345: 101) and on manhattan ours' translational error (0.177) is no
-    #: longer below Never's (0.179). ``experiments/robust_backend.py`` repeats the comparison on fresh seeds.
+    #: longer below Never's (0.179). The episodes cost about the same (median wall time per episode in the
+    #: robust-back-end experiment, Cauchy / Gaussian: 1.09 in fr079-a, 0.95 on manhattan).
+    #: ``experiments/robust_backend.py`` repeats the comparison on fresh seeds.
     #: Off by default: the other experiments' results were computed without.
     robust_kernel: Literal["none", "huber", "cauchy"] = field(default="none", metadata=NEUTRAL_DEFAULT)
     robust_scale: float = field(default=1.0, metadata=NEUTRAL_DEFAULT)
