@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
@@ -40,9 +40,10 @@ from experiments.common import (
     planned_policy,
 )
 from lmslam.learn.config import LearnConfig
+from lmslam.report import ALPHA, POWER
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
-from lmslam.stats import format_p
+from lmslam.stats import format_p, paired_detectable, paired_runs_needed
 
 #: Column titles of the environments (the paper's names; FR101 stands in for FR106).
 ENV_LABELS = {
@@ -104,14 +105,15 @@ def cv_table(
     return markdown_table(["Approach", *(env_label(e) for e in environments), "Average"], rows)
 
 
-def p_table(
+def ours_vs_table(
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
     environments: Sequence[str],
     association: str,
+    cell_of: Callable[[Mapping[str, Any]], str],
     metric: str = "E",
 ) -> str:
-    """Two-sided p-values (Welch / paired) of ours against each approach, per held-out environment."""
+    """Ours against each approach per held-out environment, each cell ``cell_of`` its summary row."""
     by = lookup(summary, "association", "environment")
     rows = []
     for a in approaches:
@@ -120,9 +122,25 @@ def p_table(
         cells = []
         for e in environments:
             r = by.get((association, e, a, metric))
-            cells.append("–" if r is None else f"{format_p(r['p_welch'])} / {format_p(r['p_paired'])}")
+            cells.append("–" if r is None else cell_of(r))
         rows.append([approach_label(a), *cells])
     return markdown_table(["Ours vs.", *(env_label(e) for e in environments)], rows)
+
+
+def p_cell(r: Mapping[str, Any]) -> str:
+    """Two-sided p-values, Welch / paired by seed."""
+    return f"{format_p(r['p_welch'])} / {format_p(r['p_paired'])}"
+
+
+def power_cell(r: Mapping[str, Any]) -> str:
+    """The seeds a true difference as large as the measured one needs (paired, 0.05, 80 %), and in brackets
+    the smallest difference these runs find that reliably."""
+    needed = paired_runs_needed(r["diff_paired"], r["sd_paired"], ALPHA, POWER)
+    found = paired_detectable(r["sd_paired"], r["n_paired"], ALPHA, POWER)
+    if math.isnan(needed) or math.isnan(found):
+        return "–"
+    seeds = f"{needed:,.0f}" if math.isfinite(needed) else "∞"  # inf: no difference measured
+    return f"{seeds} ({found:.2f})"
 
 
 class Crossval(Experiment):
@@ -206,7 +224,11 @@ class Crossval(Experiment):
             f"## E, association {association_label(nn)} (the paper's Table II)\n",
             cv_table(summary, ev.approaches, envs, nn),
             "\nTwo-sided p-values of ours against each approach (Welch / paired by seed):\n",
-            p_table(summary, ev.approaches, envs, nn),
+            ours_vs_table(summary, ev.approaches, envs, nn, p_cell),
+            "\nHow far these runs can see: the seeds a true difference as large as the measured one would "
+            "need for the paired test (0.05, 80 % power), and in brackets the smallest difference in E "
+            f"{ev.runs} paired seeds find that reliably:\n",
+            ours_vs_table(summary, ev.approaches, envs, nn, power_cell),
         ]
         for assoc in ev.associations[1:]:
             text += [
