@@ -40,10 +40,10 @@ from experiments.common import (
     planned_policy,
 )
 from lmslam.learn.config import LearnConfig
-from lmslam.report import ALPHA, POWER
+from lmslam.report import ALPHA, POWER, format_seeds, paired_reach
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
-from lmslam.stats import format_p, paired_detectable, paired_runs_needed
+from lmslam.stats import format_p
 
 #: Column titles of the environments (the paper's names; FR101 stands in for FR106).
 ENV_LABELS = {
@@ -133,14 +133,10 @@ def p_cell(r: Mapping[str, Any]) -> str:
 
 
 def power_cell(r: Mapping[str, Any]) -> str:
-    """The seeds a true difference as large as the measured one needs (paired, 0.05, 80 %), and in brackets
-    the smallest difference these runs find that reliably."""
-    needed = paired_runs_needed(r["diff_paired"], r["sd_paired"], ALPHA, POWER)
-    found = paired_detectable(r["sd_paired"], r["n_paired"], ALPHA, POWER)
-    if math.isnan(needed) or math.isnan(found):
-        return "–"
-    seeds = f"{needed:,.0f}" if math.isfinite(needed) else "∞"  # inf: no difference measured
-    return f"{seeds} ({found:.2f})"
+    """The seeds a true difference as large as the measured one needs (paired test), and in brackets the
+    smallest difference these runs find reliably (``lmslam.report.paired_reach``)."""
+    found, needed = paired_reach(r)
+    return "–" if math.isnan(needed) or math.isnan(found) else f"{format_seeds(needed)} ({found:.2f})"
 
 
 class Crossval(Experiment):
@@ -226,8 +222,8 @@ class Crossval(Experiment):
             "\nTwo-sided p-values of ours against each approach (Welch / paired by seed):\n",
             ours_vs_table(summary, ev.approaches, envs, nn, p_cell),
             "\nHow far these runs can see: the seeds a true difference as large as the measured one would "
-            "need for the paired test (0.05, 80 % power), and in brackets the smallest difference in E "
-            f"{ev.runs} paired seeds find that reliably:\n",
+            f"need for the paired test ({ALPHA:g}, {100 * POWER:g} % power), and in brackets the smallest "
+            f"difference in E {ev.runs} paired seeds find that reliably:\n",
             ours_vs_table(summary, ev.approaches, envs, nn, power_cell),
         ]
         for assoc in ev.associations[1:]:

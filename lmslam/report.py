@@ -270,6 +270,20 @@ def _best_baseline(means: Mapping[str, float]) -> str | None:
     return min(baselines, key=baselines.__getitem__) if baselines else None
 
 
+def paired_reach(row: Mapping[str, Any]) -> tuple[float, float]:
+    """For one ``summarize_runs`` row: the smallest true difference its paired test finds with ``POWER``
+    from its pairs, and the pairs a true difference as large as the measured one would need."""
+    return (
+        paired_detectable(row["sd_paired"], row["n_paired"], ALPHA, POWER),
+        paired_runs_needed(row["diff_paired"], row["sd_paired"], ALPHA, POWER),
+    )
+
+
+def format_seeds(n: float) -> str:
+    """A number of seeds, "12,345"; "∞" where no difference was measured."""
+    return f"{n:,.0f}" if math.isfinite(n) else "∞"
+
+
 def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
     """How far the paired comparisons of ours with the other approaches can see, from ``summarize_runs``
     rows of one metric: the smallest true difference the paired test finds with ``POWER`` from these pairs,
@@ -277,15 +291,14 @@ def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
     rows = [r for r in rows if r.get("n_paired", 0) >= 2 and math.isfinite(r.get("sd_paired", math.nan))]
     if not rows:
         return ""
-    detectable = [paired_detectable(r["sd_paired"], r["n_paired"], ALPHA, POWER) for r in rows]
+    detectable, needed = zip(*map(paired_reach, rows), strict=True)
 
     def span(values: Sequence[float], digits: int) -> str:
         lo, hi = (f"{f(values):.{digits}f}" for f in (min, max))
         return lo if lo == hi else f"{lo} to {hi}"
 
-    def seeds(r: Mapping[str, Any]) -> str:  # inf: no difference measured
-        n = paired_runs_needed(r["diff_paired"], r["sd_paired"], ALPHA, POWER)
-        return f"{LABELS.get(r['approach'], r['approach'])} {f'{n:,.0f}' if math.isfinite(n) else '∞'}"
+    label = [LABELS.get(r["approach"], r["approach"]) for r in rows]
+    seeds = ", ".join(f"{a} {format_seeds(n)}" for a, n in zip(label, needed, strict=True))
 
     metric = rows[0]["metric"]
     others = "the others" if len(rows) > 1 else LABELS.get(rows[0]["approach"], rows[0]["approach"])
@@ -294,7 +307,7 @@ def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
         f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between ours and "
         f"{others} have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
         f"differences of {span(detectable, 2)} {metric} or more are found reliably; a true difference as "
-        f"large as each measured one would take {', '.join(map(seeds, rows))} seeds."
+        f"large as each measured one would take {seeds} seeds."
     )
 
 
