@@ -1,6 +1,7 @@
 """Fig. 1 and Fig. 3 (Sec. V-B): learn in the Manhattan world, then evaluate every approach over held-out
 seeds: E, translational and rotational error with 95 % CIs, two-sided t-tests of ours against each; and,
-beyond the paper, the same comparison on a second, independent set of seeds (``[replication]``).
+beyond the paper, the same comparison on a second, independent set of seeds (``[replication]``) and with a
+robust back end (``[robust_backend]``).
 
     python -m experiments.manhattan [--quick] [--force] [--workers N] [--out DIR]
 """
@@ -38,11 +39,13 @@ from experiments.common import (
     results_sections,
     significance_table,
 )
+from lmslam.config import replace
 from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
-from lmslam.report import power_sentence
+from lmslam.report import error_moves, power_sentence
 from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
+from lmslam.slam.config import SlamConfig
 from lmslam.stats import format_p
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
@@ -67,6 +70,27 @@ class Replication:
 
 
 @dataclasses.dataclass(frozen=True)
+class RobustVariant:
+    """The evaluation's first seeds again, NN, with an M-estimator on the feature factors in iSAM2
+    (`lmslam.slam.config.SlamConfig.robust_kernel`; markers stay Gaussian), the same policies. Why: in a
+    Gaussian graph a marker's loop closure is averaged with the wrongly associated features, so the markers
+    barely move the pose errors; experiments/robust_backend.py measures this for the heuristics, this puts
+    the learned policy beside them. 0 runs or kernel "none": none."""
+
+    kernel: str = "cauchy"
+    scale: float = 1.0
+    runs: int = 0
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0, got {self.runs}")
+        try:
+            SlamConfig(robust_kernel=self.kernel, robust_scale=self.scale)
+        except ConfigError as err:  # named as here
+            raise ConfigError(err.key.replace("robust_", ""), err.why) from None
+
+
+@dataclasses.dataclass(frozen=True)
 class ManhattanConfig:
     environment: str = "manhattan"
     world_seed: int = 0
@@ -75,7 +99,16 @@ class ManhattanConfig:
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
     replication: Replication = dataclasses.field(default_factory=Replication)
+    robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
     timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        if self.robust_backend.runs > self.evaluation.runs:
+            raise ConfigError(
+                "robust_backend.runs",
+                f"at most evaluation.runs ({self.evaluation.runs}): the robust runs repeat the evaluation's "
+                f"seeds, got {self.robust_backend.runs}",
+            )
 
     def replication_evaluation(self) -> Evaluation | None:
         """The replication's runs as an evaluation: the first association only; None without runs."""
@@ -83,6 +116,15 @@ class ManhattanConfig:
         if not rep.runs:
             return None
         return dataclasses.replace(ev, runs=rep.runs, seed=rep.seed, associations=ev.associations[:1])
+
+    def robust_runs(self) -> tuple[Evaluation, EpisodeConfig] | None:
+        """The robust back end's runs: the evaluation's first seeds, the first association, and the episode
+        config with the kernel; None without runs."""
+        ev, rb = self.evaluation, self.robust_backend
+        if not rb.runs or rb.kernel == "none":
+            return None
+        episode = replace(self.episode, **{"slam.robust_kernel": rb.kernel, "slam.robust_scale": rb.scale})
+        return dataclasses.replace(ev, runs=rb.runs, associations=ev.associations[:1]), episode
 
 
 def place_table(
@@ -112,15 +154,19 @@ class Manhattan(Experiment):
         c = self.config
         return learning_config(c.learn, [c.environment], c.episode, c.world_seed, c.n_features)
 
-    def _tasks(self, learned: Any) -> list[EpisodeTask]:
-        """The evaluation's runs, then the replication's (if any)."""
+    def _tasks(self, learned: Any) -> tuple[list[EpisodeTask], list[EpisodeTask]]:
+        """The evaluation's runs, then the replication's (if any); and the robust back end's (if any)."""
         c = self.config
         policies = {a: make_approach(a, c.environment, learned) for a in c.evaluation.approaches}
         tasks = []
         for ev in (c.evaluation, c.replication_evaluation()):
             if ev is not None:
                 tasks += episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, ev)
-        return tasks
+        robust = c.robust_runs()
+        if robust is None:
+            return tasks, []
+        ev, episode = robust
+        return tasks, episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, episode, ev)
 
     def _replication_seeds(self) -> list[int]:
         """Seeds of the replication, checked to share none with the evaluation's (a shared seed would be
@@ -141,8 +187,10 @@ class Manhattan(Experiment):
         folder = learn_folder(self.folder.path, c.environment, lc)
         ep_s = self.episode_seconds(c.timing.episode_s)
         plan = self.estimate_learning(folder, lc, ep_s)
-        tasks = self._tasks(planned_policy(folder, lc))
-        plan += self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
+        tasks, robust = self._tasks(planned_policy(folder, lc))
+        plan += self.estimate_tasks(
+            tasks + robust, ep_s, c.timing.variant_factor, c.evaluation.associations[0]
+        )
         return plan
 
     def run(self, executor: Executor) -> None:
@@ -168,11 +216,11 @@ class Manhattan(Experiment):
             desc=f"[{self.name}] learn",
             quiet=self.args.quiet,
         )
-        tasks = self._tasks(learned.policy)
+        tasks, robust = self._tasks(learned.policy)
         kept: dict[tuple[Any, ...], Any] = {}
         nn = self.config.evaluation.associations[0]
         rows = evaluate(
-            tasks,
+            tasks + robust,
             self.journal,
             executor,
             f"[{self.name}] evaluate",
@@ -180,16 +228,29 @@ class Manhattan(Experiment):
             keep=lambda k: k["approach"] in ("ours", "never") and k["association"] == nn,
             kept=kept,
         )
+        # the robust runs share seeds and association with the first set; their episode config differs
+        kernel = {t.key["fingerprint"] for t in robust}
+        gaussian = [r for r in rows if r["fingerprint"] not in kernel]
         again = set(replication)
-        first = [r for r in rows if r["seed"] not in again]
-        summary = self.summarize(first, learned, [r for r in rows if r["seed"] in again])
+        first = [r for r in gaussian if r["seed"] not in again]
+        summary = self.summarize(
+            first,
+            learned,
+            [r for r in gaussian if r["seed"] in again],
+            [r for r in rows if r["fingerprint"] in kernel],
+        )
         self.figures(summary, first, tasks, kept)
 
     def summarize(
-        self, rows: list[dict[str, Any]], learned: Learned, replication: Sequence[Mapping[str, Any]]
+        self,
+        rows: list[dict[str, Any]],
+        learned: Learned,
+        replication: Sequence[Mapping[str, Any]],
+        robust: Sequence[Mapping[str, Any]],
     ) -> list[dict[str, Any]]:
-        """table.md, summary.csv and meta.json from the evaluation's ``rows`` and the ``replication``'s
-        (its summary goes to meta.json, so that summary.csv holds one row per approach and metric)."""
+        """table.md, summary.csv and meta.json from the evaluation's ``rows``, the ``replication``'s and the
+        ``robust`` back end's (their summaries go to meta.json, so that summary.csv holds one row per
+        approach and metric)."""
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
@@ -199,6 +260,10 @@ class Manhattan(Experiment):
         # both seed sets as one sample of paired runs: the best estimate of each difference
         both = [*(r for r in rows if r["association"] == nn), *replication]
         pooled = summarize_runs(both, ["association"], ("E",)) if replication else []
+        kernel = summarize_runs(robust, ["association"], METRICS) if robust else []
+        again_seeds = {r["seed"] for r in robust}
+        gaussian = [r for r in rows if r["association"] == nn and r["seed"] in again_seeds]
+        gaussian_summary = summarize_runs(gaussian, ["association"], METRICS) if robust else []
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -217,6 +282,7 @@ class Manhattan(Experiment):
             place_table(shares, summary, nn),
             "",
             *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication),
+            *robust_section(kernel, gaussian_summary, ev.approaches, nn, c.robust_backend),
         ]
         self.write_outputs(
             rows,
@@ -235,6 +301,14 @@ class Manhattan(Experiment):
                     "association": nn,
                     "summary": repeated,
                     "pooled": pooled,
+                },
+                "robust_backend": {
+                    "kernel": c.robust_backend.kernel,
+                    "scale": c.robust_backend.scale,
+                    "runs": c.robust_backend.runs if kernel else 0,
+                    "association": nn,
+                    "summary": kernel,
+                    "gaussian": gaussian_summary,  # the Gaussian runs of the same seeds
                 },
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
@@ -329,6 +403,30 @@ def replication_section(
         f"Order by mean E, replication: {order(repeated)}.\n",
         f"Both sets together, paired by seed: {order(pooled)}; p (paired) of ours against each: {paired}.\n",
         *filter(None, [power_sentence([r for r in pooled if r["association"] == association])]),
+    ]
+
+
+def robust_section(
+    kernel: Sequence[Mapping[str, Any]],
+    gaussian: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    association: str,
+    robust: RobustVariant,
+) -> list[str]:
+    """The significance table of the robust back end's runs and how the errors of ours and Never moved from
+    the Gaussian back end's on the same seeds (``gaussian``: their summary); no lines without such runs."""
+    if not kernel:
+        return []
+    moves = error_moves(gaussian, kernel, [a for a in ("ours", "never") if a in approaches])
+    return [
+        "",
+        f"## With a robust back end: the same policies and seeds, {robust.kernel} feature factors "
+        f"(beyond the paper, {association_label(association)})\n",
+        f"The evaluation's first {robust.runs} seeds again, the feature observations in iSAM2 under a "
+        f"{robust.kernel} kernel (scale {robust.scale:g}), the markers' Gaussian; nothing relearned.\n",
+        significance_table(kernel, approaches, association),
+        "",
+        f"Gaussian -> {robust.kernel}, the same seeds: {moves}.\n",
     ]
 
 

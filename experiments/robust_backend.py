@@ -61,7 +61,10 @@ class RobustBackendConfig:
         if len(self.kernels) < 2 or len(set(self.kernels)) != len(self.kernels):
             raise ConfigError("kernels", f"name at least two different kernels, got {list(self.kernels)}")
         for k in self.kernels:
-            SlamConfig(robust_kernel=k, robust_scale=self.robust_scale)  # one clear error for a bad one
+            try:
+                SlamConfig(robust_kernel=k, robust_scale=self.robust_scale)
+            except ConfigError as err:  # named as here
+                raise ConfigError(err.key.replace("robust_kernel", "kernels"), err.why) from None
         self.evaluation.check_nothing_learned()
 
 

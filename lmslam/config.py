@@ -87,11 +87,22 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
         kwargs[name] = _coerce(hints[name], value, full)
     try:
         obj = cls(**kwargs)
-    except ConfigError:
-        raise
+    except ConfigError as err:
+        raise ConfigError(qualified(prefix, err.key), err.why) from None
     except TypeError as err:
         raise ConfigError(prefix or cls.__name__, str(err)) from None
     return obj
+
+
+def qualified(prefix: str, key: str) -> str:
+    """The full dotted key of ``key``, raised by a config's own checks, which know only the last parts of
+    where they sit: ``qualified("episode.slam", "robust_scale")`` is "episode.slam.robust_scale",
+    ``qualified("episode.evaluation", "evaluation.runs")`` "episode.evaluation.runs"."""
+    outer, inner = prefix.split(".") if prefix else [], key.split(".")
+    for k in range(min(len(outer), len(inner)), 0, -1):
+        if outer[-k:] == inner[:k]:
+            return ".".join([*outer[:-k], *inner])
+    return ".".join([*outer, *inner])
 
 
 #: Field metadata of an option added after results were recorded whose default does what the code did

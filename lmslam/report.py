@@ -92,8 +92,7 @@ class Results:
 
     def rows(self, metric: str = "E", **where: Any) -> list[dict[str, Any]]:
         """The summary rows of ``metric`` whose group columns match ``where``, every approach."""
-        match = [r for r in self.summary if r["metric"] == metric]
-        return [r for r in match if all(_same(r.get(k), v) for k, v in where.items())]
+        return summary_rows(self.summary, metric, **where)
 
     def row(self, approach: str, metric: str = "E", **where: Any) -> dict[str, Any] | None:
         """The summary row of ``approach`` and ``metric`` whose group columns match ``where``."""
@@ -101,7 +100,7 @@ class Results:
 
     def mean(self, approach: str, metric: str = "E", **where: Any) -> float:
         r = self.row(approach, metric, **where)
-        return float(r["mean"]) if r is not None else math.nan
+        return _f(r["mean"]) if r is not None else math.nan
 
     def with_summary(self, rows: Sequence[Mapping[str, Any]]) -> Results:
         """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
@@ -109,6 +108,41 @@ class Results:
         other = copy.copy(self)
         other.summary = [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
         return other
+
+
+def summary_rows(summary: Sequence[Mapping[str, Any]], metric: str, **where: Any) -> list[dict[str, Any]]:
+    """The rows of ``summary`` (`lmslam.results.summarize_runs`) of ``metric`` whose group columns match
+    ``where``."""
+    return [
+        dict(r)
+        for r in summary
+        if r["metric"] == metric and all(_same(r.get(k), v) for k, v in where.items())
+    ]
+
+
+def error_moves(
+    before: Sequence[Mapping[str, Any]],
+    after: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    **where: Any,
+) -> str:
+    """How the mean errors of each of ``approaches`` moved from one summary of some seeds (``before``) to
+    another of the same seeds (``after``): "Our approach E 3.00 -> 2.90, transl. [m] 0.189 -> 0.172, ..."."""
+
+    def mean(summary: Sequence[Mapping[str, Any]], approach: str, metric: str) -> str:
+        r = next((r for r in summary_rows(summary, metric, **where) if r["approach"] == approach), None)
+        return _num(_f(r["mean"]) if r is not None else math.nan, DIGITS[metric])
+
+    return "; ".join(
+        f"{LABELS.get(a, a)} "
+        + ", ".join(f"{name} {mean(before, a, m)} -> {mean(after, a, m)}" for m, name in UNITS.items())
+        for a in approaches
+    )
+
+
+#: The errors `error_moves` names, with their units, and the digits they are written with.
+UNITS = {"E": "E", "trans_err": "transl. [m]", "rot_err": "rot. [rad]"}
+DIGITS = {"E": 2, "trans_err": 3, "rot_err": 4}
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -195,10 +229,10 @@ def _learning_runs(meta: Mapping[str, Any]) -> list[Mapping[str, Any]]:
 
 
 def _significance(
-    res: Results, approaches: Sequence[str], metrics: Sequence[str], **where: Any
+    res: Results, approaches: Sequence[str], metrics: Sequence[str], test: str = "p_welch", **where: Any
 ) -> tuple[int, int, list[str]]:
     """(approach/metric pairs where ours is significantly lower, pairs tested, one line per approach naming
-    the errors where it is not, with the Welch p-values)."""
+    the errors where it is not, with the p-values of ``test``: "p_welch" or "p_paired")."""
     short = {"E": "E", "trans_err": "transl.", "rot_err": "rot."}
     better = tested = 0
     misses = []
@@ -211,11 +245,11 @@ def _significance(
             if r is None or mine is None:
                 continue
             tested += 1
-            if mine["mean"] < r["mean"] and r["p_welch"] < ALPHA:
+            if mine["mean"] < r["mean"] and r[test] < ALPHA:
                 better += 1
             else:
                 higher = " (ours higher)" if mine["mean"] >= r["mean"] else ""
-                failed.append(f"{short.get(m, m)} p = {format_p(r['p_welch'])}{higher}")
+                failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{higher}")
         if failed:
             misses.append(f"{LABELS.get(a, a)}: {', '.join(failed)}")
     return better, tested, misses
@@ -442,6 +476,7 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
     replication, note = _replication(res, approaches, nn)
     lines += replication
     notes += note
+    lines += _robust_variant(res, approaches, nn)
     if len(assoc) > 1:
         rows = [[LABELS.get(a, a), *(_ci(res.row(a, "E", association=x)) for x in assoc)] for a in approaches]
         lines += [
@@ -520,6 +555,38 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         f"Manhattan: the differences between the approaches do not replicate: on {rep.get('runs')} further "
         f"seeds the first seeds' best baseline ({name}, {theirs[0]:.2f}) has {theirs[1]:.2f}, ours "
         f"{ours[0]:.2f} -> {ours[1]:.2f}."
+    ]
+
+
+def _robust_variant(res: Results, approaches: Sequence[str], nn: str) -> list[str]:
+    """The Manhattan comparison again with a robust back end (the same policies and seeds): how many of
+    the approach/error pairs ours wins there, against whom in every error, and how the pose errors of ours
+    and Never moved from the Gaussian back end's; no lines without such runs."""
+    rb = res.meta.get("robust_backend") or {}
+    robust, gaussian = res.with_summary(rb.get("summary") or []), res.with_summary(rb.get("gaussian") or [])
+    if not robust.summary:
+        return []
+    errors = ("E", "trans_err", "rot_err")
+
+    def wins(test: str, how: str) -> str:
+        better, tested, _ = _significance(robust, approaches, errors, test, association=nn)
+        everywhere = [
+            LABELS.get(a, a)
+            for a in approaches
+            if a != "ours"
+            and (won := _significance(robust, [a], errors, test, association=nn))[0] == won[1] > 0
+        ]
+        against = ", ".join(everywhere) or "none"
+        return f"{better} of {tested} approach/error pairs {how} (in all three errors against {against})"
+
+    welch, paired = wins("p_welch", "by Welch's test"), wins("p_paired", "paired by seed")
+    shown = [a for a in ("ours", "never") if a in approaches]
+    moves = error_moves(gaussian.summary, robust.summary, shown, association=nn)
+    return [
+        f"\n**Robust back end** (beyond the paper): the same policies on the same {rb.get('runs')} seeds "
+        f"with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers Gaussian; "
+        "experiments/robust_backend.py has the heuristics on fresh seeds). Ours is significantly lower there "
+        f"in {welch}, and in {paired}. Gaussian -> {rb.get('kernel')}: {moves}.\n"
     ]
 
 

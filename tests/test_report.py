@@ -92,8 +92,12 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
             "runs": 8,
             "approaches": ["ours", "equidistant", "always", "random", "never"],
             "associations": ["nn"],
-            "learning": {**LEARNING, "converged": False, "stop_reason": "episode budget",
-                         "improvement": "accumulate"},
+            "learning": {
+                **LEARNING,
+                "converged": False,
+                "stop_reason": "episode budget",
+                "improvement": "accumulate",
+            },
             "detection_probability": 1.0,
             "decision_points": 201,
             "length_m": 4026.0,
@@ -353,3 +357,36 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     del meta["replication"]
     make(tmp_path, "manhattan", first, ["association"], meta)
     assert "**Replication**" not in build_report(tmp_path)
+
+
+def test_report_gives_the_manhattan_comparison_with_a_robust_back_end(tmp_path: Path) -> None:
+    approaches = ["ours", "uncertainty", "never"]
+    first = fake_rows({"ours": 3.0, "uncertainty": 2.5, "never": 3.5}, association="nn")
+    robust = fake_rows({"ours": 1.0, "uncertainty": 1.2, "never": 4.0}, association="nn")
+    meta = {
+        "environment": "manhattan", "runs": 8, "associations": ["nn"], "approaches": approaches,
+        "learning": LEARNING,
+        "robust_backend": {"kernel": "cauchy", "scale": 1.0, "runs": 8, "association": "nn",
+                           "summary": summarize_runs(robust, ["association"], METRICS),
+                           "gaussian": summarize_runs(first, ["association"], METRICS)},
+    }  # fmt: skip
+    make(tmp_path, "manhattan", first, ["association"], meta)
+    text = build_report(tmp_path)
+    # ours far below Never in every error (E 1 vs 4 at a spread of 1.5), not below Uncertainty (1.0 vs 1.2)
+    assert (
+        "**Robust back end** (beyond the paper): the same policies on the same 8 seeds with cauchy feature "
+        "factors in iSAM2 (scale 1.0, markers Gaussian;" in text
+    )
+    # Welch: only Never; paired by seed, the differences are the same on every seed, so Uncertainty too
+    assert (
+        "Ours is significantly lower there in 3 of 6 approach/error pairs by Welch's test (in all three "
+        "errors against Never), and in 6 of 6 approach/error pairs paired by seed (in all three errors "
+        "against Uncertainty, Never)." in text
+    )
+    assert (
+        "Gaussian -> cauchy: Our approach E 3.00 -> 1.00, transl. [m] 0.300 -> 0.100, rot. [rad] 0.0300 -> "
+        "0.0100; Never E 3.50 -> 4.00, transl. [m] 0.350 -> 0.400, rot. [rad] 0.0350 -> 0.0400." in text
+    )
+    del meta["robust_backend"]
+    make(tmp_path, "manhattan", first, ["association"], meta)
+    assert "**Robust back end**" not in build_report(tmp_path)

@@ -53,5 +53,6 @@ def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytes
     assert main(Manhattan, ["--estimate", "--out", str(tmp_path / "m"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "[manhattan] full run" in out and "estimate at most" in out
-    assert "1750 of 1750 evaluation runs to do" in out  # 7 x (100 + 100 replicated) NN + 7 x 50 JCBB
+    # 7 x (100 + 100 replicated + 100 robust back end) NN + 7 x 50 JCBB
+    assert "2450 of 2450 evaluation runs to do" in out
     assert not (tmp_path / "m" / "runs.csv").exists() and not (tmp_path / "m" / "learn").exists()

@@ -29,9 +29,9 @@ associations = ["nn"]
 @pytest.mark.parametrize(
     ("change", "key", "why"),
     [
-        ('kernels=["none"]', "kernels", "at least two"),
-        ('kernels=["none", "tukey"]', "robust_kernel", "tukey"),
-        ("robust_scale=0", "robust_scale", "> 0"),
+        ('kernels=["none"]', "'kernels'", "at least two"),
+        ('kernels=["none", "tukey"]', "'kernels'", "tukey"),
+        ("robust_scale=0", "'robust_scale'", "> 0"),
         ('evaluation.approaches=["always"]', "evaluation.approaches", "needs 'never'"),
     ],
 )

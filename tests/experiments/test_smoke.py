@@ -24,6 +24,9 @@ associations = ["nn"]
 [replication]
 runs = 2
 seed = 6
+[robust_backend]
+kernel = "cauchy"
+runs = 2
 [learn]
 episodes = 4
 seed = 9
@@ -63,7 +66,7 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     ):
         assert (out / name).is_file(), name
     first = rows(out)
-    assert len(first) == 9 + 6 and {r["approach"] for r in first} == {"ours", "always", "never"}
+    assert len(first) == 9 + 6 + 6 and {r["approach"] for r in first} == {"ours", "always", "never"}
     assert len(list((out / "learn").glob("*/policy.json"))) == 1
     meta = json.loads((out / "meta.json").read_text())
     # the replication's runs are journalled with the others but summarised apart, over their own seeds
@@ -76,6 +79,16 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert {r["approach"]: r["n_paired"] for r in meta["replication"]["pooled"]} == {
         "ours": 0, "always": 5, "never": 5
     }  # fmt: skip
+    # the robust back end's runs repeat the first evaluation seeds, told apart by their episode config
+    robust = meta["robust_backend"]
+    assert robust["kernel"] == "cauchy" and robust["runs"] == 2
+    assert {r["approach"]: r["n"] for r in robust["summary"] if r["metric"] == "E"} == {
+        "ours": 2, "always": 2, "never": 2
+    }  # fmt: skip
+    fingerprints = {r["approach"]: set() for r in first}
+    for r in first:
+        fingerprints[r["approach"]].add(r["fingerprint"])
+    assert all(len(f) == 2 for f in fingerprints.values())
     with (out / "summary.csv").open() as fh:
         assert {r["n"] for r in csv.DictReader(fh) if r["metric"] == "E"} == {"3"}
     table = (out / "table.md").read_text()
@@ -83,10 +96,23 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert "Both sets together, paired by seed: " in table
     assert "p (paired) of ours against each: Always " in table
     assert "How far 5 paired seeds can see" in table
+    assert (
+        "## With a robust back end: the same policies and seeds, cauchy feature factors "
+        "(beyond the paper, NN)" in table
+    )
+    assert "Gaussian -> cauchy, the same seeds: Our approach E " in table
     assert meta["learning"]["episodes"] == 4 and meta["mode"] == "full"
     assert "| Our approach |" in (out / "table.md").read_text()
     # where the markers went: the meta's counts are the journal's
-    always = [r for r in first if r["approach"] == "always" and int(r["seed"]) in seeds["evaluation"]]
+    gaussian = {r["fingerprint"] for r in first if int(r["seed"]) in seeds["replication"]}
+    always = [
+        r
+        for r in first
+        if r["approach"] == "always"
+        and r["fingerprint"] in gaussian
+        and int(r["seed"]) in seeds["evaluation"]
+    ]
+    assert len(always) == 3
     assert meta["place_shares"]["always"]["n"] == sum(int(r["markers_dropped"]) for r in always) > 0
     assert "never" not in meta["place_shares"]
     assert "## Where the markers go (NN)" in (out / "table.md").read_text()
@@ -102,7 +128,7 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
 
     # same seeds, same numbers with two workers, and after --force
     assert run(tmp_path, "b", "--workers", "2") == 0
-    key = lambda r: (r["approach"], r["seed"])  # noqa: E731
+    key = lambda r: (r["approach"], r["seed"], r["fingerprint"])  # noqa: E731
     assert sorted(rows(tmp_path / "b"), key=key) == sorted(first, key=key)
     t0 = time.perf_counter()
     assert run(tmp_path, "a", "--workers", "1", "--force") == 0
@@ -125,6 +151,10 @@ def test_bad_config_key_is_one_clear_error(tmp_path: Path, capsys: pytest.Captur
     assert "evaluation.bogus" in err and "Traceback" not in err
     assert run(tmp_path, "c", "--set", "replication.runs=-1") == 2
     assert "'replication.runs'" in capsys.readouterr().err
+    assert run(tmp_path, "c", "--set", "robust_backend.runs=4") == 2  # more than the evaluation's 3 seeds
+    assert "'robust_backend.runs': at most evaluation.runs (3)" in capsys.readouterr().err
+    assert run(tmp_path, "c", "--set", "robust_backend.kernel='tukey'") == 2
+    assert "'robust_backend.kernel'" in capsys.readouterr().err
 
 
 def test_a_replication_on_the_evaluation_seeds_is_refused(

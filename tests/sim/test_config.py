@@ -1,8 +1,9 @@
 import pytest
 
-from lmslam.config import from_dict, to_dict
+from lmslam.config import from_dict, qualified, to_dict
 from lmslam.errors import ConfigError
 from lmslam.sim.config import Detector, SimConfig
+from lmslam.sim.episode import EpisodeConfig
 
 
 def test_defaults_follow_the_paper() -> None:
@@ -36,6 +37,33 @@ def test_bad_values_raise_config_errors(data: dict, key: str) -> None:
     with pytest.raises(ConfigError) as err:
         from_dict(SimConfig, data)
     assert err.value.key == key
+
+
+@pytest.mark.parametrize(
+    ("data", "key"),
+    [
+        # SlamConfig's check names "robust_scale", EvaluationConfig's "evaluation.relation_every"
+        ({"slam": {"robust_scale": -1.0}}, "slam.robust_scale"),
+        ({"evaluation": {"relation_every": 0}}, "evaluation.relation_every"),
+        ({"sim": {"detector": {"radius": 0}}}, "sim.detector.radius"),
+        ({"sim": {"markers": -1}}, "sim.markers"),
+    ],
+)
+def test_a_nested_config_error_names_the_whole_key(data: dict, key: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        from_dict(EpisodeConfig, data)
+    assert err.value.key == key
+    with pytest.raises(ConfigError) as err:
+        from_dict(EpisodeConfig, data, prefix="episode")
+    assert err.value.key == f"episode.{key}"
+
+
+def test_qualified_joins_where_the_key_and_its_table_overlap() -> None:
+    assert qualified("", "runs") == "runs"
+    assert qualified("episode.slam", "robust_scale") == "episode.slam.robust_scale"
+    assert qualified("episode.evaluation", "evaluation.runs") == "episode.evaluation.runs"
+    assert qualified("a.b.c", "b.c.d") == "a.b.c.d"
+    assert qualified("a.b", "c.b") == "a.b.c.b"  # no overlap at the joint
 
 
 def test_small_radii_of_the_experiments_are_valid() -> None:
