@@ -655,6 +655,8 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
             averages, learning, PAPER_TABLE2["ours"][-1] / PAPER_TABLE2["never"][-1], "Table II", None, causes
         )
     lines.append(f"\n{claim} {verdict}\n")
+    if sentence := _crossval_reach(res, approaches, envs, nn):
+        lines.append(sentence)
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
             f"Our Never averages E = {never_avg:.2f} against the paper's 16.29: our simulated robot makes "
@@ -664,6 +666,33 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     return "\n".join(
         lines + [_failures(res, association=nn), "\n", _figure(res, "table2.png", "Table II")]
     ), notes
+
+
+def _crossval_reach(res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str) -> str:
+    """Table II paired by seed: in how many approach/environment pairs ours is significantly lower or
+    higher, the smallest difference the runs find with ``POWER``, and how many of the measured differences
+    would need more than 1,000 seeds; "" without paired runs."""
+    rows = [
+        r
+        for e in envs
+        for r in res.rows("E", association=nn, environment=e)
+        if r["approach"] != "ours" and r["approach"] in approaches and r.get("n_paired", 0) >= 2
+    ]
+    rows = [r for r in rows if math.isfinite(_f(r.get("sd_paired")))]
+    if not rows:
+        return ""
+    lower = sum(r["p_paired"] < ALPHA and r["diff_paired"] < 0 for r in rows)
+    higher = sum(r["p_paired"] < ALPHA and r["diff_paired"] > 0 for r in rows)
+    found, needed = zip(*map(paired_reach, rows), strict=True)
+    seeds = sorted({r["n_paired"] for r in rows})
+    return (
+        f"Paired by seed ({'-'.join(map(str, seeds))} paired seeds per approach and environment), ours is "
+        f"significantly lower in {lower} and significantly higher in {higher} of the {len(rows)} "
+        f"approach/environment pairs. These runs find true differences of {min(found):.2f} to "
+        f"{max(found):.2f} E reliably (two-sided paired t-test at {ALPHA:g}, {100 * POWER:g} % power); "
+        f"{sum(n > 1000 for n in needed)} of the measured differences would need more than 1,000 seeds "
+        "to show (crossval/table.md gives each).\n"
+    )
 
 
 def _is_lowest(res: Results, approach: str, approaches: Sequence[str], **where: Any) -> bool:

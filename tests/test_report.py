@@ -390,3 +390,39 @@ def test_report_gives_the_manhattan_comparison_with_a_robust_back_end(tmp_path: 
     del meta["robust_backend"]
     make(tmp_path, "manhattan", first, ["association"], meta)
     assert "**Robust back end**" not in build_report(tmp_path)
+
+
+def test_report_says_how_far_table_two_sees_paired_by_seed(tmp_path: Path) -> None:
+    """Two held-out environments, ours against Always and Never: in intel-a ours is clearly below Never
+    and clearly above Always (paired), in intel-b nowhere clearly different."""
+    rng = np.random.default_rng(3)
+    rows = []
+    shifts = {"intel-a": {"always": -2.0, "never": 3.0}, "intel-b": {"always": 0.0, "never": 0.0}}
+    for env, shift in shifts.items():
+        base = rng.normal(5.0, 1.0, 12)
+        noise = {a: rng.normal(0.0, 0.5, 12) for a in ("ours", "always", "never")}
+        for seed in range(12):
+            for a in ("ours", "always", "never"):
+                e = base[seed] + shift.get(a, 0.0) + noise[a][seed]
+                key = {"association": "nn", "environment": env, "approach": a, "seed": seed, "failed": False}
+                rows.append({**key, "E": e, "trans_err": e / 10, "rot_err": e / 100, "ate": e / 5})
+    meta = {
+        "environments": ["intel-a", "intel-b"], "real_maps": True, "runs": 12, "associations": ["nn"],
+        "approaches": ["ours", "always", "never"], "folds": {e: LEARNING for e in shifts},
+    }  # fmt: skip
+    make(tmp_path, "crossval", rows, ["association", "environment"], meta)
+    text = build_report(tmp_path)
+    summary = summarize_runs(rows, ["association", "environment"], ["E"])
+    paired = [r for r in summary if r["approach"] != "ours"]
+    found = [paired_detectable(r["sd_paired"], 12) for r in paired]
+    needed = [paired_runs_needed(r["diff_paired"], r["sd_paired"]) for r in paired]
+    assert {(r["environment"], r["approach"]): r["p_paired"] < 0.05 for r in paired} == {
+        ("intel-a", "always"): True, ("intel-a", "never"): True,
+        ("intel-b", "always"): False, ("intel-b", "never"): False,
+    }  # fmt: skip
+    assert (
+        "Paired by seed (12 paired seeds per approach and environment), ours is significantly lower in 1 and "
+        "significantly higher in 1 of the 4 approach/environment pairs. These runs find true differences of "
+        f"{min(found):.2f} to {max(found):.2f} E reliably (two-sided paired t-test at 0.05, 80 % power); "
+        f"{sum(n > 1000 for n in needed)} of the measured differences would need more than 1,000 seeds"
+    ) in text
