@@ -165,6 +165,41 @@ class Evaluation:
 
 
 @dataclasses.dataclass(frozen=True)
+class Replication:
+    """A second set of evaluation seeds (another root) for the paper's association method, run with the
+    same policies: whether the differences found on the first set hold on fresh episodes. Why: E varies
+    between the seeds with a standard deviation of about 3.4 against differences between the approaches of
+    a few tenths, so one set of 100 seeds can rank approaches by chance (on manhattan the best baseline of
+    the first set, Uncertainty at 2.48, had 3.22 on this one). 0 runs: none."""
+
+    runs: int = 0
+    seed: int = 2014  # its root; its seeds must not overlap the evaluation's
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("replication.runs", f"must be >= 0, got {self.runs}")
+
+    def evaluation(self, first: Evaluation) -> Evaluation | None:
+        """The replication's runs of ``first`` as an evaluation: the first association only; None without
+        runs."""
+        if not self.runs:
+            return None
+        return dataclasses.replace(first, runs=self.runs, seed=self.seed, associations=first.associations[:1])
+
+    def seeds(self, first: Evaluation) -> list[int]:
+        """The replication's seeds, checked to share none with ``first``'s (a shared seed would be one run
+        counted in both)."""
+        seeds = episode_seeds(self.seed, self.runs)
+        shared = set(seeds) & set(episode_seeds(first.seed, first.runs))
+        if shared:
+            raise ConfigError(
+                "replication.seed",
+                f"its seeds share {len(shared)} with evaluation.seed's; choose another root",
+            )
+        return seeds
+
+
+@dataclasses.dataclass(frozen=True)
 class Timing:
     """Seconds of one episode on one core, for the estimate printed before any run of this experiment
     finished (afterwards the journal's measured mean is used)."""

@@ -1,5 +1,6 @@
 """Table II (Sec. V-C): five-fold cross-validation. For each of five indoor environments, learn a policy in
-the other four and evaluate every approach in the held-out one; E per environment and the average.
+the other four and evaluate every approach in the held-out one; E per environment and the average; and,
+beyond the paper, the same policies on a second, independent set of seeds (``[replication]``).
 
 The real maps (Intel A/B, FR079 A/B, FR101 standing in for the paper's FR106, which has no public map) are
 used when the data folder holds them; otherwise five procedural office buildings, and the report says so.
@@ -23,6 +24,7 @@ from experiments.common import (
     Evaluation,
     Experiment,
     Plan,
+    Replication,
     Timing,
     approach_label,
     association_label,
@@ -64,6 +66,7 @@ class CrossvalConfig:
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
+    replication: Replication = dataclasses.field(default_factory=Replication)
     timing: Timing = dataclasses.field(default_factory=Timing)
 
 
@@ -139,6 +142,11 @@ def power_cell(r: Mapping[str, Any]) -> str:
     return "–" if math.isnan(needed) or math.isnan(found) else f"{format_seeds(needed)} ({found:.2f})"
 
 
+def paired_cell(r: Mapping[str, Any]) -> str:
+    """The paired p-value, then `power_cell`."""
+    return f"{format_p(r['p_paired'])}; {power_cell(r)}"
+
+
 class Crossval(Experiment):
     name = "crossval"
     title = "Table II: five-fold cross-validation of E (Sec. V-C)"
@@ -155,9 +163,14 @@ class Crossval(Experiment):
         return learning_config(c.learn, train, c.episode, c.world_seed, c.n_features)
 
     def _tasks(self, held_out: str, learned: Any) -> list[EpisodeTask]:
+        """The evaluation's runs in ``held_out``, then the replication's (if any)."""
         c = self.config
         policies = {a: make_approach(a, held_out, learned) for a in c.evaluation.approaches}
-        return episode_tasks({}, held_out, c.world_seed, c.n_features, policies, c.episode, c.evaluation)
+        tasks = []
+        for ev in (c.evaluation, c.replication.evaluation(c.evaluation)):
+            if ev is not None:
+                tasks += episode_tasks({}, held_out, c.world_seed, c.n_features, policies, c.episode, ev)
+        return tasks
 
     def plan(self) -> Plan:
         c = self.config
@@ -177,6 +190,7 @@ class Crossval(Experiment):
 
     def run(self, executor: Executor) -> None:
         c, ev = self.config, self.config.evaluation
+        replication = c.replication.seeds(ev)
         self.write_manifest(
             {
                 "learning_root": c.learn.seed,
@@ -184,6 +198,8 @@ class Crossval(Experiment):
                 "world_seed": c.world_seed,
                 "evaluation": episode_seeds(ev.seed, ev.runs),
                 "environments": self.environments,
+                "replication_root": c.replication.seed,
+                "replication": replication,
             }
         )
         rows: list[dict[str, Any]] = []
@@ -201,17 +217,28 @@ class Crossval(Experiment):
             folds[env] = learned.summary() | {"train": list(lc.environments)}
             tasks = self._tasks(env, learned.policy)
             rows += evaluate(tasks, self.journal, executor, f"[{self.name}] evaluate {env}", self.args.quiet)
-        self.summarize(rows, folds)
+        again = set(replication)
+        self.summarize(
+            [r for r in rows if r["seed"] not in again], folds, [r for r in rows if r["seed"] in again]
+        )
 
-    def summarize(self, rows: list[dict[str, Any]], folds: Mapping[str, Any]) -> None:
+    def summarize(
+        self, rows: list[dict[str, Any]], folds: Mapping[str, Any], replication: Sequence[Mapping[str, Any]]
+    ) -> None:
+        """table.md, summary.csv, meta.json and the figure from the evaluation's ``rows`` and the
+        ``replication``'s (its summaries go to meta.json)."""
         from experiments.figures import grouped_bars
         from lmslam.report import PAPER_TABLE2, TABLE2_REAL
         from lmslam.results import summarize_runs
 
-        ev = self.config.evaluation
+        c, ev = self.config, self.config.evaluation
         envs = self.environments
-        summary = summarize_runs(rows, ["association", "environment"], METRICS)
+        group_by = ["association", "environment"]
+        summary = summarize_runs(rows, group_by, METRICS)
         nn = ev.associations[0]
+        repeated = summarize_runs(replication, group_by, METRICS) if replication else []
+        both = [*(r for r in rows if r["association"] == nn), *replication]
+        pooled = summarize_runs(both, group_by, ("E",)) if replication else []
         where = "the real maps" if self.real else "procedural office buildings (the real maps were not found)"
         text = [
             f"# {self.title}\n",
@@ -232,6 +259,22 @@ class Crossval(Experiment):
                 "runs, the same policies)\n",
                 cv_table(summary, ev.approaches, envs, assoc),
             ]
+        if replication:
+            rep = c.replication
+            text += [
+                f"\n## Replication: the same policies on {rep.runs} further seeds per environment (root "
+                f"{rep.seed}, {association_label(nn)})\n",
+                "Beyond the paper: whether the differences above hold on fresh episodes.\n",
+                cv_table(repeated, ev.approaches, envs, nn),
+                "\nTwo-sided p-values of ours against each approach there (Welch / paired by seed):\n",
+                ours_vs_table(repeated, ev.approaches, envs, nn, p_cell),
+                f"\nBoth sets together ({ev.runs + rep.runs} seeds per approach and environment), mean E:\n",
+                cv_table(pooled, ev.approaches, envs, nn),
+                "\nOurs against each, paired by seed over both sets: the two-sided p-value; the seeds a true "
+                "difference as large as the measured one would need, and in brackets the smallest difference "
+                "these pairs find reliably:\n",
+                ours_vs_table(pooled, ev.approaches, envs, nn, paired_cell),
+            ]
         self.write_outputs(
             rows,
             ["association", "environment"],
@@ -243,6 +286,13 @@ class Crossval(Experiment):
                 "associations": list(ev.associations),
                 "approaches": list(ev.approaches),
                 "folds": folds,
+                "replication": {
+                    "runs": c.replication.runs if replication else 0,
+                    "seed": c.replication.seed,
+                    "association": nn,
+                    "summary": repeated,
+                    "pooled": pooled,
+                },
                 "figures": ["table2.png"],
             },
         )

@@ -22,6 +22,7 @@ from experiments.common import (
     Experiment,
     Learned,
     Plan,
+    Replication,
     Timing,
     approach_label,
     association_label,
@@ -51,22 +52,6 @@ from lmslam.stats import format_p
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
 #: approach in all three errors at the 95 % level.
 PAPER_CLAIM = "ours significantly lower than every other approach in E, translational and rotational error"
-
-
-@dataclasses.dataclass(frozen=True)
-class Replication:
-    """A second set of evaluation seeds (another root) for the paper's association method, run with the
-    same policies: whether the differences found on the first set hold on fresh episodes. Why: E varies
-    between the seeds with a standard deviation of about 3.4 against differences between the approaches of
-    a few tenths, so one set of 100 seeds can rank approaches by chance (on manhattan the best baseline of
-    the first set, Uncertainty at 2.48, had 3.22 on this one). 0 runs: none."""
-
-    runs: int = 0
-    seed: int = 2014  # its root; its seeds must not overlap the evaluation's
-
-    def __post_init__(self) -> None:
-        if self.runs < 0:
-            raise ConfigError("replication.runs", f"must be >= 0, got {self.runs}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,13 +95,6 @@ class ManhattanConfig:
                 f"seeds, got {self.robust_backend.runs}",
             )
 
-    def replication_evaluation(self) -> Evaluation | None:
-        """The replication's runs as an evaluation: the first association only; None without runs."""
-        ev, rep = self.evaluation, self.replication
-        if not rep.runs:
-            return None
-        return dataclasses.replace(ev, runs=rep.runs, seed=rep.seed, associations=ev.associations[:1])
-
     def robust_runs(self) -> tuple[Evaluation, EpisodeConfig] | None:
         """The robust back end's runs: the evaluation's first seeds, the first association, and the episode
         config with the kernel; None without runs."""
@@ -159,7 +137,7 @@ class Manhattan(Experiment):
         c = self.config
         policies = {a: make_approach(a, c.environment, learned) for a in c.evaluation.approaches}
         tasks = []
-        for ev in (c.evaluation, c.replication_evaluation()):
+        for ev in (c.evaluation, c.replication.evaluation(c.evaluation)):
             if ev is not None:
                 tasks += episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, ev)
         robust = c.robust_runs()
@@ -167,19 +145,6 @@ class Manhattan(Experiment):
             return tasks, []
         ev, episode = robust
         return tasks, episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, episode, ev)
-
-    def _replication_seeds(self) -> list[int]:
-        """Seeds of the replication, checked to share none with the evaluation's (a shared seed would be
-        one run counted in both)."""
-        c, rep = self.config, self.config.replication
-        seeds = episode_seeds(rep.seed, rep.runs)
-        shared = set(seeds) & set(episode_seeds(c.evaluation.seed, c.evaluation.runs))
-        if shared:
-            raise ConfigError(
-                "replication.seed",
-                f"its seeds share {len(shared)} with evaluation.seed's; choose another root",
-            )
-        return seeds
 
     def plan(self) -> Plan:
         c = self.config
@@ -197,7 +162,7 @@ class Manhattan(Experiment):
         c = self.config
         lc = self._learn_config()
         ev = c.evaluation
-        replication = self._replication_seeds()
+        replication = c.replication.seeds(ev)
         self.write_manifest(
             {
                 "learning_root": lc.seed,

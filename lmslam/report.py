@@ -655,8 +655,7 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
             averages, learning, PAPER_TABLE2["ours"][-1] / PAPER_TABLE2["never"][-1], "Table II", None, causes
         )
     lines.append(f"\n{claim} {verdict}\n")
-    if sentence := _crossval_reach(res, approaches, envs, nn):
-        lines.append(sentence)
+    lines += _crossval_replication(res, approaches, envs, nn, len(lowest), averages.get("ours", math.nan))
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
             f"Our Never averages E = {never_avg:.2f} against the paper's 16.29: our simulated robot makes "
@@ -668,7 +667,37 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     ), notes
 
 
-def _crossval_reach(res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str) -> str:
+def _crossval_replication(
+    res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str, lowest: int, ours_average: float
+) -> list[str]:
+    """Table II on the replication's seeds beside the first seeds' (``lowest``: the environments where ours
+    had the lowest mean E there, ``ours_average`` its average), then `_crossval_reach` over both seed sets
+    (over the first alone without a replication)."""
+    rep = res.meta.get("replication") or {}
+    again, both = res.with_summary(rep.get("summary") or []), res.with_summary(rep.get("pooled") or [])
+    lines = []
+    if again.summary:
+        lowest_again = sum(_is_lowest(again, "ours", approaches, association=nn, environment=e) for e in envs)
+        average = {
+            a: sum(again.mean(a, "E", association=nn, environment=e) for e in envs) / len(envs)
+            for a in approaches
+        }
+        lowest_average = all(average["ours"] <= v for v in average.values())
+        lines.append(
+            f"**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds per "
+            f"environment (root {rep.get('seed')}). Ours has the lowest mean E in {lowest_again} of "
+            f"{len(envs)} environments there (first seeds: {lowest}) and "
+            f"{'the lowest' if lowest_average else 'not the lowest'} average ({average['ours']:.2f}; first "
+            f"seeds {ours_average:.2f}).\n"
+        )
+    reach = _crossval_reach(both, approaches, envs, nn, ", both seed sets") if both.summary else ""
+    reach = reach or _crossval_reach(res, approaches, envs, nn)
+    return [*lines, reach] if reach else lines
+
+
+def _crossval_reach(
+    res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str, label: str = ""
+) -> str:
     """Table II paired by seed: in how many approach/environment pairs ours is significantly lower or
     higher, the smallest difference the runs find with ``POWER``, and how many of the measured differences
     would need more than 1,000 seeds; "" without paired runs."""
@@ -686,7 +715,8 @@ def _crossval_reach(res: Results, approaches: Sequence[str], envs: Sequence[str]
     found, needed = zip(*map(paired_reach, rows), strict=True)
     seeds = sorted({r["n_paired"] for r in rows})
     return (
-        f"Paired by seed ({'-'.join(map(str, seeds))} paired seeds per approach and environment), ours is "
+        f"Paired by seed ({'-'.join(map(str, seeds))} paired seeds per approach and environment{label}), "
+        "ours is "
         f"significantly lower in {lower} and significantly higher in {higher} of the {len(rows)} "
         f"approach/environment pairs. These runs find true differences of {min(found):.2f} to "
         f"{max(found):.2f} E reliably (two-sided paired t-test at {ALPHA:g}, {100 * POWER:g} % power); "

@@ -1,8 +1,16 @@
-"""Table II's tables of ours against each approach: p-values and how far the runs can see."""
+"""Table II: its tables of ours against each approach (p-values, how far the runs can see) and the
+driver end to end in a tiny configuration, replication included."""
+
+import csv
+import json
+from pathlib import Path
 
 import numpy as np
+import pytest
 
-from experiments.crossval import ours_vs_table, p_cell, power_cell
+from experiments.common import main
+from experiments.crossval import Crossval, ours_vs_table, p_cell, power_cell
+from lmslam.report import build_report
 from lmslam.results import summarize_runs
 from lmslam.stats import format_p, paired_detectable, paired_runs_needed
 
@@ -29,3 +37,72 @@ def test_ours_against_each_approach_per_environment() -> None:
     ps = ours_vs_table(summary, ["ours", "never"], ["intel-a"], "nn", p_cell)
     assert f"| Never | {format_p(never['p_welch'])} / {format_p(never['p_paired'])} |" in ps
     assert "| Our approach |" not in ps  # not against itself
+
+
+
+TINY = """
+environments_real = ["intel-b", "fr079-b"]
+environments_procedural = ["office-1", "office-2"]
+[episode.sim.battery]
+capacity_m = 12.0
+[evaluation]
+runs = 3
+seed = 5
+approaches = ["ours", "always", "never"]
+associations = ["nn"]
+[replication]
+runs = 2
+seed = 6
+[learn]
+episodes = 4
+seed = 9
+"""
+
+
+def run(tmp: Path, out: str, *extra: str) -> int:
+    cfg = tmp / "tiny.toml"
+    cfg.write_text(TINY)
+    argv = ["--config", str(cfg), "--out", str(tmp / out), "--quiet", "--workers", "1", *extra]
+    return main(Crossval, argv)
+
+
+@pytest.mark.slow
+def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
+    assert run(tmp_path, "cv") == 0
+    out = tmp_path / "cv"
+    meta = json.loads((out / "meta.json").read_text())
+    envs = meta["environments"]
+    assert len(envs) == 2 and set(meta["folds"]) == set(envs)
+    with (out / "runs.csv").open() as fh:
+        runs = list(csv.DictReader(fh))
+    assert len(runs) == 2 * 3 * (3 + 2)  # environments x approaches x (evaluation + replication seeds)
+    # the replication is journalled with the others and summarised apart, over its own seeds
+    seeds = json.loads((out / "seeds.json").read_text())
+    assert len(seeds["replication"]) == 2 and not set(seeds["replication"]) & set(seeds["evaluation"])
+    with (out / "summary.csv").open() as fh:
+        assert {r["n"] for r in csv.DictReader(fh) if r["metric"] == "E"} == {"3"}
+    rep = meta["replication"]
+    assert rep["runs"] == 2 and {r["n"] for r in rep["summary"] if r["metric"] == "E"} == {2}
+    paired = {(r["approach"], r["n_paired"]) for r in rep["pooled"]}
+    assert paired == {("ours", 0), ("always", 5), ("never", 5)}
+    table = (out / "table.md").read_text()
+    assert "## Replication: the same policies on 2 further seeds per environment (root 6, NN)" in table
+    assert "Ours against each, paired by seed over both sets" in table
+
+    root = tmp_path / "root"  # a results root holding only this experiment
+    root.mkdir()
+    (root / "crossval").symlink_to(out)
+    report = build_report(root)
+    assert "**Replication** (beyond the paper): the same policies on 2 further seeds per environment" in (
+        report
+    )
+    assert "Paired by seed (5 paired seeds per approach and environment, both seed sets), ours is" in report
+
+
+def test_a_crossval_replication_on_the_evaluation_seeds_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run(tmp_path, "x", "--set", "replication.seed=5") == 2  # the evaluation's root
+    err = capsys.readouterr().err
+    assert "'replication.seed'" in err and "Traceback" not in err
+    assert not (tmp_path / "x" / "learn").exists()  # refused before learning
