@@ -277,7 +277,7 @@ class Crossval(Experiment):
             ]
         self.write_outputs(
             rows,
-            ["association", "environment"],
+            group_by,
             "\n".join(text),
             {
                 "environments": envs,
