@@ -200,6 +200,82 @@ class Replication:
 
 
 @dataclasses.dataclass(frozen=True)
+class RobustVariant:
+    """The evaluation's first seeds again, first association, with an M-estimator on the feature factors in
+    iSAM2 (`lmslam.slam.config.SlamConfig.robust_kernel`; markers stay Gaussian), the same policies. Why:
+    in a Gaussian graph a marker's loop closure is averaged with the wrongly associated features, so the
+    markers barely move the pose errors; experiments/robust_backend.py measures this for the heuristics,
+    this puts the learned policies beside them. 0 runs or kernel "none": none."""
+
+    kernel: str = "cauchy"
+    scale: float = 1.0
+    runs: int = 0
+
+    def __post_init__(self) -> None:
+        from lmslam.slam.config import SlamConfig
+
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0, got {self.runs}")
+        try:
+            SlamConfig(robust_kernel=self.kernel, robust_scale=self.scale)
+        except ConfigError as err:  # named as here
+            raise ConfigError(err.key.replace("robust_", ""), err.why) from None
+
+    def check(self, first: Evaluation) -> None:
+        """The robust runs repeat ``first``'s seeds, so there are at most as many."""
+        if self.runs > first.runs:
+            raise ConfigError(
+                "robust_backend.runs",
+                f"at most evaluation.runs ({first.runs}): the robust runs repeat the evaluation's seeds, "
+                f"got {self.runs}",
+            )
+
+    def evaluation(self, first: Evaluation, episode: Any) -> tuple[Evaluation, Any] | None:
+        """The robust runs of ``first`` as an evaluation, and ``episode`` (an EpisodeConfig) with the kernel;
+        None without runs."""
+        from lmslam.config import replace
+
+        if not self.runs or self.kernel == "none":
+            return None
+        robust = replace(episode, **{"slam.robust_kernel": self.kernel, "slam.robust_scale": self.scale})
+        return dataclasses.replace(first, runs=self.runs, associations=first.associations[:1]), robust
+
+
+def robust_intro(robust: RobustVariant, association: str, per: str = "") -> list[str]:
+    """The heading and first sentence of a driver's robust-back-end section; ``per``: what the seeds are
+    counted per (" per environment")."""
+    return [
+        f"## With a robust back end: the same policies and seeds, {robust.kernel} feature factors "
+        f"(beyond the paper, {association_label(association)})\n",
+        f"The evaluation's first {robust.runs} seeds{per} again, the feature observations in iSAM2 under a "
+        f"{robust.kernel} kernel (scale {robust.scale:g}), the markers' Gaussian; nothing relearned.\n",
+    ]
+
+
+def split_variant(
+    rows: Sequence[dict[str, Any]], variant: Sequence[Task]
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """(the rows not of the ``variant`` tasks, the rows of them), told apart by fingerprint: a variant such
+    as `RobustVariant` repeats the evaluation's seeds and association with another episode config."""
+    marks = {t.key["fingerprint"] for t in variant}
+    return [r for r in rows if r["fingerprint"] not in marks], [r for r in rows if r["fingerprint"] in marks]
+
+
+def variant_summaries(
+    first: Sequence[Mapping[str, Any]], variant: Sequence[Mapping[str, Any]], group_by: Sequence[str]
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The summary of the ``variant``'s rows and that of the ``first`` rows of the same seeds and
+    association (the comparison on equal terms); both empty without variant rows."""
+    from lmslam.results import summarize_runs
+
+    if not variant:
+        return [], []
+    same = {(r["association"], r["seed"]) for r in variant}
+    before = [r for r in first if (r["association"], r["seed"]) in same]
+    return summarize_runs(variant, group_by, METRICS), summarize_runs(before, group_by, METRICS)
+
+
+@dataclasses.dataclass(frozen=True)
 class Timing:
     """Seconds of one episode on one core, for the estimate printed before any run of this experiment
     finished (afterwards the journal's measured mean is used)."""

@@ -1,6 +1,7 @@
 """Table II (Sec. V-C): five-fold cross-validation. For each of five indoor environments, learn a policy in
 the other four and evaluate every approach in the held-out one; E per environment and the average; and,
-beyond the paper, the same policies on a second, independent set of seeds (``[replication]``).
+beyond the paper, the same policies on a second, independent set of seeds (``[replication]``) and with a
+robust back end (``[robust_backend]``).
 
 The real maps (Intel A/B, FR079 A/B, FR101 standing in for the paper's FR106, which has no public map) are
 used when the data folder holds them; otherwise five procedural office buildings, and the report says so.
@@ -25,6 +26,7 @@ from experiments.common import (
     Experiment,
     Plan,
     Replication,
+    RobustVariant,
     Timing,
     approach_label,
     association_label,
@@ -40,6 +42,9 @@ from experiments.common import (
     main,
     make_approach,
     planned_policy,
+    robust_intro,
+    split_variant,
+    variant_summaries,
 )
 from lmslam.learn.config import LearnConfig
 from lmslam.report import ALPHA, POWER, format_seeds, paired_reach
@@ -67,7 +72,11 @@ class CrossvalConfig:
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
     replication: Replication = dataclasses.field(default_factory=Replication)
+    robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
     timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        self.robust_backend.check(self.evaluation)
 
 
 def env_label(name: str) -> str:
@@ -147,6 +156,27 @@ def paired_cell(r: Mapping[str, Any]) -> str:
     return f"{format_p(r['p_paired'])}; {power_cell(r)}"
 
 
+def robust_section(
+    kernel: Sequence[Mapping[str, Any]],
+    gaussian: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    environments: Sequence[str],
+    association: str,
+    robust: RobustVariant,
+) -> list[str]:
+    """Table II with the robust back end, ours against each there, and the table of the Gaussian runs of
+    the same seeds beside it."""
+    return [
+        "",
+        *robust_intro(robust, association, " per environment"),
+        cv_table(kernel, approaches, environments, association),
+        "\nTwo-sided p-values of ours against each approach there (Welch / paired by seed):\n",
+        ours_vs_table(kernel, approaches, environments, association, p_cell),
+        "\nThe Gaussian back end's E on the same seeds:\n",
+        cv_table(gaussian, approaches, environments, association),
+    ]
+
+
 class Crossval(Experiment):
     name = "crossval"
     title = "Table II: five-fold cross-validation of E (Sec. V-C)"
@@ -162,15 +192,20 @@ class Crossval(Experiment):
         train = [e for e in self.environments if e != held_out]
         return learning_config(c.learn, train, c.episode, c.world_seed, c.n_features)
 
-    def _tasks(self, held_out: str, learned: Any) -> list[EpisodeTask]:
-        """The evaluation's runs in ``held_out``, then the replication's (if any)."""
+    def _tasks(self, held_out: str, learned: Any) -> tuple[list[EpisodeTask], list[EpisodeTask]]:
+        """The evaluation's runs in ``held_out``, then the replication's (if any); and the robust back
+        end's (if any)."""
         c = self.config
         policies = {a: make_approach(a, held_out, learned) for a in c.evaluation.approaches}
         tasks = []
         for ev in (c.evaluation, c.replication.evaluation(c.evaluation)):
             if ev is not None:
                 tasks += episode_tasks({}, held_out, c.world_seed, c.n_features, policies, c.episode, ev)
-        return tasks
+        robust = c.robust_backend.evaluation(c.evaluation, c.episode)
+        if robust is None:
+            return tasks, []
+        ev, episode = robust
+        return tasks, episode_tasks({}, held_out, c.world_seed, c.n_features, policies, episode, ev)
 
     def plan(self) -> Plan:
         c = self.config
@@ -184,8 +219,9 @@ class Crossval(Experiment):
             folder = learn_folder(self.folder.path, f"fold-{env}", lc)
             ep_s = self.episode_seconds(c.timing.episode_s, env)
             plan += self.estimate_learning(folder, lc, ep_s)
-            tasks = self._tasks(env, planned_policy(folder, lc))
-            plan += self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
+            tasks, robust = self._tasks(env, planned_policy(folder, lc))
+            nn = c.evaluation.associations[0]
+            plan += self.estimate_tasks(tasks + robust, ep_s, c.timing.variant_factor, nn)
         return plan
 
     def run(self, executor: Executor) -> None:
@@ -203,6 +239,7 @@ class Crossval(Experiment):
             }
         )
         rows: list[dict[str, Any]] = []
+        robust_rows: list[dict[str, Any]] = []
         folds = {}
         for env in self.environments:
             lc = self._fold(env)
@@ -215,18 +252,30 @@ class Crossval(Experiment):
                 quiet=self.args.quiet,
             )
             folds[env] = learned.summary() | {"train": list(lc.environments)}
-            tasks = self._tasks(env, learned.policy)
-            rows += evaluate(tasks, self.journal, executor, f"[{self.name}] evaluate {env}", self.args.quiet)
+            tasks, robust = self._tasks(env, learned.policy)
+            done = evaluate(
+                tasks + robust, self.journal, executor, f"[{self.name}] evaluate {env}", self.args.quiet
+            )
+            gaussian, kernel = split_variant(done, robust)
+            rows += gaussian
+            robust_rows += kernel
         again = set(replication)
         self.summarize(
-            [r for r in rows if r["seed"] not in again], folds, [r for r in rows if r["seed"] in again]
+            [r for r in rows if r["seed"] not in again],
+            folds,
+            [r for r in rows if r["seed"] in again],
+            robust_rows,
         )
 
     def summarize(
-        self, rows: list[dict[str, Any]], folds: Mapping[str, Any], replication: Sequence[Mapping[str, Any]]
+        self,
+        rows: list[dict[str, Any]],
+        folds: Mapping[str, Any],
+        replication: Sequence[Mapping[str, Any]],
+        robust: Sequence[Mapping[str, Any]],
     ) -> None:
-        """table.md, summary.csv, meta.json and the figure from the evaluation's ``rows`` and the
-        ``replication``'s (its summaries go to meta.json)."""
+        """table.md, summary.csv, meta.json and the figure from the evaluation's ``rows``, the
+        ``replication``'s and the ``robust`` back end's (their summaries go to meta.json)."""
         from experiments.figures import grouped_bars
         from lmslam.report import PAPER_TABLE2, TABLE2_REAL
         from lmslam.results import summarize_runs
@@ -239,6 +288,7 @@ class Crossval(Experiment):
         repeated = summarize_runs(replication, group_by, METRICS) if replication else []
         both = [*(r for r in rows if r["association"] == nn), *replication]
         pooled = summarize_runs(both, group_by, ("E",)) if replication else []
+        kernel, gaussian = variant_summaries(rows, robust, group_by)
         where = "the real maps" if self.real else "procedural office buildings (the real maps were not found)"
         text = [
             f"# {self.title}\n",
@@ -275,6 +325,8 @@ class Crossval(Experiment):
                 "these pairs find reliably:\n",
                 ours_vs_table(pooled, ev.approaches, envs, nn, paired_cell),
             ]
+        if robust:
+            text += robust_section(kernel, gaussian, ev.approaches, envs, nn, c.robust_backend)
         self.write_outputs(
             rows,
             group_by,
@@ -292,6 +344,14 @@ class Crossval(Experiment):
                     "association": nn,
                     "summary": repeated,
                     "pooled": pooled,
+                },
+                "robust_backend": {
+                    "kernel": c.robust_backend.kernel,
+                    "scale": c.robust_backend.scale,
+                    "runs": c.robust_backend.runs if robust else 0,
+                    "association": nn,
+                    "summary": kernel,
+                    "gaussian": gaussian,  # the Gaussian runs of the same seeds
                 },
                 "figures": ["table2.png"],
             },

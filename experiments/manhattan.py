@@ -23,6 +23,7 @@ from experiments.common import (
     Learned,
     Plan,
     Replication,
+    RobustVariant,
     Timing,
     approach_label,
     association_label,
@@ -38,41 +39,20 @@ from experiments.common import (
     place_shares,
     planned_policy,
     results_sections,
+    robust_intro,
     significance_table,
+    split_variant,
+    variant_summaries,
 )
-from lmslam.config import replace
-from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
 from lmslam.report import error_moves, power_sentence
 from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
-from lmslam.slam.config import SlamConfig
 from lmslam.stats import format_p
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
 #: approach in all three errors at the 95 % level.
 PAPER_CLAIM = "ours significantly lower than every other approach in E, translational and rotational error"
-
-
-@dataclasses.dataclass(frozen=True)
-class RobustVariant:
-    """The evaluation's first seeds again, NN, with an M-estimator on the feature factors in iSAM2
-    (`lmslam.slam.config.SlamConfig.robust_kernel`; markers stay Gaussian), the same policies. Why: in a
-    Gaussian graph a marker's loop closure is averaged with the wrongly associated features, so the markers
-    barely move the pose errors; experiments/robust_backend.py measures this for the heuristics, this puts
-    the learned policy beside them. 0 runs or kernel "none": none."""
-
-    kernel: str = "cauchy"
-    scale: float = 1.0
-    runs: int = 0
-
-    def __post_init__(self) -> None:
-        if self.runs < 0:
-            raise ConfigError("runs", f"must be >= 0, got {self.runs}")
-        try:
-            SlamConfig(robust_kernel=self.kernel, robust_scale=self.scale)
-        except ConfigError as err:  # named as here
-            raise ConfigError(err.key.replace("robust_", ""), err.why) from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,21 +68,7 @@ class ManhattanConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
-        if self.robust_backend.runs > self.evaluation.runs:
-            raise ConfigError(
-                "robust_backend.runs",
-                f"at most evaluation.runs ({self.evaluation.runs}): the robust runs repeat the evaluation's "
-                f"seeds, got {self.robust_backend.runs}",
-            )
-
-    def robust_runs(self) -> tuple[Evaluation, EpisodeConfig] | None:
-        """The robust back end's runs: the evaluation's first seeds, the first association, and the episode
-        config with the kernel; None without runs."""
-        ev, rb = self.evaluation, self.robust_backend
-        if not rb.runs or rb.kernel == "none":
-            return None
-        episode = replace(self.episode, **{"slam.robust_kernel": rb.kernel, "slam.robust_scale": rb.scale})
-        return dataclasses.replace(ev, runs=rb.runs, associations=ev.associations[:1]), episode
+        self.robust_backend.check(self.evaluation)
 
 
 def place_table(
@@ -140,7 +106,7 @@ class Manhattan(Experiment):
         for ev in (c.evaluation, c.replication.evaluation(c.evaluation)):
             if ev is not None:
                 tasks += episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, ev)
-        robust = c.robust_runs()
+        robust = c.robust_backend.evaluation(c.evaluation, c.episode)
         if robust is None:
             return tasks, []
         ev, episode = robust
@@ -193,17 +159,10 @@ class Manhattan(Experiment):
             keep=lambda k: k["approach"] in ("ours", "never") and k["association"] == nn,
             kept=kept,
         )
-        # the robust runs share seeds and association with the first set; their episode config differs
-        kernel = {t.key["fingerprint"] for t in robust}
-        gaussian = [r for r in rows if r["fingerprint"] not in kernel]
+        gaussian, kernel = split_variant(rows, robust)
         again = set(replication)
         first = [r for r in gaussian if r["seed"] not in again]
-        summary = self.summarize(
-            first,
-            learned,
-            [r for r in gaussian if r["seed"] in again],
-            [r for r in rows if r["fingerprint"] in kernel],
-        )
+        summary = self.summarize(first, learned, [r for r in gaussian if r["seed"] in again], kernel)
         self.figures(summary, first, tasks, kept)
 
     def summarize(
@@ -225,10 +184,7 @@ class Manhattan(Experiment):
         # both seed sets as one sample of paired runs: the best estimate of each difference
         both = [*(r for r in rows if r["association"] == nn), *replication]
         pooled = summarize_runs(both, ["association"], ("E",)) if replication else []
-        kernel = summarize_runs(robust, ["association"], METRICS) if robust else []
-        again_seeds = {r["seed"] for r in robust}
-        gaussian = [r for r in rows if r["association"] == nn and r["seed"] in again_seeds]
-        gaussian_summary = summarize_runs(gaussian, ["association"], METRICS) if robust else []
+        kernel, gaussian_summary = variant_summaries(rows, robust, ["association"])
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -385,10 +341,7 @@ def robust_section(
     moves = error_moves(gaussian, kernel, [a for a in ("ours", "never") if a in approaches])
     return [
         "",
-        f"## With a robust back end: the same policies and seeds, {robust.kernel} feature factors "
-        f"(beyond the paper, {association_label(association)})\n",
-        f"The evaluation's first {robust.runs} seeds again, the feature observations in iSAM2 under a "
-        f"{robust.kernel} kernel (scale {robust.scale:g}), the markers' Gaussian; nothing relearned.\n",
+        *robust_intro(robust, association),
         significance_table(kernel, approaches, association),
         "",
         f"Gaussian -> {robust.kernel}, the same seeds: {moves}.\n",

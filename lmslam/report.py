@@ -656,6 +656,7 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
         )
     lines.append(f"\n{claim} {verdict}\n")
     lines += _crossval_replication(res, approaches, envs, nn, len(lowest), averages.get("ours", math.nan))
+    lines += _crossval_robust(res, approaches, envs, nn)
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
             f"Our Never averages E = {never_avg:.2f} against the paper's 16.29: our simulated robot makes "
@@ -695,34 +696,74 @@ def _crossval_replication(
     return [*lines, reach] if reach else lines
 
 
-def _crossval_reach(
-    res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str, label: str = ""
-) -> str:
-    """Table II paired by seed: in how many approach/environment pairs ours is significantly lower or
-    higher, the smallest difference the runs find with ``POWER``, and how many of the measured differences
-    would need more than 1,000 seeds; "" without paired runs."""
+def _paired_rows(
+    res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str
+) -> list[dict[str, Any]]:
+    """The E rows of every approach but ours in ``envs`` that have paired runs to test."""
     rows = [
         r
         for e in envs
         for r in res.rows("E", association=nn, environment=e)
         if r["approach"] != "ours" and r["approach"] in approaches and r.get("n_paired", 0) >= 2
     ]
-    rows = [r for r in rows if math.isfinite(_f(r.get("sd_paired")))]
-    if not rows:
-        return ""
+    return [r for r in rows if math.isfinite(_f(r.get("sd_paired")))]
+
+
+def _paired_wins(rows: Sequence[Mapping[str, Any]]) -> str:
+    """How often ours is significantly lower and higher than the others in ``rows``, paired by seed."""
     lower = sum(r["p_paired"] < ALPHA and r["diff_paired"] < 0 for r in rows)
     higher = sum(r["p_paired"] < ALPHA and r["diff_paired"] > 0 for r in rows)
+    return (
+        f"ours is significantly lower in {lower} and significantly higher in {higher} of the {len(rows)} "
+        "approach/environment pairs"
+    )
+
+
+def _crossval_reach(
+    res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str, label: str = ""
+) -> str:
+    """Table II paired by seed: in how many approach/environment pairs ours is significantly lower or
+    higher, the smallest difference the runs find with ``POWER``, and how many of the measured differences
+    would need more than 1,000 seeds; "" without paired runs."""
+    rows = _paired_rows(res, approaches, envs, nn)
+    if not rows:
+        return ""
     found, needed = zip(*map(paired_reach, rows), strict=True)
     seeds = sorted({r["n_paired"] for r in rows})
     return (
         f"Paired by seed ({'-'.join(map(str, seeds))} paired seeds per approach and environment{label}), "
-        "ours is "
-        f"significantly lower in {lower} and significantly higher in {higher} of the {len(rows)} "
-        f"approach/environment pairs. These runs find true differences of {min(found):.2f} to "
+        f"{_paired_wins(rows)}. These runs find true differences of {min(found):.2f} to "
         f"{max(found):.2f} E reliably (two-sided paired t-test at {ALPHA:g}, {100 * POWER:g} % power); "
         f"{sum(n > 1000 for n in needed)} of the measured differences would need more than 1,000 seeds "
         "to show (crossval/table.md gives each).\n"
     )
+
+
+def _crossval_robust(res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str) -> list[str]:
+    """Table II with a robust back end (the same policies and seeds): where ours has the lowest mean E
+    there and on the Gaussian runs of the same seeds, the paired tests, and how the average E moved."""
+    rb = res.meta.get("robust_backend") or {}
+    robust, gaussian = res.with_summary(rb.get("summary") or []), res.with_summary(rb.get("gaussian") or [])
+    if not robust.summary:
+        return []
+
+    def lowest(r: Results) -> int:
+        return sum(_is_lowest(r, "ours", approaches, association=nn, environment=e) for e in envs)
+
+    def average(r: Results, a: str) -> float:
+        return sum(r.mean(a, "E", association=nn, environment=e) for e in envs) / len(envs)
+
+    moves = "; ".join(
+        f"{LABELS.get(a, a)} {average(gaussian, a):.2f} -> {average(robust, a):.2f}" for a in approaches
+    )
+    return [
+        f"**Robust back end** (beyond the paper): the same policies on the same {rb.get('runs')} seeds per "
+        f"environment with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers "
+        f"Gaussian). Ours has the lowest mean E in {lowest(robust)} of {len(envs)} environments there "
+        f"(Gaussian, the same seeds: {lowest(gaussian)}); paired by seed, "
+        f"{_paired_wins(_paired_rows(robust, approaches, envs, nn))}. Average E, Gaussian -> "
+        f"{rb.get('kernel')}: {moves}.\n"
+    ]
 
 
 def _is_lowest(res: Results, approach: str, approaches: Sequence[str], **where: Any) -> bool:

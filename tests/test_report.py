@@ -426,3 +426,32 @@ def test_report_says_how_far_table_two_sees_paired_by_seed(tmp_path: Path) -> No
         f"{min(found):.2f} to {max(found):.2f} E reliably (two-sided paired t-test at 0.05, 80 % power); "
         f"{sum(n > 1000 for n in needed)} of the measured differences would need more than 1,000 seeds"
     ) in text
+
+
+def test_report_gives_table_two_with_a_robust_back_end(tmp_path: Path) -> None:
+    envs = ["intel-a", "intel-b"]
+    approaches = ["ours", "always", "never"]
+    gaussian, robust = [], []
+    for env in envs:  # Gaussian: Always lowest in both; robust: ours lowest in both, by 2 E on every seed
+        gaussian += fake_rows({"ours": 3.0, "always": 2.0, "never": 5.0}, association="nn", environment=env)
+        robust += fake_rows({"ours": 1.0, "always": 3.0, "never": 6.0}, association="nn", environment=env)
+    group = ["association", "environment"]
+    meta = {
+        "environments": envs, "real_maps": True, "runs": 8, "associations": ["nn"], "approaches": approaches,
+        "folds": {e: LEARNING for e in envs},
+        "robust_backend": {"kernel": "cauchy", "scale": 1.0, "runs": 8, "association": "nn",
+                           "summary": summarize_runs(robust, group, METRICS),
+                           "gaussian": summarize_runs(gaussian, group, METRICS)},
+    }  # fmt: skip
+    make(tmp_path, "crossval", gaussian, group, meta)
+    text = build_report(tmp_path)
+    assert (
+        "**Robust back end** (beyond the paper): the same policies on the same 8 seeds per environment with "
+        "cauchy feature factors in iSAM2 (scale 1.0, markers Gaussian). Ours has the lowest mean E in 2 of 2 "
+        "environments there (Gaussian, the same seeds: 0); paired by seed, ours is significantly lower in 4 "
+        "and significantly higher in 0 of the 4 approach/environment pairs. Average E, Gaussian -> cauchy: "
+        "Our approach 3.00 -> 1.00; Always 2.00 -> 3.00; Never 5.00 -> 6.00." in text
+    )
+    del meta["robust_backend"]
+    make(tmp_path, "crossval", gaussian, group, meta)
+    assert "**Robust back end**" not in build_report(tmp_path)

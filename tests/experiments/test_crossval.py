@@ -53,6 +53,9 @@ associations = ["nn"]
 [replication]
 runs = 2
 seed = 6
+[robust_backend]
+kernel = "cauchy"
+runs = 2
 [learn]
 episodes = 4
 seed = 9
@@ -75,7 +78,8 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     assert len(envs) == 2 and set(meta["folds"]) == set(envs)
     with (out / "runs.csv").open() as fh:
         runs = list(csv.DictReader(fh))
-    assert len(runs) == 2 * 3 * (3 + 2)  # environments x approaches x (evaluation + replication seeds)
+    # environments x approaches x (evaluation + replication + robust back end seeds)
+    assert len(runs) == 2 * 3 * (3 + 2 + 2)
     # the replication is journalled with the others and summarised apart, over its own seeds
     seeds = json.loads((out / "seeds.json").read_text())
     assert len(seeds["replication"]) == 2 and not set(seeds["replication"]) & set(seeds["evaluation"])
@@ -85,8 +89,17 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     assert rep["runs"] == 2 and {r["n"] for r in rep["summary"] if r["metric"] == "E"} == {2}
     paired = {(r["approach"], r["n_paired"]) for r in rep["pooled"]}
     assert paired == {("ours", 0), ("always", 5), ("never", 5)}
+    # the robust back end's runs repeat the first two evaluation seeds, summarised apart
+    robust = meta["robust_backend"]
+    assert robust["runs"] == 2 and {r["n"] for r in robust["summary"] if r["metric"] == "E"} == {2}
+    assert {r["n"] for r in robust["gaussian"] if r["metric"] == "E"} == {2}  # the same two seeds
+    assert {int(r["seed"]) for r in runs if r["fingerprint"] in robust_fingerprints(runs)} == set(
+        seeds["evaluation"][:2]
+    )
     table = (out / "table.md").read_text()
     assert "## Replication: the same policies on 2 further seeds per environment (root 6, NN)" in table
+    assert "## With a robust back end: the same policies and seeds, cauchy feature factors" in table
+    assert "The evaluation's first 2 seeds per environment again" in table
     assert "Ours against each, paired by seed over both sets" in table
 
     root = tmp_path / "root"  # a results root holding only this experiment
@@ -97,6 +110,16 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
         report
     )
     assert "Paired by seed (5 paired seeds per approach and environment, both seed sets), ours is" in report
+    assert "**Robust back end** (beyond the paper): the same policies on the same 2 seeds per" in report
+
+
+def robust_fingerprints(runs: list[dict[str, str]]) -> set[str]:
+    """The fingerprints with two seeds: the robust back end's (the Gaussian runs' have the evaluation's
+    three and the replication's two)."""
+    seeds = {}
+    for r in runs:
+        seeds.setdefault(r["fingerprint"], set()).add(int(r["seed"]))
+    return {f for f, s in seeds.items() if len(s) == 2}
 
 
 def test_a_crossval_replication_on_the_evaluation_seeds_is_refused(
