@@ -198,6 +198,18 @@ class Replication:
             )
         return seeds
 
+    def meta(
+        self, association: str, summary: Sequence[Mapping[str, Any]], pooled: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
+        """What meta.json keeps of the replication for the report: its summary, and both seed sets' E."""
+        return {
+            "runs": self.runs if summary else 0,
+            "seed": self.seed,
+            "association": association,
+            "summary": summary,
+            "pooled": pooled,
+        }
+
 
 @dataclasses.dataclass(frozen=True)
 class RobustVariant:
@@ -239,6 +251,20 @@ class RobustVariant:
             return None
         robust = replace(episode, **{"slam.robust_kernel": self.kernel, "slam.robust_scale": self.scale})
         return dataclasses.replace(first, runs=self.runs, associations=first.associations[:1]), robust
+
+    def meta(
+        self, association: str, summary: Sequence[Mapping[str, Any]], gaussian: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
+        """What meta.json keeps of the robust runs for the report: their summary, and the Gaussian runs' of
+        the same seeds."""
+        return {
+            "kernel": self.kernel,
+            "scale": self.scale,
+            "runs": self.runs if summary else 0,
+            "association": association,
+            "summary": summary,
+            "gaussian": gaussian,
+        }
 
 
 def robust_intro(robust: RobustVariant, association: str, per: str = "") -> list[str]:

@@ -338,21 +338,8 @@ class Crossval(Experiment):
                 "associations": list(ev.associations),
                 "approaches": list(ev.approaches),
                 "folds": folds,
-                "replication": {
-                    "runs": c.replication.runs if replication else 0,
-                    "seed": c.replication.seed,
-                    "association": nn,
-                    "summary": repeated,
-                    "pooled": pooled,
-                },
-                "robust_backend": {
-                    "kernel": c.robust_backend.kernel,
-                    "scale": c.robust_backend.scale,
-                    "runs": c.robust_backend.runs if robust else 0,
-                    "association": nn,
-                    "summary": kernel,
-                    "gaussian": gaussian,  # the Gaussian runs of the same seeds
-                },
+                "replication": c.replication.meta(nn, repeated, pooled),
+                "robust_backend": c.robust_backend.meta(nn, kernel, gaussian),
                 "figures": ["table2.png"],
             },
         )

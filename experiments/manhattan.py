@@ -216,21 +216,8 @@ class Manhattan(Experiment):
                 "approaches": list(ev.approaches),
                 "learning": learned.summary(),
                 "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},
-                "replication": {
-                    "runs": c.replication.runs,
-                    "seed": c.replication.seed,
-                    "association": nn,
-                    "summary": repeated,
-                    "pooled": pooled,
-                },
-                "robust_backend": {
-                    "kernel": c.robust_backend.kernel,
-                    "scale": c.robust_backend.scale,
-                    "runs": c.robust_backend.runs if kernel else 0,
-                    "association": nn,
-                    "summary": kernel,
-                    "gaussian": gaussian_summary,  # the Gaussian runs of the same seeds
-                },
+                "replication": c.replication.meta(nn, repeated, pooled),
+                "robust_backend": c.robust_backend.meta(nn, kernel, gaussian_summary),
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
         )
