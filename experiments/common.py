@@ -531,6 +531,29 @@ def episode_tasks(
     return tasks
 
 
+def evaluation_tasks(
+    environment: str,
+    world_seed: int,
+    n_features: int,
+    policies: Mapping[str, Policy],
+    episode: Any,
+    evaluation: Evaluation,
+    replication: Replication,
+    robust: RobustVariant,
+) -> tuple[list[EpisodeTask], list[EpisodeTask]]:
+    """A learning driver's runs in one environment: the evaluation's, then the replication's (if any); and
+    apart, the robust back end's (if any), which repeat the evaluation's seeds (`split_variant`)."""
+    tasks = []
+    for ev in (evaluation, replication.evaluation(evaluation)):
+        if ev is not None:
+            tasks += episode_tasks({}, environment, world_seed, n_features, policies, episode, ev)
+    variant = robust.evaluation(evaluation, episode)
+    if variant is None:
+        return tasks, []
+    ev, robust_episode = variant
+    return tasks, episode_tasks({}, environment, world_seed, n_features, policies, robust_episode, ev)
+
+
 # --- learning --------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class Learned:

@@ -32,8 +32,8 @@ from experiments.common import (
     association_label,
     cell,
     episode_seeds,
-    episode_tasks,
     evaluate,
+    evaluation_tasks,
     indoor_environments,
     learn,
     learn_folder,
@@ -197,15 +197,10 @@ class Crossval(Experiment):
         end's (if any)."""
         c = self.config
         policies = {a: make_approach(a, held_out, learned) for a in c.evaluation.approaches}
-        tasks = []
-        for ev in (c.evaluation, c.replication.evaluation(c.evaluation)):
-            if ev is not None:
-                tasks += episode_tasks({}, held_out, c.world_seed, c.n_features, policies, c.episode, ev)
-        robust = c.robust_backend.evaluation(c.evaluation, c.episode)
-        if robust is None:
-            return tasks, []
-        ev, episode = robust
-        return tasks, episode_tasks({}, held_out, c.world_seed, c.n_features, policies, episode, ev)
+        return evaluation_tasks(
+            held_out, c.world_seed, c.n_features, policies, c.episode, c.evaluation, c.replication,
+            c.robust_backend,
+        )  # fmt: skip
 
     def plan(self) -> Plan:
         c = self.config

@@ -28,8 +28,8 @@ from experiments.common import (
     approach_label,
     association_label,
     episode_seeds,
-    episode_tasks,
     evaluate,
+    evaluation_tasks,
     learn,
     learn_folder,
     learning_config,
@@ -102,15 +102,10 @@ class Manhattan(Experiment):
         """The evaluation's runs, then the replication's (if any); and the robust back end's (if any)."""
         c = self.config
         policies = {a: make_approach(a, c.environment, learned) for a in c.evaluation.approaches}
-        tasks = []
-        for ev in (c.evaluation, c.replication.evaluation(c.evaluation)):
-            if ev is not None:
-                tasks += episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, c.episode, ev)
-        robust = c.robust_backend.evaluation(c.evaluation, c.episode)
-        if robust is None:
-            return tasks, []
-        ev, episode = robust
-        return tasks, episode_tasks({}, c.environment, c.world_seed, c.n_features, policies, episode, ev)
+        return evaluation_tasks(
+            c.environment, c.world_seed, c.n_features, policies, c.episode, c.evaluation, c.replication,
+            c.robust_backend,
+        )  # fmt: skip
 
     def plan(self) -> Plan:
         c = self.config
