@@ -655,7 +655,11 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
             averages, learning, PAPER_TABLE2["ours"][-1] / PAPER_TABLE2["never"][-1], "Table II", None, causes
         )
     lines.append(f"\n{claim} {verdict}\n")
-    lines += _crossval_replication(res, approaches, envs, nn, len(lowest), averages.get("ours", math.nan))
+    replication, note = _crossval_replication(
+        res, approaches, envs, nn, len(lowest), averages.get("ours", math.nan)
+    )
+    lines += replication
+    notes += note
     lines += _crossval_robust(res, approaches, envs, nn)
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
@@ -670,13 +674,14 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
 
 def _crossval_replication(
     res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str, lowest: int, ours_average: float
-) -> list[str]:
+) -> tuple[list[str], list[str]]:
     """Table II on the replication's seeds beside the first seeds' (``lowest``: the environments where ours
     had the lowest mean E there, ``ours_average`` its average), then `_crossval_reach` over both seed sets
-    (over the first alone without a replication)."""
+    (over the first alone without a replication); and a note when ours is lowest in fewer environments on
+    the new seeds."""
     rep = res.meta.get("replication") or {}
     again, both = res.with_summary(rep.get("summary") or []), res.with_summary(rep.get("pooled") or [])
-    lines = []
+    lines, notes = [], []
     if again.summary:
         lowest_again = sum(_is_lowest(again, "ours", approaches, association=nn, environment=e) for e in envs)
         average = {
@@ -691,9 +696,14 @@ def _crossval_replication(
             f"{'the lowest' if lowest_average else 'not the lowest'} average ({average['ours']:.2f}; first "
             f"seeds {ours_average:.2f}).\n"
         )
+        if lowest_again < lowest:
+            notes.append(
+                f"Table II: on {rep.get('runs')} further seeds per environment ours has the lowest mean E in "
+                f"{lowest_again} of {len(envs)} environments (first seeds: {lowest})."
+            )
     reach = _crossval_reach(both, approaches, envs, nn, ", both seed sets") if both.summary else ""
     reach = reach or _crossval_reach(res, approaches, envs, nn)
-    return [*lines, reach] if reach else lines
+    return ([*lines, reach] if reach else lines), notes
 
 
 def _paired_rows(

@@ -155,13 +155,16 @@ def paired_runs_needed(mean_diff: float, sd_diff: float, alpha: float = 0.05, po
 
     if not (math.isfinite(mean_diff) and math.isfinite(sd_diff)) or sd_diff < 0.0:
         return math.nan
-    if mean_diff == 0.0:
+    if abs(mean_diff) <= 1e-12 * sd_diff:  # no difference, up to the rounding of a mean of differences
         return math.inf
     if sd_diff == 0.0:
         return 2.0
     effect = abs(mean_diff) / sd_diff
     z = float(stats.norm.ppf(1.0 - alpha / 2.0) + stats.norm.ppf(power))
-    n = max(2, math.ceil((z / effect) ** 2))  # the normal approximation never overshoots the t-test's n
+    approx = (z / effect) ** 2  # the normal approximation never overshoots the t-test's n ...
+    if approx > 1e7:  # ... and is within a few pairs of it when n is large
+        return float(math.ceil(approx))
+    n = max(2, math.ceil(approx))
     while paired_power(effect, n, alpha) < power:
         n += 1
     return float(n)

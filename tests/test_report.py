@@ -455,3 +455,34 @@ def test_report_gives_table_two_with_a_robust_back_end(tmp_path: Path) -> None:
     del meta["robust_backend"]
     make(tmp_path, "crossval", gaussian, group, meta)
     assert "**Robust back end**" not in build_report(tmp_path)
+
+
+def test_report_says_when_table_two_does_not_replicate(tmp_path: Path) -> None:
+    envs = ["intel-a", "intel-b"]
+    approaches = ["ours", "always", "never"]
+    first, again = [], []
+    for env in envs:  # ours lowest on the first seeds, Always on the second
+        first += fake_rows({"ours": 2.0, "always": 3.0, "never": 5.0}, association="nn", environment=env)
+        again += fake_rows({"ours": 3.5, "always": 2.5, "never": 5.0}, association="nn", environment=env)
+    group = ["association", "environment"]
+    pooled = first + [{**r, "seed": r["seed"] + 8} for r in again]
+    meta = {
+        "environments": envs, "real_maps": True, "runs": 8, "associations": ["nn"], "approaches": approaches,
+        "folds": {e: LEARNING for e in envs},
+        "replication": {"runs": 8, "seed": 2022, "association": "nn",
+                        "summary": summarize_runs(again, group, METRICS),
+                        "pooled": summarize_runs(pooled, group, ["E"])},
+    }  # fmt: skip
+    make(tmp_path, "crossval", first, group, meta)
+    text = build_report(tmp_path)
+    assert (
+        "**Replication** (beyond the paper): the same policies on 8 further seeds per environment (root "
+        "2022). Ours has the lowest mean E in 0 of 2 environments there (first seeds: 2) and not the lowest "
+        "average (3.50; first seeds 2.00)." in text
+    )
+    assert "Paired by seed (16 paired seeds per approach and environment, both seed sets)" in text
+    note = "- Table II: on 8 further seeds per environment ours has the lowest mean E in 0 of 2 environments"
+    assert f"{note} (first seeds: 2)." in text
+    meta["replication"]["summary"] = summarize_runs(first, group, METRICS)  # the order holds: no note
+    make(tmp_path, "crossval", first, group, meta)
+    assert "- Table II: on 8 further seeds" not in build_report(tmp_path)

@@ -135,3 +135,15 @@ def test_paired_power_without_a_difference_or_a_spread() -> None:
     assert math.isnan(stats.paired_runs_needed(1.0, math.nan))
     assert math.isnan(stats.paired_detectable(1.0, 1))
     assert math.isnan(stats.paired_power(0.5, 1))
+
+
+def test_paired_runs_needed_for_tiny_differences() -> None:
+    # a mean of differences that cancel is zero only up to rounding: no difference, not 10^34 seeds
+    d = np.mean([1.0, -1.0, 0.1, -0.1, 0.7, -0.7]) - 1e-17
+    assert stats.paired_runs_needed(d, 1.0) == math.inf
+    # a real but tiny difference: the normal approximation's (z / effect)^2, without overflowing scipy
+    z = 1.959963984540054 + 0.8416212335729143
+    assert stats.paired_runs_needed(1e-4, 1.0) == pytest.approx((z / 1e-4) ** 2, rel=1e-6)
+    # just below the switch to it, the exact t-test count is within a few pairs of it
+    effect = z / math.sqrt(0.9e7)
+    assert 0 <= stats.paired_runs_needed(effect, 1.0) - 0.9e7 <= 5
