@@ -287,6 +287,22 @@ def split_variant(
     return [r for r in rows if r["fingerprint"] not in marks], [r for r in rows if r["fingerprint"] in marks]
 
 
+def replication_summaries(
+    first: Sequence[Mapping[str, Any]],
+    replication: Sequence[Mapping[str, Any]],
+    group_by: Sequence[str],
+    association: str,
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The summary of the ``replication``'s rows, and E over both seed sets of ``association`` as one
+    sample of paired runs (the best estimate of each difference); both empty without a replication."""
+    from lmslam.results import summarize_runs
+
+    if not replication:
+        return [], []
+    both = [*(r for r in first if r["association"] == association), *replication]
+    return summarize_runs(replication, group_by, METRICS), summarize_runs(both, group_by, ("E",))
+
+
 def variant_summaries(
     first: Sequence[Mapping[str, Any]], variant: Sequence[Mapping[str, Any]], group_by: Sequence[str]
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:

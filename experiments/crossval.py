@@ -42,6 +42,7 @@ from experiments.common import (
     main,
     make_approach,
     planned_policy,
+    replication_summaries,
     robust_intro,
     split_variant,
     variant_summaries,
@@ -280,9 +281,7 @@ class Crossval(Experiment):
         group_by = ["association", "environment"]
         summary = summarize_runs(rows, group_by, METRICS)
         nn = ev.associations[0]
-        repeated = summarize_runs(replication, group_by, METRICS) if replication else []
-        both = [*(r for r in rows if r["association"] == nn), *replication]
-        pooled = summarize_runs(both, group_by, ("E",)) if replication else []
+        repeated, pooled = replication_summaries(rows, replication, group_by, nn)
         kernel, gaussian = variant_summaries(rows, robust, group_by)
         where = "the real maps" if self.real else "procedural office buildings (the real maps were not found)"
         text = [

@@ -38,6 +38,7 @@ from experiments.common import (
     make_approach,
     place_shares,
     planned_policy,
+    replication_summaries,
     results_sections,
     robust_intro,
     significance_table,
@@ -175,10 +176,7 @@ class Manhattan(Experiment):
         c, ev = self.config, self.config.evaluation
         nn = ev.associations[0]
         summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS))
-        repeated = summarize_runs(replication, ["association"], METRICS) if replication else []
-        # both seed sets as one sample of paired runs: the best estimate of each difference
-        both = [*(r for r in rows if r["association"] == nn), *replication]
-        pooled = summarize_runs(both, ["association"], ("E",)) if replication else []
+        repeated, pooled = replication_summaries(rows, replication, ["association"], nn)
         kernel, gaussian_summary = variant_summaries(rows, robust, ["association"])
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])

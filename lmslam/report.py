@@ -102,6 +102,11 @@ class Results:
         r = self.row(approach, metric, **where)
         return _f(r["mean"]) if r is not None else math.nan
 
+    def kept(self, part: str, summary: str = "summary") -> Results:
+        """The folder read with the summary rows meta.json keeps under ``part`` (a replication's, a robust
+        back end's), its ``summary`` entry; no rows without them."""
+        return self.with_summary((self.meta.get(part) or {}).get(summary) or [])
+
     def with_summary(self, rows: Sequence[Mapping[str, Any]]) -> Results:
         """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
         NaN was written as null)."""
@@ -496,10 +501,10 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     """The Manhattan comparison on the replication's seeds beside the first seeds' E (lines of the
     section), and a note when ours and the first seeds' best baseline swap places there."""
     rep = res.meta.get("replication") or {}
-    again = res.with_summary(rep.get("summary") or [])
+    again = res.kept("replication")
     if not again.summary:
         return [], []
-    both = res.with_summary(rep.get("pooled") or [])
+    both = res.kept("replication", "pooled")
     errors = ("E", "trans_err", "rot_err")
     rows = []
     for a in approaches:
@@ -563,7 +568,7 @@ def _robust_variant(res: Results, approaches: Sequence[str], nn: str) -> list[st
     the approach/error pairs ours wins there, against whom in every error, and how the pose errors of ours
     and Never moved from the Gaussian back end's; no lines without such runs."""
     rb = res.meta.get("robust_backend") or {}
-    robust, gaussian = res.with_summary(rb.get("summary") or []), res.with_summary(rb.get("gaussian") or [])
+    robust, gaussian = res.kept("robust_backend"), res.kept("robust_backend", "gaussian")
     if not robust.summary:
         return []
     errors = ("E", "trans_err", "rot_err")
@@ -617,8 +622,7 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     rows = []
     averages: dict[str, float] = {}
     for a in approaches:
-        ours = [res.mean(a, "E", association=nn, environment=e) for e in envs]
-        averages[a] = float(sum(ours) / len(ours)) if ours else math.nan
+        averages[a] = _average_e(res, a, envs, nn)
         paper = PAPER_TABLE2.get(a)
         cells = []
         for k, e in enumerate(envs):
@@ -636,7 +640,7 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
         ]
     lines.append(markdown_table(head, rows))
     notes = []
-    lowest = [e for e in envs if _is_lowest(res, "ours", approaches, association=nn, environment=e)]
+    lowest = _lowest_in(res, approaches, envs, nn)
     claim = "**Paper:** ours has the lowest E on average and in every single environment."
     avg_low = all(averages["ours"] <= v for v in averages.values()) if "ours" in averages else False
     if len(lowest) == len(envs) and avg_low:
@@ -680,14 +684,11 @@ def _crossval_replication(
     (over the first alone without a replication); and a note when ours is lowest in fewer environments on
     the new seeds."""
     rep = res.meta.get("replication") or {}
-    again, both = res.with_summary(rep.get("summary") or []), res.with_summary(rep.get("pooled") or [])
+    again, both = res.kept("replication"), res.kept("replication", "pooled")
     lines, notes = [], []
     if again.summary:
-        lowest_again = sum(_is_lowest(again, "ours", approaches, association=nn, environment=e) for e in envs)
-        average = {
-            a: sum(again.mean(a, "E", association=nn, environment=e) for e in envs) / len(envs)
-            for a in approaches
-        }
+        lowest_again = len(_lowest_in(again, approaches, envs, nn))
+        average = {a: _average_e(again, a, envs, nn) for a in approaches}
         lowest_average = all(average["ours"] <= v for v in average.values())
         lines.append(
             f"**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds per "
@@ -753,27 +754,35 @@ def _crossval_robust(res: Results, approaches: Sequence[str], envs: Sequence[str
     """Table II with a robust back end (the same policies and seeds): where ours has the lowest mean E
     there and on the Gaussian runs of the same seeds, the paired tests, and how the average E moved."""
     rb = res.meta.get("robust_backend") or {}
-    robust, gaussian = res.with_summary(rb.get("summary") or []), res.with_summary(rb.get("gaussian") or [])
+    robust, gaussian = res.kept("robust_backend"), res.kept("robust_backend", "gaussian")
     if not robust.summary:
         return []
 
-    def lowest(r: Results) -> int:
-        return sum(_is_lowest(r, "ours", approaches, association=nn, environment=e) for e in envs)
-
-    def average(r: Results, a: str) -> float:
-        return sum(r.mean(a, "E", association=nn, environment=e) for e in envs) / len(envs)
-
     moves = "; ".join(
-        f"{LABELS.get(a, a)} {average(gaussian, a):.2f} -> {average(robust, a):.2f}" for a in approaches
+        f"{LABELS.get(a, a)} {_average_e(gaussian, a, envs, nn):.2f} -> {_average_e(robust, a, envs, nn):.2f}"
+        for a in approaches
     )
     return [
         f"**Robust back end** (beyond the paper): the same policies on the same {rb.get('runs')} seeds per "
         f"environment with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers "
-        f"Gaussian). Ours has the lowest mean E in {lowest(robust)} of {len(envs)} environments there "
-        f"(Gaussian, the same seeds: {lowest(gaussian)}); paired by seed, "
+        f"Gaussian). Ours has the lowest mean E in {len(_lowest_in(robust, approaches, envs, nn))} of "
+        f"{len(envs)} environments there (Gaussian, the same seeds: "
+        f"{len(_lowest_in(gaussian, approaches, envs, nn))}); paired by seed, "
         f"{_paired_wins(_paired_rows(robust, approaches, envs, nn))}. Average E, Gaussian -> "
         f"{rb.get('kernel')}: {moves}.\n"
     ]
+
+
+def _average_e(res: Results, approach: str, envs: Sequence[str], nn: str) -> float:
+    """Table II's "Average": the mean over ``envs`` of ``approach``'s mean E (NaN if one is missing)."""
+    if not envs:
+        return math.nan
+    return sum(res.mean(approach, "E", association=nn, environment=e) for e in envs) / len(envs)
+
+
+def _lowest_in(res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str) -> list[str]:
+    """The environments of ``envs`` where ours has the lowest mean E."""
+    return [e for e in envs if _is_lowest(res, "ours", approaches, association=nn, environment=e)]
 
 
 def _is_lowest(res: Results, approach: str, approaches: Sequence[str], **where: Any) -> bool:
