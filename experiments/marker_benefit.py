@@ -45,12 +45,35 @@ from lmslam.errors import ConfigError
 from lmslam.report import PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
-from lmslam.stats import MeanCI, format_p, mean_ci
+from lmslam.stats import MeanCI, format_p, mean_ci, significance_threshold
 
 #: The motion-noise sigmas a noise scale multiplies (the floors only keep covariances positive definite).
 SCALED_SIGMAS = ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad")
 #: Runs with at least this many marker returns share the last bin of `gain_by_returns`.
 RETURNS_CAP = 6
+
+
+@dataclasses.dataclass(frozen=True)
+class Headroom:
+    """Does it matter *where* the markers go? ``schedules`` random deployments (``RandomPolicy(draw=k)``)
+    on each of the evaluation's first ``runs`` seeds at the configured noise; then the same schedules, Never
+    and Equidistant under another draw of the sensor noise (``SimConfig.sensor_draw``), the route and the
+    odometry unchanged. The schedule best on a seed's first draw is what a clairvoyant choice among them
+    would deploy; its E on the second draw says how much of its lead came from where its markers went and
+    how much from luck. Why: every policy here ends near 0.8-0.9 of Never's E, and this bounds what any
+    choice of places could add. 0 runs: none."""
+
+    runs: int = 40
+    schedules: int = 24
+    sensor_draw: int = 1
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
+        if self.schedules < 2:
+            raise ConfigError("schedules", f"must be >= 2 (a best one and the others), got {self.schedules}")
+        if self.sensor_draw < 1:
+            raise ConfigError("sensor_draw", f"must be >= 1 (0 is the first draw), got {self.sensor_draw}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +86,7 @@ class MarkerBenefitConfig:
     consistency_runs: int = 10
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=lambda: Evaluation.of_baselines(50, 2020))
+    headroom: Headroom = dataclasses.field(default_factory=Headroom)
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
@@ -121,6 +145,137 @@ def scaled_noise(episode: EpisodeConfig, scale: float) -> EpisodeConfig:
     """``episode`` with every odometry-noise sigma (``SCALED_SIGMAS``) times ``scale``."""
     motion = episode.sim.motion
     return replace(episode, **{f"sim.motion.{k}": getattr(motion, k) * scale for k in SCALED_SIGMAS})
+
+
+#: The runs per approach a comparison is judged with in the paper's Fig. 3 (the headroom says what E a
+#: clairvoyant choice would need there).
+FIG3_RUNS = 100
+
+
+def headroom_tasks(c: MarkerBenefitConfig, env: str) -> tuple[list[EpisodeTask], dict[str, tuple[Any, int]]]:
+    """The headroom's runs (`Headroom`) and, per fingerprint, what ran: (schedule k, or "never" /
+    "equidistant"; sensor draw)."""
+    from lmslam.policy.baselines import RandomPolicy
+
+    h, ev = c.headroom, c.evaluation
+    if not h.runs:
+        return [], {}
+    fixed = {a: make_approach(a, c.environment, None) for a in ("never", "equidistant")}
+    tasks, what = [], {}
+    for draw in (0, h.sensor_draw):
+        episode = replace(c.episode, **{"sim.sensor_draw": draw})
+        runs = {name: ({name: policy}, name) for name, policy in fixed.items()}
+        runs.update({k: ({"random": RandomPolicy(draw=k)}, "random") for k in range(h.schedules)})
+        for label, (policies, approach) in runs.items():
+            plan = Evaluation(h.runs, ev.seed, approaches=(approach,), associations=ev.associations[:1])
+            batch = episode_tasks({"noise_scale": 1.0}, env, c.world_seed, c.n_features, policies, episode,
+                                  plan)  # fmt: skip
+            what[batch[0].key["fingerprint"]] = (label, draw)
+            tasks += batch
+    return tasks, what
+
+
+def headroom_stats(
+    rows: Sequence[Mapping[str, Any]], what: Mapping[str, tuple[Any, int]], h: Headroom
+) -> dict[str, Any]:
+    """The headroom's numbers from its runs' rows (seeds with a failed run left out): per draw the mean E
+    of the first draw's best and worst schedule, of all schedules, of Never and Equidistant; the mean
+    within-seed correlation of the schedules' E between the draws; the clairvoyant choice's gain over the
+    mean schedule on the second draw (paired by seed) and its tests against Equidistant there."""
+    import numpy as np
+
+    from lmslam.stats import paired_ttest, welch_ttest
+
+    E: dict[tuple[Any, int], dict[int, float]] = {}
+    for r in rows:
+        label, draw = what[r["fingerprint"]]
+        E.setdefault((label, draw), {})[int(r["seed"])] = math.nan if r["failed"] else float(r["E"])
+    seeds = sorted({seed for runs in E.values() for seed in runs})
+
+    def column(label: Any, draw: int) -> Any:
+        runs = E.get((label, draw), {})
+        return np.array([runs.get(seed, math.nan) for seed in seeds])
+
+    draws = (0, h.sensor_draw)
+    sched = [np.stack([column(k, d) for k in range(h.schedules)], axis=1) for d in draws]
+    fixed = {(a, d): column(a, d) for a in ("never", "equidistant") for d in draws}
+    ok = np.all(np.isfinite(sched[0]) & np.isfinite(sched[1]), axis=1)
+    for col in fixed.values():
+        ok &= np.isfinite(col)
+    first, second = sched[0][ok], sched[1][ok]
+    n = len(first)
+    if n < 2:
+        return {"seeds": n}
+    idx = np.arange(n)
+    best, worst = first.argmin(axis=1), first.argmax(axis=1)
+    per_draw = {}
+    for name, m in (("first", first), ("second", second)):
+        d = draws[0] if name == "first" else draws[1]
+        per_draw[name] = {
+            "best": float(m[idx, best].mean()),
+            "mean": float(m.mean()),
+            "worst": float(m[idx, worst].mean()),
+            "never": float(fixed["never", d][ok].mean()),
+            "equidistant": float(fixed["equidistant", d][ok].mean()),
+        }
+    varied = (first.std(axis=1) > 0) & (second.std(axis=1) > 0)
+    r = [float(np.corrcoef(a, b)[0, 1]) for a, b in zip(first[varied], second[varied], strict=True)]
+    gain = mean_ci(second[idx, best] - second.mean(axis=1))
+    equi = fixed["equidistant", draws[1]][ok]
+    return {
+        "seeds": n,
+        "schedules": h.schedules,
+        "sensor_draw": h.sensor_draw,
+        **per_draw,
+        "correlation": float(np.mean(r)) if r else math.nan,
+        "correlated_seeds": len(r),
+        "within_seed_sd": float(first.std(axis=1, ddof=1).mean()),
+        "gain": {"mean": gain.mean, "half": gain.half, "n": gain.n},
+        "p_welch_vs_equidistant": welch_ttest(second[idx, best], equi).p_value,
+        "p_paired_vs_equidistant": paired_ttest(second[idx, best], equi).p_value,
+        "needed_vs_equidistant": significance_threshold(
+            float(equi.mean()), float(equi.std(ddof=1)), FIG3_RUNS
+        ),
+        "scatter": [first.tolist(), second.tolist()],  # seed x schedule, for the figure
+    }
+
+
+def headroom_text(stats: Mapping[str, Any]) -> list[str]:
+    """The headroom section of table.md."""
+    f, s = stats["first"], stats["second"]
+    rows = [
+        [label, f"{f[key]:.2f}", f"{s[key]:.2f}"]
+        for label, key in (
+            ("the first draw's best schedule (a clairvoyant choice)", "best"),
+            ("all schedules (mean)", "mean"),
+            ("the first draw's worst schedule", "worst"),
+            ("Equidistant", "equidistant"),
+            ("Never", "never"),
+        )
+    ]
+    g, r = stats["gain"], stats["correlation"]
+    verdict = (
+        "most of that spread comes with where the markers went"
+        if r >= 0.5
+        else "most of that spread is luck (the sensor noise), not where the markers went"
+    )
+    return [
+        "## Does it matter where the markers go? (headroom)\n",
+        f"{stats['seeds']} seeds at noise x1, {stats['schedules']} random deployment schedules each (all "
+        "markers, at random decision points), then the same schedules, Equidistant and Never once more under "
+        f"an independent draw of the sensor noise (`sim.sensor_draw = {stats['sensor_draw']}`), the route "
+        "and the odometry unchanged. Mean E:\n",
+        markdown_table(["Deployment", "first draw", "second draw"], rows),
+        "",
+        f"Within a seed the schedules' E spreads with a standard deviation of {stats['within_seed_sd']:.2f} "
+        f"on the first draw; the correlation of a seed's schedules between the two draws is "
+        f"{stats['correlation']:.2f} on average ({stats['correlated_seeds']} seeds): {verdict}. On the "
+        f"second draw the clairvoyant choice is {g['mean']:+.2f} ± {g['half']:.2f} E from the mean schedule "
+        f"(paired by seed) and has p {format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
+        f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "
+        f"Equidistant's spread, a mean E of at most {stats['needed_vs_equidistant']:.2f} is significantly "
+        "below it.\n",
+    ]
 
 
 def ratio_table(
@@ -252,8 +407,14 @@ class MarkerBenefit(Experiment):
             return key, dict(meta.get("pose_consistency") or {})
         return key, pose_consistency(c, resolve_environment(c.environment), executor)
 
+    def _headroom_tasks(self) -> tuple[list[EpisodeTask], dict[str, tuple[Any, int]]]:
+        return headroom_tasks(self.config, resolve_environment(self.config.environment))
+
     def plan(self) -> Plan:
-        return self.estimate_tasks(self._tasks(), self.episode_seconds(self.config.timing.episode_s))
+        main, (headroom, _) = self._tasks(), self._headroom_tasks()
+        keys = {tuple(t.key.values()) for t in main}  # the first draw's Never and Equidistant may be main's
+        extra = [t for t in headroom if tuple(t.key.values()) not in keys]
+        return self.estimate_tasks([*main, *extra], self.episode_seconds(self.config.timing.episode_s))
 
     def run(self, executor: Executor) -> None:
         c, ev = self.config, self.config.evaluation
@@ -265,7 +426,11 @@ class MarkerBenefit(Experiment):
                 "environment": c.environment,
             }
         )
-        rows = evaluate(self._tasks(), self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        main, (headroom, what) = self._tasks(), self._headroom_tasks()
+        rows = evaluate(main, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        # after the evaluation, which may hold the first draw's Never and Equidistant runs already
+        room = evaluate(headroom, self.journal, executor, f"[{self.name}] headroom", self.args.quiet)
+        room_stats = headroom_stats(room, what, c.headroom) if room else {}
         summary = summarize_runs(rows, ["noise_scale", "association"], (*METRICS, *DIAGNOSTICS), ours="never")
         scales = list(c.noise_scales)
         by = lookup(summary, "noise_scale")
@@ -310,6 +475,8 @@ class MarkerBenefit(Experiment):
                 consistency_table(consistency, scales),
                 "",
             ]
+        if "scatter" in room_stats:
+            text += headroom_text(room_stats)
         self.write_outputs(
             rows,
             ["noise_scale", "association"],
@@ -320,7 +487,11 @@ class MarkerBenefit(Experiment):
                 "noise_scales": scales,
                 "approaches": list(ev.approaches),
                 "associations": list(ev.associations),
-                "figures": ["benefit.png", "returns.png"],
+                "figures": (
+                    ["benefit.png", "returns.png"]
+                    + (["headroom.png"] if "scatter" in room_stats else [])
+                ),
+                "headroom": {k: v for k, v in room_stats.items() if k != "scatter"},
                 "pose_consistency": consistency,  # front end -> noise scale -> NEES tail share, median
                 "pose_consistency_key": consistency_key,
                 "gain_by_returns": {  # noise scale -> marker returns -> E minus Never's (same seed)
@@ -330,7 +501,7 @@ class MarkerBenefit(Experiment):
             },
             ours="never",
         )
-        from experiments.figures import benefit_curves, gain_curves
+        from experiments.figures import benefit_curves, gain_curves, headroom_scatter
 
         benefit_curves(
             summary,
@@ -347,6 +518,13 @@ class MarkerBenefit(Experiment):
             f"What a marker seen again is worth ({c.environment})",
             cap=RETURNS_CAP,
         )
+        if "scatter" in room_stats:
+            headroom_scatter(
+                *room_stats["scatter"],
+                self.figure("headroom"),
+                f"Does it matter where the markers go? ({c.environment}, {room_stats['seeds']} seeds x "
+                f"{room_stats['schedules']} random schedules)",
+            )
 
 
 if __name__ == "__main__":

@@ -1141,8 +1141,33 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
                 f"{_gain(gains[hi])} in runs with {hi} or more returns (more returns also mean a path that "
                 "revisits more, so this is an association, not a controlled effect).\n"
             )
+    room = m.get("headroom") or {}
+    if room.get("seeds", 0) >= 2:
+        lines.append(_headroom(room))
     figures = [_figure(res, "benefit.png", "Marker benefit"), _figure(res, "returns.png", "Marker returns")]
+    if room.get("seeds", 0) >= 2:
+        figures.append(_figure(res, "headroom.png", "Headroom"))
     return "\n".join(lines + ["\n", *figures]), notes
+
+
+def _headroom(room: Mapping[str, Any]) -> str:
+    """The marker_benefit headroom in a paragraph: what a clairvoyant choice among random schedules keeps
+    of its lead under a second draw of the sensor noise, and whether it would beat Equidistant."""
+    first, second = room["first"], room["second"]
+    r, p = _f(room.get("correlation")), _f(room.get("p_welch_vs_equidistant"))
+    where = "most of a lucky schedule's lead is the sensor noise's" if r < 0.5 else "most of it repeats"
+    below = p < 0.05 and second["best"] < second["equidistant"]
+    beats = "is significantly below" if below else "is not significantly below"
+    return (
+        f"Does it matter where the markers go? Of {room.get('schedules')} random schedules per seed "
+        f"({room.get('seeds')} seeds, x1), the one best on a seed's first sensor-noise draw has E "
+        f"{first['best']:.2f} there (all schedules {first['mean']:.2f}) and {second['best']:.2f} on a second "
+        f"draw with the same route and odometry (all schedules {second['mean']:.2f}, Equidistant "
+        f"{second['equidistant']:.2f}, Never {second['never']:.2f}). The schedules' E correlates between the "
+        f"draws at {r:.2f}: {where}. This clairvoyant choice {beats} Equidistant there (p = "
+        f"{format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
+        f"{_f(room.get('needed_vs_equidistant')):.2f}.\n"
+    )
 
 
 def _gain(cell: Mapping[str, Any]) -> str:

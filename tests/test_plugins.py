@@ -100,7 +100,8 @@ def test_an_experiment_evaluates_user_code_named_by_import_spec(tmp_path):
     mine, assoc = "tests.plugin_examples:DropAtStart", "tests.plugin_examples:counting_nn"
     argv = ["--config", str(cfg), "--out", str(tmp_path / "mb"), "--quiet", "--workers", "2",
             "--set", f"evaluation.approaches=['{mine}', 'never']",
-            "--set", f"evaluation.associations=['{assoc}']", "--set", "consistency_runs=1"]  # fmt: skip
+            "--set", f"evaluation.associations=['{assoc}']", "--set", "consistency_runs=1",
+            "--set", "headroom.runs=0"]  # fmt: skip
     assert main(MarkerBenefit, argv) == 0
     with (tmp_path / "mb" / "runs.csv").open() as fh:
         runs = list(csv.DictReader(fh))

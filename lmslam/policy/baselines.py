@@ -13,6 +13,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from lmslam.errors import ConfigError
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
 
 
@@ -66,11 +67,24 @@ class _ScheduledPolicy(ABC):
 
 
 class RandomPolicy(_ScheduledPolicy):
-    """Deploys the k markers at k decision points drawn uniformly without replacement."""
+    """Deploys the k markers at k decision points drawn uniformly without replacement.
+
+    ``draw`` (an integer) picks one of many schedules per episode: the draw-th random schedule of the
+    episode's policy stream, so that several random deployments of one seed can be compared (and
+    repeated under another sensor-noise draw, which leaves the policy stream alone). None: the stream's
+    own schedule, the paper's Random."""
 
     name = "random"
 
+    def __init__(self, draw: int | None = None) -> None:
+        super().__init__()
+        if draw is not None and (isinstance(draw, bool) or not isinstance(draw, int) or draw < 0):
+            raise ConfigError("draw", f"must be an integer >= 0 or None, got {draw!r}")
+        self.params = None if draw is None else {"draw": draw}
+
     def _schedule(self, info: EpisodeInfo, rng: np.random.Generator) -> np.ndarray:
+        if self.params is not None:
+            rng = np.random.default_rng([int(rng.integers(2**63)), self.params["draw"]])
         n = info.expected_decisions
         return rng.choice(n, size=min(info.markers, n), replace=False) if n > 0 else np.zeros(0, int)
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from lmslam.config import NEUTRAL_DEFAULT
 from lmslam.errors import ConfigError
 
 
@@ -150,9 +151,17 @@ class SimConfig:
     laser: Laser = field(default_factory=Laser)
     battery: Battery = field(default_factory=Battery)
     navigation: Navigation = field(default_factory=Navigation)
+    #: Which draw of the sensor noise (feature and marker measurements) an episode seed gets: 0 its own,
+    #: k > 0 an independent one with the route and odometry unchanged. Why: to tell whether a deployment
+    #: that did well on one seed did so because of where its markers went (a gain that survives a new
+    #: draw) or by luck (experiments/marker_benefit.py, its headroom section).
+    sensor_draw: int = field(default=0, metadata=NEUTRAL_DEFAULT)
 
     def __post_init__(self) -> None:
         if self.markers < 0:
             raise ConfigError("markers", f"must be >= 0, got {self.markers}")
+        draw = self.sensor_draw
+        if isinstance(draw, bool) or not isinstance(draw, int) or draw < 0:
+            raise ConfigError("sensor_draw", f"must be an integer >= 0, got {draw!r}")
         _positive("step_length", self.step_length)
         _positive("decision_every_m", self.decision_every_m)

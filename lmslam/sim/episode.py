@@ -36,6 +36,7 @@ Semantics
   odometry noise, the feature-measurement noise, the marker-measurement noise and the policy, so the same
   seed gives the same episode in any process, and two policies run with the same seed see the same
   trajectory, odometry and feature measurements (common random numbers for comparisons).
+  ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams alone.
 * **Failure.** A ``SlamFailure`` (or any other error gtsam raises) ends the episode with
   ``failed=True`` and the reason; it never propagates to the caller.
 
@@ -125,9 +126,18 @@ def _feature_index(environment: Environment) -> sensors.FeatureIndex:
     return _FEATURE_INDEX[environment]
 
 
-def episode_streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    """The independent seed sequences of an episode, by name (``STREAMS``)."""
-    return dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
+#: The streams ``SimConfig.sensor_draw`` redraws.
+SENSOR_STREAMS = ("features", "markers")
+
+
+def episode_streams(seed: int, sensor_draw: int = 0) -> dict[str, np.random.SeedSequence]:
+    """The independent seed sequences of an episode, by name (``STREAMS``); ``sensor_draw`` > 0 replaces
+    the sensor streams (``SENSOR_STREAMS``) with independent ones, the others unchanged."""
+    streams = dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
+    if sensor_draw:
+        fresh = np.random.SeedSequence([seed, sensor_draw]).spawn(len(SENSOR_STREAMS))
+        streams.update(zip(SENSOR_STREAMS, fresh, strict=True))
+    return streams
 
 
 def run_seeds(seed: int, n: int) -> list[int]:
@@ -139,7 +149,7 @@ def run_seeds(seed: int, n: int) -> list[int]:
 def plan_episode(environment: Environment, sim: SimConfig, seed: int) -> EpisodePlan:
     """Navigation, odometry and feature observations of episode ``seed`` (independent of any decision)."""
     t0 = time.perf_counter()
-    streams = episode_streams(seed)
+    streams = episode_streams(seed, sim.sensor_draw)
     rng_tasks = np.random.default_rng(streams["tasks"])
     planner = navigation.planner_for(environment.map, sim.navigation)
     tasks = navigation.random_route(planner, sim.battery.capacity_m, rng_tasks)

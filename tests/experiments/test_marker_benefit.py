@@ -11,10 +11,12 @@ import pytest
 from experiments.common import main
 from experiments.marker_benefit import (
     SCALED_SIGMAS,
+    Headroom,
     MarkerBenefit,
     MarkerBenefitConfig,
     gain_by_returns,
     gain_table,
+    headroom_stats,
     scaled_noise,
 )
 from lmslam.errors import ConfigError
@@ -31,6 +33,9 @@ runs = 2
 seed = 5
 approaches = ["always", "never"]
 associations = ["nn"]
+[headroom]
+runs = 2
+schedules = 2
 """
 
 
@@ -78,11 +83,15 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
         "meta.json",
         "benefit.png",
         "returns.png",
+        "headroom.png",
     ):
         assert (out / name).is_file(), name
     with (out / "runs.csv").open() as fh:
         runs = list(csv.DictReader(fh))
-    assert len(runs) == 8 and {float(r["noise_scale"]) for r in runs} == {0.5, 2.0}
+    main_runs = [r for r in runs if float(r["noise_scale"]) != 1.0]
+    assert len(main_runs) == 8 and {float(r["noise_scale"]) for r in main_runs} == {0.5, 2.0}
+    # the headroom at x1: 2 seeds x (2 schedules, Never, Equidistant) x 2 sensor draws
+    assert len(runs) - len(main_runs) == 16
     # the same seeds at both scales, and more odometry noise gives Never larger pose errors
     assert {r["seed"] for r in runs if r["noise_scale"] == "0.5"} == {
         r["seed"] for r in runs if r["noise_scale"] == "2.0"
@@ -109,6 +118,11 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert all(0.0 <= cell["beyond_999"] <= 1.0 and cell["poses"] > 0 for cell in cells)
     assert "## Is the SLAM's pose covariance honest?" in table and "| local map rebuilt every scan |" in table
     assert "Is the SLAM's pose covariance honest? With the true associations, at x0.5" in report
+    room = json.loads((out / "meta.json").read_text())["headroom"]
+    assert room["seeds"] == 2 and room["schedules"] == 2 and "scatter" not in room
+    assert "## Does it matter where the markers go? (headroom)" in table
+    assert "Does it matter where the markers go? Of 2 random schedules per seed (2 seeds, x1)" in report
+    assert "![Headroom](marker_benefit/headroom.png)" in report
 
 
 def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -127,6 +141,48 @@ def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch
     monkeypatch.setattr(mb, "pose_consistency", again)
     assert main(MarkerBenefit, args) == 0
     assert json.loads((tmp_path / "mb" / "meta.json").read_text())["pose_consistency"] == first
+
+
+@pytest.mark.parametrize(("key", "value"), [("runs", -1), ("schedules", 1), ("sensor_draw", 0)])
+def test_bad_headroom_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str], key: str,
+                                         value: int) -> None:  # fmt: skip
+    args = ["--out", str(tmp_path / "x"), "--set", f"headroom.{key}={value}", "--estimate"]
+    code = main(MarkerBenefit, args)
+    err = capsys.readouterr().err
+    assert code == 2 and f"headroom.{key}" in err and "Traceback" not in err
+
+
+def test_headroom_stats_on_a_hand_made_case() -> None:
+    """Two seeds, three schedules. Seed 1: schedule 0 is best on the first draw (E 0) and stays best (1);
+    seed 2: schedule 2 is best first (E 1) and worst on the second draw (E 6)."""
+    h = Headroom(runs=2, schedules=3, sensor_draw=1)
+    first = {1: [0, 2, 4], 2: [3, 5, 1]}
+    second = {1: [1, 3, 5], 2: [2, 4, 6]}
+    fixed = {("never", 0): [6, 7], ("never", 1): [8, 9], ("equidistant", 0): [2, 3],
+             ("equidistant", 1): [4, 5]}  # fmt: skip
+    what, rows = {}, []
+
+    def add(label: object, draw: int, values: dict[int, float]) -> None:
+        what[f"fp-{label}-{draw}"] = (label, draw)
+        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False}
+                    for seed, e in values.items())  # fmt: skip
+
+    for k in range(3):
+        add(k, 0, {s: v[k] for s, v in first.items()})
+        add(k, 1, {s: v[k] for s, v in second.items()})
+    for (label, draw), values in fixed.items():
+        add(label, draw, dict(zip((1, 2), values, strict=True)))
+    got = headroom_stats(rows, what, h)
+    assert got["seeds"] == 2
+    assert got["first"] == {"best": 0.5, "mean": 2.5, "worst": 4.5, "never": 6.5, "equidistant": 2.5}
+    # second draw: the first draw's best is (1 + 6) / 2, its worst (5 + 4) / 2
+    assert got["second"] == {"best": 3.5, "mean": 3.5, "worst": 4.5, "never": 8.5, "equidistant": 4.5}
+    assert got["correlation"] == pytest.approx((1.0 + (-0.5)) / 2)  # seed 1: r = 1; seed 2: r = -0.5
+    assert got["gain"]["mean"] == pytest.approx(0.0)  # (1 - 3) and (6 - 4)
+    assert got["within_seed_sd"] == pytest.approx(2.0)
+    # a failed run drops its seed from every statistic
+    rows[0] = {**rows[0], "failed": True}
+    assert headroom_stats(rows, what, h)["seeds"] == 1
 
 
 def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:

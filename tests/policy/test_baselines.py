@@ -52,6 +52,19 @@ def test_random_draws_k_distinct_points_uniformly() -> None:
     assert _drive(RandomPolicy(), EpisodeInfo(markers=5, expected_decisions=2), 0) == [0, 1]
 
 
+def test_random_draws_give_many_schedules_per_episode_each_repeatable() -> None:
+    info = EpisodeInfo(markers=5, expected_decisions=40)
+    schedules = [tuple(_drive(RandomPolicy(draw=k), info, 3)) for k in range(8)]
+    assert all(len(set(s)) == 5 for s in schedules)
+    assert len(set(schedules)) == 8  # the draws differ on one episode ...
+    assert schedules == [tuple(_drive(RandomPolicy(draw=k), info, 3)) for k in range(8)]  # ... and repeat
+    assert tuple(_drive(RandomPolicy(draw=0), info, 4)) != schedules[0]  # another episode, another schedule
+    assert RandomPolicy().params is None and RandomPolicy(draw=2).params == {"draw": 2}  # in fingerprints
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="draw"):
+            RandomPolicy(draw=bad)  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("cls", [NeverPolicy, AlwaysPolicy, RandomPolicy, EquidistantPolicy])
 def test_policies_are_picklable_and_implement_the_protocol(cls: type) -> None:
     policy = cls()

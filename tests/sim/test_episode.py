@@ -5,7 +5,8 @@ import pickle
 import numpy as np
 import pytest
 
-from lmslam.config import replace
+from lmslam.config import identity, replace
+from lmslam.errors import ConfigError
 from lmslam.policy.baselines import AlwaysPolicy, EquidistantPolicy, NeverPolicy
 from lmslam.sim import episode as episode_module
 from lmslam.sim.episode import EpisodeConfig, episode_steps, plan_episode, run_episode, run_seeds
@@ -177,6 +178,22 @@ def test_policies_share_trajectory_odometry_and_feature_measurements() -> None:
     b = run_episode(ENV, AlwaysPolicy(), CONFIG, 6)
     assert np.array_equal(a.true_path, b.true_path) and np.array_equal(a.odom_path, b.odom_path)
     assert a.observations == b.observations
+
+
+def test_a_sensor_draw_redraws_the_measurements_alone() -> None:
+    a = run_episode(ENV, AlwaysPolicy(), CONFIG, 6)
+    b = run_episode(ENV, AlwaysPolicy(), replace(CONFIG, **{"sim.sensor_draw": 1}), 6)
+    c = run_episode(ENV, AlwaysPolicy(), replace(CONFIG, **{"sim.sensor_draw": 0}), 6)
+    assert np.array_equal(a.true_path, b.true_path) and np.array_equal(a.odom_path, b.odom_path)
+    _assert_same(a, c)  # draw 0 is the seed's own
+    pa = plan_episode(ENV, CONFIG.sim, 6)
+    pb = plan_episode(ENV, replace(CONFIG.sim, sensor_draw=1), 6)
+    assert np.array_equal(pa.obs_ids, pb.obs_ids)  # the same features in view ...
+    assert not np.allclose(pa.obs_z, pb.obs_z)  # ... measured with other noise
+    assert set(episode_module.episode_streams(6, 2)) == set(episode_module.STREAMS)
+    assert "sensor_draw" not in identity(CONFIG.sim)  # at 0, finished runs keep their fingerprints
+    with pytest.raises(ConfigError, match="sensor_draw"):
+        replace(CONFIG, **{"sim.sensor_draw": -1})
 
 
 def test_failed_slam_is_returned_not_raised(monkeypatch: pytest.MonkeyPatch) -> None:
