@@ -230,6 +230,11 @@ def headroom_stats(
         "correlation": float(np.mean(r)) if r else math.nan,
         "correlated_seeds": len(r),
         "within_seed_sd": float(first.std(axis=1, ddof=1).mean()),
+        # if each draw's E is the schedule's own effect plus independent noise of equal spread, the
+        # correlation is the effects' share of the variance
+        "place_sd": float(np.sqrt(max(np.mean(r), 0.0)) * first.std(axis=1, ddof=1).mean())
+        if r
+        else math.nan,
         "gain": {"mean": gain.mean, "half": gain.half, "n": gain.n},
         "p_welch_vs_equidistant": welch_ttest(second[idx, best], equi).p_value,
         "p_paired_vs_equidistant": paired_ttest(second[idx, best], equi).p_value,
@@ -269,7 +274,10 @@ def headroom_text(stats: Mapping[str, Any]) -> list[str]:
         "",
         f"Within a seed the schedules' E spreads with a standard deviation of {stats['within_seed_sd']:.2f} "
         f"on the first draw; the correlation of a seed's schedules between the two draws is "
-        f"{stats['correlation']:.2f} on average ({stats['correlated_seeds']} seeds): {verdict}. On the "
+        f"{stats['correlation']:.2f} on average ({stats['correlated_seeds']} seeds): {verdict}. Read as "
+        "the share of the variance that comes with the schedule (each draw's E its own effect plus noise of "
+        f"equal spread), the schedules' effects spread with a standard deviation of about "
+        f"{stats['place_sd']:.2f} E. On the "
         f"second draw the clairvoyant choice is {g['mean']:+.2f} ± {g['half']:.2f} E from the mean schedule "
         f"(paired by seed) and has p {format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
         f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "

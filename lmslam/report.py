@@ -1164,7 +1164,8 @@ def _headroom(room: Mapping[str, Any]) -> str:
         f"{first['best']:.2f} there (all schedules {first['mean']:.2f}) and {second['best']:.2f} on a second "
         f"draw with the same route and odometry (all schedules {second['mean']:.2f}, Equidistant "
         f"{second['equidistant']:.2f}, Never {second['never']:.2f}). The schedules' E correlates between the "
-        f"draws at {r:.2f}: {where}. This clairvoyant choice {beats} Equidistant there (p = "
+        f"draws at {r:.2f}: {where} (read as a variance share, the schedules' own effects spread by about "
+        f"{_f(room.get('place_sd')):.2f} E). This clairvoyant choice {beats} Equidistant there (p = "
         f"{format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
         f"{_f(room.get('needed_vs_equidistant')):.2f}.\n"
     )

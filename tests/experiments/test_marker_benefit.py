@@ -180,6 +180,7 @@ def test_headroom_stats_on_a_hand_made_case() -> None:
     assert got["correlation"] == pytest.approx((1.0 + (-0.5)) / 2)  # seed 1: r = 1; seed 2: r = -0.5
     assert got["gain"]["mean"] == pytest.approx(0.0)  # (1 - 3) and (6 - 4)
     assert got["within_seed_sd"] == pytest.approx(2.0)
+    assert got["place_sd"] == pytest.approx(2.0 * 0.5)  # sqrt(0.25) of it
     # a failed run drops its seed from every statistic
     rows[0] = {**rows[0], "failed": True}
     assert headroom_stats(rows, what, h)["seeds"] == 1
