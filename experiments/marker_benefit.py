@@ -56,24 +56,29 @@ RETURNS_CAP = 6
 @dataclasses.dataclass(frozen=True)
 class Headroom:
     """Does it matter *where* the markers go? ``schedules`` random deployments (``RandomPolicy(draw=k)``)
-    on each of the evaluation's first ``runs`` seeds at the configured noise; then the same schedules, Never
-    and Equidistant under another draw of the sensor noise (``SimConfig.sensor_draw``), the route and the
-    odometry unchanged. The schedule best on a seed's first draw is what a clairvoyant choice among them
-    would deploy; its E on the second draw says how much of its lead came from where its markers went and
-    how much from luck. Why: every policy here ends near 0.8-0.9 of Never's E, and this bounds what any
-    choice of places could add. 0 runs: none."""
+    on each of the evaluation's first ``runs`` seeds at the configured noise, each under ``select_draws``
+    draws of the sensor noise (``SimConfig.sensor_draw`` 0, 1, ...; the route and the odometry unchanged),
+    then once more under a further draw that only tests. The schedule best on a seed's mean over the
+    selection draws is what a clairvoyant choice among them would deploy (it knows the route); its E on the
+    test draw says how much of its lead comes with where its markers went, not with luck. Why: every policy
+    here ends near 0.8-0.9 of Never's E, and this bounds what a choice of places could add. 0 runs: none."""
 
     runs: int = 40
     schedules: int = 24
-    sensor_draw: int = 1
+    select_draws: int = 3
 
     def __post_init__(self) -> None:
         if self.runs < 0:
             raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
         if self.schedules < 2:
             raise ConfigError("schedules", f"must be >= 2 (a best one and the others), got {self.schedules}")
-        if self.sensor_draw < 1:
-            raise ConfigError("sensor_draw", f"must be >= 1 (0 is the first draw), got {self.sensor_draw}")
+        if self.select_draws < 1:
+            raise ConfigError("select_draws", f"must be >= 1, got {self.select_draws}")
+
+    @property
+    def test_draw(self) -> int:
+        """The sensor draw that tests the choice (the first after the selection draws)."""
+        return self.select_draws
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,7 +159,7 @@ FIG3_RUNS = 100
 
 def headroom_tasks(c: MarkerBenefitConfig, env: str) -> tuple[list[EpisodeTask], dict[str, tuple[Any, int]]]:
     """The headroom's runs (`Headroom`) and, per fingerprint, what ran: (schedule k, or "never" /
-    "equidistant"; sensor draw)."""
+    "equidistant"; sensor draw). Never and Equidistant run on the first and the test draw."""
     from lmslam.policy.baselines import RandomPolicy
 
     h, ev = c.headroom, c.evaluation
@@ -162,10 +167,11 @@ def headroom_tasks(c: MarkerBenefitConfig, env: str) -> tuple[list[EpisodeTask],
         return [], {}
     fixed = {a: make_approach(a, c.environment, None) for a in ("never", "equidistant")}
     tasks, what = [], {}
-    for draw in (0, h.sensor_draw):
+    for draw in range(h.test_draw + 1):
         episode = replace(c.episode, **{"sim.sensor_draw": draw})
-        runs = {name: ({name: policy}, name) for name, policy in fixed.items()}
-        runs.update({k: ({"random": RandomPolicy(draw=k)}, "random") for k in range(h.schedules)})
+        runs = {k: ({"random": RandomPolicy(draw=k)}, "random") for k in range(h.schedules)}
+        if draw in (0, h.test_draw):
+            runs.update({name: ({name: policy}, name) for name, policy in fixed.items()})
         for label, (policies, approach) in runs.items():
             plan = Evaluation(h.runs, ev.seed, approaches=(approach,), associations=ev.associations[:1])
             batch = episode_tasks({"noise_scale": 1.0}, env, c.world_seed, c.n_features, policies, episode,
@@ -178,10 +184,13 @@ def headroom_tasks(c: MarkerBenefitConfig, env: str) -> tuple[list[EpisodeTask],
 def headroom_stats(
     rows: Sequence[Mapping[str, Any]], what: Mapping[str, tuple[Any, int]], h: Headroom
 ) -> dict[str, Any]:
-    """The headroom's numbers from its runs' rows (seeds with a failed run left out): per draw the mean E
-    of the first draw's best and worst schedule, of all schedules, of Never and Equidistant; the mean
-    within-seed correlation of the schedules' E between the draws; the clairvoyant choice's gain over the
-    mean schedule on the second draw (paired by seed) and its tests against Equidistant there."""
+    """The headroom's numbers from its runs' rows (seeds with a failed run left out).
+
+    On the first and on the test draw: the mean E of the schedule best on the first draw alone
+    (``best_first``), of the one best on the mean over the selection draws (``best``), of the first draw's
+    worst, of all schedules, of Never and Equidistant. Besides: the mean within-seed correlation of the
+    schedules' E between the first and the test draw, and the clairvoyant choice's gain over the mean
+    schedule on the test draw (paired by seed) and its tests against Equidistant there."""
     import numpy as np
 
     from lmslam.stats import paired_ttest, welch_ttest
@@ -196,67 +205,68 @@ def headroom_stats(
         runs = E.get((label, draw), {})
         return np.array([runs.get(seed, math.nan) for seed in seeds])
 
-    draws = (0, h.sensor_draw)
-    sched = [np.stack([column(k, d) for k in range(h.schedules)], axis=1) for d in draws]
-    fixed = {(a, d): column(a, d) for a in ("never", "equidistant") for d in draws}
-    ok = np.all(np.isfinite(sched[0]) & np.isfinite(sched[1]), axis=1)
+    test = h.test_draw
+    sched = np.stack([np.stack([column(k, d) for k in range(h.schedules)], axis=1) for d in range(test + 1)])
+    fixed = {(a, d): column(a, d) for a in ("never", "equidistant") for d in (0, test)}
+    ok = np.all(np.isfinite(sched), axis=(0, 2))
     for col in fixed.values():
         ok &= np.isfinite(col)
-    first, second = sched[0][ok], sched[1][ok]
-    n = len(first)
+    sched = sched[:, ok]
+    n = sched.shape[1]
     if n < 2:
         return {"seeds": n}
-    idx = np.arange(n)
-    best, worst = first.argmin(axis=1), first.argmax(axis=1)
+    first, last, idx = sched[0], sched[-1], np.arange(n)
+    picks = {
+        "best_first": first.argmin(axis=1),
+        "best": sched[:-1].mean(axis=0).argmin(axis=1),
+        "worst": first.argmax(axis=1),
+    }
     per_draw = {}
-    for name, m in (("first", first), ("second", second)):
-        d = draws[0] if name == "first" else draws[1]
-        per_draw[name] = {
-            "best": float(m[idx, best].mean()),
-            "mean": float(m.mean()),
-            "worst": float(m[idx, worst].mean()),
-            "never": float(fixed["never", d][ok].mean()),
-            "equidistant": float(fixed["equidistant", d][ok].mean()),
-        }
-    varied = (first.std(axis=1) > 0) & (second.std(axis=1) > 0)
-    r = [float(np.corrcoef(a, b)[0, 1]) for a, b in zip(first[varied], second[varied], strict=True)]
-    gain = mean_ci(second[idx, best] - second.mean(axis=1))
-    equi = fixed["equidistant", draws[1]][ok]
+    for name, m, d in (("first", first, 0), ("test", last, test)):
+        per_draw[name] = {key: float(m[idx, pick].mean()) for key, pick in picks.items()}
+        per_draw[name].update({a: float(fixed[a, d][ok].mean()) for a in ("never", "equidistant")})
+        per_draw[name]["mean"] = float(m.mean())
+    varied = (first.std(axis=1) > 0) & (last.std(axis=1) > 0)
+    r = [float(np.corrcoef(a, b)[0, 1]) for a, b in zip(first[varied], last[varied], strict=True)]
+    sd = float(first.std(axis=1, ddof=1).mean())
+    chosen, equi = last[idx, picks["best"]], fixed["equidistant", test][ok]
+    gain = mean_ci(chosen - last.mean(axis=1))
     return {
         "seeds": n,
         "schedules": h.schedules,
-        "sensor_draw": h.sensor_draw,
+        "select_draws": h.select_draws,
         **per_draw,
         "correlation": float(np.mean(r)) if r else math.nan,
         "correlated_seeds": len(r),
-        "within_seed_sd": float(first.std(axis=1, ddof=1).mean()),
+        "within_seed_sd": sd,
         # if each draw's E is the schedule's own effect plus independent noise of equal spread, the
         # correlation is the effects' share of the variance
-        "place_sd": float(np.sqrt(max(np.mean(r), 0.0)) * first.std(axis=1, ddof=1).mean())
-        if r
-        else math.nan,
+        "place_sd": float(np.sqrt(max(np.mean(r), 0.0)) * sd) if r else math.nan,
         "gain": {"mean": gain.mean, "half": gain.half, "n": gain.n},
-        "p_welch_vs_equidistant": welch_ttest(second[idx, best], equi).p_value,
-        "p_paired_vs_equidistant": paired_ttest(second[idx, best], equi).p_value,
+        "p_welch_vs_equidistant": welch_ttest(chosen, equi).p_value,
+        "p_paired_vs_equidistant": paired_ttest(chosen, equi).p_value,
         "needed_vs_equidistant": significance_threshold(
             float(equi.mean()), float(equi.std(ddof=1)), FIG3_RUNS
         ),
-        "scatter": [first.tolist(), second.tolist()],  # seed x schedule, for the figure
+        "scatter": [first.tolist(), last.tolist()],  # seed x schedule, for the figure
     }
 
 
 def headroom_text(stats: Mapping[str, Any]) -> list[str]:
     """The headroom section of table.md."""
-    f, s = stats["first"], stats["second"]
+    f, t, m = stats["first"], stats["test"], stats["select_draws"]
+    over = "the first draw" if m == 1 else f"the mean of the {m} selection draws"
     rows = [
-        [label, f"{f[key]:.2f}", f"{s[key]:.2f}"]
+        [label, f"{f[key]:.2f}", f"{t[key]:.2f}"]
         for label, key in (
-            ("the first draw's best schedule (a clairvoyant choice)", "best"),
+            (f"best on {over} (a clairvoyant choice)", "best"),
+            ("best on the first draw alone", "best_first"),
             ("all schedules (mean)", "mean"),
-            ("the first draw's worst schedule", "worst"),
+            ("worst on the first draw", "worst"),
             ("Equidistant", "equidistant"),
             ("Never", "never"),
         )
+        if key != "best_first" or m > 1
     ]
     g, r = stats["gain"], stats["correlation"]
     verdict = (
@@ -267,19 +277,20 @@ def headroom_text(stats: Mapping[str, Any]) -> list[str]:
     return [
         "## Does it matter where the markers go? (headroom)\n",
         f"{stats['seeds']} seeds at noise x1, {stats['schedules']} random deployment schedules each (all "
-        "markers, at random decision points), then the same schedules, Equidistant and Never once more under "
-        f"an independent draw of the sensor noise (`sim.sensor_draw = {stats['sensor_draw']}`), the route "
-        "and the odometry unchanged. Mean E:\n",
-        markdown_table(["Deployment", "first draw", "second draw"], rows),
+        f"markers, at random decision points), each under {m} draw{'s' if m > 1 else ''} of the sensor noise "
+        f"(`sim.sensor_draw` 0{f' to {m - 1}' if m > 1 else ''}) and once more under a test draw "
+        f"(`sim.sensor_draw = {m}`), the route and the odometry unchanged; Equidistant and Never on the "
+        "first and the test draw. Mean E:\n",
+        markdown_table(["Deployment", "first draw", "test draw"], rows),
         "",
         f"Within a seed the schedules' E spreads with a standard deviation of {stats['within_seed_sd']:.2f} "
-        f"on the first draw; the correlation of a seed's schedules between the two draws is "
+        f"on the first draw; the correlation of a seed's schedules between the first and the test draw is "
         f"{stats['correlation']:.2f} on average ({stats['correlated_seeds']} seeds): {verdict}. Read as "
         "the share of the variance that comes with the schedule (each draw's E its own effect plus noise of "
         f"equal spread), the schedules' effects spread with a standard deviation of about "
-        f"{stats['place_sd']:.2f} E. On the "
-        f"second draw the clairvoyant choice is {g['mean']:+.2f} ± {g['half']:.2f} E from the mean schedule "
-        f"(paired by seed) and has p {format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
+        f"{stats['place_sd']:.2f} E. On the test draw the clairvoyant choice is {g['mean']:+.2f} ± "
+        f"{g['half']:.2f} E from the mean schedule (paired by seed) and has p "
+        f"{format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
         f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "
         f"Equidistant's spread, a mean E of at most {stats['needed_vs_equidistant']:.2f} is significantly "
         "below it.\n",

@@ -1152,21 +1152,29 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
 
 def _headroom(room: Mapping[str, Any]) -> str:
     """The marker_benefit headroom in a paragraph: what a clairvoyant choice among random schedules keeps
-    of its lead under a second draw of the sensor noise, and whether it would beat Equidistant."""
-    first, second = room["first"], room["second"]
+    of its lead on a test draw of the sensor noise, and whether it would beat Equidistant."""
+    first, test, m = room["first"], room["test"], room.get("select_draws", 1)
     r, p = _f(room.get("correlation")), _f(room.get("p_welch_vs_equidistant"))
     where = "most of a lucky schedule's lead is the sensor noise's" if r < 0.5 else "most of it repeats"
-    below = p < 0.05 and second["best"] < second["equidistant"]
+    below = p < 0.05 and test["best"] < test["equidistant"]
     beats = "is significantly below" if below else "is not significantly below"
+    over = "its first sensor-noise draw" if m == 1 else f"its mean over {m} draws of the sensor noise"
+    alone = (
+        f"; the one best on the first draw alone has {first['best_first']:.2f} there and "
+        f"{test['best_first']:.2f} on the test draw"
+        if m > 1
+        else ""
+    )
     return (
         f"Does it matter where the markers go? Of {room.get('schedules')} random schedules per seed "
-        f"({room.get('seeds')} seeds, x1), the one best on a seed's first sensor-noise draw has E "
-        f"{first['best']:.2f} there (all schedules {first['mean']:.2f}) and {second['best']:.2f} on a second "
-        f"draw with the same route and odometry (all schedules {second['mean']:.2f}, Equidistant "
-        f"{second['equidistant']:.2f}, Never {second['never']:.2f}). The schedules' E correlates between the "
-        f"draws at {r:.2f}: {where} (read as a variance share, the schedules' own effects spread by about "
-        f"{_f(room.get('place_sd')):.2f} E). This clairvoyant choice {beats} Equidistant there (p = "
-        f"{format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
+        f"({room.get('seeds')} seeds, x1), the one best on {over} (a choice that knows the route; E "
+        f"{first['best']:.2f} on the first draw) has E "
+        f"{test['best']:.2f} on a further draw with the same route and odometry (all schedules "
+        f"{test['mean']:.2f}, Equidistant {test['equidistant']:.2f}, Never {test['never']:.2f}){alone}. The "
+        f"schedules' E correlates between the first and the test draw at "
+        f"{r:.2f}: {where} (read as a variance share, the schedules' own effects spread by about "
+        f"{_f(room.get('place_sd')):.2f} E). The clairvoyant choice {beats} Equidistant on the test draw "
+        f"(p = {format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
         f"{_f(room.get('needed_vs_equidistant')):.2f}.\n"
     )
 

@@ -6,6 +6,7 @@ import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from experiments.common import main
@@ -36,6 +37,7 @@ associations = ["nn"]
 [headroom]
 runs = 2
 schedules = 2
+select_draws = 2
 """
 
 
@@ -90,8 +92,8 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
         runs = list(csv.DictReader(fh))
     main_runs = [r for r in runs if float(r["noise_scale"]) != 1.0]
     assert len(main_runs) == 8 and {float(r["noise_scale"]) for r in main_runs} == {0.5, 2.0}
-    # the headroom at x1: 2 seeds x (2 schedules, Never, Equidistant) x 2 sensor draws
-    assert len(runs) - len(main_runs) == 16
+    # the headroom at x1: 2 seeds x 2 schedules x 3 sensor draws, Never and Equidistant on 2 of them
+    assert len(runs) - len(main_runs) == 2 * (2 * 3 + 2 * 2)
     # the same seeds at both scales, and more odometry noise gives Never larger pose errors
     assert {r["seed"] for r in runs if r["noise_scale"] == "0.5"} == {
         r["seed"] for r in runs if r["noise_scale"] == "2.0"
@@ -143,7 +145,7 @@ def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch
     assert json.loads((tmp_path / "mb" / "meta.json").read_text())["pose_consistency"] == first
 
 
-@pytest.mark.parametrize(("key", "value"), [("runs", -1), ("schedules", 1), ("sensor_draw", 0)])
+@pytest.mark.parametrize(("key", "value"), [("runs", -1), ("schedules", 1), ("select_draws", 0)])
 def test_bad_headroom_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str], key: str,
                                          value: int) -> None:  # fmt: skip
     args = ["--out", str(tmp_path / "x"), "--set", f"headroom.{key}={value}", "--estimate"]
@@ -153,13 +155,17 @@ def test_bad_headroom_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureF
 
 
 def test_headroom_stats_on_a_hand_made_case() -> None:
-    """Two seeds, three schedules. Seed 1: schedule 0 is best on the first draw (E 0) and stays best (1);
-    seed 2: schedule 2 is best first (E 1) and worst on the second draw (E 6)."""
-    h = Headroom(runs=2, schedules=3, sensor_draw=1)
-    first = {1: [0, 2, 4], 2: [3, 5, 1]}
-    second = {1: [1, 3, 5], 2: [2, 4, 6]}
-    fixed = {("never", 0): [6, 7], ("never", 1): [8, 9], ("equidistant", 0): [2, 3],
-             ("equidistant", 1): [4, 5]}  # fmt: skip
+    """Two seeds, three schedules, two selection draws (0, 1) and a test draw (2). Both seeds' schedule 1 is
+    best on the mean of the selection draws; on the first draw alone seed 1's schedule 0 and seed 2's
+    schedule 2 are best, and seed 2's schedule 1 is worst."""
+    h = Headroom(runs=2, schedules=3, select_draws=2)
+    draws = {
+        0: {1: [0, 2, 4], 2: [3, 5, 1]},
+        1: {1: [4, 1, 0], 2: [3, 0, 5]},
+        2: {1: [1, 3, 5], 2: [2, 1, 6]},
+    }
+    fixed = {("never", 0): [6, 7], ("never", 2): [8, 9], ("equidistant", 0): [2, 3],
+             ("equidistant", 2): [4, 5]}  # fmt: skip
     what, rows = {}, []
 
     def add(label: object, draw: int, values: dict[int, float]) -> None:
@@ -167,20 +173,22 @@ def test_headroom_stats_on_a_hand_made_case() -> None:
         rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False}
                     for seed, e in values.items())  # fmt: skip
 
-    for k in range(3):
-        add(k, 0, {s: v[k] for s, v in first.items()})
-        add(k, 1, {s: v[k] for s, v in second.items()})
+    for draw, by_seed in draws.items():
+        for k in range(3):
+            add(k, draw, {seed: v[k] for seed, v in by_seed.items()})
     for (label, draw), values in fixed.items():
         add(label, draw, dict(zip((1, 2), values, strict=True)))
     got = headroom_stats(rows, what, h)
-    assert got["seeds"] == 2
-    assert got["first"] == {"best": 0.5, "mean": 2.5, "worst": 4.5, "never": 6.5, "equidistant": 2.5}
-    # second draw: the first draw's best is (1 + 6) / 2, its worst (5 + 4) / 2
-    assert got["second"] == {"best": 3.5, "mean": 3.5, "worst": 4.5, "never": 8.5, "equidistant": 4.5}
-    assert got["correlation"] == pytest.approx((1.0 + (-0.5)) / 2)  # seed 1: r = 1; seed 2: r = -0.5
-    assert got["gain"]["mean"] == pytest.approx(0.0)  # (1 - 3) and (6 - 4)
+    assert got["seeds"] == 2 and got["select_draws"] == 2
+    assert got["first"] == {"best": 3.5, "best_first": 0.5, "worst": 4.5, "mean": 2.5, "never": 6.5,
+                            "equidistant": 2.5}  # fmt: skip
+    assert got["test"] == {"best": 2.0, "best_first": 3.5, "worst": 3.0, "mean": 3.0, "never": 8.5,
+                           "equidistant": 4.5}  # fmt: skip
+    r = (1.0 - 10.0 / np.sqrt(8.0 * 14.0)) / 2  # first vs test draw: seed 1 r = 1, seed 2 r = -10 / sqrt(112)
+    assert got["correlation"] == pytest.approx(r)
+    assert got["gain"]["mean"] == pytest.approx(-1.0)  # the choice on the test draw: (3 - 3) and (1 - 3)
     assert got["within_seed_sd"] == pytest.approx(2.0)
-    assert got["place_sd"] == pytest.approx(2.0 * 0.5)  # sqrt(0.25) of it
+    assert got["place_sd"] == pytest.approx(2.0 * np.sqrt(r))
     # a failed run drops its seed from every statistic
     rows[0] = {**rows[0], "failed": True}
     assert headroom_stats(rows, what, h)["seeds"] == 1
