@@ -5,6 +5,7 @@ triangles, path grey). Each is saved as PNG and PDF."""
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -183,36 +184,47 @@ def gain_curves(gains: Mapping[float, Mapping[int, Any]], out: str, title: str, 
 
 
 def headroom_scatter(
-    first: Sequence[Sequence[float]], second: Sequence[Sequence[float]], out: str, title: str
+    first: Sequence[Sequence[float]],
+    test: Sequence[Sequence[float]],
+    chosen: Sequence[int],
+    select_draws: int,
+    out: str,
+    title: str,
 ) -> str:
-    """Left: each random schedule's E on the first and on the second sensor-noise draw, both minus its
-    seed's mean over the schedules, jittered (a cloud along the diagonal: where the markers go decides E;
-    a round one: luck), the best schedule of each seed's first draw in red. Right: the mean E of the first
-    draw's best and worst schedule and of all schedules, on either draw (marker_benefit's headroom)."""
-    a, b = np.asarray(first, dtype=float), np.asarray(second, dtype=float)
+    """Left: each random schedule's E (seed x schedule) on the first and on the test draw of the sensor
+    noise, both minus its seed's mean over the schedules, jittered (a cloud along the diagonal: where the
+    markers go decides E; a round one: luck); in red the schedule best on each seed's first draw, in green
+    the one ``chosen`` on the mean of the selection draws. Right: the mean E of those, of all schedules and
+    of the first draw's worst, on either draw (marker_benefit's headroom)."""
+    a, b = np.asarray(first, dtype=float), np.asarray(test, dtype=float)
     da, db = a - a.mean(axis=1, keepdims=True), b - b.mean(axis=1, keepdims=True)
     jitter = np.random.default_rng(0).uniform(-0.12, 0.12, (2, *da.shape))  # E is a count: points stack
     da, db = da + jitter[0], db + jitter[1]
     idx = np.arange(len(a))
-    best, worst = a.argmin(axis=1), a.argmax(axis=1)
+    picks = {"first draw's best": a.argmin(axis=1), "first draw's worst": a.argmax(axis=1)}
+    if select_draws > 1:
+        picks = {f"best on {select_draws} draws": np.asarray(chosen, dtype=int), **picks}
     fig, (left, right) = style.new_figure(ncols=2, width=4.2, height=3.8)
     left.scatter(da.ravel(), db.ravel(), s=6, color="0.6", alpha=0.6, lw=0, label="a schedule")
-    left.scatter(da[idx, best], db[idx, best], s=14, color=APPROACH_COLORS["ours"], lw=0,
-                 label="best on the first draw")  # fmt: skip
+    colors = {"first draw's best": APPROACH_COLORS["ours"], f"best on {select_draws} draws": "#2ca02c"}
+    for label, color in colors.items():
+        if label in picks:
+            left.scatter(da[idx, picks[label]], db[idx, picks[label]], s=14, color=color, lw=0, label=label)
     lim = float(np.nanmax(np.abs(np.concatenate([da.ravel(), db.ravel()])))) * 1.05 + 1e-9
     left.plot([-lim, lim], [-lim, lim], color="0.3", lw=0.8, ls="--")
     left.set_xlim(-lim, lim)
     left.set_ylim(-lim, lim)
     left.set_xlabel("E - seed mean, first draw")
-    left.set_ylabel("E - seed mean, second draw")
+    left.set_ylabel("E - seed mean, test draw")
     left.legend(fontsize=7, frameon=False, loc="upper left")
-    groups = {"first draw's best": best, "all schedules": None, "first draw's worst": worst}
+    groups: dict[str, Any] = {**{k: v for k, v in picks.items() if "worst" not in k}, "all schedules": None}
+    groups["first draw's worst"] = picks["first draw's worst"]
     x = np.arange(len(groups))
-    for k, (m, label) in enumerate(((a, "first draw"), (b, "second draw"))):
+    for k, (m, label) in enumerate(((a, "first draw"), (b, "test draw"))):
         means = [m.mean() if pick is None else m[idx, pick].mean() for pick in groups.values()]
         right.bar(x + (k - 0.5) * 0.38, means, width=0.36, label=label, color=("0.35", "0.7")[k], zorder=2)
     right.set_aspect("auto")
-    right.set_xticks(x, list(groups), fontsize=7)
+    right.set_xticks(x, [textwrap.fill(g, 12) for g in groups], fontsize=7)
     right.set_ylabel("mean E")
     right.grid(axis="y", color="0.9", zorder=0)
     right.legend(fontsize=7, frameon=False)

@@ -248,7 +248,7 @@ def headroom_stats(
         "needed_vs_equidistant": significance_threshold(
             float(equi.mean()), float(equi.std(ddof=1)), FIG3_RUNS
         ),
-        "scatter": [first.tolist(), last.tolist()],  # seed x schedule, for the figure
+        "scatter": [first.tolist(), last.tolist(), picks["best"].tolist()],  # for the figure
     }
 
 
@@ -540,6 +540,7 @@ class MarkerBenefit(Experiment):
         if "scatter" in room_stats:
             headroom_scatter(
                 *room_stats["scatter"],
+                c.headroom.select_draws,
                 self.figure("headroom"),
                 f"Does it matter where the markers go? ({c.environment}, {room_stats['seeds']} seeds x "
                 f"{room_stats['schedules']} random schedules)",
