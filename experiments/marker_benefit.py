@@ -5,10 +5,12 @@ The paper's tables imply that markers remove most wrong associations (its Always
 the start, has 0.35 of Never's E in Table II). Whether a simulator reproduces that decides whether a policy
 has much to learn: when the best deployment removes a fifth of E, the differences between policies are a
 fraction of that, small against the run-to-run spread of E, and a hundred runs barely separate them. This
-experiment measures that
-ceiling, and whether it is a matter of the noise level: every sigma of ``[episode.sim.motion]`` (not the
-floors) is multiplied by each of ``noise_scales``, for the simulated odometry and the SLAM's model of it.
-Nothing is learned; the same seeds run at every scale.
+experiment measures that ceiling, and whether it is a matter of the noise level: every sigma of
+``[episode.sim.motion]`` (not the floors) is multiplied by each of ``noise_scales``, for the simulated
+odometry and the SLAM's model of it.
+Nothing is learned; the same seeds run at every scale. The headroom section (``[headroom]``, `Headroom`)
+asks the complementary question at the configured noise: how much could a choice of places gain that knew
+the route, and how much of one deployment's lead over another is only the sensor noise's?
 
     python -m experiments.marker_benefit [--quick] [--force] [--workers N] [--out DIR]
 """
