@@ -37,6 +37,7 @@ from experiments.common import (
     episode_seeds,
     episode_tasks,
     evaluate,
+    indoor_environments,
     lookup,
     main,
     make_approach,
@@ -63,11 +64,15 @@ class Headroom:
     then once more under a further draw that only tests. The schedule best on a seed's mean over the
     selection draws is what a clairvoyant choice among them would deploy (it knows the route); its E on the
     test draw says how much of its lead comes with where its markers went, not with luck. Why: every policy
-    here ends near 0.8-0.9 of Never's E, and this bounds what a choice of places could add. 0 runs: none."""
+    here ends near 0.8-0.9 of Never's E, and this bounds what a choice of places could add. In the
+    experiment's environment and in ``environments_real`` (``environments_procedural`` without the real
+    maps), which tell whether the answer is the environment's. 0 runs: none."""
 
     runs: int = 40
     schedules: int = 24
     select_draws: int = 3
+    environments_real: tuple[str, ...] = ()
+    environments_procedural: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.runs < 0:
@@ -254,49 +259,58 @@ def headroom_stats(
     }
 
 
-def headroom_text(stats: Mapping[str, Any]) -> list[str]:
-    """The headroom section of table.md."""
-    f, t, m = stats["first"], stats["test"], stats["select_draws"]
+def headroom_text(by_env: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """The headroom section of table.md: one table and paragraph per environment."""
+    some = next(iter(by_env.values()))
+    m = some["select_draws"]
     over = "the first draw" if m == 1 else f"the mean of the {m} selection draws"
-    rows = [
-        [label, f"{f[key]:.2f}", f"{t[key]:.2f}"]
-        for label, key in (
-            (f"best on {over} (a clairvoyant choice)", "best"),
-            ("best on the first draw alone", "best_first"),
-            ("all schedules (mean)", "mean"),
-            ("worst on the first draw", "worst"),
-            ("Equidistant", "equidistant"),
-            ("Never", "never"),
-        )
-        if key != "best_first" or m > 1
-    ]
-    g, r = stats["gain"], stats["correlation"]
-    verdict = (
-        "most of that spread comes with where the markers went"
-        if r >= 0.5
-        else "most of that spread is luck (the sensor noise), not where the markers went"
-    )
-    return [
+    text = [
         "## Does it matter where the markers go? (headroom)\n",
-        f"{stats['seeds']} seeds at noise x1, {stats['schedules']} random deployment schedules each (all "
+        f"Per environment, {some['schedules']} random deployment schedules on each seed at noise x1 (all "
         f"markers, at random decision points), each under {m} draw{'s' if m > 1 else ''} of the sensor noise "
         f"(`sim.sensor_draw` 0{f' to {m - 1}' if m > 1 else ''}) and once more under a test draw "
         f"(`sim.sensor_draw = {m}`), the route and the odometry unchanged; Equidistant and Never on the "
-        "first and the test draw. Mean E:\n",
-        markdown_table(["Deployment", "first draw", "test draw"], rows),
-        "",
-        f"Within a seed the schedules' E spreads with a standard deviation of {stats['within_seed_sd']:.2f} "
-        f"on the first draw; the correlation of a seed's schedules between the first and the test draw is "
-        f"{stats['correlation']:.2f} on average ({stats['correlated_seeds']} seeds): {verdict}. Read as "
-        "the share of the variance that comes with the schedule (each draw's E its own effect plus noise of "
-        f"equal spread), the schedules' effects spread with a standard deviation of about "
-        f"{stats['place_sd']:.2f} E. On the test draw the clairvoyant choice is {g['mean']:+.2f} ± "
-        f"{g['half']:.2f} E from the mean schedule (paired by seed) and has p "
-        f"{format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
-        f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "
-        f"Equidistant's spread, a mean E of at most {stats['needed_vs_equidistant']:.2f} is significantly "
-        "below it.\n",
+        f"first and the test draw. The schedule best on {over} is a clairvoyant choice: it knows the route. "
+        "Read as the share of the variance that comes with the schedule (each draw's E its own effect plus "
+        "noise of equal spread), the correlation of a seed's schedules between the first and the test draw "
+        "gives the spread of the schedules' own effects.\n",
     ]
+    for env, stats in by_env.items():
+        f, t = stats["first"], stats["test"]
+        rows = [
+            [label, f"{f[key]:.2f}", f"{t[key]:.2f}"]
+            for label, key in (
+                (f"best on {over} (clairvoyant)", "best"),
+                ("best on the first draw alone", "best_first"),
+                ("all schedules (mean)", "mean"),
+                ("worst on the first draw", "worst"),
+                ("Equidistant", "equidistant"),
+                ("Never", "never"),
+            )
+            if key != "best_first" or m > 1
+        ]
+        g, r = stats["gain"], stats["correlation"]
+        verdict = (
+            "most of that spread comes with where the markers went"
+            if r >= 0.5
+            else "most of that spread is luck (the sensor noise), not where the markers went"
+        )
+        text += [
+            f"### `{env}`: {stats['seeds']} seeds, mean E\n",
+            markdown_table(["Deployment", "first draw", "test draw"], rows),
+            "",
+            f"Within a seed the schedules' E spreads with a standard deviation of "
+            f"{stats['within_seed_sd']:.2f} on the first draw; the correlation of a seed's schedules between "
+            f"the first and the test draw is {r:.2f} on average ({stats['correlated_seeds']} seeds): "
+            f"{verdict}; the schedules' own effects spread with a standard deviation of about "
+            f"{stats['place_sd']:.2f} E. On the test draw the clairvoyant choice is {g['mean']:+.2f} ± "
+            f"{g['half']:.2f} E from the mean schedule (paired by seed) and has p "
+            f"{format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
+            f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "
+            f"Equidistant's spread, a mean E of at most {stats['needed_vs_equidistant']:.2f} is "
+            "significantly below it.\n",
+        ]
+    return text
 
 
 def ratio_table(
@@ -429,7 +443,15 @@ class MarkerBenefit(Experiment):
         return key, pose_consistency(c, resolve_environment(c.environment), executor)
 
     def _headroom_tasks(self) -> tuple[list[EpisodeTask], dict[str, tuple[Any, int]]]:
-        return headroom_tasks(self.config, resolve_environment(self.config.environment))
+        """The headroom's runs in each of its environments; what each fingerprint ran (the same in all)."""
+        h = self.config.headroom
+        indoor, _ = indoor_environments(h.environments_real, h.environments_procedural)
+        tasks, what = [], {}
+        for env in dict.fromkeys([self.config.environment, *indoor]):
+            more, labels = headroom_tasks(self.config, resolve_environment(env))
+            tasks += more
+            what.update(labels)
+        return tasks, what
 
     def plan(self) -> Plan:
         main, (headroom, _) = self._tasks(), self._headroom_tasks()
@@ -451,7 +473,11 @@ class MarkerBenefit(Experiment):
         rows = evaluate(main, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
         # after the evaluation, which may hold the first draw's Never and Equidistant runs already
         room = evaluate(headroom, self.journal, executor, f"[{self.name}] headroom", self.args.quiet)
-        room_stats = headroom_stats(room, what, c.headroom) if room else {}
+        by_env: dict[str, list[dict[str, Any]]] = {}
+        for r in room:
+            by_env.setdefault(r["environment"], []).append(r)
+        room_stats = {env: headroom_stats(env_rows, what, c.headroom) for env, env_rows in by_env.items()}
+        room_stats = {env: stats for env, stats in room_stats.items() if "scatter" in stats}
         summary = summarize_runs(rows, ["noise_scale", "association"], (*METRICS, *DIAGNOSTICS), ours="never")
         scales = list(c.noise_scales)
         by = lookup(summary, "noise_scale")
@@ -496,7 +522,7 @@ class MarkerBenefit(Experiment):
                 consistency_table(consistency, scales),
                 "",
             ]
-        if "scatter" in room_stats:
+        if room_stats:
             text += headroom_text(room_stats)
         self.write_outputs(
             rows,
@@ -508,11 +534,11 @@ class MarkerBenefit(Experiment):
                 "noise_scales": scales,
                 "approaches": list(ev.approaches),
                 "associations": list(ev.associations),
-                "figures": (
-                    ["benefit.png", "returns.png"]
-                    + (["headroom.png"] if "scatter" in room_stats else [])
-                ),
-                "headroom": {k: v for k, v in room_stats.items() if k != "scatter"},
+                "figures": ["benefit.png", "returns.png", *(f"headroom-{env}.png" for env in room_stats)],
+                "headroom": {  # environment -> its numbers
+                    env: {k: v for k, v in stats.items() if k != "scatter"}
+                    for env, stats in room_stats.items()
+                },
                 "pose_consistency": consistency,  # front end -> noise scale -> NEES tail share, median
                 "pose_consistency_key": consistency_key,
                 "gain_by_returns": {  # noise scale -> marker returns -> E minus Never's (same seed)
@@ -539,13 +565,13 @@ class MarkerBenefit(Experiment):
             f"What a marker seen again is worth ({c.environment})",
             cap=RETURNS_CAP,
         )
-        if "scatter" in room_stats:
+        for env, stats in room_stats.items():
             headroom_scatter(
-                *room_stats["scatter"],
+                *stats["scatter"],
                 c.headroom.select_draws,
-                self.figure("headroom"),
-                f"Does it matter where the markers go? ({c.environment}, {room_stats['seeds']} seeds x "
-                f"{room_stats['schedules']} random schedules)",
+                self.figure(f"headroom-{env}"),
+                f"Does it matter where the markers go? ({env}, {stats['seeds']} seeds x "
+                f"{stats['schedules']} random schedules)",
             )
 
 

@@ -1141,18 +1141,16 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
                 f"{_gain(gains[hi])} in runs with {hi} or more returns (more returns also mean a path that "
                 "revisits more, so this is an association, not a controlled effect).\n"
             )
-    room = m.get("headroom") or {}
-    if room.get("seeds", 0) >= 2:
-        lines.append(_headroom(room))
+    rooms = {env: room for env, room in (m.get("headroom") or {}).items() if room.get("seeds", 0) >= 2}
+    lines += [_headroom(env, room) for env, room in rooms.items()]
     figures = [_figure(res, "benefit.png", "Marker benefit"), _figure(res, "returns.png", "Marker returns")]
-    if room.get("seeds", 0) >= 2:
-        figures.append(_figure(res, "headroom.png", "Headroom"))
+    figures += [_figure(res, f"headroom-{env}.png", f"Headroom, {env}") for env in rooms]
     return "\n".join(lines + ["\n", *figures]), notes
 
 
-def _headroom(room: Mapping[str, Any]) -> str:
-    """The marker_benefit headroom in a paragraph: what a clairvoyant choice among random schedules keeps
-    of its lead on a test draw of the sensor noise, and whether it would beat Equidistant."""
+def _headroom(env: str, room: Mapping[str, Any]) -> str:
+    """The marker_benefit headroom in ``env`` in a paragraph: what a clairvoyant choice among random
+    schedules keeps of its lead on a test draw of the sensor noise, and whether it would beat Equidistant."""
     first, test, m = room["first"], room["test"], room.get("select_draws", 1)
     r, p = _f(room.get("correlation")), _f(room.get("p_welch_vs_equidistant"))
     where = "most of a lucky schedule's lead is the sensor noise's" if r < 0.5 else "most of it repeats"
@@ -1166,8 +1164,8 @@ def _headroom(room: Mapping[str, Any]) -> str:
         else ""
     )
     return (
-        f"Does it matter where the markers go? Of {room.get('schedules')} random schedules per seed "
-        f"({room.get('seeds')} seeds, x1), the one best on {over} (a choice that knows the route; E "
+        f"Does it matter where the markers go? In `{env}`, of {room.get('schedules')} random schedules per "
+        f"seed ({room.get('seeds')} seeds, x1), the one best on {over} (a choice that knows the route; E "
         f"{first['best']:.2f} on the first draw) has E "
         f"{test['best']:.2f} on a further draw with the same route and odometry (all schedules "
         f"{test['mean']:.2f}, Equidistant {test['equidistant']:.2f}, Never {test['never']:.2f}){alone}. The "

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.common import main
+from experiments.common import main, real_maps_available
 from experiments.marker_benefit import (
     SCALED_SIGMAS,
     Headroom,
@@ -38,6 +38,8 @@ associations = ["nn"]
 runs = 2
 schedules = 2
 select_draws = 2
+environments_real = ["fr079-a"]
+environments_procedural = ["office-6"]
 """
 
 
@@ -85,15 +87,18 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
         "meta.json",
         "benefit.png",
         "returns.png",
-        "headroom.png",
+        "headroom-manhattan.png",
     ):
         assert (out / name).is_file(), name
     with (out / "runs.csv").open() as fh:
         runs = list(csv.DictReader(fh))
     main_runs = [r for r in runs if float(r["noise_scale"]) != 1.0]
     assert len(main_runs) == 8 and {float(r["noise_scale"]) for r in main_runs} == {0.5, 2.0}
-    # the headroom at x1: 2 seeds x 2 schedules x 3 sensor draws, Never and Equidistant on 2 of them
-    assert len(runs) - len(main_runs) == 2 * (2 * 3 + 2 * 2)
+    # the headroom at x1 in two environments: 2 seeds x 2 schedules x 3 sensor draws, Never and
+    # Equidistant on 2 of them
+    assert len(runs) - len(main_runs) == 2 * 2 * (2 * 3 + 2 * 2)
+    indoor = "fr079-a" if real_maps_available() else "office-6"
+    assert {r["environment"] for r in runs if float(r["noise_scale"]) == 1.0} == {"manhattan", indoor}
     # the same seeds at both scales, and more odometry noise gives Never larger pose errors
     assert {r["seed"] for r in runs if r["noise_scale"] == "0.5"} == {
         r["seed"] for r in runs if r["noise_scale"] == "2.0"
@@ -120,11 +125,12 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert all(0.0 <= cell["beyond_999"] <= 1.0 and cell["poses"] > 0 for cell in cells)
     assert "## Is the SLAM's pose covariance honest?" in table and "| local map rebuilt every scan |" in table
     assert "Is the SLAM's pose covariance honest? With the true associations, at x0.5" in report
-    room = json.loads((out / "meta.json").read_text())["headroom"]
+    room = json.loads((out / "meta.json").read_text())["headroom"]["manhattan"]
     assert room["seeds"] == 2 and room["schedules"] == 2 and "scatter" not in room
     assert "## Does it matter where the markers go? (headroom)" in table
-    assert "Does it matter where the markers go? Of 2 random schedules per seed (2 seeds, x1)" in report
-    assert "![Headroom](marker_benefit/headroom.png)" in report
+    assert "Does it matter where the markers go? In `manhattan`, of 2 random schedules per seed" in report
+    assert "![Headroom, manhattan](marker_benefit/headroom-manhattan.png)" in report
+    assert f"In `{indoor}`, of 2 random schedules" in report and (out / f"headroom-{indoor}.png").is_file()
 
 
 def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -133,7 +139,7 @@ def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch
     cfg = tmp_path / "tiny.toml"
     cfg.write_text(TINY)
     args = ["--config", str(cfg), "--out", str(tmp_path / "mb"), "--quiet", "--workers", "1",
-            "--set", "consistency_runs=1"]  # fmt: skip
+            "--set", "consistency_runs=1", "--set", "headroom.runs=0"]  # fmt: skip
     assert main(MarkerBenefit, args) == 0
     first = json.loads((tmp_path / "mb" / "meta.json").read_text())["pose_consistency"]
 
