@@ -26,6 +26,7 @@ from typing import Any
 from experiments.common import (
     DIAGNOSTICS,
     METRICS,
+    PLACE_KEYS,
     EpisodeTask,
     Evaluation,
     Experiment,
@@ -203,9 +204,12 @@ def headroom_stats(
     from lmslam.stats import paired_ttest, welch_ttest
 
     E: dict[tuple[Any, int], dict[int, float]] = {}
+    drops: dict[tuple[Any, int], Any] = {}  # (schedule, seed) -> drops per place class, first draw
     for r in rows:
         label, draw = what[r["fingerprint"]]
         E.setdefault((label, draw), {})[int(r["seed"])] = math.nan if r["failed"] else float(r["E"])
+        if draw == 0:
+            drops[label, int(r["seed"])] = np.array([r[f"drops_{p}"] for p in PLACE_KEYS], dtype=float)
     seeds = sorted({seed for runs in E.values() for seed in runs})
 
     def column(label: Any, draw: int) -> Any:
@@ -237,6 +241,9 @@ def headroom_stats(
     r = [float(np.corrcoef(a, b)[0, 1]) for a, b in zip(first[varied], last[varied], strict=True)]
     sd = float(first.std(axis=1, ddof=1).mean())
     chosen, equi = last[idx, picks["best"]], fixed["equidistant", test][ok]
+    kept = [seed for seed, good in zip(seeds, ok, strict=True) if good]
+    chosen_drops = sum(drops[int(k), seed] for k, seed in zip(picks["best"], kept, strict=True))
+    all_drops = sum(drops[k, seed] for k in range(h.schedules) for seed in kept)
     gain = mean_ci(chosen - last.mean(axis=1))
     return {
         "seeds": n,
@@ -255,6 +262,12 @@ def headroom_stats(
         "needed_vs_equidistant": significance_threshold(
             float(equi.mean()), float(equi.std(ddof=1)), FIG3_RUNS
         ),
+        # where the clairvoyant choices dropped, against all schedules: a place preference a policy could
+        # learn from the place class shows here
+        "drop_shares": {
+            name: {p: float(x) for p, x in zip(PLACE_KEYS, v / max(v.sum(), 1.0), strict=True)}
+            for name, v in (("chosen", chosen_drops), ("all", all_drops))
+        },
         "scatter": [first.tolist(), last.tolist(), picks["best"].tolist()],  # for the figure
     }
 
@@ -308,9 +321,19 @@ def headroom_text(by_env: Mapping[str, Mapping[str, Any]]) -> list[str]:
             f"{format_p(stats['p_welch_vs_equidistant'])} (Welch; paired "
             f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "
             f"Equidistant's spread, a mean E of at most {stats['needed_vs_equidistant']:.2f} is "
-            "significantly below it.\n",
+            f"significantly below it. Where the clairvoyant choices dropped their markers (all schedules' "
+            f"shares in brackets): {drop_shares(stats['drop_shares'])}.\n",
         ]
     return text
+
+
+def drop_shares(shares: Mapping[str, Mapping[str, float]]) -> str:
+    """'corridor 76 % (77 %), junction 24 % (23 %)': the chosen schedules' share of the drops per place
+    class and, in brackets, all schedules', for the classes that have drops."""
+    chosen, every = shares["chosen"], shares["all"]
+    return ", ".join(
+        f"{p} {chosen[p]:.0%} ({every[p]:.0%})" for p in PLACE_KEYS if chosen[p] > 0 or every[p] > 0
+    )
 
 
 def ratio_table(

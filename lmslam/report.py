@@ -1173,8 +1173,26 @@ def _headroom(env: str, room: Mapping[str, Any]) -> str:
         f"{r:.2f}: {where} (read as a variance share, the schedules' own effects spread by about "
         f"{_f(room.get('place_sd')):.2f} E). The clairvoyant choice {beats} Equidistant on the test draw "
         f"(p = {format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
-        f"{_f(room.get('needed_vs_equidistant')):.2f}.\n"
+        f"{_f(room.get('needed_vs_equidistant')):.2f}.{_headroom_places(room.get('drop_shares') or {})}\n"
     )
+
+
+def _headroom_places(shares: Mapping[str, Mapping[str, float]]) -> str:
+    """Whether the clairvoyant choices of the headroom dropped at other place classes than all schedules
+    (the place class is the only spatial feature of the paper's state)."""
+    chosen, every = shares.get("chosen") or {}, shares.get("all") or {}
+    if not chosen or not every:
+        return ""
+    place = max(chosen, key=lambda p: abs(chosen[p] - every.get(p, 0.0)))
+    gap = abs(chosen[place] - every.get(place, 0.0))
+    shown = f"{place} {chosen[place]:.0%} of their drops against {every.get(place, 0.0):.0%}"
+    if gap < 0.05:  # a few drops per hundred: no preference a policy could learn from the place class
+        return (
+            " The clairvoyant choices' drops fall on the place classes as all schedules' do (the largest "
+            f"difference: {shown}), so the place class, the only spatial feature of the paper's state, does "
+            "not tell the good schedules apart."
+        )
+    return f" The clairvoyant choices' drops prefer some place classes (the largest difference: {shown})."
 
 
 def _gain(cell: Mapping[str, Any]) -> str:

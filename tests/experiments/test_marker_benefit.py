@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.common import main, real_maps_available
+from experiments.common import PLACE_KEYS, main, real_maps_available
 from experiments.marker_benefit import (
     SCALED_SIGMAS,
     Headroom,
@@ -131,6 +131,8 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert "Does it matter where the markers go? In `manhattan`, of 2 random schedules per seed" in report
     assert "![Headroom, manhattan](marker_benefit/headroom-manhattan.png)" in report
     assert f"In `{indoor}`, of 2 random schedules" in report and (out / f"headroom-{indoor}.png").is_file()
+    assert report.count("The clairvoyant choices' drops") == 2 and "(the largest difference: " in report
+    assert "Where the clairvoyant choices dropped their markers" in table
 
 
 def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -176,7 +178,11 @@ def test_headroom_stats_on_a_hand_made_case() -> None:
 
     def add(label: object, draw: int, values: dict[int, float]) -> None:
         what[f"fp-{label}-{draw}"] = (label, draw)
-        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False}
+        # schedule k drops one marker in a corridor and k * k at junctions
+        places = {f"drops_{p}": 0 for p in PLACE_KEYS}
+        if isinstance(label, int):
+            places.update(drops_corridor=1, drops_junction=label * label)
+        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False, **places}
                     for seed, e in values.items())  # fmt: skip
 
     for draw, by_seed in draws.items():
@@ -195,6 +201,11 @@ def test_headroom_stats_on_a_hand_made_case() -> None:
     assert got["gain"]["mean"] == pytest.approx(-1.0)  # the choice on the test draw: (3 - 3) and (1 - 3)
     assert got["within_seed_sd"] == pytest.approx(2.0)
     assert got["place_sd"] == pytest.approx(2.0 * np.sqrt(r))
+    # the choice (schedule 1 on both seeds) drops 1 + 1 in corridors and at junctions; all schedules
+    # 6 in corridors and 2 * (0 + 1 + 4) at junctions
+    shares = got["drop_shares"]
+    assert shares["chosen"]["corridor"] == 0.5 and shares["chosen"]["junction"] == 0.5
+    assert shares["all"]["corridor"] == pytest.approx(6 / 16) and shares["all"]["room"] == 0.0
     # a failed run drops its seed from every statistic
     rows[0] = {**rows[0], "failed": True}
     assert headroom_stats(rows, what, h)["seeds"] == 1
