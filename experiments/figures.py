@@ -186,7 +186,7 @@ def gain_curves(gains: Mapping[float, Mapping[int, Any]], out: str, title: str, 
 def headroom_scatter(
     first: Sequence[Sequence[float]],
     test: Sequence[Sequence[float]],
-    chosen: Sequence[int],
+    picks: Mapping[str, Sequence[int]],
     select_draws: int,
     out: str,
     title: str,
@@ -194,22 +194,21 @@ def headroom_scatter(
     """Left: each random schedule's E (seed x schedule) on the first and on the test draw of the sensor
     noise, both minus its seed's mean over the schedules, jittered (a cloud along the diagonal: where the
     markers go decides E; a round one: luck); in red the schedule best on each seed's first draw, in green
-    the one ``chosen`` on the mean of the selection draws. Right: the mean E of those, of all schedules and
-    of the first draw's worst, on either draw (marker_benefit's headroom)."""
+    the one best on the mean of the selection draws. Right: the mean E of those, of all schedules and of
+    the first draw's worst, on either draw. ``picks``: per seed the schedule index of "best" (selection
+    draws), "best_first" and "worst" (first draw), as marker_benefit's headroom_stats gives them."""
     a, b = np.asarray(first, dtype=float), np.asarray(test, dtype=float)
     da, db = a - a.mean(axis=1, keepdims=True), b - b.mean(axis=1, keepdims=True)
     jitter = np.random.default_rng(0).uniform(-0.12, 0.12, (2, *da.shape))  # E is a count: points stack
     da, db = da + jitter[0], db + jitter[1]
     idx = np.arange(len(a))
-    picks = {"first draw's best": a.argmin(axis=1), "first draw's worst": a.argmax(axis=1)}
-    if select_draws > 1:
-        picks = {f"best on {select_draws} draws": np.asarray(chosen, dtype=int), **picks}
+    chosen = {"first draw's best": (picks["best_first"], APPROACH_COLORS["ours"])}
+    if select_draws > 1:  # with one selection draw the two choices are the same
+        chosen = {f"best on {select_draws} draws": (picks["best"], "#2ca02c"), **chosen}
     fig, (left, right) = style.new_figure(ncols=2, width=4.2, height=3.8)
     left.scatter(da.ravel(), db.ravel(), s=6, color="0.6", alpha=0.6, lw=0, label="a schedule")
-    colors = {"first draw's best": APPROACH_COLORS["ours"], f"best on {select_draws} draws": "#2ca02c"}
-    for label, color in colors.items():
-        if label in picks:
-            left.scatter(da[idx, picks[label]], db[idx, picks[label]], s=14, color=color, lw=0, label=label)
+    for label, (pick, color) in chosen.items():
+        left.scatter(da[idx, pick], db[idx, pick], s=14, color=color, lw=0, label=label)
     lim = float(np.nanmax(np.abs(np.concatenate([da.ravel(), db.ravel()])))) * 1.05 + 1e-9
     left.plot([-lim, lim], [-lim, lim], color="0.3", lw=0.8, ls="--")
     left.set_xlim(-lim, lim)
@@ -217,8 +216,8 @@ def headroom_scatter(
     left.set_xlabel("E - seed mean, first draw")
     left.set_ylabel("E - seed mean, test draw")
     left.legend(fontsize=7, frameon=False, loc="upper left")
-    groups: dict[str, Any] = {**{k: v for k, v in picks.items() if "worst" not in k}, "all schedules": None}
-    groups["first draw's worst"] = picks["first draw's worst"]
+    groups = {**{k: pick for k, (pick, _) in chosen.items()}, "all schedules": None,
+              "first draw's worst": picks["worst"]}  # fmt: skip
     x = np.arange(len(groups))
     for k, (m, label) in enumerate(((a, "first draw"), (b, "test draw"))):
         means = [m.mean() if pick is None else m[idx, pick].mean() for pick in groups.values()]

@@ -268,7 +268,8 @@ def headroom_stats(
             name: {p: float(x) for p, x in zip(PLACE_KEYS, v / max(v.sum(), 1.0), strict=True)}
             for name, v in (("chosen", chosen_drops), ("all", all_drops))
         },
-        "scatter": [first.tolist(), last.tolist(), picks["best"].tolist()],  # for the figure
+        # for the figure: seed x schedule E on the first and the test draw, and each seed's picks
+        "scatter": [first.tolist(), last.tolist(), {k: v.tolist() for k, v in picks.items()}],
     }
 
 
