@@ -35,6 +35,7 @@ from experiments.common import (
     approach_label,
     association_label,
     cell,
+    environment_label,
     episode_seeds,
     episode_tasks,
     evaluate,
@@ -67,7 +68,9 @@ class Headroom:
     test draw says how much of its lead comes with where its markers went, not with luck. Why: every policy
     here ends near 0.8-0.9 of Never's E, and this bounds what a choice of places could add. In the
     experiment's environment and in ``environments_real`` (``environments_procedural`` without the real
-    maps), which tell whether the answer is the environment's. 0 runs: none."""
+    maps), which tell whether the answer is the environment's. `schedule_passes` then asks what tells the
+    good schedules apart: the route's past at their drop places, which a policy could learn, or its
+    future. 0 runs: none."""
 
     runs: int = 40
     schedules: int = 24
@@ -189,8 +192,47 @@ def headroom_tasks(c: MarkerBenefitConfig, env: str) -> tuple[list[EpisodeTask],
     return tasks, what
 
 
+def schedule_passes(c: MarkerBenefitConfig, env: str, seeds: Sequence[int]) -> dict[int, Any]:
+    """Per seed, (schedules, 2): how often the robot had passed each headroom schedule's drop places before
+    it dropped there (what a policy could know) and came back into view of them later (what only the
+    route's future knows), summed over the schedule's drops. The route is the seed's on every sensor draw,
+    and the detector (range and line of sight) and `passes_around` decide as for real markers."""
+    import numpy as np
+
+    from lmslam.metrics import passes_around
+    from lmslam.policy.baselines import RandomPolicy
+    from lmslam.sim.episode import episode_info, plan_episode, policy_rng
+    from lmslam.sim.sensors import visible
+    from lmslam.world import load_environment
+
+    world = load_environment(env, seed=c.world_seed, n_features=c.n_features or None)
+    det = c.episode.sim.detector
+    out = {}
+    for seed in seeds:
+        plan = plan_episode(world, c.episode.sim, seed)
+        poses, at = plan.true_path, plan.decision_poses
+        places = poses[at, :2]  # where a marker dropped at each decision point lies
+        near = np.hypot(*(poses[:, None, :2] - places[None]).transpose(2, 0, 1)) <= det.radius
+        pose, place = np.nonzero(near)
+        seen = visible(world.map, det, poses, places, pose, place)
+        sightings = [pose[seen & (place == j)] for j in range(len(at))]
+        counts = np.array([passes_around(s, plan.travelled, int(t), 2 * det.radius) for s, t in
+                           zip(sightings, at, strict=True)]).reshape(-1, 2)  # fmt: skip
+        info = episode_info(plan, c.episode)
+        rows = []
+        for k in range(c.headroom.schedules):
+            policy = RandomPolicy(draw=k)
+            policy.reset(info, policy_rng(plan))
+            rows.append(counts[sorted(policy.schedule_)].sum(axis=0))
+        out[seed] = np.array(rows, dtype=float).reshape(-1, 2)
+    return out
+
+
 def headroom_stats(
-    rows: Sequence[Mapping[str, Any]], what: Mapping[str, tuple[Any, int]], h: Headroom
+    rows: Sequence[Mapping[str, Any]],
+    what: Mapping[str, tuple[Any, int]],
+    h: Headroom,
+    passes: Mapping[int, Any] | None = None,
 ) -> dict[str, Any]:
     """The headroom's numbers from its runs' rows (seeds with a failed run left out).
 
@@ -198,7 +240,9 @@ def headroom_stats(
     (``best_first``), of the one best on the mean over the selection draws (``best``), of the first draw's
     worst, of all schedules, of Never and Equidistant. Besides: the mean within-seed correlation of the
     schedules' E between the first and the test draw, and the clairvoyant choice's gain over the mean
-    schedule on the test draw (paired by seed) and its tests against Equidistant there."""
+    schedule on the test draw (paired by seed) and its tests against Equidistant there. Given
+    `schedule_passes`, also how a schedule's mean E over all its draws goes with the passes of its drop
+    places before and after the drops (within-seed correlation, and the slope pooled over seeds)."""
     import numpy as np
 
     from lmslam.stats import paired_ttest, welch_ttest
@@ -268,9 +312,29 @@ def headroom_stats(
             name: {p: float(x) for p, x in zip(PLACE_KEYS, v / max(v.sum(), 1.0), strict=True)}
             for name, v in (("chosen", chosen_drops), ("all", all_drops))
         },
+        **({"passes": passes_stats(sched.mean(axis=0), [passes[seed] for seed in kept])} if passes else {}),
         # for the figure: seed x schedule E on the first and the test draw, and each seed's picks
         "scatter": [first.tolist(), last.tolist(), {k: v.tolist() for k, v in picks.items()}],
     }
+
+
+def passes_stats(E: Any, passes: Sequence[Any]) -> dict[str, dict[str, float]]:
+    """How a schedule's E (seed x schedule) goes with the passes of its drop places (per seed, schedule x
+    (before, after)): the mean within-seed correlation with its 95 % CI, over the seeds where both vary,
+    and the slope of E per pass with every seed's means removed."""
+    import numpy as np
+
+    P = np.asarray(passes, dtype=float).reshape(len(E), -1, 2)
+    dE = E - E.mean(axis=1, keepdims=True)
+    out = {}
+    for j, name in enumerate(("before", "after")):
+        x = P[..., j]
+        varied = (x.std(axis=1) > 0) & (E.std(axis=1) > 0)
+        r = mean_ci([float(np.corrcoef(a, b)[0, 1]) for a, b in zip(x[varied], E[varied], strict=True)])
+        dx = x - x.mean(axis=1, keepdims=True)
+        slope = float((dx * dE).sum() / (dx * dx).sum()) if (dx * dx).sum() > 0 else math.nan
+        out[name] = {"r": r.mean, "half": r.half, "n": r.n, "slope": slope}
+    return out
 
 
 def headroom_text(by_env: Mapping[str, Mapping[str, Any]]) -> list[str]:
@@ -323,9 +387,24 @@ def headroom_text(by_env: Mapping[str, Mapping[str, Any]]) -> list[str]:
             f"{format_p(stats['p_paired_vs_equidistant'])}) against Equidistant. With {FIG3_RUNS} runs at "
             f"Equidistant's spread, a mean E of at most {stats['needed_vs_equidistant']:.2f} is "
             f"significantly below it. Where the clairvoyant choices dropped their markers (all schedules' "
-            f"shares in brackets): {drop_shares(stats['drop_shares'])}.\n",
+            f"shares in brackets): {drop_shares(stats['drop_shares'])}.{passes_text(stats, m + 1)}\n",
         ]
     return text
+
+
+def passes_text(stats: Mapping[str, Any], draws: int) -> str:
+    """The sentence on what goes with a schedule's E: the returns its drop places will get (the future) and
+    the passes they had before the drops (the past, which a policy could learn from)."""
+    if "passes" not in stats or not stats["passes"]["after"]["n"]:
+        return ""
+    before, after = stats["passes"]["before"], stats["passes"]["after"]
+    return (
+        f" Within a seed, a schedule's E (the mean of its {draws} draws) correlates at r = "
+        f"{after['r']:+.2f} ± {after['half']:.2f} ({after['n']} seeds; {after['slope']:+.2f} E per return) "
+        "with how often the route comes back into view of its drop places later, which only the route's "
+        f"future knows, and at r = {before['r']:+.2f} ± {before['half']:.2f} ({before['slope']:+.2f} E per "
+        "pass) with how often the robot had passed them before it dropped there, which a policy could know."
+    )
 
 
 def drop_shares(shares: Mapping[str, Mapping[str, float]]) -> str:
@@ -466,13 +545,18 @@ class MarkerBenefit(Experiment):
             return key, dict(meta.get("pose_consistency") or {})
         return key, pose_consistency(c, resolve_environment(c.environment), executor)
 
-    def _headroom_tasks(self) -> tuple[list[EpisodeTask], dict[str, tuple[Any, int]]]:
-        """The headroom's runs in each of its environments; what each fingerprint ran (the same in all)."""
+    def _headroom_environments(self) -> dict[str, str]:
+        """The headroom's environments: the experiment's and the indoor ones, label -> what loads it."""
         h = self.config.headroom
         indoor, _ = indoor_environments(h.environments_real, h.environments_procedural)
+        loads = [resolve_environment(env) for env in dict.fromkeys([self.config.environment, *indoor])]
+        return {environment_label(env): env for env in loads}
+
+    def _headroom_tasks(self) -> tuple[list[EpisodeTask], dict[str, tuple[Any, int]]]:
+        """The headroom's runs in each of its environments; what each fingerprint ran (the same in all)."""
         tasks, what = [], {}
-        for env in dict.fromkeys([self.config.environment, *indoor]):
-            more, labels = headroom_tasks(self.config, resolve_environment(env))
+        for env in self._headroom_environments().values():
+            more, labels = headroom_tasks(self.config, env)
             tasks += more
             what.update(labels)
         return tasks, what
@@ -500,7 +584,11 @@ class MarkerBenefit(Experiment):
         by_env: dict[str, list[dict[str, Any]]] = {}
         for r in room:
             by_env.setdefault(r["environment"], []).append(r)
-        room_stats = {env: headroom_stats(env_rows, what, c.headroom) for env, env_rows in by_env.items()}
+        loads, seeds = self._headroom_environments(), episode_seeds(ev.seed, c.headroom.runs)
+        room_stats = {
+            env: headroom_stats(env_rows, what, c.headroom, schedule_passes(c, loads[env], seeds))
+            for env, env_rows in by_env.items()
+        }
         room_stats = {env: stats for env, stats in room_stats.items() if "scatter" in stats}
         summary = summarize_runs(rows, ["noise_scale", "association"], (*METRICS, *DIAGNOSTICS), ours="never")
         scales = list(c.noise_scales)

@@ -1173,8 +1173,35 @@ def _headroom(env: str, room: Mapping[str, Any]) -> str:
         f"{r:.2f}: {where} (read as a variance share, the schedules' own effects spread by about "
         f"{_f(room.get('place_sd')):.2f} E). The clairvoyant choice {beats} Equidistant on the test draw "
         f"(p = {format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
-        f"{_f(room.get('needed_vs_equidistant')):.2f}.{_headroom_places(room.get('drop_shares') or {})}\n"
+        f"{_f(room.get('needed_vs_equidistant')):.2f}.{_headroom_places(room.get('drop_shares') or {})}"
+        f"{_headroom_passes(room.get('passes') or {})}\n"
     )
+
+
+def _headroom_passes(passes: Mapping[str, Mapping[str, float]]) -> str:
+    """Whether a schedule's E goes with the route's future at its drop places (the returns a marker there
+    gets) or with its past (the passes before the drop, which a policy could learn from)."""
+    if not passes or not passes["after"].get("n"):
+        return ""
+    before, after = passes["before"], passes["after"]
+
+    def shown(c: Mapping[str, float]) -> str:
+        return f"r = {_f(c.get('r')):+.2f} ± {_f(c.get('half')):.2f}"
+
+    def clear(c: Mapping[str, float]) -> bool:
+        return abs(_f(c.get("r"))) > _f(c.get("half"))
+
+    said = (
+        f" Within a seed, a schedule's E correlates with the later returns to its drop places at "
+        f"{shown(after)} ({_f(after.get('slope')):+.2f} E per return) and with the robot's earlier passes "
+        f"there at {shown(before)} (95 % CI over seeds)"
+    )
+    if clear(before):
+        return f"{said}."
+    if clear(after):
+        future = "good places are told apart by the route's future, which no policy knows, not by its past"
+        return f"{said}: {future}."
+    return f"{said}: neither tells good places apart beyond the noise."
 
 
 def _headroom_places(shares: Mapping[str, Mapping[str, float]]) -> str:

@@ -486,3 +486,21 @@ def test_report_says_when_table_two_does_not_replicate(tmp_path: Path) -> None:
     meta["replication"]["summary"] = summarize_runs(first, group, METRICS)  # the order holds: no note
     make(tmp_path, "crossval", first, group, meta)
     assert "- Table II: on 8 further seeds" not in build_report(tmp_path)
+
+
+def test_report_says_whether_the_past_or_the_future_tells_good_drop_places_apart() -> None:
+    from lmslam.report import _headroom_passes
+
+    def cell(r: float, half: float, n: int = 40) -> dict:
+        return {"r": r, "half": half, "n": n, "slope": r / 2}
+
+    future = _headroom_passes({"after": cell(-0.12, 0.09), "before": cell(0.02, 0.06)})
+    assert "drop places at r = -0.12 ± 0.09 (-0.06 E per return)" in future
+    assert "earlier passes there at r = +0.02 ± 0.06 (95 % CI over seeds)" in future
+    assert future.endswith("which no policy knows, not by its past.")
+    past = _headroom_passes({"after": cell(-0.12, 0.09), "before": cell(-0.10, 0.06)})
+    assert past.endswith("(95 % CI over seeds).") and "no policy knows" not in past
+    neither = _headroom_passes({"after": cell(-0.08, 0.09), "before": cell(0.01, 0.06)})
+    assert neither.endswith(": neither tells good places apart beyond the noise.")
+    assert _headroom_passes({}) == ""
+    assert _headroom_passes({"after": cell(0, 0, 0), "before": cell(0, 0, 0)}) == ""  # no seed had spread

@@ -6,7 +6,7 @@ from lmslam.metrics.association_error import (
     association_error_parts,
     wrong_associations,
 )
-from lmslam.metrics.markers import marker_returns
+from lmslam.metrics.markers import marker_returns, passes_around
 from lmslam.metrics.pose_error import (
     RelativeError,
     align,
@@ -26,6 +26,7 @@ __all__ = [
     "association_error_parts",
     "ate",
     "marker_returns",
+    "passes_around",
     "nees_summary",
     "pose_errors",
     "pose_nees",

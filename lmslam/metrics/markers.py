@@ -27,3 +27,18 @@ def marker_returns(pose_idx: ArrayLike, marker_ids: ArrayLike, travelled: ArrayL
     poses, ids = poses[order], ids[order]
     gap = dist[poses[1:]] - dist[poses[:-1]]
     return int(np.sum((ids[1:] == ids[:-1]) & (gap >= min_gap_m)))
+
+
+def passes_around(pose_idx: ArrayLike, travelled: ArrayLike, at: int, min_gap_m: float) -> tuple[int, int]:
+    """The robot's passes of a place before and after the one at pose ``at``, as (before, after).
+
+    ``pose_idx`` are the poses that see the place, ``travelled`` as in `marker_returns`, whose rule splits
+    them into passes: a gap of ``min_gap_m`` driven without seeing it. A marker dropped at pose ``at``
+    would come back into view ``after`` times (`marker_returns` of its sightings), which only the route's
+    future knows; ``before`` is how often the robot had been there already, which it could know.
+    """
+    poses = np.unique(np.append(np.asarray(pose_idx, dtype=np.int64).reshape(-1), int(at)))
+    dist = np.asarray(travelled, dtype=float).reshape(-1)
+    starts = np.flatnonzero(dist[poses[1:]] - dist[poses[:-1]] >= min_gap_m) + 1  # first sighting of a pass
+    current = int(np.searchsorted(starts, np.searchsorted(poses, at), side="right"))
+    return current, len(starts) - current

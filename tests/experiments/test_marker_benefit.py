@@ -18,11 +18,16 @@ from experiments.marker_benefit import (
     gain_by_returns,
     gain_table,
     headroom_stats,
+    passes_stats,
     scaled_noise,
+    schedule_passes,
 )
+from lmslam.config import replace
 from lmslam.errors import ConfigError
+from lmslam.policy.baselines import RandomPolicy
 from lmslam.report import build_report
-from lmslam.sim.episode import EpisodeConfig
+from lmslam.sim.episode import EpisodeConfig, run_episode, run_seeds
+from lmslam.world import load_environment
 
 TINY = """
 environment = "manhattan"
@@ -133,6 +138,7 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert f"In `{indoor}`, of 2 random schedules" in report and (out / f"headroom-{indoor}.png").is_file()
     assert report.count("The clairvoyant choices' drops") == 2 and "(the largest difference: " in report
     assert "Where the clairvoyant choices dropped their markers" in table
+    assert set(room["passes"]) == {"before", "after"} and room["passes"]["after"]["n"] <= 2
 
 
 def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -206,9 +212,37 @@ def test_headroom_stats_on_a_hand_made_case() -> None:
     shares = got["drop_shares"]
     assert shares["chosen"]["corridor"] == 0.5 and shares["chosen"]["junction"] == 0.5
     assert shares["all"]["corridor"] == pytest.approx(6 / 16) and shares["all"]["room"] == 0.0
+    # the schedules' mean E over the three draws: seed 1 (5/3, 2, 3), seed 2 (8/3, 2, 4). Later returns fall
+    # with E on both seeds (r = -1, slope -1/3); earlier passes rise with it on seed 2 and are all equal on
+    # seed 1, which leaves that seed out of their correlation
+    passes = {1: np.array([[1, 4], [1, 3], [1, 0]]), 2: np.array([[8, 4], [6, 6], [12, 0]])}
+    with_passes = headroom_stats(rows, what, h, passes)["passes"]
+    assert with_passes["after"]["r"] == pytest.approx(-1.0) and with_passes["after"]["n"] == 2
+    assert with_passes["after"]["slope"] == pytest.approx(-1 / 3)
+    assert with_passes["before"]["r"] == pytest.approx(1.0) and with_passes["before"]["n"] == 1
+    assert with_passes["before"]["slope"] == pytest.approx(1 / 3)
+    assert "passes" not in got
     # a failed run drops its seed from every statistic
     rows[0] = {**rows[0], "failed": True}
     assert headroom_stats(rows, what, h)["seeds"] == 1
+
+
+def test_passes_stats_without_spread_are_nan() -> None:
+    flat = passes_stats(np.ones((2, 3)), [np.zeros((3, 2)), np.zeros((3, 2))])
+    assert flat["after"]["n"] == 0 and np.isnan(flat["after"]["r"]) and np.isnan(flat["after"]["slope"])
+
+
+def test_schedule_passes_after_the_drops_are_the_runs_marker_returns() -> None:
+    """The returns counted from the route alone are those the episodes of the same schedules count."""
+    c = MarkerBenefitConfig(episode=replace(EpisodeConfig(), **{"sim.battery.capacity_m": 40.0}),
+                            headroom=Headroom(runs=2, schedules=3))  # fmt: skip
+    seeds = run_seeds(5, 2)
+    passes = schedule_passes(c, "manhattan", seeds)
+    world = load_environment("manhattan")
+    returns = [[run_episode(world, RandomPolicy(draw=k), c.episode, s).marker_returns for k in range(3)]
+               for s in seeds]  # fmt: skip
+    assert [passes[s][:, 1].tolist() for s in seeds] == returns
+    assert sum(map(sum, returns)) > 0 and all(passes[s].shape == (3, 2) for s in seeds)
 
 
 def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:
