@@ -32,6 +32,7 @@ from lmslam.report import LABELS as APPROACH_LABELS
 from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 from lmslam.stats import format_p
+from lmslam.world.registry import environment_label
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 RESULTS_DIR = Path("results")
@@ -733,11 +734,6 @@ def resolve_environment(name: str) -> str:
     if name.lower().endswith((".yaml", ".yml")) and not Path(name).is_absolute() and root is not None:
         return str(root / name)
     return name
-
-
-def environment_label(name: str) -> str:
-    """How tables and the journal name an environment: a map YAML by its file name without extension."""
-    return Path(name).stem if name.lower().endswith((".yaml", ".yml")) else name
 
 
 def indoor_environments(real: Sequence[str], procedural: Sequence[str]) -> tuple[list[str], bool]:

@@ -127,6 +127,7 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
     import numpy as np
 
     from lmslam.plots import style
+    from lmslam.world import environment_label
 
     occ = environment.map
     fig, (ax,) = style.new_figure(width=6.0, height=6.0 * occ.size_m[1] / max(occ.size_m[0], 1e-9))
@@ -148,7 +149,8 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
     ax.set_ylim(y0, y0 + h)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{result.environment}, {result.policy}: E = {result.E:g}, seed {result.seed}")
+    name = environment_label(result.environment)
+    ax.set_title(f"{name}, {result.policy}: E = {result.E:g}, seed {result.seed}")
     style.save(fig, path)
 
 

@@ -19,6 +19,7 @@ from lmslam.world.places import (
 from lmslam.world.registry import (
     EnvironmentSpec,
     build_environment,
+    environment_label,
     list_environments,
     load_environment,
     resolve,
@@ -39,6 +40,7 @@ __all__ = [
     "PlaceClassifier",
     "PlaceConfig",
     "build_environment",
+    "environment_label",
     "classify_places",
     "list_environments",
     "load_environment",

@@ -94,6 +94,12 @@ def _is_yaml_path(name: str) -> bool:
     return name.lower().endswith((".yaml", ".yml"))
 
 
+def environment_label(name: str) -> str:
+    """How tables, titles and journals name an environment: a map YAML by its file name without extension
+    (a full path would crowd them), a registry name as it is."""
+    return Path(name).stem if _is_yaml_path(name) else name
+
+
 def resolve(name: str) -> tuple[EnvironmentSpec, dict[str, Any]]:
     """The spec of ``name`` and the family parameters its name carries (``{"seed": 3}`` for office-3,
     ``{"rows": 24}`` for manhattan-24). Unknown names raise LmslamError listing the known ones."""

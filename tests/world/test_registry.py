@@ -10,7 +10,7 @@ from lmslam.errors import ConfigError, LmslamError, MissingDataError
 from lmslam.paths import data_dir
 from lmslam.world import registry as reg
 from lmslam.world.places import place_fractions
-from lmslam.world.registry import list_environments, load_environment, resolve
+from lmslam.world.registry import environment_label, list_environments, load_environment, resolve
 from lmslam.world.types import Place
 
 HAVE_MAPS = data_dir() is not None and (data_dir() / "maps" / "intel" / "intel.yaml").is_file()  # type: ignore[operator]
@@ -132,3 +132,9 @@ def test_real_environments(name: str) -> None:
     assert frac["room"] > 0.1 and frac["corridor"] > 0.1 and frac["doorway"] > 0.0
     assert len(env.meta["doors"]) >= 3
     assert env.map.is_free(env.features).all()
+
+
+def test_environment_label_names_a_map_yaml_by_its_file() -> None:
+    assert environment_label("/data/maps/mit_csail/csail.yaml") == "csail"
+    assert environment_label("maps/fr079/fr079_full.YML") == "fr079_full"
+    assert environment_label("fr079-a") == "fr079-a" and environment_label("manhattan-8") == "manhattan-8"
