@@ -47,7 +47,7 @@ from experiments.common import (
 )
 from lmslam.config import replace
 from lmslam.errors import ConfigError
-from lmslam.report import PAPER_RATIOS
+from lmslam.report import OWN_ASSOCIATIONS, PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import MeanCI, format_p, mean_ci, significance_threshold
@@ -113,14 +113,20 @@ class MarkerBenefitConfig:
             raise ConfigError("consistency_runs", f"must be >= 0 (0: no check), got {self.consistency_runs}")
 
 
-#: The front ends of the pose-covariance check: the configured one, and its local map rebuilt every scan.
-FRONT_ENDS = {"as configured": {}, "rebuilt every scan": {"slam.local_map_scans": 1}}
+#: The front ends of the pose-covariance check: with the true associations (only the estimator is judged)
+#: the configured one and its local map rebuilt every scan; the latter once more with the associations NN
+#: makes itself, which tells whether an honest estimator stays honest under its own association errors.
+FRONT_ENDS = {
+    "as configured": {"slam.association": "gt"},
+    "rebuilt every scan": {"slam.association": "gt", "slam.local_map_scans": 1},
+    OWN_ASSOCIATIONS: {"slam.association": "nn", "slam.local_map_scans": 1},
+}
 
 
 @dataclasses.dataclass(frozen=True)
 class NeesTask:
-    """The NEES of the pose covariance along one episode (`lmslam.sim.consistency`), with the true
-    associations so that only the estimator is judged."""
+    """The NEES of the pose covariance along one episode (`lmslam.sim.consistency`) under the episode's
+    association."""
 
     environment: str
     world_seed: int
@@ -133,7 +139,7 @@ class NeesTask:
         from lmslam.world import load_environment
 
         world = load_environment(self.environment, seed=self.world_seed, n_features=self.n_features or None)
-        return episode_pose_nees(world, replace(self.episode, **{"slam.association": "gt"}), self.seed)
+        return episode_pose_nees(world, self.episode, self.seed)
 
 
 def pose_consistency(c: MarkerBenefitConfig, env: str, executor: Executor) -> dict[str, dict[str, Any]]:
@@ -626,11 +632,11 @@ class MarkerBenefit(Experiment):
         if consistency:
             text += [
                 "## Is the SLAM's pose covariance honest?\n",
-                f"With the true associations and no markers ({c.consistency_runs} runs per cell): the share "
-                "of poses whose NEES lies beyond chi2_3(0.999), 0.1 % for a consistent estimator, and the "
-                "median NEES (chi2_3's: 2.37). An over-confident covariance shrinks the association gates, "
-                "so features seen again fall outside them whatever the deployment; `lmslam consistency` "
-                "checks any setting.\n",
+                f"With the true associations (the last row: with NN's own) and no markers "
+                f"({c.consistency_runs} runs per cell): the share of poses whose NEES lies beyond "
+                "chi2_3(0.999), 0.1 % for a consistent estimator, and the median NEES (chi2_3's: 2.37). "
+                "An over-confident covariance shrinks the association gates, so features seen again fall "
+                "outside them whatever the deployment; `lmslam consistency` checks any setting.\n",
                 consistency_table(consistency, scales),
                 "",
             ]

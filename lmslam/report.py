@@ -1130,7 +1130,7 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
                 f"of the poses lie beyond chi2_3(0.999) (0.1 % if consistent; median NEES "
                 f"{_f(mine.get('median')):.2f} against 2.37): {verdict}. Rebuilt every scan "
                 f"(`slam.local_map_scans = 1`) it is {_f(every.get('beyond_999')):.1%} "
-                f"({_f(every.get('median')):.2f}).\n"
+                f"({_f(every.get('median')):.2f}).{_own_associations(honest.get(OWN_ASSOCIATIONS))}\n"
             )
         gains = m.get("gain_by_returns", {}).get(f"{at:g}", {})
         if gains:
@@ -1146,6 +1146,27 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
     figures = [_figure(res, "benefit.png", "Marker benefit"), _figure(res, "returns.png", "Marker returns")]
     figures += [_figure(res, f"headroom-{env}.png", f"Headroom, {env}") for env in rooms]
     return "\n".join(lines + ["\n", *figures]), notes
+
+
+#: marker_benefit's pose-consistency row with NN's own associations (its FRONT_ENDS label).
+OWN_ASSOCIATIONS = "rebuilt every scan, NN association"
+
+
+def _own_associations(nn: Mapping[str, Any] | None) -> str:
+    """Whether the estimator that is honest under the true associations stays so under NN's own."""
+    if not nn:
+        return ""
+    share = _f(nn.get("beyond_999"))
+    verdict = (
+        "the association's own errors make the estimate over-confident, so an honest front end alone does "
+        "not keep features seen again inside their gates"
+        if share > 0.01
+        else "it stays about consistent"
+    )
+    return (
+        f" With the associations NN makes itself, rebuilt every scan, it is {share:.1%} "
+        f"({_f(nn.get('median')):.2f}): {verdict}."
+    )
 
 
 def _headroom(env: str, room: Mapping[str, Any]) -> str:

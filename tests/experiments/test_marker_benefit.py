@@ -124,12 +124,14 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert "## What a marker seen again is worth" in table and "| Marker returns |" in table
     # the pose-covariance check: both front ends at every scale, in the table, meta.json and the report
     honest = json.loads((out / "meta.json").read_text())["pose_consistency"]
-    assert set(honest) == {"as configured", "rebuilt every scan"}
+    assert set(honest) == {"as configured", "rebuilt every scan", "rebuilt every scan, NN association"}
     assert set(honest["as configured"]) == {"0.5", "2"}
     cells = [cell for by_scale in honest.values() for cell in by_scale.values()]
     assert all(0.0 <= cell["beyond_999"] <= 1.0 and cell["poses"] > 0 for cell in cells)
     assert "## Is the SLAM's pose covariance honest?" in table and "| local map rebuilt every scan |" in table
     assert "Is the SLAM's pose covariance honest? With the true associations, at x0.5" in report
+    assert "With the associations NN makes itself, rebuilt every scan, it is" in report
+    assert "| local map rebuilt every scan, NN association |" in table
     room = json.loads((out / "meta.json").read_text())["headroom"]["manhattan"]
     assert room["seeds"] == 2 and room["schedules"] == 2 and "scatter" not in room
     assert "## Does it matter where the markers go? (headroom)" in table
