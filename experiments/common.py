@@ -243,12 +243,17 @@ class RobustVariant:
                 f"got {self.runs}",
             )
 
+    @property
+    def active(self) -> bool:
+        """Whether there are robust runs at all."""
+        return bool(self.runs) and self.kernel != "none"
+
     def evaluation(self, first: Evaluation, episode: Any) -> tuple[Evaluation, Any] | None:
         """The robust runs of ``first`` as an evaluation, and ``episode`` (an EpisodeConfig) with the kernel;
         None without runs."""
         from lmslam.config import replace
 
-        if not self.runs or self.kernel == "none":
+        if not self.active:
             return None
         robust = replace(episode, **{"slam.robust_kernel": self.kernel, "slam.robust_scale": self.scale})
         return dataclasses.replace(first, runs=self.runs, associations=first.associations[:1]), robust

@@ -24,6 +24,7 @@ from experiments.common import (
     Evaluation,
     Experiment,
     Plan,
+    RobustVariant,
     Timing,
     episode_seeds,
     evaluate,
@@ -35,8 +36,10 @@ from experiments.common import (
     planned_policy,
     policy_identity,
     results_sections,
+    split_variant,
+    variant_summaries,
 )
-from experiments.manhattan import representative_seed
+from experiments.manhattan import representative_seed, robust_section
 from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig
 from lmslam.results import fingerprint, plural, summarize_runs
@@ -65,7 +68,13 @@ class VictoriaParkConfig:
     )
     #: Approaches whose episode cannot depend on the seed here (Never replays the same run): one run each.
     single_run: tuple[str, ...] = ("never",)
+    #: Beyond the paper: the evaluation's seeds again with an M-estimator on the tree observations in iSAM2
+    #: (the first association, the same policies), where NN splits trees wholesale (`RobustVariant`).
+    robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
     timing: Timing = dataclasses.field(default_factory=lambda: Timing(episode_s=8.0))
+
+    def __post_init__(self) -> None:
+        self.robust_backend.check(self.evaluation)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,7 +106,7 @@ class VictoriaPark(Experiment):
                 f"{sorted(unusable)} need a map or an online estimate, which a replayed run does not have",
             )
         self.deployment: ReplayDeployment | None = None
-        self._odometry_scale: tuple[float, float, float] | None = None
+        self._odometry_scale: dict[tuple[str, float], tuple[float, float, float]] = {}  # per kernel
 
     def _tag(self) -> str:
         c = self.config
@@ -110,33 +119,55 @@ class VictoriaPark(Experiment):
             c.learn, [c.dataset], EpisodeConfig(slam=self._slam(c.evaluation.associations[0])), 0, 0
         )
 
-    def _slam(self, association: str) -> SlamConfig:
+    def _slam(self, association: str, robust: bool = False) -> SlamConfig:
+        """The SLAM config of the runs with ``association``, with the robust back end's kernel if asked. The
+        odometry calibration replays the run under that kernel too: a robust kernel down-weights the tree
+        observations a heading model too tight disagrees with, so it needs the heading noise its own
+        estimate shows (measured on the whole run: x14.6 under cauchy against x9.7; with x9.7 the cauchy
+        replay without markers makes E 186, with x14.6 68, the Gaussian one 100 with either)."""
         c = self.config
         slam = replace(c.slam, association=association)
+        if robust:
+            slam = replace(slam, robust_kernel=c.robust_backend.kernel, robust_scale=c.robust_backend.scale)
         if not c.calibrate_odometry:
             return slam
-        if self._odometry_scale is None:  # one ground-truth replay, cached
+        kernel = (slam.robust_kernel, slam.robust_scale)
+        if kernel not in self._odometry_scale:  # one ground-truth replay per kernel, cached
             from lmslam.sim.replay_deployment import dataset_slice
             from lmslam.slam.replay import calibrate_odometry
 
-            self._odometry_scale = calibrate_odometry(dataset_slice(c.dataset, c.deployment.poses), c.slam)
-        return replace(slam, odometry_noise_scale=self._odometry_scale)
+            data = dataset_slice(c.dataset, c.deployment.poses)
+            model = replace(c.slam, robust_kernel=kernel[0], robust_scale=kernel[1])
+            self._odometry_scale[kernel] = calibrate_odometry(data, model)
+        return replace(slam, odometry_noise_scale=self._odometry_scale[kernel])
 
-    def _tasks(self, deployment: ReplayDeployment | None, learned: Any) -> list[ReplayTask]:
-        """Every (association, approach, seed) run; the first association is the one learned with."""
+    def _tasks(
+        self, deployment: ReplayDeployment | None, learned: Any
+    ) -> tuple[list[ReplayTask], list[ReplayTask]]:
+        """Every (association, approach, seed) run, the first association the one learned with; and the
+        robust back end's runs (if any), told apart by their SLAM config's fingerprint."""
         c, ev = self.config, self.config.evaluation
         tasks = []
         for association in ev.associations:
-            slam = self._slam(association)
-            variant = dataclasses.replace(deployment, slam=slam) if deployment is not None else None
-            for approach in ev.approaches:
-                policy = make_approach(approach, c.dataset, learned)
-                fp = fingerprint(policy_identity(policy), c.dataset, identity(c.deployment), identity(slam))
-                runs = 1 if approach in c.single_run else ev.runs_for(association)
-                for seed in episode_seeds(ev.seed, runs):
-                    key = {"approach": approach, "environment": c.dataset, "association": association,
-                           "seed": seed, "fingerprint": fp}  # fmt: skip
-                    tasks.append(ReplayTask(key, variant, policy, seed))  # type: ignore[arg-type]
+            tasks += self._runs(deployment, learned, self._slam(association), ev.runs_for(association))
+        rb = c.robust_backend
+        if not rb.active:
+            return tasks, []
+        return tasks, self._runs(deployment, learned, self._slam(ev.associations[0], robust=True), rb.runs)
+
+    def _runs(self, deployment: ReplayDeployment | None, learned: Any, slam: SlamConfig,
+              runs: int) -> list[ReplayTask]:  # fmt: skip
+        """Every approach's first ``runs`` seeds with ``slam``."""
+        c, ev = self.config, self.config.evaluation
+        variant = dataclasses.replace(deployment, slam=slam) if deployment is not None else None
+        tasks = []
+        for approach in ev.approaches:
+            policy = make_approach(approach, c.dataset, learned)
+            fp = fingerprint(policy_identity(policy), c.dataset, identity(c.deployment), identity(slam))
+            for seed in episode_seeds(ev.seed, 1 if approach in c.single_run else runs):
+                key = {"approach": approach, "environment": c.dataset, "association": slam.association,
+                       "seed": seed, "fingerprint": fp}  # fmt: skip
+                tasks.append(ReplayTask(key, variant, policy, seed))  # type: ignore[arg-type]
         return tasks
 
     def plan(self) -> Plan:
@@ -149,7 +180,8 @@ class VictoriaPark(Experiment):
         share = min(c.deployment.poses, n) / n if c.deployment.poses else 1.0  # cost ~ poses replayed
         ep_s = self.episode_seconds(c.timing.episode_s * share)
         plan = self.estimate_learning(folder, lc, ep_s)
-        plan += self.estimate_tasks(self._tasks(None, planned_policy(folder, lc)), ep_s)
+        tasks, robust = self._tasks(None, planned_policy(folder, lc))
+        plan += self.estimate_tasks(tasks + robust, ep_s)
         plan.seconds += ep_s  # the reference replay
         return plan
 
@@ -175,18 +207,20 @@ class VictoriaPark(Experiment):
             desc=f"[{self.name}] learn",
             quiet=self.args.quiet,
         )
-        tasks = self._tasks(deployment, learned.policy)
+        tasks, robust = self._tasks(deployment, learned.policy)
+        figure5 = {t.key["fingerprint"] for t in tasks if t.key["association"] == nn}  # its runs, kept
         kept: dict[tuple[Any, ...], EpisodeResult] = {}
-        rows = evaluate(
-            tasks,
+        rows, kernel = split_variant(evaluate(
+            tasks + robust,
             self.journal,
             executor,
             f"[{self.name}] evaluate",
             self.args.quiet,
-            keep=lambda key: key["approach"] in ("ours", "never") and key["association"] == nn,
+            keep=lambda key: key["approach"] in ("ours", "never") and key["fingerprint"] in figure5,
             kept=kept,
-        )
+        ), robust)  # fmt: skip
         summary = summarize_runs(rows, ["association"], METRICS)
+        kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"])
         text = [
             f"# {self.title}\n",
             f"Data set `{deployment.name}` ({deployment.data.n_poses} poses, "
@@ -200,6 +234,10 @@ class VictoriaPark(Experiment):
             f"Policy learned on the same run in {learned.episodes} "
             f"episodes ({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
             *results_sections(summary, ev),
+            *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
+            *([f"Their odometry heading variance is calibrated under the {c.robust_backend.kernel} kernel: "
+               f"scaled by {self._slam(nn, robust=True).odometry_noise_scale[2]:g}.\n"]
+              if kernel_summary and c.calibrate_odometry else []),
         ]
         self.write_outputs(
             rows,
@@ -214,6 +252,7 @@ class VictoriaPark(Experiment):
                 "detection_probability": deployment.detection_probability,
                 "decision_points": int(deployment.decision_poses().size),
                 "length_m": float(deployment._travelled()[-1]),
+                "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary),
                 "figures": ["fig5.png"],
             },
         )

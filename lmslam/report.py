@@ -563,10 +563,11 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     ]
 
 
-def _robust_variant(res: Results, approaches: Sequence[str], nn: str) -> list[str]:
-    """The Manhattan comparison again with a robust back end (the same policies and seeds): how many of
-    the approach/error pairs ours wins there, against whom in every error, and how the pose errors of ours
-    and Never moved from the Gaussian back end's; no lines without such runs."""
+def _robust_variant(res: Results, approaches: Sequence[str], nn: str, heuristics: bool = True) -> list[str]:
+    """A driver's comparison again with a robust back end (the same policies and seeds): how many of the
+    approach/error pairs ours wins there, against whom in every error, and how the pose errors of ours and
+    Never moved from the Gaussian back end's; no lines without such runs. ``heuristics``: point to
+    experiments/robust_backend.py, which has the heuristics in that environment."""
     rb = res.meta.get("robust_backend") or {}
     robust, gaussian = res.kept("robust_backend"), res.kept("robust_backend", "gaussian")
     if not robust.summary:
@@ -589,9 +590,10 @@ def _robust_variant(res: Results, approaches: Sequence[str], nn: str) -> list[st
     moves = error_moves(gaussian.summary, robust.summary, shown, association=nn)
     return [
         f"\n**Robust back end** (beyond the paper): the same policies on the same {rb.get('runs')} seeds "
-        f"with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers Gaussian; "
-        "experiments/robust_backend.py has the heuristics on fresh seeds). Ours is significantly lower there "
-        f"in {welch}, and in {paired}. Gaussian -> {rb.get('kernel')}: {moves}.\n"
+        f"with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers Gaussian"
+        f"{'; experiments/robust_backend.py has the heuristics on fresh seeds' if heuristics else ''}). Ours "
+        f"is significantly lower there in {welch}, and in {paired}. Gaussian -> {rb.get('kernel')}: "
+        f"{moves}.\n"
     ]
 
 
@@ -989,6 +991,14 @@ def _victoria_park(res: Results) -> tuple[str, list[str]]:
             f"{learning.get('episodes', '?')} episodes ({learning.get('stop_reason', 'reason unknown')}), "
             "each a replay of the whole 4 km run.\n"
         )
+    lines += _robust_variant(res, approaches, nn, heuristics=False)
+    robust = res.kept("robust_backend")
+    kernel = {a: robust.mean(a, "E", association=nn) for a in approaches}
+    if robust.summary and all(math.isfinite(e) for e in kernel.values()):
+        order = sorted(approaches, key=lambda a: kernel[a])  # ``approaches`` are in the paper's order
+        ranked = " < ".join(f"{LABELS[a]} ({kernel[a]:.1f})" for a in order)
+        holds = "holds" if order == list(approaches) else "does not hold"
+        lines.append(f"With the robust back end: {ranked}: the paper's ordering {holds} there.\n")
     return "\n".join(lines + [_failures(res), "\n", _figure(res, "fig5.png", "Fig. 5")]), notes
 
 

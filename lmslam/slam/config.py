@@ -86,7 +86,9 @@ class SlamConfig:
     #: below Never in all three errors (paired p < 0.001); E moved within the noise (ours 2.93 -> 2.72,
     #: p 0.14). Huber 1.345 changed little (100 seeds). In fr079-a (100 seeds, NN) E relative to Never fell
     #: from 0.67-0.75 to 0.59-0.61 for Always, Equidistant and Density, Never's own E rising 5.57 -> 6.30
-    #: (p 0.27); the Victoria Park replay without markers went from E 100 to 68. The scale matters: at 2.5
+    #: (p 0.27); the Victoria Park replay without markers went from E 100 to 68, its heading noise
+    #: calibrated under the kernel (x14.6; under the Gaussian replay's x9.7 it rises to 186, so a robust
+    #: kernel needs an odometry model as loose as its own estimate shows). The scale matters: at 2.5
     #: the replay stays at 101 (Huber 1.345: 101) and on manhattan ours' translational error (0.177) is no
     #: longer below Never's (0.179). The episodes cost about the same (median wall time per episode in the
     #: robust-back-end experiment, Cauchy / Gaussian: 1.09 in fr079-a, 0.95 on manhattan).

@@ -1,0 +1,78 @@
+"""The Victoria Park driver on the data set's first 600 poses: learning, the evaluation, its robust back end
+(the same seeds again under a cauchy kernel, told apart by fingerprint) into table.md, meta.json and the
+report, and the robust runs' config check."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from experiments.common import main
+from experiments.victoria_park import VictoriaPark
+from lmslam.report import build_report
+
+TINY = """
+dataset = "victoria-park"
+[deployment]
+markers = 2
+decision_every_m = 20.0
+poses = 600
+[slam]
+optimizer = "gauss-newton"
+max_iterations = 2
+[evaluation]
+runs = 2
+seed = 3
+approaches = ["ours", "equidistant", "never"]
+associations = ["nn"]
+[robust_backend]
+runs = 2
+[learn]
+seed = 5
+episodes = 4
+min_count = 2
+[learn.policy.bins]
+battery_edges = [50.0]
+markers_edges = [3.0]
+distance_edges = [20.0]
+"""
+
+
+def test_victoria_park_with_a_robust_back_end(tmp_path: Path) -> None:
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "victoria_park"
+    args = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
+    assert main(VictoriaPark, args) == 0
+    with (out / "runs.csv").open() as fh:
+        runs = list(csv.DictReader(fh))
+    # ours and Equidistant on 2 seeds, Never once (it cannot vary), each with both back ends
+    assert len(runs) == 2 * (2 + 2 + 1) and len({r["fingerprint"] for r in runs}) == 6
+    assert {r["association"] for r in runs} == {"nn"}
+    meta = json.loads((out / "meta.json").read_text())
+    rb = meta["robust_backend"]
+    assert rb["kernel"] == "cauchy" and rb["runs"] == 2
+    assert {r["approach"] for r in rb["summary"]} == {"ours", "equidistant", "never"}
+    assert {r["n"] for r in rb["gaussian"] if r["metric"] == "E"} == {1, 2}
+    with (out / "summary.csv").open() as fh:  # the Gaussian runs' only
+        assert {int(r["n"]) for r in csv.DictReader(fh) if r["metric"] == "E"} == {1, 2}
+    assert "## With a robust back end: the same policies and seeds, cauchy feature factors" in (
+        out / "table.md"
+    ).read_text()
+    report = build_report(tmp_path)
+    assert "**Robust back end** (beyond the paper): the same policies on the same 2 seeds" in report
+    vp = report.split("## Fig. 5")[1]
+    assert "experiments/robust_backend.py" not in vp and "With the robust back end: " in vp
+    assert "the paper's ordering" in vp.split("With the robust back end: ")[1]
+    assert main(VictoriaPark, args) == 0  # finished runs are not run again
+    with (out / "runs.csv").open() as fh:
+        assert len(list(csv.DictReader(fh))) == len(runs)
+
+
+def test_more_robust_runs_than_evaluation_runs_is_one_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(VictoriaPark, ["--out", str(tmp_path / "x"), "--set", "robust_backend.runs=11", "--estimate"])
+    err = capsys.readouterr().err
+    assert code == 2 and "robust_backend.runs" in err and "Traceback" not in err
