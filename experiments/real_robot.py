@@ -18,12 +18,14 @@ from experiments.common import (
     Evaluation,
     Experiment,
     Plan,
+    Replication,
+    RobustVariant,
     Timing,
     association_label,
     environment_label,
     episode_seeds,
-    episode_tasks,
     evaluate,
+    evaluation_tasks,
     indoor_environments,
     learn,
     learn_folder,
@@ -33,7 +35,10 @@ from experiments.common import (
     planned_policy,
     resolve_environment,
     results_sections,
+    split_variant,
+    variant_summaries,
 )
+from experiments.manhattan import robust_section
 from lmslam.learn.config import LearnConfig
 from lmslam.results import plural, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
@@ -51,7 +56,14 @@ class RealRobotConfig:
     evaluation: Evaluation = dataclasses.field(
         default_factory=lambda: Evaluation(runs=10, approaches=("ours", "never"), associations=("nn", "jcbb"))
     )
+    #: Beyond the paper: the evaluation's seeds again with an M-estimator on the feature observations in
+    #: iSAM2 (`RobustVariant`): Table I is about the pose errors, which a marker's loop closure improves
+    #: most when wrong associations no longer pull against it.
+    robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
     timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        self.robust_backend.check(self.evaluation)
 
 
 class RealRobot(Experiment):
@@ -74,12 +86,12 @@ class RealRobot(Experiment):
     def _folder(self) -> Any:
         return learn_folder(self.folder.path, self.label, self._learn_config())
 
-    def _tasks(self, learned: Any) -> list[EpisodeTask]:
+    def _tasks(self, learned: Any) -> tuple[list[EpisodeTask], list[EpisodeTask]]:
+        """The evaluation's runs; and the robust back end's (if any)."""
         c = self.config
         policies = {a: make_approach(a, self.label, learned) for a in c.evaluation.approaches}
-        return episode_tasks(
-            {}, self.environment, c.world_seed, c.n_features, policies, c.episode, c.evaluation
-        )
+        return evaluation_tasks(self.environment, c.world_seed, c.n_features, policies, c.episode,
+                                c.evaluation, Replication(runs=0), c.robust_backend)  # fmt: skip
 
     def plan(self) -> Plan:
         c = self.config
@@ -88,9 +100,9 @@ class RealRobot(Experiment):
         plan = self.estimate_learning(self._folder(), lc, ep_s)
         if not self.real:
             plan.notes.append(f"real maps not found: procedural office building {self.environment}")
-        tasks = self._tasks(planned_policy(self._folder(), lc))
+        tasks, robust = self._tasks(planned_policy(self._folder(), lc))
         return plan.__iadd__(
-            self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
+            self.estimate_tasks(tasks + robust, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
         )
 
     def run(self, executor: Executor) -> None:
@@ -108,9 +120,11 @@ class RealRobot(Experiment):
         learned = learn(
             self._folder(), lc, executor, self.workers, desc=f"[{self.name}] learn", quiet=self.args.quiet
         )
-        tasks = self._tasks(learned.policy)
-        rows = evaluate(tasks, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        tasks, robust = self._tasks(learned.policy)
+        done = evaluate(tasks + robust, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        rows, kernel = split_variant(done, robust)
         summary = summarize_runs(rows, ["association"], METRICS)
+        kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"])
         det = c.episode.sim.detector
         nn = ev.associations[0]
         where = "" if self.real else " (a procedural office building: the real maps were not found)"
@@ -122,6 +136,7 @@ class RealRobot(Experiment):
             f"{learned.episodes} episodes ({plural(learned.generations, 'critic generation')}, stop: "
             f"{learned.stop_reason}).\n",
             *results_sections(summary, ev),
+            *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
         ]
         self.write_outputs(
             rows,
@@ -140,6 +155,7 @@ class RealRobot(Experiment):
                 },
                 "n_features": c.n_features,
                 "learning": learned.summary(),
+                "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary),
                 "figures": ["table1.png"],
             },
         )

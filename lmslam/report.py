@@ -1067,6 +1067,7 @@ def _real_robot(res: Results) -> tuple[str, list[str]]:
             "Beyond the paper, other association front ends:\n",
             markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
         ]
+    lines += _robust_variant(res, ["ours", "never"], nn, heuristics=False)
     return "\n".join(
         lines + [_failures(res, association=nn), "\n", _figure(res, "table1.png", "Table I analog")]
     ), notes
