@@ -56,6 +56,8 @@ from lmslam.stats import MeanCI, format_p, mean_ci, significance_threshold
 SCALED_SIGMAS = ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad")
 #: Runs with at least this many marker returns share the last bin of `gain_by_returns`.
 RETURNS_CAP = 6
+#: What the plain-rule runs are summarised by (E, where it comes from, the loop closures offered).
+PLAIN_METRICS = ("E", "E_unrecognised", "marker_returns")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,6 +102,10 @@ class MarkerBenefitConfig:
     noise_scales: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
     #: Episodes per noise scale and front end of the pose-covariance check (true associations, no markers).
     consistency_runs: int = 10
+    #: Runs per approach and noise scale again under the paper's plain nearest-neighbour rule (`plain_rule`),
+    #: on the evaluation's first seeds (`plain_runs`). Why: Never's E here is a fraction of the paper's; this
+    #: tells how much of that is the new-feature rule's, and whether markers prevent the errors it adds.
+    plain_rule_runs: int = 50
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=lambda: Evaluation.of_baselines(50, 2020))
     headroom: Headroom = dataclasses.field(default_factory=Headroom)
@@ -111,6 +117,13 @@ class MarkerBenefitConfig:
         self.evaluation.check_nothing_learned()
         if self.consistency_runs < 0:
             raise ConfigError("consistency_runs", f"must be >= 0 (0: no check), got {self.consistency_runs}")
+        if self.plain_rule_runs < 0:
+            raise ConfigError("plain_rule_runs", f"must be >= 0 (0: none), got {self.plain_rule_runs}")
+
+    @property
+    def plain_runs(self) -> int:
+        """The plain rule's runs per approach and scale: ``plain_rule_runs``, at most the evaluation's."""
+        return min(self.plain_rule_runs, self.evaluation.runs)
 
 
 #: The front ends of the pose-covariance check: with the true associations (only the estimator is judged)
@@ -161,6 +174,15 @@ def pose_consistency(c: MarkerBenefitConfig, env: str, executor: Executor) -> di
     for (label, s), pending in futures.items():
         out.setdefault(label, {})[f"{s:g}"] = nees_summary(np.concatenate([f.result() for f in pending]))
     return out
+
+
+def plain_rule(episode: EpisodeConfig) -> EpisodeConfig | None:
+    """``episode`` under the paper's nearest-neighbour rule, every observation left unpaired a new feature
+    (``slam.new_feature_confidence`` = ``slam.confidence``: no ambiguity gate); None if it already is."""
+    slam = episode.slam
+    if slam.new_feature_confidence == slam.confidence:
+        return None
+    return replace(episode, **{"slam.new_feature_confidence": slam.confidence})
 
 
 def scaled_noise(episode: EpisodeConfig, scale: float) -> EpisodeConfig:
@@ -522,18 +544,31 @@ class MarkerBenefit(Experiment):
     config_cls = MarkerBenefitConfig
     groups = {"noise_scale": float}
 
-    def _tasks(self) -> list[EpisodeTask]:
+    def _tasks(self, episode: EpisodeConfig, evaluation: Evaluation) -> list[EpisodeTask]:
+        """``evaluation``'s runs of ``episode`` at every noise scale."""
         c = self.config
-        policies = {a: make_approach(a, c.environment, None) for a in c.evaluation.approaches}
+        policies = {a: make_approach(a, c.environment, None) for a in evaluation.approaches}
         env = resolve_environment(c.environment)
         return [
             t
             for s in c.noise_scales
             for t in episode_tasks(
-                {"noise_scale": s}, env, c.world_seed, c.n_features, policies, scaled_noise(c.episode, s),
-                c.evaluation,
+                {"noise_scale": s}, env, c.world_seed, c.n_features, policies, scaled_noise(episode, s),
+                evaluation,
             )
         ]  # fmt: skip
+
+    def _plain_tasks(self) -> list[EpisodeTask]:
+        """The runs under the paper's plain new-feature rule (`plain_rule`): the evaluation's first seeds,
+        its first association; none if the configured rule is the plain one."""
+        c = self.config
+        plain = plain_rule(c.episode)
+        if plain is None or not c.plain_runs:
+            return []
+        ev = c.evaluation
+        return self._tasks(
+            plain, dataclasses.replace(ev, runs=c.plain_runs, associations=ev.associations[:1])
+        )
 
     def _consistency(self, executor: Executor) -> tuple[str, dict[str, Any]]:
         """The pose-covariance check and the fingerprint of its inputs; reused from meta.json while they are
@@ -568,10 +603,12 @@ class MarkerBenefit(Experiment):
         return tasks, what
 
     def plan(self) -> Plan:
-        main, (headroom, _) = self._tasks(), self._headroom_tasks()
+        c = self.config
+        main, (headroom, _) = self._tasks(c.episode, c.evaluation), self._headroom_tasks()
         keys = {tuple(t.key.values()) for t in main}  # the first draw's Never and Equidistant may be main's
         extra = [t for t in headroom if tuple(t.key.values()) not in keys]
-        return self.estimate_tasks([*main, *extra], self.episode_seconds(self.config.timing.episode_s))
+        tasks = [*main, *extra, *self._plain_tasks()]
+        return self.estimate_tasks(tasks, self.episode_seconds(c.timing.episode_s))
 
     def run(self, executor: Executor) -> None:
         c, ev = self.config, self.config.evaluation
@@ -583,8 +620,11 @@ class MarkerBenefit(Experiment):
                 "environment": c.environment,
             }
         )
-        main, (headroom, what) = self._tasks(), self._headroom_tasks()
+        main, (headroom, what) = self._tasks(c.episode, ev), self._headroom_tasks()
         rows = evaluate(main, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        plain_rows = evaluate(self._plain_tasks(), self.journal, executor, f"[{self.name}] plain rule",
+                              self.args.quiet)  # fmt: skip
+        plain = summarize_runs(plain_rows, ["noise_scale", "association"], PLAIN_METRICS, ours="never")
         # after the evaluation, which may hold the first draw's Never and Equidistant runs already
         room = evaluate(headroom, self.journal, executor, f"[{self.name}] headroom", self.args.quiet)
         by_env: dict[str, list[dict[str, Any]]] = {}
@@ -629,6 +669,27 @@ class MarkerBenefit(Experiment):
             gain_table(gains),
             "",
         ]
+        if plain:
+            slam = c.episode.slam
+            by_plain = lookup(plain, "noise_scale")
+            plain_nevers = ", ".join(
+                f"x{s:g}: {by_plain[(s, 'never', 'E')]['mean']:.2f}"
+                for s in scales
+                if (s, "never", "E") in by_plain
+            )
+            text += [
+                "## Under the paper's plain nearest-neighbour rule\n",
+                f"The evaluation's first {c.plain_runs} seeds again, every observation the association "
+                f"leaves unpaired a new feature (`slam.new_feature_confidence` = `slam.confidence` = "
+                f"{slam.confidence:g}; configured: {slam.new_feature_confidence:g}, whose ambiguity gate "
+                "drops an observation that is plausibly an existing feature instead of splitting it). E "
+                "(ratio to Never, paired p):\n",
+                ratio_table(plain, ev.approaches, scales),
+                "",
+                f"Never's E per scale under this rule: {plain_nevers}. Where E comes from, as above:\n",
+                cause_table(plain, ev.approaches, scales),
+                "",
+            ]
         if consistency:
             text += [
                 "## Is the SLAM's pose covariance honest?\n",
@@ -656,6 +717,11 @@ class MarkerBenefit(Experiment):
                 "headroom": {  # environment -> its numbers
                     env: {k: v for k, v in stats.items() if k != "scatter"}
                     for env, stats in room_stats.items()
+                },
+                "plain_rule": {  # the runs under the paper's plain rule (`plain_rule`)
+                    "runs": c.plain_runs if plain else 0,
+                    "new_feature_confidence": c.episode.slam.confidence,
+                    "summary": plain,
                 },
                 "pose_consistency": consistency,  # front end -> noise scale -> NEES tail share, median
                 "pose_consistency_key": consistency_key,

@@ -1126,6 +1126,7 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
         parts = _cause_parts(_causes(res, [*approaches, "never"], {"noise_scale": at}))
         if parts:
             lines.append(f"Where E comes from, at x{at:g}: " + "; ".join(parts) + ".\n")
+        lines += _plain_rule(res, approaches, scales, at)
         honest = {k: v.get(f"{at:g}") for k, v in (m.get("pose_consistency") or {}).items()}
         if honest.get("as configured") and honest.get("rebuilt every scan"):
             mine, every = honest["as configured"], honest["rebuilt every scan"]
@@ -1157,6 +1158,46 @@ def _marker_benefit(res: Results) -> tuple[str, list[str]]:
     figures = [_figure(res, "benefit.png", "Marker benefit"), _figure(res, "returns.png", "Marker returns")]
     figures += [_figure(res, f"headroom-{env}.png", f"Headroom, {env}") for env in rooms]
     return "\n".join(lines + ["\n", *figures]), notes
+
+
+def _plain_rule(res: Results, approaches: Sequence[str], scales: Sequence[float], at: float) -> list[str]:
+    """marker_benefit's runs under the paper's plain nearest-neighbour rule (no ambiguity gate): Never's E
+    there at ``at`` against the configured rule's and the paper's, what remains of it at the lowest noise
+    (splits no drift explains), and how much of it the best deployment keeps; no lines without such runs."""
+    rule = res.meta.get("plain_rule") or {}
+    plain = res.kept("plain_rule")
+    never = plain.row("never", "E", noise_scale=at)
+    if never is None:
+        return []
+    ratios = [
+        (r, a)
+        for a in approaches
+        if math.isfinite(r := _f((plain.row(a, "E", noise_scale=at) or {}).get("ratio_to_reference")))
+    ]
+    low = min(scales)
+    quiet = plain.mean("never", noise_scale=low)
+    drift = ""
+    if low < at and math.isfinite(quiet):
+        kept = quiet / _f(never["mean"])
+        drift = f", and {quiet:.2f} at x{low:g} ({kept:.2f} of it)" + (
+            f": most of it does not come with the drift but with the pairing gate's tail (a consistent "
+            f"innovation falls outside it {1 - _f(rule.get('new_feature_confidence')):.0%} of the time, and "
+            "every such observation splits its feature), which no marker seen again prevents"
+            if kept > 0.5
+            else ": most of it comes with the drift"
+        )
+    share = plain.mean("never", "E_unrecognised", noise_scale=at) / _f(never["mean"])
+    text = (
+        f"Under the paper's plain nearest-neighbour rule (every observation left unpaired a new feature, "
+        f"`slam.new_feature_confidence` = {_f(rule.get('new_feature_confidence')):g}; {rule.get('runs')} "
+        f"seeds) Never's E at x{at:g} is {_ci(never)} against {res.mean('never', noise_scale=at):.2f} with "
+        f"the configured ambiguity gate (the paper's Never: {PAPER_TABLE2['never'][-1]:.2f} on average in "
+        f"Table II){drift}; {share:.2f} of it are features seen again and taken for new ones."
+    )
+    if ratios:
+        best, who = min(ratios)
+        text += f" The best deployment keeps {best:.2f} of it ({LABELS.get(who, who)})."
+    return [text + "\n"]
 
 
 #: marker_benefit's pose-consistency row with NN's own associations (its FRONT_ENDS label).

@@ -504,3 +504,29 @@ def test_report_says_whether_the_past_or_the_future_tells_good_drop_places_apart
     assert neither.endswith(": neither tells good places apart beyond the noise.")
     assert _headroom_passes({}) == ""
     assert _headroom_passes({"after": cell(0, 0, 0), "before": cell(0, 0, 0)}) == ""  # no seed had spread
+
+
+def test_report_says_how_much_of_the_plain_rules_E_comes_without_drift(tmp_path: Path) -> None:
+    from lmslam.report import Results, _plain_rule
+
+    first = [r for s in (0.5, 1.0) for r in fake_rows({"always": 3.0, "never": 4.0}, noise_scale=s)]
+
+    def plain(quiet: float) -> list[dict]:  # Never's E 10 at x1 and `quiet` at x0.5; Always keeps 0.9
+        rows = fake_rows({"always": 9.0, "never": 10.0}, noise_scale=1.0)
+        rows += fake_rows({"always": 0.9 * quiet, "never": quiet}, noise_scale=0.5)
+        for r in rows:
+            r["E_unrecognised"] = r["E"] / 2
+        return summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), ours="never")
+
+    without, alike = "most of it does not come with the drift but with", "most of it comes with the drift"
+    for quiet, verdict in ((8.0, without), (3.0, alike)):
+        rule = {"runs": 8, "new_feature_confidence": 0.95, "summary": plain(quiet)}
+        make(tmp_path, "marker_benefit", first, ["noise_scale"], {"plain_rule": rule})
+        (text,) = _plain_rule(Results(tmp_path, "marker_benefit"), ["always"], [0.5, 1.0], 1.0)
+        assert f"= 0.95; 8 seeds) Never's E at x1 is 10.00 ± {half(8):.2f}" in text
+        assert "against 4.00 with the configured ambiguity gate" in text
+        assert f"and {quiet:.2f} at x0.5 ({quiet / 10:.2f} of it): {verdict}" in text
+        assert "0.50 of it are features seen again" in text
+        assert text.endswith("The best deployment keeps 0.90 of it (Always).\n")
+    make(tmp_path, "marker_benefit", first, ["noise_scale"], {})
+    assert _plain_rule(Results(tmp_path, "marker_benefit"), ["always"], [0.5, 1.0], 1.0) == []

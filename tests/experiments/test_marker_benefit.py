@@ -11,6 +11,7 @@ import pytest
 
 from experiments.common import PLACE_KEYS, main, real_maps_available
 from experiments.marker_benefit import (
+    PLAIN_METRICS,
     SCALED_SIGMAS,
     Headroom,
     MarkerBenefit,
@@ -19,6 +20,7 @@ from experiments.marker_benefit import (
     gain_table,
     headroom_stats,
     passes_stats,
+    plain_rule,
     scaled_noise,
     schedule_passes,
 )
@@ -97,8 +99,9 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
         assert (out / name).is_file(), name
     with (out / "runs.csv").open() as fh:
         runs = list(csv.DictReader(fh))
-    main_runs = [r for r in runs if float(r["noise_scale"]) != 1.0]
-    assert len(main_runs) == 8 and {float(r["noise_scale"]) for r in main_runs} == {0.5, 2.0}
+    main_runs = [r for r in runs if float(r["noise_scale"]) != 1.0]  # the evaluation's and the plain rule's
+    assert len(main_runs) == 2 * 8 and {float(r["noise_scale"]) for r in main_runs} == {0.5, 2.0}
+    assert len({r["fingerprint"] for r in main_runs}) == 2 * 2 * 2  # approach x scale x rule
     # the headroom at x1 in two environments: 2 seeds x 2 schedules x 3 sensor draws, Never and
     # Equidistant on 2 of them
     assert len(runs) - len(main_runs) == 2 * 2 * (2 * 3 + 2 * 2)
@@ -141,6 +144,26 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     assert report.count("The clairvoyant choices' drops") == 2 and "(the largest difference: " in report
     assert "Where the clairvoyant choices dropped their markers" in table
     assert set(room["passes"]) == {"before", "after"} and room["passes"]["after"]["n"] <= 2
+    # the paper's plain new-feature rule: the evaluation's seeds again, in meta.json, table.md and the report
+    plain = json.loads((out / "meta.json").read_text())["plain_rule"]
+    assert plain["runs"] == 2 and plain["new_feature_confidence"] == 0.95
+    cells = {(r["noise_scale"], r["approach"], r["metric"]): r["n"] for r in plain["summary"]}
+    assert cells == {(s, a, m): 2 for s in (0.5, 2.0) for a in ("always", "never") for m in PLAIN_METRICS}
+    assert "## Under the paper's plain nearest-neighbour rule" in table
+    assert "Never's E per scale under this rule: x0.5: " in table
+    assert "Under the paper's plain nearest-neighbour rule (every observation left unpaired" in report
+    assert "at x0.5 is " in report and "The best deployment keeps " in report
+
+
+def test_the_plain_rule_turns_the_ambiguity_gate_off() -> None:
+    base = EpisodeConfig()
+    plain = plain_rule(base)
+    assert plain is not None and plain.slam.new_feature_confidence == base.slam.confidence
+    assert replace(plain, **{"slam.new_feature_confidence": base.slam.new_feature_confidence}) == base
+    assert plain_rule(plain) is None  # already plain: nothing to compare
+    assert MarkerBenefitConfig(plain_rule_runs=80).plain_runs == 50  # at most the evaluation's seeds
+    with pytest.raises(ConfigError, match="plain_rule_runs"):
+        MarkerBenefitConfig(plain_rule_runs=-1)
 
 
 def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
