@@ -188,16 +188,8 @@ class Replication:
         return dataclasses.replace(first, runs=self.runs, seed=self.seed, associations=first.associations[:1])
 
     def seeds(self, first: Evaluation) -> list[int]:
-        """The replication's seeds, checked to share none with ``first``'s (a shared seed would be one run
-        counted in both)."""
-        seeds = episode_seeds(self.seed, self.runs)
-        shared = set(seeds) & set(episode_seeds(first.seed, first.runs))
-        if shared:
-            raise ConfigError(
-                "replication.seed",
-                f"its seeds share {len(shared)} with evaluation.seed's; choose another root",
-            )
-        return seeds
+        """The replication's seeds, checked to share none with ``first``'s."""
+        return fresh_seeds("replication.seed", self.seed, self.runs, episode_seeds(first.seed, first.runs))
 
     def meta(
         self, association: str, summary: Sequence[Mapping[str, Any]], pooled: Sequence[Mapping[str, Any]]
@@ -491,6 +483,16 @@ def evaluate(
     return [r for r in rows if r is not None]
 
 
+def fresh_seeds(key: str, root: int, runs: int, taken: Iterable[int]) -> list[int]:
+    """``runs`` episode seeds of ``root``, checked to share none with ``taken`` (the evaluation's: a shared
+    seed would be one run counted in two samples); a ConfigError naming ``key`` if they do."""
+    seeds = episode_seeds(root, runs)
+    shared = set(seeds) & set(taken)
+    if shared:
+        raise ConfigError(key, f"its seeds share {len(shared)} with evaluation.seed's; choose another root")
+    return seeds
+
+
 def episode_seeds(root: int, n: int) -> list[int]:
     """Evaluation seeds (``lmslam.sim.episode.run_seeds``); the first m are the same for any n >= m."""
     from lmslam.sim.episode import run_seeds
@@ -537,20 +539,33 @@ def episode_tasks(
         config = with_association(episode, association)
         seeds = episode_seeds(evaluation.seed, evaluation.runs_for(association))
         for approach in evaluation.approaches:
-            policy = policies[approach]
-            fp = fingerprint(policy_identity(policy), identity(config), world_seed, n_features)
-            for seed in seeds:
-                key = {
-                    **groups,
-                    "approach": approach,
-                    "environment": environment_label(environment),
-                    "association": association,
-                    "seed": seed,
-                    "fingerprint": fp,
-                }
-                load = resolve_environment(environment)
-                tasks.append(EpisodeTask(key, load, world_seed, n_features, policy, config, seed))
+            tasks += seed_tasks(groups, environment, world_seed, n_features, approach, policies[approach],
+                                config, seeds)  # fmt: skip
     return tasks
+
+
+def seed_tasks(
+    groups: Mapping[str, Any],
+    environment: str,
+    world_seed: int,
+    n_features: int,
+    approach: str,
+    policy: Policy,
+    episode: Any,
+    seeds: Sequence[int],
+) -> list[EpisodeTask]:
+    """The runs of one ``policy``, journalled as ``approach``, with the ``episode`` config (its association
+    included) on each of ``seeds``; runs of one approach name with other policies differ by fingerprint."""
+    fp = fingerprint(policy_identity(policy), identity(episode), world_seed, n_features)
+    load = resolve_environment(environment)
+    common = {"approach": approach, "environment": environment_label(environment)}
+    return [
+        EpisodeTask(
+            {**groups, **common, "association": episode.slam.association, "seed": seed, "fingerprint": fp},
+            load, world_seed, n_features, policy, episode, seed,
+        )  # fmt: skip
+        for seed in seeds
+    ]
 
 
 def evaluation_tasks(
@@ -908,8 +923,15 @@ def run_experiments(
     from lmslam.learn.executors import make_executor
 
     total = Plan()
+    codes, planned = [0], []
     for exp in experiments:
-        plan = exp.plan()
+        try:
+            plan = exp.plan()
+        except LmslamError as err:  # bad input found while planning: this one is not run, the others are
+            codes.append(2)
+            print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
+            continue
+        planned.append(exp)
         total += plan
         print(f"[{exp.name}] {exp.mode} run, {exp.workers} workers: estimate {plan.text()}", flush=True)
         for note in plan.notes:
@@ -917,11 +939,10 @@ def run_experiments(
     if len(experiments) > 1:
         print(f"[all] estimate {total.text()}", flush=True)
     if estimate_only:
-        return 0
+        return max(codes)
     start = time.perf_counter()
-    codes = [0]
     with make_executor(workers) as executor:
-        for exp in experiments:
+        for exp in planned:
             t0 = time.perf_counter()
             clock = None
             try:
@@ -975,9 +996,10 @@ def significance_table(
     approaches: Sequence[str],
     association: str,
     group: Sequence[Any] = (),
+    ours: str = "ours",
 ) -> str:
     """Approach x (E, translational, rotational error): mean ± 95 % CI, ratio of E to Never, and the
-    two-sided Welch and paired t-tests of ours against the approach."""
+    two-sided Welch and paired t-tests of ``ours`` (the summary's reference) against the approach."""
     by = lookup(summary, *(["association"] if not group else [*group]))
     head = [
         "Approach",
@@ -1006,8 +1028,8 @@ def significance_table(
                 f"{ratio:.2f}" if math.isfinite(ratio) else "–",
                 cell(tr, 3),
                 cell(rot, 3),
-                pw if a != "ours" else "",
-                pp if a != "ours" else "",
+                pw if a != ours else "",
+                pp if a != ours else "",
                 f"{e['n'] + e['failed']} ({e['failed']})",
             ]
         )

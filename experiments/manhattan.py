@@ -1,7 +1,8 @@
 """Fig. 1 and Fig. 3 (Sec. V-B): learn in the Manhattan world, then evaluate every approach over held-out
 seeds: E, translational and rotational error with 95 % CIs, two-sided t-tests of ours against each; and,
 beyond the paper, the same comparison on a second, independent set of seeds (``[replication]``) and with a
-robust back end (``[robust_backend]``).
+robust back end (``[robust_backend]``), and a direct search over simple rules on the learned policy's
+features (``[rule_search]``, `RuleSearch`).
 
     python -m experiments.manhattan [--quick] [--force] [--workers N] [--out DIR]
 """
@@ -9,9 +10,10 @@ robust back end (``[robust_backend]``).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
-from typing import Any
+from typing import Any, NamedTuple
 
 from experiments.common import (
     DIAGNOSTICS,
@@ -27,9 +29,11 @@ from experiments.common import (
     Timing,
     approach_label,
     association_label,
+    cell,
     episode_seeds,
     evaluate,
     evaluation_tasks,
+    fresh_seeds,
     learn,
     learn_folder,
     learning_config,
@@ -41,19 +45,75 @@ from experiments.common import (
     replication_summaries,
     results_sections,
     robust_intro,
+    seed_tasks,
     significance_table,
     split_variant,
     variant_summaries,
+    with_association,
 )
+from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
+from lmslam.policy.place import PlaceParams, PlacePolicy
 from lmslam.report import error_moves, power_sentence
 from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
+from lmslam.world.types import Place
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
 #: approach in all three errors at the 95 % level.
 PAPER_CLAIM = "ours significantly lower than every other approach in E, translational and rotational error"
+
+
+@dataclasses.dataclass(frozen=True)
+class RuleSearch:
+    """Beyond the paper: does the learner hold ours back, or what the state shows? A direct search over
+    simple rules on two of the features the learned policy sees, the place class and the distance to the
+    nearest marker (`lmslam.policy.place.PlacePolicy`: drop at these place classes unless a marker lies
+    within the gap): each place class the robot discerns and all of them, times each of ``gaps``. Every
+    rule and Equidistant run on ``runs`` training seeds (root ``seed``, none of the evaluation's); the rule
+    best there runs again on the evaluation's seeds, beside ours and the baselines. Picking the best of many
+    rules on a few seeds flatters it; the evaluation's seeds say by how much. 0 runs: none."""
+
+    runs: int = 0
+    seed: int = 777
+    gaps: tuple[float, ...] = (0.0, 3.0, 6.0, 10.0)  # metres
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
+        if not self.gaps or not all(g >= 0 and math.isfinite(g) for g in self.gaps):
+            raise ConfigError("gaps", f"must be finite numbers >= 0, got {list(self.gaps)}")
+
+    def rules(self, place_classes: Sequence[Place]) -> dict[str, PlacePolicy]:
+        """The searched rules by label: each of ``place_classes``, and all of them if there are several,
+        times each gap."""
+        names = tuple(p.name.lower() for p in place_classes)
+        sets: dict[str, tuple[str, ...]] = {n: (n,) for n in names}
+        if len(names) > 1:
+            sets["any place"] = names
+        return {
+            f"{where}, gap {g:g} m": PlacePolicy(PlaceParams(places, g))
+            for where, places in sets.items()
+            for g in self.gaps
+        }
+
+
+class RuleRuns(NamedTuple):
+    """What a rule search runs: the rules by label, the training seeds, the association."""
+
+    rules: dict[str, PlacePolicy]
+    seeds: list[int]
+    association: str
+
+
+#: The approach name the rule search's runs are journalled under (each rule has its own fingerprint).
+RULE = "rule"
+
+
+def best_rule_label(rule: str) -> str:
+    """How tables name the rule search's best rule on the evaluation's seeds."""
+    return f"Best rule ({rule})"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +126,7 @@ class ManhattanConfig:
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
     replication: Replication = dataclasses.field(default_factory=Replication)
     robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
+    rule_search: RuleSearch = dataclasses.field(default_factory=RuleSearch)
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
@@ -108,6 +169,48 @@ class Manhattan(Experiment):
             c.robust_backend,
         )  # fmt: skip
 
+    def _search(self) -> RuleRuns:
+        """The rule search's rules for the place classes the robot discerns here, its training seeds and
+        the evaluation's first association (`RuleSearch`); no rules without a search."""
+        from lmslam.world import load_environment
+
+        c = self.config
+        if not c.rule_search.runs:
+            return RuleRuns({}, [], c.evaluation.associations[0])
+        taken = [*episode_seeds(c.evaluation.seed, c.evaluation.runs), *c.replication.seeds(c.evaluation)]
+        seeds = fresh_seeds("rule_search.seed", c.rule_search.seed, c.rule_search.runs, taken)
+        world = load_environment(c.environment, seed=c.world_seed, n_features=c.n_features or None)
+        return RuleRuns(c.rule_search.rules(world.place_classes), seeds, c.evaluation.associations[0])
+
+    def _rule_tasks(
+        self, policies: Mapping[str, Any], seeds: Sequence[int]
+    ) -> tuple[list[EpisodeTask], dict[str, str]]:
+        """The runs of each of ``policies`` (label -> rule, or Equidistant under its own name) on ``seeds``,
+        the evaluation's first association, and the label of each fingerprint: every rule is journalled as
+        approach `RULE`, its fingerprint tells which."""
+        c = self.config
+        episode = with_association(c.episode, c.evaluation.associations[0])
+        tasks, labels = [], {}
+        for label, policy in policies.items():
+            approach = label if label == "equidistant" else RULE
+            batch = seed_tasks({}, c.environment, c.world_seed, c.n_features, approach, policy, episode,
+                               seeds)  # fmt: skip
+            labels.update({t.key["fingerprint"]: label for t in batch[:1]})
+            tasks += batch
+        return tasks, labels
+
+    def _training_tasks(self, search: RuleRuns) -> tuple[list[EpisodeTask], dict[str, str]]:
+        """Every rule and Equidistant on the search's training seeds, and the label of each fingerprint."""
+        if not search.rules:
+            return [], {}
+        equidistant = make_approach("equidistant", self.config.environment, None)
+        return self._rule_tasks({**search.rules, "equidistant": equidistant}, search.seeds)
+
+    def _held_out_tasks(self, search: RuleRuns, label: str) -> list[EpisodeTask]:
+        """Rule ``label`` on the evaluation's seeds."""
+        ev = self.config.evaluation
+        return self._rule_tasks({label: search.rules[label]}, episode_seeds(ev.seed, ev.runs))[0]
+
     def plan(self) -> Plan:
         c = self.config
         lc = self._learn_config()
@@ -115,9 +218,14 @@ class Manhattan(Experiment):
         ep_s = self.episode_seconds(c.timing.episode_s)
         plan = self.estimate_learning(folder, lc, ep_s)
         tasks, robust = self._tasks(planned_policy(folder, lc))
+        search = self._search()
+        # the best rule is known after its training runs only: until then any rule's held-out runs stand in
+        held = [self._held_out_tasks(search, label) for label in search.rules]
+        done = [h for h in held if all(t.key in self.journal for t in h)]
         plan += self.estimate_tasks(
-            tasks + robust, ep_s, c.timing.variant_factor, c.evaluation.associations[0]
-        )
+            tasks + robust + self._training_tasks(search)[0] + (done or held or [[]])[0], ep_s,
+            c.timing.variant_factor, c.evaluation.associations[0],
+        )  # fmt: skip
         return plan
 
     def run(self, executor: Executor) -> None:
@@ -158,8 +266,36 @@ class Manhattan(Experiment):
         gaussian, kernel = split_variant(rows, robust)
         again = set(replication)
         first = [r for r in gaussian if r["seed"] not in again]
-        summary = self.summarize(first, learned, [r for r in gaussian if r["seed"] in again], kernel)
+        search = self.rule_search(executor, first)
+        summary = self.summarize(first, learned, [r for r in gaussian if r["seed"] in again], kernel, search)
         self.figures(summary, first, tasks, kept)
+
+    def rule_search(self, executor: Executor, first: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """Run the rule search (`RuleSearch`) and summarise it for meta.json: the rules on the training
+        seeds (E, paired against Equidistant there), the best, and the best on the evaluation's seeds
+        against every approach (``first``: their rows); empty without a search."""
+        from lmslam.results import summarize_runs
+
+        c, search = self.config, self._search()
+        tasks, label = self._training_tasks(search)
+        if not tasks:
+            return {}
+        rows = evaluate(tasks, self.journal, executor, f"[{self.name}] rule search", self.args.quiet)
+        training = summarize_runs(
+            [{**r, "approach": label[r["fingerprint"]]} for r in rows], [], ("E",), ours="equidistant"
+        )
+        means = {r["approach"]: r["mean"] for r in training if r["approach"] in search.rules}
+        best = min(means, key=means.__getitem__)
+        held = evaluate(self._held_out_tasks(search, best), self.journal, executor,
+                        f"[{self.name}] best rule", self.args.quiet)  # fmt: skip
+        name = best_rule_label(best)
+        evaluated = [r for r in first if r["association"] == search.association]
+        held_out = summarize_runs(
+            [*({**r, "approach": name} for r in held), *evaluated], ["association"], METRICS, ours=name
+        )
+        return {"runs": c.rule_search.runs, "seed": c.rule_search.seed, "rules": len(search.rules),
+                "best": best, "best_name": name, "association": search.association, "training": training,
+                "held_out": held_out}  # fmt: skip
 
     def summarize(
         self,
@@ -167,10 +303,11 @@ class Manhattan(Experiment):
         learned: Learned,
         replication: Sequence[Mapping[str, Any]],
         robust: Sequence[Mapping[str, Any]],
+        search: Mapping[str, Any],
     ) -> list[dict[str, Any]]:
-        """table.md, summary.csv and meta.json from the evaluation's ``rows``, the ``replication``'s and the
-        ``robust`` back end's (their summaries go to meta.json, so that summary.csv holds one row per
-        approach and metric)."""
+        """table.md, summary.csv and meta.json from the evaluation's ``rows``, the ``replication``'s, the
+        ``robust`` back end's and the rule ``search`` (`rule_search`; their summaries go to meta.json, so
+        that summary.csv holds one row per approach and metric)."""
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
@@ -197,6 +334,7 @@ class Manhattan(Experiment):
             "",
             *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication),
             *robust_section(kernel, gaussian_summary, ev.approaches, nn, c.robust_backend),
+            *rule_search_section(search, ev.approaches),
         ]
         self.write_outputs(
             rows,
@@ -211,6 +349,7 @@ class Manhattan(Experiment):
                 "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},
                 "replication": c.replication.meta(nn, repeated, pooled),
                 "robust_backend": c.robust_backend.meta(nn, kernel, gaussian_summary),
+                "rule_search": dict(search),
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
         )
@@ -325,6 +464,31 @@ def robust_section(
         significance_table(kernel, approaches, association),
         "",
         f"Gaussian -> {robust.kernel}, the same seeds: {moves}.\n",
+    ]
+
+
+def rule_search_section(search: Mapping[str, Any], approaches: Sequence[str]) -> list[str]:
+    """The rule search's tables: every rule's E on the training seeds, paired against Equidistant there,
+    and the best rule's significance table on the evaluation's seeds; no lines without a search."""
+    if not search:
+        return []
+    training = lookup(search["training"])
+    rules = [r for r in search["training"] if r["metric"] == "E" and r["approach"] != "equidistant"]
+    rows = [[r["approach"], cell(r), format_p(r["p_paired"])] for r in sorted(rules, key=lambda r: r["mean"])]
+    rows.append(["Equidistant", cell(training[("equidistant", "E")]), ""])
+    name = search["best_name"]
+    return [
+        "",
+        f"## Is it the learner? A direct search over rules (beyond the paper, {search['runs']} training "
+        f"seeds, root {search['seed']})\n",
+        f"{search['rules']} rules on the place class and the distance to the nearest marker (drop at these "
+        "place classes unless a marker lies within the gap: `lmslam.policy.place.PlacePolicy`), each on the "
+        "same training seeds as Equidistant; p: paired against Equidistant there.\n",
+        markdown_table(["Rule", "E", "p (paired)"], rows),
+        "",
+        f"The best there, {search['best']}, on the evaluation's seeds (p: of it against each):\n",
+        significance_table(search["held_out"], [name, *approaches], search["association"], ours=name),
+        "",
     ]
 
 

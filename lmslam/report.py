@@ -482,6 +482,7 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
     lines += replication
     notes += note
     lines += _robust_variant(res, approaches, nn)
+    lines += _rule_search(res, approaches)
     if len(assoc) > 1:
         rows = [[LABELS.get(a, a), *(_ci(res.row(a, "E", association=x)) for x in assoc)] for a in approaches]
         lines += [
@@ -495,6 +496,47 @@ def _manhattan(res: Results) -> tuple[str, list[str]]:
         _figure(res, "fig1.png", "Fig. 1"),
     ]
     return "\n".join(lines), notes
+
+
+def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
+    """The Manhattan driver's direct search over rules: its best on the training seeds, then on the
+    evaluation's seeds against ours and the baselines, and whether the learner misses a better policy over
+    these features; no lines without a search."""
+    rs = res.meta.get("rule_search") or {}
+    if not rs.get("training") or not rs.get("held_out"):
+        return []
+    nn = rs.get("association", "nn")
+    train, held = res.kept("rule_search", "training"), res.kept("rule_search", "held_out")
+    fit, fit_eq = train.row(rs["best"]), train.row("equidistant")
+    mine = held.row(rs["best_name"], association=nn)
+    if fit is None or fit_eq is None or mine is None:
+        return []
+    others = {a: r for a in approaches if (r := held.row(a, association=nn)) is not None}
+    below = [a for a, r in others.items() if mine["mean"] < r["mean"] and r["p_welch"] < ALPHA]
+    vs = "; ".join(
+        f"{LABELS.get(a, a)} {others[a]['mean']:.2f}, p {format_p(others[a]['p_welch'])}"
+        for a in ("ours", "equidistant")
+        if a in others
+    )
+    text = (
+        f"\n**Is it the learner?** (beyond the paper) A direct search over {rs['rules']} rules on the place "
+        "class and the distance to the nearest marker (drop at a place class unless a marker lies within a "
+        f"gap), each on {rs['runs']} training seeds: the best there, {rs['best']}, has E {fit['mean']:.2f} "
+        f"against Equidistant's {fit_eq['mean']:.2f} on the same seeds (paired p "
+        f"{format_p(fit['p_paired'])}). On the evaluation's seeds it has E {mine['mean']:.2f} ({vs}; "
+        f"Welch) and is significantly below {len(below)} of the {len(others)} approaches in E"
+    )
+    flattered = fit["p_paired"] < ALPHA and fit["mean"] < fit_eq["mean"] and "equidistant" not in below
+    if "ours" in below:
+        text += ": a rule over these features beats the learned policy, so the learner misses it."
+    elif flattered and "equidistant" in others:
+        text += (
+            ". Its lead on the training seeds does not hold on fresh ones (the best of many rules on a few "
+            "seeds is flattered), and over these features the search finds nothing the learned policy misses."
+        )
+    else:
+        text += ": over these features the search finds nothing the learned policy misses."
+    return [text + "\n"]
 
 
 def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list[str], list[str]]:

@@ -530,3 +530,38 @@ def test_report_says_how_much_of_the_plain_rules_E_comes_without_drift(tmp_path:
         assert text.endswith("The best deployment keeps 0.90 of it (Always).\n")
     make(tmp_path, "marker_benefit", first, ["noise_scale"], {})
     assert _plain_rule(Results(tmp_path, "marker_benefit"), ["always"], [0.5, 1.0], 1.0) == []
+
+
+def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(tmp_path: Path) -> None:
+    from lmslam.report import Results, _rule_search
+
+    def search(train: dict[str, float], held: dict[str, float]) -> dict:
+        best = min((a for a in train if a != "equidistant"), key=train.__getitem__)
+        name = f"Best rule ({best})"
+        held_out = summarize_runs(
+            fake_rows({name if a == "best" else a: e for a, e in held.items()}, association="nn"),
+            ["association"], METRICS, ours=name,
+        )  # fmt: skip
+        training = summarize_runs(fake_rows(train), [], ("E",), ours="equidistant")
+        return {"runs": 8, "seed": 7, "rules": 2, "best": best, "best_name": name, "association": "nn",
+                "training": training, "held_out": held_out}  # fmt: skip
+
+    def text(rule: dict) -> str:
+        make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
+             {"rule_search": rule})  # fmt: skip
+        (line,) = _rule_search(Results(tmp_path, "manhattan"), ["ours", "equidistant", "never"])
+        return line
+
+    # fake_rows' runs differ by the same offsets, so every paired difference is exact (p 0)
+    held = {"best": 3.0, "ours": 3.0, "equidistant": 3.0, "never": 9.0}
+    flattered = text(search({"a": 2.0, "b": 2.5, "equidistant": 3.0}, held))
+    assert "over 2 rules" in flattered and "8 training seeds: the best there, a, has E 2.00" in flattered
+    assert "against Equidistant's 3.00 on the same seeds (paired p <0.001)" in flattered
+    assert "On the evaluation's seeds it has E 3.00 (Our approach 3.00, p 1.00; Equidistant 3.00" in flattered
+    assert "significantly below 1 of the 3 approaches in E. Its lead on the training seeds" in flattered
+    beats = text(search({"a": 2.0, "equidistant": 3.0}, {"best": 1.0, "ours": 6.0, "equidistant": 6.0}))
+    assert beats.endswith("beats the learned policy, so the learner misses it.\n")
+    nothing = text(search({"a": 3.0, "equidistant": 3.0}, {"best": 3.0, "ours": 3.0, "equidistant": 3.0}))
+    assert nothing.endswith("E: over these features the search finds nothing the learned policy misses.\n")
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"], {})
+    assert _rule_search(Results(tmp_path, "manhattan"), ["ours"]) == []

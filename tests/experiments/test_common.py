@@ -53,6 +53,22 @@ def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytes
     assert main(Manhattan, ["--estimate", "--out", str(tmp_path / "m"), "--quiet"]) == 0
     out = capsys.readouterr().out
     assert "[manhattan] full run" in out and "estimate at most" in out
-    # 7 x (100 + 100 replicated + 100 robust back end) NN + 7 x 50 JCBB
-    assert "2450 of 2450 evaluation runs to do" in out
+    # 7 x (100 + 100 replicated + 100 robust back end) NN + 7 x 50 JCBB, and the rule search: 12 rules and
+    # Equidistant on 60 training seeds, the best rule on the 100 evaluation seeds
+    assert "3330 of 3330 evaluation runs to do" in out
     assert not (tmp_path / "m" / "runs.csv").exists() and not (tmp_path / "m" / "learn").exists()
+
+
+def test_bad_input_found_while_planning_skips_that_experiment_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from experiments.common import run_experiments
+    from experiments.manhattan import Manhattan
+
+    args = ["--out", str(tmp_path / "m"), "--set", "rule_search.seed=2013"]  # the evaluation's root
+    bad = Manhattan(parse_args("manhattan", "", args))
+    good = Manhattan(parse_args("manhattan", "", ["--out", str(tmp_path / "g")]))
+    assert run_experiments([bad, good], 1, estimate_only=True) == 2
+    out, err = capsys.readouterr()
+    assert "[manhattan] failed: config key 'rule_search.seed': its seeds share 60 with" in err
+    assert "Traceback" not in err and out.count("[manhattan] full run") == 1 and "[all] estimate" in out

@@ -33,3 +33,20 @@ def test_significance_table_rows() -> None:
         and lines[2].endswith("| 9 (0) |")
     )
     assert lines[3].startswith("| Never | 11.00 ± ") and "<0.001 / <0.001 / <0.001" in lines[3]
+
+
+def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -> None:
+    import pytest
+
+    from experiments.manhattan import RuleSearch
+    from lmslam.errors import ConfigError
+    from lmslam.world.types import Place
+
+    rules = RuleSearch(runs=2, gaps=(0.0, 3.0)).rules([Place.CORRIDOR, Place.JUNCTION])
+    assert list(rules) == [f"{w}, gap {g} m" for w in ("corridor", "junction", "any place") for g in (0, 3)]
+    assert rules["any place, gap 3 m"].params.places == ("corridor", "junction")
+    assert rules["junction, gap 0 m"].params.min_gap_m == 0.0
+    assert list(RuleSearch(gaps=(2.0,)).rules([Place.DOORWAY])) == ["doorway, gap 2 m"]  # one class: no "any"
+    for bad in ({"runs": -1}, {"gaps": ()}, {"gaps": (1.0, float("inf"))}):
+        with pytest.raises(ConfigError):
+            RuleSearch(**bad)

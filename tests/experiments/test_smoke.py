@@ -27,6 +27,10 @@ seed = 6
 [robust_backend]
 kernel = "cauchy"
 runs = 2
+[rule_search]
+runs = 2
+seed = 7
+gaps = [0.0, 3.0]
 [learn]
 episodes = 4
 seed = 9
@@ -65,8 +69,13 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
         "timing.json",
     ):
         assert (out / name).is_file(), name
-    first = rows(out)
-    assert len(first) == 9 + 6 + 6 and {r["approach"] for r in first} == {"ours", "always", "never"}
+    journal = rows(out)
+    first = [r for r in journal if r["approach"] in ("ours", "always", "never")]
+    assert len(first) == 9 + 6 + 6
+    # the rule search: 6 rules (corridor, junction, any place x 2 gaps) and Equidistant on its 2 training
+    # seeds, then the best rule on the 3 evaluation seeds
+    search = [r for r in journal if r not in first]
+    assert len(search) == 6 * 2 + 2 + 3 and {r["approach"] for r in search} == {"rule", "equidistant"}
     assert len(list((out / "learn").glob("*/policy.json"))) == 1
     meta = json.loads((out / "meta.json").read_text())
     # the replication's runs are journalled with the others but summarised apart, over their own seeds
@@ -116,6 +125,18 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert meta["place_shares"]["always"]["n"] == sum(int(r["markers_dropped"]) for r in always) > 0
     assert "never" not in meta["place_shares"]
     assert "## Where the markers go (NN)" in (out / "table.md").read_text()
+    rule = meta["rule_search"]
+    labels = [f"{w}, gap {g} m" for w in ("corridor", "junction", "any place") for g in (0, 3)]
+    assert rule["runs"] == 2 and rule["rules"] == 6 and rule["best"] in labels
+    trained = {r["approach"]: r["n"] for r in rule["training"]}
+    assert trained == {**dict.fromkeys(labels, 2), "equidistant": 2}
+    means = {r["approach"]: r["mean"] for r in rule["training"] if r["approach"] in labels}
+    assert means[rule["best"]] == min(means.values())
+    held = {r["approach"]: r["n"] for r in rule["held_out"] if r["metric"] == "E"}
+    assert held == {rule["best_name"]: 3, "ours": 3, "always": 3, "never": 3}
+    held_rows = [r for r in search if int(r["seed"]) in seeds["evaluation"]]
+    assert len(held_rows) == 3 and len({r["fingerprint"] for r in held_rows}) == 1  # the best rule only
+    assert "## Is it the learner? A direct search over rules" in table and f"| {rule['best_name']} |" in table
 
     wall = json.loads((out / "timing.json").read_text())["wall_s"]
     assert meta["wall_s"] == pytest.approx(wall, abs=0.1) and wall > 0
@@ -129,11 +150,11 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     # same seeds, same numbers with two workers, and after --force
     assert run(tmp_path, "b", "--workers", "2") == 0
     key = lambda r: (r["approach"], r["seed"], r["fingerprint"])  # noqa: E731
-    assert sorted(rows(tmp_path / "b"), key=key) == sorted(first, key=key)
+    assert sorted(rows(tmp_path / "b"), key=key) == sorted(journal, key=key)
     t0 = time.perf_counter()
     assert run(tmp_path, "a", "--workers", "1", "--force") == 0
     forced = time.perf_counter() - t0
-    assert sorted(rows(out), key=key) == sorted(first, key=key)
+    assert sorted(rows(out), key=key) == sorted(journal, key=key)
     assert json.loads((out / "meta.json").read_text())["wall_s"] <= forced + 0.1  # --force: from zero
 
     root = tmp_path / "root"  # a results root holding only this experiment
@@ -143,6 +164,7 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert (
         "## Fig. 1 and Fig. 3" in report and "Not run" in report and "![Fig. 3](manhattan/fig3.png)" in report
     )
+    assert "**Is it the learner?** (beyond the paper) A direct search over 6 rules" in report
 
 
 def test_bad_config_key_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -155,6 +177,10 @@ def test_bad_config_key_is_one_clear_error(tmp_path: Path, capsys: pytest.Captur
     assert "'robust_backend.runs': at most evaluation.runs (3)" in capsys.readouterr().err
     assert run(tmp_path, "c", "--set", "robust_backend.kernel='tukey'") == 2
     assert "'robust_backend.kernel'" in capsys.readouterr().err
+    assert run(tmp_path, "c", "--set", "rule_search.gaps=[1.0, -2.0]") == 2
+    assert "'rule_search.gaps'" in capsys.readouterr().err
+    assert run(tmp_path, "c", "--set", "rule_search.seed=5") == 2  # the evaluation's root
+    assert "'rule_search.seed'" in capsys.readouterr().err
 
 
 def test_a_replication_on_the_evaluation_seeds_is_refused(
