@@ -50,12 +50,15 @@ def add_config_arguments(
     p.add_argument("--association", metavar="NAME", default=association_default,
                    help=f"gt, nn, jcbb or package.module:function (default {default})")  # fmt: skip
     p.add_argument("--config", metavar="FILE", help="TOML episode settings: [sim], [slam], [evaluation]")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. sim.battery.capacity_m=80 (repeatable)")  # fmt: skip
+    sets = ("override a config value, e.g. sim.battery.capacity_m=80 (repeatable); with --policy, "
+            "policy.KEY=VALUE sets one of its parameters, e.g. policy.min_gap_m=3")  # fmt: skip
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=sets)
 
 
-def resolve_config(args: argparse.Namespace) -> Any:
-    """The EpisodeConfig of the command line: defaults < --config < --sensor-range/--association < --set."""
+def resolve_config(args: argparse.Namespace, policy_keys: bool = False) -> Any:
+    """The EpisodeConfig of the command line: defaults < --config < --sensor-range/--association < --set.
+    ``policy_keys``: the command has a --policy, whose ``--set policy.KEY=VALUE`` are left to
+    `policy_changes`."""
     from lmslam.config import load, parse_override
     from lmslam.sim.episode import EpisodeConfig
 
@@ -64,12 +67,25 @@ def resolve_config(args: argparse.Namespace) -> Any:
         overrides["sim.detector.radius"] = args.sensor_range
     if args.association is not None:
         overrides["slam.association"] = args.association
-    overrides.update(parse_override(s) for s in args.set)
+    sets = map(parse_override, args.set)
+    overrides.update((k, v) for k, v in sets if not (policy_keys and k.startswith(POLICY_PREFIX)))
     config = load(EpisodeConfig, args.config, overrides)
     from lmslam.association import method
 
     method(config.slam.association, "slam.association")  # fail before any episode runs
     return config
+
+
+#: ``--set`` keys under this prefix change the policy's parameters, not the episode's.
+POLICY_PREFIX = "policy."
+
+
+def policy_changes(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--set policy.KEY=VALUE`` of the command line, by KEY (`lmslam.policy.with_params`)."""
+    from lmslam.config import parse_override
+
+    sets = map(parse_override, args.set)
+    return {k.removeprefix(POLICY_PREFIX): v for k, v in sets if k.startswith(POLICY_PREFIX)}
 
 
 def run_row(result: Any) -> dict[str, Any]:
@@ -161,14 +177,14 @@ def handler(args: argparse.Namespace) -> int:
 
     from lmslam.config import to_dict
     from lmslam.errors import ConfigError
-    from lmslam.policy import make_policy
+    from lmslam.policy import make_policy, with_params
     from lmslam.sim.episode import run_episode, run_seeds
     from lmslam.world import load_environment
 
     if args.runs < 1:
         raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
-    config = resolve_config(args)
-    policy = make_policy(args.policy)
+    config = resolve_config(args, policy_keys=True)
+    policy = with_params(make_policy(args.policy), policy_changes(args))
     environment = load_environment(args.env)
     seeds = run_seeds(args.seed, args.runs)
     results = []

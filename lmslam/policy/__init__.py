@@ -4,14 +4,17 @@ A registry entry is a factory called with the keyword options of ``make_policy``
 ``"module:attribute"`` string imported on first use, so policies with heavy dependencies cost nothing
 until asked for. Add your own with ``register_policy(name, factory)``, or name the factory by its import
 spec instead of a registered name (``make_policy("mypkg.policies:MyPolicy")``, ``--policy
-mypkg.policies:MyPolicy``): worker processes find it by themselves (`lmslam.plugins`).
+mypkg.policies:MyPolicy``): worker processes find it by themselves (`lmslam.plugins`). A policy's parameters
+(its ``params`` dataclass) change with `with_params`, on the command line ``--set policy.KEY=VALUE``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Callable, Mapping
 from typing import Any
 
+from lmslam.config import from_dict, set_dotted, to_dict
 from lmslam.errors import ConfigError
 from lmslam.plugins import is_spec, load
 from lmslam.sim.interfaces import Policy
@@ -61,3 +64,24 @@ def make_policy(name: str, **options: Any) -> Policy:
     if not isinstance(policy, Policy):
         raise ConfigError("policy", f"{name}: {policy!r} has not the name, reset and act of a Policy")
     return policy
+
+
+def with_params(policy: Policy, changes: Mapping[str, Any]) -> Policy:
+    """``policy`` rebuilt with its parameters (``policy.params``, a config dataclass, passed first to its
+    constructor, as every built-in heuristic has it) changed by ``changes`` (``{"min_gap_m": 3.0}``): what
+    ``--set policy.KEY=VALUE`` asks. A key it does not have, a bad value, or a policy without such
+    parameters is one ConfigError naming ``policy.KEY``."""
+    if not changes:
+        return policy
+    params = getattr(policy, "params", None)
+    if not dataclasses.is_dataclass(params) or isinstance(params, type):
+        raise ConfigError(
+            f"policy.{next(iter(changes))}", f"{policy.name} has no parameters to set ({len(changes)} given)"
+        )
+    data = to_dict(params)
+    for key, value in changes.items():
+        set_dotted(data, key, value)
+    try:
+        return type(policy)(from_dict(type(params), data, prefix="policy"))  # type: ignore[call-arg]
+    except ConfigError as err:  # a parameter's own check names it under its class ("place.min_gap_m")
+        raise ConfigError(f"policy.{err.key.rsplit('.', 1)[-1]}", err.why) from None

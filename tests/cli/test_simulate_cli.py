@@ -49,6 +49,9 @@ def test_simulate_writes_runs_and_summary(tmp_path: Path, capsys: pytest.Capture
         (["manhattan", "--set", "sim.detector.colour=1"], "sim.detector.colour"),
         (["manhattan", "--runs", "0"], "--runs"),
         (["manhattan", "--config", "missing.toml"], "missing.toml"),
+        (["manhattan", "--policy", "doorway", "--set", "policy.bogus=1"], "'policy.bogus': unknown key"),
+        (["manhattan", "--policy", "doorway", "--set", "policy.min_gap_m=-1"], "'policy.min_gap_m'"),
+        (["manhattan", "--policy", "never", "--set", "policy.x=1"], "never has no parameters to set"),
     ],
 )
 def test_bad_input_is_one_line_exit_2(
@@ -70,3 +73,30 @@ def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.Captu
     assert share < 5.0 and 1.0 < median < 4.0
     assert main(["consistency", "manhattan", "--runs", "0"]) == 2
     assert "--runs" in capsys.readouterr().err
+
+
+def test_set_policy_keys_change_the_policys_parameters(tmp_path: Path) -> None:
+    def dropped(*policy: str) -> list[int]:
+        out = tmp_path / "rule.json"
+        argv = ["simulate", "manhattan", *policy, "--runs", "2", "--seed", "3", "--json", str(out), *SHORT]
+        assert main(argv) == 0
+        return [r["markers_dropped"] for r in json.loads(out.read_text())["runs"]]
+
+    assert dropped("--policy", "doorway") == [0, 0]  # Manhattan has no doorways
+    rule = ["--set", 'policy.places=["junction"]', "--set", "policy.min_gap_m=3"]
+    assert all(k > 0 for k in dropped("--policy", "doorway", *rule))
+    assert main(["consistency", "manhattan", "--set", "policy.min_gap_m=3", "--runs", "1", *SHORT]) == 2
+
+
+def test_with_params_rebuilds_a_heuristic_and_checks_its_keys() -> None:
+    from lmslam.errors import ConfigError
+    from lmslam.policy import make_policy, with_params
+
+    base = make_policy("doorway")
+    rule = with_params(base, {"places": ["junction", "corridor"], "min_gap_m": 2})
+    assert rule.params.places == ("junction", "corridor") and rule.params.min_gap_m == 2.0
+    assert rule.name == "junction+corridor" and base.params.places == ("doorway",)  # a new policy
+    assert with_params(base, {}) is base
+    assert with_params(make_policy("uncertainty"), {"growth_m": 0.3}).params.growth_m == 0.3
+    with pytest.raises(ConfigError, match="policy.growth_m"):
+        with_params(make_policy("uncertainty"), {"growth_m": 0})
