@@ -27,12 +27,14 @@ from lmslam.association import method
 from lmslam.config import from_dict, identity, parse_override, read_toml, set_dotted, to_dict, toml_dumps
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.plugins import is_spec, load
+from lmslam.policy.place import PlaceParams, PlacePolicy
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
 from lmslam.report import LABELS as APPROACH_LABELS
 from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 from lmslam.stats import format_p
 from lmslam.world.registry import environment_label
+from lmslam.world.types import Place
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 RESULTS_DIR = Path("results")
@@ -589,6 +591,64 @@ def evaluation_tasks(
         return tasks, []
     ev, robust_episode = variant
     return tasks, episode_tasks({}, environment, world_seed, n_features, policies, robust_episode, ev)
+
+
+@dataclasses.dataclass(frozen=True)
+class RuleSearch:
+    """Beyond the paper: does the learner hold ours back, or what the state shows? A direct search over
+    simple rules on two of the features the learned policy sees, the place class and the distance to the
+    nearest marker (`lmslam.policy.place.PlacePolicy`: drop at these place classes unless a marker lies
+    within the gap): each place class the robot discerns and all of them, times each of ``gaps``. Every
+    rule and Equidistant run on ``runs`` training seeds (root ``seed``, none of the evaluation's); the rule
+    best there runs again on the evaluation's seeds, beside ours and the baselines. Picking the best of many
+    rules on a few seeds flatters it; the evaluation's seeds say by how much. 0 runs: none."""
+
+    runs: int = 0
+    seed: int = 777
+    gaps: tuple[float, ...] = (0.0, 3.0, 6.0, 10.0)  # metres
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
+        if not self.gaps or not all(g >= 0 and math.isfinite(g) for g in self.gaps):
+            raise ConfigError("gaps", f"must be finite numbers >= 0, got {list(self.gaps)}")
+
+    def rules(self, place_classes: Sequence[Place]) -> dict[str, PlacePolicy]:
+        """The searched rules by label: each of ``place_classes``, and all of them if there are several,
+        times each gap."""
+        names = tuple(p.name.lower() for p in place_classes)
+        sets: dict[str, tuple[str, ...]] = {n: (n,) for n in names}
+        if len(names) > 1:
+            sets["any place"] = names
+        return {
+            f"{where}, gap {g:g} m": PlacePolicy(PlaceParams(places, g))
+            for where, places in sets.items()
+            for g in self.gaps
+        }
+
+
+#: The approach name the rule search's runs are journalled under (each rule has its own fingerprint).
+RULE = "rule"
+
+
+def rule_tasks(
+    environment: str,
+    world_seed: int,
+    n_features: int,
+    episode: Any,
+    policies: Mapping[str, Policy],
+    seeds: Sequence[int],
+) -> tuple[list[EpisodeTask], dict[str, str]]:
+    """The runs of each of ``policies`` (label -> rule, or Equidistant as "equidistant") on ``seeds`` with
+    ``episode`` (its association included), and the label of each fingerprint: every rule is journalled as
+    approach `RULE`, its fingerprint tells which."""
+    tasks, labels = [], {}
+    for label, policy in policies.items():
+        approach = label if label == "equidistant" else RULE
+        batch = seed_tasks({}, environment, world_seed, n_features, approach, policy, episode, seeds)
+        labels.update({t.key["fingerprint"]: label for t in batch[:1]})
+        tasks += batch
+    return tasks, labels
 
 
 # --- learning --------------------------------------------------------------------------------------------

@@ -1,7 +1,8 @@
 """Table II (Sec. V-C): five-fold cross-validation. For each of five indoor environments, learn a policy in
 the other four and evaluate every approach in the held-out one; E per environment and the average; and,
-beyond the paper, the same policies on a second, independent set of seeds (``[replication]``) and with a
-robust back end (``[robust_backend]``).
+beyond the paper, the same policies on a second, independent set of seeds (``[replication]``), with a
+robust back end (``[robust_backend]``), and a direct search over simple rules chosen like the learned
+policies, in the four training environments of each fold (``[rule_search]``, `RuleSearch`).
 
 The real maps (Intel A/B, FR079 A/B, FR101 standing in for the paper's FR106, which has no public map) are
 used when the data folder holds them; otherwise five procedural office buildings, and the report says so.
@@ -27,13 +28,16 @@ from experiments.common import (
     Plan,
     Replication,
     RobustVariant,
+    RuleSearch,
     Timing,
     approach_label,
     association_label,
     cell,
+    environment_label,
     episode_seeds,
     evaluate,
     evaluation_tasks,
+    fresh_seeds,
     indoor_environments,
     learn,
     learn_folder,
@@ -44,8 +48,10 @@ from experiments.common import (
     planned_policy,
     replication_summaries,
     robust_intro,
+    rule_tasks,
     split_variant,
     variant_summaries,
+    with_association,
 )
 from lmslam.learn.config import LearnConfig
 from lmslam.report import ALPHA, POWER, format_seeds, paired_reach
@@ -74,10 +80,15 @@ class CrossvalConfig:
     evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
     replication: Replication = dataclasses.field(default_factory=Replication)
     robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
+    rule_search: RuleSearch = dataclasses.field(default_factory=RuleSearch)
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
         self.robust_backend.check(self.evaluation)
+
+
+#: How Table II's rule-search rows name the rule each fold chose (`RuleSearch`).
+FOLD_RULE = "Best rule of the fold"
 
 
 def env_label(name: str) -> str:
@@ -178,6 +189,38 @@ def robust_section(
     ]
 
 
+def rule_search_section(
+    search: Mapping[str, Any], approaches: Sequence[str], environments: Sequence[str]
+) -> list[str]:
+    """The rule search's tables: the rule each fold chose and its E in the fold's training environments
+    (Equidistant's beside it), then Table II with the chosen rules held out, and the p-values of the
+    rule against each approach; no lines without a search."""
+    if not search:
+        return []
+    nn, best, training = search["association"], search["best"], search["training"]
+    chose = [[env_label(e), best[e], f"{training[e]['rule']:.2f}", f"{training[e]['equidistant']:.2f}"]
+             for e in environments if e in best]  # fmt: skip
+    by = lookup(search["held_out"], "association", "environment")
+    p_rows = [
+        [approach_label(a), *(format_p(by[(nn, e, a, "E")]["p_welch"]) if (nn, e, a, "E") in by else "–"
+                              for e in environments)]
+        for a in approaches
+    ]  # fmt: skip
+    return [
+        f"\n## Is it the learner? A direct search over rules (beyond the paper, {search['runs']} training "
+        f"seeds per environment, root {search['seed']})\n",
+        f"{search['rules']} rules on the place class and the distance to the nearest marker (drop at these "
+        "place classes unless a marker lies within the gap: `lmslam.policy.place.PlacePolicy`), each on the "
+        "same training seeds in every environment as Equidistant. Each fold chooses the rule with the lowest "
+        "mean E over its four training environments, as its policy was learned there:\n",
+        markdown_table(["Held out", "Rule chosen", "E in training", "Equidistant in training"], chose),
+        "\nThe chosen rules in their held-out environments, beside the approaches of Table II:\n",
+        cv_table(search["held_out"], [FOLD_RULE, *approaches], environments, nn),
+        "\nTwo-sided p-values (Welch) of the fold's rule against each approach:\n",
+        markdown_table(["Rule vs.", *(env_label(e) for e in environments)], p_rows),
+    ]
+
+
 class Crossval(Experiment):
     name = "crossval"
     title = "Table II: five-fold cross-validation of E (Sec. V-C)"
@@ -203,6 +246,43 @@ class Crossval(Experiment):
             c.robust_backend,
         )  # fmt: skip
 
+    def _rules(self) -> tuple[dict[str, Any], list[int]]:
+        """The rule search's rules (every place class any environment discerns, `RuleSearch`) and its
+        training seeds; none without a search."""
+        from lmslam.world import load_environment
+
+        c = self.config
+        if not c.rule_search.runs:
+            return {}, []
+        taken = [*episode_seeds(c.evaluation.seed, c.evaluation.runs), *c.replication.seeds(c.evaluation)]
+        seeds = fresh_seeds("rule_search.seed", c.rule_search.seed, c.rule_search.runs, taken)
+        worlds = [
+            load_environment(e, seed=c.world_seed, n_features=c.n_features or None) for e in self.environments
+        ]
+        classes = sorted({p for w in worlds for p in w.place_classes})
+        return c.rule_search.rules(classes), seeds
+
+    def _rule_tasks(
+        self, env: str, policies: Mapping[str, Any], seeds: Sequence[int]
+    ) -> tuple[list[EpisodeTask], dict[str, str]]:
+        """`rule_tasks` in ``env`` with the evaluation's first association."""
+        c = self.config
+        episode = with_association(c.episode, c.evaluation.associations[0])
+        return rule_tasks(env, c.world_seed, c.n_features, episode, policies, seeds)
+
+    def _training_tasks(
+        self, rules: Mapping[str, Any], seeds: Sequence[int]
+    ) -> tuple[list[EpisodeTask], dict[str, str]]:
+        """Every rule and Equidistant on the training seeds in every environment, and each fingerprint's
+        label (the same in all)."""
+        tasks: list[EpisodeTask] = []
+        labels: dict[str, str] = {}
+        for env in self.environments if rules else []:
+            equidistant = make_approach("equidistant", env, None)
+            more, labels = self._rule_tasks(env, {**rules, "equidistant": equidistant}, seeds)
+            tasks += more
+        return tasks, labels
+
     def plan(self) -> Plan:
         c = self.config
         plan = Plan()
@@ -218,6 +298,19 @@ class Crossval(Experiment):
             tasks, robust = self._tasks(env, planned_policy(folder, lc))
             nn = c.evaluation.associations[0]
             plan += self.estimate_tasks(tasks + robust, ep_s, c.timing.variant_factor, nn)
+        rules, seeds = self._rules()
+        ev = c.evaluation
+        train, _ = self._training_tasks(rules, seeds)
+        for env in self.environments if rules else []:
+            mine = [t for t in train if t.key["environment"] == environment_label(env)]
+            # the fold's rule is chosen after the training runs: until then any rule's runs stand in for it
+            held = [
+                self._rule_tasks(env, {k: r}, episode_seeds(ev.seed, ev.runs))[0] for k, r in rules.items()
+            ]
+            done = [h for h in held if all(t.key in self.journal for t in h)]
+            plan += self.estimate_tasks(
+                mine + (done or held)[0], self.episode_seconds(c.timing.episode_s, env)
+            )
         return plan
 
     def run(self, executor: Executor) -> None:
@@ -256,12 +349,46 @@ class Crossval(Experiment):
             rows += gaussian
             robust_rows += kernel
         again = set(replication)
-        self.summarize(
-            [r for r in rows if r["seed"] not in again],
-            folds,
-            [r for r in rows if r["seed"] in again],
-            robust_rows,
-        )
+        first = [r for r in rows if r["seed"] not in again]
+        search = self.rule_search(executor, first)
+        self.summarize(first, folds, [r for r in rows if r["seed"] in again], robust_rows, search)
+
+    def rule_search(self, executor: Executor, first: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """Run the rule search (`RuleSearch`): every rule and Equidistant on the training seeds in every
+        environment; per fold the rule with the lowest mean E over its four training environments, then
+        run in the held-out one on the evaluation's seeds. Summarised for meta.json against every approach
+        there (``first``: their rows); empty without a search."""
+        from lmslam.results import summarize_runs
+
+        c, ev = self.config, self.config.evaluation
+        rules, seeds = self._rules()
+        tasks, label = self._training_tasks(rules, seeds)
+        if not tasks:
+            return {}
+        rows = evaluate(tasks, self.journal, executor, f"[{self.name}] rule search", self.args.quiet)
+        means: dict[tuple[str, str], list[float]] = {}
+        for r in rows:
+            if not r["failed"]:
+                means.setdefault((r["environment"], label[r["fingerprint"]]), []).append(float(r["E"]))
+        envs = {env: environment_label(env) for env in self.environments}
+
+        def mean_e(rule: str, held_out: str) -> float:  # over the fold's training environments (inf: no run)
+            runs = [means.get((e, rule), [math.inf]) for env, e in envs.items() if env != held_out]
+            return float(np.mean([np.mean(r) for r in runs]))
+
+        best = {env: min(rules, key=lambda k: mean_e(k, env)) for env in self.environments}
+        training = {env: {"rule": mean_e(best[env], env), "equidistant": mean_e("equidistant", env)}
+                    for env in self.environments}  # fmt: skip
+        held: list[EpisodeTask] = []
+        for env in self.environments:
+            held += self._rule_tasks(env, {best[env]: rules[best[env]]}, episode_seeds(ev.seed, ev.runs))[0]
+        done = evaluate(held, self.journal, executor, f"[{self.name}] chosen rules", self.args.quiet)
+        nn = ev.associations[0]
+        evaluated = [r for r in first if r["association"] == nn]
+        held_out = summarize_runs([*({**r, "approach": FOLD_RULE} for r in done), *evaluated],
+                                  ["association", "environment"], METRICS, ours=FOLD_RULE)  # fmt: skip
+        return {"runs": c.rule_search.runs, "seed": c.rule_search.seed, "rules": len(rules), "best": best,
+                "name": FOLD_RULE, "association": nn, "training": training, "held_out": held_out}  # fmt: skip
 
     def summarize(
         self,
@@ -269,9 +396,11 @@ class Crossval(Experiment):
         folds: Mapping[str, Any],
         replication: Sequence[Mapping[str, Any]],
         robust: Sequence[Mapping[str, Any]],
+        search: Mapping[str, Any],
     ) -> None:
         """table.md, summary.csv, meta.json and the figure from the evaluation's ``rows``, the
-        ``replication``'s and the ``robust`` back end's (their summaries go to meta.json)."""
+        ``replication``'s, the ``robust`` back end's and the rule ``search``'s (their summaries go to
+        meta.json)."""
         from experiments.figures import grouped_bars
         from lmslam.report import PAPER_TABLE2, TABLE2_REAL
         from lmslam.results import summarize_runs
@@ -321,6 +450,7 @@ class Crossval(Experiment):
             ]
         if robust:
             text += robust_section(kernel, gaussian, ev.approaches, envs, nn, c.robust_backend)
+        text += rule_search_section(search, ev.approaches, envs)
         self.write_outputs(
             rows,
             group_by,
@@ -334,6 +464,7 @@ class Crossval(Experiment):
                 "folds": folds,
                 "replication": c.replication.meta(nn, repeated, pooled),
                 "robust_backend": c.robust_backend.meta(nn, kernel, gaussian),
+                "rule_search": dict(search),
                 "figures": ["table2.png"],
             },
         )

@@ -10,7 +10,6 @@ features (``[rule_search]``, `RuleSearch`).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any, NamedTuple
@@ -26,6 +25,7 @@ from experiments.common import (
     Plan,
     Replication,
     RobustVariant,
+    RuleSearch,
     Timing,
     approach_label,
     association_label,
@@ -45,58 +45,22 @@ from experiments.common import (
     replication_summaries,
     results_sections,
     robust_intro,
-    seed_tasks,
+    rule_tasks,
     significance_table,
     split_variant,
     variant_summaries,
     with_association,
 )
-from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
-from lmslam.policy.place import PlaceParams, PlacePolicy
+from lmslam.policy.place import PlacePolicy
 from lmslam.report import error_moves, power_sentence
 from lmslam.results import markdown_table, plural
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
-from lmslam.world.types import Place
 
 #: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
 #: approach in all three errors at the 95 % level.
 PAPER_CLAIM = "ours significantly lower than every other approach in E, translational and rotational error"
-
-
-@dataclasses.dataclass(frozen=True)
-class RuleSearch:
-    """Beyond the paper: does the learner hold ours back, or what the state shows? A direct search over
-    simple rules on two of the features the learned policy sees, the place class and the distance to the
-    nearest marker (`lmslam.policy.place.PlacePolicy`: drop at these place classes unless a marker lies
-    within the gap): each place class the robot discerns and all of them, times each of ``gaps``. Every
-    rule and Equidistant run on ``runs`` training seeds (root ``seed``, none of the evaluation's); the rule
-    best there runs again on the evaluation's seeds, beside ours and the baselines. Picking the best of many
-    rules on a few seeds flatters it; the evaluation's seeds say by how much. 0 runs: none."""
-
-    runs: int = 0
-    seed: int = 777
-    gaps: tuple[float, ...] = (0.0, 3.0, 6.0, 10.0)  # metres
-
-    def __post_init__(self) -> None:
-        if self.runs < 0:
-            raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
-        if not self.gaps or not all(g >= 0 and math.isfinite(g) for g in self.gaps):
-            raise ConfigError("gaps", f"must be finite numbers >= 0, got {list(self.gaps)}")
-
-    def rules(self, place_classes: Sequence[Place]) -> dict[str, PlacePolicy]:
-        """The searched rules by label: each of ``place_classes``, and all of them if there are several,
-        times each gap."""
-        names = tuple(p.name.lower() for p in place_classes)
-        sets: dict[str, tuple[str, ...]] = {n: (n,) for n in names}
-        if len(names) > 1:
-            sets["any place"] = names
-        return {
-            f"{where}, gap {g:g} m": PlacePolicy(PlaceParams(places, g))
-            for where, places in sets.items()
-            for g in self.gaps
-        }
 
 
 class RuleRuns(NamedTuple):
@@ -105,10 +69,6 @@ class RuleRuns(NamedTuple):
     rules: dict[str, PlacePolicy]
     seeds: list[int]
     association: str
-
-
-#: The approach name the rule search's runs are journalled under (each rule has its own fingerprint).
-RULE = "rule"
 
 
 def best_rule_label(rule: str) -> str:
@@ -182,34 +142,22 @@ class Manhattan(Experiment):
         world = load_environment(c.environment, seed=c.world_seed, n_features=c.n_features or None)
         return RuleRuns(c.rule_search.rules(world.place_classes), seeds, c.evaluation.associations[0])
 
-    def _rule_tasks(
-        self, policies: Mapping[str, Any], seeds: Sequence[int]
-    ) -> tuple[list[EpisodeTask], dict[str, str]]:
-        """The runs of each of ``policies`` (label -> rule, or Equidistant under its own name) on ``seeds``,
-        the evaluation's first association, and the label of each fingerprint: every rule is journalled as
-        approach `RULE`, its fingerprint tells which."""
-        c = self.config
-        episode = with_association(c.episode, c.evaluation.associations[0])
-        tasks, labels = [], {}
-        for label, policy in policies.items():
-            approach = label if label == "equidistant" else RULE
-            batch = seed_tasks({}, c.environment, c.world_seed, c.n_features, approach, policy, episode,
-                               seeds)  # fmt: skip
-            labels.update({t.key["fingerprint"]: label for t in batch[:1]})
-            tasks += batch
-        return tasks, labels
-
     def _training_tasks(self, search: RuleRuns) -> tuple[list[EpisodeTask], dict[str, str]]:
         """Every rule and Equidistant on the search's training seeds, and the label of each fingerprint."""
         if not search.rules:
             return [], {}
-        equidistant = make_approach("equidistant", self.config.environment, None)
-        return self._rule_tasks({**search.rules, "equidistant": equidistant}, search.seeds)
+        c = self.config
+        equidistant = make_approach("equidistant", c.environment, None)
+        episode = with_association(c.episode, search.association)
+        return rule_tasks(c.environment, c.world_seed, c.n_features, episode,
+                          {**search.rules, "equidistant": equidistant}, search.seeds)  # fmt: skip
 
     def _held_out_tasks(self, search: RuleRuns, label: str) -> list[EpisodeTask]:
         """Rule ``label`` on the evaluation's seeds."""
-        ev = self.config.evaluation
-        return self._rule_tasks({label: search.rules[label]}, episode_seeds(ev.seed, ev.runs))[0]
+        c, ev = self.config, self.config.evaluation
+        episode = with_association(c.episode, search.association)
+        return rule_tasks(c.environment, c.world_seed, c.n_features, episode, {label: search.rules[label]},
+                          episode_seeds(ev.seed, ev.runs))[0]  # fmt: skip
 
     def plan(self) -> Plan:
         c = self.config

@@ -709,6 +709,7 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     lines += replication
     notes += note
     lines += _crossval_robust(res, approaches, envs, nn)
+    lines += _fold_rules(res, approaches, envs)
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
             f"Our Never averages E = {never_avg:.2f} against the paper's 16.29: our simulated robot makes "
@@ -718,6 +719,45 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     return "\n".join(
         lines + [_failures(res, association=nn), "\n", _figure(res, "table2.png", "Table II")]
     ), notes
+
+
+def _fold_rules(res: Results, approaches: Sequence[str], envs: Sequence[str]) -> list[str]:
+    """Table II's rule search: the rule each fold chose in its four training environments, held out against
+    ours and the baselines, and whether the learner misses a better policy over these features; no lines
+    without a search."""
+    rs = res.meta.get("rule_search") or {}
+    held = res.kept("rule_search", "held_out")
+    name, nn = rs.get("name", ""), rs.get("association", "nn")
+    envs = [e for e in envs if held.row(name, association=nn, environment=e) is not None]
+    if not envs or "ours" not in approaches:
+        return []
+    lower: list[str] = []
+    below: list[str] = []
+    above: list[str] = []
+    for e in envs:
+        ours, rule = (held.row(a, association=nn, environment=e) for a in ("ours", name))
+        if ours is None or rule is None:
+            continue
+        lower += [e] if rule["mean"] < ours["mean"] else []
+        if ours["p_welch"] < ALPHA:
+            (below if rule["mean"] < ours["mean"] else above).append(e)
+    lowest = _lowest_in(held, [name, *approaches], envs, nn, who=name)
+    text = (
+        f"\n**Is it the learner?** (beyond the paper) A direct search over {rs.get('rules')} rules on the "
+        "place class and the distance to the nearest marker, each fold choosing the rule with the lowest "
+        f"mean E in its four training environments ({rs.get('runs')} seeds each), as its policy was learned "
+        f"there. Held out, the chosen rules average E {_average_e(held, name, envs, nn):.2f} against ours "
+        f"{_average_e(held, 'ours', envs, nn):.2f}; they are lower than ours in {len(lower)} of {len(envs)} "
+        f"environments, significantly below it in {len(below)} and above it in {len(above)} (Welch), and "
+        f"have the lowest mean E of all in {len(lowest)}"
+    )
+    if below and not above:
+        text += ": a rule chosen in the same training environments generalises better: the learner misses it."
+    elif not below:
+        text += ": the search finds nothing that the learned policies miss."
+    else:
+        text += ": neither is better everywhere."
+    return [text + "\n"]
 
 
 def _crossval_replication(
@@ -824,9 +864,11 @@ def _average_e(res: Results, approach: str, envs: Sequence[str], nn: str) -> flo
     return sum(res.mean(approach, "E", association=nn, environment=e) for e in envs) / len(envs)
 
 
-def _lowest_in(res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str) -> list[str]:
-    """The environments of ``envs`` where ours has the lowest mean E."""
-    return [e for e in envs if _is_lowest(res, "ours", approaches, association=nn, environment=e)]
+def _lowest_in(
+    res: Results, approaches: Sequence[str], envs: Sequence[str], nn: str, who: str = "ours"
+) -> list[str]:
+    """The environments of ``envs`` where ``who`` has the lowest mean E."""
+    return [e for e in envs if _is_lowest(res, who, approaches, association=nn, environment=e)]
 
 
 def _is_lowest(res: Results, approach: str, approaches: Sequence[str], **where: Any) -> bool:

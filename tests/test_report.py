@@ -565,3 +565,34 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
     assert nothing.endswith("E: over these features the search finds nothing the learned policy misses.\n")
     make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"], {})
     assert _rule_search(Results(tmp_path, "manhattan"), ["ours"]) == []
+
+
+def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path: Path) -> None:
+    from lmslam.report import Results, _fold_rules
+
+    name = "Best rule of the fold"
+
+    def text(rule_e: dict[str, float]) -> str:  # ours has E 3 everywhere; Never 9
+        rows = []
+        for env, e in rule_e.items():
+            rows += fake_rows({name: e, "ours": 3.0, "never": 9.0}, association="nn", environment=env)
+        held = summarize_runs(rows, ["association", "environment"], METRICS, ours=name)
+        rule = {"runs": 40, "rules": 20, "name": name, "association": "nn", "held_out": held,
+                "best": dict.fromkeys(rule_e, "junction, gap 3 m")}  # fmt: skip
+        make(tmp_path, "crossval", fake_rows({"ours": 3.0}, association="nn", environment="a"),
+             ["association", "environment"], {"rule_search": rule})  # fmt: skip
+        lines = _fold_rules(Results(tmp_path, "crossval"), ["ours", "never"], ["a", "b"])
+        return lines[0] if lines else ""
+
+    better = text({"a": 1.0, "b": 2.9})
+    assert "A direct search over 20 rules" in better and "(40 seeds each)" in better
+    assert "the chosen rules average E 1.95 against ours 3.00" in better
+    assert "lower than ours in 2 of 2 environments, significantly below it in 1 and above it in 0" in better
+    assert "lowest mean E of all in 2: a rule chosen in the same training environments generalises" in better
+    same = text({"a": 3.0, "b": 3.1})
+    assert "lower than ours in 0 of 2 environments, significantly below it in 0 and above it in 0" in same
+    assert same.endswith("finds nothing that the learned policies miss.\n")
+    mixed = text({"a": 1.0, "b": 5.0})
+    assert "below it in 1 and above it in 1 (Welch)" in mixed
+    assert mixed.endswith("neither is better everywhere.\n")
+    assert text({}) == ""

@@ -56,6 +56,9 @@ seed = 6
 [robust_backend]
 kernel = "cauchy"
 runs = 2
+[rule_search]
+runs = 2
+gaps = [3.0]
 [learn]
 episodes = 4
 seed = 9
@@ -77,9 +80,22 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     envs = meta["environments"]
     assert len(envs) == 2 and set(meta["folds"]) == set(envs)
     with (out / "runs.csv").open() as fh:
-        runs = list(csv.DictReader(fh))
+        journal = list(csv.DictReader(fh))
+    runs = [r for r in journal if r["approach"] in ("ours", "always", "never")]
     # environments x approaches x (evaluation + replication + robust back end seeds)
     assert len(runs) == 2 * 3 * (3 + 2 + 2)
+    # the rule search: 5 rules (4 place classes and any, 1 gap) and Equidistant on 2 seeds in both
+    # environments, then each fold's rule on the 3 evaluation seeds of its held-out environment
+    search = [r for r in journal if r not in runs]
+    assert len(search) == 6 * 2 * 2 + 2 * 3 and {r["approach"] for r in search} == {"rule", "equidistant"}
+    rule = meta["rule_search"]
+    assert rule["rules"] == 5 and set(rule["best"]) == set(envs) and rule["name"] == "Best rule of the fold"
+    assert all(set(t) == {"rule", "equidistant"} for t in rule["training"].values())
+    held = {(r["environment"], r["approach"]): r["n"] for r in rule["held_out"] if r["metric"] == "E"}
+    assert held == {(e, a): 3 for e in envs for a in ("Best rule of the fold", "ours", "always", "never")}
+    evaluation = json.loads((out / "seeds.json").read_text())["evaluation"]
+    chosen = [r for r in search if int(r["seed"]) in evaluation]
+    assert len(chosen) == 6 and {r["environment"] for r in chosen} == set(envs)
     # the replication is journalled with the others and summarised apart, over its own seeds
     seeds = json.loads((out / "seeds.json").read_text())
     assert len(seeds["replication"]) == 2 and not set(seeds["replication"]) & set(seeds["evaluation"])
@@ -101,6 +117,8 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     assert "## With a robust back end: the same policies and seeds, cauchy feature factors" in table
     assert "The evaluation's first 2 seeds per environment again" in table
     assert "Ours against each, paired by seed over both sets" in table
+    assert "## Is it the learner? A direct search over rules" in table
+    assert "| Best rule of the fold |" in table
 
     root = tmp_path / "root"  # a results root holding only this experiment
     root.mkdir()
@@ -111,6 +129,8 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     )
     assert "Paired by seed (5 paired seeds per approach and environment, both seed sets), ours is" in report
     assert "**Robust back end** (beyond the paper): the same policies on the same 2 seeds per" in report
+    assert "**Is it the learner?** (beyond the paper) A direct search over 5 rules" in report
+    assert "environments (2 seeds each), as its policy was learned there. Held out" in report
 
 
 def robust_fingerprints(runs: list[dict[str, str]]) -> set[str]:

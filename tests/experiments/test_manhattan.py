@@ -38,7 +38,7 @@ def test_significance_table_rows() -> None:
 def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -> None:
     import pytest
 
-    from experiments.manhattan import RuleSearch
+    from experiments.common import RuleSearch
     from lmslam.errors import ConfigError
     from lmslam.world.types import Place
 
