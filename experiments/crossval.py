@@ -218,6 +218,31 @@ def rule_search_section(
         cv_table(search["held_out"], [FOLD_RULE, *approaches], environments, nn),
         "\nTwo-sided p-values (Welch) of the fold's rule against each approach:\n",
         markdown_table(["Rule vs.", *(env_label(e) for e in environments)], p_rows),
+        *both_sets_section(search.get("both") or [], approaches, environments, nn),
+    ]
+
+
+def both_sets_section(
+    both: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    environments: Sequence[str],
+    association: str,
+) -> list[str]:
+    """The fold's rule over the evaluation's and the replication's seeds: E per environment and the
+    two-sided paired p-value of it against each approach; no lines without a replication."""
+    if not both:
+        return []
+    by = lookup(both, "association", "environment")
+    rows = [
+        [approach_label(a), *(format_p(by[(association, e, a, "E")]["p_paired"])
+                              if (association, e, a, "E") in by else "–" for e in environments)]
+        for a in approaches
+    ]  # fmt: skip
+    return [
+        "\nOver the evaluation's and the replication's seeds together, mean E:\n",
+        cv_table(both, [FOLD_RULE, *approaches], environments, association),
+        "\nTwo-sided p-values of the fold's rule against each approach there, paired by seed:\n",
+        markdown_table(["Rule vs.", *(env_label(e) for e in environments)], rows),
     ]
 
 
@@ -304,9 +329,8 @@ class Crossval(Experiment):
         for env in self.environments if rules else []:
             mine = [t for t in train if t.key["environment"] == environment_label(env)]
             # the fold's rule is chosen after the training runs: until then any rule's runs stand in for it
-            held = [
-                self._rule_tasks(env, {k: r}, episode_seeds(ev.seed, ev.runs))[0] for k, r in rules.items()
-            ]
+            held_seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
+            held = [self._rule_tasks(env, {k: r}, held_seeds)[0] for k, r in rules.items()]
             done = [h for h in held if all(t.key in self.journal for t in h)]
             plan += self.estimate_tasks(
                 mine + (done or held)[0], self.episode_seconds(c.timing.episode_s, env)
@@ -350,14 +374,18 @@ class Crossval(Experiment):
             robust_rows += kernel
         again = set(replication)
         first = [r for r in rows if r["seed"] not in again]
-        search = self.rule_search(executor, first)
-        self.summarize(first, folds, [r for r in rows if r["seed"] in again], robust_rows, search)
+        repeated = [r for r in rows if r["seed"] in again]
+        search = self.rule_search(executor, first, repeated)
+        self.summarize(first, folds, repeated, robust_rows, search)
 
-    def rule_search(self, executor: Executor, first: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    def rule_search(
+        self, executor: Executor, first: Sequence[Mapping[str, Any]], again: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
         """Run the rule search (`RuleSearch`): every rule and Equidistant on the training seeds in every
         environment; per fold the rule with the lowest mean E over its four training environments, then
-        run in the held-out one on the evaluation's seeds. Summarised for meta.json against every approach
-        there (``first``: their rows); empty without a search."""
+        run in the held-out one on the evaluation's and the replication's seeds. Summarised for meta.json
+        against every approach there (``first``: their rows on the evaluation's seeds; ``again``: on the
+        replication's, for E over both sets paired by seed); empty without a search."""
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
@@ -380,15 +408,23 @@ class Crossval(Experiment):
         training = {env: {"rule": mean_e(best[env], env), "equidistant": mean_e("equidistant", env)}
                     for env in self.environments}  # fmt: skip
         held: list[EpisodeTask] = []
+        seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
         for env in self.environments:
-            held += self._rule_tasks(env, {best[env]: rules[best[env]]}, episode_seeds(ev.seed, ev.runs))[0]
+            held += self._rule_tasks(env, {best[env]: rules[best[env]]}, seeds)[0]
         done = evaluate(held, self.journal, executor, f"[{self.name}] chosen rules", self.args.quiet)
-        nn = ev.associations[0]
+        nn, fresh = ev.associations[0], {r["seed"] for r in again}
         evaluated = [r for r in first if r["association"] == nn]
-        held_out = summarize_runs([*({**r, "approach": FOLD_RULE} for r in done), *evaluated],
-                                  ["association", "environment"], METRICS, ours=FOLD_RULE)  # fmt: skip
+        rule_rows = [{**r, "approach": FOLD_RULE} for r in done]
+        group = ["association", "environment"]
+        held_out = summarize_runs(
+            [*(r for r in rule_rows if r["seed"] not in fresh), *evaluated], group, METRICS, ours=FOLD_RULE
+        )
+        both = []
+        if again:
+            both = summarize_runs([*rule_rows, *evaluated, *again], group, ("E",), ours=FOLD_RULE)
         return {"runs": c.rule_search.runs, "seed": c.rule_search.seed, "rules": len(rules), "best": best,
-                "name": FOLD_RULE, "association": nn, "training": training, "held_out": held_out}  # fmt: skip
+                "name": FOLD_RULE, "association": nn, "training": training, "held_out": held_out,
+                "both": both}  # fmt: skip
 
     def summarize(
         self,

@@ -153,11 +153,12 @@ class Manhattan(Experiment):
                           {**search.rules, "equidistant": equidistant}, search.seeds)  # fmt: skip
 
     def _held_out_tasks(self, search: RuleRuns, label: str) -> list[EpisodeTask]:
-        """Rule ``label`` on the evaluation's seeds."""
+        """Rule ``label`` on the evaluation's seeds and the replication's."""
         c, ev = self.config, self.config.evaluation
         episode = with_association(c.episode, search.association)
+        seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
         return rule_tasks(c.environment, c.world_seed, c.n_features, episode, {label: search.rules[label]},
-                          episode_seeds(ev.seed, ev.runs))[0]  # fmt: skip
+                          seeds)[0]  # fmt: skip
 
     def plan(self) -> Plan:
         c = self.config
@@ -214,14 +215,17 @@ class Manhattan(Experiment):
         gaussian, kernel = split_variant(rows, robust)
         again = set(replication)
         first = [r for r in gaussian if r["seed"] not in again]
-        search = self.rule_search(executor, first)
+        search = self.rule_search(executor, first, [r for r in gaussian if r["seed"] in again])
         summary = self.summarize(first, learned, [r for r in gaussian if r["seed"] in again], kernel, search)
         self.figures(summary, first, tasks, kept)
 
-    def rule_search(self, executor: Executor, first: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    def rule_search(
+        self, executor: Executor, first: Sequence[Mapping[str, Any]], again: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
         """Run the rule search (`RuleSearch`) and summarise it for meta.json: the rules on the training
-        seeds (E, paired against Equidistant there), the best, and the best on the evaluation's seeds
-        against every approach (``first``: their rows); empty without a search."""
+        seeds (E, paired against Equidistant there), the best, the best on the evaluation's seeds against
+        every approach (``first``: their rows), and its E over both seed sets, paired against each
+        (``again``: the replication's rows); empty without a search."""
         from lmslam.results import summarize_runs
 
         c, search = self.config, self._search()
@@ -238,12 +242,20 @@ class Manhattan(Experiment):
                         f"[{self.name}] best rule", self.args.quiet)  # fmt: skip
         name = best_rule_label(best)
         evaluated = [r for r in first if r["association"] == search.association]
+        rule_rows = [{**r, "approach": name} for r in held]
+        fresh = {r["seed"] for r in again}
         held_out = summarize_runs(
-            [*({**r, "approach": name} for r in held), *evaluated], ["association"], METRICS, ours=name
+            [*(r for r in rule_rows if r["seed"] not in fresh), *evaluated], ["association"], METRICS,
+            ours=name,
+        )  # fmt: skip
+        both = (
+            summarize_runs([*rule_rows, *evaluated, *again], ["association"], ("E",), ours=name)
+            if again
+            else []
         )
         return {"runs": c.rule_search.runs, "seed": c.rule_search.seed, "rules": len(search.rules),
                 "best": best, "best_name": name, "association": search.association, "training": training,
-                "held_out": held_out}  # fmt: skip
+                "held_out": held_out, "both": both}  # fmt: skip
 
     def summarize(
         self,
@@ -437,6 +449,24 @@ def rule_search_section(search: Mapping[str, Any], approaches: Sequence[str]) ->
         f"The best there, {search['best']}, on the evaluation's seeds (p: of it against each):\n",
         significance_table(search["held_out"], [name, *approaches], search["association"], ours=name),
         "",
+        *both_sets_line(search.get("both") or [], name, approaches),
+    ]
+
+
+def both_sets_line(both: Sequence[Mapping[str, Any]], name: str, approaches: Sequence[str]) -> list[str]:
+    """The best rule's E over the evaluation's and the replication's seeds, paired by seed against each
+    approach; no line without a replication."""
+    by = {r["approach"]: r for r in both if r["metric"] == "E"}
+    if name not in by:
+        return []
+    others = "; ".join(
+        f"{approach_label(a)} {by[a]['mean']:.2f} (p {format_p(by[a]['p_paired'])})"
+        for a in approaches
+        if a in by
+    )
+    return [
+        f"Over the evaluation's and the replication's seeds ({by[name]['n']} runs, paired by seed) it has E "
+        f"{by[name]['mean']:.2f}: {others}.\n"
     ]
 
 

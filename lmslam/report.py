@@ -526,6 +526,16 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
         f"{format_p(fit['p_paired'])}). On the evaluation's seeds it has E {mine['mean']:.2f} ({vs}; "
         f"Welch) and is significantly below {len(below)} of the {len(others)} approaches in E"
     )
+    both = res.kept("rule_search", "both")
+    rule2, ours2, eq2 = (both.row(a, association=nn) for a in (rs["best_name"], "ours", "equidistant"))
+    if rule2 is not None and ours2 is not None and eq2 is not None:
+        text += (
+            f"; over the evaluation's and the replication's seeds ({rule2['n']} runs) it has "
+            f"{rule2['mean']:.2f} against ours {ours2['mean']:.2f} and Equidistant {eq2['mean']:.2f} "
+            f"(paired p {format_p(ours2['p_paired'])} and {format_p(eq2['p_paired'])})"
+        )
+        if rule2["mean"] < ours2["mean"] and ours2["p_paired"] < ALPHA:
+            below.append("ours")
     flattered = fit["p_paired"] < ALPHA and fit["mean"] < fit_eq["mean"] and "equidistant" not in below
     if "ours" in below:
         text += ": a rule over these features beats the learned policy, so the learner misses it."
@@ -731,16 +741,7 @@ def _fold_rules(res: Results, approaches: Sequence[str], envs: Sequence[str]) ->
     envs = [e for e in envs if held.row(name, association=nn, environment=e) is not None]
     if not envs or "ours" not in approaches:
         return []
-    lower: list[str] = []
-    below: list[str] = []
-    above: list[str] = []
-    for e in envs:
-        ours, rule = (held.row(a, association=nn, environment=e) for a in ("ours", name))
-        if ours is None or rule is None:
-            continue
-        lower += [e] if rule["mean"] < ours["mean"] else []
-        if ours["p_welch"] < ALPHA:
-            (below if rule["mean"] < ours["mean"] else above).append(e)
+    lower, below, above = _rule_vs_ours(held, name, envs, nn, "p_welch")
     lowest = _lowest_in(held, [name, *approaches], envs, nn, who=name)
     text = (
         f"\n**Is it the learner?** (beyond the paper) A direct search over {rs.get('rules')} rules on the "
@@ -751,6 +752,16 @@ def _fold_rules(res: Results, approaches: Sequence[str], envs: Sequence[str]) ->
         f"environments, significantly below it in {len(below)} and above it in {len(above)} (Welch), and "
         f"have the lowest mean E of all in {len(lowest)}"
     )
+    both = res.kept("rule_search", "both")
+    if both.summary:
+        _, below2, above2 = _rule_vs_ours(both, name, envs, nn, "p_paired")
+        rule_avg, ours_avg = (_average_e(both, a, envs, nn) for a in (name, "ours"))
+        text += (
+            f"; over the evaluation's and the replication's seeds they average {rule_avg:.2f} against ours "
+            f"{ours_avg:.2f} and, paired by seed, are significantly "
+            f"below ours in {_listed(below2)} and above it in {_listed(above2)}"
+        )
+        below, above = [*below, *below2], [*above, *above2]
     if below and not above:
         text += ": a rule chosen in the same training environments generalises better: the learner misses it."
     elif not below:
@@ -758,6 +769,29 @@ def _fold_rules(res: Results, approaches: Sequence[str], envs: Sequence[str]) ->
     else:
         text += ": neither is better everywhere."
     return [text + "\n"]
+
+
+def _listed(envs: Sequence[str]) -> str:
+    """``"2 (intel-a, fr079-b)"``: how many environments, and which."""
+    return f"{len(envs)} ({', '.join(envs)})" if envs else "0"
+
+
+def _rule_vs_ours(
+    res: Results, name: str, envs: Sequence[str], nn: str, test: str
+) -> tuple[list[str], list[str], list[str]]:
+    """The environments where rule ``name`` has a lower mean E than ours, where it is significantly below
+    ours by ``test`` ("p_welch" or "p_paired", from ours' summary rows against it), and where above."""
+    lower: list[str] = []
+    below: list[str] = []
+    above: list[str] = []
+    for e in envs:
+        ours, rule = (res.row(a, association=nn, environment=e) for a in ("ours", name))
+        if ours is None or rule is None:
+            continue
+        lower += [e] if rule["mean"] < ours["mean"] else []
+        if ours[test] < ALPHA:
+            (below if rule["mean"] < ours["mean"] else above).append(e)
+    return lower, below, above
 
 
 def _crossval_replication(

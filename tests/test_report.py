@@ -544,7 +544,7 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
         )  # fmt: skip
         training = summarize_runs(fake_rows(train), [], ("E",), ours="equidistant")
         return {"runs": 8, "seed": 7, "rules": 2, "best": best, "best_name": name, "association": "nn",
-                "training": training, "held_out": held_out}  # fmt: skip
+                "training": training, "held_out": held_out, "both": []}  # fmt: skip
 
     def text(rule: dict) -> str:
         make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
@@ -563,6 +563,15 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
     assert beats.endswith("beats the learned policy, so the learner misses it.\n")
     nothing = text(search({"a": 3.0, "equidistant": 3.0}, {"best": 3.0, "ours": 3.0, "equidistant": 3.0}))
     assert nothing.endswith("E: over these features the search finds nothing the learned policy misses.\n")
+    # over both seed sets, paired by seed, the rule is below ours: that is a rule the learner misses
+    rule = search({"a": 3.0, "equidistant": 3.0}, {"best": 3.0, "ours": 3.0, "equidistant": 3.0})
+    pooled = {rule["best_name"]: 2.0, "ours": 3.0, "equidistant": 3.0}
+    rule["both"] = summarize_runs(fake_rows(pooled, runs=16, association="nn"), ["association"], ("E",),
+                                  ours=rule["best_name"])  # fmt: skip
+    paired = text(rule)
+    assert "the replication's seeds (16 runs) it has 2.00 against ours 3.00" in paired
+    assert "and Equidistant 3.00 (paired p <0.001 and <0.001)" in paired
+    assert paired.endswith("beats the learned policy, so the learner misses it.\n")
     make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"], {})
     assert _rule_search(Results(tmp_path, "manhattan"), ["ours"]) == []
 
@@ -572,13 +581,16 @@ def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path:
 
     name = "Best rule of the fold"
 
-    def text(rule_e: dict[str, float]) -> str:  # ours has E 3 everywhere; Never 9
-        rows = []
+    def summary(rule_e: dict[str, float], metrics: tuple[str, ...] = METRICS) -> list[dict]:
+        rows = []  # ours has E 3 everywhere; Never 9
         for env, e in rule_e.items():
             rows += fake_rows({name: e, "ours": 3.0, "never": 9.0}, association="nn", environment=env)
-        held = summarize_runs(rows, ["association", "environment"], METRICS, ours=name)
-        rule = {"runs": 40, "rules": 20, "name": name, "association": "nn", "held_out": held,
-                "best": dict.fromkeys(rule_e, "junction, gap 3 m")}  # fmt: skip
+        return summarize_runs(rows, ["association", "environment"], metrics, ours=name)
+
+    def text(rule_e: dict[str, float], both: dict[str, float] | None = None) -> str:
+        rule = {"runs": 40, "rules": 20, "name": name, "association": "nn", "held_out": summary(rule_e),
+                "best": dict.fromkeys(rule_e, "junction, gap 3 m"),
+                "both": summary(both, ("E",)) if both else []}  # fmt: skip
         make(tmp_path, "crossval", fake_rows({"ours": 3.0}, association="nn", environment="a"),
              ["association", "environment"], {"rule_search": rule})  # fmt: skip
         lines = _fold_rules(Results(tmp_path, "crossval"), ["ours", "never"], ["a", "b"])
@@ -593,6 +605,11 @@ def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path:
     assert "lower than ours in 0 of 2 environments, significantly below it in 0 and above it in 0" in same
     assert same.endswith("finds nothing that the learned policies miss.\n")
     mixed = text({"a": 1.0, "b": 5.0})
+    assert "over the evaluation's and the replication's" not in mixed  # no replication
     assert "below it in 1 and above it in 1 (Welch)" in mixed
     assert mixed.endswith("neither is better everywhere.\n")
     assert text({}) == ""
+    pooled = text({"a": 3.0, "b": 3.1}, both={"a": 2.0, "b": 3.0})  # below ours in a over both seed sets
+    assert "over the evaluation's and the replication's seeds they average 2.50 against ours 3.00" in pooled
+    assert "paired by seed, are significantly below ours in 1 (a) and above it in 0" in pooled
+    assert pooled.endswith("generalises better: the learner misses it.\n")

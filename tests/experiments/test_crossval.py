@@ -85,9 +85,9 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     # environments x approaches x (evaluation + replication + robust back end seeds)
     assert len(runs) == 2 * 3 * (3 + 2 + 2)
     # the rule search: 5 rules (4 place classes and any, 1 gap) and Equidistant on 2 seeds in both
-    # environments, then each fold's rule on the 3 evaluation seeds of its held-out environment
+    # environments, then each fold's rule on the 3 evaluation and 2 replication seeds of its held-out one
     search = [r for r in journal if r not in runs]
-    assert len(search) == 6 * 2 * 2 + 2 * 3 and {r["approach"] for r in search} == {"rule", "equidistant"}
+    assert len(search) == 6 * 2 * 2 + 2 * 5 and {r["approach"] for r in search} == {"rule", "equidistant"}
     rule = meta["rule_search"]
     assert rule["rules"] == 5 and set(rule["best"]) == set(envs) and rule["name"] == "Best rule of the fold"
     assert all(set(t) == {"rule", "equidistant"} for t in rule["training"].values())
@@ -96,6 +96,8 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     evaluation = json.loads((out / "seeds.json").read_text())["evaluation"]
     chosen = [r for r in search if int(r["seed"]) in evaluation]
     assert len(chosen) == 6 and {r["environment"] for r in chosen} == set(envs)
+    both = {(r["environment"], r["approach"]): r["n"] for r in rule["both"]}
+    assert both == {(e, a): 5 for e in envs for a in ("Best rule of the fold", "ours", "always", "never")}
     # the replication is journalled with the others and summarised apart, over its own seeds
     seeds = json.loads((out / "seeds.json").read_text())
     assert len(seeds["replication"]) == 2 and not set(seeds["replication"]) & set(seeds["evaluation"])

@@ -73,9 +73,9 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     first = [r for r in journal if r["approach"] in ("ours", "always", "never")]
     assert len(first) == 9 + 6 + 6
     # the rule search: 6 rules (corridor, junction, any place x 2 gaps) and Equidistant on its 2 training
-    # seeds, then the best rule on the 3 evaluation seeds
+    # seeds, then the best rule on the 3 evaluation seeds and the 2 of the replication
     search = [r for r in journal if r not in first]
-    assert len(search) == 6 * 2 + 2 + 3 and {r["approach"] for r in search} == {"rule", "equidistant"}
+    assert len(search) == 6 * 2 + 2 + 3 + 2 and {r["approach"] for r in search} == {"rule", "equidistant"}
     assert len(list((out / "learn").glob("*/policy.json"))) == 1
     meta = json.loads((out / "meta.json").read_text())
     # the replication's runs are journalled with the others but summarised apart, over their own seeds
@@ -134,8 +134,10 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert means[rule["best"]] == min(means.values())
     held = {r["approach"]: r["n"] for r in rule["held_out"] if r["metric"] == "E"}
     assert held == {rule["best_name"]: 3, "ours": 3, "always": 3, "never": 3}
-    held_rows = [r for r in search if int(r["seed"]) in seeds["evaluation"]]
-    assert len(held_rows) == 3 and len({r["fingerprint"] for r in held_rows}) == 1  # the best rule only
+    held_rows = [r for r in search if int(r["seed"]) in seeds["evaluation"] + seeds["replication"]]
+    assert len(held_rows) == 5 and len({r["fingerprint"] for r in held_rows}) == 1  # the best rule only
+    both = {r["approach"]: r["n"] for r in rule["both"]}
+    assert both == {rule["best_name"]: 5, "ours": 5, "always": 5, "never": 5}
     assert "## Is it the learner? A direct search over rules" in table and f"| {rule['best_name']} |" in table
 
     wall = json.loads((out / "timing.json").read_text())["wall_s"]
