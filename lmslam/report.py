@@ -719,7 +719,9 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     lines += replication
     notes += note
     lines += _crossval_robust(res, approaches, envs, nn)
-    lines += _fold_rules(res, approaches, envs)
+    rules, note = _fold_rules(res, approaches, envs)
+    lines += rules
+    notes += note
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
             f"Our Never averages E = {never_avg:.2f} against the paper's 16.29: our simulated robot makes "
@@ -731,16 +733,19 @@ def _crossval(res: Results) -> tuple[str, list[str]]:
     ), notes
 
 
-def _fold_rules(res: Results, approaches: Sequence[str], envs: Sequence[str]) -> list[str]:
+def _fold_rules(
+    res: Results, approaches: Sequence[str], envs: Sequence[str]
+) -> tuple[list[str], list[str]]:
     """Table II's rule search: the rule each fold chose in its four training environments, held out against
-    ours and the baselines, and whether the learner misses a better policy over these features; no lines
-    without a search."""
+    ours and the baselines, and whether the learner misses a better policy over these features (lines of
+    the section); and a note where the chosen rules are significantly below ours. Nothing without a
+    search."""
     rs = res.meta.get("rule_search") or {}
     held = res.kept("rule_search", "held_out")
     name, nn = rs.get("name", ""), rs.get("association", "nn")
     envs = [e for e in envs if held.row(name, association=nn, environment=e) is not None]
     if not envs or "ours" not in approaches:
-        return []
+        return [], []
     lower, below, above = _rule_vs_ours(held, name, envs, nn, "p_welch")
     lowest = _lowest_in(held, [name, *approaches], envs, nn, who=name)
     text = (
@@ -768,7 +773,11 @@ def _fold_rules(res: Results, approaches: Sequence[str], envs: Sequence[str]) ->
         text += ": the search finds nothing that the learned policies miss."
     else:
         text += ": neither is better everywhere."
-    return [text + "\n"]
+    note = [
+        f"Table II: a simple rule chosen in the same training environments is significantly below ours in "
+        f"{_listed(sorted(set(below)))} of {len(envs)} environments (the rule search)."
+    ]
+    return [text + "\n"], note if below else []
 
 
 def _listed(envs: Sequence[str]) -> str:

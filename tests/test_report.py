@@ -593,17 +593,21 @@ def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path:
                 "both": summary(both, ("E",)) if both else []}  # fmt: skip
         make(tmp_path, "crossval", fake_rows({"ours": 3.0}, association="nn", environment="a"),
              ["association", "environment"], {"rule_search": rule})  # fmt: skip
-        lines = _fold_rules(Results(tmp_path, "crossval"), ["ours", "never"], ["a", "b"])
+        lines, notes = _fold_rules(Results(tmp_path, "crossval"), ["ours", "never"], ["a", "b"])
+        noted.append(notes)
         return lines[0] if lines else ""
 
+    noted: list[list[str]] = []  # the notes of each call
     better = text({"a": 1.0, "b": 2.9})
+    assert noted[-1] == ["Table II: a simple rule chosen in the same training environments is significantly "
+                         "below ours in 1 (a) of 2 environments (the rule search)."]  # fmt: skip
     assert "A direct search over 20 rules" in better and "(40 seeds each)" in better
     assert "the chosen rules average E 1.95 against ours 3.00" in better
     assert "lower than ours in 2 of 2 environments, significantly below it in 1 and above it in 0" in better
     assert "lowest mean E of all in 2: a rule chosen in the same training environments generalises" in better
     same = text({"a": 3.0, "b": 3.1})
     assert "lower than ours in 0 of 2 environments, significantly below it in 0 and above it in 0" in same
-    assert same.endswith("finds nothing that the learned policies miss.\n")
+    assert same.endswith("finds nothing that the learned policies miss.\n") and noted[-1] == []
     mixed = text({"a": 1.0, "b": 5.0})
     assert "over the evaluation's and the replication's" not in mixed  # no replication
     assert "below it in 1 and above it in 1 (Welch)" in mixed
