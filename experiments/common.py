@@ -599,9 +599,10 @@ class RuleSearch:
     simple rules on two of the features the learned policy sees, the place class and the distance to the
     nearest marker (`lmslam.policy.place.PlacePolicy`: drop at these place classes unless a marker lies
     within the gap): each place class the robot discerns and all of them, times each of ``gaps``. Every
-    rule and Equidistant run on ``runs`` training seeds (root ``seed``, none of the evaluation's); the rule
-    best there runs again on the evaluation's seeds, beside ours and the baselines. Picking the best of many
-    rules on a few seeds flatters it; the evaluation's seeds say by how much. 0 runs: none."""
+    rule and Equidistant run on ``runs`` training seeds (root ``seed``, none of the evaluation's or the
+    replication's); the rule best there (in Table II: each fold's, over its four training environments)
+    runs again on the evaluation's and the replication's seeds, beside ours and the baselines. Picking the
+    best of many rules on a few seeds flatters it; the fresh seeds say by how much. 0 runs: none."""
 
     runs: int = 0
     seed: int = 777
