@@ -69,10 +69,14 @@ def make_policy(name: str, **options: Any) -> Policy:
 def with_params(policy: Policy, changes: Mapping[str, Any]) -> Policy:
     """``policy`` rebuilt with its parameters (``policy.params``, a config dataclass, passed first to its
     constructor, as every built-in heuristic has it) changed by ``changes`` (``{"min_gap_m": 3.0}``): what
-    ``--set policy.KEY=VALUE`` asks. A key it does not have, a bad value, or a policy without such
-    parameters is one ConfigError naming ``policy.KEY``."""
+    ``--set policy.KEY=VALUE`` asks. A policy with a ``with_params(changes)`` method of its own (the learned
+    one: ``tau``, ``prior_drop``) does it itself. A key it does not have, a bad value, or a policy without
+    such parameters is one ConfigError naming ``policy.KEY``."""
     if not changes:
         return policy
+    own = getattr(policy, "with_params", None)
+    if callable(own):
+        return own(changes)
     params = getattr(policy, "params", None)
     if not dataclasses.is_dataclass(params) or isinstance(params, type):
         raise ConfigError(

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lmslam.config import from_dict, to_dict
-from lmslam.errors import DataFormatError, LmslamError
+from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.policy.config import PolicyConfig
 from lmslam.policy.state import StateBins
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
@@ -87,6 +88,20 @@ class SoftmaxPolicy:
     def uniform(cls, config: PolicyConfig) -> SoftmaxPolicy:
         """The policy of no knowledge: ``prior_drop`` everywhere (the first actor of a learning run)."""
         return cls(config.bins, tau=config.tau, prior_drop=config.prior_drop)
+
+    def with_params(self, changes: Mapping[str, Any]) -> SoftmaxPolicy:
+        """The same table with another ``tau`` or ``prior_drop`` (``--set policy.tau=0.05`` evaluates it
+        nearly greedily); another key is a ConfigError naming ``policy.KEY``."""
+        known = {"tau": self.tau, "prior_drop": self.prior_drop}
+        unknown = sorted(set(changes) - set(known))
+        if unknown:
+            raise ConfigError(f"policy.{unknown[0]}", f"unknown key (known: {', '.join(known)})")
+        try:
+            values = {k: float(v) for k, v in {**known, **changes}.items()}
+        except (TypeError, ValueError) as err:
+            raise ConfigError("policy", f"tau and prior_drop must be numbers: {err}") from None
+        return SoftmaxPolicy(self.bins, self.q, counts=self.counts, converged=self.converged,
+                             metadata=self.metadata, **values)  # fmt: skip
 
     # -- the Policy protocol -------------------------------------------------------------------------
     def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:

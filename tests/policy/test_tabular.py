@@ -113,3 +113,21 @@ def test_truncated_file_reports_the_line(tmp_path):
     assert err.value.line is not None
     with pytest.raises(DataFormatError, match="not found"):
         SoftmaxPolicy.load(tmp_path / "missing.json")
+
+
+def test_with_params_changes_the_temperature_and_keeps_the_table():
+    from lmslam.errors import ConfigError
+    from lmslam.policy import with_params
+
+    pol = make_policy()
+    cold = with_params(pol, {"tau": 0.01})
+    assert isinstance(cold, SoftmaxPolicy) and cold.tau == 0.01 and cold.prior_drop == pol.prior_drop
+    assert np.array_equal(cold.q, pol.q, equal_nan=True) and cold.metadata == pol.metadata
+    decided = cold.greedy() >= 0
+    assert np.array_equal(cold.p_drop_[decided] > 0.5, cold.greedy()[decided] == 1)  # nearly greedy
+    assert np.allclose(cold.p_drop_[~decided], pol.prior_drop)
+    assert pol.tau == 0.7  # a new policy, the old one unchanged
+    bad = (({"beta": 1}, "policy.beta"), ({"tau": 0}, "policy.tau"), ({"tau": "hot"}, "policy"))
+    for changes, key in bad:
+        with pytest.raises(ConfigError, match=key):
+            with_params(pol, changes)
