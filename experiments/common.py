@@ -652,6 +652,31 @@ def rule_tasks(
     return tasks, labels
 
 
+def chosen_rule_tasks(candidates: Sequence[Sequence[Task]], journal: RunsJournal) -> list[Task]:
+    """For an estimate, the held-out runs of the rule a search will choose: those of the rule whose runs
+    are all journalled (it was chosen in an earlier session), else any rule's (it is not chosen yet)."""
+    done = [c for c in candidates if all(t.key in journal for t in c)]
+    return list((done or candidates or [[]])[0])
+
+
+def chosen_rule_summaries(
+    held: Sequence[Mapping[str, Any]],
+    name: str,
+    first: Sequence[Mapping[str, Any]],
+    again: Sequence[Mapping[str, Any]],
+    group_by: Sequence[str],
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The chosen rule's ``held`` rows (the evaluation's and the replication's seeds) summarised as
+    approach ``name`` against every approach: on the evaluation's seeds (``first``: their rows), and E over
+    both seed sets paired by seed (``again``: the replication's rows; empty without them)."""
+    rows = [{**r, "approach": name} for r in held]
+    fresh = {r["seed"] for r in again}
+    on_first = summarize_runs([*(r for r in rows if r["seed"] not in fresh), *first], group_by, METRICS,
+                              ours=name)  # fmt: skip
+    both = summarize_runs([*rows, *first, *again], group_by, ("E",), ours=name) if again else []
+    return on_first, both
+
+
 # --- learning --------------------------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
 class Learned:

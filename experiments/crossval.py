@@ -33,6 +33,8 @@ from experiments.common import (
     approach_label,
     association_label,
     cell,
+    chosen_rule_summaries,
+    chosen_rule_tasks,
     environment_label,
     episode_seeds,
     evaluate,
@@ -331,10 +333,8 @@ class Crossval(Experiment):
             # the fold's rule is chosen after the training runs: until then any rule's runs stand in for it
             held_seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
             held = [self._rule_tasks(env, {k: r}, held_seeds)[0] for k, r in rules.items()]
-            done = [h for h in held if all(t.key in self.journal for t in h)]
-            plan += self.estimate_tasks(
-                mine + (done or held)[0], self.episode_seconds(c.timing.episode_s, env)
-            )
+            chosen = chosen_rule_tasks(held, self.journal)
+            plan += self.estimate_tasks(mine + chosen, self.episode_seconds(c.timing.episode_s, env))
         return plan
 
     def run(self, executor: Executor) -> None:
@@ -386,8 +386,6 @@ class Crossval(Experiment):
         run in the held-out one on the evaluation's and the replication's seeds. Summarised for meta.json
         against every approach there (``first``: their rows on the evaluation's seeds; ``again``: on the
         replication's, for E over both sets paired by seed); empty without a search."""
-        from lmslam.results import summarize_runs
-
         c, ev = self.config, self.config.evaluation
         rules, seeds = self._rules()
         tasks, label = self._training_tasks(rules, seeds)
@@ -412,16 +410,10 @@ class Crossval(Experiment):
         for env in self.environments:
             held += self._rule_tasks(env, {best[env]: rules[best[env]]}, seeds)[0]
         done = evaluate(held, self.journal, executor, f"[{self.name}] chosen rules", self.args.quiet)
-        nn, fresh = ev.associations[0], {r["seed"] for r in again}
+        nn = ev.associations[0]
         evaluated = [r for r in first if r["association"] == nn]
-        rule_rows = [{**r, "approach": FOLD_RULE} for r in done]
         group = ["association", "environment"]
-        held_out = summarize_runs(
-            [*(r for r in rule_rows if r["seed"] not in fresh), *evaluated], group, METRICS, ours=FOLD_RULE
-        )
-        both = []
-        if again:
-            both = summarize_runs([*rule_rows, *evaluated, *again], group, ("E",), ours=FOLD_RULE)
+        held_out, both = chosen_rule_summaries(done, FOLD_RULE, evaluated, again, group)
         return {"runs": c.rule_search.runs, "seed": c.rule_search.seed, "rules": len(rules), "best": best,
                 "name": FOLD_RULE, "association": nn, "training": training, "held_out": held_out,
                 "both": both}  # fmt: skip

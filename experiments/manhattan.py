@@ -30,6 +30,8 @@ from experiments.common import (
     approach_label,
     association_label,
     cell,
+    chosen_rule_summaries,
+    chosen_rule_tasks,
     episode_seeds,
     evaluate,
     evaluation_tasks,
@@ -169,12 +171,12 @@ class Manhattan(Experiment):
         tasks, robust = self._tasks(planned_policy(folder, lc))
         search = self._search()
         # the best rule is known after its training runs only: until then any rule's held-out runs stand in
-        held = [self._held_out_tasks(search, label) for label in search.rules]
-        done = [h for h in held if all(t.key in self.journal for t in h)]
+        candidates = [self._held_out_tasks(search, label) for label in search.rules]
+        held = chosen_rule_tasks(candidates, self.journal)
         plan += self.estimate_tasks(
-            tasks + robust + self._training_tasks(search)[0] + (done or held or [[]])[0], ep_s,
-            c.timing.variant_factor, c.evaluation.associations[0],
-        )  # fmt: skip
+            tasks + robust + self._training_tasks(search)[0] + held, ep_s, c.timing.variant_factor,
+            c.evaluation.associations[0],
+        )
         return plan
 
     def run(self, executor: Executor) -> None:
@@ -215,8 +217,9 @@ class Manhattan(Experiment):
         gaussian, kernel = split_variant(rows, robust)
         again = set(replication)
         first = [r for r in gaussian if r["seed"] not in again]
-        search = self.rule_search(executor, first, [r for r in gaussian if r["seed"] in again])
-        summary = self.summarize(first, learned, [r for r in gaussian if r["seed"] in again], kernel, search)
+        repeated = [r for r in gaussian if r["seed"] in again]
+        search = self.rule_search(executor, first, repeated)
+        summary = self.summarize(first, learned, repeated, kernel, search)
         self.figures(summary, first, tasks, kept)
 
     def rule_search(
@@ -242,17 +245,7 @@ class Manhattan(Experiment):
                         f"[{self.name}] best rule", self.args.quiet)  # fmt: skip
         name = best_rule_label(best)
         evaluated = [r for r in first if r["association"] == search.association]
-        rule_rows = [{**r, "approach": name} for r in held]
-        fresh = {r["seed"] for r in again}
-        held_out = summarize_runs(
-            [*(r for r in rule_rows if r["seed"] not in fresh), *evaluated], ["association"], METRICS,
-            ours=name,
-        )  # fmt: skip
-        both = (
-            summarize_runs([*rule_rows, *evaluated, *again], ["association"], ("E",), ours=name)
-            if again
-            else []
-        )
+        held_out, both = chosen_rule_summaries(held, name, evaluated, again, ["association"])
         return {"runs": c.rule_search.runs, "seed": c.rule_search.seed, "rules": len(search.rules),
                 "best": best, "best_name": name, "association": search.association, "training": training,
                 "held_out": held_out, "both": both}  # fmt: skip

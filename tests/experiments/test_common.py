@@ -72,3 +72,16 @@ def test_bad_input_found_while_planning_skips_that_experiment_only(
     out, err = capsys.readouterr()
     assert "[manhattan] failed: config key 'rule_search.seed': its seeds share 60 with" in err
     assert "Traceback" not in err and out.count("[manhattan] full run") == 1 and "[all] estimate" in out
+
+
+def test_the_estimate_counts_the_chosen_rules_runs_once_it_is_known() -> None:
+    from types import SimpleNamespace
+
+    from experiments.common import chosen_rule_tasks
+
+    a = [SimpleNamespace(key={"r": "a", "s": s}) for s in (1, 2)]
+    b = [SimpleNamespace(key={"r": "b", "s": 1})]
+    journal = [{"r": "b", "s": 1}]  # b's runs are done: b was chosen
+    assert chosen_rule_tasks([a, b], journal) == b  # type: ignore[arg-type]
+    assert chosen_rule_tasks([a, b], []) == a  # type: ignore[arg-type]  # not chosen yet: any rule's
+    assert chosen_rule_tasks([], []) == []  # type: ignore[arg-type]
