@@ -30,7 +30,8 @@ from lmslam.plugins import is_spec, load
 from lmslam.policy.place import PlaceParams, PlacePolicy
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
 from lmslam.report import LABELS as APPROACH_LABELS
-from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, summarize_runs
+from lmslam.report import resolution_note
+from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, plural, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 from lmslam.stats import format_p
 from lmslam.world.registry import environment_label
@@ -691,9 +692,19 @@ class Learned:
     stop_reason: str
     converged: bool
     improvement: str  # LearnConfig.improvement: "replace" (the paper's) or "accumulate"
+    decided: int = 0  # states where the policy has Q-hats for both actions
+    resolved: int | None = None  # of those, the ones whose choice is significant (None: file without q_se)
+    alpha: float = 0.05  # the level of that test (the learning run's)
+
+    def phrase(self) -> str:
+        """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
+        drivers' table.md."""
+        return (f"{self.episodes} episodes ({plural(self.generations, 'critic generation')}, stop: "
+                f"{self.stop_reason}){resolution_note(self.summary())}")  # fmt: skip
 
     def summary(self) -> dict[str, Any]:
-        return {
+        resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
+        return resolution | {
             "folder": str(self.folder),
             "wall_s": round(self.wall_s, 1),
             "episodes": self.episodes,
@@ -702,6 +713,7 @@ class Learned:
             "stop_reason": self.stop_reason,
             "converged": self.converged,
             "improvement": self.improvement,
+            "decided": self.decided,
         }
 
 
@@ -796,6 +808,9 @@ def learn(
         str(meta.get("stop_reason", "")),
         bool(meta.get("converged", False)),
         config.improvement,
+        int((policy.greedy() >= 0).sum()),
+        None if policy.q_se is None else int(policy.resolved(config.alpha).sum()),
+        config.alpha,
     )
 
 

@@ -56,7 +56,7 @@ from experiments.common import (
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.place import PlacePolicy
 from lmslam.report import error_moves, power_sentence
-from lmslam.results import markdown_table, plural
+from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
 
@@ -276,8 +276,7 @@ class Manhattan(Experiment):
         text = [
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach "
-            f"({self.mode} run), policy learned in {learned.episodes} episodes "
-            f"({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
+            f"({self.mode} run), policy learned in {learned.phrase()}.\n",
             *results_sections(summary, ev),
             f"## Where the markers go ({association_label(nn)})\n",
             "Share of the drops per place class (in brackets: share of the decision points there, what "

@@ -40,7 +40,7 @@ from experiments.common import (
 )
 from experiments.manhattan import robust_section
 from lmslam.learn.config import LearnConfig
-from lmslam.results import plural, summarize_runs
+from lmslam.results import summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 
 
@@ -133,8 +133,7 @@ class RealRobot(Experiment):
             f"**Simulated**, not a real robot. Environment `{self.label}`{where}, {c.n_features} "
             f"features, detector radius {det.radius:g} m, range noise {det.range_sigma:g} m, bearing noise "
             f"{det.bearing_sigma:g} rad; {ev.runs} runs ({self.mode} run); policy learned in simulation in "
-            f"{learned.episodes} episodes ({plural(learned.generations, 'critic generation')}, stop: "
-            f"{learned.stop_reason}).\n",
+            f"{learned.phrase()}.\n",
             *results_sections(summary, ev),
             *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
         ]

@@ -42,7 +42,7 @@ from experiments.common import (
 from experiments.manhattan import representative_seed, robust_section
 from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig
-from lmslam.results import fingerprint, plural, summarize_runs
+from lmslam.results import fingerprint, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.sim.interfaces import EpisodeResult, Policy
 from lmslam.sim.replay_deployment import ReplayDeployment, ReplayDeploymentConfig
@@ -231,8 +231,7 @@ class VictoriaPark(Experiment):
             f"ground-truth-association trajectory. Odometry heading variance scaled by "
             f"{self._slam(nn).odometry_noise_scale[2]:g} (calibrated from a ground-truth replay: "
             f"{'yes' if c.calibrate_odometry else 'no, as stated by the data set'}). "
-            f"Policy learned on the same run in {learned.episodes} "
-            f"episodes ({plural(learned.generations, 'critic generation')}, stop: {learned.stop_reason}).\n",
+            f"Policy learned on the same run in {learned.phrase()}.\n",
             *results_sections(summary, ev),
             *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
             *([f"Their odometry heading variance is calibrated under the {c.robust_backend.kernel} kernel: "

@@ -219,7 +219,18 @@ def _learning_line(learning: Mapping[str, Any]) -> str:
     )
     return (
         f"{learning.get('episodes')} episodes, {plural(learning.get('generations'), 'critic generation')}, "
-        f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}"
+        f"{_f(learning.get('wall_s')) / 60:.1f} min, {conv}{resolution_note(learning)}"
+    )
+
+
+def resolution_note(learning: Mapping[str, Any]) -> str:
+    """", its choice resolved in k of n states ..." for a learning summary that knows it (``Learned``):
+    how many of the policy's choices rest on a significant Q difference rather than on the critic's noise."""
+    if "resolved" not in learning:
+        return ""
+    return (
+        f", its choice resolved in {learning['resolved']} of the {learning.get('decided')} states it decides "
+        f"(sign of Q(drop) - Q(keep) significant at {learning.get('alpha', 0.05):g}; `lmslam policy show`)"
     )
 
 

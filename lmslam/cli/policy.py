@@ -22,6 +22,18 @@ def register(subparsers: Any) -> None:
     plot.add_argument("--title", action="append", dest="titles",
                       help="a panel title, once per policy (default: the folder names)")  # fmt: skip
     plot.set_defaults(func=plot_handler)
+    show = sub.add_parser(
+        "show",
+        help="the learned table, state by state, and which choices rest on evidence",
+        description="Print, per state the critics estimated, the visits, Q-hat +- its standard error per "
+        "action, p(drop) and whether the sign of Q(drop) - Q(keep) is significant (two-sided, at --alpha: "
+        "'resolved'), then the learning history. A choice that is not resolved is the critic's noise.",
+    )
+    show.add_argument("policy", type=Path, metavar="PATH/policy.json")
+    show.add_argument("--alpha", type=float, default=None,
+                      help="significance level (default: the learning run's alpha, else 0.05)")  # fmt: skip
+    show.add_argument("--json", type=Path, default=None, help="also write the rows and history as JSON")
+    show.set_defaults(func=show_handler)
 
 
 def plot_handler(args: argparse.Namespace) -> int:
@@ -35,3 +47,59 @@ def plot_handler(args: argparse.Namespace) -> int:
         raise ConfigError("titles", f"{len(titles)} titles for {len(policies)} policies")
     print(plot_policies(policies, args.out, titles))
     return 0
+
+
+def show_handler(args: argparse.Namespace) -> int:
+    import json
+
+    from lmslam.errors import ConfigError
+    from lmslam.policy.tabular import SoftmaxPolicy
+    from lmslam.results import markdown_table
+
+    policy = SoftmaxPolicy.load(args.policy)
+    alpha = args.alpha if args.alpha is not None else policy.metadata.get("config", {}).get("alpha", 0.05)
+    if not 0.0 < alpha < 1.0:
+        raise ConfigError("alpha", f"must lie in (0, 1), got {alpha}")
+    rows = policy.rows(alpha)
+    history = policy.metadata.get("history", [])
+
+    def q(r: dict[str, Any], action: str) -> str:
+        value, se = r[f"q_{action}"], r[f"se_{action}"]
+        return "" if value is None else f"{value:.2f}" + ("" if se is None else f" ± {se:.2f}")
+
+    print(markdown_table(
+        ["battery", "markers left", "nearest marker", "place", "visits keep / drop", "Q keep", "Q drop",
+         "p(drop)", "converged", "resolved"],
+        [[r["battery"], r["markers"], r["distance"], r["place"], f"{r['n_keep']} / {r['n_drop']}",
+          q(r, "keep"), q(r, "drop"), f"{r['p_drop']:.3f}", _yes(r["converged"]), _yes(r["resolved"])]
+         for r in rows],
+        align="llll" + "r" * 6,
+    ))  # fmt: skip
+    if policy.metadata.get("config", {}).get("improvement") == "accumulate":
+        print("Q is the sum of the critics' Q-hats (improvement = accumulate): only a row's difference "
+              "matters.")
+    if policy.q_se is None:
+        print("No standard errors in this file (written before they were recorded): 'resolved' is "
+              "unknown.")
+    else:
+        print(f"The choice is resolved (sign of Q(drop) - Q(keep) significant, two-sided, alpha {alpha:g}) "
+              f"in {sum(r['resolved'] for r in rows)} of {len(rows)} states.")  # fmt: skip
+    if history:
+        keys = ("generation", "episodes", "mean_E", "tested", "updated", "changed", "resolved")
+        print()
+        print(markdown_table(keys, [[_cell(h.get(k)) for k in keys] for h in history]))
+    if args.json is not None:
+        doc = {"alpha": alpha, "states": rows, "history": history}
+        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+    return 0
+
+
+def _yes(flag: bool | None) -> str:
+    return "" if flag is None else "yes" if flag else "no"
+
+
+def _cell(value: Any) -> str:
+    """A history cell: floats to two decimals, a missing key (older files) blank."""
+    if value is None:
+        return ""
+    return f"{value:.2f}" if isinstance(value, float) else str(value)

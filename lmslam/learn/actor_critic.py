@@ -288,22 +288,32 @@ class ActorCritic:
         # situations, or an action the actor has all but stopped taking) the old actor's row stays.
         updated = np.all(converged, axis=1)[:, None]
         q_hat = critic.q_hat()
-        # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's)
-        q_new = np.nan_to_num(old.q) + q_hat if cfg.improvement == "accumulate" else q_hat
+        se = np.sqrt(critic.variance() / np.maximum(critic.count_, 1))
+        # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's), so
+        # the standard errors add in quadrature
+        if cfg.improvement == "accumulate":
+            q_new = np.nan_to_num(old.q) + q_hat
+            se_new = None if old.q_se is None else np.sqrt(np.nan_to_num(old.q_se) ** 2 + se**2)
+        else:
+            q_new, se_new = q_hat, se
         q = np.where(updated, q_new, old.q)
+        q_se = None if se_new is None or old.q_se is None else np.where(updated, se_new, old.q_se)
         counts = np.where(updated, critic.count_, old.counts)
         new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
-                            np.where(updated, converged, old.converged))  # fmt: skip
+                            np.where(updated, converged, old.converged), q_se=q_se)  # fmt: skip
         hw = critic.half_width(cfg.alpha)
         significant = np.abs(q_hat[:, 1] - q_hat[:, 0]) > hw[:, 0] + hw[:, 1]
         comparable = updated[:, 0] & np.all(old.converged, axis=1)
         changed = comparable & significant & (new.greedy() != old.greedy())
         stable = bool(comparable.any()) and not changed.any()
         st.stable = st.stable + 1 if stable else 0
+        decided = new.greedy() >= 0
         st.history.append({
             "generation": st.generation, "episodes": critic.episodes_, "ended_at": st.episode,
             "mean_E": st.e_sum / critic.episodes_, "tested": tested, "updated": int(updated.sum()),
-            "comparable": int(comparable.sum()), "changed": int(changed.sum()),
+            "comparable": int(comparable.sum()), "changed": int(changed.sum()), "decided": int(decided.sum()),
+            # states whose choice rests on evidence (unknown for a run resumed from before q_se)
+            **({} if q_se is None else {"resolved": int((new.resolved(cfg.alpha) & decided).sum())}),
         })  # fmt: skip
         st.generation += 1
         st.actor = new
@@ -330,7 +340,7 @@ class ActorCritic:
             "config": identity(cfg),  # without new options at their neutral defaults, as fingerprints
         }
         a = st.actor
-        return SoftmaxPolicy(a.bins, a.q, a.tau, a.prior_drop, a.counts, a.converged, meta)
+        return SoftmaxPolicy(a.bins, a.q, a.tau, a.prior_drop, a.counts, a.converged, meta, a.q_se)
 
 
 def _diff_keys(a: Any, b: Any, prefix: str = "") -> set[str]:

@@ -10,9 +10,10 @@ first metres; weighted, equal Q-hats keep the prior's rate and only a Q differen
 state towards dropping (the KL-regularised policy improvement of entropy-regularised RL). A state without
 both Q-hats keeps the prior.
 
-The file holds the bins, Q-hat, the critic's counts and converged mask, tau, the prior and metadata, and
-nothing that differs between two identical learning runs (no timestamps, wall times or host names), so
-identical runs give byte-identical files.
+The file holds the bins, Q-hat, the critic's counts and converged mask, the standard error of Q-hat
+(``q_se``: what says which choices rest on evidence, ``resolved``; absent from files written before it),
+tau, the prior and metadata, and nothing that differs between two identical learning runs (no timestamps,
+wall times or host names), so identical runs give byte-identical files.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import json
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -52,8 +54,10 @@ def drop_probability(q: np.ndarray, tau: float, prior_drop: float) -> np.ndarray
 class SoftmaxPolicy:
     """pi(s, drop) = exp(Q(s,drop)/tau) / sum_a exp(Q(s,a)/tau) over the binned state. Picklable.
 
-    ``counts`` and ``converged`` (same shape as ``q``) record the critic that produced ``q``;
-    ``metadata`` is free-form JSON data (environments, episodes, the learning config).
+    ``counts`` and ``converged`` (same shape as ``q``) record the critic that produced ``q``; ``q_se``
+    (same shape, NaN where unknown; None: not recorded) is the standard error of ``q``, sqrt(S^2 / n) of
+    that critic, or over the critics ``q`` sums, their errors added in quadrature; ``metadata`` is
+    free-form JSON data (environments, episodes, the learning config).
     """
 
     name = "learned"
@@ -69,6 +73,7 @@ class SoftmaxPolicy:
         counts: np.ndarray | None = None,
         converged: np.ndarray | None = None,
         metadata: dict[str, Any] | None = None,
+        q_se: np.ndarray | None = None,
     ) -> None:
         PolicyConfig(bins=bins, tau=tau, prior_drop=prior_drop)  # validates tau and the prior
         shape = (bins.n_states, len(ACTIONS))
@@ -78,8 +83,10 @@ class SoftmaxPolicy:
         self.q = np.full(shape, np.nan) if q is None else np.array(q, dtype=float)
         self.counts = np.zeros(shape, dtype=np.int64) if counts is None else np.array(counts, dtype=np.int64)
         self.converged = np.zeros(shape, dtype=bool) if converged is None else np.array(converged, dtype=bool)
-        for label, arr in (("q", self.q), ("counts", self.counts), ("converged", self.converged)):
-            if arr.shape != shape:
+        self.q_se = None if q_se is None else np.array(q_se, dtype=float)
+        tables = {"q": self.q, "counts": self.counts, "converged": self.converged, "q_se": self.q_se}
+        for label, arr in tables.items():
+            if arr is not None and arr.shape != shape:
                 raise ValueError(f"{label} has shape {arr.shape}, the bins need {shape}")
         self.metadata = dict(metadata or {})
         self.p_drop_ = drop_probability(self.q, self.tau, self.prior_drop)
@@ -87,7 +94,8 @@ class SoftmaxPolicy:
     @classmethod
     def uniform(cls, config: PolicyConfig) -> SoftmaxPolicy:
         """The policy of no knowledge: ``prior_drop`` everywhere (the first actor of a learning run)."""
-        return cls(config.bins, tau=config.tau, prior_drop=config.prior_drop)
+        shape = (config.bins.n_states, len(ACTIONS))
+        return cls(config.bins, tau=config.tau, prior_drop=config.prior_drop, q_se=np.full(shape, np.nan))
 
     def with_params(self, changes: Mapping[str, Any]) -> SoftmaxPolicy:
         """The same table with another ``tau`` or ``prior_drop`` (``--set policy.tau=0.05`` evaluates it
@@ -101,7 +109,7 @@ class SoftmaxPolicy:
         except (TypeError, ValueError) as err:
             raise ConfigError("policy", f"tau and prior_drop must be numbers: {err}") from None
         return SoftmaxPolicy(self.bins, self.q, counts=self.counts, converged=self.converged,
-                             metadata=self.metadata, **values)  # fmt: skip
+                             metadata=self.metadata, q_se=self.q_se, **values)  # fmt: skip
 
     # -- the Policy protocol -------------------------------------------------------------------------
     def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
@@ -116,12 +124,47 @@ class SoftmaxPolicy:
         known = np.all(np.isfinite(self.q), axis=1)
         return np.where(known, (self.q[:, 1] > self.q[:, 0]).astype(np.int64), -1)
 
+    def resolved(self, alpha: float = 0.05) -> np.ndarray:
+        """(n_states,) bool: the sign of Q(drop) - Q(keep) is significant at level ``alpha`` (two-sided,
+        normal: the critics' counts are in the tens to hundreds), i.e. the state's choice rests on evidence
+        rather than on the critic's noise. All False without ``q_se``."""
+        if self.q_se is None:
+            return np.zeros(self.bins.n_states, dtype=bool)
+        with np.errstate(invalid="ignore"):
+            se = np.sqrt(self.q_se[:, 0] ** 2 + self.q_se[:, 1] ** 2)
+            z = NormalDist().inv_cdf(1.0 - alpha / 2.0)
+            return np.asarray(np.abs(self.q[:, 1] - self.q[:, 0]) > z * se) & np.isfinite(se)
+
+    def rows(self, alpha: float = 0.05) -> list[dict[str, Any]]:
+        """One plain-data row per state the critics estimated (``lmslam policy show``): its bins by label,
+        the visits, Q-hat and standard error per action, p(drop), converged and ``resolved`` (None without
+        ``q_se``)."""
+        labels = self.bins.labels()
+        names = ("battery", "markers", "distance", "place")
+        p_drop, resolved = self.p_drop_, self.resolved(alpha)
+        se = np.full(self.q.shape, np.nan) if self.q_se is None else self.q_se
+
+        def num(x: float) -> float | None:
+            return float(x) if math.isfinite(x) else None
+
+        out = []
+        for s in np.flatnonzero(np.any(np.isfinite(self.q), axis=1)):
+            bins = self.bins.unravel(np.array([s]))[0]
+            row: dict[str, Any] = {n: labels[n][int(b)] for n, b in zip(names, bins, strict=True)}
+            for a, action in enumerate(ACTIONS):
+                row |= {f"n_{action}": int(self.counts[s, a]), f"q_{action}": num(self.q[s, a]),
+                        f"se_{action}": num(se[s, a])}  # fmt: skip
+            row |= {"p_drop": float(p_drop[s]), "converged": bool(self.converged[s].all()),
+                    "resolved": None if self.q_se is None else bool(resolved[s])}  # fmt: skip
+            out.append(row)
+        return out
+
     # -- policy.json ---------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
         def num(x: float) -> float | None:
             return None if not math.isfinite(x) else float(x)
 
-        return {
+        data = {
             "format": FORMAT,
             "version": VERSION,
             "name": self.name,
@@ -132,18 +175,21 @@ class SoftmaxPolicy:
             "q": [[num(v) for v in row] for row in self.q.tolist()],
             "counts": self.counts.tolist(),
             "converged": self.converged.tolist(),
-            "metadata": self.metadata,
         }
+        if self.q_se is not None:  # absent for files written before it, so their identity is unchanged
+            data["q_se"] = [[num(v) for v in row] for row in self.q_se.tolist()]
+        return {**data, "metadata": self.metadata}
 
     def save(self, path: str | Path) -> Path:
         """Write ``policy.json`` (one table row per line, so diffs stay readable); atomic."""
         from lmslam.learn.checkpoint import atomic_write_text
 
         data = self.to_json()
-        head = {k: v for k, v in data.items() if k not in ("q", "counts", "converged", "metadata")}
+        tables = [k for k in ("q", "counts", "converged", "q_se") if k in data]
+        head = {k: v for k, v in data.items() if k not in (*tables, "metadata")}
         lines = ["{"]
         lines += [f"  {json.dumps(k)}: {json.dumps(v, sort_keys=True)}," for k, v in head.items()]
-        for key in ("q", "counts", "converged"):
+        for key in tables:
             rows = ",\n    ".join(json.dumps(r) for r in data[key])
             lines.append(f'  "{key}": [\n    {rows}\n  ],')
         lines.append(f'  "metadata": {json.dumps(data["metadata"], sort_keys=True, indent=2)}')
@@ -176,7 +222,10 @@ class SoftmaxPolicy:
             q = np.array([[np.nan if v is None else v for v in row] for row in data["q"]], dtype=float)
             counts = np.array(data["counts"], dtype=np.int64)
             converged = np.array(data["converged"], dtype=bool)
-            return cls(bins, q, float(tau), float(prior), counts, converged, data.get("metadata") or {})
+            q_se = data.get("q_se")
+            if q_se is not None:
+                q_se = np.array([[np.nan if v is None else v for v in row] for row in q_se], dtype=float)
+            return cls(bins, q, float(tau), float(prior), counts, converged, data.get("metadata") or {}, q_se)
         except DataFormatError:
             raise
         except (LmslamError, ValueError, TypeError) as err:

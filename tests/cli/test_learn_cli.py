@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lmslam.cli import main
@@ -82,6 +83,16 @@ def test_learn_writes_its_outputs(tmp_path, capsys):
     # the plot subcommand draws the policy
     assert main(["policy", "plot", str(out / "policy.json"), "--out", str(tmp_path / "fig4.png")]) == 0
     assert (tmp_path / "fig4.png").stat().st_size > 1000
+    # the show subcommand tells which of the states' choices rest on a significant Q difference
+    capsys.readouterr()
+    shown = tmp_path / "show.json"
+    assert main(["policy", "show", str(out / "policy.json"), "--json", str(shown)]) == 0
+    doc, text = json.loads(shown.read_text()), capsys.readouterr().out
+    assert len(doc["states"]) == int(np.any(np.isfinite(policy.q), axis=1).sum()) > 0
+    n_resolved = int(policy.resolved(doc["alpha"]).sum())
+    assert sum(r["resolved"] for r in doc["states"]) == n_resolved == doc["history"][-1]["resolved"]
+    assert f"in {n_resolved} of {len(doc['states'])} states" in text
+    assert main(["policy", "show", str(out / "policy.json"), "--alpha", "1.5"]) == 2
 
 
 def test_sigkill_and_resume_give_the_policy_of_an_uninterrupted_run(tmp_path):

@@ -211,3 +211,36 @@ def test_a_checkpoint_from_before_a_config_key_existed_resumes_with_its_default(
     assert ActorCritic.resume(ckpt, config, runner).state.episode == 16
     with pytest.raises(ConfigError, match="improvement"):
         ActorCritic.resume(ckpt, small_config(improvement="accumulate"), runner)
+
+
+@pytest.mark.parametrize("improvement", ["replace", "accumulate"])
+def test_the_actor_records_the_standard_error_of_its_q_and_which_choices_it_resolves(improvement):
+    ac = ActorCritic(small_config(improvement=improvement), small_runner())
+    q0 = np.full((BINS.n_states, 2), np.nan)
+    q0[0] = (-5.0, -3.0)
+    se0 = np.where(np.isfinite(q0), 0.04, np.nan)
+    ac.state.actor = SoftmaxPolicy(BINS, q0, 0.5, 0.5, np.full(q0.shape, 20), np.isfinite(q0), q_se=se0)
+    # returns +-0.1 around their means over 12 visits: S^2 = 12 * 0.01 / 11, so the error is sqrt(0.01 / 11)
+    ac.state.critic = _converged_critic({(0, 0): -4.0, (0, 1): -3.5, (2, 0): -2.0, (2, 1): -2.05})
+    ac._promote(tested=4)
+    se = np.sqrt(0.01 / 11)
+    q_se = ac.state.actor.q_se
+    expected0 = np.hypot(0.04, se) if improvement == "accumulate" else se
+    np.testing.assert_allclose(q_se[0], [expected0, expected0])
+    np.testing.assert_allclose(q_se[2], [se, se])  # no earlier estimate there: the critic's alone
+    assert np.isnan(q_se[1]).all()
+    # state 0's difference (0.5, or 2.5 accumulated) is many errors wide; state 2's 0.05 is under 1.96 of them
+    resolved = ac.state.actor.resolved(0.05)
+    assert resolved[0] and not resolved[2] and resolved.sum() == 1
+    assert ac.state.history[-1]["resolved"] == 1 and ac.state.history[-1]["decided"] == 2
+
+
+def test_an_actor_from_before_the_standard_errors_keeps_none():
+    ac = ActorCritic(small_config(improvement="accumulate"), small_runner())
+    q0 = np.full((BINS.n_states, 2), np.nan)
+    q0[0] = (-5.0, -3.0)
+    ac.state.actor = SoftmaxPolicy(BINS, q0, 0.5, 0.5, np.full(q0.shape, 20), np.isfinite(q0))  # no q_se
+    ac.state.critic = _converged_critic({(0, 0): -4.0, (0, 1): -3.5})
+    ac._promote(tested=2)
+    assert ac.state.actor.q_se is None and not ac.state.actor.resolved().any()
+    assert "resolved" not in ac.state.history[-1]  # unknown, not zero

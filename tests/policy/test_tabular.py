@@ -131,3 +131,34 @@ def test_with_params_changes_the_temperature_and_keeps_the_table():
     for changes, key in bad:
         with pytest.raises(ConfigError, match=key):
             with_params(pol, changes)
+
+
+def test_resolved_is_the_two_sided_test_of_the_q_difference():
+    q = np.array([[-2.0, -1.0], [-2.0, -1.9], [np.nan, -1.0], [-1.0, -3.0]])
+    se = np.array([[0.3, 0.4], [0.3, 0.4], [np.nan, 0.1], [np.nan, 0.1]])
+    bins = StateBins(battery_edges=(), markers_edges=(), distance_edges=())  # 5 places x 4 distances
+    full_q, full_se = np.full((bins.n_states, 2), np.nan), np.full((bins.n_states, 2), np.nan)
+    full_q[:4], full_se[:4] = q, se
+    pol = SoftmaxPolicy(bins, full_q, q_se=full_se)
+    # 1.0 > 1.96 * 0.5 = 0.98: resolved; 0.1 is not; one Q or one error unknown: not
+    assert pol.resolved(0.05)[:4].tolist() == [True, False, False, False]
+    assert not pol.resolved(0.01)[0]  # 2.576 * 0.5 > 1.0
+    rows = pol.rows(0.05)
+    assert [r["resolved"] for r in rows] == [True, False, False, False]
+    assert rows[0]["se_drop"] == 0.4 and rows[2]["q_keep"] is None and rows[2]["se_keep"] is None
+    assert not any(r["resolved"] for r in SoftmaxPolicy(bins, full_q).rows())  # no errors: unknown
+    assert all(r["resolved"] is None for r in SoftmaxPolicy(bins, full_q).rows())
+
+
+def test_standard_errors_round_trip_and_old_files_load_without_them(tmp_path):
+    pol = make_policy()
+    se = np.where(np.isfinite(pol.q), 0.25, np.nan)
+    with_se = SoftmaxPolicy(BINS, pol.q, pol.tau, pol.prior_drop, pol.counts, pol.converged, pol.metadata, se)
+    with_se.save(tmp_path / "a.json")
+    back = SoftmaxPolicy.load(tmp_path / "a.json")
+    assert np.array_equal(back.q_se, se, equal_nan=True)
+    assert np.array_equal(back.with_params({"tau": 0.1}).q_se, se, equal_nan=True)
+    pol.save(tmp_path / "old.json")  # a file without them, as written before they were recorded
+    assert "q_se" not in json.loads((tmp_path / "old.json").read_text())
+    assert SoftmaxPolicy.load(tmp_path / "old.json").q_se is None
+    assert "q_se" not in pol.to_json()  # so such a file's identity (and its runs' fingerprints) is unchanged
