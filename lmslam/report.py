@@ -311,6 +311,18 @@ def _why_not(
             f"{len(unconverged)} of {len(learning)} learning runs stopped at their budget before "
             f"the policy was stable ({eps} episodes)"
         )
+    known = [lr for lr in learning if "resolved" in lr]
+    if known:
+        resolved, decided = (sum(int(lr.get(k) or 0) for lr in known) for k in ("resolved", "decided"))
+        one = len(known) == 1
+        it, rests, decides = ("policy", "rests", "it decides") if one else ("policies", "rest", "they decide")
+        share = f"Q(drop) - Q(keep) has a significant sign in {resolved} of the {decided} states {decides}"
+        parts.append(
+            f"the learned {it} {rests} on evidence in few states: {share}, so a stable policy is one whose "
+            "choices did not flip significantly, not one whose choices are known to be right"
+            if resolved < decided / 2
+            else f"in the learned {it}, {share}"
+        )
     return ("Why, as far as we can tell: " + "; ".join(parts) + ".\n") if parts else ""
 
 

@@ -617,3 +617,23 @@ def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path:
     assert "over the evaluation's and the replication's seeds they average 2.50 against ours 3.00" in pooled
     assert "paired by seed, are significantly below ours in 1 (a) and above it in 0" in pooled
     assert pooled.endswith("generalises better: the learner misses it.\n")
+
+
+@pytest.mark.parametrize("resolved", [1, 12, None])
+def test_report_says_on_how_much_evidence_the_learned_policy_rests(tmp_path: Path, resolved) -> None:
+    rows = fake_rows({"ours": 25.5, "never": 25.0}, runs=10, association="nn")  # ours does not win: why
+    known = {} if resolved is None else {"resolved": resolved, "alpha": 0.05}
+    learning = LEARNING | {"decided": 15} | known
+    make(tmp_path, "real_robot", rows, ["association"],
+         {"environment": "office-8", "real_maps": False, "runs": 10, "approaches": ["ours", "never"],
+          "associations": ["nn"], "detector": {"radius": 0.9, "range_sigma": 0.3, "bearing_sigma": 0.05},
+          "n_features": 70, "learning": learning})  # fmt: skip
+    text = build_report(tmp_path)
+    if resolved is None:  # a policy.json from before the standard errors: nothing said
+        assert "states it decides" not in text
+        return
+    assert f"its choice resolved in {resolved} of the 15 states it decides" in text  # the learning line
+    share = f"Q(drop) - Q(keep) has a significant sign in {resolved} of the 15 states it decides"
+    assert share in text
+    few = "so a stable policy is one whose choices did not flip significantly"
+    assert (few in text) == (resolved == 1)
