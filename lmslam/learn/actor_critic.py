@@ -107,6 +107,7 @@ class Outcome:
     markers_dropped: int
     wall_s: float
     decisions: np.ndarray
+    E_to_go: np.ndarray | None = None  # EpisodeResult.E_to_go, for returns = "to_go"
 
 
 def run_task(runner: Runner, environment: str, policy: Policy, seed: int) -> Outcome:
@@ -121,7 +122,7 @@ def run_task(runner: Runner, environment: str, policy: Policy, seed: int) -> Out
     failed = bool(r.failed) or not np.isfinite(r.E)
     reason = r.reason or ("E is not finite" if failed else "")
     return Outcome(failed, reason, float(r.E), float(r.trans_err), float(r.rot_err), int(r.markers_dropped),
-                   float(r.wall_s), np.asarray(r.decisions, dtype=float))  # fmt: skip
+                   float(r.wall_s), np.asarray(r.decisions, dtype=float), r.E_to_go)  # fmt: skip
 
 
 @dataclass
@@ -262,9 +263,10 @@ class ActorCritic:
         if out.failed:
             st.failures += 1
         else:
-            rows = out.decisions[out.decisions[:, _MARKERS] > 0]  # no choice without markers: not learned
+            choice = out.decisions[:, _MARKERS] > 0  # no choice without markers: not learned
+            rows = out.decisions[choice]
             states = cfg.policy.bins.index_rows(rows)
-            st.critic.update(states, rows[:, _DROP].astype(np.int64), -out.E)
+            st.critic.update(states, rows[:, _DROP].astype(np.int64), -self._returns(out)[choice])
             st.e_sum += out.E
         report = st.critic.test(cfg.alpha, cfg.tolerance, cfg.min_count, cfg.min_fraction)
         st.last_fraction = report.fraction
@@ -278,6 +280,14 @@ class ActorCritic:
             self._promote(report.tested)
             promoted = True
         return promoted
+
+    def _returns(self, out: Outcome) -> np.ndarray:
+        """E, or what was left of it (``returns = "to_go"``), at each decision row of ``out``."""
+        if self.config.returns == "episode":
+            return np.full(len(out.decisions), out.E)
+        if out.E_to_go is None:
+            raise ConfigError("returns", "'to_go' needs episodes that report E_to_go (this runner's do not)")
+        return np.asarray(out.E_to_go, dtype=float)
 
     def _promote(self, tested: int) -> None:
         """The critic becomes the actor; a new critic starts; the stop rules are checked."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lmslam.association import method
+from lmslam.config import NEUTRAL_DEFAULT
 from lmslam.errors import ConfigError
 from lmslam.learn.synthetic import SyntheticConfig
 from lmslam.policy.config import PolicyConfig
@@ -14,6 +15,8 @@ from lmslam.sim.episode import EpisodeConfig
 SYNTHETIC = "synthetic"
 #: How a converged critic changes the actor (see `LearnConfig`).
 IMPROVEMENTS = ("replace", "accumulate")
+#: What a visited state-action pair is credited with (see `LearnConfig`).
+RETURNS = ("episode", "to_go")
 
 
 @dataclass(frozen=True)
@@ -45,6 +48,13 @@ class LearnConfig:
     leaves the prior in a state only while that state's Q difference lasts; once an actor takes the better
     action there, the next critic measures a smaller difference and ``"replace"`` hands the state back to
     the prior, undoing the step (measured on Victoria Park: see its config).
+
+    Returns: ``"episode"`` (the paper's: the only reward is -E at the end, so every pair's return is -E)
+    or ``"to_go"``: the pair is credited with the part of E made after its first visit
+    (``EpisodeResult.E_to_go``), i.e. -E split into rewards at the observations that made it. Both have
+    the same total return and, since an action cannot change what came before it, the same differences
+    Q(s, drop) - Q(s, keep) in expectation (what the softmax acts on); "to_go" leaves out the noise of the
+    errors made before the decision.
     """
 
     environments: tuple[str, ...] = ("manhattan",)  # round robin: episode i runs in environments[i % n]
@@ -59,6 +69,7 @@ class LearnConfig:
     max_generations: int = 10
     patience: int = 2
     improvement: str = "replace"  # "replace" (the paper's) | "accumulate" (see above)
+    returns: str = field(default="episode", metadata=NEUTRAL_DEFAULT)  # "episode" (the paper's) | "to_go"
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)  # for environments = ["synthetic"]
@@ -87,4 +98,6 @@ class LearnConfig:
                 raise ConfigError(key, f"must be {rules[key]}, got {getattr(self, key)!r}")
         if self.improvement not in IMPROVEMENTS:
             raise ConfigError("improvement", f"must be one of {list(IMPROVEMENTS)}, got {self.improvement!r}")
+        if self.returns not in RETURNS:
+            raise ConfigError("returns", f"must be one of {list(RETURNS)}, got {self.returns!r}")
         method(self.episode.slam.association, "episode.slam.association")  # here, not in every episode

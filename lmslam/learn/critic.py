@@ -58,12 +58,16 @@ class Critic:
     def shape(self) -> tuple[int, int]:
         return (int(self.count_.shape[0]), int(self.count_.shape[1]))
 
-    def update(self, states: np.ndarray, actions: np.ndarray, ret: float) -> None:
-        """Fold in one episode: ``(states[i], actions[i])`` in visiting order, all with return ``ret``
-        (Eq. 10: the only reward is -E at the end, so every visited pair's return is -E). Only each pair's
-        first occurrence counts."""
-        pairs = np.unique(np.stack([np.asarray(states), np.asarray(actions)], axis=-1).reshape(-1, 2), axis=0)
+    def update(self, states: np.ndarray, actions: np.ndarray, ret: float | np.ndarray) -> None:
+        """Fold in one episode: ``(states[i], actions[i])`` in visiting order, with return ``ret`` (Eq. 10:
+        the only reward is -E at the end, so every visited pair's return is -E), or ``ret[i]`` per visit.
+        Only each pair's first occurrence counts."""
+        both = np.stack([np.asarray(states), np.asarray(actions)], axis=-1).reshape(-1, 2)
+        pairs, first = np.unique(both, axis=0, return_index=True)
         s, a = pairs[:, 0], pairs[:, 1]
+        ret = np.asarray(ret, dtype=float)
+        if ret.ndim:
+            ret = ret[first]
         n = self.count_[s, a] + 1
         delta = ret - self.mean_[s, a]
         mean = self.mean_[s, a] + delta / n

@@ -41,7 +41,8 @@ class SyntheticConfig:
 
 
 def _result(
-    seed: int, name: str, failed: bool, reason: str, e: float, dropped: int, rows: list
+    seed: int, name: str, failed: bool, reason: str, e: float, dropped: int, rows: list,
+    to_go: np.ndarray | None = None,
 ) -> EpisodeResult:
     empty = np.zeros((0, 2))
     path = np.zeros((0, 3))
@@ -52,7 +53,7 @@ def _result(
         wall_s=0.0,
         decisions=np.asarray(rows, dtype=float).reshape(-1, 5),
         true_path=path, odom_path=path, est_path=path, features_true=empty, features_est=empty,
-        markers_true=empty, markers_est=empty, timings={},
+        markers_true=empty, markers_est=empty, timings={}, E_to_go=to_go,
     )  # fmt: skip
 
 
@@ -68,7 +69,8 @@ def synthetic_steps(
         time.sleep(config.delay_s)
     markers_left = config.markers
     last_drop = -np.inf
-    cost = 0.0
+    costs = np.zeros(config.decisions)  # E's deterministic part, step by step
+    decided_at: list[int] = []
     rows: list[list[float]] = []
     for t in range(config.decisions):
         x = t * config.step_m
@@ -84,18 +86,23 @@ def synthetic_steps(
             )
             drop = bool((yield state))
             rows.append([state.battery, markers_left, state.nearest_marker_m, state.place, float(drop)])
+            decided_at.append(t)
         junction = places[t] == Place.JUNCTION
         if drop:
             markers_left -= 1
             last_drop = x
             if not junction:
-                cost += config.waste_cost
+                costs[t] = config.waste_cost
         elif junction and nearest >= config.cover_m:
-            cost += config.junction_cost
+            costs[t] = config.junction_cost
     dropped = config.markers - markers_left
     if failed:
         return _result(seed, name, True, "synthetic failure", float("nan"), dropped, rows)
-    return _result(seed, name, False, "", cost + noise, dropped, rows)
+    # what is left of E at each decision: the costs from its step on, and the noise spread evenly over steps
+    at = np.asarray(decided_at, dtype=np.int64)
+    left = np.cumsum(costs[::-1])[::-1]
+    to_go = left[at] + noise * (config.decisions - at) / config.decisions
+    return _result(seed, name, False, "", float(costs.sum()) + noise, dropped, rows, to_go)
 
 
 def drive(

@@ -4,6 +4,7 @@ the consistency of the pose covariance, and how often the deployed markers were 
 from lmslam.metrics.association_error import (
     association_error,
     association_error_parts,
+    association_error_steps,
     wrong_associations,
 )
 from lmslam.metrics.markers import marker_returns, passes_around
@@ -24,6 +25,7 @@ __all__ = [
     "align",
     "association_error",
     "association_error_parts",
+    "association_error_steps",
     "ate",
     "marker_returns",
     "passes_around",

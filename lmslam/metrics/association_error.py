@@ -77,3 +77,22 @@ def association_error_parts(true_ids: ArrayLike, est_ids: ArrayLike) -> tuple[in
     later = np.r_[False, pairs[1:, 0] == pairs[:-1, 0]]  # not the first estimate of its true feature
     own = creator[np.searchsorted(estimates, pairs[:, 1])] == pairs[:, 0]
     return int(np.sum(later & own)), int(np.sum(later & ~own))
+
+
+def association_error_steps(true_ids: ArrayLike, est_ids: ArrayLike) -> NDArray[np.int64]:
+    """E made observation by observation, in time order: (n,) with 1 where the observation first paired its
+    true feature with an estimate other than that feature's first one (the moment E grows), 0 elsewhere;
+    the sum is E. What a decision at some instant can change is the part of E after it: the return a
+    learner may credit it with without the noise of what came before (``LearnConfig.returns``)."""
+    t = np.asarray(true_ids)
+    e = np.asarray(est_ids)
+    steps = np.zeros(t.shape, dtype=np.int64)
+    kept_t, kept_e = _pairs(t, e)  # validates
+    if kept_t.size == 0:
+        return steps
+    where = np.flatnonzero((e >= 0) & (t >= 0))
+    pairs, first = np.unique(np.stack([kept_t, kept_e], axis=1), axis=0, return_index=True)
+    order = np.lexsort((first, pairs[:, 0]))  # by true feature, then by when the pairing first occurred
+    later = np.r_[False, pairs[order][1:, 0] == pairs[order][:-1, 0]]
+    steps[where[first[order][later]]] = 1
+    return steps

@@ -56,7 +56,7 @@ import numpy as np
 
 from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, inverse_transform_points
-from lmslam.metrics import association_error_parts, marker_returns, pose_errors
+from lmslam.metrics import association_error_parts, association_error_steps, marker_returns, pose_errors
 from lmslam.sim import motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
@@ -229,6 +229,7 @@ def episode_steps(
     sighted_at: list[int] = []  # pose and marker id of every marker observation
     sighted_ids: list[int] = []
     rows: list[tuple[float, float, float, float, float]] = []
+    decided_at: list[int] = []  # the step of every decision row
     timings = {"plan": plan.wall_s, "decide": 0.0}
     n_decisions = 0
     failed, reason = False, ""
@@ -273,6 +274,7 @@ def episode_steps(
             timings["decide"] += time.perf_counter() - t0
             drop = bool((yield state))
             rows.append((state.battery, state.markers_left, state.nearest_marker_m, state.place, float(drop)))
+            decided_at.append(t)
             n_decisions += 1
             if drop:
                 markers_xy.append(pose[:2].copy())
@@ -285,8 +287,8 @@ def episode_steps(
         timings.update({f"slam.{k}": float(v) for k, v in slam.timings.items()})
     returns = marker_returns(sighted_at, sighted_ids, plan.travelled, 2 * det.radius)
     return _result(
-        environment, config, plan, policy_name, estimate, failed, reason, markers_xy, returns, rows, timings,
-        t_start,
+        environment, config, plan, policy_name, estimate, failed, reason, markers_xy, returns, rows,
+        decided_at, timings, t_start,
     )
 
 
@@ -337,6 +339,7 @@ def _result(
     markers_xy: list[np.ndarray],
     returns: int,
     rows: list[tuple[float, float, float, float, float]],
+    decided_at: list[int],
     timings: dict[str, float],
     t_start: float,
 ) -> EpisodeResult:
@@ -346,6 +349,7 @@ def _result(
     est_path = np.zeros((0, 3))
     features_est = np.zeros((0, 2))
     e = unrecognised = trans = rot = abs_err = nan
+    to_go = None
     if estimate is not None:
         t0 = time.perf_counter()
         est_path = np.asarray(estimate.path, dtype=float)
@@ -354,6 +358,9 @@ def _result(
             markers_est[int(i)] = xy
         parts = association_error_parts(estimate.true_ids, estimate.est_ids)
         e, unrecognised = float(sum(parts)), float(parts[0])
+        # the SLAM saw the plan's observations in order: those through step t end at obs_start[t + 1]
+        made = np.r_[0, np.cumsum(association_error_steps(estimate.true_ids, estimate.est_ids))]
+        to_go = e - made[plan.obs_start[np.asarray(decided_at, dtype=np.int64) + 1]].astype(float)
         ev = config.evaluation
         trans, rot, abs_err = pose_errors(plan.true_path, est_path, ev.relation_every, ev.relation_distance_m)
         timings["metrics"] = time.perf_counter() - t0
@@ -385,6 +392,7 @@ def _result(
         markers_true=markers_true,
         markers_est=markers_est,
         timings=timings,
+        E_to_go=to_go,
     )
 
 

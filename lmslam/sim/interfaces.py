@@ -84,3 +84,6 @@ class EpisodeResult:
     markers_true: np.ndarray  # (j, 2) where deployed markers lie
     markers_est: np.ndarray  # (j, 2) their estimates
     timings: dict  # seconds per phase (slam update, association, ...)
+    # (d,) the part of E made after each decision point, what that decision could still change
+    # (metrics.association_error_steps); None where the producer cannot tell, or the episode failed
+    E_to_go: np.ndarray | None = None

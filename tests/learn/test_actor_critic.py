@@ -244,3 +244,22 @@ def test_an_actor_from_before_the_standard_errors_keeps_none():
     ac._promote(tested=2)
     assert ac.state.actor.q_se is None and not ac.state.actor.resolved().any()
     assert "resolved" not in ac.state.history[-1]  # unknown, not zero
+
+
+def test_returns_to_go_learn_the_known_best_policy_and_need_a_runner_that_reports_them():
+    ac, policy = learn(config=small_config(returns="to_go"))
+    assert ac.state.reason == "policy stable" and policy.metadata["config"]["returns"] == "to_go"
+    f = BINS.unravel(np.arange(BINS.n_states))
+    corridor = (policy.greedy() >= 0) & (f[:, 3] - 1 == Place.CORRIDOR)
+    assert corridor.sum() >= 2 and np.all(policy.greedy()[corridor] == 0)
+    assert_improved_with_strict_metadata(policy)
+    # the paper's returns leave "returns" out of the recorded config (fingerprints of earlier runs hold)
+    assert "returns" not in learn()[1].metadata["config"]
+
+    def blind(environment, policy, seed):  # noqa: ANN001 - a runner whose episodes do not tell E_to_go
+        result = small_runner()(environment, policy, seed)
+        result.E_to_go = None
+        return result
+
+    with pytest.raises(ConfigError, match="returns"):
+        learn(config=small_config(returns="to_go"), runner=blind)

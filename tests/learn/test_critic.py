@@ -80,3 +80,11 @@ def test_json_round_trip_is_bit_exact():
     for name in ("count_", "mean_", "m2_"):
         assert np.array_equal(getattr(back, name), getattr(critic, name))
     assert back.episodes_ == critic.episodes_
+
+
+def test_per_visit_returns_credit_each_pair_with_its_first_visit() -> None:
+    critic = Critic(4, 2)
+    # pair (1, 0) visited at rows 0 and 2: the first visit's return (-5) counts, not the later one's (-1)
+    critic.update(np.array([1, 2, 1, 3]), np.array([0, 1, 0, 1]), np.array([-5.0, -4.0, -1.0, -0.5]))
+    assert critic.q_hat()[1, 0] == -5.0 and critic.q_hat()[2, 1] == -4.0 and critic.q_hat()[3, 1] == -0.5
+    assert critic.count_.sum() == 3

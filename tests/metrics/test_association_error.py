@@ -5,7 +5,12 @@ from collections import Counter, defaultdict
 import numpy as np
 import pytest
 
-from lmslam.metrics import association_error, association_error_parts, wrong_associations
+from lmslam.metrics import (
+    association_error,
+    association_error_parts,
+    association_error_steps,
+    wrong_associations,
+)
 
 
 def _brute_e(true_ids: list[int], est_ids: list[int]) -> int:
@@ -115,5 +120,27 @@ def test_against_brute_force_on_random_instances() -> None:
         assert wrong_associations(true, est) == _brute_wrong(true.tolist(), est.tolist())
         parts = association_error_parts(true, est)
         assert parts == _brute_parts(true.tolist(), est.tolist()) and sum(parts) == e
+        steps = association_error_steps(true, est)
+        assert steps.tolist() == _brute_steps(true.tolist(), est.tolist()) and steps.sum() == e
         perm = rng.permutation(m)  # order of observations does not matter to E (it does to its parts)
         assert association_error(true[perm], est[perm]) == e
+
+
+def _brute_steps(true: list[int], est: list[int]) -> list[int]:
+    """E as it grows: walk the observations in order; one more estimate for a true feature is one more E."""
+    seen: dict[int, set[int]] = defaultdict(set)
+    out = []
+    for t, e in zip(true, est, strict=True):
+        grew = t >= 0 and e >= 0 and e not in seen[t] and bool(seen[t])
+        if t >= 0 and e >= 0:
+            seen[t].add(e)
+        out.append(int(grew))
+    return out
+
+
+def test_steps_of_e_hand_made() -> None:
+    # feature 1's second estimate (11) appears at observation 2, feature 2's second (11) at 3; the
+    # repeat of a pairing (observation 5) and clutter or unassociated observations add nothing
+    true, est = [1, 2, 1, 2, 3, 1, -1, 2], [10, 20, 11, 11, 12, 11, 10, -1]
+    assert association_error_steps(true, est).tolist() == [0, 0, 1, 1, 0, 0, 0, 0]
+    assert association_error_steps([], []).tolist() == []

@@ -266,3 +266,29 @@ def test_smoothing_with_true_associations_beats_dead_reckoning(fixed: bool) -> N
         odo = np.hypot(*(r.odom_path[:, :2] - r.true_path[:, :2]).T)
         worse += int(est.max() > odo.max())
     assert (worse == 0) if fixed else (worse > 0)
+
+
+def test_e_to_go_is_the_part_of_e_made_after_each_decision(monkeypatch: pytest.MonkeyPatch) -> None:
+    from lmslam.metrics import association_error
+
+    estimates = []
+    original = episode_module.LandmarkSLAM.finish
+
+    def spy(self):  # noqa: ANN001
+        estimates.append(original(self))
+        return estimates[-1]
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "finish", spy)
+    checked = 0
+    for seed in range(4):
+        r = run_episode(ENV, EquidistantPolicy(), CONFIG, seed)
+        plan = plan_episode(ENV, CONFIG.sim, seed)
+        est = estimates[-1]
+        assert np.array_equal(est.true_ids, plan.obs_ids)  # the SLAM saw the plan's observations in order
+        steps = plan.decision_poses[: len(r.decisions)]
+        assert len(r.E_to_go) == len(r.decisions) and r.E_to_go.min() >= 0
+        for k, t in enumerate(steps):
+            n = plan.obs_start[t + 1]  # the observations through the decision's step made E of that prefix
+            assert r.E_to_go[k] == r.E - association_error(est.true_ids[:n], est.est_ids[:n])
+        checked += int(r.E_to_go[0] > r.E_to_go[-1])
+    assert checked  # some episode made errors between its first and last decision

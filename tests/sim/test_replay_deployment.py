@@ -121,6 +121,10 @@ def test_episode_scores_and_is_reproducible(deployment: ReplayDeployment) -> Non
         first.markers_dropped,
     )
     assert deployment("circle", NeverPolicy(), 3).E == never.E  # the learner's runner interface
+    # the part of E after each decision: all of it before the first observation, never growing, >= 0
+    for r in (never, always, first):
+        assert len(r.E_to_go) == len(r.decisions) and r.E_to_go[0] <= r.E
+        assert np.all(np.diff(r.E_to_go) <= 0) and r.E_to_go.min() >= 0
 
 
 def test_bad_config_names_the_key() -> None:
