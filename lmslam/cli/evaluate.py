@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from lmslam.cli.simulate import add_config_arguments
+from lmslam.cli.simulate import add_config_arguments, add_workers_argument
 
 
 def register(subparsers: Any) -> None:
@@ -29,6 +29,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
     add_config_arguments(p, runs=100)
+    add_workers_argument(p)
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)

@@ -32,6 +32,7 @@ def register(subparsers: Any) -> None:
         "--policy", default="never", help="never, always, random, equidistant, ..., or package.module:attr"
     )
     add_config_arguments(p, runs=10)
+    add_workers_argument(p)
     p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
     p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -53,6 +54,12 @@ def add_config_arguments(
     sets = ("override a config value, e.g. sim.battery.capacity_m=80 (repeatable); with --policy, "
             "policy.KEY=VALUE sets one of its parameters, e.g. policy.min_gap_m=3")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=sets)
+
+
+def add_workers_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes (default: one per core; 1: in this process); the numbers do not "
+                   "depend on it")  # fmt: skip
 
 
 def resolve_config(args: argparse.Namespace, policy_keys: bool = False) -> Any:
@@ -177,8 +184,10 @@ def handler(args: argparse.Namespace) -> int:
 
     from lmslam.config import to_dict
     from lmslam.errors import ConfigError
+    from lmslam.learn.actor_critic import SimRunner
+    from lmslam.learn.executors import make_executor
     from lmslam.policy import make_policy, with_params
-    from lmslam.sim.episode import run_episode, run_seeds
+    from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
     if args.runs < 1:
@@ -187,10 +196,11 @@ def handler(args: argparse.Namespace) -> int:
     policy = with_params(make_policy(args.policy), policy_changes(args))
     environment = load_environment(args.env)
     seeds = run_seeds(args.seed, args.runs)
-    results = []
-    bar = tqdm(seeds, desc=f"{args.policy} @ {environment.name}", unit="ep", disable=args.quiet or None)
-    for seed in bar:
-        results.append(run_episode(environment, policy, config, seed))
+    runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
+    with make_executor(args.workers) as executor:
+        futures = [executor.submit(runner, args.env, policy, seed) for seed in seeds]
+        bar = tqdm(futures, desc=f"{args.policy} @ {environment.name}", unit="ep", disable=args.quiet or None)
+        results = [f.result() for f in bar]
     rows = [run_row(r) for r in results]
     summary = summarize(rows)
 

@@ -54,7 +54,12 @@ class LearnConfig:
     (``EpisodeResult.E_to_go``), i.e. -E split into rewards at the observations that made it. Both have
     the same total return and, since an action cannot change what came before it, the same differences
     Q(s, drop) - Q(s, keep) in expectation (what the softmax acts on); "to_go" leaves out the noise of the
-    errors made before the decision.
+    errors made before the decision. Measured with the Fig. 3 driver's learning config on manhattan: it
+    converged in 1002 episodes (3 generations; "episode": 918), its choice resolved in 2 of 16 states
+    (1 of 15), and over the Fig. 3 and replication seeds (200) its policy has E 2.90, against 2.93 for
+    the paper's returns (paired p 0.84): the critic's noise is mostly that of the errors still to come.
+    A learner can also lose by it: on the synthetic problem, where markers spent early leave later
+    junctions uncovered, what is left of E varies more than E and learning took 598 episodes, not 399.
     """
 
     environments: tuple[str, ...] = ("manhattan",)  # round robin: episode i runs in environments[i % n]

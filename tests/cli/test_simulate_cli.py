@@ -100,3 +100,14 @@ def test_with_params_rebuilds_a_heuristic_and_checks_its_keys() -> None:
     assert with_params(make_policy("uncertainty"), {"growth_m": 0.3}).params.growth_m == 0.3
     with pytest.raises(ConfigError, match="policy.growth_m"):
         with_params(make_policy("uncertainty"), {"growth_m": 0})
+
+
+def test_the_numbers_do_not_depend_on_the_workers(tmp_path: Path) -> None:
+    docs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}.json"
+        assert main(["simulate", "manhattan", "--policy", "random", "--runs", "4", "--seed", "5",
+                     "--workers", workers, "--json", str(out), *SHORT]) == 0  # fmt: skip
+        runs = json.loads(out.read_text())["runs"]
+        docs.append([{k: v for k, v in r.items() if k != "wall_s"} for r in runs])
+    assert docs[0] == docs[1] and len({r["seed"] for r in docs[0]}) == 4
