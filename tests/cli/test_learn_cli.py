@@ -68,7 +68,10 @@ def test_learn_writes_its_outputs(tmp_path, capsys):
     assert len(log_without_wall(out / "log.csv")) == episodes + 1
     # the resolved config reloads to the config of the run
     assert load(LearnConfig, out / "config.toml") == load(LearnConfig, cfg)
-    assert "policy stable" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "policy stable" in printed
+    resolved = int(policy.resolved(policy.metadata["config"]["alpha"]).sum())
+    assert f"its choice rests on a significant Q difference in {resolved} of the" in printed
     text = (out / "policy.json").read_text()
     assert "wall" not in text and "time" not in text
     # the same command in a new folder writes the same bytes
