@@ -228,6 +228,8 @@ def resolution_note(learning: Mapping[str, Any]) -> str:
     how many of the policy's choices rest on a significant Q difference rather than on the critic's noise."""
     if "resolved" not in learning:
         return ""
+    if not learning.get("decided"):
+        return ", the prior in every state (no critic converged)"
     return (
         f", its choice resolved in {learning['resolved']} of the {learning.get('decided')} states it decides "
         f"(sign of Q(drop) - Q(keep) significant at {learning.get('alpha', 0.05):g}; `lmslam policy show`)"
@@ -311,7 +313,7 @@ def _why_not(
             f"{len(unconverged)} of {len(learning)} learning runs stopped at their budget before "
             f"the policy was stable ({eps} episodes)"
         )
-    known = [lr for lr in learning if "resolved" in lr]
+    known = [lr for lr in learning if "resolved" in lr and lr.get("decided")]
     if known:
         resolved, decided = (sum(int(lr.get(k) or 0) for lr in known) for k in ("resolved", "decided"))
         one = len(known) == 1

@@ -619,18 +619,19 @@ def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path:
     assert pooled.endswith("generalises better: the learner misses it.\n")
 
 
-@pytest.mark.parametrize("resolved", [1, 12, None])
-def test_report_says_on_how_much_evidence_the_learned_policy_rests(tmp_path: Path, resolved) -> None:
+@pytest.mark.parametrize(("resolved", "decided"), [(1, 15), (12, 15), (None, 15), (0, 0)])
+def test_report_says_on_how_much_evidence_the_learned_policy_rests(tmp_path: Path, resolved, decided) -> None:
     rows = fake_rows({"ours": 25.5, "never": 25.0}, runs=10, association="nn")  # ours does not win: why
     known = {} if resolved is None else {"resolved": resolved, "alpha": 0.05}
-    learning = LEARNING | {"decided": 15} | known
+    learning = LEARNING | {"decided": decided} | known
     make(tmp_path, "real_robot", rows, ["association"],
          {"environment": "office-8", "real_maps": False, "runs": 10, "approaches": ["ours", "never"],
           "associations": ["nn"], "detector": {"radius": 0.9, "range_sigma": 0.3, "bearing_sigma": 0.05},
           "n_features": 70, "learning": learning})  # fmt: skip
     text = build_report(tmp_path)
-    if resolved is None:  # a policy.json from before the standard errors: nothing said
+    if resolved is None or not decided:  # a policy.json from before the standard errors: nothing said
         assert "states it decides" not in text
+        assert ("the prior in every state (no critic converged)" in text) == (resolved is not None)
         return
     assert f"its choice resolved in {resolved} of the 15 states it decides" in text  # the learning line
     share = f"Q(drop) - Q(keep) has a significant sign in {resolved} of the 15 states it decides"
