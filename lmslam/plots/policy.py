@@ -4,7 +4,8 @@ Each cell averages p(drop | s) over the battery and markers-left bins, *weighted
 critic that estimated each state* (the counts in ``policy.json``), so the picture shows the policy where
 it acts. A learned state is either converged (both actions' confidence intervals within the tolerance:
 its row comes from a critic) or still at the prior; a cell with no converged state shows the prior and is
-hatched (the paper's "not converged" cell). Red is p(drop) = 1, white 0.
+hatched (the paper's "not converged" cell). Red is p(drop) = 1, white 0. A dot marks a cell where the
+choice of some state rests on evidence (``SoftmaxPolicy.resolved``; only for files with standard errors).
 """
 
 from __future__ import annotations
@@ -30,6 +31,13 @@ def policy_grid(policy: SoftmaxPolicy) -> tuple[np.ndarray, np.ndarray]:
     return np.where(w > 0, weighted, p.mean(axis=(0, 1))), w > 0
 
 
+def resolved_grid(policy: SoftmaxPolicy) -> np.ndarray:
+    """(distance bins, place bins) bool: some state of the cell has a resolved choice, at the learning
+    run's alpha (0.05 when the file does not say)."""
+    alpha = float(policy.metadata.get("config", {}).get("alpha", 0.05))
+    return policy.resolved(alpha).reshape(policy.bins.shape).any(axis=(0, 1))
+
+
 def plot_policies(
     policies: Sequence[SoftmaxPolicy], out: str | Path, titles: Sequence[str] | None = None
 ) -> Path:
@@ -46,10 +54,13 @@ def plot_policies(
     for k, (ax, policy, (cell, converged)) in enumerate(zip(axes, policies, grids, strict=True)):
         labels = policy.bins.labels()["distance"]
         image = ax.imshow(cell[:, cols], cmap=cmap, vmin=0.0, vmax=1.0, origin="lower", aspect="auto")
+        resolved = resolved_grid(policy)
         for i in range(cell.shape[0]):
             for j, c in enumerate(cols):
                 if not converged[i, c]:
                     ax.add_patch(_hatch(j, i))
+                if resolved[i, c]:
+                    ax.plot(j, i, "o", color="0.15", ms=4)
         ax.set_xticks(range(len(cols)), [PLACE_LABELS[c] for c in cols])
         ax.set_yticks(range(len(labels)), labels)
         ax.set_xlabel("place class")
@@ -61,6 +72,8 @@ def plot_policies(
 
     cax = make_axes_locatable(axes[-1]).append_axes("right", size="6%", pad=0.12)
     fig.colorbar(image, cax=cax, label="p(drop | s)")
+    if any(p.q_se is not None for p in policies):
+        fig.text(0.01, 0.01, "dot: a choice there rests on a significant Q difference", fontsize=7)
     out = Path(out)
     save(fig, str(out))
     return out

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lmslam.plots.policy import plot_policies, policy_grid
+from lmslam.plots.policy import plot_policies, policy_grid, resolved_grid
 from lmslam.policy.state import StateBins
 from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.sim.interfaces import DecisionState
@@ -41,3 +41,16 @@ def test_plot_writes_a_png(tmp_path):
     policy = SoftmaxPolicy(BINS)
     out = plot_policies([policy, policy], tmp_path / "fig4.png", ["2 m", "1 m"])
     assert out.stat().st_size > 1000
+
+
+def test_a_cell_is_resolved_when_one_of_its_states_is():
+    q = np.full((BINS.n_states, 2), np.nan)
+    se = np.full((BINS.n_states, 2), np.nan)
+    a, b = idx(80, 4, 1.0, Place.CORRIDOR), idx(20, 1, 1.0, Place.CORRIDOR)  # same cell
+    c = idx(80, 4, np.inf, Place.JUNCTION)
+    q[a], se[a] = [0.0, 2.0], [0.5, 0.5]  # 2 > 1.96 * 0.71: resolved
+    q[b], se[b] = [0.0, 0.1], [0.5, 0.5]
+    q[c], se[c] = [0.0, 1.0], [0.5, 0.5]  # 1 < 1.39: not
+    grid = resolved_grid(SoftmaxPolicy(BINS, q, q_se=se))
+    assert grid[0, Place.CORRIDOR + 1] and grid.sum() == 1
+    assert not resolved_grid(SoftmaxPolicy(BINS, q)).any()  # a file without standard errors: none
