@@ -35,7 +35,7 @@ def resolved_grid(policy: SoftmaxPolicy) -> np.ndarray:
     """(distance bins, place bins) bool: some state of the cell has a resolved choice, at the learning
     run's alpha (0.05 when the file does not say)."""
     alpha = float(policy.metadata.get("config", {}).get("alpha", 0.05))
-    return policy.resolved(alpha).reshape(policy.bins.shape).any(axis=(0, 1))
+    return np.asarray(policy.resolved(alpha).reshape(policy.bins.shape).any(axis=(0, 1)))
 
 
 def plot_policies(
