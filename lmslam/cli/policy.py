@@ -15,7 +15,8 @@ def register(subparsers: Any) -> None:
         help="p(drop | s) over place class x distance to the nearest marker",
         description="Draw p(drop | s) over place class x distance bin, averaged over battery and markers "
         "left weighted by the critic's visit counts; red = 1, white = 0; hatched cells did not converge "
-        "(they show the prior). Several policies give panels side by side.",
+        "(they show the prior); a dot marks a cell where some state's choice rests on a significant Q "
+        "difference (files with standard errors). Several policies give panels side by side.",
     )
     plot.add_argument("policies", nargs="+", type=Path, metavar="PATH/policy.json")
     plot.add_argument("--out", type=Path, required=True, help="PNG file to write")
