@@ -320,8 +320,9 @@ def _why_not(
         it, rests, decides = ("policy", "rests", "it decides") if one else ("policies", "rest", "they decide")
         share = f"Q(drop) - Q(keep) has a significant sign in {resolved} of the {decided} states {decides}"
         parts.append(
-            f"the learned {it} {rests} on evidence in few states: {share}, so a stable policy is one whose "
-            "choices did not flip significantly, not one whose choices are known to be right"
+            f"the learned {it} {rests} on evidence in few states: {share} (the other choices are the "
+            "critic's noise; 'policy stable' means that no choice flipped significantly, not that the "
+            "choices are known to be right)"
             if resolved < decided / 2
             else f"in the learned {it}, {share}"
         )

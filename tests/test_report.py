@@ -636,5 +636,5 @@ def test_report_says_on_how_much_evidence_the_learned_policy_rests(tmp_path: Pat
     assert f"its choice resolved in {resolved} of the 15 states it decides" in text  # the learning line
     share = f"Q(drop) - Q(keep) has a significant sign in {resolved} of the 15 states it decides"
     assert share in text
-    few = "so a stable policy is one whose choices did not flip significantly"
+    few = "'policy stable' means that no choice flipped significantly, not that the choices are known"
     assert (few in text) == (resolved == 1)
