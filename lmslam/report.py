@@ -946,6 +946,23 @@ def _is_lowest(res: Results, approach: str, approaches: Sequence[str], **where: 
     return math.isfinite(mine) and all(not math.isfinite(o) or mine <= o for o in others)
 
 
+def _panel_evidence(learning: Mapping[str, Any], ranges: Sequence[float]) -> list[str]:
+    """How many of each range's choices rest on evidence (learning summaries with ``resolved``); none
+    where a range's policy does not record it."""
+    runs = [learning.get(f"{r:g}", {}) for r in ranges]
+    if not runs or not all("resolved" in lr and lr.get("decided") for lr in runs):
+        return []
+    counts = ", ".join(
+        f"{lr['resolved']} of {lr['decided']} at {r:g} m" for r, lr in zip(ranges, runs, strict=True)
+    )
+    few = sum(lr["resolved"] for lr in runs) < sum(lr["decided"] for lr in runs) / 2
+    return [
+        f"How much of the panels is evidence: the choice of a state is resolved (a significant Q difference) "
+        f"in {counts}"
+        + (": most of what tells the panels apart is the critics' noise.\n" if few else ".\n")
+    ]
+
+
 def _sensor_range(res: Results) -> tuple[str, list[str]]:
     m = res.meta
     shares = m.get("place_shares", {})
@@ -1020,6 +1037,7 @@ def _sensor_range(res: Results) -> tuple[str, list[str]]:
                 notes.append("Fig. 4: the larger range does not shift the policy from place to distance.")
         else:
             lines.append("Too few learned cells of Fig. 4 to compare how place and distance matter.\n")
+        lines += _panel_evidence(m.get("learning", {}), ranges)
     lines += [
         "\n",
         _figure(res, "fig4.png", "Fig. 4"),

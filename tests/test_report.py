@@ -259,6 +259,16 @@ def test_report_sensor_range_verdicts(tmp_path: Path) -> None:
     assert "the doorway preference holds" in text
     assert "0.5 m 0.20 / 0.90, 2 m 0.80 / 0.10" in text and "the larger range holds" in text
     assert "Fig. 4:" not in text.split("## Where the paper's claims do not hold here")[1].split("##")[0]
+    assert "How much of the panels is evidence" not in text  # the policies record no standard errors
+    # with them: how many choices each range's policy resolved, and whether that is few
+    for resolved, few in ((0, True), (13, False)):  # 1 + 13 of 28: no longer few
+        known = LEARNING | {"decided": 14, "resolved": resolved, "alpha": 0.05}
+        make(tmp_path, "sensor_range", rows, ["association", "sensor_range"],
+             meta | {"learning": {"2": known, "0.5": known | {"resolved": 1}}})  # fmt: skip
+        text = build_report(tmp_path)
+        counts = f"{resolved} of 14 at 2 m, 1 of 14 at 0.5 m"
+        assert f"is resolved (a significant Q difference) in {counts}" in text
+        assert ("the critics' noise" in text) == few
 
 
 def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path) -> None:
