@@ -798,6 +798,7 @@ def learn(
         policy.save(policy_file)
     policy = SoftmaxPolicy.load(policy_file)
     meta = policy.metadata
+    resolved, decided = policy.evidence(config.alpha)
     return Learned(
         policy,
         folder,
@@ -808,8 +809,8 @@ def learn(
         str(meta.get("stop_reason", "")),
         bool(meta.get("converged", False)),
         config.improvement,
-        int((policy.greedy() >= 0).sum()),
-        None if policy.q_se is None else int(policy.resolved(config.alpha).sum()),
+        decided,
+        resolved,
         config.alpha,
     )
 

@@ -124,8 +124,8 @@ def handler(args: argparse.Namespace) -> int:
     print(f"{st.reason}: {st.episode} episodes ({st.failures} failed, {st.wasted} re-run), "
           f"{st.generation} critic generations, mean E of the last actor {st.actor_mean_e:.2f}, "
           f"{wall:.1f} s this session -> {out / POLICY_FILE}")  # fmt: skip
-    if policy.q_se is not None:
-        decided = int((policy.greedy() >= 0).sum())
-        print(f"its choice rests on a significant Q difference in {int(policy.resolved(config.alpha).sum())} "
-              f"of the {decided} states it decides (lmslam policy show {out / POLICY_FILE})")  # fmt: skip
+    resolved, decided = policy.evidence(config.alpha)
+    if resolved is not None:
+        print(f"its choice rests on a significant Q difference in {resolved} of the {decided} states it "
+              f"decides (lmslam policy show {out / POLICY_FILE})")  # fmt: skip
     return 0

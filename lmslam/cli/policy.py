@@ -79,12 +79,13 @@ def show_handler(args: argparse.Namespace) -> int:
     if policy.metadata.get("config", {}).get("improvement") == "accumulate":
         print("Q is the sum of the critics' Q-hats (improvement = accumulate): only a row's difference "
               "matters.")
-    if policy.q_se is None:
+    resolved, decided = policy.evidence(alpha)
+    if resolved is None:
         print("No standard errors in this file (written before they were recorded): 'resolved' is "
               "unknown.")
     else:
         print(f"The choice is resolved (sign of Q(drop) - Q(keep) significant, two-sided, alpha {alpha:g}) "
-              f"in {sum(r['resolved'] for r in rows)} of {len(rows)} states.")  # fmt: skip
+              f"in {resolved} of the {decided} states it decides.")  # fmt: skip
     if history:
         keys = ("generation", "episodes", "mean_E", "tested", "updated", "changed", "resolved")
         print()

@@ -298,16 +298,16 @@ class ActorCritic:
         # situations, or an action the actor has all but stopped taking) the old actor's row stays.
         updated = np.all(converged, axis=1)[:, None]
         q_hat = critic.q_hat()
-        se = np.sqrt(critic.variance() / np.maximum(critic.count_, 1))
         # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's), so
         # the standard errors add in quadrature
-        if cfg.improvement == "accumulate":
-            q_new = np.nan_to_num(old.q) + q_hat
-            se_new = None if old.q_se is None else np.sqrt(np.nan_to_num(old.q_se) ** 2 + se**2)
-        else:
-            q_new, se_new = q_hat, se
+        accumulate = cfg.improvement == "accumulate"
+        q_new = np.nan_to_num(old.q) + q_hat if accumulate else q_hat
         q = np.where(updated, q_new, old.q)
-        q_se = None if se_new is None or old.q_se is None else np.where(updated, se_new, old.q_se)
+        q_se = None  # unknown for an actor resumed from before standard errors were recorded
+        if old.q_se is not None:
+            se = np.sqrt(critic.variance() / np.maximum(critic.count_, 1))
+            se_new = np.sqrt(np.nan_to_num(old.q_se) ** 2 + se**2) if accumulate else se
+            q_se = np.where(updated, se_new, old.q_se)
         counts = np.where(updated, critic.count_, old.counts)
         new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
                             np.where(updated, converged, old.converged), q_se=q_se)  # fmt: skip
@@ -317,13 +317,12 @@ class ActorCritic:
         changed = comparable & significant & (new.greedy() != old.greedy())
         stable = bool(comparable.any()) and not changed.any()
         st.stable = st.stable + 1 if stable else 0
-        decided = new.greedy() >= 0
+        resolved, decided = new.evidence(cfg.alpha)
         st.history.append({
             "generation": st.generation, "episodes": critic.episodes_, "ended_at": st.episode,
             "mean_E": st.e_sum / critic.episodes_, "tested": tested, "updated": int(updated.sum()),
-            "comparable": int(comparable.sum()), "changed": int(changed.sum()), "decided": int(decided.sum()),
-            # states whose choice rests on evidence (unknown for a run resumed from before q_se)
-            **({} if q_se is None else {"resolved": int((new.resolved(cfg.alpha) & decided).sum())}),
+            "comparable": int(comparable.sum()), "changed": int(changed.sum()), "decided": decided,
+            **({} if resolved is None else {"resolved": resolved}),  # unknown for a run from before q_se
         })  # fmt: skip
         st.generation += 1
         st.actor = new

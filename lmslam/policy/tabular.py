@@ -135,6 +135,12 @@ class SoftmaxPolicy:
             z = NormalDist().inv_cdf(1.0 - alpha / 2.0)
             return np.asarray(np.abs(self.q[:, 1] - self.q[:, 0]) > z * se) & np.isfinite(se)
 
+    def evidence(self, alpha: float = 0.05) -> tuple[int | None, int]:
+        """(states whose choice is ``resolved``, None without ``q_se``; states the table decides, i.e. with
+        Q-hats for both actions): the counts ``learn``, ``policy show`` and the reports give."""
+        decided = int((self.greedy() >= 0).sum())
+        return (None if self.q_se is None else int(self.resolved(alpha).sum())), decided
+
     def rows(self, alpha: float = 0.05) -> list[dict[str, Any]]:
         """One plain-data row per state the critics estimated (``lmslam policy show``): its bins by label,
         the visits, Q-hat and standard error per action, p(drop), converged and ``resolved`` (None without
@@ -143,17 +149,13 @@ class SoftmaxPolicy:
         names = ("battery", "markers", "distance", "place")
         p_drop, resolved = self.p_drop_, self.resolved(alpha)
         se = np.full(self.q.shape, np.nan) if self.q_se is None else self.q_se
-
-        def num(x: float) -> float | None:
-            return float(x) if math.isfinite(x) else None
-
         out = []
         for s in np.flatnonzero(np.any(np.isfinite(self.q), axis=1)):
             bins = self.bins.unravel(np.array([s]))[0]
             row: dict[str, Any] = {n: labels[n][int(b)] for n, b in zip(names, bins, strict=True)}
             for a, action in enumerate(ACTIONS):
-                row |= {f"n_{action}": int(self.counts[s, a]), f"q_{action}": num(self.q[s, a]),
-                        f"se_{action}": num(se[s, a])}  # fmt: skip
+                row |= {f"n_{action}": int(self.counts[s, a]), f"q_{action}": _number(self.q[s, a]),
+                        f"se_{action}": _number(se[s, a])}  # fmt: skip
             row |= {"p_drop": float(p_drop[s]), "converged": bool(self.converged[s].all()),
                     "resolved": None if self.q_se is None else bool(resolved[s])}  # fmt: skip
             out.append(row)
@@ -161,9 +163,6 @@ class SoftmaxPolicy:
 
     # -- policy.json ---------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
-        def num(x: float) -> float | None:
-            return None if not math.isfinite(x) else float(x)
-
         data = {
             "format": FORMAT,
             "version": VERSION,
@@ -172,12 +171,12 @@ class SoftmaxPolicy:
             "bins": to_dict(self.bins),
             "tau": self.tau,
             "prior_drop": self.prior_drop,
-            "q": [[num(v) for v in row] for row in self.q.tolist()],
+            "q": _json_table(self.q),
             "counts": self.counts.tolist(),
             "converged": self.converged.tolist(),
         }
         if self.q_se is not None:  # absent for files written before it, so their identity is unchanged
-            data["q_se"] = [[num(v) for v in row] for row in self.q_se.tolist()]
+            data["q_se"] = _json_table(self.q_se)
         return {**data, "metadata": self.metadata}
 
     def save(self, path: str | Path) -> Path:
@@ -219,12 +218,10 @@ class SoftmaxPolicy:
             tau, prior = data["tau"], data["prior_drop"]
             if not isinstance(tau, int | float) or not isinstance(prior, int | float):
                 raise fail("tau and prior_drop must be numbers")
-            q = np.array([[np.nan if v is None else v for v in row] for row in data["q"]], dtype=float)
+            q = _float_table(data["q"])
             counts = np.array(data["counts"], dtype=np.int64)
             converged = np.array(data["converged"], dtype=bool)
-            q_se = data.get("q_se")
-            if q_se is not None:
-                q_se = np.array([[np.nan if v is None else v for v in row] for row in q_se], dtype=float)
+            q_se = None if data.get("q_se") is None else _float_table(data["q_se"])
             return cls(bins, q, float(tau), float(prior), counts, converged, data.get("metadata") or {}, q_se)
         except DataFormatError:
             raise
@@ -243,6 +240,20 @@ class SoftmaxPolicy:
         except UnicodeDecodeError:
             raise DataFormatError(path, None, "not a text file") from None
         return cls.from_json(data, path)
+
+
+def _number(x: float) -> float | None:
+    """A table entry as JSON: None for NaN (an estimate that does not exist)."""
+    return float(x) if math.isfinite(x) else None
+
+
+def _json_table(table: np.ndarray) -> list[list[float | None]]:
+    return [[_number(v) for v in row] for row in table.tolist()]
+
+
+def _float_table(rows: Any) -> np.ndarray:
+    """The inverse of `_json_table`."""
+    return np.array([[np.nan if v is None else v for v in row] for row in rows], dtype=float)
 
 
 def load_policy(path: str | Path) -> SoftmaxPolicy:

@@ -94,7 +94,9 @@ def test_learn_writes_its_outputs(tmp_path, capsys):
     assert len(doc["states"]) == int(np.any(np.isfinite(policy.q), axis=1).sum()) > 0
     n_resolved = int(policy.resolved(doc["alpha"]).sum())
     assert sum(r["resolved"] for r in doc["states"]) == n_resolved == doc["history"][-1]["resolved"]
-    assert f"in {n_resolved} of {len(doc['states'])} states" in text
+    decided = int((policy.greedy() >= 0).sum())
+    assert f"in {n_resolved} of the {decided} states it decides" in text
+    assert doc["history"][-1]["decided"] == decided
     assert main(["policy", "show", str(out / "policy.json"), "--alpha", "1.5"]) == 2
 
 

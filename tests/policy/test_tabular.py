@@ -148,6 +148,8 @@ def test_resolved_is_the_two_sided_test_of_the_q_difference():
     assert rows[0]["se_drop"] == 0.4 and rows[2]["q_keep"] is None and rows[2]["se_keep"] is None
     assert not any(r["resolved"] for r in SoftmaxPolicy(bins, full_q).rows())  # no errors: unknown
     assert all(r["resolved"] is None for r in SoftmaxPolicy(bins, full_q).rows())
+    assert pol.evidence(0.05) == (1, 3)  # states 0, 1 and 3 have both Q-hats; state 0 is resolved
+    assert SoftmaxPolicy(bins, full_q).evidence() == (None, 3)
 
 
 def test_standard_errors_round_trip_and_old_files_load_without_them(tmp_path):

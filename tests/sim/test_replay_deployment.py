@@ -127,6 +127,34 @@ def test_episode_scores_and_is_reproducible(deployment: ReplayDeployment) -> Non
         assert np.all(np.diff(r.E_to_go) <= 0) and r.E_to_go.min() >= 0
 
 
+def test_e_to_go_is_e_made_after_each_decision_pose(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from lmslam.metrics import association_error
+    from lmslam.sim import replay_deployment as module
+
+    # a gate so narrow that the clean run makes association errors all along (E 47 here)
+    config = ReplayDeploymentConfig(decision_every_m=5.0, radius_m=4.0, fov_deg=180.0, min_range_m=0.5)
+    slam = SlamConfig(confidence=0.5, new_feature_confidence=0.5)
+    deployment = ReplayDeployment.prepare(str(circle_run(tmp_path)), config, slam)
+
+    replays = []
+    original = module.replay
+
+    def spy(*args, **kwargs):  # noqa: ANN002, ANN003
+        replays.append(original(*args, **kwargs))
+        return replays[-1]
+
+    monkeypatch.setattr(module, "replay", spy)
+    r = deployment.run(NeverPolicy(), 3)
+    est = replays[-1].estimate
+    obs_pose = deployment.data.obs_pose
+    for k, t in enumerate(deployment.decision_poses()[: len(r.decisions)]):
+        n = int(np.sum(obs_pose <= t))  # the observations up to the decision's pose made E of that prefix
+        assert r.E_to_go[k] == r.E - association_error(est.true_ids[:n], est.est_ids[:n])
+    assert r.E_to_go[0] > r.E_to_go[-1]  # errors were made between the first and the last decision
+
+
 def test_bad_config_names_the_key() -> None:
     with pytest.raises(ConfigError, match="deployment.decision_every_m"):
         ReplayDeploymentConfig(decision_every_m=0.0)
