@@ -10,16 +10,22 @@
 * Observations: ``Discrete(StateBins.n_states)``, the flat index of the binned state of Sec. IV-C (battery,
   markers left, distance to the nearest deployed marker, place class; see ``lmslam.policy.state``;
   ``env.unwrapped.bins.unravel(obs)`` gives the four bins).
-* Reward: 0 at every decision, -E (Eq. 10) on the step that ends the episode.
+* Reward (``reward=``): ``"terminal"`` (the paper's) is 0 at every decision and -E (Eq. 10) on the step that
+  ends the episode. ``"dense"`` (beyond the paper) is minus the E made since the previous step, counted as the
+  SLAM goes (``lmslam.metrics.ErrorTally``), so that a step's reward is what was made after its action and
+  before the next decision; the first step's also carries what was made before the first decision, which no
+  action changes. Both sum to -E over an episode.
 * ``terminated`` when the episode ends: the battery is empty, or the last marker is dropped (nothing is
   left to decide; the rest of the episode runs inside that final ``step``). ``truncated`` when the SLAM
-  back end failed: the episode has no E, the reward is 0 and ``info["failed"]`` is True.
+  back end failed: the episode has no E, the reward is 0 (dense rewards already paid stand) and
+  ``info["failed"]`` is True.
 
 Each ``step`` runs the simulator up to the next decision point (``lmslam.sim.episode.episode_steps``).
 """
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Generator
 from typing import Any
 
@@ -32,7 +38,8 @@ from lmslam.sim.interfaces import DecisionState, EpisodeResult
 
 ENV_ID = "lmslam/LandmarkDeployment-v0"
 
-Steps = Callable[[int], Generator[DecisionState, bool, EpisodeResult]]
+Steps = Callable[..., Generator[DecisionState, bool, EpisodeResult]]
+REWARDS = ("terminal", "dense")
 
 
 class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
@@ -54,7 +61,14 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         world_seed: int = 0,
         n_features: int = 0,
         steps: Steps | None = None,
+        reward: str = "terminal",
     ) -> None:
+        if reward not in REWARDS:
+            raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+        reports_errors = steps is None or "on_decision" in inspect.signature(steps).parameters
+        if reward == "dense" and not reports_errors:
+            raise ValueError("reward='dense' needs steps that take on_decision= (see episode_steps)")
+        self.reward = reward
         self.bins = bins or StateBins()
         self.observation_space = spaces.Discrete(self.bins.n_states)
         self.action_space = spaces.Discrete(2)
@@ -65,14 +79,18 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             world = load_environment(environment, seed=world_seed, n_features=n_features or None)
             episode = config or EpisodeConfig()
 
-            def sim_steps(seed: int) -> Generator[DecisionState, bool, EpisodeResult]:
-                return episode_steps(world, episode, seed)
+            def sim_steps(
+                seed: int, on_decision: Callable[[float], None] | None = None
+            ) -> Generator[DecisionState, bool, EpisodeResult]:
+                return episode_steps(world, episode, seed, on_decision=on_decision)
 
             steps = sim_steps
         self._steps = steps
         self._episode: Generator[DecisionState, bool, EpisodeResult] | None = None
         self._ended: EpisodeResult | None = None  # an episode that ended before its first decision
         self._last = np.int64(0)  # the last observation, repeated as the terminal one
+        self._made = 0.0  # E made up to the latest decision point (dense rewards)
+        self._rewarded = 0.0  # E already paid out as rewards
 
     def _observe(self, state: DecisionState) -> tuple[np.int64, dict[str, Any]]:
         info = {"battery": state.battery, "markers_left": state.markers_left,
@@ -85,7 +103,11 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
     ) -> tuple[np.int64, dict[str, Any]]:
         super().reset(seed=seed)
         episode_seed = int(self.np_random.integers(0, 2**63 - 1))
-        self._episode = self._steps(episode_seed)
+        self._made = self._rewarded = 0.0
+        if self.reward == "dense":
+            self._episode = self._steps(episode_seed, on_decision=self._record)
+        else:
+            self._episode = self._steps(episode_seed)
         self._ended = None
         try:
             obs, info = self._observe(next(self._episode))
@@ -95,6 +117,14 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         info["episode_seed"] = episode_seed
         return obs, info
 
+    def _record(self, made: float) -> None:
+        self._made = made
+
+    def _pay(self, made: float) -> float:
+        """The dense reward for E ``made`` so far: minus what was made since the last one paid."""
+        reward, self._rewarded = self._rewarded - made, made
+        return reward
+
     def step(self, action: Any) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
@@ -102,7 +132,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         if result is None:
             try:
                 obs, info = self._observe(self._episode.send(bool(int(action))))
-                return obs, 0.0, False, False, info
+                return obs, self._pay(self._made) if self.reward == "dense" else 0.0, False, False, info
             except StopIteration as stop:
                 result = stop.value
         self._episode = None
@@ -112,6 +142,8 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         if result.failed or not np.isfinite(result.E):
             info["failed"] = True
             return self._last, 0.0, False, True, info
+        if self.reward == "dense":
+            return self._last, self._pay(float(result.E)), True, False, info
         return self._last, -float(result.E), True, False, info
 
 

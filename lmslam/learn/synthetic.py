@@ -17,7 +17,7 @@ runner like ``lmslam.learn.actor_critic.SimRunner``. Learning tests run on it in
 from __future__ import annotations
 
 import time
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,9 +58,14 @@ def _result(
 
 
 def synthetic_steps(
-    config: SyntheticConfig, seed: int, name: str = "synthetic"
+    config: SyntheticConfig,
+    seed: int,
+    name: str = "synthetic",
+    on_decision: Callable[[float], None] | None = None,
 ) -> Generator[DecisionState, bool, EpisodeResult]:
-    """The episode as a generator: yields a DecisionState while markers are left, receives drop/keep."""
+    """The episode as a generator: yields a DecisionState while markers are left, receives drop/keep.
+    ``on_decision`` gets E made so far at each decision, as in ``episode_steps`` (the costs of the steps
+    before it and the noise spread evenly over the steps, so that E minus it is ``E_to_go``)."""
     rng = np.random.default_rng(seed)
     places = np.where(rng.random(config.decisions) < config.p_junction, Place.JUNCTION, Place.CORRIDOR)
     noise = float(rng.normal(0.0, config.noise))
@@ -84,6 +89,8 @@ def synthetic_steps(
                 place=int(places[t]),
                 step=t,
             )
+            if on_decision is not None:
+                on_decision(float(costs[:t].sum()) + noise * t / config.decisions)
             drop = bool((yield state))
             rows.append([state.battery, markers_left, state.nearest_marker_m, state.place, float(drop)])
             decided_at.append(t)

@@ -2,6 +2,7 @@
 the consistency of the pose covariance, and how often the deployed markers were seen again."""
 
 from lmslam.metrics.association_error import (
+    ErrorTally,
     association_error,
     association_error_parts,
     association_error_steps,
@@ -21,6 +22,7 @@ from lmslam.metrics.pose_error import (
 )
 
 __all__ = [
+    "ErrorTally",
     "RelativeError",
     "align",
     "association_error",

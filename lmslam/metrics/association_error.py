@@ -96,3 +96,26 @@ def association_error_steps(true_ids: ArrayLike, est_ids: ArrayLike) -> NDArray[
     later = np.r_[False, pairs[order][1:, 0] == pairs[order][:-1, 0]]
     steps[where[first[order][later]]] = 1
     return steps
+
+
+class ErrorTally:
+    """E of everything added so far, kept up to date as observations arrive (O(1) per observation): what a
+    reward during an episode needs, where ``association_error`` would recount the whole history each time.
+    After any sequence of ``add`` calls, ``E`` equals ``association_error`` of their concatenation."""
+
+    def __init__(self) -> None:
+        self.E = 0
+        self._pairs: set[tuple[int, int]] = set()
+        self._features: set[int] = set()
+
+    def add(self, true_ids: ArrayLike, est_ids: ArrayLike) -> int:
+        """Count the next observations in (their true and estimated ids); returns E so far."""
+        t, e = _pairs(true_ids, est_ids)
+        for pair in zip(t.tolist(), e.tolist(), strict=True):
+            if pair not in self._pairs:
+                self._pairs.add(pair)
+                if pair[0] in self._features:  # a further estimate of a feature already mapped: E grows
+                    self.E += 1
+                else:
+                    self._features.add(pair[0])
+        return self.E

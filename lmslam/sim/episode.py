@@ -49,14 +49,20 @@ from __future__ import annotations
 
 import time
 import weakref
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, inverse_transform_points
-from lmslam.metrics import association_error_parts, association_error_steps, marker_returns, pose_errors
+from lmslam.metrics import (
+    ErrorTally,
+    association_error_parts,
+    association_error_steps,
+    marker_returns,
+    pose_errors,
+)
 from lmslam.sim import motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
@@ -212,10 +218,13 @@ def episode_steps(
     needs_pose_cov: bool = False,
     plan: EpisodePlan | None = None,
     policy_name: str = "",
+    on_decision: Callable[[float], None] | None = None,
 ) -> Generator[DecisionState, bool, EpisodeResult]:
     """Run episode ``seed``, yielding a ``DecisionState`` at each decision point with markers left and
     receiving the drop decision through ``send``; returns the ``EpisodeResult`` (``StopIteration.value``).
-    ``plan`` (from ``plan_episode`` with the same arguments) saves recomputing it."""
+    ``plan`` (from ``plan_episode`` with the same arguments) saves recomputing it. ``on_decision`` is
+    called at each decision point, before the yield, with E made so far: the ground truth, so it stays out of
+    the state a policy sees (the Gymnasium environment's per-step reward)."""
     sim = config.sim
     det = sim.detector
     t_start = time.perf_counter()
@@ -235,13 +244,16 @@ def episode_steps(
     failed, reason = False, ""
     slam = None
     estimate = None
+    tally = ErrorTally() if on_decision is not None else None
     try:
         slam = LandmarkSLAM(
             config.slam,
             sensors.covariance(det),
             prior_pose=plan.true_path[0],
         )
-        slam.observe(plan.obs_z[: plan.obs_start[1]], plan.obs_ids[: plan.obs_start[1]])
+        est = slam.observe(plan.obs_z[: plan.obs_start[1]], plan.obs_ids[: plan.obs_start[1]])
+        if tally is not None:
+            tally.add(plan.obs_ids[: plan.obs_start[1]], est)
         for t in range(1, plan.steps + 1):
             pose = plan.true_path[t]
             lo, hi = plan.obs_start[t], plan.obs_start[t + 1]
@@ -257,7 +269,7 @@ def episode_steps(
                     marker_z = sensors.measure(
                         det, np.repeat(pose[None], seen.sum(), 0), points[seen], rng_markers
                     )
-            slam.step(
+            est = slam.step(
                 plan.odometry[t - 1],
                 plan.odometry_cov[t - 1],
                 plan.obs_z[lo:hi],
@@ -265,6 +277,8 @@ def episode_steps(
                 marker_z,
                 marker_ids,
             )
+            if tally is not None:
+                tally.add(plan.obs_ids[lo:hi], est)
             if t not in decision_at or len(markers_xy) >= sim.markers:
                 continue
             t0 = time.perf_counter()
@@ -272,6 +286,8 @@ def episode_steps(
                 environment, config, plan, slam, t, markers_xy, n_decisions, needs_scan, needs_pose_cov
             )
             timings["decide"] += time.perf_counter() - t0
+            if on_decision is not None and tally is not None:
+                on_decision(float(tally.E))
             drop = bool((yield state))
             rows.append((state.battery, state.markers_left, state.nearest_marker_m, state.place, float(drop)))
             decided_at.append(t)

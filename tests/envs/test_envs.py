@@ -13,12 +13,44 @@ from lmslam.policy.state import StateBins
 BINS = StateBins(battery_edges=(50.0,), markers_edges=(2.0,), distance_edges=(4.0,))
 
 
-def synthetic_env(**changes) -> LandmarkDeploymentEnv:
-    return LandmarkDeploymentEnv(bins=BINS, steps=partial(synthetic_steps, SyntheticConfig(**changes)))
+def synthetic_env(reward: str = "terminal", **changes) -> LandmarkDeploymentEnv:
+    steps = partial(synthetic_steps, SyntheticConfig(**changes))
+    return LandmarkDeploymentEnv(bins=BINS, steps=steps, reward=reward)
 
 
-def test_passes_the_gymnasium_checker():
-    check_env(synthetic_env(), skip_render_check=True)
+def play(env: LandmarkDeploymentEnv, seed: int, act) -> tuple[int, list[int], list[float], dict]:
+    """One episode: its episode seed, the actions ``act(n)`` chose at decision n, rewards, last info."""
+    _, info = env.reset(seed=seed)
+    actions, rewards = [], []
+    while True:
+        actions.append(int(act(len(actions))))
+        _, reward, terminated, truncated, last = env.step(actions[-1])
+        rewards.append(reward)
+        if terminated or truncated:
+            return info["episode_seed"], actions, rewards, last
+
+
+def replay(steps, actions: list[int]):
+    """The EpisodeResult of a generator driven by ``actions``."""
+    next(steps)
+    try:
+        for a in actions:
+            steps.send(bool(a))
+    except StopIteration as stop:
+        return stop.value
+    raise AssertionError("the episode outlived its actions")
+
+
+def dense_rewards_from(result) -> np.ndarray:
+    """The dense rewards an episode's E_to_go implies: minus E made between one decision and the next, the
+    first step's including what came before the first decision and the last one's what came after the last."""
+    made = result.E - np.asarray(result.E_to_go, dtype=float)
+    return -np.diff(np.r_[0.0, made[1:], result.E])
+
+
+@pytest.mark.parametrize("reward", ["terminal", "dense"])
+def test_passes_the_gymnasium_checker(reward):
+    check_env(synthetic_env(reward), skip_render_check=True)
 
 
 def test_registered_id_makes_the_environment():
@@ -32,30 +64,34 @@ def test_registered_id_makes_the_environment():
 
 def test_episode_matches_the_generator_and_ends_with_minus_e():
     env = synthetic_env(decisions=25, markers=3)
-    obs, info = env.reset(seed=5)
-    seed = info["episode_seed"]
-    rewards = []
     rng = np.random.default_rng(0)
-    actions = []
-    while True:
-        a = int(rng.integers(0, 2))
-        actions.append(a)
-        obs, reward, terminated, truncated, info = env.step(a)
-        rewards.append(reward)
-        if terminated or truncated:
-            break
-    assert terminated and not truncated
-    # replay the same decisions on the generator directly: same E
-    gen = synthetic_steps(SyntheticConfig(decisions=25, markers=3), seed)
-    next(gen)
-    try:
-        for a in actions:
-            gen.send(bool(a))
-    except StopIteration as stop:
-        result = stop.value
-    assert rewards[-1] == -result.E == -info["E"]
+    episode_seed, actions, rewards, info = play(env, 5, lambda n: rng.integers(0, 2))
+    result = replay(synthetic_steps(SyntheticConfig(decisions=25, markers=3), episode_seed), actions)
+    assert rewards[-1] == -result.E == -info["E"] and not info["failed"]
     assert all(r == 0.0 for r in rewards[:-1])
     assert info["markers_dropped"] == result.markers_dropped
+
+
+def test_dense_rewards_are_the_e_made_between_decisions_and_sum_to_minus_e():
+    config = SyntheticConfig(decisions=25, markers=3, noise=0.5)
+    env = synthetic_env("dense", decisions=25, markers=3, noise=0.5)
+    rng = np.random.default_rng(1)
+    grew = 0
+    for seed in range(5):
+        episode_seed, actions, rewards, info = play(env, seed, lambda n: rng.integers(0, 2))
+        result = replay(synthetic_steps(config, episode_seed), actions)
+        np.testing.assert_allclose(rewards, dense_rewards_from(result), atol=1e-12)
+        assert sum(rewards) == pytest.approx(-result.E) and info["E"] == result.E
+        grew += sum(r < 0 for r in rewards[:-1])
+    assert grew > 5  # not all of E on the last step
+
+
+def test_a_dense_reward_needs_steps_that_report_e_so_far():
+    with pytest.raises(ValueError, match="reward must be one of"):
+        synthetic_env("sparse")
+    with pytest.raises(ValueError, match="on_decision"):
+        steps = lambda seed: synthetic_steps(SyntheticConfig(), seed)  # noqa: E731
+        LandmarkDeploymentEnv(bins=BINS, steps=steps, reward="dense")
 
 
 def test_same_seed_same_episode_and_failures_truncate():
@@ -93,3 +129,17 @@ def test_the_simulator_environment_passes_the_checker():
         total += reward
     assert steps == 5 and info["markers_dropped"] == 5
     assert total == -info["E"] or truncated
+
+
+def test_the_simulator_pays_dense_rewards_as_the_slam_makes_errors():
+    from lmslam.config import replace
+    from lmslam.sim.episode import EpisodeConfig, episode_steps
+    from lmslam.world import load_environment
+
+    config = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 60.0})
+    env = LandmarkDeploymentEnv(environment="manhattan", config=config, reward="dense")
+    episode_seed, actions, rewards, info = play(env, 2, lambda n: (n + 1) % 20 == 0)
+    result = replay(episode_steps(load_environment("manhattan"), config, episode_seed), actions)
+    assert result.E == info["E"] == 4  # seed 2 makes its errors at four different decisions
+    np.testing.assert_array_equal(rewards, dense_rewards_from(result))
+    assert sum(r < 0 for r in rewards) == 4

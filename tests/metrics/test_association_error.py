@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from lmslam.metrics import (
+    ErrorTally,
     association_error,
     association_error_parts,
     association_error_steps,
@@ -144,3 +145,17 @@ def test_steps_of_e_hand_made() -> None:
     true, est = [1, 2, 1, 2, 3, 1, -1, 2], [10, 20, 11, 11, 12, 11, 10, -1]
     assert association_error_steps(true, est).tolist() == [0, 0, 1, 1, 0, 0, 0, 0]
     assert association_error_steps([], []).tolist() == []
+
+
+def test_tally_follows_e_of_the_prefix_chunk_by_chunk() -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        m = int(rng.integers(0, 60))
+        true, est = rng.integers(-1, 8, m), rng.integers(-1, 10, m)
+        cuts = np.sort(rng.integers(0, m + 1, int(rng.integers(0, 6))))
+        tally = ErrorTally()
+        for lo, hi in zip(np.r_[0, cuts], np.r_[cuts, m], strict=True):
+            assert tally.add(true[lo:hi], est[lo:hi]) == association_error(true[:hi], est[:hi])
+        assert tally.E == _brute_e(true.tolist(), est.tolist())
+    with pytest.raises(ValueError, match="equal length"):
+        ErrorTally().add([1, 2], [1])
