@@ -24,7 +24,16 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 
 from lmslam.association import method
-from lmslam.config import from_dict, identity, parse_override, read_toml, set_dotted, to_dict, toml_dumps
+from lmslam.config import (
+    Seed,
+    from_dict,
+    identity,
+    parse_override,
+    read_toml,
+    set_dotted,
+    to_dict,
+    toml_dumps,
+)
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.plugins import is_spec, load
 from lmslam.policy.place import PlaceParams, PlacePolicy
@@ -124,7 +133,7 @@ class Evaluation:
     the same policies over ``variant_runs`` seeds (0 = ``runs``)."""
 
     runs: int = 100
-    seed: int = 2013  # root of the evaluation seeds (the learners use other roots)
+    seed: Seed = 2013  # root of the evaluation seeds (the learners use other roots)
     approaches: tuple[str, ...] = tuple(APPROACH_LABELS)
     associations: tuple[str, ...] = ("nn", "jcbb")
     variant_runs: int = 0
@@ -177,7 +186,7 @@ class Replication:
     the first set, Uncertainty at 2.48, had 3.22 on this one). 0 runs: none."""
 
     runs: int = 0
-    seed: int = 2014  # its root; its seeds must not overlap the evaluation's
+    seed: Seed = 2014  # its root; its seeds must not overlap the evaluation's
 
     def __post_init__(self) -> None:
         if self.runs < 0:
@@ -606,7 +615,7 @@ class RuleSearch:
     best of many rules on a few seeds flatters it; the fresh seeds say by how much. 0 runs: none."""
 
     runs: int = 0
-    seed: int = 777
+    seed: Seed = 777
     gaps: tuple[float, ...] = (0.0, 3.0, 6.0, 10.0)  # metres
 
     def __post_init__(self) -> None:
@@ -1047,6 +1056,7 @@ def run_experiments(
         for exp in planned:
             t0 = time.perf_counter()
             clock = None
+            failures = len(codes)
             try:
                 clock = exp.folder.clock()
                 with clock:
@@ -1061,7 +1071,8 @@ def run_experiments(
             meta = exp.folder.read_meta()
             if meta and clock is not None:  # the report gives the wall time of every session, killed ones too
                 exp.folder.write_meta({**meta, "wall_s": round(clock.seconds, 1)})
-            print(f"[{exp.name}] done in {format_duration(wall)} -> {exp.folder.path}", flush=True)
+            ended = "done" if len(codes) == failures else "stopped"
+            print(f"[{exp.name}] {ended} in {format_duration(wall)} -> {exp.folder.path}", flush=True)
             if on_done is not None:
                 on_done(exp, wall)
     if len(experiments) > 1:

@@ -55,6 +55,7 @@ from experiments.common import (
     variant_summaries,
     with_association,
 )
+from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.report import ALPHA, POWER, format_seeds, paired_reach
 from lmslam.results import markdown_table
@@ -75,7 +76,7 @@ ENV_LABELS = {
 class CrossvalConfig:
     environments_real: tuple[str, ...] = ("intel-a", "intel-b", "fr079-a", "fr079-b", "fr101")
     environments_procedural: tuple[str, ...] = ("office-1", "office-2", "office-3", "office-4", "office-5")
-    world_seed: int = 0
+    world_seed: Seed = 0
     n_features: int = 0
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)

@@ -53,6 +53,7 @@ from experiments.common import (
     variant_summaries,
     with_association,
 )
+from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.place import PlacePolicy
 from lmslam.report import error_moves, power_sentence
@@ -81,7 +82,7 @@ def best_rule_label(rule: str) -> str:
 @dataclasses.dataclass(frozen=True)
 class ManhattanConfig:
     environment: str = "manhattan"
-    world_seed: int = 0
+    world_seed: Seed = 0
     n_features: int = 0  # 0 = the environment's default (96, as in the paper)
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)

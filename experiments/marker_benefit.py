@@ -45,7 +45,7 @@ from experiments.common import (
     make_approach,
     resolve_environment,
 )
-from lmslam.config import replace
+from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
 from lmslam.report import OWN_ASSOCIATIONS, PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
@@ -97,7 +97,7 @@ class Headroom:
 @dataclasses.dataclass(frozen=True)
 class MarkerBenefitConfig:
     environment: str = "manhattan"
-    world_seed: int = 0
+    world_seed: Seed = 0
     n_features: int = 0  # 0 = the environment's default
     noise_scales: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
     #: Episodes per noise scale and front end of the pose-covariance check (true associations, no markers).

@@ -39,6 +39,7 @@ from experiments.common import (
     variant_summaries,
 )
 from experiments.manhattan import robust_section
+from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.results import summarize_runs
 from lmslam.sim.episode import EpisodeConfig
@@ -49,7 +50,7 @@ class RealRobotConfig:
     #: The whole building (the registry has it in two parts); a map YAML relative to the data folder.
     environment_real: str = "maps/fr079/fr079_full.yaml"
     environment_procedural: str = "office-8"
-    world_seed: int = 0
+    world_seed: Seed = 0
     n_features: int = 70
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)

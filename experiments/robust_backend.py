@@ -34,7 +34,7 @@ from experiments.common import (
     main,
     make_approach,
 )
-from lmslam.config import replace
+from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
@@ -51,7 +51,7 @@ class RobustBackendConfig:
     #: ``slam.robust_kernel`` values, the first the reference ("none": Gaussian), at ``robust_scale``.
     kernels: tuple[str, ...] = ("none", "cauchy")
     robust_scale: float = 1.0
-    world_seed: int = 0
+    world_seed: Seed = 0
     n_features: int = 0  # 0 = each environment's default
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     evaluation: Evaluation = dataclasses.field(default_factory=lambda: Evaluation.of_baselines(100, 2021))

@@ -40,7 +40,7 @@ from experiments.common import (
     place_shares,
     planned_policy,
 )
-from lmslam.config import replace
+from lmslam.config import Seed, replace
 from lmslam.learn.config import LearnConfig
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
@@ -52,7 +52,7 @@ class SensorRangeConfig:
     environment_real: str = "fr101"
     environment_procedural: str = "office-6"
     ranges: tuple[float, ...] = (2.0, 1.0, 0.5)  # detector radii, metres
-    world_seed: int = 0
+    world_seed: Seed = 0
     n_features: int = 0
     episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)

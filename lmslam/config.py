@@ -14,14 +14,27 @@ import tomllib
 import types
 import typing
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 from lmslam.errors import ConfigError, DataFormatError
 
 T = TypeVar("T")
 
+#: A config field that roots a ``numpy.random.SeedSequence``, which takes integers >= 0 only: loading
+#: checks it here, so that a negative seed is one error naming its key, not numpy's traceback.
+Seed = Annotated[int, "seed"]
+
+
+def check_seed(key: str, value: Any) -> int:
+    """``value`` as a seed, or a ConfigError naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ConfigError(key, f"a seed must be an integer >= 0, got {value!r}")
+    return value
+
 
 def _coerce(tp: Any, value: Any, key: str) -> Any:
+    if tp == Seed:
+        return check_seed(key, value)
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
@@ -75,7 +88,7 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
 
 def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     """Build dataclass ``cls`` from a (nested) mapping; unknown keys and bad types raise ConfigError."""
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls, include_extras=True)
     names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     for key in data:
         if key not in names:

@@ -45,7 +45,8 @@ def add_config_arguments(
     """How many episodes, their seeds, and the episode-settings options `resolve_config` reads (every command
     that runs episodes has them)."""
     p.add_argument("--runs", type=int, default=runs, help=f"episodes (default {runs})")
-    p.add_argument("--seed", type=int, default=0, help="root seed; episode seeds derive from it (default 0)")
+    p.add_argument("--seed", type=seed_argument, default=0,
+                   help="root seed, an integer >= 0; episode seeds derive from it (default 0)")  # fmt: skip
     p.add_argument("--sensor-range", type=float, metavar="R", help="detector radius in metres (default 2)")
     default = association_default or "nn"
     p.add_argument("--association", metavar="NAME", default=association_default,
@@ -54,6 +55,18 @@ def add_config_arguments(
     sets = ("override a config value, e.g. sim.battery.capacity_m=80 (repeatable); with --policy, "
             "policy.KEY=VALUE sets one of its parameters, e.g. policy.min_gap_m=3")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=sets)
+
+
+def seed_argument(text: str) -> int:
+    """argparse type of a ``--seed``: an integer >= 0, as numpy's SeedSequence takes (argparse reports a
+    bad one as a usage error, exit 2)."""
+    from lmslam.config import check_seed
+    from lmslam.errors import ConfigError
+
+    try:
+        return check_seed("--seed", int(text))
+    except (ValueError, ConfigError):
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
 
 
 def add_workers_argument(p: argparse.ArgumentParser) -> None:

@@ -6,6 +6,8 @@ import argparse
 import json
 from typing import Any
 
+from lmslam.cli.simulate import seed_argument
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser("world", help="describe and draw environments (maps, places, features)")
@@ -15,7 +17,7 @@ def register(subparsers: Any) -> None:
                           "manhattan-<rows>, or the path of a ROS map YAML")
     describe.add_argument("--json", metavar="FILE", help="write the summary as JSON ('-' for stdout)")
     describe.add_argument("--plot", metavar="FILE", help="write a Fig. 2-style picture (PNG/PDF)")
-    describe.add_argument("--seed", type=int, default=0, help="seed of the features (default 0)")
+    describe.add_argument("--seed", type=seed_argument, default=0, help="seed of the features (default 0)")
     describe.add_argument("--features", type=int, default=None, metavar="N",
                           help="override the feature count")
     describe.add_argument("--data-dir", default=None, metavar="DIR",

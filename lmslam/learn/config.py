@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from lmslam.association import method
-from lmslam.config import NEUTRAL_DEFAULT
+from lmslam.config import NEUTRAL_DEFAULT, Seed
 from lmslam.errors import ConfigError
 from lmslam.learn.synthetic import SyntheticConfig
 from lmslam.policy.config import PolicyConfig
@@ -63,9 +63,9 @@ class LearnConfig:
     """
 
     environments: tuple[str, ...] = ("manhattan",)  # round robin: episode i runs in environments[i % n]
-    world_seed: int = 0  # seed of each environment's feature layout
+    world_seed: Seed = 0  # seed of each environment's feature layout
     n_features: int = 0  # ambiguous features per environment; 0 = the environment's default
-    seed: int = 0  # root of the SeedSequence all episode seeds derive from
+    seed: Seed = 0  # root of the SeedSequence all episode seeds derive from
     episodes: int = 4000  # budget (about 7 minutes of manhattan episodes on two idle cores)
     alpha: float = 0.05
     tolerance: float = 1.0

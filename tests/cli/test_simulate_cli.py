@@ -62,6 +62,24 @@ def test_bad_input_is_one_line_exit_2(
     assert len(err) == 1 and needle in err[0] and "Traceback" not in err[0]
 
 
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "manhattan", "--seed", "-1"],
+        ["evaluate", "--env", "manhattan", "--policy", "never", "--runs", "1", "--seed", "-5"],
+        ["consistency", "manhattan", "--seed", "x"],
+        ["world", "describe", "manhattan", "--seed", "-1"],
+    ],
+)
+def test_a_seed_below_zero_is_a_usage_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    """numpy's SeedSequence takes integers >= 0 only; its own error would be a traceback."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "argument --seed: must be an integer >= 0" in err
+    assert "Traceback" not in err
+
+
 def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.CaptureFixture[str]) -> None:
     import re
 

@@ -1,5 +1,7 @@
 """experiments.manhattan helpers: the representative seed of Fig. 1 / Fig. 5 and the significance table."""
 
+import pytest
+
 from experiments.common import significance_table
 from experiments.manhattan import representative_seed
 from lmslam.results import summarize_runs
@@ -36,8 +38,6 @@ def test_significance_table_rows() -> None:
 
 
 def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -> None:
-    import pytest
-
     from experiments.common import RuleSearch
     from lmslam.errors import ConfigError
     from lmslam.world.types import Place
@@ -50,3 +50,15 @@ def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -
     for bad in ({"runs": -1}, {"gaps": ()}, {"gaps": (1.0, float("inf"))}):
         with pytest.raises(ConfigError):
             RuleSearch(**bad)
+
+
+@pytest.mark.parametrize(
+    "key", ["world_seed", "evaluation.seed", "replication.seed", "rule_search.seed", "learn.seed"]
+)
+def test_a_negative_seed_in_the_drivers_config_names_its_key(tmp_path, key) -> None:
+    from experiments.common import parse_args
+    from experiments.manhattan import Manhattan
+    from lmslam.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"'{key}': a seed must be an integer >= 0, got -1"):
+        Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quick", "--set", f"{key}=-1"]))

@@ -20,6 +20,9 @@ from lmslam.learn.config import LearnConfig
         ({"episode": {"slam": {"association": "bogus"}}}, "episode.slam.association"),
         ({"episode": {"slam": {"association": "no_such_pkg:fn"}}}, "episode.slam.association"),
         ({"nonsense": 1}, "nonsense"),
+        ({"seed": -1}, "'seed': a seed must be an integer >= 0"),
+        ({"world_seed": -3}, "world_seed"),
+        ({"seed": True}, "'seed'"),
     ],
 )
 def test_bad_values_name_their_key(data, key):
