@@ -31,6 +31,10 @@ def main(argv: list[str] | None = None) -> int:
     except LmslamError as err:
         print(f"lmslam: error: {err}", file=sys.stderr)
         return 2
+    except MemoryError as err:  # e.g. manhattan-1000: an environment too large to build, not a bug
+        hint = "try a smaller environment or fewer --workers"
+        print(f"lmslam: error: out of memory ({err}); {hint}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("lmslam: interrupted", file=sys.stderr)
         return 130

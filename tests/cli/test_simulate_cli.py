@@ -80,6 +80,19 @@ def test_a_seed_below_zero_is_a_usage_error(argv: list[str], capsys: pytest.Capt
     assert "Traceback" not in err
 
 
+def test_running_out_of_memory_is_one_line(monkeypatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """manhattan-1000 asks numpy for 27 GiB: a too-large environment is bad input, not a traceback."""
+    import lmslam.world
+
+    def too_large(*args, **kwargs):
+        raise MemoryError("Unable to allocate 26.8 GiB")
+
+    monkeypatch.setattr(lmslam.world, "load_environment", too_large)
+    assert main(["simulate", "manhattan-1000", "--runs", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "out of memory (Unable to allocate 26.8 GiB)" in err[0]
+
+
 def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.CaptureFixture[str]) -> None:
     import re
 
