@@ -9,6 +9,7 @@ import lmslam.envs
 from lmslam.envs import ENV_ID, LandmarkDeploymentEnv
 from lmslam.learn.synthetic import SyntheticConfig, synthetic_steps
 from lmslam.policy.state import StateBins
+from lmslam.world.types import Place
 
 BINS = StateBins(battery_edges=(50.0,), markers_edges=(2.0,), distance_edges=(4.0,))
 
@@ -84,6 +85,42 @@ def test_dense_rewards_are_the_e_made_between_decisions_and_sum_to_minus_e():
         assert sum(rewards) == pytest.approx(-result.E) and info["E"] == result.E
         grew += sum(r < 0 for r in rewards[:-1])
     assert grew > 5  # not all of E on the last step
+
+
+def greedy_e(env: LandmarkDeploymentEnv, act, runs: int = 200) -> float:
+    """Mean E of the policy ``act(obs) -> action`` over the episodes of seeds 0 .. runs - 1."""
+    total = 0.0
+    for seed in range(runs):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(act(obs))
+            done = terminated or truncated
+        total += info["E"]
+    return total / runs
+
+
+def test_q_learning_through_the_api_finds_the_known_best_rule_with_dense_rewards():
+    """One-step Q-learning, as any RL library would run it, on the synthetic problem: with each step's E as
+    its reward it learns the rule that is best there (drop at a junction with no marker within cover_m) in
+    1000 episodes. (With the terminal reward the same learner stays at E 7.9-11.3 on these settings.)"""
+    env, rng = synthetic_env("dense"), np.random.default_rng(0)
+    q = np.zeros((BINS.n_states, 2))
+    for _ in range(1000):
+        s, _ = env.reset(seed=int(rng.integers(2**31)))
+        done = False
+        while not done:
+            a = int(rng.integers(2)) if rng.random() < 0.1 else int(np.argmax(q[s]))
+            s2, r, terminated, truncated, _ = env.step(a)
+            done = terminated or truncated
+            q[s, a] += 0.1 * (r + (0.0 if done else q[s2].max()) - q[s, a])
+            s = s2
+    bins = BINS.unravel(np.arange(BINS.n_states))
+    uncovered_junction = (bins[:, 3] == int(Place.JUNCTION) + 1) & (bins[:, 2] >= 1)  # >= 4 m, or none
+    rule = greedy_e(synthetic_env(), lambda s: int(uncovered_junction[s]))
+    learned = greedy_e(synthetic_env(), lambda s: int(np.argmax(q[s])))
+    assert learned <= rule + 0.3, (learned, rule)
+    assert greedy_e(synthetic_env(), lambda s: 0) > rule + 3  # keeping every marker is far worse
 
 
 def test_a_dense_reward_needs_steps_that_report_e_so_far():
