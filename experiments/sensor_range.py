@@ -9,6 +9,7 @@ decision points per class (what a place-blind policy would give).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any, ClassVar
@@ -41,6 +42,7 @@ from experiments.common import (
     planned_policy,
 )
 from lmslam.config import Seed, replace
+from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
@@ -60,6 +62,12 @@ class SensorRangeConfig:
         default_factory=lambda: Evaluation(runs=30, approaches=("ours", "never"), associations=("nn",))
     )
     timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        if not self.ranges or not all(math.isfinite(r) and r > 0 for r in self.ranges):
+            raise ConfigError("ranges", f"must be detector radii > 0 in metres, got {list(self.ranges)}")
+        if len(set(self.ranges)) != len(self.ranges):
+            raise ConfigError("ranges", f"each radius once, got {list(self.ranges)}")
 
 
 def policy_spread(policy: Any) -> dict[str, float]:

@@ -16,7 +16,7 @@ import typing
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
-from lmslam.errors import ConfigError, DataFormatError
+from lmslam.errors import ConfigError, DataFormatError, MissingDataError
 
 T = TypeVar("T")
 
@@ -151,7 +151,7 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; a syntax error names the file and line."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(str(path), "config file not found")
+        raise MissingDataError(f"{path}: config file not found")
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
