@@ -56,6 +56,7 @@ from experiments.common import (
     with_association,
 )
 from lmslam.config import Seed
+from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
 from lmslam.report import ALPHA, POWER, format_seeds, paired_reach
 from lmslam.results import markdown_table
@@ -87,6 +88,11 @@ class CrossvalConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
+        for key in ("environments_real", "environments_procedural"):
+            names = getattr(self, key)
+            if len(names) < 2 or len(set(names)) != len(names):
+                raise ConfigError(key, f"name two or more different environments (each fold learns on the "
+                                       f"others and is tested on its own), got {list(names)}")  # fmt: skip
         self.robust_backend.check(self.evaluation)
 
 

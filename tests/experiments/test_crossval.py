@@ -151,3 +151,20 @@ def test_a_crossval_replication_on_the_evaluation_seeds_is_refused(
     err = capsys.readouterr().err
     assert "'replication.seed'" in err and "Traceback" not in err
     assert not (tmp_path / "x" / "learn").exists()  # refused before learning
+
+
+@pytest.mark.parametrize(
+    ("key", "names"),
+    [
+        ("environments_real", []),
+        ("environments_real", ["fr101"]),
+        ("environments_procedural", ["office-1", "office-1"]),
+    ],
+)
+def test_a_fold_needs_other_environments_to_learn_on(key: str, names: list[str]) -> None:
+    from experiments.crossval import CrossvalConfig
+    from lmslam.config import from_dict
+    from lmslam.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"'{key}': name two or more different environments"):
+        from_dict(CrossvalConfig, {key: names})
