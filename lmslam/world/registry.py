@@ -134,10 +134,13 @@ def _map_path(name: str, spec: EnvironmentSpec, data_dir: str | Path | None) -> 
         return rel
     root = paths.data_dir(data_dir)
     if root is None:
+        looked = [f"{Path.cwd().parent / 'shared' / 'data'} (the default)"]
+        if os.environ.get(paths.DATA_ENV):
+            looked.insert(0, f"{os.environ[paths.DATA_ENV]} (${paths.DATA_ENV})")
         raise MissingDataError(
             f"environment '{name}' needs {spec.map} from the data folder, and there is none: set "
-            f"${paths.DATA_ENV} to the folder holding maps/ (or pass data_dir); the default "
-            f"{Path.cwd().parent / 'shared' / 'data'} does not exist")
+            f"${paths.DATA_ENV} to the folder holding maps/ (or pass data_dir); not a folder: "
+            f"{', '.join(looked)}")
     where = ("the data_dir argument" if data_dir is not None else
              f"${paths.DATA_ENV}" if os.environ.get(paths.DATA_ENV) else "the default ../shared/data")
     full = root / rel

@@ -60,6 +60,9 @@ def test_missing_map_names_file_and_data_folder(no_data: Path, tmp_path: Path,
     monkeypatch.setenv("LMSLAM_DATA", str(empty))
     with pytest.raises(MissingDataError, match=r"from \$LMSLAM_DATA"):
         load_environment("fr101")
+    monkeypatch.setenv("LMSLAM_DATA", str(tmp_path / "typo"))  # set, but no folder: said, not skipped
+    with pytest.raises(MissingDataError, match=r"not a folder: .*typo \(\$LMSLAM_DATA\), .* \(the default\)"):
+        load_environment("fr101")
 
 
 def test_unknown_name_lists_known_ones() -> None:
