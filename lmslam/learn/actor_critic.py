@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -29,7 +29,7 @@ from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
 from lmslam.learn.config import SYNTHETIC, LearnConfig
 from lmslam.learn.critic import Critic
-from lmslam.learn.executors import episode_seed
+from lmslam.learn.executors import SerialExecutor, episode_seed
 from lmslam.learn.synthetic import SyntheticRunner
 from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.sim.episode import EpisodeConfig
@@ -135,7 +135,7 @@ class LearnState:
     generation: int = 0  # index of the current actor; 0 is the prior
     stable: int = 0  # consecutive generation changes without a significant change of the greedy policy
     failures: int = 0
-    wasted: int = 0  # episodes run but thrown away (the rest of a batch after a critic converged)
+    wasted: int = 0  # episodes put in flight, then thrown away (their actor was replaced meanwhile)
     e_sum: float = 0.0  # sum of E over the current critic's episodes
     done: bool = False
     reason: str = ""
@@ -177,6 +177,7 @@ class ActorCritic:
         bins = config.policy.bins
         self.state = state or LearnState(SoftmaxPolicy.uniform(config.policy), Critic(bins.n_states, 2))
         self._logged = len(self.state.rows)  # rows already in the log file
+        self._pending: dict[int, Future[Outcome]] = {}  # episodes in flight by index (`learn_batch`)
 
     # -- checkpoints ---------------------------------------------------------------------------------
     def save(self, path: Path, log: Path | None = None) -> Path:
@@ -234,26 +235,49 @@ class ActorCritic:
         return self.final_policy()
 
     def learn_batch(self, executor: Executor, batch: int) -> None:
-        """Run up to ``batch`` episodes of the current actor and fold them in, in index order."""
+        """Fold the next ``batch`` episodes of the current actor in, in index order.
+
+        Up to ``batch`` further episodes stay in flight meanwhile, so that the workers do not wait for the
+        fold, the convergence test or the checkpoint. A critic that becomes the actor throws away those of
+        its predecessor (``LearnState.wasted``): every episode still runs with the actor that the episodes
+        before it left, so the policy does not depend on the batch or the workers."""
         st, cfg = self.state, self.config
-        first = st.episode
-        count = min(max(batch, 1), cfg.episodes - first)
-        envs = cfg.environments
-        futures = [
-            executor.submit(run_task, self.runner, envs[i % len(envs)], st.actor, episode_seed(cfg.seed, i))
-            for i in range(first, first + count)
-        ]
-        for k, future in enumerate(futures):
-            if self._fold(first + k, future.result()):
-                for rest in futures[k + 1 :]:
-                    rest.cancel()
-                st.wasted += count - k - 1
+        size = max(batch, 1)
+        ahead = 0 if isinstance(executor, SerialExecutor) else size  # it runs a task at submission
+        end = min(st.episode + size, cfg.episodes)
+        self._submit(executor, end + ahead)
+        while st.episode < end:
+            if self._fold(st.episode, self._pending.pop(st.episode).result()):
+                self._discard()
                 break
-        if st.failures == st.episode and st.episode >= max(batch, 1):
+        if st.failures == st.episode and st.episode >= size:
+            self._discard()
             first_reason = st.rows[0][LOG_COLUMNS.index("reason")]
             raise LmslamError(f"all of the first {st.episode} episodes failed; the first: {first_reason}")
         if st.episode >= cfg.episodes and not st.done:
             st.done, st.reason = True, BUDGET_USED_UP
+        if st.done:
+            self._discard()
+        else:
+            self._submit(executor, st.episode + ahead)
+
+    def _submit(self, executor: Executor, stop: int) -> None:
+        """Put the episodes from the next one to ``stop`` (at most the budget) in flight with the current
+        actor, where they are not already."""
+        st, cfg = self.state, self.config
+        envs = cfg.environments
+        for i in range(st.episode, min(stop, cfg.episodes)):
+            if i not in self._pending:
+                self._pending[i] = executor.submit(
+                    run_task, self.runner, envs[i % len(envs)], st.actor, episode_seed(cfg.seed, i)
+                )
+
+    def _discard(self) -> None:
+        """Cancel the episodes in flight (run with an actor that is no longer current, or not needed)."""
+        for future in self._pending.values():
+            future.cancel()
+        self.state.wasted += len(self._pending)
+        self._pending.clear()
 
     def _fold(self, index: int, out: Outcome) -> bool:
         """Fold episode ``index`` into the critic; True when the critic converged and became the actor."""

@@ -1,4 +1,5 @@
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -44,6 +45,31 @@ def test_one_worker_two_workers_and_dask_learn_the_same_policy(tmp_path):
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
         with dask_executor(cluster) as ex:
             assert learned_bytes(ex, tmp_path, "dask.json") == serial
+
+
+class CountingPool(ThreadPoolExecutor):
+    """A pool that counts what it was given."""
+
+    submitted = 0
+
+    def submit(self, fn, /, *args, **kwargs):
+        self.submitted += 1
+        return super().submit(fn, *args, **kwargs)
+
+
+def test_the_next_batch_is_in_flight_while_one_is_folded_and_a_new_actor_throws_it_away(tmp_path):
+    config = small_config(episodes=400)
+    with CountingPool(2) as pool:
+        learner = ActorCritic(config, small_runner())
+        learner.learn_batch(pool, 24)
+        assert learner.state.episode == 24 and pool.submitted == 48  # 24 folded, 24 more kept running
+        policy = learner.run(pool, batch=24)
+    st = learner.state
+    assert st.generation >= 2 and st.wasted > 0  # each new actor threw away episodes run by the old one
+    assert pool.submitted == st.episode + st.wasted  # every episode folded in or counted as thrown away
+    policy.save(tmp_path / "pool.json")
+    ActorCritic(config, small_runner()).run(SerialExecutor(), batch=24).save(tmp_path / "serial.json")
+    assert (tmp_path / "pool.json").read_bytes() == (tmp_path / "serial.json").read_bytes()
 
 
 def test_workers_and_scheduler_exclude_each_other():
