@@ -48,7 +48,7 @@ from lmslam.sim.episode import EpisodeConfig
 @dataclasses.dataclass(frozen=True)
 class RealRobotConfig:
     #: The whole building (the registry has it in two parts); a map YAML relative to the data folder.
-    environment_real: str = "maps/fr079/fr079_full.yaml"
+    environment_real: str = "fr079"
     environment_procedural: str = "office-8"
     world_seed: Seed = 0
     n_features: int = 70

@@ -232,8 +232,10 @@ def build_environment(name: str, spec: EnvironmentSpec, seed: int = 0, n_feature
     n = _feature_count(spec, family, free_area) if n_features is None else int(n_features)
     if n < 0:
         raise ConfigError("n_features", f"must be >= 0, got {n}")
-    # Same seed, same features; different environments draw independently.
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(name.encode())]))
+    # Same seed, same features; different environments draw independently. A map YAML draws by its file
+    # name, not its full path: the same map gives the same features wherever the data folder lives.
+    stream = zlib.crc32(environment_label(name).encode())
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), stream]))
     features = sample_features(occ, n, rng, spec.features.min_separation_m, spec.features.min_clearance_m)
     for arr in (occ.free, places, features):
         arr.flags.writeable = False

@@ -109,6 +109,12 @@ def test_yaml_path_environment(tmp_path: Path) -> None:
     assert env.place_at(np.array([-1.0 + 5.0, 2.0 + 2.5])) == Place.DOORWAY
     with pytest.raises(MissingDataError):
         load_environment(str(tmp_path / "nothere.yaml"))
+    # the same map elsewhere draws the same features (they are seeded by the file name, not the path)
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    for name in ("two.pgm", "two.yaml"):
+        (moved / name).write_bytes((tmp_path / name).read_bytes())
+    assert np.array_equal(load_environment(str(moved / "two.yaml")).features, env.features)
 
 
 def test_bad_registry_tables(tmp_path: Path) -> None:
