@@ -13,6 +13,7 @@ the next observation's factors (one update), and only the values the front end n
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from time import perf_counter as _now
@@ -245,6 +246,8 @@ class Backend:
         with _gtsam_errors("ISAM2.jointMarginalCovariance"):
             cov: FloatArray = self._isam.jointMarginalCovariance(gtsam.KeyVector(keys)).fullMatrix()
         self.timings["marginal"] += _now() - t0
+        if not math.isfinite(cov.sum()):  # seen in 1 of ~2000 Table I analog episodes: a diverged estimate
+            raise SlamFailure("ISAM2.jointMarginalCovariance gave non-finite values: the estimate diverged")
         return cov
 
     def estimate(self) -> gtsam.Values:

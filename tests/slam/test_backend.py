@@ -59,6 +59,23 @@ def test_gtsam_errors_become_slam_failure() -> None:
         backend.flush()
 
 
+def test_a_non_finite_marginal_is_a_slam_failure_not_nan_in_the_front_end() -> None:
+    """Seen in a diverged Table I analog episode: inf in the marginal became NaN gates and an E of 25."""
+
+    class Marginal:
+        def fullMatrix(self) -> np.ndarray:  # noqa: N802 - gtsam's name
+            return np.diag([np.inf, 1.0, 1.0])
+
+    class Diverged:
+        def jointMarginalCovariance(self, keys: object) -> Marginal:  # noqa: N802 - gtsam's name
+            return Marginal()
+
+    backend = _backend()
+    backend._isam = Diverged()
+    with pytest.raises(SlamFailure, match="non-finite values: the estimate diverged"):
+        backend.joint_marginal([pose_key(0)])
+
+
 def test_a_robust_kernel_lets_the_consistent_observations_outvote_a_wrong_one() -> None:
     """A feature seen from three poses, once associated wrongly (2 m off): the Gaussian graph moves it,
     Cauchy keeps it where the two consistent observations put it. Markers stay Gaussian."""
