@@ -857,8 +857,7 @@ def real_maps_available() -> bool:
 
 def resolve_environment(name: str) -> str:
     """What ``load_environment`` is given: a registry name as it is; a map YAML named relative to the data
-    folder (e.g. ``maps/fr079/fr079_full.yaml``, a whole building the registry has only in parts) made
-    absolute there."""
+    folder (e.g. ``maps/fr079/fr079_full.yaml``) made absolute there."""
     from lmslam.paths import data_dir
 
     root = data_dir()

@@ -47,7 +47,7 @@ from lmslam.sim.episode import EpisodeConfig
 
 @dataclasses.dataclass(frozen=True)
 class RealRobotConfig:
-    #: The whole building (the registry has it in two parts); a map YAML relative to the data folder.
+    #: The whole building (``fr079``; Table II uses its two parts, fr079-a and fr079-b).
     environment_real: str = "fr079"
     environment_procedural: str = "office-8"
     world_seed: Seed = 0

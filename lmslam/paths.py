@@ -10,19 +10,18 @@ from pathlib import Path
 DATA_ENV = "LMSLAM_DATA"
 
 
+def data_candidates() -> list[tuple[Path, str]]:
+    """The folders ``data_dir`` tries, in order, each with where it comes from (for error messages)."""
+    candidates = [(Path(os.environ[DATA_ENV]), f"${DATA_ENV}")] if os.environ.get(DATA_ENV) else []
+    return [*candidates, (Path.cwd().parent / "shared" / "data", "the default")]
+
+
 def data_dir(override: str | Path | None = None) -> Path | None:
     """The external data folder: an explicit path, else ``$LMSLAM_DATA``, else ``../shared/data`` beside
     the working directory; ``None`` when none exists (callers fall back to procedural worlds)."""
-    candidates: list[Path] = []
     if override is not None:
         return Path(override)
-    if os.environ.get(DATA_ENV):
-        candidates.append(Path(os.environ[DATA_ENV]))
-    candidates.append(Path.cwd().parent / "shared" / "data")
-    for cand in candidates:
-        if cand.is_dir():
-            return cand
-    return None
+    return next((path for path, _ in data_candidates() if path.is_dir()), None)
 
 
 def repo_data() -> Path:

@@ -9,7 +9,6 @@ read from the data folder (:func:`lmslam.paths.data_dir`); they are never part o
 from __future__ import annotations
 
 import functools
-import os
 import re
 import time
 import zlib
@@ -133,16 +132,13 @@ def _map_path(name: str, spec: EnvironmentSpec, data_dir: str | Path | None) -> 
             raise MissingDataError(f"map YAML not found: {rel.resolve()}")
         return rel
     root = paths.data_dir(data_dir)
+    tried = paths.data_candidates()
     if root is None:
-        looked = [f"{Path.cwd().parent / 'shared' / 'data'} (the default)"]
-        if os.environ.get(paths.DATA_ENV):
-            looked.insert(0, f"{os.environ[paths.DATA_ENV]} (${paths.DATA_ENV})")
+        looked = ", ".join(f"{path} ({origin})" for path, origin in tried)
         raise MissingDataError(
             f"environment '{name}' needs {spec.map} from the data folder, and there is none: set "
-            f"${paths.DATA_ENV} to the folder holding maps/ (or pass data_dir); not a folder: "
-            f"{', '.join(looked)}")
-    where = ("the data_dir argument" if data_dir is not None else
-             f"${paths.DATA_ENV}" if os.environ.get(paths.DATA_ENV) else "the default ../shared/data")
+            f"${paths.DATA_ENV} to the folder holding maps/ (or pass data_dir); not a folder: {looked}")
+    where = "the data_dir argument" if data_dir is not None else next(o for p, o in tried if p == root)
     full = root / rel
     if not full.is_file():
         raise MissingDataError(f"environment '{name}': map file {full} not found (data folder {root}, "
