@@ -366,6 +366,9 @@ class LandmarkSLAM:
         t0 = perf_counter()
         backend, local = self._backend, self._local
         self._remember_local()
+        # the newest pose enters iSAM2 now, before its scan: start it at the local map's prediction (without
+        # it the back end dead-reckons from the last initial value it was given, metres off after a while)
+        self._init[i] = local.pose
         backend.flush(self._init)
         self._init = {}
         self._scans_since_refresh += self._scans_since_reset

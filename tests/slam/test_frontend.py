@@ -75,6 +75,31 @@ def test_same_input_same_output() -> None:
     np.testing.assert_array_equal(pa, pb)
 
 
+def test_the_newest_pose_enters_the_back_end_at_its_estimate(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A reset commits the newest pose before its scan. It must start where the local map predicts it, which
+    # is close to where iSAM2 then puts it. The back end's fallback chains odometry from the last initial
+    # value it was given: with a reset every scan, that is dead reckoning from the start.
+    from lmslam.slam import backend as backend_module
+
+    scene = circle_scene(seed=3, steps=125)
+    scene.odometry[:, 0] *= 1.08  # odometry 8 % too long
+    corrections: list[float] = []
+    flush = backend_module.Backend.flush
+
+    def spy(self: backend_module.Backend, initial: dict | None = None) -> None:
+        pending = bool(self._pending_odometry)
+        flush(self, initial)
+        if pending:  # the newest pose went in, at _last_initial
+            moved = np.subtract(self.pose_tuple(self.n_poses - 1)[:2], self._last_initial[:2])
+            corrections.append(float(np.hypot(*moved)))
+
+    monkeypatch.setattr(backend_module.Backend, "flush", spy)
+    run(scene, SlamConfig(association="gt", local_map_scans=1))
+    assert len(corrections) == len(scene.odometry) - 1  # every pose but the last, which finish() commits
+    # measured: median 0.005 m, largest 0.10 (the loop closure); from dead reckoning 0.62 and 0.93
+    assert np.median(corrections) < 0.02 and max(corrections) < 0.3
+
+
 def _two_looks(offset_sigmas: float, **config: float) -> tuple[np.ndarray, int]:
     """See a landmark at 2 m, then (not moving) an observation offset in range by ``offset_sigmas``."""
     slam = LandmarkSLAM(SlamConfig(**config), R)
