@@ -59,8 +59,8 @@ class Detector:
     """Range-bearing landmark detector with a circular (360 degree) field of view of ``radius`` metres; it
     cannot see through walls. It perceives the ambiguous environment features (no identity) and the deployed
     markers (with identity), both with Gaussian range and bearing noise. Observations closer than
-    ``min_range`` are dropped: the bearing of a landmark under the robot is undefined (a marker just dropped
-    lies there)."""
+    ``min_range`` are dropped, and so are readings whose noisy range falls below it: the bearing of a landmark
+    under the robot is undefined (a marker just dropped lies there)."""
 
     radius: float = 2.0  # m; the paper's experiments also use 1.0, 0.5 and 0.9 (real robot)
     range_sigma: float = 0.05  # m
@@ -71,7 +71,7 @@ class Detector:
         _positive("detector.radius", self.radius)
         _positive("detector.range_sigma", self.range_sigma)
         _positive("detector.bearing_sigma", self.bearing_sigma)
-        _non_negative("detector.min_range", self.min_range)
+        _positive("detector.min_range", self.min_range)
         if self.min_range >= self.radius:
             raise ConfigError("detector.min_range", f"must be below detector.radius ({self.radius})")
 

@@ -173,9 +173,10 @@ def plan_episode(environment: Environment, sim: SimConfig, seed: int) -> Episode
     pose_idx, feat_idx = _feature_index(environment).within(true_path[:, :2], det.radius)
     seen = sensors.visible(environment.map, det, true_path, environment.features, pose_idx, feat_idx)
     pose_idx, feat_idx = pose_idx[seen], feat_idx[seen]
-    z = sensors.measure(
+    z, reported = sensors.measure(
         det, true_path[pose_idx], environment.features[feat_idx], np.random.default_rng(streams["features"])
     )
+    pose_idx, feat_idx, z = pose_idx[reported], feat_idx[reported], z[reported]
     obs_start = np.searchsorted(pose_idx, np.arange(len(true_path) + 1))
     battery = 100.0 * np.clip(1.0 - drained / sim.battery.capacity_m, 0.0, 1.0)
     return EpisodePlan(
@@ -263,12 +264,12 @@ def episode_steps(
                 ids = np.arange(len(points))
                 seen = sensors.visible(environment.map, det, pose[None], points, np.zeros_like(ids), ids)
                 if seen.any():
-                    marker_ids = ids[seen]
-                    sighted_at += [t] * len(marker_ids)
-                    sighted_ids += marker_ids.tolist()
-                    marker_z = sensors.measure(
+                    marker_z, reported = sensors.measure(
                         det, np.repeat(pose[None], seen.sum(), 0), points[seen], rng_markers
                     )
+                    marker_ids, marker_z = ids[seen][reported], marker_z[reported]
+                    sighted_at += [t] * len(marker_ids)
+                    sighted_ids += marker_ids.tolist()
             est = slam.step(
                 plan.odometry[t - 1],
                 plan.odometry_cov[t - 1],

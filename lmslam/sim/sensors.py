@@ -6,7 +6,7 @@ checked, so a feature mounted in a wall cell is seen from the side it faces, nev
 Candidates come from a k-d tree of the landmarks (``FeatureIndex``), so the cost per pose depends on the
 landmarks near the robot and the radius, not on the size of the map or the number of landmarks.
 Measurements are ``[range, bearing]`` (bearing in the robot frame, wrapped to [-pi, pi)) with independent
-Gaussian noise of ``range_sigma`` and ``bearing_sigma``.
+Gaussian noise of ``range_sigma`` and ``bearing_sigma``; a measured range below ``min_range`` is not reported.
 """
 
 from __future__ import annotations
@@ -69,15 +69,17 @@ def visible(
 
 def measure(
     config: Detector, poses: np.ndarray, points: np.ndarray, rng: np.random.Generator | None
-) -> np.ndarray:
-    """(m, 2) range-bearing measurements of ``points[i]`` from ``poses[i]``, noisy when ``rng`` is given."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 2) range-bearing measurements of ``points[i]`` from ``poses[i]``, noisy when ``rng`` is given, and
+    (m,) which of them the detector reports: not those whose measured range falls below ``min_range``. Like
+    a true landmark that close, such a reading has no usable bearing, and its factor would be near-singular
+    (a range of 8e-6 m, under a range noise of 0.3 m, once left iSAM2 no finite marginal)."""
     z = to_range_bearing(inverse_transform_points(poses, points)).reshape(-1, 2)
     if rng is not None and len(z):
         noise = rng.standard_normal((len(z), 2)) * (config.range_sigma, config.bearing_sigma)
         z = z + noise
-        z[:, 0] = np.abs(z[:, 0])  # a range is never negative (matters only for min_range ~ 0)
         z[:, 1] = wrap_angle(z[:, 1])
-    return z
+    return z, z[:, 0] >= config.min_range
 
 
 def laser_scan(occupancy: OccupancyMap, pose: np.ndarray, config: Laser) -> tuple[np.ndarray, np.ndarray]:

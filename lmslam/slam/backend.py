@@ -246,8 +246,11 @@ class Backend:
         with _gtsam_errors("ISAM2.jointMarginalCovariance"):
             cov: FloatArray = self._isam.jointMarginalCovariance(gtsam.KeyVector(keys)).fullMatrix()
         self.timings["marginal"] += _now() - t0
-        if not math.isfinite(cov.sum()):  # seen in 1 of ~2000 Table I analog episodes: a diverged estimate
-            raise SlamFailure("ISAM2.jointMarginalCovariance gave non-finite values: the estimate diverged")
+        if not math.isfinite(cov.sum()):  # seen once: a feature observed at a range of 8e-6 m
+            raise SlamFailure(
+                "ISAM2.jointMarginalCovariance gave non-finite values: the system is near-singular"
+                " (an observation at almost zero range, or a diverged estimate)"
+            )
         return cov
 
     def estimate(self) -> gtsam.Values:

@@ -229,6 +229,7 @@ def test_planned_observations_are_in_range_in_sight_and_noisy() -> None:
     points = ENV.features[plan.obs_ids]
     exact = to_range_bearing(inverse_transform_points(plan.true_path[pose_of], points))
     assert np.all((exact[:, 0] <= det.radius) & (exact[:, 0] >= det.min_range))
+    assert plan.obs_z[:, 0].min() >= det.min_range  # nor is a noisy reading below it reported
     occ = ENV.map
     assert line_of_sight(
         occ.free, occ.resolution, occ.origin_xy, plan.true_path[pose_of, :2], points, False

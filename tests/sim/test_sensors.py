@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+from lmslam.errors import ConfigError
 from lmslam.sim.config import Detector, Laser
 from lmslam.sim.sensors import FeatureIndex, covariance, laser_scan, measure, visible
 from lmslam.world.types import OccupancyMap
@@ -39,10 +40,14 @@ def test_measurements_are_exact_without_rng_and_noisy_with_it() -> None:
     det = Detector(range_sigma=0.1, bearing_sigma=0.02)
     pose = np.array([1.0, 2.0, np.pi / 2])
     point = np.array([0.0, 2.0])  # 1 m along -x: on the left of a robot heading +y
-    z = measure(det, pose[None], point[None], None)
+    z, reported = measure(det, pose[None], point[None], None)
+    assert reported.tolist() == [True]
     np.testing.assert_allclose(z, [[1.0, np.pi / 2]], atol=1e-12)
     n = 20000
-    noisy = measure(det, np.repeat(pose[None], n, 0), np.repeat(point[None], n, 0), np.random.default_rng(0))
+    noisy, reported = measure(
+        det, np.repeat(pose[None], n, 0), np.repeat(point[None], n, 0), np.random.default_rng(0)
+    )
+    assert reported.all()  # 1 m is 10 sigma beyond min_range
     err = noisy - z
     assert abs(err[:, 0].mean()) < 4 * 0.1 / np.sqrt(n)
     assert abs(err[:, 1].mean()) < 4 * 0.02 / np.sqrt(n)
@@ -50,11 +55,25 @@ def test_measurements_are_exact_without_rng_and_noisy_with_it() -> None:
     np.testing.assert_allclose(covariance(det), np.diag([0.01, 0.0004]))
 
 
+def test_readings_whose_noisy_range_falls_below_min_range_are_not_reported() -> None:
+    # 0.2 m away under a range noise of 0.3 m: a third of the readings fall below 0.07 m (or below zero);
+    # those have no usable bearing, and a factor built on one is near-singular
+    det = Detector(radius=0.9, range_sigma=0.3, min_range=0.07)
+    n = 20000
+    z, reported = measure(det, np.zeros((n, 3)), np.tile([0.2, 0.0], (n, 1)), np.random.default_rng(2))
+    assert reported.tolist() == (z[:, 0] >= 0.07).tolist()
+    from scipy.stats import norm
+
+    assert (~reported).mean() == pytest.approx(norm.cdf((0.07 - 0.2) / 0.3), abs=0.01)
+    with pytest.raises(ConfigError, match="detector.min_range"):
+        Detector(min_range=0.0)
+
+
 def test_bearing_is_wrapped() -> None:
     det = Detector(bearing_sigma=0.3)
     pose = np.zeros((5000, 3))
     point = np.tile([-1.0, 0.0], (5000, 1))  # bearing pi: noise crosses the wrap
-    z = measure(det, pose, point, np.random.default_rng(1))
+    z, _ = measure(det, pose, point, np.random.default_rng(1))
     assert z[:, 1].min() >= -np.pi and z[:, 1].max() < np.pi
     assert (z[:, 1] < 0).mean() == pytest.approx(0.5, abs=0.03)
 

@@ -72,7 +72,7 @@ def test_a_non_finite_marginal_is_a_slam_failure_not_nan_in_the_front_end() -> N
 
     backend = _backend()
     backend._isam = Diverged()
-    with pytest.raises(SlamFailure, match="non-finite values: the estimate diverged"):
+    with pytest.raises(SlamFailure, match="non-finite values: the system is near-singular"):
         backend.joint_marginal([pose_key(0)])
 
 
