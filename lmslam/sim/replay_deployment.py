@@ -21,7 +21,8 @@ simulated and added to the recorded ones:
   largest bearing the data set observes); in view, it is detected with ``detection_probability`` (1 by
   default: every pose in view; 0 = the data set's own rate, the share of in-view (pose, landmark) pairs of
   the reference run that the data set observes, about 0.16 in Victoria Park, whose tree detector is
-  sparse), and measured with Gaussian noise of the data set's own range-bearing covariance.
+  sparse), and measured with Gaussian noise of the data set's own range-bearing covariance; a reading
+  whose noisy range falls below ``min_range_m`` is not reported.
 * The run with the observations added is replayed with ``lmslam.slam.replay`` and scored (E, relative
   pose errors and ATE against the reference path).
 
@@ -72,11 +73,10 @@ class ReplayDeploymentConfig:
         for key in ("decision_every_m", "relation_distance_m"):
             if not getattr(self, key) > 0:
                 raise ConfigError(f"deployment.{key}", f"must be > 0, got {getattr(self, key)}")
-        for key in ("radius_m", "min_range_m"):
-            if not (getattr(self, key) >= 0 and math.isfinite(getattr(self, key))):
-                raise ConfigError(
-                    f"deployment.{key}", f"must be a finite number >= 0, got {getattr(self, key)}"
-                )
+        if not (self.radius_m >= 0 and math.isfinite(self.radius_m)):
+            raise ConfigError("deployment.radius_m", f"must be a finite number >= 0, got {self.radius_m}")
+        if not (self.min_range_m > 0 and math.isfinite(self.min_range_m)):
+            raise ConfigError("deployment.min_range_m", f"must be finite and > 0, got {self.min_range_m}")
         if not 0 <= self.detection_probability <= 1:
             raise ConfigError(
                 "deployment.detection_probability", f"must lie in [0, 1], got {self.detection_probability}"
@@ -229,11 +229,11 @@ class ReplayDeployment:
             rb, seen = view(data, self.config, ref[later], ref[t, :2][None].repeat(len(later), 0))
             seen &= rng.random(len(later)) < self.detection_probability
             z = rb[seen] + rng.standard_normal((int(seen.sum()), 2)) @ chol.T
-            z[:, 0] = np.abs(z[:, 0])
             z[:, 1] = (z[:, 1] + np.pi) % (2 * np.pi) - np.pi
-            pose_idx.append(later[seen])
-            ids.append(np.full(int(seen.sum()), j))
-            zs.append(z)
+            reported = z[:, 0] >= self.config.min_range_m  # as the simulator's detector (lmslam.sim.sensors)
+            pose_idx.append(later[seen][reported])
+            ids.append(np.full(int(reported.sum()), j))
+            zs.append(z[reported])
         if not zs:
             return MarkerObservations(np.zeros(0, int), np.zeros(0, int), np.zeros((0, 2)))
         return MarkerObservations(np.concatenate(pose_idx), np.concatenate(ids), np.concatenate(zs))

@@ -1,5 +1,6 @@
 """lmslam.sim.replay_deployment on a small synthetic recorded run (two laps of a circle)."""
 
+import dataclasses
 import math
 import pickle
 from pathlib import Path
@@ -12,7 +13,7 @@ from lmslam.errors import ConfigError
 from lmslam.geometry import between, inverse_transform_points, to_range_bearing
 from lmslam.policy.baselines import AlwaysPolicy, EquidistantPolicy, NeverPolicy
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
-from lmslam.sim.replay_deployment import ReplayDeployment, ReplayDeploymentConfig
+from lmslam.sim.replay_deployment import ReplayDeployment, ReplayDeploymentConfig, view
 from lmslam.slam import SlamConfig
 
 RADIUS, POSES = 10.0, 151  # two laps of a 10 m circle, ~0.84 m per step
@@ -155,6 +156,26 @@ def test_e_to_go_is_e_made_after_each_decision_pose(
     assert r.E_to_go[0] > r.E_to_go[-1]  # errors were made between the first and the last decision
 
 
+def test_a_noisy_range_below_min_range_is_not_reported(
+    deployment: ReplayDeployment, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a range noise of 1 m: of the markers in view (0.5 to 4 m away), some read closer than min_range_m
+    data = deployment.data
+    cov = np.repeat(np.diag([1.0, 0.01**2])[None], data.n_observations, 0)
+    noisy = dataclasses.replace(data, obs_cov=cov)
+    monkeypatch.setattr(ReplayDeployment, "data", property(lambda self: noisy))
+    drops = deployment.decision_poses()[[2, 6]]
+    obs = deployment.marker_observations(drops, np.random.default_rng(2))
+    ref = deployment.reference.path
+    in_view = 0
+    for t in drops:
+        later = ref[t + 1 :]
+        marker = np.repeat(ref[t, :2][None], len(later), 0)
+        in_view += int(view(noisy, deployment.config, later, marker)[1].sum())
+    assert len(obs.z) > 0 and obs.z[:, 0].min() >= 0.5
+    assert 0.5 * in_view < len(obs.z) < in_view
+
+
 def test_bad_config_names_the_key() -> None:
     with pytest.raises(ConfigError, match="deployment.decision_every_m"):
         ReplayDeploymentConfig(decision_every_m=0.0)
@@ -162,3 +183,5 @@ def test_bad_config_names_the_key() -> None:
         ReplayDeploymentConfig(detection_probability=1.5)
     with pytest.raises(ConfigError, match="deployment.poses"):
         ReplayDeploymentConfig(poses=1)
+    with pytest.raises(ConfigError, match="deployment.min_range_m"):
+        ReplayDeploymentConfig(min_range_m=0.0)
