@@ -60,7 +60,8 @@ def test_gtsam_errors_become_slam_failure() -> None:
 
 
 def test_a_non_finite_marginal_is_a_slam_failure_not_nan_in_the_front_end() -> None:
-    """Seen in a diverged Table I analog episode: inf in the marginal became NaN gates and an E of 25."""
+    """Seen once (a feature read at 8e-6 m, now not reported): the non-finite marginal became NaN gates and an
+    E of 25."""
 
     class Marginal:
         def fullMatrix(self) -> np.ndarray:  # noqa: N802 - gtsam's name
