@@ -465,18 +465,11 @@ def evaluate(
     """Run the tasks the journal does not hold yet (journalling each as it finishes) and return the rows of
     all ``tasks``, in their order. Results whose key ``keep`` accepts go whole into ``kept`` (by journal
     key), for figures that need the paths."""
-    from tqdm import tqdm
+    from lmslam.progress import progress
 
     pending = [t for t in tasks if t.key not in journal]
-    with tqdm(
-        total=len(tasks),
-        initial=len(tasks) - len(pending),
-        desc=desc,
-        unit="run",
-        disable=quiet or None,
-        file=sys.stderr,
-        dynamic_ncols=True,
-    ) as bar:
+    done = len(tasks) - len(pending)
+    with progress(total=len(tasks), initial=done, desc=desc, unit="run", quiet=quiet) as bar:
         futures = [executor.submit(execute, t, keep is not None and keep(t.key)) for t in pending]
         try:
             for future in as_completed(futures):
@@ -758,13 +751,12 @@ def learn(
     """Learn a policy with ``lmslam.learn.ActorCritic`` into ``folder`` (policy.json, checkpoint, log.csv,
     learning_curve.png, config.toml), resuming a checkpointed run, continuing one whose budget was smaller and
     reusing a finished one."""
-    from tqdm import tqdm
-
     from lmslam.cli import learn as cli
     from lmslam.learn import ActorCritic, runner_for
     from lmslam.learn.checkpoint import atomic_write_text
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.policy.tabular import SoftmaxPolicy
+    from lmslam.progress import progress
     from lmslam.results import TIMING_FILE, WallClock
 
     clock = WallClock(folder / TIMING_FILE)
@@ -779,15 +771,8 @@ def learn(
         else:
             log.unlink(missing_ok=True)  # killed before its first checkpoint: start afresh
             learner = ActorCritic(config, runner)
-        bar = tqdm(
-            total=config.episodes,
-            initial=learner.state.episode,
-            desc=desc,
-            unit="ep",
-            disable=quiet or None,
-            file=sys.stderr,
-            dynamic_ncols=True,
-        )
+        resumed_at = learner.state.episode
+        bar = progress(total=config.episodes, initial=resumed_at, desc=desc, unit="ep", quiet=quiet)
 
         def on_batch(state: Any) -> None:
             bar.update(state.episode - bar.n)

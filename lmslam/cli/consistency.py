@@ -29,11 +29,11 @@ def register(subparsers: Any) -> None:
 
 def handler(args: argparse.Namespace) -> int:
     import numpy as np
-    from tqdm import tqdm
 
     from lmslam.cli.simulate import resolve_config
     from lmslam.errors import ConfigError
     from lmslam.metrics import nees_summary
+    from lmslam.progress import progress
     from lmslam.sim.consistency import episode_pose_nees
     from lmslam.sim.episode import run_seeds
     from lmslam.slam import SlamFailure
@@ -45,7 +45,7 @@ def handler(args: argparse.Namespace) -> int:
     environment = load_environment(args.env)
     nees, failed = [], []
     seeds = run_seeds(args.seed, args.runs)
-    for seed in tqdm(seeds, desc=environment.name, unit="ep", disable=args.quiet or None):
+    for seed in progress(seeds, desc=environment.name, unit="ep", quiet=args.quiet):
         try:
             nees.append(episode_pose_nees(environment, config, seed))
         except SlamFailure as err:

@@ -9,7 +9,6 @@ the workers or executor), ``checkpoint`` (after every batch; ``--resume`` contin
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -64,8 +63,6 @@ def handler(args: argparse.Namespace) -> int:
     import json
     import time
 
-    from tqdm import tqdm
-
     from lmslam.config import from_dict, parse_override, set_dotted, to_dict, toml_dumps
     from lmslam.errors import ConfigError
     from lmslam.learn.actor_critic import ActorCritic, runner_for
@@ -73,6 +70,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.learn.config import LearnConfig
     from lmslam.learn.executors import default_workers, make_executor
     from lmslam.plots.learning import plot_learning_curve, read_log
+    from lmslam.progress import progress
     from lmslam.results import package_versions
 
     out: Path = args.out
@@ -105,8 +103,8 @@ def handler(args: argparse.Namespace) -> int:
     atomic_write_text(out / VERSIONS_FILE, json.dumps(package_versions(), indent=2, sort_keys=True) + "\n")
 
     batch = args.batch or 4 * (args.workers or default_workers())
-    bar = tqdm(total=config.episodes, initial=learner.state.episode, unit="ep", desc="learn",
-               disable=args.quiet or None, file=sys.stderr)  # fmt: skip
+    bar = progress(total=config.episodes, initial=learner.state.episode, desc="learn", unit="ep",
+                   quiet=args.quiet)  # fmt: skip
     start = time.perf_counter()
 
     def on_batch(state: Any) -> None:

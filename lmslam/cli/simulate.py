@@ -193,13 +193,12 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
 def handler(args: argparse.Namespace) -> int:
     import json
 
-    from tqdm import tqdm
-
     from lmslam.config import to_dict
     from lmslam.errors import ConfigError
     from lmslam.learn.actor_critic import SimRunner
     from lmslam.learn.executors import make_executor
     from lmslam.policy import make_policy, with_params
+    from lmslam.progress import progress
     from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
@@ -212,7 +211,7 @@ def handler(args: argparse.Namespace) -> int:
     runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
     with make_executor(args.workers) as executor:
         futures = [executor.submit(runner, args.env, policy, seed) for seed in seeds]
-        bar = tqdm(futures, desc=f"{args.policy} @ {environment.name}", unit="ep", disable=args.quiet or None)
+        bar = progress(futures, desc=f"{args.policy} @ {environment.name}", unit="ep", quiet=args.quiet)
         results = [f.result() for f in bar]
     rows = [run_row(r) for r in results]
     summary = summarize(rows)

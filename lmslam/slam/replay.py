@@ -85,10 +85,10 @@ class ReplayResult:
 
 
 def _run(
-    dataset: LandmarkDataset, config: SlamConfig, markers: MarkerObservations | None, progress: bool
+    dataset: LandmarkDataset, config: SlamConfig, markers: MarkerObservations | None, show: bool
 ) -> LandmarkSLAM:
     """Feed the data set, pose by pose in chain order, to a new `LandmarkSLAM` (not finished)."""
-    from tqdm import tqdm
+    from lmslam.progress import progress
 
     R = np.array(dataset.obs_cov[0]) if dataset.n_observations else np.diag([1.0, 0.01])
     constant = bool(np.all(dataset.obs_cov == R))
@@ -108,12 +108,8 @@ def _run(
     if dataset.obs_offsets[1] > 0 or (marker_off is not None and marker_off[1] > 0):
         slam.observe(**scan(0))  # type: ignore[arg-type]
     odometry, odometry_cov = dataset.odometry, dataset.odometry_cov
-    poses = tqdm(
-        range(1, dataset.n_poses),
-        desc=f"replay {config.association}",
-        unit="pose",
-        disable=not progress,
-        mininterval=0.5,
+    poses = progress(
+        range(1, dataset.n_poses), desc=f"replay {config.association}", unit="pose", quiet=not show
     )
     for t in poses:
         slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t))  # type: ignore[arg-type]
@@ -127,7 +123,7 @@ def replay(
     progress: bool = False,
 ) -> ReplayResult:
     """Run the whole data set through `LandmarkSLAM` and score it against the data set's true landmark ids:
-    E (Eq. 8-9), wrong associations, features created. ``progress`` shows a tqdm bar."""
+    E (Eq. 8-9), wrong associations, features created. ``progress`` shows a bar (`lmslam.progress`)."""
     t0 = perf_counter()
     slam = _run(dataset, config, marker_observations, progress)
     estimate = slam.finish()
@@ -158,7 +154,7 @@ def calibrate_odometry(
     data sets that understate their odometry noise. Needs the data set's true ids, like E itself.
     """
     base = dataclasses.replace(config or SlamConfig(), association="gt", odometry_noise_scale=(1.0, 1.0, 1.0))
-    slam = _run(dataset, base, None, progress=False)
+    slam = _run(dataset, base, None, show=False)
     slam.finish()
     res = slam.residual_variance()
     heading, bearing = float(res["odometry"][2]), float(res["measurement"][1])

@@ -1,0 +1,54 @@
+"""Progress output: a bar on a terminal, whole lines in a log, nothing when quiet."""
+
+import io
+
+import pytest
+
+import lmslam.progress as progress_module
+from lmslam.progress import progress
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_a_log_gets_whole_lines_at_the_start_and_the_end():
+    out = io.StringIO()
+    for _ in progress(range(7), desc="evaluate", unit="run", file=out):
+        pass
+    lines = out.getvalue().splitlines(keepends=True)
+    assert "\r" not in out.getvalue()
+    assert len(lines) == 2 and all(line.endswith("\n") for line in lines)
+    assert lines[0].startswith("evaluate:") and "0/7" in lines[0]
+    assert "7/7" in lines[1] and "run/s" in lines[1]
+
+
+def test_a_log_gets_a_line_per_interval(monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setattr(progress_module, "LOG_INTERVAL_S", 0.0)
+    out = io.StringIO()
+    with progress(total=3, initial=1, desc="learn", unit="ep", file=out) as bar:
+        for _ in range(2):
+            bar.update(1)
+            bar.set_postfix(gen=2, refresh=False)
+    lines = out.getvalue().splitlines()
+    assert [line.split()[2] for line in lines] == ["1/3", "2/3", "3/3", "3/3"]
+    assert "gen=2" in lines[-1]
+
+
+def test_a_log_without_a_total_shows_no_share():
+    out = io.StringIO()
+    for _ in progress(iter(range(4)), desc="replay", unit="pose", file=out):
+        pass
+    assert out.getvalue().splitlines()[-1].startswith("replay: 4 [") and "%" not in out.getvalue()
+
+
+def test_a_terminal_gets_tqdm_s_bar_and_quiet_gets_nothing():
+    tty = Terminal()
+    for _ in progress(range(3), desc="replay", file=tty):
+        pass
+    assert "\r" in tty.getvalue() and "3/3" in tty.getvalue()
+    quiet = io.StringIO()
+    for _ in progress(range(3), desc="replay", file=quiet, quiet=True):
+        pass
+    assert quiet.getvalue() == ""
