@@ -1028,8 +1028,8 @@ def run_experiments(
             continue
         planned.append(exp)
         total += plan
-        cores = f"{exp.workers} worker{'s' if exp.workers != 1 else ''}"
-        print(f"[{exp.name}] {exp.mode} run, {cores}: estimate {plan.text()}", flush=True)
+        pool = f"{exp.workers} worker{'s' if exp.workers != 1 else ''}"
+        print(f"[{exp.name}] {exp.mode} run, {pool}: estimate {plan.text()}", flush=True)
         for note in plan.notes:
             print(f"[{exp.name}]   {note}", flush=True)
     if len(experiments) > 1:
