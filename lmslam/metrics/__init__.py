@@ -4,6 +4,7 @@ the consistency of the pose covariance, and how often the deployed markers were 
 from lmslam.metrics.association_error import (
     ErrorTally,
     association_error,
+    association_error_after,
     association_error_parts,
     association_error_steps,
     wrong_associations,
@@ -26,6 +27,7 @@ __all__ = [
     "RelativeError",
     "align",
     "association_error",
+    "association_error_after",
     "association_error_parts",
     "association_error_steps",
     "ate",

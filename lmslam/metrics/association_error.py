@@ -98,6 +98,13 @@ def association_error_steps(true_ids: ArrayLike, est_ids: ArrayLike) -> NDArray[
     return steps
 
 
+def association_error_after(true_ids: ArrayLike, est_ids: ArrayLike, seen: ArrayLike) -> NDArray[np.float64]:
+    """The part of E made after each instant, an instant given by how many observations (in time order)
+    had been seen by then: what a decision at that instant can still change (`association_error_steps`)."""
+    made = np.r_[0, np.cumsum(association_error_steps(true_ids, est_ids))]
+    return (made[-1] - made[np.asarray(seen, dtype=np.int64)]).astype(float)
+
+
 class ErrorTally:
     """E of everything added so far, kept up to date as observations arrive (O(1) per observation): what a
     reward during an episode needs, where ``association_error`` would recount the whole history each time.

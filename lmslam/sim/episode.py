@@ -58,8 +58,8 @@ from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, inverse_transform_points
 from lmslam.metrics import (
     ErrorTally,
+    association_error_after,
     association_error_parts,
-    association_error_steps,
     marker_returns,
     pose_errors,
 )
@@ -376,8 +376,8 @@ def _result(
         parts = association_error_parts(estimate.true_ids, estimate.est_ids)
         e, unrecognised = float(sum(parts)), float(parts[0])
         # the SLAM saw the plan's observations in order: those through step t end at obs_start[t + 1]
-        made = np.r_[0, np.cumsum(association_error_steps(estimate.true_ids, estimate.est_ids))]
-        to_go = e - made[plan.obs_start[np.asarray(decided_at, dtype=np.int64) + 1]].astype(float)
+        seen = plan.obs_start[np.asarray(decided_at, dtype=np.int64) + 1]
+        to_go = association_error_after(estimate.true_ids, estimate.est_ids, seen)
         ev = config.evaluation
         trans, rot, abs_err = pose_errors(plan.true_path, est_path, ev.relation_every, ev.relation_distance_m)
         timings["metrics"] = time.perf_counter() - t0

@@ -43,7 +43,7 @@ from lmslam.config import replace
 from lmslam.datasets import LandmarkDataset, load_dataset
 from lmslam.errors import ConfigError
 from lmslam.geometry import inverse_transform_points, to_range_bearing
-from lmslam.metrics import association_error_parts, association_error_steps, marker_returns, pose_errors
+from lmslam.metrics import association_error_after, association_error_parts, marker_returns, pose_errors
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
 from lmslam.slam import MarkerObservations, SlamConfig, SlamFailure, replay
 from lmslam.world.types import NO_PLACE
@@ -267,10 +267,9 @@ class ReplayDeployment:
             estimate = result.estimate
             unrecognised = float(association_error_parts(estimate.true_ids, estimate.est_ids)[0])
             # the replay saw the data set's observations in order; a drop at pose t is seen from t + 1 on
-            made = np.r_[0, np.cumsum(association_error_steps(estimate.true_ids, estimate.est_ids))]
             decided_at = self.decision_poses()[: len(decisions)]
             before = np.searchsorted(self.data.obs_pose, decided_at, side="right")
-            to_go = e - made[before].astype(float)
+            to_go = association_error_after(estimate.true_ids, estimate.est_ids, before)
             trans, rot, abs_err = pose_errors(ref, est_path, distance=self.config.relation_distance_m)
             timings = dict(result.timings)
         return EpisodeResult(

@@ -8,6 +8,7 @@ import pytest
 from lmslam.metrics import (
     ErrorTally,
     association_error,
+    association_error_after,
     association_error_parts,
     association_error_steps,
     wrong_associations,
@@ -123,6 +124,9 @@ def test_against_brute_force_on_random_instances() -> None:
         assert parts == _brute_parts(true.tolist(), est.tolist()) and sum(parts) == e
         steps = association_error_steps(true, est)
         assert steps.tolist() == _brute_steps(true.tolist(), est.tolist()) and steps.sum() == e
+        seen = rng.integers(0, m + 1, 3)  # E still to come after the first `seen` observations
+        after = association_error_after(true, est, seen)
+        assert after.tolist() == [e - sum(_brute_steps(true[:k].tolist(), est[:k].tolist())) for k in seen]
         perm = rng.permutation(m)  # order of observations does not matter to E (it does to its parts)
         assert association_error(true[perm], est[perm]) == e
 
