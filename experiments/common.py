@@ -38,8 +38,8 @@ from lmslam.errors import ConfigError, LmslamError
 from lmslam.plugins import is_spec, load
 from lmslam.policy.place import PlaceParams, PlacePolicy
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
-from lmslam.report import LABELS as APPROACH_LABELS
-from lmslam.report import resolution_note
+from lmslam.report.common import LABELS as APPROACH_LABELS
+from lmslam.report.common import resolution_note
 from lmslam.results import ResultsFolder, RunsJournal, fingerprint, markdown_table, plural, summarize_runs
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 from lmslam.stats import format_p

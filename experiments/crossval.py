@@ -58,7 +58,7 @@ from experiments.common import (
 from lmslam.config import Seed
 from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
-from lmslam.report import ALPHA, POWER, format_seeds, paired_reach
+from lmslam.report.common import ALPHA, POWER, format_seeds, paired_reach
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
@@ -167,7 +167,7 @@ def p_cell(r: Mapping[str, Any]) -> str:
 
 def power_cell(r: Mapping[str, Any]) -> str:
     """The seeds a true difference as large as the measured one needs (paired test), and in brackets the
-    smallest difference these runs find reliably (``lmslam.report.paired_reach``)."""
+    smallest difference these runs find reliably (``lmslam.report.common.paired_reach``)."""
     found, needed = paired_reach(r)
     return "–" if math.isnan(needed) or math.isnan(found) else f"{format_seeds(needed)} ({found:.2f})"
 
@@ -437,7 +437,7 @@ class Crossval(Experiment):
         ``replication``'s, the ``robust`` back end's and the rule ``search``'s (their summaries go to
         meta.json)."""
         from experiments.figures import grouped_bars
-        from lmslam.report import PAPER_TABLE2, TABLE2_REAL
+        from lmslam.report.paper import PAPER_TABLE2, TABLE2_REAL
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation

@@ -56,7 +56,7 @@ from experiments.common import (
 from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.place import PlacePolicy
-from lmslam.report import error_moves, power_sentence
+from lmslam.report.common import error_moves, power_sentence
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p

@@ -47,7 +47,8 @@ from experiments.common import (
 )
 from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
-from lmslam.report import OWN_ASSOCIATIONS, PAPER_RATIOS
+from lmslam.report.marker_benefit import OWN_ASSOCIATIONS
+from lmslam.report.paper import PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import MeanCI, format_p, mean_ci, significance_threshold

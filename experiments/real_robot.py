@@ -160,7 +160,7 @@ class RealRobot(Experiment):
             },
         )
         from experiments.figures import error_bars
-        from lmslam.report import PAPER_TABLE1
+        from lmslam.report.paper import PAPER_TABLE1
 
         error_bars(
             summary,

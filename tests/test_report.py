@@ -499,7 +499,7 @@ def test_report_says_when_table_two_does_not_replicate(tmp_path: Path) -> None:
 
 
 def test_report_says_whether_the_past_or_the_future_tells_good_drop_places_apart() -> None:
-    from lmslam.report import _headroom_passes
+    from lmslam.report.marker_benefit import _headroom_passes
 
     def cell(r: float, half: float, n: int = 40) -> dict:
         return {"r": r, "half": half, "n": n, "slope": r / 2}
@@ -517,7 +517,8 @@ def test_report_says_whether_the_past_or_the_future_tells_good_drop_places_apart
 
 
 def test_report_says_how_much_of_the_plain_rules_E_comes_without_drift(tmp_path: Path) -> None:
-    from lmslam.report import Results, _plain_rule
+    from lmslam.report.common import Results
+    from lmslam.report.marker_benefit import _plain_rule
 
     first = [r for s in (0.5, 1.0) for r in fake_rows({"always": 3.0, "never": 4.0}, noise_scale=s)]
 
@@ -543,7 +544,8 @@ def test_report_says_how_much_of_the_plain_rules_E_comes_without_drift(tmp_path:
 
 
 def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(tmp_path: Path) -> None:
-    from lmslam.report import Results, _rule_search
+    from lmslam.report.common import Results
+    from lmslam.report.manhattan import _rule_search
 
     def search(train: dict[str, float], held: dict[str, float]) -> dict:
         best = min((a for a in train if a != "equidistant"), key=train.__getitem__)
@@ -587,7 +589,8 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
 
 
 def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path: Path) -> None:
-    from lmslam.report import Results, _fold_rules
+    from lmslam.report.common import Results
+    from lmslam.report.crossval import _fold_rules
 
     name = "Best rule of the fold"
 

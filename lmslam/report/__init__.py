@@ -1,0 +1,167 @@
+"""``results/REPORT.md``: every experiment's tables and figures next to the paper's numbers.
+
+Everything measured comes from the experiments' results folders (``summary.csv``, ``meta.json``,
+``table.md`` and the figures); the only numbers written here are the paper's own (Tables I and II, the
+Victoria Park values of Sec. V-E, the learning time of Sec. V-A). Each section states the paper's claim,
+whether our measurements bear it out, and, where they do not or where the numbers differ much, the best
+explanation we have. A missing experiment is reported as not run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+from lmslam.report import (
+    crossval,
+    manhattan,
+    marker_benefit,
+    real_robot,
+    robust_backend,
+    sensor_range,
+    victoria_park,
+)
+from lmslam.report.common import Results, as_float, learning_runs
+from lmslam.report.paper import PAPER_LEARNING
+from lmslam.results import VERSIONS_FILE
+
+__all__ = ["REPORT_FILE", "build_report", "write_report"]
+
+REPORT_FILE = "REPORT.md"
+#: The sections in the order of the paper, then those beyond it.
+ORDER = (
+    "manhattan",
+    "crossval",
+    "sensor_range",
+    "victoria_park",
+    "real_robot",
+    "marker_benefit",
+    "robust_backend",
+)
+#: Each experiment's section: (its text, the claims that do not hold here) from its results folder.
+SECTIONS = {
+    "manhattan": manhattan.section,
+    "crossval": crossval.section,
+    "sensor_range": sensor_range.section,
+    "victoria_park": victoria_park.section,
+    "real_robot": real_robot.section,
+    "marker_benefit": marker_benefit.section,
+    "robust_backend": robust_backend.section,
+}
+
+
+def _learning_speed(results: Mapping[str, Results]) -> str:
+    """The paper's 2,800 episodes in 37.48 min against our Manhattan learning run."""
+    res = results.get("manhattan")
+    paper = (
+        f"The paper learned in {PAPER_LEARNING['episodes']:,} episodes in {PAPER_LEARNING['minutes']} min "
+        f"({60 * PAPER_LEARNING['minutes'] / PAPER_LEARNING['episodes']:.2f} s per episode, "
+        "multi-threaded, Intel Core i7 2.8 GHz)."
+    )
+    if res is None or not res.ok or "learning" not in res.meta:
+        return paper + " Our Manhattan learning run is missing.\n"
+    lr = res.meta["learning"]
+    eps, wall = int(lr.get("episodes", 0)), as_float(lr.get("wall_s"))
+    per = wall / eps if eps else math.nan
+    return (
+        paper + f" Ours (Manhattan, {res.meta.get('workers')} worker processes on this machine): "
+        f"{eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode), "
+        f"{'converged' if lr.get('converged') else 'stopped: ' + str(lr.get('stop_reason'))}.\n"
+    )
+
+
+def build_report(root: str | Path) -> str:
+    """The text of REPORT.md from the results under ``root``."""
+    root = Path(root)
+    results = {name: Results(root, name) for name in ORDER}
+    present = {k: v for k, v in results.items() if v.ok}
+    modes = sorted({v.meta.get("mode", "?") for v in present.values()})
+    timing_file = root / "timing.json"
+    timing = json.loads(timing_file.read_text()) if timing_file.is_file() else {}
+    versions = {}
+    for v in present.values():
+        vf = v.path / VERSIONS_FILE
+        if vf.is_file():
+            versions = json.loads(vf.read_text())
+            break
+    out = [
+        "# Reproduction report: Deploying Artificial Landmarks to Foster Data Association in SLAM\n",
+        "Beinhofer, Kretzschmar, Burgard (ICRA 2013), reproduced with lmslam. Generated from the measured "
+        "results in this folder by `lmslam.report` (the paper's numbers are quoted, ours are read from each "
+        "experiment's summary.csv).\n",
+    ]
+    run = f"Mode: {', '.join(modes) or 'nothing run'}."
+    if timing:
+        run += (
+            f" Wall time of all experiments: {as_float(timing.get('total_s')) / 60:.1f} min over every "
+            "session "
+            f"(the last `run_all`: {as_float(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
+            f"{timing.get('mode')}, {timing.get('workers')} workers)."
+        )
+    if versions:
+        run += " Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + "."
+    out.append(run + "\n")
+    if "quick" in modes:
+        out.append(
+            "**This is a quick run**: few runs and tiny learning budgets, so the policies are barely "
+            "learned and the confidence intervals wide; it checks the pipeline, not the paper's claims.\n"
+        )
+    out.append("## Substitutions\n")
+    subs = [
+        "**FR101 stands in for FR106**: the paper's FR106 has no public map; FR101 (another Freiburg "
+        "office building) takes its column in Table II and its place in Fig. 4.",
+        "**Table I is simulated**: there is no robot; the RFID reader (0.9 m circular field of view, very "
+        "noisy range) and 70 tags are simulated in the FR079 map.",
+        "**Victoria Park markers are simulated** at the trajectory estimated with the ground-truth "
+        "associations (the data set has neither markers nor a true trajectory), observed with the data "
+        "set's sensor model.",
+        "**Association variants (beyond the paper)**: the same evaluations with JCBB as the front end, "
+        "with the policies learned with NN.",
+    ]
+    accumulated = [
+        n
+        for n, v in present.items()
+        if any(lr.get("improvement") == "accumulate" for lr in learning_runs(v.meta))
+    ]
+    if accumulated:
+        subs.append(
+            f"**Policy improvement (beyond the paper)** in {', '.join(accumulated)}: each converged critic's "
+            "Q-hat is added to the actor's (mirror-descent policy iteration) instead of replacing it; "
+            '`improvement = "replace"` is the paper\'s rule (lmslam.learn.config.LearnConfig says why).'
+        )
+    if any(not v.meta.get("real_maps", True) for v in present.values()):
+        subs.append(
+            "**No real maps here**: the indoor experiments ran on procedural office buildings "
+            "(office-<seed>), because the data folder with the Intel, FR079 and FR101 maps was not found."
+        )
+    out += [f"- {s}" for s in subs] + [""]
+    out += ["## Learning time\n", _learning_speed(results)]
+    notes: list[str] = []
+    body = []
+    for name in ORDER:
+        res = results[name]
+        if not res.ok:
+            body.append(f"## {name}\n\nNot run (no summary in {res.path}).\n")
+            continue
+        text, n = SECTIONS[name](res)
+        body.append(text)
+        notes += n
+    out.append("## Where the paper's claims do not hold here\n")
+    out += [f"- {n}" for n in notes] if notes else ["- Every claim checked below holds in these results."]
+    out.append("")
+    out += body
+    out.append("## Per-experiment tables\n")
+    for name in ORDER:
+        if results[name].table:
+            out.append(f"<details><summary>{name}/table.md</summary>\n\n{results[name].table}\n</details>\n")
+    return "\n".join(out)
+
+
+def write_report(root: str | Path) -> Path:
+    """Write ``root/REPORT.md`` and return its path."""
+    from lmslam.learn.checkpoint import atomic_write_text
+
+    root = Path(root)
+    return atomic_write_text(root / REPORT_FILE, build_report(root))

@@ -1,0 +1,425 @@
+"""What every section of the report shares: reading a results folder back, formatting its numbers, and
+the sentences on significance, power and why ours does not win, written the same way in each section."""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from lmslam.results import (
+    META_FILE,
+    SUMMARY_FILE,
+    TABLE_FILE,
+    plural,
+    read_summary,
+)
+from lmslam.stats import format_p, paired_detectable, paired_runs_needed, significance_threshold
+
+#: Significance level of the paper's tests (Sec. V-B: "on a 95 % confidence level").
+ALPHA = 0.05
+
+
+#: Power at which the report says how large a difference its runs can find.
+POWER = 0.8
+
+
+#: Approach keys in the paper's table order, and how tables name them.
+LABELS = {
+    "ours": "Our approach",
+    "density": "Density",
+    "uncertainty": "Uncertainty",
+    "doorway": "Doorway",
+    "always": "Always",
+    "equidistant": "Equidistant",
+    "random": "Random",
+    "never": "Never",
+}
+
+
+METRIC_NAMES = {"E": "E", "trans_err": "translational error", "rot_err": "rotational error"}
+
+
+class Results:
+    """One experiment's results folder, read back."""
+
+    def __init__(self, root: Path, name: str) -> None:
+        self.name = name
+        self.path = root / name
+        self.summary = read_summary(self.path / SUMMARY_FILE) if (self.path / SUMMARY_FILE).is_file() else []
+        meta = self.path / META_FILE
+        self.meta: dict[str, Any] = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else {}
+        table = self.path / TABLE_FILE
+        self.table = table.read_text(encoding="utf-8") if table.is_file() else ""
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.summary and self.meta)
+
+    def rows(self, metric: str = "E", **where: Any) -> list[dict[str, Any]]:
+        """The summary rows of ``metric`` whose group columns match ``where``, every approach."""
+        return summary_rows(self.summary, metric, **where)
+
+    def row(self, approach: str, metric: str = "E", **where: Any) -> dict[str, Any] | None:
+        """The summary row of ``approach`` and ``metric`` whose group columns match ``where``."""
+        return next((r for r in self.rows(metric, **where) if r["approach"] == approach), None)
+
+    def mean(self, approach: str, metric: str = "E", **where: Any) -> float:
+        r = self.row(approach, metric, **where)
+        return as_float(r["mean"]) if r is not None else math.nan
+
+    def kept(self, part: str, summary: str = "summary") -> Results:
+        """The folder read with the summary rows meta.json keeps under ``part`` (a replication's, a robust
+        back end's), its ``summary`` entry; no rows without them."""
+        return self.with_summary((self.meta.get(part) or {}).get(summary) or [])
+
+    def with_summary(self, rows: Sequence[Mapping[str, Any]]) -> Results:
+        """The same folder read with other summary rows (e.g. a replication's, kept in meta.json, where
+        NaN was written as null)."""
+        other = copy.copy(self)
+        other.summary = [{k: (math.nan if v is None else v) for k, v in r.items()} for r in rows]
+        return other
+
+
+def summary_rows(summary: Sequence[Mapping[str, Any]], metric: str, **where: Any) -> list[dict[str, Any]]:
+    """The rows of ``summary`` (`lmslam.results.summarize_runs`) of ``metric`` whose group columns match
+    ``where``."""
+    return [
+        dict(r)
+        for r in summary
+        if r["metric"] == metric and all(_same(r.get(k), v) for k, v in where.items())
+    ]
+
+
+def error_moves(
+    before: Sequence[Mapping[str, Any]],
+    after: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    **where: Any,
+) -> str:
+    """How the mean errors of each of ``approaches`` moved from one summary of some seeds (``before``) to
+    another of the same seeds (``after``): "Our approach E 3.00 -> 2.90, transl. [m] 0.189 -> 0.172, ..."."""
+
+    def mean(summary: Sequence[Mapping[str, Any]], approach: str, metric: str) -> str:
+        r = next((r for r in summary_rows(summary, metric, **where) if r["approach"] == approach), None)
+        return fixed(as_float(r["mean"]) if r is not None else math.nan, DIGITS[metric])
+
+    return "; ".join(
+        f"{LABELS.get(a, a)} "
+        + ", ".join(f"{name} {mean(before, a, m)} -> {mean(after, a, m)}" for m, name in UNITS.items())
+        for a in approaches
+    )
+
+
+#: The errors `error_moves` names, with their units, and the digits they are written with.
+UNITS = {"E": "E", "trans_err": "transl. [m]", "rot_err": "rot. [rad]"}
+
+
+DIGITS = {"E": 2, "trans_err": 3, "rot_err": 4}
+
+
+def _same(a: Any, b: Any) -> bool:
+    try:
+        return float(a) == float(b)
+    except (TypeError, ValueError):
+        return str(a) == str(b)
+
+
+def as_float(x: Any) -> float:
+    """A number read back from meta.json (null there, for NaN, becomes NaN here)."""
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def fixed(x: float, digits: int = 2) -> str:
+    return f"{x:.{digits}f}" if math.isfinite(x) else "–"
+
+
+def with_ci(r: Mapping[str, Any] | None, digits: int = 2) -> str:
+    if r is None or not math.isfinite(r["mean"]):
+        return "–"
+    if not math.isfinite(r["half"]):
+        return fixed(r["mean"], digits)
+    return f"{r['mean']:.{digits}f} ± {r['half']:.{digits}f}"
+
+
+def runs_cell(r: Mapping[str, Any] | None) -> str:
+    """``"100 (3)"``: runs of a summary row and how many of them failed (left out of the means)."""
+    return "–" if r is None else f"{int(r['n']) + int(r['failed'])} ({int(r['failed'])})"
+
+
+def failures_note(res: Results, **where: Any) -> str:
+    """A sentence on the runs SLAM failed in (gtsam errors), by approach, when there are any."""
+    failed: dict[str, int] = {}
+    total: dict[str, int] = {}
+    for r in res.summary:
+        if r["metric"] == "E" and all(_same(r.get(k), v) for k, v in where.items()):
+            failed[r["approach"]] = failed.get(r["approach"], 0) + int(r["failed"])
+            total[r["approach"]] = total.get(r["approach"], 0) + int(r["n"]) + int(r["failed"])
+    if not any(failed.values()):
+        return ""
+    parts = [f"{LABELS.get(a, a)} {failed[a]} of {total[a]}" for a in failed if failed[a]]
+    return (
+        "Runs in which SLAM failed (a gtsam error, returned as a failed episode) are left out of the means "
+        f"and tests: {', '.join(parts)}. Failures that concentrate in the approaches that deploy markers "
+        "bias their means; they point at the SLAM back end, not at the policies.\n"
+    )
+
+
+def figure(res: Results, name: str, caption: str) -> str:
+    path = res.path / name
+    return f"![{caption}]({res.name}/{name})\n" if path.is_file() else f"*({name} missing)*\n"
+
+
+def mode_line(res: Results) -> str:
+    m = res.meta
+    wall = f", {m['wall_s'] / 60:.1f} min wall time over its sessions" if "wall_s" in m else ""
+    return f"*{m.get('mode', '?')} run, {m.get('workers', '?')} workers{wall}.*\n"
+
+
+def learning_line(learning: Mapping[str, Any]) -> str:
+    conv = (
+        "converged (policy stable)"
+        if learning.get("converged")
+        else f"stopped: {learning.get('stop_reason')}"
+    )
+    return (
+        f"{learning.get('episodes')} episodes, {plural(learning.get('generations'), 'critic generation')}, "
+        f"{as_float(learning.get('wall_s')) / 60:.1f} min, {conv}{resolution_note(learning)}"
+    )
+
+
+def resolution_note(learning: Mapping[str, Any]) -> str:
+    """The clause ", its choice resolved in k of n states ..." for a learning summary that knows it
+    (``Learned``): how many of the policy's choices rest on a significant Q difference rather than on the
+    critic's noise."""
+    if "resolved" not in learning:
+        return ""
+    if not learning.get("decided"):
+        return ", the prior in every state (no critic converged)"
+    return (
+        f", its choice resolved in {learning['resolved']} of the {learning.get('decided')} states it decides "
+        f"(sign of Q(drop) - Q(keep) significant at {learning.get('alpha', 0.05):g}; `lmslam policy show`)"
+    )
+
+
+def learning_runs(meta: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """Every learning summary of an experiment: one, one per fold (crossval) or one per range (Fig. 4)."""
+    if "folds" in meta:
+        return list(meta["folds"].values())
+    learning = meta.get("learning", {})
+    if learning and all(isinstance(v, Mapping) for v in learning.values()):
+        return list(learning.values())
+    return [learning] if learning else []
+
+
+def significance(
+    res: Results, approaches: Sequence[str], metrics: Sequence[str], test: str = "p_welch", **where: Any
+) -> tuple[int, int, list[str]]:
+    """(approach/metric pairs where ours is significantly lower, pairs tested, one line per approach naming
+    the errors where it is not, with the p-values of ``test``: "p_welch" or "p_paired")."""
+    short = {"E": "E", "trans_err": "transl.", "rot_err": "rot."}
+    better = tested = 0
+    misses = []
+    for a in approaches:
+        if a == "ours":
+            continue
+        failed = []
+        for m in metrics:
+            r, mine = res.row(a, m, **where), res.row("ours", m, **where)
+            if r is None or mine is None:
+                continue
+            tested += 1
+            if mine["mean"] < r["mean"] and r[test] < ALPHA:
+                better += 1
+            else:
+                higher = " (ours higher)" if mine["mean"] >= r["mean"] else ""
+                failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{higher}")
+        if failed:
+            misses.append(f"{LABELS.get(a, a)}: {', '.join(failed)}")
+    return better, tested, misses
+
+
+def why_not(
+    means: Mapping[str, float],
+    learning: Sequence[Mapping[str, Any]],
+    paper_gain: float,
+    source: str,
+    spread: Mapping[str, tuple[float, int]] | None = None,
+    causes: Mapping[str, Mapping[str, float]] | None = None,
+) -> str:
+    """The best explanation the measurements offer when ours does not win: how much markers can gain at
+    all here (the best baseline's E relative to Never, against the paper's), how low ours would have to be
+    to beat that baseline significantly with these runs, how often the markers were seen again and how
+    much of E they could prevent, and whether the learning converged. ``means`` maps approaches to mean E,
+    ``spread`` to (standard deviation, runs), ``causes`` to their mean diagnostics (`mean_diagnostics`);
+    ``paper_gain`` is ours / Never in the paper's ``source``."""
+    parts = []
+    never = means.get("never", math.nan)
+    best = best_baseline(means)
+    if best is not None and math.isfinite(never) and never > 0:
+        gain = means[best] / never
+        parts.append(
+            f"the best baseline ({LABELS.get(best, best)}) reaches {gain:.2f} of Never's E here, while the "
+            f"paper's ours reaches {paper_gain:.2f} ({source})"
+        )
+        std, n = (spread or {}).get(best, (math.nan, 0))
+        edge = significance_threshold(means[best], std, n, ALPHA)
+        if math.isfinite(edge):
+            parts.append(
+                f"to be significantly below it with {n} runs (at its spread), ours would need E <= "
+                f"{edge:.2f} ({edge / never:.2f} of Never's)"
+                if edge > 0
+                else f"no E >= 0 is significantly below it with {n} runs at its spread"
+            )
+    parts += cause_parts(causes or {})
+    unconverged = [lr for lr in learning if not lr.get("converged")]
+    if unconverged:
+        eps = ", ".join(str(lr.get("episodes")) for lr in unconverged)
+        parts.append(
+            f"{len(unconverged)} of {len(learning)} learning runs stopped at their budget before "
+            f"the policy was stable ({eps} episodes)"
+        )
+    known = [lr for lr in learning if "resolved" in lr and lr.get("decided")]
+    if known:
+        resolved, decided = (sum(int(lr.get(k) or 0) for lr in known) for k in ("resolved", "decided"))
+        one = len(known) == 1
+        it, rests, decides = ("policy", "rests", "it decides") if one else ("policies", "rest", "they decide")
+        share = f"Q(drop) - Q(keep) has a significant sign in {resolved} of the {decided} states {decides}"
+        parts.append(
+            f"the learned {it} {rests} on evidence in few states: {share} (the other choices are the "
+            "critic's noise; 'policy stable' means that no choice flipped significantly, not that the "
+            "choices are known to be right)"
+            if resolved < decided / 2
+            else f"in the learned {it}, {share}"
+        )
+    return ("Why, as far as we can tell: " + "; ".join(parts) + ".\n") if parts else ""
+
+
+def best_baseline(means: Mapping[str, float]) -> str | None:
+    """The approach other than ours and Never with the lowest finite mean E; None if there is none."""
+    baselines = {a: v for a, v in means.items() if a not in ("ours", "never") and math.isfinite(v)}
+    return min(baselines, key=baselines.__getitem__) if baselines else None
+
+
+def paired_reach(row: Mapping[str, Any]) -> tuple[float, float]:
+    """For one ``summarize_runs`` row: the smallest true difference its paired test finds with ``POWER``
+    from its pairs, and the pairs a true difference as large as the measured one would need."""
+    return (
+        paired_detectable(row["sd_paired"], row["n_paired"], ALPHA, POWER),
+        paired_runs_needed(row["diff_paired"], row["sd_paired"], ALPHA, POWER),
+    )
+
+
+def format_seeds(n: float) -> str:
+    """A number of seeds, "12,345"; "∞" where no difference was measured."""
+    return f"{n:,.0f}" if math.isfinite(n) else "∞"
+
+
+def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
+    """How far the paired comparisons of ours with the other approaches can see, from ``summarize_runs``
+    rows of one metric: the smallest true difference the paired test finds with ``POWER`` from these pairs,
+    and the pairs a true difference as large as each measured one would need. "" without pairs."""
+    rows = [r for r in rows if r.get("n_paired", 0) >= 2 and math.isfinite(r.get("sd_paired", math.nan))]
+    if not rows:
+        return ""
+    detectable, needed = zip(*map(paired_reach, rows), strict=True)
+
+    def span(values: Sequence[float], digits: int) -> str:
+        lo, hi = (f"{f(values):.{digits}f}" for f in (min, max))
+        return lo if lo == hi else f"{lo} to {hi}"
+
+    label = [LABELS.get(r["approach"], r["approach"]) for r in rows]
+    seeds = ", ".join(f"{a} {format_seeds(n)}" for a, n in zip(label, needed, strict=True))
+
+    metric = rows[0]["metric"]
+    others = "the others" if len(rows) > 1 else LABELS.get(rows[0]["approach"], rows[0]["approach"])
+    return (
+        f"How far {span([r['n_paired'] for r in rows], 0)} paired seeds can see (two-sided paired t-test "
+        f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between ours and "
+        f"{others} have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
+        f"differences of {span(detectable, 2)} {metric} or more are found reliably; a true difference as "
+        f"large as each measured one would take {seeds} seeds."
+    )
+
+
+def cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
+    """How often the markers came back into view (each a loop closure) and the share of Never's E that
+    is features seen again and taken for new ones (what such a loop closure can prevent)."""
+    parts = []
+    returns = {a: c["marker_returns"] for a, c in causes.items() if a != "never" and "marker_returns" in c}
+    if returns:
+        others = [v for a, v in returns.items() if a != "ours"]
+        ours = f"{returns['ours']:.1f} times per run under ours" if "ours" in returns else ""
+        most = f"at most {max(others):.1f} times per run under any baseline" if others else ""
+        parts.append(
+            f"the deployed markers came back into view after the robot had left them "
+            f"{' and '.join(x for x in (ours, most) if x)} (each return is one loop closure)"
+        )
+    never = causes.get("never", {})
+    if never.get("E", 0) > 0 and "E_unrecognised" in never:
+        parts.append(
+            f"{never['E_unrecognised'] / never['E']:.2f} of Never's E are features seen again and taken for "
+            "new ones, which only a marker seen shortly before the revisit can prevent"
+        )
+    return parts
+
+
+def mean_diagnostics(
+    res: Results, approaches: Sequence[str], *groups: Mapping[str, Any]
+) -> dict[str, dict[str, float]]:
+    """Per approach, E and the diagnostics ``E_unrecognised`` and ``marker_returns`` averaged over the
+    summary groups ``groups`` (one per held-out environment in Table II); missing where a summary predates
+    them."""
+    out: dict[str, dict[str, float]] = {}
+    for a in approaches:
+        for metric in ("E", "E_unrecognised", "marker_returns"):
+            values = [res.mean(a, metric, **g) for g in groups]
+            if values and all(math.isfinite(v) for v in values):
+                out.setdefault(a, {})[metric] = sum(values) / len(values)
+    return out
+
+
+def spreads(res: Results, approaches: Sequence[str], association: str) -> dict[str, tuple[float, int]]:
+    """(standard deviation of E, runs) per approach, for why_not."""
+    rows = {a: res.row(a, "E", association=association) for a in approaches}
+    return {a: (as_float(r["std"]), int(r["n"])) for a, r in rows.items() if r is not None}
+
+
+def robust_variant(res: Results, approaches: Sequence[str], nn: str, heuristics: bool = True) -> list[str]:
+    """A driver's comparison again with a robust back end (the same policies and seeds): how many of the
+    approach/error pairs ours wins there, against whom in every error, and how the pose errors of ours and
+    Never moved from the Gaussian back end's; no lines without such runs. ``heuristics``: point to
+    experiments/robust_backend.py, which has the heuristics in that environment."""
+    rb = res.meta.get("robust_backend") or {}
+    robust, gaussian = res.kept("robust_backend"), res.kept("robust_backend", "gaussian")
+    if not robust.summary:
+        return []
+    errors = ("E", "trans_err", "rot_err")
+
+    def wins(test: str, how: str) -> str:
+        better, tested, _ = significance(robust, approaches, errors, test, association=nn)
+        everywhere = [
+            LABELS.get(a, a)
+            for a in approaches
+            if a != "ours"
+            and (won := significance(robust, [a], errors, test, association=nn))[0] == won[1] > 0
+        ]
+        against = ", ".join(everywhere) or "none"
+        return f"{better} of {tested} approach/error pairs {how} (in all three errors against {against})"
+
+    welch, paired = wins("p_welch", "by Welch's test"), wins("p_paired", "paired by seed")
+    shown = [a for a in ("ours", "never") if a in approaches]
+    moves = error_moves(gaussian.summary, robust.summary, shown, association=nn)
+    return [
+        f"\n**Robust back end** (beyond the paper): the same policies on the same {rb.get('runs')} seeds "
+        f"with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers Gaussian"
+        f"{'; experiments/robust_backend.py has the heuristics on fresh seeds' if heuristics else ''}). Ours "
+        f"is significantly lower there in {welch}, and in {paired}. Gaussian -> {rb.get('kernel')}: "
+        f"{moves}.\n"
+    ]

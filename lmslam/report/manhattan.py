@@ -1,0 +1,262 @@
+"""The report's Fig. 1 and Fig. 3 section (Sec. V-B): the Manhattan world, with the driver's
+replication, robust back end and rule search."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from lmslam.report.common import (
+    ALPHA,
+    LABELS,
+    Results,
+    as_float,
+    best_baseline,
+    failures_note,
+    figure,
+    fixed,
+    learning_line,
+    learning_runs,
+    mean_diagnostics,
+    mode_line,
+    power_sentence,
+    robust_variant,
+    runs_cell,
+    significance,
+    spreads,
+    why_not,
+    with_ci,
+)
+from lmslam.results import markdown_table
+from lmslam.stats import format_p
+
+
+def _place_preference(shares: Mapping[str, Any]) -> str:
+    """Where ours drops most above the share of the decision points a place class holds (one sentence;
+    empty when ours drops nowhere above that share or the summary is missing)."""
+    drops, decisions = shares.get("drops", {}), shares.get("decisions", {})
+    lift = {p: as_float(drops.get(p)) / d for p, d in decisions.items() if p != "none" and as_float(d) > 0}
+    lift = {p: v for p, v in lift.items() if math.isfinite(v)}
+    if not lift or max(lift.values()) <= 1.0:
+        return ""
+    p = max(lift, key=lambda k: lift[k])
+    return (
+        f"Where ours puts its markers: {as_float(drops[p]):.2f} of its drops are at {p}s, which hold "
+        f"{as_float(decisions[p]):.2f} of the decision points (a place preference it learned; "
+        "manhattan/table.md has every approach's).\n"
+    )
+
+
+def section(res: Results) -> tuple[str, list[str]]:
+    m = res.meta
+    assoc = m.get("associations", ["nn"])
+    nn = assoc[0]
+    approaches = m.get("approaches", [])
+    lines = ["## Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)\n", mode_line(res)]
+    lines.append(
+        f"Policy learned in `{m.get('environment')}`: {learning_line(m.get('learning', {}))}. "
+        f"Each approach evaluated over {m.get('runs')} held-out seeds (the same seeds for every "
+        "approach: common random numbers).\n"
+    )
+    rows = []
+    for a in approaches:
+        r = [res.row(a, k, association=nn) for k in ("E", "trans_err", "rot_err")]
+        if r[0] is None:
+            continue
+        rows.append(
+            [
+                LABELS.get(a, a),
+                with_ci(r[0]),
+                fixed(r[0]["ratio_to_reference"]),
+                with_ci(r[1], 3),
+                with_ci(r[2], 3),
+                "" if a == "ours" else " / ".join(format_p(x["p_welch"]) if x else "–" for x in r),
+                runs_cell(r[0]),
+            ]
+        )
+    lines.append(
+        markdown_table(
+            [
+                "Approach",
+                "E",
+                "E / Never",
+                "transl. error [m]",
+                "rot. error [rad]",
+                "p (Welch) ours vs. it: E / tr / rot",
+                "runs (failed)",
+            ],
+            rows,
+        )
+    )
+    better, tested, misses = significance(res, approaches, ("E", "trans_err", "rot_err"), association=nn)
+    notes = []
+    claim = (
+        "**Paper:** ours significantly outperforms all other approaches in all three errors at the 95 % "
+        "level (Fig. 3 gives bars, no numbers)."
+    )
+    if misses:
+        verdict = (
+            f"**Here:** it does not hold everywhere: ours is significantly lower in {better} of {tested} "
+            f"approach/error pairs; not against {'; '.join(misses)}."
+        )
+        notes.append(
+            f"Manhattan: ours is significantly better in {better} of {tested} approach/error pairs, "
+            "not in all."
+        )
+        means = {a: res.mean(a, "E", association=nn) for a in approaches}
+        verdict += "\n\n" + why_not(
+            means,
+            learning_runs(m),
+            3.01 / 16.29,
+            "Table II average",
+            spreads(res, approaches, nn),
+            mean_diagnostics(res, approaches, {"association": nn}),
+        )
+    else:
+        verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
+    lines += [f"\n{claim} {verdict}\n", _place_preference(m.get("place_shares", {}).get("ours", {}))]
+    replication, note = _replication(res, approaches, nn)
+    lines += replication
+    notes += note
+    lines += robust_variant(res, approaches, nn)
+    lines += _rule_search(res, approaches)
+    if len(assoc) > 1:
+        rows = [
+            [LABELS.get(a, a), *(with_ci(res.row(a, "E", association=x)) for x in assoc)] for a in approaches
+        ]
+        lines += [
+            "\nBeyond the paper, E with other association front ends (the NN-learned policies):\n",
+            markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
+        ]
+    lines += [
+        failures_note(res, association=nn),
+        "\n",
+        figure(res, "fig3.png", "Fig. 3"),
+        figure(res, "fig1.png", "Fig. 1"),
+    ]
+    return "\n".join(lines), notes
+
+
+def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
+    """The Manhattan driver's direct search over rules: its best on the training seeds, then on the
+    evaluation's seeds against ours and the baselines, and whether the learner misses a better policy over
+    these features; no lines without a search."""
+    rs = res.meta.get("rule_search") or {}
+    if not rs.get("training") or not rs.get("held_out"):
+        return []
+    nn = rs.get("association", "nn")
+    train, held = res.kept("rule_search", "training"), res.kept("rule_search", "held_out")
+    fit, fit_eq = train.row(rs["best"]), train.row("equidistant")
+    mine = held.row(rs["best_name"], association=nn)
+    if fit is None or fit_eq is None or mine is None:
+        return []
+    others = {a: r for a in approaches if (r := held.row(a, association=nn)) is not None}
+    below = [a for a, r in others.items() if mine["mean"] < r["mean"] and r["p_welch"] < ALPHA]
+    vs = "; ".join(
+        f"{LABELS.get(a, a)} {others[a]['mean']:.2f}, p {format_p(others[a]['p_welch'])}"
+        for a in ("ours", "equidistant")
+        if a in others
+    )
+    text = (
+        f"\n**Is it the learner?** (beyond the paper) A direct search over {rs['rules']} rules on the place "
+        "class and the distance to the nearest marker (drop at a place class unless a marker lies within a "
+        f"gap), each on {rs['runs']} training seeds: the best there, {rs['best']}, has E {fit['mean']:.2f} "
+        f"against Equidistant's {fit_eq['mean']:.2f} on the same seeds (paired p "
+        f"{format_p(fit['p_paired'])}). On the evaluation's seeds it has E {mine['mean']:.2f} ({vs}; "
+        f"Welch) and is significantly below {len(below)} of the {len(others)} approaches in E"
+    )
+    both = res.kept("rule_search", "both")
+    rule2, ours2, eq2 = (both.row(a, association=nn) for a in (rs["best_name"], "ours", "equidistant"))
+    if rule2 is not None and ours2 is not None and eq2 is not None:
+        text += (
+            f"; over the evaluation's and the replication's seeds ({rule2['n']} runs) it has "
+            f"{rule2['mean']:.2f} against ours {ours2['mean']:.2f} and Equidistant {eq2['mean']:.2f} "
+            f"(paired p {format_p(ours2['p_paired'])} and {format_p(eq2['p_paired'])})"
+        )
+        if rule2["mean"] < ours2["mean"] and ours2["p_paired"] < ALPHA:
+            below.append("ours")
+    flattered = fit["p_paired"] < ALPHA and fit["mean"] < fit_eq["mean"] and "equidistant" not in below
+    if "ours" in below:
+        text += ": a rule over these features beats the learned policy, so the learner misses it."
+    elif flattered and "equidistant" in others:
+        text += (
+            ". Its lead on the training seeds does not hold on fresh ones (the best of many rules on a few "
+            "seeds is flattered), and over these features the search finds nothing the learned policy misses."
+        )
+    else:
+        text += ": over these features the search finds nothing the learned policy misses."
+    return [text + "\n"]
+
+
+def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list[str], list[str]]:
+    """The Manhattan comparison on the replication's seeds beside the first seeds' E (lines of the
+    section), and a note when ours and the first seeds' best baseline swap places there."""
+    rep = res.meta.get("replication") or {}
+    again = res.kept("replication")
+    if not again.summary:
+        return [], []
+    both = res.kept("replication", "pooled")
+    errors = ("E", "trans_err", "rot_err")
+    rows = []
+    for a in approaches:
+        ps = [again.row(a, k, association=nn) for k in errors]
+        if ps[0] is None:
+            continue
+        welch = "" if a == "ours" else " / ".join(format_p(x["p_welch"]) if x else "–" for x in ps)
+        pooled = both.row(a, "E", association=nn)
+        paired = "" if a == "ours" or pooled is None else format_p(pooled["p_paired"])
+        rows.append(
+            [
+                LABELS.get(a, a),
+                with_ci(res.row(a, "E", association=nn)),
+                with_ci(ps[0]),
+                welch,
+                with_ci(pooled),
+                paired,
+            ]
+        )
+    better, tested, _ = significance(again, approaches, errors, association=nn)
+    ours_both = both.mean("ours", "E", association=nn)
+    below = [
+        LABELS.get(a, a)
+        for a in approaches
+        if (r := both.row(a, "E", association=nn)) is not None
+        and a != "ours"
+        and r["p_paired"] < ALPHA
+        and ours_both < r["mean"]
+    ]
+    head = [
+        "Approach", "E, first seeds", "E, replication", "p (Welch) ours vs. it, replication: E / tr / rot",
+        "E, both sets", "p (paired) ours vs. it, both sets",
+    ]  # fmt: skip
+    lines = [
+        f"\n**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds "
+        f"(root {rep.get('seed')}). Ours is significantly lower in {better} of {tested} approach/error "
+        "pairs there. Over both seed sets, paired by seed, ours has a significantly lower E than "
+        f"{', '.join(below) if below else 'no other approach'}.\n",
+        markdown_table(head, rows),
+    ]
+    if sentence := power_sentence(both.rows("E", association=nn)):
+        lines.append(f"\n{sentence}\n")
+    best = best_baseline({a: res.mean(a, "E", association=nn) for a in approaches})
+    if best is None:
+        return lines, []
+    name = LABELS.get(best, best)
+    ours = (res.mean("ours", "E", association=nn), again.mean("ours", "E", association=nn))
+    theirs = (res.mean(best, "E", association=nn), again.mean(best, "E", association=nn))
+    if not all(map(math.isfinite, (*ours, *theirs))):
+        return lines, []
+    kept = (theirs[0] < ours[0]) == (theirs[1] < ours[1])
+    lines.append(
+        f"\nThe first seeds' best baseline, {name}, has E {theirs[0]:.2f} there and {theirs[1]:.2f} here; "
+        f"ours {ours[0]:.2f} and {ours[1]:.2f}: "
+        + ("the order of the two holds.\n" if kept else "their order flips.\n")
+    )
+    if kept:
+        return lines, []
+    return lines, [
+        f"Manhattan: the differences between the approaches do not replicate: on {rep.get('runs')} further "
+        f"seeds the first seeds' best baseline ({name}, {theirs[0]:.2f}) has {theirs[1]:.2f}, ours "
+        f"{ours[0]:.2f} -> {ours[1]:.2f}."
+    ]

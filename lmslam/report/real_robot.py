@@ -1,0 +1,97 @@
+"""The report's Table I section (Sec. V-A): the real-robot experiment, simulated."""
+
+from __future__ import annotations
+
+from lmslam.report.common import (
+    ALPHA,
+    LABELS,
+    METRIC_NAMES,
+    Results,
+    failures_note,
+    figure,
+    fixed,
+    learning_line,
+    learning_runs,
+    mean_diagnostics,
+    mode_line,
+    power_sentence,
+    robust_variant,
+    significance,
+    why_not,
+    with_ci,
+)
+from lmslam.report.paper import PAPER_TABLE1
+from lmslam.results import markdown_table
+
+
+def section(res: Results) -> tuple[str, list[str]]:
+    m = res.meta
+    assoc = m.get("associations", ["nn"])
+    nn = assoc[0]
+    det = m.get("detector", {})
+    lines = ["## Table I analog: the real-robot experiment, simulated (Sec. V-A)\n", mode_line(res)]
+    where = "" if m.get("real_maps") else " (a procedural office building: the real maps were not found)"
+    lines.append(
+        f"**Substitution:** no robot; the experiment is **simulated**: `{m.get('environment')}`{where}, "
+        f"{m.get('n_features')} features, detector radius {det.get('radius')} m with range noise "
+        f"{det.get('range_sigma')} m (the RFID reader's very noisy range), {m.get('runs')} runs, "
+        f"policy learned in simulation: {learning_line(m.get('learning', {}))}.\n"
+    )
+    rows = []
+    for a in ("ours", "never"):
+        cells = []
+        for k, d in (("E", 2), ("trans_err", 2), ("rot_err", 3)):
+            cells += [fixed(PAPER_TABLE1[a][k], 2), with_ci(res.row(a, k, association=nn), d)]
+        rows.append([LABELS[a], *cells])
+    lines.append(
+        markdown_table(
+            [
+                "Approach",
+                "E paper",
+                "E ours",
+                "transl. paper [m]",
+                "transl. ours [m]",
+                "rot. paper [rad]",
+                "rot. ours [rad]",
+            ],
+            rows,
+        )
+    )
+    better, tested, misses = significance(
+        res, ["ours", "never"], ("E", "trans_err", "rot_err"), association=nn
+    )
+    lower = [
+        k
+        for k in ("E", "trans_err", "rot_err")
+        if res.mean("ours", k, association=nn) < res.mean("never", k, association=nn)
+    ]
+    notes = []
+    claim = (
+        "**Paper:** a moderate reduction of E (19.30 vs 23.10) gives a large improvement of the pose errors."
+    )
+    verdict = (
+        f"**Here:** ours is lower than Never in {', '.join(METRIC_NAMES[k] for k in lower) or 'nothing'}; "
+        f"significant (p < {ALPHA}) in {better} of {tested}"
+        f"{' (not: ' + '; '.join(misses) + ')' if misses else ''}."
+    )
+    if len(lower) < 3:
+        notes.append("Table I analog: ours is not lower than Never in every error.")
+        means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
+        causes = mean_diagnostics(res, ("ours", "never"), {"association": nn})
+        verdict += " " + why_not(means, learning_runs(m), 19.30 / 23.10, "Table I", None, causes)
+    lines.append(
+        f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power, as the paper's "
+        f"ten real runs had. {power_sentence(res.rows('E', association=nn))}\n"
+    )
+    if len(assoc) > 1:
+        rows = [
+            [LABELS[a], *(with_ci(res.row(a, "E", association=x)) for x in assoc)] for a in ("ours", "never")
+        ]
+        lines += [
+            "Beyond the paper, other association front ends:\n",
+            markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
+        ]
+    lines += robust_variant(res, ["ours", "never"], nn, heuristics=False)
+    return "\n".join(
+        lines + [failures_note(res, association=nn), "\n", figure(res, "table1.png", "Table I analog")]
+    ), notes
