@@ -61,10 +61,6 @@ from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
 
-#: The paper's Fig. 3 gives bars only (no numbers); its text: ours is significantly better than every other
-#: approach in all three errors at the 95 % level.
-PAPER_CLAIM = "ours significantly lower than every other approach in E, translational and rotational error"
-
 
 class RuleRuns(NamedTuple):
     """What a rule search runs: the rules by label, the training seeds, the association."""

@@ -233,13 +233,6 @@ class Backend:
         self.timings["estimate"] += _now() - t0
         return out
 
-    def marginal(self, key: int) -> FloatArray:
-        t0 = _now()
-        with _gtsam_errors(f"the marginal of {gtsam.DefaultKeyFormatter(key)}"):
-            cov: FloatArray = self._isam.marginalCovariance(key)
-        self.timings["marginal"] += _now() - t0
-        return cov
-
     def joint_marginal(self, keys: Sequence[int]) -> FloatArray:
         """The joint marginal covariance of ``keys`` (one gtsam call), blocks in ``keys`` order."""
         t0 = _now()
