@@ -30,17 +30,8 @@ from lmslam.results import VERSIONS_FILE
 __all__ = ["REPORT_FILE", "build_report", "write_report"]
 
 REPORT_FILE = "REPORT.md"
-#: The sections in the order of the paper, then those beyond it.
-ORDER = (
-    "manhattan",
-    "crossval",
-    "sensor_range",
-    "victoria_park",
-    "real_robot",
-    "marker_benefit",
-    "robust_backend",
-)
-#: Each experiment's section: (its text, the claims that do not hold here) from its results folder.
+#: Each experiment's section, in the order of the paper, then those beyond it: (its text, the claims that do
+#: not hold here) from its results folder.
 SECTIONS = {
     "manhattan": manhattan.section,
     "crossval": crossval.section,
@@ -75,7 +66,7 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
 def build_report(root: str | Path) -> str:
     """The text of REPORT.md from the results under ``root``."""
     root = Path(root)
-    results = {name: Results(root, name) for name in ORDER}
+    results = {name: Results(root, name) for name in SECTIONS}
     present = {k: v for k, v in results.items() if v.ok}
     modes = sorted({v.meta.get("mode", "?") for v in present.values()})
     timing_file = root / "timing.json"
@@ -140,7 +131,7 @@ def build_report(root: str | Path) -> str:
     out += ["## Learning time\n", _learning_speed(results)]
     notes: list[str] = []
     body = []
-    for name in ORDER:
+    for name in SECTIONS:
         res = results[name]
         if not res.ok:
             body.append(f"## {name}\n\nNot run (no summary in {res.path}).\n")
@@ -153,7 +144,7 @@ def build_report(root: str | Path) -> str:
     out.append("")
     out += body
     out.append("## Per-experiment tables\n")
-    for name in ORDER:
+    for name in SECTIONS:
         if results[name].table:
             out.append(f"<details><summary>{name}/table.md</summary>\n\n{results[name].table}\n</details>\n")
     return "\n".join(out)

@@ -21,12 +21,8 @@ from lmslam.stats import format_p, paired_detectable, paired_runs_needed, signif
 
 #: Significance level of the paper's tests (Sec. V-B: "on a 95 % confidence level").
 ALPHA = 0.05
-
-
 #: Power at which the report says how large a difference its runs can find.
 POWER = 0.8
-
-
 #: Approach keys in the paper's table order, and how tables name them.
 LABELS = {
     "ours": "Our approach",
@@ -38,8 +34,6 @@ LABELS = {
     "random": "Random",
     "never": "Never",
 }
-
-
 METRIC_NAMES = {"E": "E", "trans_err": "translational error", "rot_err": "rotational error"}
 
 
@@ -116,8 +110,6 @@ def error_moves(
 
 #: The errors `error_moves` names, with their units, and the digits they are written with.
 UNITS = {"E": "E", "trans_err": "transl. [m]", "rot_err": "rot. [rad]"}
-
-
 DIGITS = {"E": 2, "trans_err": 3, "rot_err": 4}
 
 
