@@ -33,19 +33,19 @@ experiments-quick: $(STAMP)
 	$(PY) -m experiments.run_all --quick
 
 fig-1 fig-3: $(STAMP)
-	$(PY) -m experiments.manhattan $(QUICK)
+	$(PY) -m experiments.run_all --only manhattan $(QUICK)
 table-2: $(STAMP)
-	$(PY) -m experiments.crossval $(QUICK)
+	$(PY) -m experiments.run_all --only crossval $(QUICK)
 fig-4: $(STAMP)
-	$(PY) -m experiments.sensor_range $(QUICK)
+	$(PY) -m experiments.run_all --only sensor_range $(QUICK)
 fig-5: $(STAMP)
-	$(PY) -m experiments.victoria_park $(QUICK)
+	$(PY) -m experiments.run_all --only victoria_park $(QUICK)
 table-1: $(STAMP)
-	$(PY) -m experiments.real_robot $(QUICK)
+	$(PY) -m experiments.run_all --only real_robot $(QUICK)
 marker-benefit: $(STAMP)
-	$(PY) -m experiments.marker_benefit $(QUICK)
+	$(PY) -m experiments.run_all --only marker_benefit $(QUICK)
 robust-backend: $(STAMP)
-	$(PY) -m experiments.robust_backend $(QUICK)
+	$(PY) -m experiments.run_all --only robust_backend $(QUICK)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache
