@@ -651,3 +651,18 @@ def test_report_says_on_how_much_evidence_the_learned_policy_rests(tmp_path: Pat
     assert share in text
     few = "'policy stable' means that no choice flipped significantly, not that the choices are known"
     assert (few in text) == (resolved == 1)
+
+
+def test_report_calls_a_place_preference_learned_only_where_the_choices_are_resolved() -> None:
+    from lmslam.report.manhattan import _place_preference
+
+    shares = {"drops": {"corridor": 0.6, "junction": 0.4}, "decisions": {"corridor": 0.8, "junction": 0.2}}
+    for learning, said in (
+        ({}, "(a place preference it learned;"),  # a summary from before the standard errors
+        ({"resolved": 9, "decided": 15}, "(a place preference it learned;"),
+        ({"resolved": 2, "decided": 15}, "(with its choice resolved in only 2 of the 15 states it decides"),
+    ):
+        text = _place_preference(shares, learning)
+        assert text.startswith("Where ours puts its markers: 0.40 of its drops are at junctions")
+        assert said in text
+    assert _place_preference({"drops": {"junction": 0.1}, "decisions": {"junction": 0.2}}, {}) == ""

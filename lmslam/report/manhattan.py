@@ -32,19 +32,27 @@ from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
 
-def _place_preference(shares: Mapping[str, Any]) -> str:
+def _place_preference(shares: Mapping[str, Any], learning: Mapping[str, Any]) -> str:
     """Where ours drops most above the share of the decision points a place class holds (one sentence;
-    empty when ours drops nowhere above that share or the summary is missing)."""
+    empty when ours drops nowhere above that share or the summary is missing), called a learned preference
+    only where most of the policy's choices are resolved (``learning``: its summary)."""
     drops, decisions = shares.get("drops", {}), shares.get("decisions", {})
     lift = {p: as_float(drops.get(p)) / d for p, d in decisions.items() if p != "none" and as_float(d) > 0}
     lift = {p: v for p, v in lift.items() if math.isfinite(v)}
     if not lift or max(lift.values()) <= 1.0:
         return ""
     p = max(lift, key=lambda k: lift[k])
+    resolved, decided = learning.get("resolved"), learning.get("decided")
+    what = (
+        f"with its choice resolved in only {resolved} of the {decided} states it decides, as likely the "
+        "critic's noise as a learned preference"
+        if resolved is not None and decided and resolved < decided / 2
+        else "a place preference it learned"
+    )
     return (
         f"Where ours puts its markers: {as_float(drops[p]):.2f} of its drops are at {p}s, which hold "
-        f"{as_float(decisions[p]):.2f} of the decision points (a place preference it learned; "
-        "manhattan/table.md has every approach's).\n"
+        f"{as_float(decisions[p]):.2f} of the decision points ({what}; manhattan/table.md has every "
+        "approach's).\n"
     )
 
 
@@ -115,7 +123,8 @@ def section(res: Results) -> tuple[str, list[str]]:
         )
     else:
         verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
-    lines += [f"\n{claim} {verdict}\n", _place_preference(m.get("place_shares", {}).get("ours", {}))]
+    preference = _place_preference(m.get("place_shares", {}).get("ours", {}), m.get("learning", {}))
+    lines += [f"\n{claim} {verdict}\n", preference]
     replication, note = _replication(res, approaches, nn)
     lines += replication
     notes += note
