@@ -102,9 +102,12 @@ def section(res: Results) -> tuple[str, list[str]]:
     notes += note
     if math.isfinite(never_avg) and never_avg < 0.5 * PAPER_TABLE2["never"][-1]:
         lines.append(
-            f"Our Never averages E = {never_avg:.2f} against the paper's 16.29: our simulated robot makes "
-            "fewer wrong associations (fewer features per view, its noise, the 150 m battery), so the "
-            "absolute numbers are smaller; the ratios to Never are the comparable quantity.\n"
+            f"Our Never averages E = {never_avg:.2f} against the paper's 16.29. Where it was measured (the "
+            "marker_benefit section, on its environment), most of such a gap is the front end's new-feature "
+            "rule (`slam.new_feature_confidence`: an observation outside the pairing gate but inside a wider "
+            "ambiguity gate of a feature is dropped, not made a new feature), not the drift: under the "
+            "paper's plain nearest-neighbour rule Never's E is several times higher. The ratios to Never are "
+            "the comparable quantity.\n"
         )
     return "\n".join(
         lines + [failures_note(res, association=nn), "\n", figure(res, "table2.png", "Table II")]
