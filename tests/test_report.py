@@ -2,6 +2,7 @@
 measurements, substitutions, missing experiments."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -666,3 +667,16 @@ def test_report_calls_a_place_preference_learned_only_where_the_choices_are_reso
         assert text.startswith("Where ours puts its markers: 0.40 of its drops are at junctions")
         assert said in text
     assert _place_preference({"drops": {"junction": 0.1}, "decisions": {"junction": 0.2}}, {}) == ""
+
+
+@pytest.mark.parametrize(("ours", "side"), [(25.0, " (equal means)"), (25.5, " (ours higher)"), (24.9, "")])
+def test_report_says_which_side_a_difference_that_is_not_significant_lies_on(
+    tmp_path: Path, ours: float, side: str
+) -> None:
+    rows = fake_rows({"ours": ours, "never": 25.0}, runs=10, association="nn")
+    make(tmp_path, "real_robot", rows, ["association"],
+         {"environment": "office-8", "real_maps": False, "runs": 10, "approaches": ["ours", "never"],
+          "associations": ["nn"], "detector": {"radius": 0.9, "range_sigma": 0.3, "bearing_sigma": 0.05},
+          "n_features": 70, "learning": LEARNING})  # fmt: skip
+    text = build_report(tmp_path)
+    assert re.search(rf"\(not: Never: E p = [0-9.]+{re.escape(side)}, transl\.", text)

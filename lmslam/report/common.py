@@ -230,8 +230,9 @@ def significance(
             if mine["mean"] < r["mean"] and r[test] < ALPHA:
                 better += 1
             else:
-                higher = " (ours higher)" if mine["mean"] >= r["mean"] else ""
-                failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{higher}")
+                side = " (ours higher)" if mine["mean"] > r["mean"] else ""
+                side = " (equal means)" if mine["mean"] == r["mean"] else side
+                failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{side}")
         if failed:
             misses.append(f"{LABELS.get(a, a)}: {', '.join(failed)}")
     return better, tested, misses
