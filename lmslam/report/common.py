@@ -288,10 +288,16 @@ def why_not(
             f"the learned {it} {rests} on evidence in few states: {share} (the other choices are the "
             "critic's noise; 'policy stable' means that no choice flipped significantly, not that the "
             "choices are known to be right)"
-            if resolved < decided / 2
+            if mostly_unresolved(resolved, decided)
             else f"in the learned {it}, {share}"
         )
     return ("Why, as far as we can tell: " + "; ".join(parts) + ".\n") if parts else ""
+
+
+def mostly_unresolved(resolved: int, decided: int) -> bool:
+    """Whether fewer than half of the states a policy decides rest on a significant Q difference: the one
+    threshold at which the report calls its choices mostly the critic's noise."""
+    return resolved < decided / 2
 
 
 def best_baseline(means: Mapping[str, float]) -> str | None:

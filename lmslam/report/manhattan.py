@@ -20,6 +20,7 @@ from lmslam.report.common import (
     learning_runs,
     mean_diagnostics,
     mode_line,
+    mostly_unresolved,
     power_sentence,
     robust_variant,
     runs_cell,
@@ -46,7 +47,7 @@ def _place_preference(shares: Mapping[str, Any], learning: Mapping[str, Any]) ->
     what = (
         f"with its choice resolved in only {resolved} of the {decided} states it decides, as likely the "
         "critic's noise as a learned preference"
-        if resolved is not None and decided and resolved < decided / 2
+        if resolved is not None and decided and mostly_unresolved(resolved, decided)
         else "a place preference it learned"
     )
     return (

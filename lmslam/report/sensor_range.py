@@ -7,7 +7,16 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from lmslam.report.common import ALPHA, Results, as_float, figure, learning_line, mode_line, with_ci
+from lmslam.report.common import (
+    ALPHA,
+    Results,
+    as_float,
+    figure,
+    learning_line,
+    mode_line,
+    mostly_unresolved,
+    with_ci,
+)
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
@@ -21,7 +30,7 @@ def _panel_evidence(learning: Mapping[str, Any], ranges: Sequence[float]) -> lis
     counts = ", ".join(
         f"{lr['resolved']} of {lr['decided']} at {r:g} m" for r, lr in zip(ranges, runs, strict=True)
     )
-    few = sum(lr["resolved"] for lr in runs) < sum(lr["decided"] for lr in runs) / 2
+    few = mostly_unresolved(*(sum(lr[k] for lr in runs) for k in ("resolved", "decided")))
     return [
         f"How much of the panels is evidence: the choice of a state is resolved (a significant Q difference) "
         f"in {counts}" + (": most of what tells the panels apart is the critics' noise.\n" if few else ".\n")
