@@ -20,41 +20,31 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import (
-    METRICS,
-    EpisodeTask,
-    Evaluation,
-    Experiment,
-    Plan,
-    Replication,
-    RobustVariant,
-    RuleSearch,
-    Timing,
-    approach_label,
-    association_label,
-    cell,
+from experiments.common.environments import indoor_environments
+from experiments.common.evaluation import (
     chosen_rule_summaries,
     chosen_rule_tasks,
-    environment_label,
-    episode_seeds,
-    evaluate,
     evaluation_tasks,
-    fresh_seeds,
-    indoor_environments,
-    learn,
-    learn_folder,
-    learning_config,
-    lookup,
-    main,
     make_approach,
-    planned_policy,
     replication_summaries,
-    robust_intro,
     rule_tasks,
     split_variant,
     variant_summaries,
     with_association,
 )
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
+from experiments.common.runs import METRICS, EpisodeTask, evaluate
+from experiments.common.settings import (
+    Evaluation,
+    Replication,
+    RobustVariant,
+    RuleSearch,
+    Timing,
+    episode_seeds,
+    fresh_seeds,
+)
+from experiments.common.tables import approach_label, association_label, cell, lookup, robust_intro
 from lmslam.config import Seed
 from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
@@ -62,6 +52,7 @@ from lmslam.report.common import ALPHA, POWER, format_seeds, paired_reach
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
+from lmslam.world.registry import environment_label
 
 #: Column titles of the environments (the paper's names; FR101 stands in for FR106).
 ENV_LABELS = {

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import METRIC_LABELS, approach_label
+from experiments.common.tables import METRIC_LABELS, approach_label
 from lmslam.plots import style
 
 #: One colour per approach, the same in every figure; ours in the markers' red.

@@ -14,44 +14,37 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any, NamedTuple
 
-from experiments.common import (
-    DIAGNOSTICS,
-    METRICS,
-    PLACE_KEYS,
-    EpisodeTask,
+from experiments.common.evaluation import (
+    chosen_rule_summaries,
+    chosen_rule_tasks,
+    evaluation_tasks,
+    make_approach,
+    replication_summaries,
+    rule_tasks,
+    split_variant,
+    variant_summaries,
+    with_association,
+)
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.learning import Learned, learn, learn_folder, learning_config, planned_policy
+from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate, place_shares
+from experiments.common.settings import (
     Evaluation,
-    Experiment,
-    Learned,
-    Plan,
     Replication,
     RobustVariant,
     RuleSearch,
     Timing,
+    episode_seeds,
+    fresh_seeds,
+)
+from experiments.common.tables import (
     approach_label,
     association_label,
     cell,
-    chosen_rule_summaries,
-    chosen_rule_tasks,
-    episode_seeds,
-    evaluate,
-    evaluation_tasks,
-    fresh_seeds,
-    learn,
-    learn_folder,
-    learning_config,
     lookup,
-    main,
-    make_approach,
-    place_shares,
-    planned_policy,
-    replication_summaries,
     results_sections,
     robust_intro,
-    rule_tasks,
     significance_table,
-    split_variant,
-    variant_summaries,
-    with_association,
 )
 from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig

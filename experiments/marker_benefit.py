@@ -23,28 +23,12 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
-from experiments.common import (
-    DIAGNOSTICS,
-    METRICS,
-    PLACE_KEYS,
-    EpisodeTask,
-    Evaluation,
-    Experiment,
-    Plan,
-    Timing,
-    approach_label,
-    association_label,
-    cell,
-    environment_label,
-    episode_seeds,
-    episode_tasks,
-    evaluate,
-    indoor_environments,
-    lookup,
-    main,
-    make_approach,
-    resolve_environment,
-)
+from experiments.common.environments import indoor_environments, resolve_environment
+from experiments.common.evaluation import episode_tasks, make_approach
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate
+from experiments.common.settings import Evaluation, Timing, episode_seeds
+from experiments.common.tables import approach_label, association_label, cell, lookup
 from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
 from lmslam.report.marker_benefit import OWN_ASSOCIATIONS
@@ -52,6 +36,7 @@ from lmslam.report.paper import PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import MeanCI, format_p, mean_ci, significance_threshold
+from lmslam.world.registry import environment_label
 
 #: The motion-noise sigmas a noise scale multiplies (the floors only keep covariances positive definite).
 SCALED_SIGMAS = ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad")

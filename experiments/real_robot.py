@@ -12,37 +12,19 @@ import dataclasses
 from concurrent.futures import Executor
 from typing import Any
 
-from experiments.common import (
-    METRICS,
-    EpisodeTask,
-    Evaluation,
-    Experiment,
-    Plan,
-    Replication,
-    RobustVariant,
-    Timing,
-    association_label,
-    environment_label,
-    episode_seeds,
-    evaluate,
-    evaluation_tasks,
-    indoor_environments,
-    learn,
-    learn_folder,
-    learning_config,
-    main,
-    make_approach,
-    planned_policy,
-    resolve_environment,
-    results_sections,
-    split_variant,
-    variant_summaries,
-)
+from experiments.common.environments import indoor_environments, resolve_environment
+from experiments.common.evaluation import evaluation_tasks, make_approach, split_variant, variant_summaries
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
+from experiments.common.runs import METRICS, EpisodeTask, evaluate
+from experiments.common.settings import Evaluation, Replication, RobustVariant, Timing, episode_seeds
+from experiments.common.tables import association_label, results_sections
 from experiments.manhattan import robust_section
 from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.results import summarize_runs
 from lmslam.sim.episode import EpisodeConfig
+from lmslam.world.registry import environment_label
 
 
 @dataclasses.dataclass(frozen=True)

@@ -14,32 +14,19 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
-from experiments.common import (
-    DIAGNOSTICS,
-    METRICS,
-    EpisodeTask,
-    Evaluation,
-    Experiment,
-    Plan,
-    Timing,
-    approach_label,
-    association_label,
-    cell,
-    environment_label,
-    episode_seeds,
-    episode_tasks,
-    evaluate,
-    indoor_environments,
-    lookup,
-    main,
-    make_approach,
-)
+from experiments.common.environments import indoor_environments
+from experiments.common.evaluation import episode_tasks, make_approach
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.runs import DIAGNOSTICS, METRICS, EpisodeTask, evaluate
+from experiments.common.settings import Evaluation, Timing, episode_seeds
+from experiments.common.tables import approach_label, association_label, cell, lookup
 from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.slam.config import SlamConfig
 from lmslam.stats import format_p
+from lmslam.world.registry import environment_label
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from experiments.common import QUICK_RESULTS_DIR, RESULTS_DIR, Experiment, format_duration, run_experiments
+from experiments.common.cli import QUICK_RESULTS_DIR, RESULTS_DIR
+from experiments.common.experiment import Experiment, format_duration, run_experiments
 from experiments.crossval import Crossval
 from experiments.manhattan import Manhattan
 from experiments.marker_benefit import MarkerBenefit
@@ -52,7 +53,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from experiments.common import parse_args as driver_args
+    from experiments.common.cli import parse_args as driver_args
     from lmslam.report import write_report
 
     args = parse_args(argv)

@@ -16,31 +16,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from experiments.common import (
-    DIAGNOSTICS,
-    METRICS,
-    PLACE_KEYS,
-    EpisodeTask,
-    Evaluation,
-    Experiment,
-    Plan,
-    Timing,
-    approach_label,
-    association_label,
-    cell,
-    episode_seeds,
-    episode_tasks,
-    evaluate,
-    indoor_environments,
-    learn,
-    learn_folder,
-    learning_config,
-    lookup,
-    main,
-    make_approach,
-    place_shares,
-    planned_policy,
-)
+from experiments.common.environments import indoor_environments
+from experiments.common.evaluation import episode_tasks, make_approach
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
+from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate, place_shares
+from experiments.common.settings import Evaluation, Timing, episode_seeds
+from experiments.common.tables import approach_label, association_label, cell, lookup
 from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig

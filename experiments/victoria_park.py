@@ -19,26 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common import (
-    METRICS,
-    Evaluation,
-    Experiment,
-    Plan,
-    RobustVariant,
-    Timing,
-    episode_seeds,
-    evaluate,
-    learn,
-    learn_folder,
-    learning_config,
-    main,
-    make_approach,
-    planned_policy,
-    policy_identity,
-    results_sections,
-    split_variant,
-    variant_summaries,
-)
+from experiments.common.evaluation import make_approach, split_variant, variant_summaries
+from experiments.common.experiment import Experiment, Plan, main
+from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
+from experiments.common.runs import METRICS, evaluate, policy_identity
+from experiments.common.settings import Evaluation, RobustVariant, Timing, episode_seeds
+from experiments.common.tables import results_sections
 from experiments.manhattan import representative_seed, robust_section
 from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig

@@ -90,7 +90,7 @@ def test_an_experiment_evaluates_user_code_named_by_import_spec(tmp_path):
     """A researcher's policy and association method in an experiment's table, run on a two-worker pool."""
     import csv
 
-    from experiments.common import main
+    from experiments.common.experiment import main
     from experiments.marker_benefit import MarkerBenefit
 
     from .experiments.test_marker_benefit import TINY
@@ -112,7 +112,7 @@ def test_an_experiment_evaluates_user_code_named_by_import_spec(tmp_path):
 
 
 def test_an_experiment_names_the_key_of_a_spec_that_does_not_import(tmp_path, capsys):
-    from experiments.common import main
+    from experiments.common.experiment import main
     from experiments.marker_benefit import MarkerBenefit
 
     for key, value in (("approaches", "['mypkg_missing:Policy', 'never']"), ("associations", "['nope']")):

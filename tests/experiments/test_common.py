@@ -2,7 +2,8 @@ from pathlib import Path
 
 import pytest
 
-from experiments.common import finished_run, learn, learn_folder, parse_args
+from experiments.common.cli import parse_args
+from experiments.common.learning import finished_run, learn, learn_folder
 from experiments.run_all import parse_args as run_all_args
 from lmslam.errors import ConfigError
 from lmslam.learn.executors import SerialExecutor
@@ -47,7 +48,7 @@ def test_the_estimate_uses_the_mean_episode_time_of_the_finished_runs(tmp_path: 
 
 
 def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    from experiments.common import main
+    from experiments.common.experiment import main
     from experiments.manhattan import Manhattan
 
     assert main(Manhattan, ["--estimate", "--out", str(tmp_path / "m"), "--quiet"]) == 0
@@ -62,7 +63,7 @@ def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytes
 def test_bad_input_found_while_planning_skips_that_experiment_only(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    from experiments.common import run_experiments
+    from experiments.common.experiment import run_experiments
     from experiments.manhattan import Manhattan
 
     args = ["--out", str(tmp_path / "m"), "--set", "rule_search.seed=2013"]  # the evaluation's root
@@ -77,7 +78,7 @@ def test_bad_input_found_while_planning_skips_that_experiment_only(
 def test_the_estimate_counts_the_chosen_rules_runs_once_it_is_known() -> None:
     from types import SimpleNamespace
 
-    from experiments.common import chosen_rule_tasks
+    from experiments.common.evaluation import chosen_rule_tasks
 
     a = [SimpleNamespace(key={"r": "a", "s": s}) for s in (1, 2)]
     b = [SimpleNamespace(key={"r": "b", "s": 1})]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.common import main
+from experiments.common.experiment import main
 from experiments.crossval import Crossval, ours_vs_table, p_cell, power_cell
 from lmslam.report import build_report
 from lmslam.results import summarize_runs

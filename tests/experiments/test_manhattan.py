@@ -2,7 +2,7 @@
 
 import pytest
 
-from experiments.common import significance_table
+from experiments.common.tables import significance_table
 from experiments.manhattan import representative_seed
 from lmslam.results import summarize_runs
 
@@ -38,7 +38,7 @@ def test_significance_table_rows() -> None:
 
 
 def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -> None:
-    from experiments.common import RuleSearch
+    from experiments.common.settings import RuleSearch
     from lmslam.errors import ConfigError
     from lmslam.world.types import Place
 
@@ -56,7 +56,7 @@ def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -
     "key", ["world_seed", "evaluation.seed", "replication.seed", "rule_search.seed", "learn.seed"]
 )
 def test_a_negative_seed_in_the_drivers_config_names_its_key(tmp_path, key) -> None:
-    from experiments.common import parse_args
+    from experiments.common.cli import parse_args
     from experiments.manhattan import Manhattan
     from lmslam.errors import ConfigError
 

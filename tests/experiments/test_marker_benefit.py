@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.common import PLACE_KEYS, main, real_maps_available
+from experiments.common.environments import real_maps_available
+from experiments.common.experiment import main
+from experiments.common.runs import PLACE_KEYS
 from experiments.marker_benefit import (
     PLAIN_METRICS,
     SCALED_SIGMAS,

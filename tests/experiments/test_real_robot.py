@@ -5,7 +5,7 @@ import csv
 import json
 from pathlib import Path
 
-from experiments.common import main
+from experiments.common.experiment import main
 from experiments.real_robot import RealRobot
 from lmslam.report import build_report
 

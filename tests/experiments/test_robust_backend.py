@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.common import main
+from experiments.common.experiment import main
 from experiments.robust_backend import RobustBackend
 from lmslam.report import build_report
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from experiments.common import main
+from experiments.common.experiment import main
 from experiments.manhattan import Manhattan
 from lmslam.report import build_report
 

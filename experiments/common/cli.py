@@ -1,0 +1,74 @@
+"""The command line every driver takes, and its config: the TOML file in ``experiments/configs``, its
+``[quick]`` table merged in with ``--quick``, then the ``--set`` overrides."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from lmslam.config import from_dict, parse_override, read_toml, set_dotted
+from lmslam.errors import ConfigError
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+
+RESULTS_DIR = Path("results")
+
+#: Where ``--quick`` runs go by default, so a quick run never mixes its runs into a full run's results.
+QUICK_RESULTS_DIR = RESULTS_DIR / "quick"
+
+
+def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -> argparse.Namespace:
+    """The options every driver takes (see the Makefile)."""
+    p = argparse.ArgumentParser(prog=f"python -m experiments.{name}", description=description)
+    p.add_argument("--quick", action="store_true", help="the reduced version (fewer runs, small budgets)")
+    p.add_argument("--force", action="store_true", help="recompute everything, learned policies included")
+    p.add_argument("--workers", type=int, help="worker processes (default: one per core; 1 = serial)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        help=f"results folder (default {RESULTS_DIR / name}, {QUICK_RESULTS_DIR / name} with --quick)",
+    )
+    p.add_argument("--config", type=Path, help=f"TOML config (default {CONFIG_DIR / (name + '.toml')})")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config value, e.g. --set evaluation.runs=20 (repeatable)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--estimate", action="store_true", help="print the estimate, run nothing")
+    args = p.parse_args(argv)
+    args.name = name
+    if args.out is None:
+        args.out = (QUICK_RESULTS_DIR if args.quick else RESULTS_DIR) / name
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("--workers", f"must be >= 1, got {args.workers}")
+    return args
+
+
+def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with the tables of ``over`` merged in recursively (``over`` wins)."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
+    """The experiment's config: the TOML file, its ``[quick]`` table merged in with ``--quick``, then the
+    ``--set`` overrides; unknown keys are ConfigErrors naming the key."""
+    path = args.config or CONFIG_DIR / f"{args.name}.toml"
+    data = read_toml(path)
+    quick = data.pop("quick", {})
+    if args.quick:
+        data = deep_merge(data, quick)
+    for text in args.set:
+        key, value = parse_override(text)
+        set_dotted(data, key, value)
+    return from_dict(cls, data)

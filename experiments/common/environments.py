@@ -1,0 +1,33 @@
+"""Which environments a driver runs in: the real indoor maps when the data folder has them, else the
+procedural buildings; map YAMLs named relative to the data folder."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def real_maps_available() -> bool:
+    """Whether the real indoor maps (Intel, FR079, FR101) are where the world loader looks."""
+    from lmslam.paths import data_dir
+
+    root = data_dir()
+    return root is not None and (root / "maps").is_dir()
+
+
+def resolve_environment(name: str) -> str:
+    """What ``load_environment`` is given: a registry name as it is; a map YAML named relative to the data
+    folder (e.g. ``maps/fr079/fr079_full.yaml``) made absolute there."""
+    from lmslam.paths import data_dir
+
+    root = data_dir()
+    if name.lower().endswith((".yaml", ".yml")) and not Path(name).is_absolute() and root is not None:
+        return str(root / name)
+    return name
+
+
+def indoor_environments(real: Sequence[str], procedural: Sequence[str]) -> tuple[list[str], bool]:
+    """The real maps when they are available, else the procedural office buildings; and which it is."""
+    if real_maps_available():
+        return list(real), True
+    return list(procedural), False

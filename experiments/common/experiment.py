@@ -1,0 +1,229 @@
+"""The skeleton of a driver: `Experiment` (config, results folder, journal, estimate), `main` for one
+driver and `run_experiments` for several on one process pool, with the time estimate printed first and the
+wall time of each at the end."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from experiments.common.cli import load_config, parse_args
+from experiments.common.learning import finished_run
+from experiments.common.runs import DIAGNOSTICS, METRICS, Task, journal_columns, journal_key
+from lmslam.config import to_dict
+from lmslam.errors import LmslamError
+from lmslam.results import ResultsFolder, summarize_runs
+
+
+@dataclasses.dataclass
+class Plan:
+    """What an experiment will do, for the estimate printed at its start."""
+
+    learn_episodes: int = 0  # budget of the learning runs still to do (they usually stop earlier)
+    runs: int = 0  # evaluation runs planned
+    done: int = 0  # ... of which the journal already holds
+    seconds: float = 0.0  # estimated wall time with the budgets used up
+    notes: list[str] = dataclasses.field(default_factory=list)
+
+    def __iadd__(self, other: Plan) -> Plan:
+        self.learn_episodes += other.learn_episodes
+        self.runs += other.runs
+        self.done += other.done
+        self.seconds += other.seconds
+        self.notes += other.notes
+        return self
+
+    def text(self) -> str:
+        return (
+            f"at most {format_duration(self.seconds)} (learning budget {self.learn_episodes} episodes, "
+            f"{self.runs - self.done} of {self.runs} evaluation runs to do)"
+        )
+
+
+def format_duration(seconds: float) -> str:
+    seconds = max(float(seconds), 0.0)
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.2f} h"
+
+
+class Experiment:
+    """Base of the drivers: config, results folder, journal, estimate, main loop.
+
+    Subclasses set ``name``, ``title``, ``config_cls`` and ``groups`` (the journal's group columns), and
+    implement ``plan`` and ``run``."""
+
+    name: ClassVar[str]
+    title: ClassVar[str]
+    config_cls: ClassVar[type]
+    groups: ClassVar[dict[str, type]] = {}
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        from lmslam.learn.executors import default_workers
+
+        self.args = args
+        self.config = load_config(self.config_cls, args)
+        self.workers = args.workers or default_workers()
+        self.folder = ResultsFolder(args.out, force=args.force)
+        self.journal = self.folder.journal(journal_columns(self.groups), journal_key(self.groups))
+        self.mode = "quick" if args.quick else "full"
+
+    # -- estimates ----------------------------------------------------------------------------------------
+    def episode_seconds(self, default: float, environment: str | None = None) -> float:
+        """Mean wall time of this experiment's finished runs (in ``environment``), else ``default``. The mean,
+        not the median: the estimate is a sum, and episode times are skewed to the right (the means of the
+        journals here are 0-16 % above their medians)."""
+        rows = self.journal.rows()
+        walls = [r["wall_s"] for r in rows if environment is None or r["environment"] == environment]
+        return float(np.mean(walls)) if len(walls) >= 3 else default
+
+    def estimate_tasks(
+        self,
+        tasks: Sequence[Task],
+        episode_s: float,
+        variant_factor: float = 1.0,
+        first_association: str = "nn",
+    ) -> Plan:
+        """Plan of evaluation ``tasks`` at ``episode_s`` each (``variant_factor`` times more for the other
+        association methods), spread over the workers."""
+        done = sum(t.key in self.journal for t in tasks)
+        cost = sum(
+            episode_s * (1.0 if t.key["association"] == first_association else variant_factor)
+            for t in tasks
+            if t.key not in self.journal
+        )
+        return Plan(runs=len(tasks), done=done, seconds=cost / self.workers)
+
+    def estimate_learning(self, folder: Path, config: Any, episode_s: float) -> Plan:
+        """Plan of the learning run of ``config`` in ``folder``: the episodes its budget has left."""
+        from lmslam.learn.checkpoint import load_checkpoint
+
+        if finished_run(folder / "policy.json", config):
+            return Plan()
+        ckpt = folder / "checkpoint"
+        done = int(load_checkpoint(ckpt)["state"]["episode"]) if ckpt.is_file() else 0
+        left = max(config.episodes - done, 0)
+        return Plan(learn_episodes=left, seconds=left * episode_s / self.workers)
+
+    def plan(self) -> Plan:
+        raise NotImplementedError
+
+    def run(self, executor: Executor) -> None:
+        raise NotImplementedError
+
+    # -- shared outputs -----------------------------------------------------------------------------------
+    def write_outputs(
+        self,
+        rows: Sequence[Mapping[str, Any]],
+        group_by: Sequence[str],
+        table: str,
+        meta: Mapping[str, Any],
+        ours: str = "ours",
+    ) -> list[dict[str, Any]]:
+        """summary.csv (from the rows of this run's tasks; t-tests of ``ours`` against each approach),
+        table.md and meta.json."""
+        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), ours=ours)
+        self.folder.write_summary(summary)
+        self.folder.write_table(table)
+        self.folder.write_meta(
+            {"experiment": self.name, "title": self.title, "mode": self.mode, "workers": self.workers, **meta}
+        )
+        return summary
+
+    def write_manifest(self, seeds: Mapping[str, Any]) -> None:
+        """config.toml, seeds.json (the roots, the evaluation seeds, and how every other seed derives from
+        them) and versions.json."""
+        config = {"experiment": self.name, "mode": self.mode, **to_dict(self.config)}
+        derivation = {
+            "evaluation": "lmslam.sim.episode.run_seeds(evaluation_root, runs), the same first m for any n",
+            "learning": "episode i of a learning run: lmslam.learn.episode_seed(learning_root, i)",
+            "episode": "each episode seed spawns its own streams (lmslam.sim.episode.STREAMS)",
+        }
+        self.folder.write_manifest(config, {**seeds, "derivation": derivation})
+
+    def figure(self, name: str) -> str:
+        return str(self.folder.figure(name))
+
+
+def main(cls: type[Experiment], argv: Sequence[str] | None = None) -> int:
+    """Entry point of one driver. Errors the toolkit raises on purpose (bad config, missing map) end it
+    with one line and exit code 2."""
+    try:
+        args = parse_args(cls.name, cls.title, argv)
+        experiment = cls(args)
+    except LmslamError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return run_experiments([experiment], args.workers, estimate_only=args.estimate)
+
+
+def run_experiments(
+    experiments: Sequence[Experiment],
+    workers: int | None,
+    on_done: Callable[[Experiment, float], None] | None = None,
+    estimate_only: bool = False,
+) -> int:
+    """Run experiments one after the other on one process pool, printing the estimate at the start and the
+    wall time of each and of all at the end (``estimate_only``: the estimate alone). A failing experiment
+    is reported and the others still run; the exit code is 1 if any failed with a bug, 2 if any failed on
+    bad input or missing data, else 0."""
+    import traceback
+
+    from lmslam.learn.executors import make_executor
+
+    total = Plan()
+    codes, planned = [0], []
+    for exp in experiments:
+        try:
+            plan = exp.plan()
+        except LmslamError as err:  # bad input found while planning: this one is not run, the others are
+            codes.append(2)
+            print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
+            continue
+        planned.append(exp)
+        total += plan
+        pool = f"{exp.workers} worker{'s' if exp.workers != 1 else ''}"
+        print(f"[{exp.name}] {exp.mode} run, {pool}: estimate {plan.text()}", flush=True)
+        for note in plan.notes:
+            print(f"[{exp.name}]   {note}", flush=True)
+    if len(experiments) > 1:
+        print(f"[all] estimate {total.text()}", flush=True)
+    if estimate_only:
+        return max(codes)
+    start = time.perf_counter()
+    with make_executor(workers) as executor:
+        for exp in planned:
+            t0 = time.perf_counter()
+            clock = None
+            failures = len(codes)
+            try:
+                clock = exp.folder.clock()
+                with clock:
+                    exp.run(executor)
+            except LmslamError as err:
+                codes.append(2)
+                print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
+            except Exception:  # noqa: BLE001 - one broken experiment must not lose the others' hours
+                codes.append(1)
+                print(f"[{exp.name}] failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)
+            wall = time.perf_counter() - t0
+            meta = exp.folder.read_meta()
+            if meta and clock is not None:  # the report gives the wall time of every session, killed ones too
+                exp.folder.write_meta({**meta, "wall_s": round(clock.seconds, 1)})
+            ended = "done" if len(codes) == failures else "stopped"
+            print(f"[{exp.name}] {ended} in {format_duration(wall)} -> {exp.folder.path}", flush=True)
+            if on_done is not None:
+                on_done(exp, wall)
+    if len(experiments) > 1:
+        print(f"[all] total wall time {format_duration(time.perf_counter() - start)}", flush=True)
+    return 1 if 1 in codes else max(codes)

@@ -1,0 +1,164 @@
+"""Learning a policy for a driver with ``lmslam.learn.ActorCritic``, in a folder named by the config's
+fingerprint: a checkpointed run resumes, a finished one is reused, one given a larger budget continues."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+from lmslam.config import identity, to_dict, toml_dumps
+from lmslam.report.common import resolution_note
+from lmslam.results import fingerprint, plural
+
+
+@dataclasses.dataclass(frozen=True)
+class Learned:
+    """A learned policy and how it was found."""
+
+    policy: Any  # SoftmaxPolicy
+    folder: Path
+    wall_s: float  # learning wall time, summed over sessions (a resumed run adds up)
+    episodes: int
+    generations: int
+    failures: int
+    stop_reason: str
+    converged: bool
+    improvement: str  # LearnConfig.improvement: "replace" (the paper's) or "accumulate"
+    decided: int = 0  # states where the policy has Q-hats for both actions
+    resolved: int | None = None  # of those, the ones whose choice is significant (None: file without q_se)
+    alpha: float = 0.05  # the level of that test (the learning run's)
+
+    def phrase(self) -> str:
+        """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
+        drivers' table.md."""
+        return (f"{self.episodes} episodes ({plural(self.generations, 'critic generation')}, stop: "
+                f"{self.stop_reason}){resolution_note(self.summary())}")  # fmt: skip
+
+    def summary(self) -> dict[str, Any]:
+        resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
+        return resolution | {
+            "folder": str(self.folder),
+            "wall_s": round(self.wall_s, 1),
+            "episodes": self.episodes,
+            "generations": self.generations,
+            "failures": self.failures,
+            "stop_reason": self.stop_reason,
+            "converged": self.converged,
+            "improvement": self.improvement,
+            "decided": self.decided,
+        }
+
+
+def learn_folder(root: Path, tag: str, config: Any) -> Path:
+    """Where the learning run of ``config`` lives: named by a tag and the fingerprint of the config without
+    its budget, so a changed config learns anew while a larger budget continues the run (see `learn`)."""
+    return root / "learn" / f"{tag}-{fingerprint({**identity(config), 'episodes': None})}"
+
+
+def finished_run(policy_file: Path, config: Any) -> bool:
+    """Whether ``policy_file`` holds the finished run of ``config``: not when that run used up a smaller
+    budget (`learn` continues it, ending where a run given this budget from the start would; the rule is
+    `lmslam.learn.actor_critic.extends`)."""
+    from lmslam.learn.actor_critic import extends
+    from lmslam.policy.tabular import SoftmaxPolicy
+
+    if not policy_file.is_file():
+        return False
+    meta = SoftmaxPolicy.load(policy_file).metadata
+    done, reason = int(meta.get("episodes", 0)), str(meta.get("stop_reason", ""))
+    return not extends(done, reason, config.episodes, policy_file.parent, key="learn.episodes")
+
+
+def learn(
+    folder: Path,
+    config: Any,
+    executor: Executor,
+    workers: int,
+    runner: Any = None,
+    desc: str = "learn",
+    quiet: bool = False,
+) -> Learned:
+    """Learn a policy with ``lmslam.learn.ActorCritic`` into ``folder`` (policy.json, checkpoint, log.csv,
+    learning_curve.png, config.toml), resuming a checkpointed run, continuing one whose budget was smaller and
+    reusing a finished one."""
+    from lmslam.cli import learn as cli
+    from lmslam.learn import ActorCritic, runner_for
+    from lmslam.learn.checkpoint import atomic_write_text
+    from lmslam.plots.learning import plot_learning_curve, read_log
+    from lmslam.policy.tabular import SoftmaxPolicy
+    from lmslam.progress import progress
+    from lmslam.results import TIMING_FILE, WallClock
+
+    clock = WallClock(folder / TIMING_FILE)
+    policy_file = folder / cli.POLICY_FILE
+    if not finished_run(policy_file, config):
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(folder / cli.CONFIG_FILE, toml_dumps(to_dict(config)))
+        runner = runner or runner_for(config)
+        ckpt, log = folder / cli.CHECKPOINT_FILE, folder / cli.LOG_FILE
+        if ckpt.is_file():
+            learner = ActorCritic.resume(ckpt, config, runner, log)
+        else:
+            log.unlink(missing_ok=True)  # killed before its first checkpoint: start afresh
+            learner = ActorCritic(config, runner)
+        resumed_at = learner.state.episode
+        bar = progress(total=config.episodes, initial=resumed_at, desc=desc, unit="ep", quiet=quiet)
+
+        def on_batch(state: Any) -> None:
+            bar.update(state.episode - bar.n)
+            bar.set_postfix(
+                gen=state.generation,
+                conv=f"{state.last_fraction:.0%}",
+                E=f"{state.actor_mean_e:.2f}",
+                refresh=False,
+            )
+
+        try:
+            with clock:
+                policy = learner.run(executor, max(4 * workers, 1), ckpt, on_batch, log)
+        finally:
+            bar.close()
+        plot_learning_curve(read_log(log), folder / cli.CURVE_FILE)
+        policy.save(policy_file)
+    policy = SoftmaxPolicy.load(policy_file)
+    meta = policy.metadata
+    resolved, decided = policy.evidence(config.alpha)
+    return Learned(
+        policy,
+        folder,
+        clock.seconds,
+        int(meta.get("episodes", 0)),
+        int(meta.get("generations", 0)),
+        int(meta.get("failures", 0)),
+        str(meta.get("stop_reason", "")),
+        bool(meta.get("converged", False)),
+        config.improvement,
+        decided,
+        resolved,
+        config.alpha,
+    )
+
+
+def planned_policy(folder: Path, config: Any) -> Any:
+    """The policy learned in ``folder``, or, before it is, the uniform policy of ``config`` as a stand-in
+    (for estimates, which only count runs)."""
+    from lmslam.cli.learn import POLICY_FILE
+    from lmslam.policy.tabular import SoftmaxPolicy
+
+    path = folder / POLICY_FILE
+    return SoftmaxPolicy.load(path) if path.is_file() else SoftmaxPolicy.uniform(config.policy)
+
+
+def learning_config(
+    learn: Any, environments: Sequence[str], episode: Any, world_seed: int, n_features: int
+) -> Any:
+    """The experiment's ``[learn]`` table completed with what the experiment decides: the environments, the
+    episode config shared with the evaluation, and the feature layout."""
+    from lmslam.config import replace
+
+    return replace(
+        learn, environments=tuple(environments), episode=episode, world_seed=world_seed, n_features=n_features
+    )

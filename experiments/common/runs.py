@@ -1,0 +1,185 @@
+"""One evaluation run and its journal row: a `Task` is a picklable call returning an ``EpisodeResult``
+with the key that names it; `evaluate` runs the tasks the journal lacks on an executor, journalling each as
+it finishes, so a killed experiment loses only the runs in flight. A run's numbers depend only on its key
+(environment, seed, policy and episode config, fingerprinted), never on the number of workers."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Executor, as_completed
+from typing import Any, Protocol
+
+import numpy as np
+
+from lmslam.config import to_dict
+from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
+from lmslam.results import RunsJournal
+from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
+
+#: Per-run metrics of the journal that the summaries average.
+METRICS = ("E", "trans_err", "rot_err", "ate")
+
+#: Averaged beside them in summary.csv, to say why E is what it is: the part of E from features seen again
+#: and taken for new ones, how often a deployed marker came back into view (lmslam.metrics), and how many
+#: markers went down (a heuristic such as Doorway may leave some on board).
+DIAGNOSTICS = ("E_unrecognised", "marker_returns", "markers_dropped")
+
+#: Place classes of the per-run drop counts: the learned policy's place bins (none, room, doorway, ...).
+PLACE_KEYS = PLACE_LABELS
+
+_PLACE = DECISION_COLUMNS.index("place")
+
+_DROP = DECISION_COLUMNS.index("drop")
+
+
+class Task(Protocol):
+    """One evaluation run: its journal key and a picklable call that runs it."""
+
+    @property
+    def key(self) -> dict[str, Any]: ...
+
+    def __call__(self) -> EpisodeResult: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeTask:
+    """A simulated episode (``lmslam.sim.episode.run_episode``); the environment loads once per worker
+    through the world's cache, so the task carries its name only."""
+
+    key: dict[str, Any]
+    environment: str
+    world_seed: int
+    n_features: int  # 0 = the environment's default
+    policy: Policy
+    episode: Any  # EpisodeConfig
+    seed: int
+
+    def __call__(self) -> EpisodeResult:
+        from lmslam.sim.episode import run_episode
+        from lmslam.world import load_environment
+
+        world = load_environment(self.environment, seed=self.world_seed, n_features=self.n_features or None)
+        return run_episode(world, self.policy, self.episode, self.seed)
+
+
+def journal_columns(groups: Mapping[str, type]) -> dict[str, Any]:
+    """Columns of an experiment's ``runs.csv``: its group columns, the common key, the metrics, counts and
+    the drops and decision points per place class."""
+    cols: dict[str, Any] = {
+        **groups,
+        "approach": str,
+        "environment": str,
+        "association": str,
+        "seed": int,
+        "fingerprint": str,
+    }
+    cols.update({m: float for m in METRICS})
+    cols.update(
+        {
+            "E_unrecognised": float,
+            "markers_dropped": int,
+            "marker_returns": int,
+            "steps": int,
+            "distance_m": float,
+            "observations": int,
+            "failed": bool,
+            "reason": str,
+            "wall_s": float,
+        }
+    )
+    cols.update({f"drops_{p}": int for p in PLACE_KEYS})
+    cols.update({f"decisions_{p}": int for p in PLACE_KEYS})
+    return cols
+
+
+def journal_key(groups: Mapping[str, type]) -> tuple[str, ...]:
+    return (*groups, "approach", "environment", "association", "seed", "fingerprint")
+
+
+def policy_identity(policy: Policy) -> Any:
+    """What decides a policy's behaviour, as plain data: its table (learned), its parameters (heuristics)
+    or just its name (baselines)."""
+    if hasattr(policy, "to_json"):
+        return policy.to_json()
+    params = getattr(policy, "params", None)
+    return {"name": policy.name, "params": to_dict(params) if dataclasses.is_dataclass(params) else params}
+
+
+def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
+    """The journal row of one finished run."""
+    dec = np.asarray(r.decisions, dtype=float).reshape(-1, len(DECISION_COLUMNS))
+    place, drop = dec[:, _PLACE].astype(int), dec[:, _DROP] > 0
+    row: dict[str, Any] = {**key}
+    row.update({m: float(getattr(r, m)) for m in METRICS})
+    row.update(
+        {
+            "E_unrecognised": float(r.E_unrecognised),
+            "markers_dropped": int(r.markers_dropped),
+            "marker_returns": int(r.marker_returns),
+            "steps": int(r.steps),
+            "distance_m": float(r.distance_m),
+            "observations": int(r.observations),
+            "failed": bool(r.failed),
+            "reason": r.reason,
+            "wall_s": float(r.wall_s),
+        }
+    )
+    for value, label in zip(PLACE_VALUES, PLACE_KEYS, strict=True):
+        row[f"drops_{label}"] = int(np.sum(drop & (place == value)))
+        row[f"decisions_{label}"] = int(np.sum(place == value))
+    return row
+
+
+def place_shares(rows: Sequence[Mapping[str, Any]]) -> tuple[dict[str, float], dict[str, float], int]:
+    """(share of drops per place class, share of decision points per place class, drops) over ``rows``."""
+    drops = {p: sum(r[f"drops_{p}"] for r in rows if not r["failed"]) for p in PLACE_KEYS}
+    decisions = {p: sum(r[f"decisions_{p}"] for r in rows if not r["failed"]) for p in PLACE_KEYS}
+    nd, nc = sum(drops.values()), sum(decisions.values())
+    return (
+        {p: drops[p] / nd if nd else float("nan") for p in PLACE_KEYS},
+        {p: decisions[p] / nc if nc else float("nan") for p in PLACE_KEYS},
+        nd,
+    )
+
+
+def execute(task: Task, keep: bool = False) -> tuple[dict[str, Any], EpisodeResult | None]:
+    """Worker entry point: run one task; its journal row, and the whole result when ``keep``."""
+    result = task()
+    return result_row(task.key, result), (result if keep else None)
+
+
+def evaluate(
+    tasks: Sequence[Task],
+    journal: RunsJournal,
+    executor: Executor,
+    desc: str,
+    quiet: bool = False,
+    keep: Callable[[Mapping[str, Any]], bool] | None = None,
+    kept: dict[tuple[Any, ...], EpisodeResult] | None = None,
+) -> list[dict[str, Any]]:
+    """Run the tasks the journal does not hold yet (journalling each as it finishes) and return the rows of
+    all ``tasks``, in their order. Results whose key ``keep`` accepts go whole into ``kept`` (by journal
+    key), for figures that need the paths."""
+    from lmslam.progress import progress
+
+    pending = [t for t in tasks if t.key not in journal]
+    done = len(tasks) - len(pending)
+    with progress(total=len(tasks), initial=done, desc=desc, unit="run", quiet=quiet) as bar:
+        futures = [executor.submit(execute, t, keep is not None and keep(t.key)) for t in pending]
+        try:
+            for future in as_completed(futures):
+                row, result = future.result()
+                journal.append(row)
+                if result is not None and kept is not None:
+                    kept[journal.key_of(row)] = result
+                bar.update(1)
+                if not math.isnan(row["E"]):
+                    bar.set_postfix(E=f"{row['E']:g}", refresh=False)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise
+    rows = [journal.get(t.key) for t in tasks]
+    return [r for r in rows if r is not None]

@@ -1,0 +1,230 @@
+"""The config tables the drivers share: what is evaluated (`Evaluation`), on which second seed set
+(`Replication`), under which robust back end (`RobustVariant`), which rules the search tries (`RuleSearch`),
+and the per-episode cost the estimate assumes (`Timing`). Each checks itself, naming the key it rejects."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from lmslam.association import method
+from lmslam.config import Seed
+from lmslam.errors import ConfigError
+from lmslam.plugins import is_spec, load
+from lmslam.policy.place import PlaceParams, PlacePolicy
+from lmslam.report.common import LABELS as APPROACH_LABELS
+from lmslam.world.types import Place
+
+
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """Which approaches are evaluated, over how many seeds, with which association front ends. The first
+    association is the paper's (NN); the others are the extra columns (beyond the paper), evaluated with
+    the same policies over ``variant_runs`` seeds (0 = ``runs``)."""
+
+    runs: int = 100
+    seed: Seed = 2013  # root of the evaluation seeds (the learners use other roots)
+    approaches: tuple[str, ...] = tuple(APPROACH_LABELS)
+    associations: tuple[str, ...] = ("nn", "jcbb")
+    variant_runs: int = 0
+
+    def __post_init__(self) -> None:
+        if self.runs < 1:
+            raise ConfigError("evaluation.runs", f"must be >= 1, got {self.runs}")
+        if self.variant_runs < 0:
+            raise ConfigError("evaluation.variant_runs", f"must be >= 0, got {self.variant_runs}")
+        unknown = [a for a in self.approaches if a not in APPROACH_LABELS and not is_spec(a)]
+        if unknown:
+            known = ", ".join(APPROACH_LABELS)
+            raise ConfigError(
+                "evaluation.approaches", f"unknown {unknown} (known: {known}, or package.module:attribute)"
+            )
+        for spec in filter(is_spec, self.approaches):
+            load(spec, "evaluation.approaches")  # a spec that does not import fails before any run
+        if not self.associations:
+            raise ConfigError("evaluation.associations", "name at least one association method")
+        for name in self.associations:
+            method(name, "evaluation.associations")
+
+    def runs_for(self, association: str) -> int:
+        if association == self.associations[0] or not self.variant_runs:
+            return self.runs
+        return self.variant_runs
+
+    @classmethod
+    def of_baselines(cls, runs: int, seed: int) -> Evaluation:
+        """What an experiment that learns nothing compares by default: every heuristic and baseline, NN."""
+        approaches = ("density", "uncertainty", "always", "equidistant", "random", "never")
+        return cls(runs=runs, seed=seed, approaches=approaches, associations=("nn",))
+
+    def check_nothing_learned(self) -> None:
+        """For an experiment that learns nothing: no 'ours', and 'never', the reference of every ratio."""
+        if "ours" in self.approaches:
+            raise ConfigError(
+                "evaluation.approaches", "this experiment learns nothing: 'ours' is not available"
+            )
+        if "never" not in self.approaches:
+            raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+
+
+@dataclasses.dataclass(frozen=True)
+class Replication:
+    """A second set of evaluation seeds (another root) for the paper's association method, run with the
+    same policies: whether the differences found on the first set hold on fresh episodes. Why: E varies
+    between the seeds with a standard deviation of about 3.4 against differences between the approaches of
+    a few tenths, so one set of 100 seeds can rank approaches by chance (on manhattan the best baseline of
+    the first set, Uncertainty at 2.48, had 3.22 on this one). 0 runs: none."""
+
+    runs: int = 0
+    seed: Seed = 2014  # its root; its seeds must not overlap the evaluation's
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("replication.runs", f"must be >= 0, got {self.runs}")
+
+    def evaluation(self, first: Evaluation) -> Evaluation | None:
+        """The replication's runs of ``first`` as an evaluation: the first association only; None without
+        runs."""
+        if not self.runs:
+            return None
+        return dataclasses.replace(first, runs=self.runs, seed=self.seed, associations=first.associations[:1])
+
+    def seeds(self, first: Evaluation) -> list[int]:
+        """The replication's seeds, checked to share none with ``first``'s."""
+        return fresh_seeds("replication.seed", self.seed, self.runs, episode_seeds(first.seed, first.runs))
+
+    def meta(
+        self, association: str, summary: Sequence[Mapping[str, Any]], pooled: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
+        """What meta.json keeps of the replication for the report: its summary, and both seed sets' E."""
+        return {
+            "runs": self.runs if summary else 0,
+            "seed": self.seed,
+            "association": association,
+            "summary": summary,
+            "pooled": pooled,
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustVariant:
+    """The evaluation's first seeds again, first association, with an M-estimator on the feature factors in
+    iSAM2 (`lmslam.slam.config.SlamConfig.robust_kernel`; markers stay Gaussian), the same policies. Why:
+    in a Gaussian graph a marker's loop closure is averaged with the wrongly associated features, so the
+    markers barely move the pose errors; experiments/robust_backend.py measures this for the heuristics,
+    this puts the learned policies beside them. 0 runs or kernel "none": none."""
+
+    kernel: str = "cauchy"
+    scale: float = 1.0
+    runs: int = 0
+
+    def __post_init__(self) -> None:
+        from lmslam.slam.config import SlamConfig
+
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0, got {self.runs}")
+        try:
+            SlamConfig(robust_kernel=self.kernel, robust_scale=self.scale)
+        except ConfigError as err:  # named as here
+            raise ConfigError(err.key.replace("robust_", ""), err.why) from None
+
+    def check(self, first: Evaluation) -> None:
+        """The robust runs repeat ``first``'s seeds, so there are at most as many."""
+        if self.runs > first.runs:
+            raise ConfigError(
+                "robust_backend.runs",
+                f"at most evaluation.runs ({first.runs}): the robust runs repeat the evaluation's seeds, "
+                f"got {self.runs}",
+            )
+
+    @property
+    def active(self) -> bool:
+        """Whether there are robust runs at all."""
+        return bool(self.runs) and self.kernel != "none"
+
+    def evaluation(self, first: Evaluation, episode: Any) -> tuple[Evaluation, Any] | None:
+        """The robust runs of ``first`` as an evaluation, and ``episode`` (an EpisodeConfig) with the kernel;
+        None without runs."""
+        from lmslam.config import replace
+
+        if not self.active:
+            return None
+        robust = replace(episode, **{"slam.robust_kernel": self.kernel, "slam.robust_scale": self.scale})
+        return dataclasses.replace(first, runs=self.runs, associations=first.associations[:1]), robust
+
+    def meta(
+        self, association: str, summary: Sequence[Mapping[str, Any]], gaussian: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
+        """What meta.json keeps of the robust runs for the report: their summary, and the Gaussian runs' of
+        the same seeds."""
+        return {
+            "kernel": self.kernel,
+            "scale": self.scale,
+            "runs": self.runs if summary else 0,
+            "association": association,
+            "summary": summary,
+            "gaussian": gaussian,
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class Timing:
+    """Seconds of one episode on one core, for the estimate printed before any run of this experiment
+    finished (afterwards the journal's measured mean is used)."""
+
+    episode_s: float = 1.0
+    variant_factor: float = 1.0  # the extra association methods cost this much more (JCBB: about the same)
+
+
+def fresh_seeds(key: str, root: int, runs: int, taken: Iterable[int]) -> list[int]:
+    """``runs`` episode seeds of ``root``, checked to share none with ``taken`` (the evaluation's: a shared
+    seed would be one run counted in two samples); a ConfigError naming ``key`` if they do."""
+    seeds = episode_seeds(root, runs)
+    shared = set(seeds) & set(taken)
+    if shared:
+        raise ConfigError(key, f"its seeds share {len(shared)} with evaluation.seed's; choose another root")
+    return seeds
+
+
+def episode_seeds(root: int, n: int) -> list[int]:
+    """Evaluation seeds (``lmslam.sim.episode.run_seeds``); the first m are the same for any n >= m."""
+    from lmslam.sim.episode import run_seeds
+
+    return run_seeds(root, n)
+
+
+@dataclasses.dataclass(frozen=True)
+class RuleSearch:
+    """Beyond the paper: does the learner hold ours back, or what the state shows? A direct search over
+    simple rules on two of the features the learned policy sees, the place class and the distance to the
+    nearest marker (`lmslam.policy.place.PlacePolicy`: drop at these place classes unless a marker lies
+    within the gap): each place class the robot discerns and all of them, times each of ``gaps``. Every
+    rule and Equidistant run on ``runs`` training seeds (root ``seed``, none of the evaluation's or the
+    replication's); the rule best there (in Table II: each fold's, over its four training environments)
+    runs again on the evaluation's and the replication's seeds, beside ours and the baselines. Picking the
+    best of many rules on a few seeds flatters it; the fresh seeds say by how much. 0 runs: none."""
+
+    runs: int = 0
+    seed: Seed = 777
+    gaps: tuple[float, ...] = (0.0, 3.0, 6.0, 10.0)  # metres
+
+    def __post_init__(self) -> None:
+        if self.runs < 0:
+            raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
+        if not self.gaps or not all(g >= 0 and math.isfinite(g) for g in self.gaps):
+            raise ConfigError("gaps", f"must be finite numbers >= 0, got {list(self.gaps)}")
+
+    def rules(self, place_classes: Sequence[Place]) -> dict[str, PlacePolicy]:
+        """The searched rules by label: each of ``place_classes``, and all of them if there are several,
+        times each gap."""
+        names = tuple(p.name.lower() for p in place_classes)
+        sets: dict[str, tuple[str, ...]] = {n: (n,) for n in names}
+        if len(names) > 1:
+            sets["any place"] = names
+        return {
+            f"{where}, gap {g:g} m": PlacePolicy(PlaceParams(places, g))
+            for where, places in sets.items()
+            for g in self.gaps
+        }

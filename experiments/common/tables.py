@@ -1,0 +1,131 @@
+"""The Markdown tables of the drivers' table.md: the significance table (mean and 95 % CI, ratio to Never,
+Welch and paired t-tests of ours against each approach) and E per association method."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from experiments.common.runs import METRICS
+from experiments.common.settings import Evaluation, RobustVariant
+from lmslam.plugins import is_spec
+from lmslam.report.common import LABELS as APPROACH_LABELS
+from lmslam.results import markdown_table
+from lmslam.stats import format_p
+
+METRIC_LABELS = {
+    "E": "E",
+    "trans_err": "translational error [m]",
+    "rot_err": "rotational error [rad]",
+    "ate": "ATE [m]",
+}
+
+
+def robust_intro(robust: RobustVariant, association: str, per: str = "") -> list[str]:
+    """The heading and first sentence of a driver's robust-back-end section; ``per``: what the seeds are
+    counted per (" per environment")."""
+    return [
+        f"## With a robust back end: the same policies and seeds, {robust.kernel} feature factors "
+        f"(beyond the paper, {association_label(association)})\n",
+        f"The evaluation's first {robust.runs} seeds{per} again, the feature observations in iSAM2 under a "
+        f"{robust.kernel} kernel (scale {robust.scale:g}), the markers' Gaussian; nothing relearned.\n",
+    ]
+
+
+def lookup(summary: Iterable[Mapping[str, Any]], *group_cols: str) -> dict[tuple[Any, ...], Any]:
+    """Summary rows by (group values..., approach, metric)."""
+    return {(*(r[g] for g in group_cols), r["approach"], r["metric"]): r for r in summary}
+
+
+def cell(row: Mapping[str, Any] | None, digits: int = 2) -> str:
+    """``mean ± half`` of a summary row (``–`` when missing)."""
+    from lmslam.stats import MeanCI, format_ci
+
+    if row is None:
+        return "–"
+    return format_ci(MeanCI(row["mean"], row["half"], int(row["n"]), row["std"]), digits)
+
+
+def approach_label(name: str) -> str:
+    return APPROACH_LABELS.get(name, name)
+
+
+def association_label(name: str) -> str:
+    """How tables name an association method: NN, JCBB; a user's import spec as written."""
+    return name if is_spec(name) else name.upper()
+
+
+def significance_table(
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    association: str,
+    group: Sequence[Any] = (),
+    ours: str = "ours",
+) -> str:
+    """Approach x (E, translational, rotational error): mean ± 95 % CI, ratio of E to Never, and the
+    two-sided Welch and paired t-tests of ``ours`` (the summary's reference) against the approach."""
+    by = lookup(summary, *(["association"] if not group else [*group]))
+    head = [
+        "Approach",
+        "E",
+        "E / Never",
+        "transl. error [m]",
+        "rot. error [rad]",
+        "p (Welch) E / tr / rot",
+        "p (paired) E / tr / rot",
+        "runs (failed)",
+    ]
+    rows = []
+    gkey = (association,) if not group else tuple(group)
+    for a in approaches:
+        if (*gkey, a, "E") not in by:
+            continue
+        e = by[(*gkey, a, "E")]
+        tr, rot = by.get((*gkey, a, "trans_err")), by.get((*gkey, a, "rot_err"))
+        ratio = e["ratio_to_reference"]
+        pw = " / ".join(format_p(by[(*gkey, a, m)]["p_welch"]) for m in METRICS[:3])
+        pp = " / ".join(format_p(by[(*gkey, a, m)]["p_paired"]) for m in METRICS[:3])
+        rows.append(
+            [
+                approach_label(a),
+                cell(e),
+                f"{ratio:.2f}" if math.isfinite(ratio) else "–",
+                cell(tr, 3),
+                cell(rot, 3),
+                pw if a != ours else "",
+                pp if a != ours else "",
+                f"{e['n'] + e['failed']} ({e['failed']})",
+            ]
+        )
+    return markdown_table(head, rows)
+
+
+def association_table(
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    associations: Sequence[str],
+    metric: str = "E",
+) -> str:
+    """Approach x association method: mean ± CI of ``metric`` (the association variants beyond the paper)."""
+    by = lookup(summary, "association")
+    rows = [[approach_label(a), *(cell(by.get((m, a, metric))) for m in associations)] for a in approaches]
+    return markdown_table(["Approach", *(f"{metric} ({association_label(m)})" for m in associations)], rows)
+
+
+def results_sections(summary: Sequence[Mapping[str, Any]], evaluation: Evaluation) -> list[str]:
+    """The Markdown sections every driver's table.md shares: the significance table of the first (the
+    paper's) association method and, when more were run, E per association method."""
+    nn = evaluation.associations[0]
+    text = [
+        f"## Association {association_label(nn)} (the paper's setting)\n",
+        significance_table(summary, evaluation.approaches, nn),
+    ]
+    if len(evaluation.associations) > 1:
+        runs = evaluation.runs_for(evaluation.associations[-1])
+        text += [
+            f"## E with other association front ends "
+            f"(beyond the paper; {runs} runs each, the same policies)\n",
+            association_table(summary, evaluation.approaches, evaluation.associations),
+        ]
+    return text
