@@ -86,3 +86,64 @@ def test_the_estimate_counts_the_chosen_rules_runs_once_it_is_known() -> None:
     assert chosen_rule_tasks([a, b], journal) == b  # type: ignore[arg-type]
     assert chosen_rule_tasks([a, b], []) == a  # type: ignore[arg-type]  # not chosen yet: any rule's
     assert chosen_rule_tasks([], []) == []  # type: ignore[arg-type]
+
+
+def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The README's recipe for a new experiment: an Experiment subclass with a config dataclass, plan() and
+    run() on the shared tasks, journal and tables, run through main() with its own TOML."""
+    import dataclasses
+    from typing import Any
+
+    from experiments.common.evaluation import episode_tasks, make_approach
+    from experiments.common.experiment import Experiment, Plan, main
+    from experiments.common.runs import METRICS, evaluate
+    from experiments.common.settings import Evaluation
+    from experiments.common.tables import results_sections
+    from lmslam.results import summarize_runs
+    from lmslam.sim.episode import EpisodeConfig
+
+    @dataclasses.dataclass(frozen=True)
+    class MineConfig:
+        environment: str = "manhattan"
+        episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
+        evaluation: Evaluation = dataclasses.field(default_factory=Evaluation)
+
+    class Mine(Experiment):
+        name, title, config_cls = "mine", "Mine", MineConfig
+
+        def _tasks(self) -> list[Any]:
+            c = self.config
+            policies = {a: make_approach(a, c.environment, None) for a in c.evaluation.approaches}
+            return episode_tasks({}, c.environment, 0, 0, policies, c.episode, c.evaluation)
+
+        def plan(self) -> Plan:
+            return self.estimate_tasks(self._tasks(), 0.1)
+
+        def run(self, executor: Any) -> None:
+            rows = evaluate(self._tasks(), self.journal, executor, "mine", quiet=True)
+            summary = summarize_runs(rows, ["association"], METRICS)
+            text = "\n".join(results_sections(summary, self.config.evaluation))
+            self.write_outputs(rows, ["association"], text, {})
+
+    config = tmp_path / "mine.toml"
+    config.write_text(
+        '[episode.sim.battery]\ncapacity_m = 12.0\n[evaluation]\nruns = 2\napproaches = ["always", "never"]\n'
+        'associations = ["nn"]\n'
+    )
+    out = tmp_path / "out"
+    argv = ["--config", str(config), "--out", str(out), "--workers", "1", "--quiet"]
+    assert main(Mine, argv) == 0
+    table = (out / "table.md").read_text()
+    assert "| Always |" in table and "| Never |" in table and "runs (failed)" in table
+    journal = (out / "runs.csv").read_text()
+    assert journal.count("\n") == 1 + 4  # header, 2 approaches x 2 seeds
+    assert main(Mine, argv) == 0  # resumed: every run is in the journal, nothing runs again
+    assert (out / "runs.csv").read_text() == journal
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[evaluation]\nrunz = 2\n")
+    capsys.readouterr()
+    assert main(Mine, ["--config", str(bad), "--out", str(out), "--estimate"]) == 2
+    err = capsys.readouterr().err
+    assert "runz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
