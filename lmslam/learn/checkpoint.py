@@ -60,6 +60,9 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         raise DataFormatError(path, None, "not an lmslam learning checkpoint")
     if data.get("version") != VERSION:
         raise DataFormatError(path, None, f"checkpoint version {data.get('version')!r} is not {VERSION}")
+    for table in ("config", "state"):
+        if not isinstance(data.get(table), dict):
+            raise DataFormatError(path, None, f"damaged checkpoint: no {table} table")
     return data
 
 

@@ -145,6 +145,15 @@ def test_resume_with_a_larger_budget_extends_a_run_to_the_uninterrupted_one(tmp_
     assert log_without_wall(short / "log.csv") == log_without_wall(whole / "log.csv")
 
 
+def test_resuming_a_damaged_checkpoint_is_one_line_naming_it(tmp_path, capsys):
+    ckpt = tmp_path / "run" / "checkpoint"
+    ckpt.parent.mkdir()
+    ckpt.write_text('{"format": "lmslam.checkpoint", "version": 1, "state": {}}')
+    assert main(["learn", "--out", str(ckpt.parent), "--resume", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert str(ckpt) in err and "no config table" in err and "\n" not in err
+
+
 def test_workers_and_scheduler_are_exclusive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["learn", "--env", "synthetic", "--out", str(tmp_path), "--workers", "2", "--scheduler", "x"])

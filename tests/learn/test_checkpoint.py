@@ -22,14 +22,19 @@ def test_atomic_write_replaces_and_leaves_no_temporary_file(tmp_path):
 
 def test_checkpoint_round_trip_keeps_floats_exact(tmp_path):
     path = tmp_path / "checkpoint"
-    state = {"x": [0.1 + 0.2, 1e-300, float("nan")], "n": 3}
-    save_checkpoint(path, state)
+    x = [0.1 + 0.2, 1e-300, float("nan")]
+    save_checkpoint(path, {"config": {"seed": 3}, "state": {"x": x}})
     back = load_checkpoint(path)
-    assert back["x"][:2] == state["x"][:2] and back["x"][2] != back["x"][2] and back["n"] == 3
+    assert back["state"]["x"][:2] == x[:2] and back["state"]["x"][2] != back["state"]["x"][2]
+    assert back["config"] == {"seed": 3}
 
 
 @pytest.mark.parametrize(("text", "why"), [("{", "not valid JSON"), ('{"format": "x"}', "not an lmslam"),
-                                            ('{"format": "lmslam.checkpoint", "version": 7}', "version")])
+                                            ('{"format": "lmslam.checkpoint", "version": 7}', "version"),
+                                            ('{"format": "lmslam.checkpoint", "version": 1, "state": {}}',
+                                             "no config table"),
+                                            ('{"format": "lmslam.checkpoint", "version": 1, "config": {}, '
+                                             '"state": 5}', "no state table")])
 def test_damaged_checkpoints_name_the_file(tmp_path, text, why):
     path = tmp_path / "checkpoint"
     path.write_text(text)
