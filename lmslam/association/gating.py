@@ -18,6 +18,11 @@ from lmslam.geometry import wrap_angle
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+
+class NotACovariance(ValueError):
+    """The joint covariance C is not positive semi-definite: a numerically broken estimate upstream (the SLAM
+    front end turns it into a failed episode), not a wrong argument."""
 IntArray = NDArray[np.int_]
 
 _SYMMETRY_RTOL = 1e-8
@@ -127,14 +132,14 @@ def individual_compatibility(
 ) -> Gate:
     """NIS of every pair and its chi2_2 gate, on already validated inputs (see `check_inputs`).
 
-    Raises ValueError naming C when a block C_jj + R is not positive definite (C not a covariance).
+    Raises NotACovariance (a ValueError) when a block C_jj + R is not positive definite.
     """
     nu = innovations(z, z_hat)
     S = candidate_blocks(C) + R
     s00, s01, s11 = S[:, 0, 0], S[:, 0, 1], S[:, 1, 1]
     det = s00 * s11 - s01 * s01
     if not (np.all(s00 > 0.0) and np.all(det > 0.0)):
-        raise ValueError("C must be positive semi-definite (a block C_jj + R is not positive definite)")
+        raise NotACovariance("C must be positive semi-definite (a block C_jj + R is not positive definite)")
     a, b = nu[..., 0], nu[..., 1]
     nis = (s11 * a * a - 2.0 * s01 * a * b + s00 * b * b) / det
     return Gate(nu, S, nis, nis <= chi2_threshold(2, confidence))

@@ -30,6 +30,7 @@ from lmslam.association.gating import (
     FloatArray,
     Gate,
     IntArray,
+    NotACovariance,
     check_inputs,
     individual_compatibility,
     joint_thresholds,
@@ -108,7 +109,7 @@ class _BranchAndBound:
         for q, (((s00, s01), (s10, s11)), (r0, r1)) in enumerate(zip(S.tolist(), r.tolist(), strict=True)):
             det = s00 * s11 - s01 * s10
             if not (s00 > 0.0 and det > 0.0):
-                raise ValueError("C must be positive semi-definite (a Schur complement of C + R is not)")
+                raise NotACovariance("C must be positive semi-definite (a Schur complement of C + R is not)")
             # Cholesky [[a, 0], [b, d]] of the Schur complement; whitened conditional innovation (e0, e1)
             a = math.sqrt(s00)
             b = s10 / a

@@ -37,7 +37,8 @@ Semantics
   seed gives the same episode in any process, and two policies run with the same seed see the same
   trajectory, odometry and feature measurements (common random numbers for comparisons).
   ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams alone.
-* **Failure.** A ``SlamFailure`` (or any other error gtsam raises) ends the episode with
+* **Failure.** A ``SlamFailure`` (the back end's, or the front end's when its covariance breaks down
+  numerically), or any other error gtsam raises, ends the episode with
   ``failed=True`` and the reason; it never propagates to the caller.
 
 ``episode_steps`` is the inverted-control form (a generator that yields each ``DecisionState`` and

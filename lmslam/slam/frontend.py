@@ -34,8 +34,16 @@ import gtsam
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lmslam.association.gating import chi2_threshold, innovations
-from lmslam.slam.backend import Backend, feature_key, is_feature_key, key_index, marker_key, pose_key
+from lmslam.association.gating import NotACovariance, chi2_threshold, innovations
+from lmslam.slam.backend import (
+    Backend,
+    SlamFailure,
+    feature_key,
+    is_feature_key,
+    key_index,
+    marker_key,
+    pose_key,
+)
 from lmslam.slam.config import SlamConfig
 from lmslam.slam.index import FeatureIndex
 from lmslam.slam.jacobians import adjoint_inverse, compose, invert
@@ -286,22 +294,40 @@ class LandmarkSLAM:
         covs = self._R_stack(m) if z_cov is None else _matrix(z_cov, (m, 2, 2), "z_cov")
         est = np.full(m, -1, dtype=int)
         if m or len(mz):
-            local = self._local
-            local.move(self._U, self._A, self._Q)
-            self._U, self._A, self._Q = (0.0, 0.0, 0.0), np.eye(3), np.zeros((3, 3))
-            self._reach = max(self._reach, float(zs[:, 0].max(initial=0.0)), float(mz[:, 0].max(initial=0.0)))
             R = self._R if z_cov is None or m == 0 else covs.mean(axis=0)
-            involved = self._involved(zs, truth, covs, mids)
-            missing = any(k not in local.slot for k in involved)
-            stale = local.drift > self.config.local_map_drift
-            if missing or stale or self._scans_since_reset >= self.config.local_map_scans:
-                self._reset(i, involved)
-            est = self._associate(zs, truth, R) if m else est
-            self._commit(i, zs, est, truth, covs, mz, mids)
-            self._init[i] = self._local.pose
-            self._scans_since_reset += 1
+            try:
+                est = self._process_scan(i, zs, truth, covs, R, mz, mids)
+            except (np.linalg.LinAlgError, NotACovariance) as err:  # the estimate broke down numerically
+                raise SlamFailure(f"front end at pose {i}: {err}") from err
         self._true.append(truth if truth is not None else np.full(m, -1, dtype=int))
         self._est.append(est)
+        return est
+
+    def _process_scan(
+        self,
+        i: int,
+        zs: FloatArray,
+        truth: IntArray | None,
+        covs: FloatArray,
+        R: FloatArray,
+        mz: FloatArray,
+        mids: IntArray | None,
+    ) -> IntArray:
+        """Steps 1-4 of the module docstring for a scan with observations; the estimated feature ids."""
+        m = len(zs)
+        local = self._local
+        local.move(self._U, self._A, self._Q)
+        self._U, self._A, self._Q = (0.0, 0.0, 0.0), np.eye(3), np.zeros((3, 3))
+        self._reach = max(self._reach, float(zs[:, 0].max(initial=0.0)), float(mz[:, 0].max(initial=0.0)))
+        involved = self._involved(zs, truth, covs, mids)
+        missing = any(k not in local.slot for k in involved)
+        stale = local.drift > self.config.local_map_drift
+        if missing or stale or self._scans_since_reset >= self.config.local_map_scans:
+            self._reset(i, involved)
+        est = self._associate(zs, truth, R) if m else np.full(0, -1, dtype=int)
+        self._commit(i, zs, est, truth, covs, mz, mids)
+        self._init[i] = self._local.pose
+        self._scans_since_reset += 1
         return est
 
     def _involved(

@@ -193,3 +193,18 @@ def test_bad_input() -> None:
         LandmarkSLAM(SlamConfig(association="gt"), R).step(np.zeros(3), ODO, np.array([[1.0, 0.0]]))
     with pytest.raises(SlamFailure):
         slam.step(np.zeros(3), np.diag([1e-4, -1e-4, 1e-4]), np.array([[1.0, 0.0]]))
+
+
+@pytest.mark.parametrize("method", ["nn", "jcbb"])
+def test_a_numerically_broken_local_map_is_a_slam_failure(method: str) -> None:
+    """A covariance gone indefinite fails the run as SlamFailure (an episode counted as failed), not as a
+    ValueError from inside the association that would stop an experiment."""
+    scene = circle_scene(0, steps=20)
+    slam = LandmarkSLAM(SlamConfig(association=method), R, prior_pose=scene.poses[0])
+    for u, (ids, z) in zip(scene.odometry[:-1], scene.obs[:-1], strict=True):
+        slam.step(u, ODO, z, ids)
+    P = slam._local.P
+    P *= -1.0  # in place: the local map hands out a view of its covariance
+    ids, z = scene.obs[-1]
+    with pytest.raises(SlamFailure, match="front end at pose 20: C must be positive semi-definite"):
+        slam.step(scene.odometry[-1], ODO, z, ids)
