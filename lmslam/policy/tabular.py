@@ -52,7 +52,8 @@ def drop_probability(q: np.ndarray, tau: float, prior_drop: float) -> np.ndarray
 
 
 class SoftmaxPolicy:
-    """pi(s, drop) = exp(Q(s,drop)/tau) / sum_a exp(Q(s,a)/tau) over the binned state. Picklable.
+    """pi(a | s) ~ pi0(a) exp(Q(s, a) / tau) over the binned state (the module docstring says why the prior
+    pi0). Picklable.
 
     ``counts`` and ``converged`` (same shape as ``q``) record the critic that produced ``q``; ``q_se``
     (same shape, NaN where unknown; None: not recorded) is the standard error of ``q``, sqrt(S^2 / n) of
@@ -216,7 +217,7 @@ class SoftmaxPolicy:
         try:
             bins = from_dict(StateBins, data["bins"], prefix="bins")
             tau, prior = data["tau"], data["prior_drop"]
-            if not isinstance(tau, int | float) or not isinstance(prior, int | float):
+            if any(isinstance(v, bool) or not isinstance(v, int | float) for v in (tau, prior)):
                 raise fail("tau and prior_drop must be numbers")
             q = _float_table(data["q"])
             counts = np.array(data["counts"], dtype=np.int64)

@@ -87,6 +87,7 @@ def test_pickle_round_trip():
         (lambda d: d.pop("q"), "missing keys: q"),
         (lambda d: d.update(q=d["q"][:-1]), "shape"),
         (lambda d: d.update(tau=-1.0), "tau"),
+        (lambda d: d.update(tau=True), "tau and prior_drop must be numbers"),
         (lambda d: d.update(bins={"battery_edges": [3, 1]}), "battery_edges"),
         (lambda d: d.update(bins={"nonsense": 1}), "unknown key"),
         (lambda d: d.update(actions=["drop", "keep"]), "actions"),
