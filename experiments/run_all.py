@@ -27,6 +27,7 @@ from experiments.robust_backend import RobustBackend
 from experiments.sensor_range import SensorRange
 from experiments.victoria_park import VictoriaPark
 from lmslam.errors import LmslamError
+from lmslam.files import atomic_write_text
 from lmslam.results import TIMING_FILE, WallClock
 
 #: In the order they run: the cheap and central ones first.
@@ -85,8 +86,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     # `make experiments` that was interrupted and resumed, where this session alone would be a part.
     total = sum(WallClock.read(exp.folder.path / TIMING_FILE) for exp in experiments)
     if len(chosen) == len(EXPERIMENTS):
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "timing.json").write_text(
+        atomic_write_text(
+            args.out / "timing.json",
             json.dumps(
                 {
                     "mode": "quick" if args.quick else "full",

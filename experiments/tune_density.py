@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from lmslam.config import to_dict
+from lmslam.files import atomic_write_text
 from lmslam.learn.executors import make_executor
 from lmslam.paths import repo_data
 from lmslam.policy.density import TUNED_FILE, DensityParams, DensityPolicy
@@ -96,8 +97,7 @@ def main() -> None:
         f"# {args.runs} episodes per point and scenario (tuning seeds from {TUNING_SEED}).\n"
         "# [default] is the fallback for scenarios not listed.\n\n"
     )
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(header + toml_dumps(tables))
+    atomic_write_text(args.out, header + toml_dumps(tables))
     print(f"wrote {args.out} in {time.perf_counter() - start:.0f} s")
 
 

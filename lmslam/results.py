@@ -35,7 +35,7 @@ from typing import Any
 
 from lmslam import stats
 from lmslam.errors import DataFormatError
-from lmslam.learn.checkpoint import atomic_write_text
+from lmslam.files import atomic_write_text
 
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.csv"
@@ -100,13 +100,13 @@ def _plain(value: Any) -> Any:
     return value
 
 
-def _json(value: Any) -> Any:
+def strict_json(value: Any) -> Any:
     """``_plain`` for strict JSON files: NaN and infinities (JSON has none) become null."""
     value = _plain(value)
     if isinstance(value, dict):
-        return {k: _json(v) for k, v in value.items()}
+        return {k: strict_json(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_json(v) for v in value]
+        return [strict_json(v) for v in value]
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
@@ -421,7 +421,7 @@ class ResultsFolder:
         from lmslam.config import toml_dumps
 
         atomic_write_text(self.path / CONFIG_FILE, toml_dumps(_plain(config)))
-        atomic_write_text(self.path / SEEDS_FILE, json.dumps(_json(seeds), indent=1) + "\n")
+        atomic_write_text(self.path / SEEDS_FILE, json.dumps(strict_json(seeds), indent=1) + "\n")
         atomic_write_text(self.path / VERSIONS_FILE, json.dumps(package_versions(), indent=2) + "\n")
 
     def journal(self, columns: Mapping[str, ColumnType], key: Sequence[str]) -> RunsJournal:
@@ -442,7 +442,7 @@ class ResultsFolder:
 
     def write_meta(self, meta: Mapping[str, Any]) -> Path:
         return atomic_write_text(
-            self.path / META_FILE, json.dumps(_json(meta), indent=1, allow_nan=False) + "\n"
+            self.path / META_FILE, json.dumps(strict_json(meta), indent=1, allow_nan=False) + "\n"
         )
 
     def read_meta(self) -> dict[str, Any]:

@@ -85,8 +85,8 @@ def learn(
     learning_curve.png, config.toml), resuming a checkpointed run, continuing one whose budget was smaller and
     reusing a finished one."""
     from lmslam.cli import learn as cli
+    from lmslam.files import atomic_write_text
     from lmslam.learn import ActorCritic, runner_for
-    from lmslam.learn.checkpoint import atomic_write_text
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.progress import progress

@@ -65,8 +65,9 @@ def handler(args: argparse.Namespace) -> int:
 
     from lmslam.config import from_dict, parse_override, set_dotted, to_dict, toml_dumps
     from lmslam.errors import ConfigError
+    from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import ActorCritic, runner_for
-    from lmslam.learn.checkpoint import atomic_write_text, load_checkpoint
+    from lmslam.learn.checkpoint import load_checkpoint
     from lmslam.learn.config import LearnConfig
     from lmslam.learn.executors import default_workers, make_executor
     from lmslam.plots.learning import plot_learning_curve, read_log

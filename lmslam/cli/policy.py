@@ -54,6 +54,7 @@ def show_handler(args: argparse.Namespace) -> int:
     import json
 
     from lmslam.errors import ConfigError
+    from lmslam.files import atomic_write_text
     from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.results import markdown_table
 
@@ -92,7 +93,7 @@ def show_handler(args: argparse.Namespace) -> int:
         print(markdown_table(keys, [[_cell(h.get(k)) for k in keys] for h in history]))
     if args.json is not None:
         doc = {"alpha": alpha, "states": rows, "history": history}
-        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
     return 0
 
 

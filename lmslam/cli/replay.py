@@ -49,6 +49,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.association import method
     from lmslam.datasets import load_dataset
     from lmslam.errors import ConfigError
+    from lmslam.files import atomic_write_text
     from lmslam.slam import SlamConfig, replay
     from lmslam.slam.replay import calibrate_odometry
 
@@ -68,8 +69,7 @@ def handler(args: argparse.Namespace) -> int:
     text = json.dumps(summary, indent=2)
     print(text)
     if args.json:
-        with open(args.json, "w", encoding="utf-8") as fh:
-            fh.write(text + "\n")
+        atomic_write_text(args.json, text + "\n")
     if args.plot:
         from lmslam.plots.style import new_figure, save
         from lmslam.plots.trajectory import plot_estimate

@@ -126,35 +126,13 @@ def run_row(result: Any) -> dict[str, Any]:
 def summarize(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Mean and 95 % Student-t confidence interval of each column; metrics over the runs that did not
     fail (``failed`` itself over all runs, as a fraction)."""
-    import numpy as np
-    from scipy import stats
+    from lmslam.stats import mean_ci
 
     out: dict[str, dict[str, Any]] = {}
     for col in COLUMNS:
-        ok = [r for r in rows if col == "failed" or not r["failed"]]
-        x = np.asarray([float(r[col]) for r in ok], dtype=float)
-        n = int(x.size)
-        mean = float(x.mean()) if n else float("nan")
-        if n >= 2:
-            half = float(stats.t.ppf(0.975, n - 1) * x.std(ddof=1) / np.sqrt(n))
-            ci = [mean - half, mean + half]
-        else:
-            ci = [float("nan"), float("nan")]
-        out[col] = {"mean": mean, "ci95": ci, "n": n}
+        ci = mean_ci([float(r[col]) for r in rows if col == "failed" or not r["failed"]])
+        out[col] = {"mean": ci.mean, "ci95": [ci.low, ci.high], "n": ci.n}
     return out
-
-
-def _json_safe(value: Any) -> Any:
-    """NaN and infinities become null: JSON has no such numbers."""
-    import math
-
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def plot_episode(environment: Any, result: Any, path: str) -> None:
@@ -195,10 +173,12 @@ def handler(args: argparse.Namespace) -> int:
 
     from lmslam.config import to_dict
     from lmslam.errors import ConfigError
+    from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import SimRunner
     from lmslam.learn.executors import make_executor
     from lmslam.policy import make_policy, with_params
     from lmslam.progress import progress
+    from lmslam.results import strict_json
     from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
@@ -234,8 +214,7 @@ def handler(args: argparse.Namespace) -> int:
             "runs": rows,
             "summary": summary,
         }
-        with open(args.json, "w") as fh:
-            json.dump(_json_safe(doc), fh, indent=1)
+        atomic_write_text(args.json, json.dumps(strict_json(doc), indent=1) + "\n")
     if args.plot:
         good = [r for r in results if not r.failed]
         if good:

@@ -7,6 +7,7 @@ import json
 from typing import Any
 
 from lmslam.cli.simulate import seed_argument
+from lmslam.files import atomic_write_text
 
 
 def register(subparsers: Any) -> None:
@@ -73,8 +74,7 @@ def _describe(args: argparse.Namespace) -> int:
         if args.json == "-":
             print(text)
         else:
-            with open(args.json, "w", encoding="utf-8") as fh:
-                fh.write(text + "\n")
+            atomic_write_text(args.json, text + "\n")
     if args.plot:
         from lmslam.plots import style
         from lmslam.plots.world import plot_environment

@@ -20,6 +20,7 @@ import numpy as np
 from lmslam.datasets import _text
 from lmslam.datasets.types import LandmarkDataset
 from lmslam.errors import DataFormatError
+from lmslam.files import atomic_write_text
 from lmslam.geometry import from_range_bearing, range_bearing_jacobian, transform_points
 
 _SCHEMA = {"VERTEX_SE2": 4, "EDGE_SE2": 11, "VERTEX_XY": 3, "EDGE_SE2_XY": 7}
@@ -131,5 +132,4 @@ def write_g2o(
             *_text.symmetric_to_upper(obs_info).T,
         ),
     ]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return atomic_write_text(path, "\n".join(lines) + "\n")

@@ -1,8 +1,7 @@
-"""Atomic files, learning checkpoints and the append-only learning log.
+"""Learning checkpoints and the append-only learning log.
 
-Every file the learner writes goes through ``atomic_write_text``: the text goes to a temporary file in the
-same folder, is flushed to disk and then renamed over the target (``os.replace`` is atomic on POSIX), so a
-run killed at any instant leaves either the old or the new file, never a torn one. A checkpoint is JSON;
+A checkpoint is written whole through `lmslam.files.atomic_write_text`, so a run killed at any instant
+leaves the old checkpoint or the new one, never a torn one. It is JSON;
 floats are written with ``repr`` precision, so a resumed run continues from bit-identical statistics.
 The per-episode log grows by appending (so a checkpoint costs the same at episode 10 and 10,000): rows are
 appended and synced before the checkpoint that counts them, and resuming cuts the log back to that count.
@@ -14,31 +13,14 @@ import csv
 import io
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from lmslam.errors import DataFormatError
+from lmslam.files import atomic_write_text
 
 FORMAT = "lmslam.checkpoint"
 VERSION = 1
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file and a rename; returns ``path``."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def save_checkpoint(path: Path, state: dict[str, Any]) -> Path:

@@ -29,6 +29,7 @@ import numpy as np
 
 from lmslam.config import from_dict, to_dict
 from lmslam.errors import ConfigError, DataFormatError, LmslamError
+from lmslam.files import atomic_write_text
 from lmslam.policy.config import PolicyConfig
 from lmslam.policy.state import StateBins
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
@@ -182,8 +183,6 @@ class SoftmaxPolicy:
 
     def save(self, path: str | Path) -> Path:
         """Write ``policy.json`` (one table row per line, so diffs stay readable); atomic."""
-        from lmslam.learn.checkpoint import atomic_write_text
-
         data = self.to_json()
         tables = [k for k in ("q", "counts", "converged", "q_se") if k in data]
         head = {k: v for k, v in data.items() if k not in (*tables, "metadata")}

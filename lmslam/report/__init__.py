@@ -14,6 +14,7 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
+from lmslam.files import atomic_write_text
 from lmslam.report import (
     crossval,
     manhattan,
@@ -152,7 +153,5 @@ def build_report(root: str | Path) -> str:
 
 def write_report(root: str | Path) -> Path:
     """Write ``root/REPORT.md`` and return its path."""
-    from lmslam.learn.checkpoint import atomic_write_text
-
     root = Path(root)
     return atomic_write_text(root / REPORT_FILE, build_report(root))

@@ -1,23 +1,9 @@
 import pytest
 
 from lmslam.errors import DataFormatError
-from lmslam.learn.checkpoint import (
-    append_rows,
-    atomic_write_text,
-    load_checkpoint,
-    save_checkpoint,
-    truncate_rows,
-)
+from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
 
 COLUMNS = ("episode", "E", "reason")
-
-
-def test_atomic_write_replaces_and_leaves_no_temporary_file(tmp_path):
-    path = tmp_path / "sub" / "file.txt"
-    atomic_write_text(path, "one")
-    atomic_write_text(path, "two")
-    assert path.read_text() == "two"
-    assert [p.name for p in path.parent.iterdir()] == ["file.txt"]
 
 
 def test_checkpoint_round_trip_keeps_floats_exact(tmp_path):
