@@ -34,15 +34,14 @@ def _path(path: ArrayLike, name: str, columns: int = 3) -> NDArray[np.float64]:
 
 
 def relations(
-    true_path: ArrayLike, every: int = 1, *, distance: float | None = None, max_pairs: int | None = None
+    true_path: ArrayLike, every: int = 1, *, distance: float | None = None
 ) -> NDArray[np.int64]:
     """Pose-index pairs ``(r, 2)`` to evaluate, chosen on the reference path.
 
     Anchors are every ``every``-th pose. Each anchor is paired with the next anchor (consecutive relations:
     local accuracy). With ``distance`` (metres), each anchor is also paired with the first pose at least
     that far along the *travelled* reference path (relations over a loop-sized stretch: these expose drift
-    and wrong associations that consecutive pairs hide). ``max_pairs`` keeps that many relations evenly
-    spread over the list (deterministic, no sampling). Pairs are unique and sorted.
+    and wrong associations that consecutive pairs hide). Pairs are unique and sorted.
     """
     p = _path(true_path, "true_path")
     if every < 1:
@@ -57,12 +56,7 @@ def relations(
         target = np.searchsorted(travelled, travelled[anchors] + distance, side="left")
         reach = target < n
         pairs.append(np.stack([anchors[reach], target[reach]], axis=1))
-    if max_pairs is not None and max_pairs < 1:
-        raise ValueError(f"max_pairs must be >= 1, got {max_pairs}")
-    out = np.unique(np.concatenate(pairs).astype(np.int64), axis=0).reshape(-1, 2)
-    if max_pairs is not None and len(out) > max_pairs:
-        out = out[np.unique(np.linspace(0, len(out) - 1, max_pairs).round().astype(np.int64))]
-    return out
+    return np.unique(np.concatenate(pairs).astype(np.int64), axis=0).reshape(-1, 2)
 
 
 def relation_errors(

@@ -99,10 +99,6 @@ class Planner:
             i = best
         return pts[keep]
 
-    def nearest_node(self, xy: np.ndarray) -> int:
-        """The node whose waypoint is closest to world point ``xy`` (straight-line distance)."""
-        return int(np.argmin(np.sum((self.waypoints - np.asarray(xy)) ** 2, axis=1)))
-
 
 def build_planner(occupancy: OccupancyMap, config: Navigation) -> Planner:
     """Build the planning graph of ``occupancy`` (see the module docstring)."""

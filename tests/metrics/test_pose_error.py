@@ -26,9 +26,7 @@ def test_relations_consecutive_every_and_distance() -> None:
     assert relations(path, every=3).tolist() == [[0, 3], [3, 6], [6, 9]]
     both = relations(path, every=2, distance=2.5)  # anchors 0, 2, .., 8; +2.5 m reaches anchor + 3
     assert both.tolist() == [[0, 2], [0, 3], [2, 4], [2, 5], [4, 6], [4, 7], [6, 8], [6, 9]]
-    few = relations(path, max_pairs=3)
-    assert few.tolist() == [[0, 1], [4, 5], [8, 9]]
-    for bad in ({"every": 0}, {"distance": -1.0}, {"max_pairs": 0}):
+    for bad in ({"every": 0}, {"distance": -1.0}):
         with pytest.raises(ValueError):
             relations(path, **bad)
 

@@ -35,8 +35,7 @@ def test_doorway_is_passable_and_paths_are_near_shortest() -> None:
     planner = build_planner(occ, nav)
     left = planner.waypoints[:, 0] < 4.0
     assert left.any() and (~left).any()  # one component spans both rooms through the door
-    start = planner.nearest_node((1.0, 0.5))
-    goal = planner.nearest_node((7.0, 0.6))
+    start, goal = (int(np.argmin(np.hypot(*(planner.waypoints - xy).T))) for xy in ((1.0, 0.5), (7.0, 0.6)))
     _, pred = csgraph.dijkstra(planner.graph, indices=start, return_predecessors=True)
     chain = [goal]
     while chain[-1] != start:
