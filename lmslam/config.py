@@ -150,6 +150,8 @@ def _plain(v: Any, identity: bool) -> Any:
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; a syntax error names the file and line."""
     path = Path(path)
+    if path.is_dir():
+        raise DataFormatError(path, None, "is a folder, not a config file")
     if not path.is_file():
         raise MissingDataError(f"{path}: config file not found")
     try:
@@ -158,6 +160,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
     except tomllib.TOMLDecodeError as err:
         line = getattr(err, "lineno", None)
         raise DataFormatError(path, line, f"invalid TOML: {err}") from None
+    except UnicodeDecodeError as err:  # TOML is UTF-8 by definition
+        raise DataFormatError(path, None, f"not a TOML file: not UTF-8 text (byte {err.start})") from None
 
 
 def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> T:

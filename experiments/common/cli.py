@@ -62,13 +62,30 @@ def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
     """The experiment's config: the TOML file, its ``[quick]`` table merged in with ``--quick``, then the
-    ``--set`` overrides; unknown keys are ConfigErrors naming the key."""
+    ``--set`` overrides; unknown keys and bad values are ConfigErrors naming the key. A quick run checks the
+    file's full config too, so that a bad value the quick table happens to replace is found now, not hours
+    into the full run; an error in the quick table itself is named ``quick.KEY``."""
     path = args.config or CONFIG_DIR / f"{args.name}.toml"
     data = read_toml(path)
     quick = data.pop("quick", {})
+    overrides = [parse_override(text) for text in args.set]
     if args.quick:
+        from_dict(cls, data)
         data = deep_merge(data, quick)
-    for text in args.set:
-        key, value = parse_override(text)
+    for key, value in overrides:
         set_dotted(data, key, value)
-    return from_dict(cls, data)
+    try:
+        return from_dict(cls, data)
+    except ConfigError as err:
+        if args.quick and err.key in _dotted_keys(quick) - {key for key, _ in overrides}:
+            raise ConfigError(f"quick.{err.key}", err.why) from None
+        raise
+
+
+def _dotted_keys(tables: Mapping[str, Any], prefix: str = "") -> set[str]:
+    """Every leaf of nested ``tables`` as a dotted key."""
+    out: set[str] = set()
+    for key, value in tables.items():
+        dotted = f"{prefix}{key}"
+        out |= _dotted_keys(value, f"{dotted}.") if isinstance(value, Mapping) else {dotted}
+    return out

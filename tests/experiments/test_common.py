@@ -19,6 +19,28 @@ def test_quick_runs_default_to_their_own_results_folder() -> None:
     assert run_all_args(["--quick"]).out == Path("results/quick")
 
 
+@pytest.mark.parametrize(
+    ("swap", "key"),
+    [
+        (("runs = 100              # per approach", "runs = -4 #"), "'evaluation.runs'"),
+        (("[quick.evaluation]\nruns = 12", "[quick.evaluation]\nruns = -2"), "'quick.evaluation.runs'"),
+    ],
+)
+def test_a_quick_run_checks_the_full_config_and_names_its_own_table(tmp_path: Path, swap, key) -> None:
+    """A bad value that [quick] replaces is found by the quick run, not hours into the full one."""
+    from experiments.common.cli import CONFIG_DIR, load_config
+    from experiments.manhattan import ManhattanConfig
+
+    text = (CONFIG_DIR / "manhattan.toml").read_text()
+    assert text.count(swap[0]) == 1
+    path = tmp_path / "m.toml"
+    path.write_text(text.replace(*swap))
+    with pytest.raises(ConfigError, match=key):
+        load_config(ManhattanConfig, parse_args("manhattan", "t", ["--quick", "--config", str(path)]))
+    argv = ["--quick", "--set", "evaluation.runs=20"]  # valid with the quick table's 12 robust runs only
+    assert load_config(ManhattanConfig, parse_args("manhattan", "t", argv)).evaluation.runs == 20
+
+
 def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused(tmp_path: Path) -> None:
     short, long = small_config(episodes=30), small_config(episodes=60)
     folder = learn_folder(tmp_path, "t", short)
