@@ -22,7 +22,7 @@ def register(subparsers: Any) -> None:
         "estimator follows chi2_3.",
     )
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
-    add_config_arguments(p, runs=10, association_default="gt")
+    add_config_arguments(p, runs=10, association_default="gt", policy=False)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 

@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from lmslam.cli.outputs import figure_file, output_file
 from lmslam.cli.simulate import add_config_arguments, add_workers_argument
 
 
@@ -27,10 +28,10 @@ def register(subparsers: Any) -> None:
     p.add_argument(
         "--policy", required=True, metavar="POLICY", help="name, package.module:attribute or PATH/policy.json"
     )
-    p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
+    p.add_argument("--json", metavar="FILE", type=output_file, help="write runs and summary as JSON")
     add_config_arguments(p, runs=100)
     add_workers_argument(p)
-    p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
+    p.add_argument("--plot", metavar="FILE", type=figure_file, help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 

@@ -9,8 +9,11 @@ the workers or executor), ``checkpoint`` (after every batch; ``--resume`` contin
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
+
+from lmslam.cli.outputs import output_folder
 
 POLICY_FILE = "policy.json"
 CHECKPOINT_FILE = "checkpoint"
@@ -31,7 +34,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--env", help="environment name(s), comma separated (round robin over episodes); "
                    "'synthetic' learns the built-in toy problem. Optional with --resume")  # fmt: skip
     p.add_argument("--config", type=Path, help="TOML file with learning, policy and episode settings")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=output_folder, required=True, help="output folder")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, help="local worker processes (default: 1 per core; 1: serial)")
     where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address, e.g. tcp://HOST:8786")
@@ -83,7 +86,11 @@ def handler(args: argparse.Namespace) -> int:
         config = from_dict(LearnConfig, stored)
     else:
         if not args.env and not args.config:
+            if args.resume:
+                raise ConfigError("resume", f"no checkpoint in {out}: nothing to resume (--env starts a run)")
             raise ConfigError("env", "name the environment(s) with --env (or give a --config that does)")
+        if args.resume and not ckpt.is_file():
+            print(f"lmslam learn: no checkpoint in {out}, starting a new run", file=sys.stderr)
         config = resolve_config(args)
     if ckpt.is_file() and not args.resume:
         raise ConfigError("out", f"{out} already holds a learning run; pass --resume or choose another --out")

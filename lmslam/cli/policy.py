@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from lmslam.cli.outputs import figure_file, output_file
+
 
 def register(subparsers: Any) -> None:
     p = subparsers.add_parser("policy", help="inspect learned policies (plot: the paper's Fig. 4)")
@@ -19,7 +21,7 @@ def register(subparsers: Any) -> None:
         "difference (files with standard errors). Several policies give panels side by side.",
     )
     plot.add_argument("policies", nargs="+", type=Path, metavar="PATH/policy.json")
-    plot.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    plot.add_argument("--out", type=figure_file, required=True, help="PNG file to write")
     plot.add_argument("--title", action="append", dest="titles",
                       help="a panel title, once per policy (default: the folder names)")  # fmt: skip
     plot.set_defaults(func=plot_handler)
@@ -33,7 +35,8 @@ def register(subparsers: Any) -> None:
     show.add_argument("policy", type=Path, metavar="PATH/policy.json")
     show.add_argument("--alpha", type=float, default=None,
                       help="significance level (default: the learning run's alpha, else 0.05)")  # fmt: skip
-    show.add_argument("--json", type=Path, default=None, help="also write the rows and history as JSON")
+    show.add_argument("--json", type=output_file, default=None, metavar="FILE",
+                      help="also write the rows and history as JSON")  # fmt: skip
     show.set_defaults(func=show_handler)
 
 
@@ -53,17 +56,21 @@ def plot_handler(args: argparse.Namespace) -> int:
 def show_handler(args: argparse.Namespace) -> int:
     import json
 
-    from lmslam.errors import ConfigError
+    from lmslam.errors import ConfigError, DataFormatError
     from lmslam.files import atomic_write_text
     from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.results import markdown_table
 
     policy = SoftmaxPolicy.load(args.policy)
-    alpha = args.alpha if args.alpha is not None else policy.metadata.get("config", {}).get("alpha", 0.05)
-    if not 0.0 < alpha < 1.0:
-        raise ConfigError("alpha", f"must lie in (0, 1), got {alpha}")
+    config, history = policy.metadata.get("config", {}), policy.metadata.get("history", [])
+    tables = isinstance(history, list) and all(isinstance(h, dict) for h in history)
+    if not (isinstance(config, dict) and tables):
+        why = "metadata: 'config' must be a table, 'history' a list of tables"
+        raise DataFormatError(args.policy, None, why)
+    alpha = args.alpha if args.alpha is not None else config.get("alpha", 0.05)
+    if isinstance(alpha, bool) or not isinstance(alpha, int | float) or not 0.0 < alpha < 1.0:
+        raise ConfigError("alpha", f"must lie in (0, 1), got {alpha!r}")
     rows = policy.rows(alpha)
-    history = policy.metadata.get("history", [])
 
     def q(r: dict[str, Any], action: str) -> str:
         value, se = r[f"q_{action}"], r[f"se_{action}"]
@@ -77,7 +84,7 @@ def show_handler(args: argparse.Namespace) -> int:
          for r in rows],
         align="llll" + "r" * 6,
     ))  # fmt: skip
-    if policy.metadata.get("config", {}).get("improvement") == "accumulate":
+    if config.get("improvement") == "accumulate":
         print("Q is the sum of the critics' Q-hats (improvement = accumulate): only a row's difference "
               "matters.")
     resolved, decided = policy.evidence(alpha)

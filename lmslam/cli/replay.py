@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from lmslam.cli.outputs import figure_file, output_file
+
 
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser(
@@ -37,8 +39,10 @@ def register(subparsers: Any) -> None:
         help="first scale the odometry heading noise from a ground-truth replay (needs true ids)",
     )
     parser.add_argument("--poses", type=int, metavar="N", help="replay only the first N poses")
-    parser.add_argument("--json", metavar="FILE", help="also write the summary to FILE")
-    parser.add_argument("--plot", metavar="FILE", help="draw the estimated path and features (PNG/PDF)")
+    parser.add_argument("--json", metavar="FILE", type=output_file, help="also write the summary to FILE")
+    parser.add_argument(
+        "--plot", metavar="FILE", type=figure_file, help="draw the estimated path and features (PNG/PDF)"
+    )
     parser.set_defaults(func=handler)
 
 

@@ -12,6 +12,8 @@ import argparse
 import sys
 from typing import Any
 
+from lmslam.cli.outputs import figure_file, output_file
+
 #: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics).
 COLUMNS = (
     "E", "E_unrecognised", "trans_err", "rot_err", "markers_dropped", "marker_returns", "steps", "distance_m",
@@ -33,14 +35,14 @@ def register(subparsers: Any) -> None:
     )
     add_config_arguments(p, runs=10)
     add_workers_argument(p)
-    p.add_argument("--json", metavar="FILE", help="write runs and summary as JSON")
-    p.add_argument("--plot", metavar="FILE", help="draw the first successful episode (PNG)")
+    p.add_argument("--json", metavar="FILE", type=output_file, help="write runs and summary as JSON")
+    p.add_argument("--plot", metavar="FILE", type=figure_file, help="draw the first successful episode (PNG)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
 
 def add_config_arguments(
-    p: argparse.ArgumentParser, runs: int, association_default: str | None = None
+    p: argparse.ArgumentParser, runs: int, association_default: str | None = None, policy: bool = True
 ) -> None:
     """How many episodes, their seeds, and the episode-settings options `resolve_config` reads (every command
     that runs episodes has them)."""
@@ -52,8 +54,9 @@ def add_config_arguments(
     p.add_argument("--association", metavar="NAME", default=association_default,
                    help=f"gt, nn, jcbb or package.module:function (default {default})")  # fmt: skip
     p.add_argument("--config", metavar="FILE", help="TOML episode settings: [sim], [slam], [evaluation]")
-    sets = ("override a config value, e.g. sim.battery.capacity_m=80 (repeatable); with --policy, "
-            "policy.KEY=VALUE sets one of its parameters, e.g. policy.min_gap_m=3")  # fmt: skip
+    sets = "override a config value, e.g. sim.battery.capacity_m=80 (repeatable)"
+    if policy:
+        sets += "; policy.KEY=VALUE sets one of --policy's parameters, e.g. policy.min_gap_m=3"
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=sets)
 
 

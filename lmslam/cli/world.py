@@ -6,6 +6,7 @@ import argparse
 import json
 from typing import Any
 
+from lmslam.cli.outputs import figure_file, json_file
 from lmslam.cli.simulate import seed_argument
 from lmslam.files import atomic_write_text
 
@@ -16,8 +17,11 @@ def register(subparsers: Any) -> None:
     describe = sub.add_parser("describe", help="summary of one environment, optionally as JSON and a picture")
     describe.add_argument("env", metavar="ENV", help="a name from data/environments.toml, office-<seed>, "
                           "manhattan-<rows>, or the path of a ROS map YAML")
-    describe.add_argument("--json", metavar="FILE", help="write the summary as JSON ('-' for stdout)")
-    describe.add_argument("--plot", metavar="FILE", help="write a Fig. 2-style picture (PNG/PDF)")
+    describe.add_argument(
+        "--json", metavar="FILE", type=json_file, help="write the summary as JSON ('-' for stdout)"
+    )
+    describe.add_argument("--plot", metavar="FILE", type=figure_file,
+                          help="write a Fig. 2-style picture (PNG/PDF)")  # fmt: skip
     describe.add_argument("--seed", type=seed_argument, default=0, help="seed of the features (default 0)")
     describe.add_argument("--features", type=int, default=None, metavar="N",
                           help="override the feature count")

@@ -100,6 +100,8 @@ def dask_executor(address: Any) -> Iterator[Executor]:
         client = Client(address, timeout="10s")
     except OSError as err:
         raise LmslamError(f"cannot reach the Dask scheduler at {address}: {err}") from None
+    except ValueError as err:  # dask's parse of a malformed address
+        raise ConfigError("scheduler", f"not a scheduler address, tcp://HOST:PORT ({err})") from None
     try:
         yield client.get_executor(pure=False)
     finally:

@@ -154,6 +154,11 @@ def test_resuming_a_damaged_checkpoint_is_one_line_naming_it(tmp_path, capsys):
     assert str(ckpt) in err and "no config table" in err and "\n" not in err
 
 
+def test_resume_without_a_checkpoint_says_so(tmp_path, capsys):
+    assert main(["learn", "--out", str(tmp_path / "nothere"), "--resume", "--quiet"]) == 2
+    assert "nothing to resume" in capsys.readouterr().err
+
+
 def test_workers_and_scheduler_are_exclusive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["learn", "--env", "synthetic", "--out", str(tmp_path), "--workers", "2", "--scheduler", "x"])

@@ -79,3 +79,10 @@ def test_workers_and_scheduler_exclude_each_other():
     with pytest.raises(ConfigError, match="workers"):
         with make_executor(0):
             pass
+
+
+def test_a_malformed_scheduler_address_is_a_config_error():
+    pytest.importorskip("dask.distributed")
+    with pytest.raises(ConfigError, match="'scheduler': not a scheduler address"):
+        with make_executor(None, "notanaddress"):
+            pass
