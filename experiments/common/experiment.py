@@ -42,9 +42,12 @@ class Plan:
         return self
 
     def text(self) -> str:
+        runs = f"{self.runs - self.done} of {self.runs} evaluation runs to do"
+        if not self.learn_episodes:
+            return f"{format_duration(self.seconds)} ({runs})"
         return (
-            f"at most {format_duration(self.seconds)} (learning budget {self.learn_episodes} episodes, "
-            f"{self.runs - self.done} of {self.runs} evaluation runs to do)"
+            f"{format_duration(self.seconds)} with the learning budgets used up ({self.learn_episodes} "
+            f"episodes; learning usually stops earlier), {runs}"
         )
 
 

@@ -75,7 +75,7 @@ def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytes
 
     assert main(Manhattan, ["--estimate", "--out", str(tmp_path / "m"), "--quiet"]) == 0
     out = capsys.readouterr().out
-    assert "[manhattan] full run" in out and "estimate at most" in out
+    assert "[manhattan] full run" in out and "with the learning budgets used up" in out
     # 7 x (100 + 100 replicated + 100 robust back end) NN + 7 x 50 JCBB, and the rule search: 12 rules and
     # Equidistant on 60 training seeds, the best rule on the 100 evaluation and 100 replication seeds
     assert "3430 of 3430 evaluation runs to do" in out
