@@ -218,10 +218,21 @@ class SoftmaxPolicy:
             tau, prior = data["tau"], data["prior_drop"]
             if any(isinstance(v, bool) or not isinstance(v, int | float) for v in (tau, prior)):
                 raise fail("tau and prior_drop must be numbers")
-            q = _float_table(data["q"])
-            counts = np.array(data["counts"], dtype=np.int64)
-            converged = np.array(data["converged"], dtype=bool)
-            q_se = None if data.get("q_se") is None else _float_table(data["q_se"])
+
+            def table(key: str, parse: Any) -> np.ndarray:
+                try:
+                    return np.asarray(parse(data[key]))
+                except (ValueError, TypeError) as err:
+                    raise fail(f"'{key}': {err}") from None
+
+            q = table("q", _float_table)
+            counts = table("counts", lambda rows: np.array(rows, dtype=np.int64))
+            converged = table("converged", _bool_table)
+            q_se = None if data.get("q_se") is None else table("q_se", _float_table)
+            if any(t is not None and np.isinf(t).any() for t in (q, q_se)):
+                raise fail("'q' and 'q_se' must be finite (null marks an estimate that does not exist)")
+            if (counts < 0).any():
+                raise fail("'counts' must be >= 0")
             return cls(bins, q, float(tau), float(prior), counts, converged, data.get("metadata") or {}, q_se)
         except DataFormatError:
             raise
@@ -254,6 +265,13 @@ def _json_table(table: np.ndarray) -> list[list[float | None]]:
 def _float_table(rows: Any) -> np.ndarray:
     """The inverse of `_json_table`."""
     return np.array([[np.nan if v is None else v for v in row] for row in rows], dtype=float)
+
+
+def _bool_table(rows: Any) -> np.ndarray:
+    table = np.array(rows)
+    if table.dtype != bool:
+        raise ValueError("expected true or false in every cell")
+    return table
 
 
 def load_policy(path: str | Path) -> SoftmaxPolicy:
