@@ -8,12 +8,13 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Executor, as_completed
+from concurrent.futures import Executor
 from typing import Any, Protocol
 
 import numpy as np
 
 from lmslam.config import to_dict
+from lmslam.learn.executors import as_finished
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
 from lmslam.results import RunsJournal
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
@@ -166,20 +167,15 @@ def evaluate(
 
     pending = [t for t in tasks if t.key not in journal]
     done = len(tasks) - len(pending)
+    calls = [(execute, (t, keep is not None and keep(t.key))) for t in pending]
     with progress(total=len(tasks), initial=done, desc=desc, unit="run", quiet=quiet) as bar:
-        futures = [executor.submit(execute, t, keep is not None and keep(t.key)) for t in pending]
-        try:
-            for future in as_completed(futures):
-                row, result = future.result()
-                journal.append(row)
-                if result is not None and kept is not None:
-                    kept[journal.key_of(row)] = result
-                bar.update(1)
-                if not math.isnan(row["E"]):
-                    bar.set_postfix(E=f"{row['E']:g}", refresh=False)
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise
+        for _, future in as_finished(executor, calls):
+            row, result = future.result()
+            journal.append(row)
+            if result is not None and kept is not None:
+                kept[journal.key_of(row)] = result
+            bar.update(1)
+            if not math.isnan(row["E"]):
+                bar.set_postfix(E=f"{row['E']:g}", refresh=False)
     rows = [journal.get(t.key) for t in tasks]
     return [r for r in rows if r is not None]

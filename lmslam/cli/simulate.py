@@ -178,7 +178,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import SimRunner
-    from lmslam.learn.executors import make_executor
+    from lmslam.learn.executors import as_finished, make_executor
     from lmslam.policy import make_policy, with_params
     from lmslam.progress import progress
     from lmslam.results import strict_json
@@ -192,10 +192,14 @@ def handler(args: argparse.Namespace) -> int:
     environment = load_environment(args.env)
     seeds = run_seeds(args.seed, args.runs)
     runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
-    with make_executor(args.workers) as executor:
-        futures = [executor.submit(runner, args.env, policy, seed) for seed in seeds]
-        bar = progress(futures, desc=f"{args.policy} @ {environment.name}", unit="ep", quiet=args.quiet)
-        results = [f.result() for f in bar]
+    found: dict[int, Any] = {}
+    with make_executor(args.workers) as executor, progress(
+        total=len(seeds), desc=f"{args.policy} @ {environment.name}", unit="ep", quiet=args.quiet
+    ) as bar:
+        for i, future in as_finished(executor, [(runner, (args.env, policy, seed)) for seed in seeds]):
+            found[i] = future.result()
+            bar.update(1)
+    results = [found[i] for i in range(len(seeds))]
     rows = [run_row(r) for r in results]
     summary = summarize(rows)
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Callable, Iterator
-from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any
 
@@ -36,6 +36,27 @@ class SerialExecutor(Executor):
         except BaseException as err:  # the future carries it, as a pool's would
             future.set_exception(err)
         return future
+
+
+def as_finished(executor: Executor, calls: Iterable[tuple[Callable[..., Any], tuple[Any, ...]]]
+                ) -> Iterator[tuple[int, Future]]:
+    """Submit ``fn(*args)`` for each of ``calls`` and yield (its index, its future) as each finishes.
+
+    A pool gets every call at once (every worker has work); a `SerialExecutor` runs a call only when the
+    caller asks for the next, so a caller that journals each result before asking loses nothing to a kill
+    (submitting all first would run them all before the first is journalled). Leaving the loop early
+    cancels the calls not yet started."""
+    if isinstance(executor, SerialExecutor):
+        for i, (fn, args) in enumerate(calls):
+            yield i, executor.submit(fn, *args)
+        return
+    futures = {executor.submit(fn, *args): i for i, (fn, args) in enumerate(calls)}
+    try:
+        for future in as_completed(futures):
+            yield futures[future], future
+    finally:
+        for future in futures:
+            future.cancel()
 
 
 def default_workers() -> int:

@@ -169,3 +169,35 @@ def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
     assert main(Mine, ["--config", str(bad), "--out", str(out), "--estimate"]) == 2
     err = capsys.readouterr().err
     assert "runz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_run_killed_with_one_worker_keeps_the_runs_it_finished(tmp_path: Path, monkeypatch) -> None:
+    """With --workers 1 each run is journalled before the next starts, so a kill loses only the one."""
+    import dataclasses
+
+    from experiments.common import runs
+    from experiments.common.evaluation import episode_tasks, make_approach
+    from experiments.common.settings import Evaluation
+    from lmslam.results import ResultsFolder
+    from lmslam.sim.episode import EpisodeConfig
+
+    episode = EpisodeConfig()
+    episode = dataclasses.replace(episode, sim=dataclasses.replace(
+        episode.sim, battery=dataclasses.replace(episode.sim.battery, capacity_m=8.0)))  # fmt: skip
+    ev = Evaluation(runs=2, approaches=("never", "always"), associations=("nn",))
+    policies = {a: make_approach(a, "manhattan", None) for a in ev.approaches}
+    tasks = episode_tasks({}, "manhattan", 0, 0, policies, episode, ev)
+    journal = ResultsFolder(tmp_path).journal(runs.journal_columns({}), runs.journal_key({}))
+    calls = []
+
+    def killed_at_the_third(task, keep):
+        calls.append(task)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return execute(task, keep)
+
+    execute = runs.execute
+    monkeypatch.setattr(runs, "execute", killed_at_the_third)
+    with pytest.raises(KeyboardInterrupt):
+        runs.evaluate(tasks, journal, SerialExecutor(), "t", quiet=True)
+    assert len(calls) == 3 and len(journal.rows()) == 2

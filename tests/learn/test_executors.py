@@ -86,3 +86,17 @@ def test_a_malformed_scheduler_address_is_a_config_error():
     with pytest.raises(ConfigError, match="'scheduler': not a scheduler address"):
         with make_executor(None, "notanaddress"):
             pass
+
+
+def test_as_finished_runs_a_serial_call_only_when_the_caller_asks_for_it():
+    """So a driver with one worker journals each run before the next starts (a kill loses only one)."""
+    from lmslam.learn.executors import as_finished
+
+    ran: list[int] = []
+    finished = as_finished(SerialExecutor(), [(ran.append, (i,)) for i in range(3)])
+    assert ran == []
+    assert next(finished)[0] == 0 and ran == [0]
+    assert [i for i, _ in finished] == [1, 2] and ran == [0, 1, 2]
+    with make_executor(2) as pool:
+        got = {i: f.result() for i, f in as_finished(pool, [(pow, (2, i)) for i in range(6)])}
+    assert got == {i: 2**i for i in range(6)}
