@@ -191,6 +191,9 @@ def parse_override(text: str) -> tuple[str, Any]:
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
+        if raw.strip().startswith(("[", "{")):
+            why = f"{raw!r} is not a TOML list or table (strings in one need quotes: [\"ours\", \"never\"])"
+            raise ConfigError(key.strip(), why) from None
         value = raw
     return key.strip(), value
 

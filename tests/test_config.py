@@ -19,3 +19,15 @@ def test_an_unreadable_config_is_one_error_naming_the_file(tmp_path, content, wh
     assert err.value.path == str(path)
     with pytest.raises(MissingDataError, match="not found"):
         read_toml(tmp_path / "missing.toml")
+
+
+def test_an_override_is_read_as_toml_and_a_broken_list_says_why():
+    from lmslam.config import parse_override
+    from lmslam.errors import ConfigError
+
+    assert parse_override("a.b=3") == ("a.b", 3)
+    assert parse_override('a=["x", "y"]') == ("a", ["x", "y"])
+    assert parse_override("policy=never") == ("policy", "never")  # a bare word is a string
+    for raw in ("[ours, never]", "[ours"):
+        with pytest.raises(ConfigError, match="need quotes"):
+            parse_override(f"evaluation.approaches={raw}")

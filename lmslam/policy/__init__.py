@@ -30,7 +30,6 @@ POLICIES: dict[str, PolicyFactory] = {
     "density": "lmslam.policy.density:density_policy",
     "uncertainty": "lmslam.policy.uncertainty:UncertaintyPolicy",
     "doorway": "lmslam.policy.place:PlacePolicy",
-    "learned": "lmslam.policy.tabular:load_policy",
 }
 
 

@@ -272,8 +272,3 @@ def _bool_table(rows: Any) -> np.ndarray:
     if table.dtype != bool:
         raise ValueError("expected true or false in every cell")
     return table
-
-
-def load_policy(path: str | Path) -> SoftmaxPolicy:
-    """Registry factory (``make_policy("learned", path=...)``): a learned policy from its ``policy.json``."""
-    return SoftmaxPolicy.load(path)
