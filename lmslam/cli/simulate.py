@@ -190,6 +190,8 @@ def handler(args: argparse.Namespace) -> int:
     config = resolve_config(args, policy_keys=True)
     policy = with_params(make_policy(args.policy), policy_changes(args))
     environment = load_environment(args.env)
+    if len(environment.features) == 0:
+        print(f"lmslam: note: {environment.name} has no features, so E is 0 by construction", file=sys.stderr)
     seeds = run_seeds(args.seed, args.runs)
     runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
     found: dict[int, Any] = {}
