@@ -15,6 +15,7 @@ from concurrent.futures import Executor
 from typing import Any, NamedTuple
 
 from experiments.common.evaluation import (
+    association_summary,
     chosen_rule_summaries,
     chosen_rule_tasks,
     evaluation_tasks,
@@ -267,7 +268,7 @@ class Manhattan(Experiment):
             f"# {self.title}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach "
             f"({self.mode} run), policy learned in {learned.phrase()}.\n",
-            *results_sections(summary, ev),
+            *results_sections(summary, ev, rows),
             f"## Where the markers go ({association_label(nn)})\n",
             "Share of the drops per place class (in brackets: share of the decision points there, what "
             "dropping without regard to place would give), and how often per run a marker came back into "
@@ -286,6 +287,7 @@ class Manhattan(Experiment):
                 "environment": c.environment,
                 "runs": ev.runs,
                 "associations": list(ev.associations),
+                "by_association": association_summary(rows, ev.associations),
                 "approaches": list(ev.approaches),
                 "learning": learned.summary(),
                 "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},

@@ -117,7 +117,7 @@ class RealRobot(Experiment):
             f"features, detector radius {det.radius:g} m, range noise {det.range_sigma:g} m, bearing noise "
             f"{det.bearing_sigma:g} rad; {ev.runs} runs ({self.mode} run); policy learned in simulation in "
             f"{learned.phrase()}.\n",
-            *results_sections(summary, ev),
+            *results_sections(summary, ev, rows),
             *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
         ]
         self.write_outputs(

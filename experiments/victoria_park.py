@@ -218,7 +218,7 @@ class VictoriaPark(Experiment):
             f"{self._slam(nn).odometry_noise_scale[2]:g} (calibrated from a ground-truth replay: "
             f"{'yes' if c.calibrate_odometry else 'no, as stated by the data set'}). "
             f"Policy learned on the same run in {learned.phrase()}.\n",
-            *results_sections(summary, ev),
+            *results_sections(summary, ev, rows),
             *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
             *([f"Their odometry heading variance is calibrated under the {c.robust_backend.kernel} kernel: "
                f"scaled by {self._slam(nn, robust=True).odometry_noise_scale[2]:g}.\n"]

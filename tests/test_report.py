@@ -158,8 +158,9 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     # learning time against the paper's 2,800 episodes in 37.48 min
     assert "2,800 episodes in 37.48 min" in text and "1,400 episodes in 9.00 min (0.39 s per episode)" in text
     # substitutions, and the experiments that did not run
-    assert "FR101 stands in for FR106" in text and "Table I is simulated" in text
-    assert "ground-truth" in text and "procedural office buildings (office-<seed>)" not in text
+    assert "FR101 (another Freiburg office building) takes its column in Table II." in text
+    assert "**Victoria Park markers are simulated**" in text and "procedural office buildings" not in text
+    assert "Table I is simulated" not in text  # real_robot did not run: its substitution is not claimed
     assert "## real_robot\n\nNot run" in text and "## sensor_range\n\nNot run" in text
     assert "<summary>crossval/table.md</summary>" in text
     assert "came back into view" not in text  # summaries without the diagnostics: no claim about them
@@ -680,3 +681,22 @@ def test_report_says_which_side_a_difference_that_is_not_significant_lies_on(
           "n_features": 70, "learning": LEARNING})  # fmt: skip
     text = build_report(tmp_path)
     assert re.search(rf"\(not: Never: E p = [0-9.]+{re.escape(side)}, transl\.", text)
+
+
+def test_the_versions_line_names_each_experiments_commit_when_they_differ(tmp_path: Path) -> None:
+    import json
+
+    from lmslam.report import build_report
+
+    versions = {"python": "3.11.7", "gtsam": "4.3.0"}
+    for name, commit in (("manhattan", "a" * 40), ("real_robot", "b" * 40 + "-dirty")):
+        make(tmp_path, name, fake_rows({"ours": 2.0, "never": 3.0}, association="nn"), ["association"],
+             {"environment": "fr079", "detector": {"radius": 0.9, "range_sigma": 0.3}, "n_features": 70,
+              "associations": ["nn"], "approaches": ["ours", "never"], "learning": LEARNING})  # fmt: skip
+        (tmp_path / name / "versions.json").write_text(json.dumps({**versions, "git_commit": commit}))
+    text = build_report(tmp_path)
+    commits = "git commits: manhattan aaaaaaa, real_robot bbbbbbb-dirty."
+    assert f"Versions: python 3.11.7, gtsam 4.3.0; {commits}" in text
+    assert "the RFID reader (0.9 m circular field of view, range sigma 0.3 m) and 70 tags" in text
+    (tmp_path / "real_robot" / "versions.json").write_text(json.dumps({**versions, "git_commit": "a" * 40}))
+    assert f"gtsam 4.3.0, git_commit {'a' * 40}." in build_report(tmp_path)

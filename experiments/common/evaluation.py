@@ -174,6 +174,15 @@ def variant_summaries(
     return summarize_runs(variant, group_by, METRICS), summarize_runs(before, group_by, METRICS)
 
 
+def association_summary(rows: Sequence[Mapping[str, Any]], associations: Sequence[str]) -> dict[str, Any]:
+    """E per association method on the seeds every method ran (the other methods run only the first
+    ``variant_runs`` seeds), so that the columns compare like with like: {"runs": per approach, "summary"}."""
+    seeds = [{r["seed"] for r in rows if r["association"] == a} for a in associations]
+    same = set.intersection(*seeds) if seeds else set()
+    kept = [r for r in rows if r["seed"] in same and r["association"] in associations]
+    return {"runs": len(same), "summary": summarize_runs(kept, ["association"], ("E",))}
+
+
 def chosen_rule_summaries(
     held: Sequence[Mapping[str, Any]],
     name: str,

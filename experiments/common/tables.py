@@ -7,6 +7,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+from experiments.common.evaluation import association_summary
 from experiments.common.runs import METRICS
 from experiments.common.settings import Evaluation, RobustVariant
 from lmslam.plugins import is_spec
@@ -113,19 +114,22 @@ def association_table(
     return markdown_table(["Approach", *(f"{metric} ({association_label(m)})" for m in associations)], rows)
 
 
-def results_sections(summary: Sequence[Mapping[str, Any]], evaluation: Evaluation) -> list[str]:
+def results_sections(
+    summary: Sequence[Mapping[str, Any]], evaluation: Evaluation, rows: Sequence[Mapping[str, Any]]
+) -> list[str]:
     """The Markdown sections every driver's table.md shares: the significance table of the first (the
-    paper's) association method and, when more were run, E per association method."""
+    paper's) association method and, when more were run, E per association method on the seeds all of
+    them ran (from the evaluation's ``rows``)."""
     nn = evaluation.associations[0]
     text = [
         f"## Association {association_label(nn)} (the paper's setting)\n",
         significance_table(summary, evaluation.approaches, nn),
     ]
     if len(evaluation.associations) > 1:
-        runs = evaluation.runs_for(evaluation.associations[-1])
+        same = association_summary(rows, evaluation.associations)
         text += [
-            f"## E with other association front ends "
-            f"(beyond the paper; {runs} runs each, the same policies)\n",
-            association_table(summary, evaluation.approaches, evaluation.associations),
+            f"## E with other association front ends (beyond the paper; the same policies, on the "
+            f"{same['runs']} seeds every method ran)\n",
+            association_table(same["summary"], evaluation.approaches, evaluation.associations),
         ]
     return text

@@ -27,6 +27,7 @@ from lmslam.report import (
 from lmslam.report.common import Results, as_float, learning_runs
 from lmslam.report.paper import PAPER_LEARNING
 from lmslam.results import VERSIONS_FILE
+from lmslam.world.registry import environment_label
 
 __all__ = ["REPORT_FILE", "build_report", "write_report"]
 
@@ -64,6 +65,66 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
     )
 
 
+def _versions(present: Mapping[str, Results]) -> str:
+    """The versions the experiments ran with: one list when they agree, the commit per experiment when
+    not (a folder resumed or re-run on other code)."""
+    found = {}
+    for name, res in present.items():
+        if (res.path / VERSIONS_FILE).is_file():
+            found[name] = json.loads((res.path / VERSIONS_FILE).read_text())
+    if not found:
+        return ""
+    first = next(iter(found.values()))
+    agreed = {k: v for k, v in first.items() if all(f.get(k) == v for f in found.values())}
+    same = [f"{k} {v}" for k, v in agreed.items() if k != "git_commit"]
+    commits = {name: str(v.get("git_commit", "unknown")) for name, v in found.items()}
+    if len(set(commits.values())) == 1:
+        return f" Versions: {', '.join(same)}, git_commit {next(iter(commits.values()))}."
+    short = [f"{name} {c[:7]}{'-dirty' if c.endswith('-dirty') else ''}" for name, c in commits.items()]
+    return f" Versions: {', '.join(same)}; git commits: {', '.join(short)}."
+
+
+def _substitutions(present: Mapping[str, Results]) -> list[str]:
+    """Where the experiments that ran differ from the paper's set-up, from their meta.json."""
+    subs = []
+    places = {"crossval": "its column in Table II", "sensor_range": "its place in Fig. 4"}
+    fr101 = [what for name, what in places.items()
+             if name in present and "fr101" in _environments(present[name])]  # fmt: skip
+    if fr101:
+        subs.append(
+            "**FR101 stands in for FR106**: the paper's FR106 has no public map; FR101 (another Freiburg "
+            f"office building) takes {' and '.join(fr101)}."
+        )
+    if "real_robot" in present:
+        meta = present["real_robot"].meta
+        detector = meta.get("detector", {})
+        subs.append(
+            f"**Table I is simulated**: there is no robot; the RFID reader ({detector.get('radius')} m "
+            f"circular field of view, range sigma {detector.get('range_sigma')} m) and "
+            f"{meta.get('n_features')} tags are simulated in the "
+            f"{environment_label(str(meta.get('environment')))} map."
+        )
+    if "victoria_park" in present:
+        subs.append(
+            "**Victoria Park markers are simulated** at the trajectory estimated with the ground-truth "
+            "associations (the data set has neither markers nor a true trajectory), observed with the data "
+            "set's sensor model."
+        )
+    variants = {name: res.meta.get("associations", [])[1:] for name, res in present.items()}
+    where = [f"{name} ({', '.join(a).upper()})" for name, a in variants.items() if a]
+    if where:
+        subs.append(
+            f"**Association variants (beyond the paper)** in {', '.join(where)}: evaluations with another "
+            "front end, with the policies learned with NN (each table says on how many seeds)."
+        )
+    return subs
+
+
+def _environments(res: Results) -> list[str]:
+    env = res.meta.get("environments", res.meta.get("environment", []))
+    return [env] if isinstance(env, str) else list(env)
+
+
 def build_report(root: str | Path) -> str:
     """The text of REPORT.md from the results under ``root``."""
     root = Path(root)
@@ -72,17 +133,11 @@ def build_report(root: str | Path) -> str:
     modes = sorted({v.meta.get("mode", "?") for v in present.values()})
     timing_file = root / "timing.json"
     timing = json.loads(timing_file.read_text()) if timing_file.is_file() else {}
-    versions = {}
-    for v in present.values():
-        vf = v.path / VERSIONS_FILE
-        if vf.is_file():
-            versions = json.loads(vf.read_text())
-            break
     out = [
         "# Reproduction report: Deploying Artificial Landmarks to Foster Data Association in SLAM\n",
         "Beinhofer, Kretzschmar, Burgard (ICRA 2013), reproduced with lmslam. Generated from the measured "
         "results in this folder by `lmslam.report` (the paper's numbers are quoted, ours are read from each "
-        "experiment's summary.csv).\n",
+        "experiment's results folder: summary.csv, meta.json, table.md).\n",
     ]
     run = f"Mode: {', '.join(modes) or 'nothing run'}."
     if timing:
@@ -92,26 +147,14 @@ def build_report(root: str | Path) -> str:
             f"(the last `run_all`: {as_float(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
             f"{timing.get('mode')}, {timing.get('workers')} workers)."
         )
-    if versions:
-        run += " Versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()) + "."
-    out.append(run + "\n")
+    out.append(run + _versions(present) + "\n")
     if "quick" in modes:
         out.append(
             "**This is a quick run**: few runs and tiny learning budgets, so the policies are barely "
             "learned and the confidence intervals wide; it checks the pipeline, not the paper's claims.\n"
         )
     out.append("## Substitutions\n")
-    subs = [
-        "**FR101 stands in for FR106**: the paper's FR106 has no public map; FR101 (another Freiburg "
-        "office building) takes its column in Table II and its place in Fig. 4.",
-        "**Table I is simulated**: there is no robot; the RFID reader (0.9 m circular field of view, very "
-        "noisy range) and 70 tags are simulated in the FR079 map.",
-        "**Victoria Park markers are simulated** at the trajectory estimated with the ground-truth "
-        "associations (the data set has neither markers nor a true trajectory), observed with the data "
-        "set's sensor model.",
-        "**Association variants (beyond the paper)**: the same evaluations with JCBB as the front end, "
-        "with the policies learned with NN.",
-    ]
+    subs = _substitutions(present)
     accumulated = [
         n
         for n, v in present.items()

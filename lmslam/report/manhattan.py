@@ -131,12 +131,14 @@ def section(res: Results) -> tuple[str, list[str]]:
     notes += note
     lines += robust_variant(res, approaches, nn)
     lines += _rule_search(res, approaches)
-    if len(assoc) > 1:
+    same = res.kept("by_association")
+    if len(assoc) > 1 and same.summary:
         rows = [
-            [LABELS.get(a, a), *(with_ci(res.row(a, "E", association=x)) for x in assoc)] for a in approaches
+            [LABELS.get(a, a), *(with_ci(same.row(a, "E", association=x)) for x in assoc)] for a in approaches
         ]
         lines += [
-            "\nBeyond the paper, E with other association front ends (the NN-learned policies):\n",
+            "\nBeyond the paper, E with other association front ends (the NN-learned policies, on the "
+            f"{m['by_association']['runs']} seeds every front end ran):\n",
             markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
         ]
     lines += [

@@ -146,7 +146,7 @@ def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
         def run(self, executor: Any) -> None:
             rows = evaluate(self._tasks(), self.journal, executor, "mine", quiet=True)
             summary = summarize_runs(rows, ["association"], METRICS)
-            text = "\n".join(results_sections(summary, self.config.evaluation))
+            text = "\n".join(results_sections(summary, self.config.evaluation, rows))
             self.write_outputs(rows, ["association"], text, {})
 
     config = tmp_path / "mine.toml"
@@ -201,3 +201,19 @@ def test_a_run_killed_with_one_worker_keeps_the_runs_it_finished(tmp_path: Path,
     with pytest.raises(KeyboardInterrupt):
         runs.evaluate(tasks, journal, SerialExecutor(), "t", quiet=True)
     assert len(calls) == 3 and len(journal.rows()) == 2
+
+
+def test_the_association_columns_compare_the_same_seeds() -> None:
+    """The other front ends run only the first variant_runs seeds: NN's column must use those too."""
+    from experiments.common.evaluation import association_summary
+
+    def row(association: str, approach: str, seed: int, e: float) -> dict:
+        return {"association": association, "approach": approach, "seed": seed, "E": e, "failed": False}
+
+    pairs = (("ours", 1.0), ("never", 2.0))
+    rows = [row("nn", a, s, e + 10 * (s > 2)) for s in (1, 2, 3, 4) for a, e in pairs]  # seeds 3, 4 differ
+    rows += [row("jcbb", a, s, e) for s in (1, 2) for a, e in (("ours", 0.5), ("never", 1.5))]
+    same = association_summary(rows, ["nn", "jcbb"])
+    means = {(r["association"], r["approach"]): r["mean"] for r in same["summary"] if r["metric"] == "E"}
+    assert same["runs"] == 2 and means == {("nn", "ours"): 1.0, ("nn", "never"): 2.0,
+                                           ("jcbb", "ours"): 0.5, ("jcbb", "never"): 1.5}  # fmt: skip
