@@ -572,11 +572,12 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
     assert "over 2 rules" in flattered and "8 training seeds: the best there, a, has E 2.00" in flattered
     assert "against Equidistant's 3.00 on the same seeds (paired p <0.001)" in flattered
     assert "On the evaluation's seeds it has E 3.00 (Our approach 3.00, p 1.00; Equidistant 3.00" in flattered
-    assert "significantly below 1 of the 3 approaches in E. Its lead on the training seeds" in flattered
+    assert "below 1 of the 3 approaches in E. Its lead over Equidistant on the training" in flattered
     beats = text(search({"a": 2.0, "equidistant": 3.0}, {"best": 1.0, "ours": 6.0, "equidistant": 6.0}))
     assert beats.endswith("beats the learned policy, so the learner misses it.\n")
     nothing = text(search({"a": 3.0, "equidistant": 3.0}, {"best": 3.0, "ours": 3.0, "equidistant": 3.0}))
-    assert nothing.endswith("E: over these features the search finds nothing the learned policy misses.\n")
+    assert nothing.endswith("E; over these features the search finds no rule significantly better than the "
+                            "learned policy.\n")  # fmt: skip
     # over both seed sets, paired by seed, the rule is below ours: that is a rule the learner misses
     rule = search({"a": 3.0, "equidistant": 3.0}, {"best": 3.0, "ours": 3.0, "equidistant": 3.0})
     pooled = {rule["best_name"]: 2.0, "ours": 3.0, "equidistant": 3.0}
@@ -586,6 +587,13 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
     assert "the replication's seeds (16 runs) it has 2.00 against ours 3.00" in paired
     assert "and Equidistant 3.00 (paired p <0.001 and <0.001)" in paired
     assert paired.endswith("beats the learned policy, so the learner misses it.\n")
+    # below Never over both seed sets where ours is not (no replication of ours here): as good, not better
+    level_rows = fake_rows({rule["best_name"]: 3.0, "ours": 3.0, "equidistant": 3.0, "never": 5.0}, runs=16,
+                           association="nn")  # fmt: skip
+    rule["both"] = summarize_runs(level_rows, ["association"], ("E",), ours=rule["best_name"])
+    level = text(rule)
+    assert "it is significantly below Never, where ours is not" in level
+    assert level.endswith("a rule at least as good as the learned policy, but none significantly better.\n")
     make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"], {})
     assert _rule_search(Results(tmp_path, "manhattan"), ["ours"]) == []
 

@@ -180,24 +180,39 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
     )
     both = res.kept("rule_search", "both")
     rule2, ours2, eq2 = (both.row(a, association=nn) for a in (rs["best_name"], "ours", "equidistant"))
+    rule_below: list[str] = []  # paired over both seed sets
     if rule2 is not None and ours2 is not None and eq2 is not None:
         text += (
             f"; over the evaluation's and the replication's seeds ({rule2['n']} runs) it has "
             f"{rule2['mean']:.2f} against ours {ours2['mean']:.2f} and Equidistant {eq2['mean']:.2f} "
             f"(paired p {format_p(ours2['p_paired'])} and {format_p(eq2['p_paired'])})"
         )
-        if rule2["mean"] < ours2["mean"] and ours2["p_paired"] < ALPHA:
+        rule_below = [a for a in approaches if (r := both.row(a, association=nn)) is not None
+                      and rule2["mean"] < r["mean"] and r["p_paired"] < ALPHA]  # fmt: skip
+        if "ours" in rule_below:
             below.append("ours")
-    flattered = fit["p_paired"] < ALPHA and fit["mean"] < fit_eq["mean"] and "equidistant" not in below
     if "ours" in below:
-        text += ": a rule over these features beats the learned policy, so the learner misses it."
-    elif flattered and "equidistant" in others:
+        return [text + ": a rule over these features beats the learned policy, so the learner misses it.\n"]
+    flattered = fit["p_paired"] < ALPHA and fit["mean"] < fit_eq["mean"] and "equidistant" not in below
+    if flattered and "equidistant" in others:
         text += (
-            ". Its lead on the training seeds does not hold on fresh ones (the best of many rules on a few "
-            "seeds is flattered), and over these features the search finds nothing the learned policy misses."
+            ". Its lead over Equidistant on the training seeds does not hold on fresh ones (the best of many "
+            "rules on a few seeds is flattered)"
+        )
+    pooled = res.kept("replication", "pooled")
+    ours_both = pooled.mean("ours", "E", association=nn)
+    ours_below = {a for a in approaches if (r := pooled.row(a, "E", association=nn)) is not None
+                  and a != "ours" and ours_both < r["mean"] and r["p_paired"] < ALPHA}  # fmt: skip
+    only_rule = [LABELS.get(a, a) for a in rule_below if a not in ours_below]
+    if only_rule:
+        text += (
+            f"; paired over both seed sets it is significantly below {', '.join(only_rule)}, where ours is "
+            "not: over these features the search finds a rule at least as good as the learned policy, but "
+            "none significantly better"
         )
     else:
-        text += ": over these features the search finds nothing the learned policy misses."
+        text += "; over these features the search finds no rule significantly better than the learned policy"
+    return [text + ".\n"]
     return [text + "\n"]
 
 
