@@ -458,9 +458,9 @@ def ratio_table(
 def cause_table(
     summary: Sequence[Mapping[str, Any]], approaches: Sequence[str], scales: Sequence[float]
 ) -> str:
-    """Approach x noise scale: the share of E from features seen again and taken for new ones (a drifted
-    prediction, what markers can prevent) and the mean number of marker returns per run (the loop closures
-    a deployment offered)."""
+    """Approach x noise scale: the share of E from features seen again and taken for new ones (outside
+    their pairing gate, after drift or in the gate's tail) and the mean number of marker returns per run
+    (the loop closures a deployment offered)."""
     by = lookup(summary, "noise_scale")
     rows = []
     for a in approaches:
@@ -643,9 +643,10 @@ class MarkerBenefit(Experiment):
             f"Never's E per scale: {nevers}. For comparison, the paper's Table II averages of E / Never: "
             f"{paper}.\n",
             "## Where E comes from, and how often the markers were seen again\n",
-            "Per cell: the share of E from features seen again and taken for new ones (the prediction had "
-            "drifted out of the gate: what a marker seen shortly before can prevent; the rest are pairings "
-            "with another feature), then the mean number of times per run a marker came back into view after "
+            "Per cell: the share of E from features seen again and taken for new ones (the observation "
+            "fell outside its feature's pairing gate, after drift or in the gate's tail of consistent "
+            "innovations; the rest are pairings with another feature), then the mean number of times per run "
+            "a marker came back into view after "
             "the robot had driven a detector diameter without it (each one loop closure).\n",
             cause_table(summary, ev.approaches, scales),
             "",

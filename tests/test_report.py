@@ -531,7 +531,7 @@ def test_report_says_how_much_of_the_plain_rules_E_comes_without_drift(tmp_path:
             r["E_unrecognised"] = r["E"] / 2
         return summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), ours="never")
 
-    without, alike = "most of it does not come with the drift but with", "most of it comes with the drift"
+    without, alike = "most of it does not come with the drift (the rule", "most of it comes with the drift"
     for quiet, verdict in ((8.0, without), (3.0, alike)):
         rule = {"runs": 8, "new_feature_confidence": 0.95, "summary": plain(quiet)}
         make(tmp_path, "marker_benefit", first, ["noise_scale"], {"plain_rule": rule})

@@ -349,7 +349,7 @@ def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
 
 def cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
     """How often the markers came back into view (each a loop closure) and the share of Never's E that
-    is features seen again and taken for new ones (what such a loop closure can prevent)."""
+    is features seen again and taken for new ones (``E_unrecognised``)."""
     parts = []
     returns = {a: c["marker_returns"] for a, c in causes.items() if a != "never" and "marker_returns" in c}
     if returns:
@@ -364,7 +364,7 @@ def cause_parts(causes: Mapping[str, Mapping[str, float]]) -> list[str]:
     if never.get("E", 0) > 0 and "E_unrecognised" in never:
         parts.append(
             f"{never['E_unrecognised'] / never['E']:.2f} of Never's E are features seen again and taken for "
-            "new ones, which only a marker seen shortly before the revisit can prevent"
+            "new ones"
         )
     return parts
 

@@ -88,8 +88,7 @@ def section(res: Results) -> tuple[str, list[str]]:
             mine, every = honest["as configured"], honest["rebuilt every scan"]
             share = as_float(mine.get("beyond_999"))
             verdict = (  # ten times the tail of a consistent estimator
-                "over-confident: the EKF local map gains information between its rebuilds from iSAM2, and "
-                "every association gate shrinks with it"
+                "over-confident, and every association gate, computed from it, with it"
                 if share > 0.01
                 else "about consistent"
             )
@@ -136,9 +135,9 @@ def _plain_rule(res: Results, approaches: Sequence[str], scales: Sequence[float]
     if low < at and math.isfinite(quiet):
         kept = quiet / as_float(never["mean"])
         drift = f", and {quiet:.2f} at x{low:g} ({kept:.2f} of it)" + (
-            f": most of it does not come with the drift but with the pairing gate's tail (a consistent "
-            f"innovation falls outside it {1 - as_float(rule.get('new_feature_confidence')):.0%} of the "
-            "time, and every such observation splits its feature), which no marker seen again prevents"
+            ": most of it does not come with the drift (the rule's pairing gate alone leaves a consistent "
+            f"innovation outside it {1 - as_float(rule.get('new_feature_confidence')):.0%} of the time, "
+            "and every such observation makes a new feature)"
             if kept > 0.5
             else ": most of it comes with the drift"
         )
@@ -167,8 +166,7 @@ def _own_associations(nn: Mapping[str, Any] | None) -> str:
         return ""
     share = as_float(nn.get("beyond_999"))
     verdict = (
-        "the association's own errors make the estimate over-confident, so an honest front end alone does "
-        "not keep features seen again inside their gates"
+        "over-confident, with the association's own errors the only change"
         if share > 0.01
         else "it stays about consistent"
     )

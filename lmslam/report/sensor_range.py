@@ -146,6 +146,6 @@ def _doorway_line(res: Results, radius: float) -> list[str]:
     elif back["doorway"] > back["ours"]:
         line += (
             ": markers in doorways are seen again more often here, but E is not significantly lower with "
-            "them than with the learned policy's, so it has little to gain from preferring doorways"
+            "them than with the learned policy's: a preference for doorways shows no gain in E here"
         )
     return [line + ".\n"]
