@@ -320,6 +320,7 @@ def headroom_stats(
         "needed_vs_equidistant": significance_threshold(
             float(equi.mean()), float(equi.std(ddof=1)), FIG3_RUNS
         ),
+        "needed_runs": FIG3_RUNS,
         # where the clairvoyant choices dropped, against all schedules: a place preference a policy could
         # learn from the place class shows here
         "drop_shares": {

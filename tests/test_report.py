@@ -214,7 +214,7 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     assert path.name == "REPORT.md"
     # a run_all resumed after a kill: all sessions, and the last one apart
     assert "Wall time of all experiments: 10.0 min over every session (the last `run_all`: 2.0 min;" in text
-    assert "the test has little power, as the paper's ten real runs had. How far 10 paired seeds" in text
+    assert "little power (the paper's ten real runs give no test or spread). How far 10 paired seeds" in text
     assert "differences of E between ours and Never have standard deviations of 0.00" in text
     h = half(10)
     assert (
@@ -369,6 +369,14 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     del meta["replication"]
     make(tmp_path, "manhattan", first, ["association"], meta)
     assert "**Replication**" not in build_report(tmp_path)
+    # paired over both sets, the errors where ours is significantly higher are named
+    worse = fake_rows({"ours": 3.0, "uncertainty": 3.0, "never": 2.0}, runs=16, association="nn")
+    rep = {"runs": 8, "seed": 2014, "association": "nn",
+           "summary": summarize_runs(again, ["association"], METRICS),
+           "pooled": summarize_runs(worse, ["association"], METRICS)}  # fmt: skip
+    make(tmp_path, "manhattan", first, ["association"], {**meta, "replication": rep})
+    assert "lower E than no other approach, and significantly higher errors than Never (E, translational " \
+           "error, rotational error).\n" in build_report(tmp_path)
 
 
 def test_report_gives_the_manhattan_comparison_with_a_robust_back_end(tmp_path: Path) -> None:

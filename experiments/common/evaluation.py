@@ -154,12 +154,12 @@ def replication_summaries(
     group_by: Sequence[str],
     association: str,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """The summary of the ``replication``'s rows, and E over both seed sets of ``association`` as one
+    """The summary of the ``replication``'s rows, and that of both seed sets of ``association`` as one
     sample of paired runs (the best estimate of each difference); both empty without a replication."""
     if not replication:
         return [], []
     both = [*(r for r in first if r["association"] == association), *replication]
-    return summarize_runs(replication, group_by, METRICS), summarize_runs(both, group_by, ("E",))
+    return summarize_runs(replication, group_by, METRICS), summarize_runs(both, group_by, METRICS)
 
 
 def variant_summaries(

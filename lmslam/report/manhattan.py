@@ -10,6 +10,7 @@ from typing import Any
 from lmslam.report.common import (
     ALPHA,
     LABELS,
+    METRIC_NAMES,
     Results,
     as_float,
     best_baseline,
@@ -29,6 +30,7 @@ from lmslam.report.common import (
     why_not,
     with_ci,
 )
+from lmslam.report.paper import PAPER_RATIOS
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
@@ -117,7 +119,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         verdict += "\n\n" + why_not(
             means,
             learning_runs(m),
-            3.01 / 16.29,
+            PAPER_RATIOS["ours"],
             "Table II average",
             spreads(res, approaches, nn),
             mean_diagnostics(res, approaches, {"association": nn}),
@@ -244,6 +246,12 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
             ]
         )
     better, tested, _ = significance(again, approaches, errors, association=nn)
+    better_paired, _, _ = significance(again, approaches, errors, "p_paired", association=nn)
+    higher = []  # over both sets, paired: the errors where ours is significantly worse
+    for a in approaches:
+        worse = [METRIC_NAMES[k] for k in errors if a != "ours" and (r := both.row(a, k, association=nn))
+                 and r["p_paired"] < ALPHA and both.mean("ours", k, association=nn) > r["mean"]]  # fmt: skip
+        higher += [f"{LABELS.get(a, a)} ({', '.join(worse)})"] if worse else []
     ours_both = both.mean("ours", "E", association=nn)
     below = [
         LABELS.get(a, a)
@@ -260,8 +268,10 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     lines = [
         f"\n**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds "
         f"(root {rep.get('seed')}). Ours is significantly lower in {better} of {tested} approach/error "
-        "pairs there. Over both seed sets, paired by seed, ours has a significantly lower E than "
-        f"{', '.join(below) if below else 'no other approach'}.\n",
+        f"pairs there by Welch's test, in {better_paired} paired by seed. Over both seed sets, paired by "
+        f"seed, ours has a significantly lower E than {', '.join(below) if below else 'no other approach'}"
+        + (f", and significantly higher errors than {'; '.join(higher)}" if higher else "")
+        + ".\n",
         markdown_table(head, rows),
     ]
     if sentence := power_sentence(both.rows("E", association=nn)):

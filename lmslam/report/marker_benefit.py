@@ -67,14 +67,15 @@ def section(res: Results) -> tuple[str, list[str]]:
             never = res.row("never", "E", noise_scale=at) or {}
             gain = as_float(never.get("mean")) * (1.0 - low)
             text += (
-                " Markers gain less in this environment than in the paper's at every noise level tried, so a "
+                " Markers gain less in this environment than in the paper's Table II at every noise level "
+                "tried, so a "
                 f"policy has less to win: at x{at:g} the best deployment removes {gain:.2f} E on average, "
                 f"against a run-to-run standard deviation of Never's E of {as_float(never.get('std')):.2f}."
             )
             notes.append(
-                f"Markers gain less in `{m.get('environment')}` than in the paper: the best deployment "
-                f"keeps >= {low:.2f} of Never's E at every odometry noise from {span} (the paper's Always "
-                f"{PAPER_RATIOS['always']:.2f}); see the marker_benefit section."
+                f"Markers gain less in `{m.get('environment')}` than in the paper's Table II: the best "
+                f"deployment keeps >= {low:.2f} of Never's E at every odometry noise from {span} (the "
+                f"paper's Always {PAPER_RATIOS['always']:.2f}); see the marker_benefit section."
             )
         lines.append(text + "\n")
     if scales:
@@ -191,17 +192,21 @@ def _headroom(env: str, room: Mapping[str, Any]) -> str:
         if m > 1
         else ""
     )
+    n = room.get("needed_runs")
+    runs = f"with {n} runs" if n else "with the Fig. 3 evaluation's runs"
     return (
         f"Does it matter where the markers go? In `{env}`, of {room.get('schedules')} random schedules per "
-        f"seed ({room.get('seeds')} seeds, x1), the one best on {over} (a choice that knows the route; E "
+        f"seed ({room.get('seeds')} seeds, the configured odometry noise), the one best on {over} (a choice "
+        "that knows the route; E "
         f"{first['best']:.2f} on the first draw) has E "
         f"{test['best']:.2f} on a further draw with the same route and odometry (all schedules "
         f"{test['mean']:.2f}, Equidistant {test['equidistant']:.2f}, Never {test['never']:.2f}){alone}. The "
         f"schedules' E correlates between the first and the test draw at "
         f"{r:.2f}: {where} (read as a variance share, the schedules' own effects spread by about "
         f"{as_float(room.get('place_sd')):.2f} E). The clairvoyant choice {beats} Equidistant on the test "
-        f"draw (p = {format_p(p)}, Welch); with 100 runs at Equidistant's spread a policy would need E <= "
-        f"{as_float(room.get('needed_vs_equidistant')):.2f}.{_headroom_places(room.get('drop_shares') or {})}"
+        f"draw (p = {format_p(p)}, Welch); {runs} at Equidistant's spread a policy would need E <= "
+        f"{as_float(room.get('needed_vs_equidistant')):.2f}."
+        f"{_headroom_places(room.get('drop_shares') or {})}"
         f"{_headroom_passes(room.get('passes') or {})}\n"
     )
 

@@ -66,22 +66,26 @@ def section(res: Results) -> tuple[str, list[str]]:
         if res.mean("ours", k, association=nn) < res.mean("never", k, association=nn)
     ]
     notes = []
+    paper = {a: PAPER_TABLE1[a]["E"] for a in ("ours", "never")}
     claim = (
-        "**Paper:** a moderate reduction of E (19.30 vs 23.10) gives a large improvement of the pose errors."
+        f"**Paper:** a moderate reduction of E ({paper['ours']:.2f} vs {paper['never']:.2f}) gives a large "
+        "improvement of the pose errors."
     )
     verdict = (
         f"**Here:** ours is lower than Never in {', '.join(METRIC_NAMES[k] for k in lower) or 'nothing'}; "
         f"significant (p < {ALPHA}) in {better} of {tested}"
         f"{' (not: ' + '; '.join(misses) + ')' if misses else ''}."
     )
+    if better < tested:
+        notes.append(f"Table I analog: ours is significantly lower than Never in {better} of {tested} errors")
     if len(lower) < 3:
-        notes.append("Table I analog: ours is not lower than Never in every error.")
         means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
         causes = mean_diagnostics(res, ("ours", "never"), {"association": nn})
-        verdict += " " + why_not(means, learning_runs(m), 19.30 / 23.10, "Table I", None, causes)
+        gain = paper["ours"] / paper["never"]
+        verdict += " " + why_not(means, learning_runs(m), gain, "Table I", None, causes)
     lines.append(
-        f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power, as the paper's "
-        f"ten real runs had. {power_sentence(res.rows('E', association=nn))}\n"
+        f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power (the paper's ten real runs "
+        f"give no test or spread). {power_sentence(res.rows('E', association=nn))}\n"
     )
     if len(assoc) > 1:
         rows = [
