@@ -9,6 +9,7 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
+from contextlib import closing
 from typing import Any, Protocol
 
 import numpy as np
@@ -168,8 +169,9 @@ def evaluate(
     pending = [t for t in tasks if t.key not in journal]
     done = len(tasks) - len(pending)
     calls = [(execute, (t, keep is not None and keep(t.key))) for t in pending]
-    with progress(total=len(tasks), initial=done, desc=desc, unit="run", quiet=quiet) as bar:
-        for _, future in as_finished(executor, calls):
+    bar = progress(total=len(tasks), initial=done, desc=desc, unit="run", quiet=quiet)
+    with bar, closing(as_finished(executor, calls)) as finished:  # closing: a kill cancels what is queued
+        for _, future in finished:
             row, result = future.result()
             journal.append(row)
             if result is not None and kept is not None:
