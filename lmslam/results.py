@@ -402,6 +402,34 @@ class WallClock:
         self.write()
 
 
+def read_sessions(path: Path) -> list[dict[str, Any]]:
+    """The sessions ``versions.json`` records (an older file, one set of versions without sessions, is one
+    session whose start is unknown); none without the file."""
+    if not path.is_file():
+        return []
+    data = json.loads(path.read_text(encoding="utf-8"))
+    return list(data["sessions"]) if "sessions" in data else [{**data, "runs_at_start": None}]
+
+
+def journal_length(path: Path) -> int:
+    """Rows in the runs journal at ``path`` (0 without one)."""
+    if not path.is_file():
+        return 0
+    with path.open(encoding="utf-8") as fh:
+        return max(sum(1 for _ in fh) - 1, 0)
+
+
+def code_sessions(folder: Path) -> list[tuple[dict[str, Any], int | None]]:
+    """Each session that worked on a results folder, with the number of journal rows it added (None where
+    the file does not say): which code computed which runs."""
+    sessions = read_sessions(folder / VERSIONS_FILE)
+    if not sessions:
+        return []
+    ends = [s.get("runs_at_start") for s in sessions[1:]] + [journal_length(folder / RUNS_FILE)]
+    return [(s, None if s.get("runs_at_start") is None or end is None else end - s["runs_at_start"])
+            for s, end in zip(sessions, ends, strict=True)]  # fmt: skip
+
+
 class ResultsFolder:
     """``results/<experiment>/`` and the files every experiment writes there (see the module docstring).
 
@@ -417,12 +445,15 @@ class ResultsFolder:
                 shutil.rmtree(self.path / name, ignore_errors=True)
 
     def write_manifest(self, config: Mapping[str, Any], seeds: Mapping[str, Any]) -> None:
-        """The resolved config (TOML), the seeds and the package versions."""
+        """The resolved config (TOML), the seeds, and this session's package versions appended to those of
+        the sessions before it, each with the journal's row count at its start (`code_sessions`)."""
         from lmslam.config import toml_dumps
 
         atomic_write_text(self.path / CONFIG_FILE, toml_dumps(_plain(config)))
         atomic_write_text(self.path / SEEDS_FILE, json.dumps(strict_json(seeds), indent=1) + "\n")
-        atomic_write_text(self.path / VERSIONS_FILE, json.dumps(package_versions(), indent=2) + "\n")
+        sessions = [] if self.force else read_sessions(self.path / VERSIONS_FILE)
+        sessions.append({**package_versions(), "runs_at_start": journal_length(self.path / RUNS_FILE)})
+        atomic_write_text(self.path / VERSIONS_FILE, json.dumps({"sessions": sessions}, indent=2) + "\n")
 
     def journal(self, columns: Mapping[str, ColumnType], key: Sequence[str]) -> RunsJournal:
         return RunsJournal(self.path / RUNS_FILE, columns, key, force=self.force)

@@ -699,20 +699,30 @@ def test_report_says_which_side_a_difference_that_is_not_significant_lies_on(
     assert re.search(rf"\(not: Never: E p = [0-9.]+{re.escape(side)}, transl\.", text)
 
 
-def test_the_versions_line_names_each_experiments_commit_when_they_differ(tmp_path: Path) -> None:
+def test_the_versions_line_names_the_commits_that_computed_the_runs(tmp_path: Path) -> None:
     import json
 
     from lmslam.report import build_report
 
     versions = {"python": "3.11.7", "gtsam": "4.3.0"}
-    for name, commit in (("manhattan", "a" * 40), ("real_robot", "b" * 40 + "-dirty")):
+    for name in ("manhattan", "real_robot"):
         make(tmp_path, name, fake_rows({"ours": 2.0, "never": 3.0}, association="nn"), ["association"],
              {"environment": "fr079", "detector": {"radius": 0.9, "range_sigma": 0.3}, "n_features": 70,
               "associations": ["nn"], "approaches": ["ours", "never"], "learning": LEARNING})  # fmt: skip
-        (tmp_path / name / "versions.json").write_text(json.dumps({**versions, "git_commit": commit}))
+        (tmp_path / name / "runs.csv").write_text("header\n" + "row\n" * 16)
+
+    def sessions(name: str, *commits: tuple[str, int]) -> None:
+        doc = {"sessions": [{**versions, "git_commit": c, "runs_at_start": n} for c, n in commits]}
+        (tmp_path / name / "versions.json").write_text(json.dumps(doc))
+
+    # manhattan: 10 runs on one commit, 6 on a dirty tree, then a session that only rewrote the outputs
+    sessions("manhattan", ("a" * 40, 0), ("b" * 40 + "-dirty", 10), ("c" * 40, 16))
+    sessions("real_robot", ("a" * 40, 0))
     text = build_report(tmp_path)
-    commits = "git commits: manhattan aaaaaaa, real_robot bbbbbbb-dirty."
-    assert f"Versions: python 3.11.7, gtsam 4.3.0; {commits}" in text
+    assert ("Versions: python 3.11.7, gtsam 4.3.0; the runs' git commits: manhattan aaaaaaa (10 runs), "
+            "bbbbbbb-dirty (6 runs); real_robot aaaaaaa (16 runs).") in text  # fmt: skip
     assert "the RFID reader (0.9 m circular field of view, range sigma 0.3 m) and 70 tags" in text
-    (tmp_path / "real_robot" / "versions.json").write_text(json.dumps({**versions, "git_commit": "a" * 40}))
-    assert f"gtsam 4.3.0, git_commit {'a' * 40}." in build_report(tmp_path)
+    sessions("manhattan", ("a" * 40, 0), ("c" * 40, 16))
+    assert f"gtsam 4.3.0, git_commit {'a' * 40}." in build_report(tmp_path)  # c added nothing
+    (tmp_path / "real_robot" / "versions.json").write_text(json.dumps({**versions, "git_commit": "d" * 40}))
+    assert "of the last session that wrote it, not necessarily the code" in build_report(tmp_path)

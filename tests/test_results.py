@@ -163,8 +163,9 @@ def test_results_folder_writes_manifest_summary_and_table(tmp_path: Path) -> Non
     config = tomllib.loads((folder.path / "config.toml").read_text())
     assert config == {"runs": 3, "episode": {"sim": {"radius": 2.0}}, "names": ["a", "b"]}
     assert json.loads((folder.path / "seeds.json").read_text()) == {"root": 7}
-    versions = json.loads((folder.path / "versions.json").read_text())
-    assert {"python", "gtsam", "numpy", "lmslam", "git_commit"} <= set(versions)
+    (session,) = json.loads((folder.path / "versions.json").read_text())["sessions"]
+    assert {"python", "gtsam", "numpy", "lmslam", "git_commit"} <= set(session)
+    assert session["runs_at_start"] == 0
     rows = summarize_runs(
         [{"approach": "ours", "seed": s, "E": float(s), "failed": False} for s in range(4)], [], ["E"]
     )

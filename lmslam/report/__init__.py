@@ -26,7 +26,7 @@ from lmslam.report import (
 )
 from lmslam.report.common import Results, as_float, learning_runs
 from lmslam.report.paper import PAPER_LEARNING
-from lmslam.results import VERSIONS_FILE
+from lmslam.results import code_sessions
 from lmslam.world.registry import environment_label
 
 __all__ = ["REPORT_FILE", "build_report", "write_report"]
@@ -66,22 +66,34 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
 
 
 def _versions(present: Mapping[str, Results]) -> str:
-    """The versions the experiments ran with: one list when they agree, the commit per experiment when
-    not (a folder resumed or re-run on other code)."""
-    found = {}
-    for name, res in present.items():
-        if (res.path / VERSIONS_FILE).is_file():
-            found[name] = json.loads((res.path / VERSIONS_FILE).read_text())
-    if not found:
+    """The versions the runs were computed with (`lmslam.results.code_sessions`): one list when every
+    experiment's runs came from one commit, else the commits per experiment with the runs each added."""
+    sessions = {name: code_sessions(res.path) for name, res in present.items()}
+    sessions = {name: s for name, s in sessions.items() if s}
+    if not sessions:
         return ""
-    first = next(iter(found.values()))
-    agreed = {k: v for k, v in first.items() if all(f.get(k) == v for f in found.values())}
-    same = [f"{k} {v}" for k, v in agreed.items() if k != "git_commit"]
-    commits = {name: str(v.get("git_commit", "unknown")) for name, v in found.items()}
-    if len(set(commits.values())) == 1:
-        return f" Versions: {', '.join(same)}, git_commit {next(iter(commits.values()))}."
-    short = [f"{name} {c[:7]}{'-dirty' if c.endswith('-dirty') else ''}" for name, c in commits.items()]
-    return f" Versions: {', '.join(same)}; git commits: {', '.join(short)}."
+    worked = {name: [(v, n) for v, n in s if n != 0] or s[-1:] for name, s in sessions.items()}
+    found = [v for s in worked.values() for v, _ in s]
+    same = [f"{k} {v}" for k, v in found[0].items()
+            if k not in ("git_commit", "runs_at_start") and all(f.get(k) == v for f in found)]  # fmt: skip
+    commits = {str(v.get("git_commit", "unknown")) for v in found}
+    uncounted = any(n is None for s in worked.values() for _, n in s)
+    head = " Versions: "
+    if uncounted:
+        head = (" Versions (where a folder does not count the runs each session added, of the last session "
+                "that wrote it, not necessarily the code that computed its runs): ")  # fmt: skip
+    if len(commits) == 1:
+        return f"{head}{', '.join(same)}, git_commit {commits.pop()}."
+
+    def short(commit: str) -> str:
+        return commit[:7] + ("-dirty" if commit.endswith("-dirty") else "")
+
+    def added(n: int | None) -> str:
+        return "runs not counted" if n is None else f"{n} runs"
+
+    per = [f"{name} " + ", ".join(f"{short(str(v.get('git_commit')))} ({added(n)})" for v, n in s)
+           for name, s in worked.items()]  # fmt: skip
+    return f"{head}{', '.join(same)}; the runs' git commits: {'; '.join(per)}."
 
 
 def _substitutions(present: Mapping[str, Results]) -> list[str]:
