@@ -31,7 +31,8 @@ def register(subparsers: Any) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a SlamConfig key (repeatable)",
+        help="override a SlamConfig key, e.g. robust_kernel=cauchy (slam.robust_kernel, as simulate has "
+        "it, also works)",
     )
     parser.add_argument(
         "--calibrate-odometry",
@@ -58,7 +59,8 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.slam.replay import calibrate_odometry
 
     method(args.association)  # an unknown name fails here, before the data set is read
-    overrides = dict(cfg.parse_override(text) for text in args.set)
+    # the replay's config is a SlamConfig: `slam.KEY`, as simulate spells it, is the same key here
+    overrides = {k.removeprefix("slam."): v for k, v in map(cfg.parse_override, args.set)}
     overrides["association"] = args.association
     config = cfg.load(SlamConfig, args.config, overrides)
     data = load_dataset(args.source)

@@ -44,10 +44,12 @@ def test_json_keys_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
 
 
 def test_overrides_reach_the_config(capsys: pytest.CaptureFixture[str]) -> None:
-    rc = main(["replay", "victoria-park", "--poses", "300", "--set", "odometry_noise_scale=[1, 1, 4]"])
+    rc = main(["replay", "victoria-park", "--poses", "300", "--set", "odometry_noise_scale=[1, 1, 4]",
+               "--set", "slam.robust_kernel=huber"])  # simulate's spelling of a SLAM key works here too
     assert rc == 0
     printed = json.loads(capsys.readouterr().out)
     assert printed["association"] == "nn" and printed["config"]["odometry_noise_scale"] == [1.0, 1.0, 4.0]
+    assert printed["config"]["robust_kernel"] == "huber"
 
 
 @pytest.mark.parametrize(
