@@ -77,7 +77,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         f"{' (not: ' + '; '.join(misses) + ')' if misses else ''}."
     )
     if better < tested:
-        notes.append(f"Table I analog: ours is significantly lower than Never in {better} of {tested} errors")
+        notes.append(f"Table I analog: ours is significantly below Never in {better} of {tested} errors.")
     if len(lower) < 3:
         means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
         causes = mean_diagnostics(res, ("ours", "never"), {"association": nn})
