@@ -4,7 +4,9 @@
 
 * ``config.toml``: the resolved configuration (defaults, file, quick overrides and command line merged);
 * ``seeds.json``: every root seed and the episode seeds derived from them;
-* ``versions.json``: python, lmslam, gtsam, numpy, scipy and the git commit (``-dirty`` with local changes);
+* ``versions.json``: per session that worked on the folder, python, lmslam, gtsam, numpy, scipy and the git
+  commit (``-dirty`` with local changes), with the journal's row count at its start: which code computed
+  which runs;
 * ``runs.csv``: the runs journal, one row per finished run, appended, flushed and fsynced row by row. Rows
   are keyed (approach, environment, seed, ... and a fingerprint of everything else that decides the
   numbers), so an interrupted experiment resumes where it stopped, a run already in the journal is never
