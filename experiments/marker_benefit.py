@@ -100,7 +100,7 @@ class MarkerBenefitConfig:
     def __post_init__(self) -> None:
         if not self.noise_scales or not all(s > 0 and math.isfinite(s) for s in self.noise_scales):
             raise ConfigError("noise_scales", f"must be positive numbers, got {list(self.noise_scales)}")
-        self.evaluation.check_nothing_learned()
+        self.evaluation.check_baselines_only()
         if self.consistency_runs < 0:
             raise ConfigError("consistency_runs", f"must be >= 0 (0: no check), got {self.consistency_runs}")
         if self.plain_rule_runs < 0:

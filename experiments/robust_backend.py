@@ -52,7 +52,7 @@ class RobustBackendConfig:
                 SlamConfig(robust_kernel=k, robust_scale=self.robust_scale)
             except ConfigError as err:  # named as here
                 raise ConfigError(err.key.replace("robust_kernel", "kernels"), err.why) from None
-        self.evaluation.check_nothing_learned()
+        self.evaluation.check_baselines_only()
 
 
 def kernel_table(

@@ -59,14 +59,18 @@ class Evaluation:
         approaches = ("density", "uncertainty", "always", "equidistant", "random", "never")
         return cls(runs=runs, seed=seed, approaches=approaches, associations=("nn",))
 
-    def check_nothing_learned(self) -> None:
-        """For an experiment that learns nothing: no 'ours', and 'never', the reference of every ratio."""
+    def check_baselines_only(self) -> None:
+        """For an experiment that learns nothing and compares one front end (its tables pair runs by seed
+        alone): no 'ours', 'never' (the reference of every ratio), one association method."""
         if "ours" in self.approaches:
             raise ConfigError(
                 "evaluation.approaches", "this experiment learns nothing: 'ours' is not available"
             )
         if "never" not in self.approaches:
             raise ConfigError("evaluation.approaches", "needs 'never', the reference of every ratio")
+        if len(self.associations) != 1:
+            why = f"this experiment compares one front end, got {list(self.associations)}"
+            raise ConfigError("evaluation.associations", why)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -80,6 +80,10 @@ def test_bad_approaches_are_one_clear_error(tmp_path: Path, capsys: pytest.Captu
         )
         err = capsys.readouterr().err
         assert code == 2 and "evaluation.approaches" in err and why in err and "Traceback" not in err
+    # its tables pair runs by seed and noise scale alone: a second front end would be mixed into them
+    two = 'evaluation.associations=["nn", "jcbb"]'
+    code = main(MarkerBenefit, ["--out", str(tmp_path / "x"), "--set", two])
+    assert code == 2 and "compares one front end" in capsys.readouterr().err
 
 
 def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
