@@ -14,6 +14,8 @@
   in progress; a line torn by the kill is cut off when the journal is opened again.
 * ``summary.csv`` (mean, 95 % CI, t-tests and the paired differences per group, approach and metric),
   ``table.md``, ``meta.json`` (what the report needs to know), and the figures as PNG and PDF;
+* ``environments.json``: a digest of each environment the runs were made in, so that a run resumed in a
+  changed environment stops instead of reusing them (`check_recorded_environments`);
 * ``timing.json``: the wall time spent on the experiment, summed over every session that worked on it,
   killed ones included (`WallClock`).
 """
@@ -47,6 +49,7 @@ CONFIG_FILE = "config.toml"
 SEEDS_FILE = "seeds.json"
 VERSIONS_FILE = "versions.json"
 TIMING_FILE = "timing.json"
+ENVIRONMENTS_FILE = "environments.json"
 #: Sub-folders a ``--force`` run clears besides the journal (learned policies and their checkpoints).
 DERIVED_DIRS = ("learn",)
 
@@ -404,6 +407,26 @@ class WallClock:
         self.write()
 
 
+def check_recorded_environments(path: Path, digests: Mapping[str, str]) -> None:
+    """Record in ``path`` (environments.json) the digest of each environment a folder's runs are made in
+    (`lmslam.world.Environment.digest`), or raise ConfigError for one that differs from its record: the
+    journal's keys name environments, not their contents, so a changed registry table, map file or data
+    folder would otherwise have old runs reused as if made in the new environment."""
+    from lmslam.errors import ConfigError
+
+    recorded = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    changed = sorted(name for name, d in digests.items() if recorded.get(name, d) != d)
+    if changed:
+        raise ConfigError(
+            "environment",
+            f"{', '.join(changed)} changed since the runs in {path.parent} were made (its map, features or "
+            "place classes: data/environments.toml, the map file or LMSLAM_DATA); rerun with --force or "
+            "choose another --out",
+        )
+    if any(name not in recorded for name in digests):
+        atomic_write_text(path, json.dumps({**recorded, **digests}, indent=1, sort_keys=True) + "\n")
+
+
 def read_sessions(path: Path) -> list[dict[str, Any]]:
     """The sessions ``versions.json`` records (an older file, one set of versions without sessions, is one
     session whose start is unknown); none without the file."""
@@ -445,6 +468,7 @@ class ResultsFolder:
         if force:
             for name in DERIVED_DIRS:
                 shutil.rmtree(self.path / name, ignore_errors=True)
+            (self.path / ENVIRONMENTS_FILE).unlink(missing_ok=True)
 
     def write_manifest(self, config: Mapping[str, Any], seeds: Mapping[str, Any]) -> None:
         """The resolved config (TOML), the seeds, and this session's package versions appended to those of

@@ -3,7 +3,7 @@ procedural buildings; map YAMLs named relative to the data folder."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 
@@ -31,3 +31,18 @@ def indoor_environments(real: Sequence[str], procedural: Sequence[str]) -> tuple
     if real_maps_available():
         return list(real), True
     return list(procedural), False
+
+
+def check_environments(record: Path, worlds: Iterable[tuple[str, int, int]]) -> None:
+    """Stop (ConfigError) when one of ``worlds`` (name, world seed, feature count; 0 = the default) is not
+    the environment the runs recorded in ``record`` (environments.json) were made in; else record it."""
+    from lmslam.results import check_recorded_environments
+    from lmslam.world import load_environment
+
+    digests = {
+        f"{name} (world seed {seed}, {n or 'default'} features)": load_environment(
+            name, seed=seed, n_features=n or None
+        ).digest()
+        for name, seed, n in dict.fromkeys(worlds)
+    }
+    check_recorded_environments(record, digests)

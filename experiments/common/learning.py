@@ -9,6 +9,7 @@ from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
+from experiments.common.environments import check_environments
 from lmslam.config import identity, to_dict, toml_dumps
 from lmslam.report.common import resolution_note
 from lmslam.results import fingerprint, plural
@@ -90,10 +91,13 @@ def learn(
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.progress import progress
-    from lmslam.results import TIMING_FILE, WallClock
+    from lmslam.results import ENVIRONMENTS_FILE, TIMING_FILE, WallClock
 
     clock = WallClock(folder / TIMING_FILE)
     policy_file = folder / cli.POLICY_FILE
+    if runner is None and config.environments != ("synthetic",):  # a data set's runner replays no map
+        check_environments(folder / ENVIRONMENTS_FILE, [(e, config.world_seed, config.n_features)
+                                                        for e in config.environments])  # fmt: skip
     if not finished_run(policy_file, config):
         folder.mkdir(parents=True, exist_ok=True)
         atomic_write_text(folder / cli.CONFIG_FILE, toml_dumps(to_dict(config)))

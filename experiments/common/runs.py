@@ -14,10 +14,11 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from experiments.common.environments import check_environments
 from lmslam.config import to_dict
 from lmslam.learn.executors import as_finished
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
-from lmslam.results import RunsJournal
+from lmslam.results import ENVIRONMENTS_FILE, RunsJournal
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
 
 #: Per-run metrics of the journal that the summaries average.
@@ -166,6 +167,10 @@ def evaluate(
     key), for figures that need the paths."""
     from lmslam.progress import progress
 
+    check_environments(
+        journal.path.parent / ENVIRONMENTS_FILE,
+        [(t.environment, t.world_seed, t.n_features) for t in tasks if isinstance(t, EpisodeTask)],
+    )
     pending = [t for t in tasks if t.key not in journal]
     done = len(tasks) - len(pending)
     calls = [(execute, (t, keep is not None and keep(t.key))) for t in pending]

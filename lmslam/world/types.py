@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from enum import IntEnum
 
@@ -77,6 +78,17 @@ class Environment:
     place_classes: tuple[Place, ...] = (Place.ROOM, Place.DOORWAY, Place.CORRIDOR, Place.JUNCTION)
     description: str = ""
     meta: dict = field(default_factory=dict)
+
+    def digest(self) -> str:
+        """A short hash of everything an episode sees here (floor, place classes, features): it changes
+        when the environment's registry table, map file or generator does, its name does not."""
+        h = hashlib.sha256()
+        for array in (self.map.free, self.places, self.features):
+            h.update(str(array.shape).encode())
+            h.update(np.ascontiguousarray(array).tobytes())
+        grid = (self.map.resolution, tuple(self.map.origin_xy), [int(p) for p in self.place_classes])
+        h.update(repr(grid).encode())
+        return h.hexdigest()[:12]
 
     def place_at(self, xy: np.ndarray) -> int:
         """The Place value at world point ``xy`` (NO_PLACE outside free space)."""

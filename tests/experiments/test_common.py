@@ -217,3 +217,35 @@ def test_the_association_columns_compare_the_same_seeds() -> None:
     means = {(r["association"], r["approach"]): r["mean"] for r in same["summary"] if r["metric"] == "E"}
     assert same["runs"] == 2 and means == {("nn", "ours"): 1.0, ("nn", "never"): 2.0,
                                            ("jcbb", "ours"): 0.5, ("jcbb", "never"): 1.5}  # fmt: skip
+
+
+def test_runs_resumed_in_a_changed_environment_stop_instead_of_being_reused(tmp_path: Path) -> None:
+    """The journal's keys name an environment, not its contents: a changed registry table or map file
+    must not have old runs reused (the record is environments.json)."""
+    import json
+
+    from experiments.common import runs
+    from experiments.common.evaluation import episode_tasks, make_approach
+    from experiments.common.settings import Evaluation
+    from lmslam.results import ResultsFolder
+    from lmslam.sim.episode import EpisodeConfig
+    from lmslam.world import load_environment
+
+    ev = Evaluation(runs=1, approaches=("never",), associations=("nn",))
+    tasks = episode_tasks({}, "manhattan-2", 0, 0, {"never": make_approach("never", "manhattan-2", None)},
+                          EpisodeConfig(), ev)  # fmt: skip
+    folder = ResultsFolder(tmp_path)
+    journal = folder.journal(runs.journal_columns({}), runs.journal_key({}))
+    record = tmp_path / "environments.json"
+    name = "manhattan-2 (world seed 0, default features)"
+    record.write_text(json.dumps({name: load_environment("manhattan-2").digest()}))
+    runs.evaluate(tasks, journal, SerialExecutor(), "t", quiet=True)  # the same environment: it runs
+    assert len(journal.rows()) == 1
+    record.write_text(json.dumps({name: "0123456789ab"}))  # as if its map had changed since
+    with pytest.raises(ConfigError, match=r"manhattan-2 \(world seed 0, default features\) changed since"):
+        runs.evaluate(tasks, journal, SerialExecutor(), "t", quiet=True)
+    ResultsFolder(tmp_path, force=True)  # --force starts anew, record included
+    assert not record.exists()
+    other = load_environment("manhattan-2", seed=1)
+    assert other.digest() != load_environment("manhattan-2").digest()  # other features, other digest
+    assert load_environment("manhattan-2").digest() == load_environment("manhattan-2").digest()
