@@ -32,7 +32,7 @@ GRID = {
     "marker_bandwidth": (2.0, 4.0, 8.0),
     "marker_threshold": (0.2, 0.6),
 }
-#: Root seed of the tuning episodes; the experiments evaluate on run_seeds(0, ...) and up.
+#: Root seed of the tuning episodes: no config in experiments/configs uses it, so no evaluation sees them.
 TUNING_SEED = 9_000
 
 
