@@ -391,16 +391,26 @@ class Crossval(Experiment):
             return {}
         rows = evaluate(tasks, self.journal, executor, f"[{self.name}] rule search", self.args.quiet)
         means: dict[tuple[str, str], list[float]] = {}
+        failed: dict[tuple[str, str], int] = {}
         for r in rows:
-            if not r["failed"]:
-                means.setdefault((r["environment"], label[r["fingerprint"]]), []).append(float(r["E"]))
+            key = (r["environment"], label[r["fingerprint"]])
+            if r["failed"]:
+                failed[key] = failed.get(key, 0) + 1
+            else:
+                means.setdefault(key, []).append(float(r["E"]))
         envs = {env: environment_label(env) for env in self.environments}
 
         def mean_e(rule: str, held_out: str) -> float:  # over the fold's training environments (inf: no run)
             runs = [means.get((e, rule), [math.inf]) for env, e in envs.items() if env != held_out]
             return float(np.mean([np.mean(r) for r in runs]))
 
-        best = {env: min(rules, key=lambda k: mean_e(k, env)) for env in self.environments}
+        def rank(rule: str, held_out: str) -> tuple[int, float]:
+            """Fewest failed training runs first: a rule whose bad episodes fail outright must not win on
+            the mean of the rest."""
+            fails = sum(failed.get((e, rule), 0) for env, e in envs.items() if env != held_out)
+            return fails, mean_e(rule, held_out)
+
+        best = {env: min(rules, key=lambda k: rank(k, env)) for env in self.environments}
         training = {env: {"rule": mean_e(best[env], env), "equidistant": mean_e("equidistant", env)}
                     for env in self.environments}  # fmt: skip
         held: list[EpisodeTask] = []

@@ -230,8 +230,9 @@ class Manhattan(Experiment):
         training = summarize_runs(
             [{**r, "approach": label[r["fingerprint"]]} for r in rows], [], ("E",), ours="equidistant"
         )
-        means = {r["approach"]: r["mean"] for r in training if r["approach"] in search.rules}
-        best = min(means, key=means.__getitem__)
+        # fewest failed runs first: a rule whose bad episodes fail outright must not win on the rest's mean
+        ranks = {r["approach"]: (r["failed"], r["mean"]) for r in training if r["approach"] in search.rules}
+        best = min(ranks, key=ranks.__getitem__)
         held = evaluate(self._held_out_tasks(search, best), self.journal, executor,
                         f"[{self.name}] best rule", self.args.quiet)  # fmt: skip
         name = best_rule_label(best)
