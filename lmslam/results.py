@@ -23,6 +23,7 @@
 from __future__ import annotations
 
 import csv
+import functools
 import hashlib
 import io
 import json
@@ -57,8 +58,10 @@ DERIVED_DIRS = ("learn",)
 ColumnType = type[str] | type[int] | type[float] | type[bool]
 
 
+@functools.cache
 def git_commit(cwd: str | Path | None = None) -> str:
-    """The commit of the source tree (``-dirty`` when it has local changes), or ``"unknown"``."""
+    """The commit of the source tree (``-dirty`` when it has local changes), or ``"unknown"``. Read once per
+    process: its code was imported at its start, and a commit made while it runs is not the code it runs."""
     where = Path(cwd) if cwd is not None else Path(__file__).resolve().parent
 
     def git(*argv: str) -> str:
