@@ -120,9 +120,18 @@ def strict_json(value: Any) -> Any:
     return value
 
 
+#: Revision of the numbers the toolkit computes. Bump it with any change that gives other numbers for the
+#: same seed and config (a model fix): every fingerprint changes with it, so journals, learned policies and
+#: cached runs are computed anew instead of reused. Revision 1 stays out of the hash, so that the
+#: fingerprints written before it existed still hold.
+NUMBERS_REVISION = 1
+
+
 def fingerprint(*parts: Any) -> str:
-    """A short stable hash of plain data (configs, policy files): equal inputs, equal fingerprints."""
-    text = json.dumps([_plain(p) for p in parts], sort_keys=True, separators=(",", ":"))
+    """A short stable hash of plain data (configs, policy files) and `NUMBERS_REVISION`: equal inputs,
+    equal fingerprints."""
+    tagged = [*parts, {"numbers_revision": NUMBERS_REVISION}] if NUMBERS_REVISION != 1 else list(parts)
+    text = json.dumps([_plain(p) for p in tagged], sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 

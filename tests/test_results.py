@@ -184,6 +184,16 @@ def test_fingerprint_is_stable_and_sensitive() -> None:
     assert len(fingerprint("x")) == 12
 
 
+def test_a_new_numbers_revision_changes_every_fingerprint_and_revision_1_keeps_the_old(monkeypatch) -> None:
+    """The journals written before the revision existed keep their keys; a model fix that bumps it has
+    every run computed anew instead of reused."""
+    import lmslam.results as results
+
+    assert fingerprint({"a": 1}, [2, 3]) == "63aaa0ed1edb"  # as journals before the revision hold it
+    monkeypatch.setattr(results, "NUMBERS_REVISION", 2)
+    assert fingerprint({"a": 1}, [2, 3]) != "63aaa0ed1edb"
+
+
 def test_markdown_table() -> None:
     text = markdown_table(["A", "B"], [["x", 1], ["y", 2]])
     assert text.splitlines() == ["| A | B |", "| :-- | --: |", "| x | 1 |", "| y | 2 |"]
