@@ -31,7 +31,7 @@ class _LogLines(tqdm):  # type: ignore[type-arg]
         return True
 
     def close(self) -> None:
-        if not self.disable:
+        if not self.disable and self.n != self.initial:  # a bar with nothing to do has said all at its start
             self._ema_dt = lambda: None  # the last line shows the overall rate, not a moving average
             self.display()
         super().close()

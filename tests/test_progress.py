@@ -24,6 +24,14 @@ def test_a_log_gets_whole_lines_at_the_start_and_the_end():
     assert "7/7" in lines[1] and "run/s" in lines[1]
 
 
+def test_a_bar_with_nothing_to_do_gets_one_line():
+    out = io.StringIO()
+    with progress(total=5, initial=5, desc="evaluate", unit="run", file=out):
+        pass  # a resumed run whose journal holds every run
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 1 and "5/5" in lines[0]
+
+
 def test_a_log_gets_a_line_per_interval(monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setattr(progress_module, "LOG_INTERVAL_S", 0.0)
     out = io.StringIO()
