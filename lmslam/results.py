@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from lmslam import stats
-from lmslam.errors import DataFormatError
+from lmslam.errors import ConfigError, DataFormatError
 from lmslam.files import atomic_write_text
 
 RUNS_FILE = "runs.csv"
@@ -424,8 +424,6 @@ def check_recorded_environments(path: Path, digests: Mapping[str, str]) -> None:
     (`lmslam.world.Environment.digest`), or raise ConfigError for one that differs from its record: the
     journal's keys name environments, not their contents, so a changed registry table, map file or data
     folder would otherwise have old runs reused as if made in the new environment."""
-    from lmslam.errors import ConfigError
-
     recorded = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
     changed = sorted(name for name, d in digests.items() if recorded.get(name, d) != d)
     if changed:

@@ -18,14 +18,14 @@ from lmslam.geometry import wrap_angle
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int_]
+
+_SYMMETRY_RTOL = 1e-8
 
 
 class NotACovariance(ValueError):
     """The joint covariance C is not positive semi-definite: a numerically broken estimate upstream (the SLAM
     front end turns it into a failed episode), not a wrong argument."""
-IntArray = NDArray[np.int_]
-
-_SYMMETRY_RTOL = 1e-8
 
 
 def _float_array(name: str, value: object) -> FloatArray:

@@ -189,8 +189,7 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
             f"{rule2['mean']:.2f} against ours {ours2['mean']:.2f} and Equidistant {eq2['mean']:.2f} "
             f"(paired p {format_p(ours2['p_paired'])} and {format_p(eq2['p_paired'])})"
         )
-        rule_below = [a for a in approaches if (r := both.row(a, association=nn)) is not None
-                      and rule2["mean"] < r["mean"] and r["p_paired"] < ALPHA]  # fmt: skip
+        rule_below = _paired_above(both, rule2["mean"], approaches, nn)
         if "ours" in rule_below:
             below.append("ours")
     if "ours" in below:
@@ -202,9 +201,7 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
             "rules on a few seeds is flattered)"
         )
     pooled = res.kept("replication", "pooled")
-    ours_both = pooled.mean("ours", "E", association=nn)
-    ours_below = {a for a in approaches if (r := pooled.row(a, "E", association=nn)) is not None
-                  and a != "ours" and ours_both < r["mean"] and r["p_paired"] < ALPHA}  # fmt: skip
+    ours_below = _paired_above(pooled, pooled.mean("ours", "E", association=nn), approaches, nn)
     only_rule = [LABELS.get(a, a) for a in rule_below if a not in ours_below]
     if only_rule:
         text += (
@@ -215,7 +212,13 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
     else:
         text += "; over these features the search finds no rule significantly better than the learned policy"
     return [text + ".\n"]
-    return [text + "\n"]
+
+
+def _paired_above(summary: Results, mean: float, approaches: Sequence[str], nn: str) -> list[str]:
+    """The approaches whose E lies significantly above ``mean``, paired by seed against the summary's
+    reference (whose own row has no p-value, so it is never listed)."""
+    rows = {a: summary.row(a, "E", association=nn) for a in approaches}
+    return [a for a, r in rows.items() if r is not None and mean < r["mean"] and r["p_paired"] < ALPHA]
 
 
 def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list[str], list[str]]:
@@ -253,14 +256,7 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
                  and r["p_paired"] < ALPHA and both.mean("ours", k, association=nn) > r["mean"]]  # fmt: skip
         higher += [f"{LABELS.get(a, a)} ({', '.join(worse)})"] if worse else []
     ours_both = both.mean("ours", "E", association=nn)
-    below = [
-        LABELS.get(a, a)
-        for a in approaches
-        if (r := both.row(a, "E", association=nn)) is not None
-        and a != "ours"
-        and r["p_paired"] < ALPHA
-        and ours_both < r["mean"]
-    ]
+    below = [LABELS.get(a, a) for a in _paired_above(both, ours_both, approaches, nn)]
     head = [
         "Approach", "E, first seeds", "E, replication", "p (Welch) ours vs. it, replication: E / tr / rot",
         "E, both sets", "p (paired) ours vs. it, both sets",
