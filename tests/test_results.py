@@ -189,9 +189,12 @@ def test_a_new_numbers_revision_changes_every_fingerprint_and_revision_1_keeps_t
     every run computed anew instead of reused."""
     import lmslam.results as results
 
+    monkeypatch.setattr(results, "NUMBERS_REVISION", 1)
     assert fingerprint({"a": 1}, [2, 3]) == "63aaa0ed1edb"  # as journals before the revision hold it
-    monkeypatch.setattr(results, "NUMBERS_REVISION", 2)
-    assert fingerprint({"a": 1}, [2, 3]) != "63aaa0ed1edb"
+    for revision in (2, 3):
+        monkeypatch.setattr(results, "NUMBERS_REVISION", revision)
+        assert fingerprint({"a": 1}, [2, 3]) != "63aaa0ed1edb"
+    assert fingerprint({"a": 1}, [2, 3]) != fingerprint({"a": 1}, [2, 3], {"numbers_revision": 2})
 
 
 def test_markdown_table() -> None:

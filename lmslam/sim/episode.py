@@ -142,7 +142,9 @@ def episode_streams(seed: int, sensor_draw: int = 0) -> dict[str, np.random.Seed
     the sensor streams (``SENSOR_STREAMS``) with independent ones, the others unchanged."""
     streams = dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
     if sensor_draw:
-        fresh = np.random.SeedSequence([seed, sensor_draw]).spawn(len(SENSOR_STREAMS))
+        # A spawn key of length two: no other episode's streams have it (``SeedSequence([seed, draw])``
+        # would be those of the 64-bit seed ``seed + draw * 2**32``).
+        fresh = np.random.SeedSequence(seed, spawn_key=(len(STREAMS), sensor_draw)).spawn(len(SENSOR_STREAMS))
         streams.update(zip(SENSOR_STREAMS, fresh, strict=True))
     return streams
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lmslam.geometry import between
+from lmslam.geometry import between, compose, inverse
 from lmslam.sim.config import MotionNoise
 
 
@@ -32,8 +32,13 @@ def odometry_covariance(steps: np.ndarray, noise: MotionNoise) -> np.ndarray:
 def noisy_odometry(
     steps: np.ndarray, noise: MotionNoise, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Odometry readings (n, 3) of the true steps and their covariances (n, 3, 3): each reading is the
-    true step plus a draw from its covariance (the SLAM back end is told the same covariance)."""
+    """Odometry readings (n, 3) of the true steps and their covariances (n, 3, 3). The noise ``n`` of each
+    reading is drawn from its covariance in the frame of the step's end, where the SLAM back end
+    (gtsam's BetweenFactorPose2) and the local map read it: ``reading = step (+) n^-1``, so that
+    ``reading^-1 (+) step = n``. (Adding ``n`` to the step's components instead puts the translation
+    noise in the start frame: its whitened error then grows with the step's turn, chi^2 4.2 instead of 3
+    for a quarter turn.)"""
     cov = odometry_covariance(steps, noise)
     sigma = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
-    return np.asarray(steps, dtype=float) + rng.standard_normal(sigma.shape) * sigma, cov
+    n = rng.standard_normal(sigma.shape) * sigma
+    return compose(np.asarray(steps, dtype=float).reshape(-1, 3), inverse(n)), cov

@@ -191,6 +191,13 @@ def test_a_sensor_draw_redraws_the_measurements_alone() -> None:
     assert np.array_equal(pa.obs_ids, pb.obs_ids)  # the same features in view ...
     assert not np.allclose(pa.obs_z, pb.obs_z)  # ... measured with other noise
     assert set(episode_module.episode_streams(6, 2)) == set(episode_module.STREAMS)
+    # A redraw of seed 6 is no other seed's own draw (SeedSequence([6, 1]) was that of 6 + 2**32).
+    states = [
+        tuple(ss.generate_state(4))
+        for streams in (episode_module.episode_streams(6, 1), episode_module.episode_streams(6 + 2**32))
+        for ss in streams.values()
+    ]
+    assert len(set(states)) == len(states)
     assert "sensor_draw" not in identity(CONFIG.sim)  # at 0, finished runs keep their fingerprints
     with pytest.raises(ConfigError, match="sensor_draw"):
         replace(CONFIG, **{"sim.sensor_draw": -1})

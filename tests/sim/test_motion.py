@@ -1,6 +1,6 @@
 import numpy as np
 
-from lmslam.geometry import accumulate
+from lmslam.geometry import accumulate, between
 from lmslam.sim.config import MotionNoise
 from lmslam.sim.motion import noisy_odometry, odometry_covariance, true_steps
 
@@ -27,10 +27,26 @@ def test_odometry_noise_statistics_match_the_config() -> None:
     step = np.array([0.5, 0.1, 0.3])
     n = 40000
     odo, cov = noisy_odometry(np.tile(step, (n, 1)), noise, np.random.default_rng(7))
-    err = odo - step
+    err = between(odo, step)  # the noise, in the frame of the step's end
     sigma = np.sqrt(np.diag(cov[0]))
     assert np.all(np.abs(err.mean(axis=0)) < 4 * sigma / np.sqrt(n))
     np.testing.assert_allclose(err.var(axis=0), sigma**2, rtol=0.03)
     assert abs(np.corrcoef(err.T)[0, 1]) < 0.02  # independent components
     again, _ = noisy_odometry(np.tile(step, (n, 1)), noise, np.random.default_rng(7))
     np.testing.assert_array_equal(odo, again)
+
+
+def test_the_back_end_reads_the_noise_it_was_drawn_with_whatever_the_turn() -> None:
+    """gtsam's odometry factor whitens ``reading^-1 (+) step``: its mean chi^2 over draws is the 3 of
+    three degrees of freedom, at a quarter turn too (adding the noise to the components gave 4.2)."""
+    import gtsam
+
+    noise = MotionNoise(along=0.1, across=0.06, rot_per_m=0.08, rot_per_rad=0.05)
+    step = np.array([0.5, 0.0, np.pi / 2])
+    odo, cov = noisy_odometry(np.tile(step, (3000, 1)), noise, np.random.default_rng(3))
+    model = gtsam.noiseModel.Gaussian.Covariance(cov[0])
+    values = gtsam.Values()
+    values.insert(0, gtsam.Pose2())
+    values.insert(1, gtsam.Pose2(*step))
+    chi2 = [2 * gtsam.BetweenFactorPose2(0, 1, gtsam.Pose2(*u), model).error(values) for u in odo]
+    assert abs(np.mean(chi2) - 3.0) < 0.25  # standard error about 0.05

@@ -32,7 +32,8 @@ def test_bad_values_name_their_key(key: str, value: object) -> None:
         from_dict(SlamConfig, {key: value})
 
 
-def test_a_new_option_at_its_neutral_default_keeps_old_fingerprints() -> None:
+def test_a_new_option_at_its_neutral_default_keeps_old_fingerprints(monkeypatch) -> None:
+    import lmslam.results
     from lmslam.config import identity
     from lmslam.results import fingerprint
     from lmslam.sim.episode import EpisodeConfig
@@ -41,5 +42,6 @@ def test_a_new_option_at_its_neutral_default_keeps_old_fingerprints() -> None:
     assert "local_map_drift" not in plain and plain["local_map_scans"] == 50  # ordinary defaults stay
     assert identity(SlamConfig(local_map_drift=0.3))["local_map_drift"] == 0.3
     # The default episode's fingerprint from before local_map_drift existed (commit dc43b48): finished
-    # results keyed by it stay valid after the upgrade.
+    # results keyed by it stay valid after the upgrade (at the numbers' revision of then).
+    monkeypatch.setattr(lmslam.results, "NUMBERS_REVISION", 1)
     assert fingerprint(identity(EpisodeConfig())) == "9a45ab4f0d32"
