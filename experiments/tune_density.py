@@ -5,7 +5,7 @@ episodes (tuning seeds, disjoint from the evaluation seeds of the experiments) a
 lowest mean E. It writes ``data/density_tuned.toml``: one table per scenario, plus ``[default]``, the point
 with the best mean E relative to each scenario's best (the fallback for scenarios not tuned).
 
-Run: .venv/bin/python -m experiments.tune_density [--scenarios manhattan,intel-a,...] [--runs 8]
+Run: .venv/bin/python -m experiments.tune_density [--scenarios manhattan,intel-a,...] [--runs 12]
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
-    parser.add_argument("--runs", type=int, default=8, help="episodes per grid point and scenario")
+    parser.add_argument("--runs", type=int, default=12, help="episodes per grid point and scenario")
     parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     parser.add_argument("--out", type=Path, default=repo_data() / TUNED_FILE)
     args = parser.parse_args()
