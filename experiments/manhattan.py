@@ -373,6 +373,7 @@ def replication_section(
         return " < ".join(f"{approach_label(a)} {means[a]:.2f}" for a in sorted(means, key=means.__getitem__))
 
     by = lookup(pooled, "association")
+    pooled_e = [r for r in pooled if (r["association"], r["metric"]) == (association, "E")]
     paired = ", ".join(
         f"{approach_label(a)} {format_p(by[(association, a, 'E')]['p_paired'])}"
         for a in approaches
@@ -387,7 +388,7 @@ def replication_section(
         f"Order by mean E, first seeds: {order(summary)}.\n",
         f"Order by mean E, replication: {order(repeated)}.\n",
         f"Both sets together, paired by seed: {order(pooled)}; p (paired) of ours against each: {paired}.\n",
-        *filter(None, [power_sentence([r for r in pooled if r["association"] == association])]),
+        *filter(None, [power_sentence(pooled_e)]),
     ]
 
 

@@ -324,6 +324,8 @@ def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
     """How far the paired comparisons of ours with the other approaches can see, from ``summarize_runs``
     rows of one metric: the smallest true difference the paired test finds with ``POWER`` from these pairs,
     and the pairs a true difference as large as each measured one would need. "" without pairs."""
+    if len(metrics := {r["metric"] for r in rows}) > 1:
+        raise ValueError(f"power_sentence takes the rows of one metric, got {sorted(metrics)}")
     rows = [r for r in rows if r.get("n_paired", 0) >= 2 and math.isfinite(r.get("sd_paired", math.nan))]
     if not rows:
         return ""

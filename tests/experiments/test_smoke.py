@@ -105,6 +105,8 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert "Both sets together, paired by seed: " in table
     assert "p (paired) of ours against each: Always " in table
     assert "How far 5 paired seeds can see" in table
+    power = next(line for line in table.splitlines() if line.startswith("How far 5 paired seeds"))
+    assert power.count("Always ") == 1  # E's comparisons only, one per approach
     assert (
         "## With a robust back end: the same policies and seeds, cauchy feature factors "
         "(beyond the paper, NN)" in table
