@@ -9,9 +9,10 @@ The method (lengths in metres, so nothing depends on the grid's resolution):
    (``D > door_width_max_m / 2``) falls into connected *cores*; cores smaller than ``min_room_area_m2``
    are not regions of their own. A watershed of ``-D`` from the cores splits free space into regions
    whose borders run through the narrowest necks between them.
-3. *Doorways.* A border between two regions is a door when the neck is short: its cells lie within
-   ``door_depth_max_m`` of a core (a gap in a wall, not a narrow hallway). Cells within ``door_zone_m``
-   of the door line, on either side, are doorway.
+3. *Doorways.* A border between two regions is a door when the neck is short, its cells within
+   ``door_depth_max_m`` of a core (a gap in a wall, not a narrow hallway), and at least
+   ``door_width_min_m`` wide (a narrower gap is a crack in a wall or a gap in clutter). Cells within
+   ``door_zone_m`` of the door line, on either side, are doorway.
 4. *Corridors.* Points of the (spur-pruned) medial axis are classified by what a simulated laser scan
    (``rays`` beams up to ``laser_range_m``, detected doors closed) sees there: a corridor looks long
    (the rectangle with the second moments of the visible area is at least ``corridor_length_min_m``
@@ -50,6 +51,7 @@ class PlaceConfig:
     """Hyperparameters of the place classifier (metres, square metres); defaults fit office buildings."""
 
     door_width_max_m: float = 1.3
+    door_width_min_m: float = 0.5
     door_depth_max_m: float = 1.0
     door_zone_m: float = 0.4
     min_room_area_m2: float = 1.5
@@ -71,6 +73,9 @@ class PlaceConfig:
             value = getattr(self, f.name)
             if not value > 0:
                 raise ConfigError(f"places.{f.name}", f"must be > 0, got {value}")
+        if self.door_width_min_m >= self.door_width_max_m:
+            raise ConfigError("places.door_width_min_m", f"must be < door_width_max_m "
+                              f"({self.door_width_max_m}), got {self.door_width_min_m}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -381,7 +386,8 @@ class PlaceClassifier:
         max_clear = ndi.maximum(clearance, pieces, idx)
         where = ndi.maximum_position(clearance, pieces, idx)
         for i, (dep, cl, (r, c)) in enumerate(zip(med_depth, max_clear, where, strict=True), start=1):
-            if dep > cfg.door_depth_max_m or 2 * cl > cfg.door_width_max_m + 2 * res:
+            wide = cfg.door_width_min_m <= 2 * cl <= cfg.door_width_max_m + 2 * res
+            if dep > cfg.door_depth_max_m or not wide:
                 continue
             p = int(pair_img[r, c]) - 1
             doors.append(Door(self._xy(r, c), float(2 * cl), (p // n, p % n)))

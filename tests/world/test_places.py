@@ -142,6 +142,18 @@ def test_furniture_makes_no_doors() -> None:
     assert place_fractions(fit.places_)["room"] == 1.0
 
 
+def test_crack_in_a_wall_is_no_door() -> None:
+    """Two 4 x 8 m rooms joined by a 0.9 m door; a 0.4 m crack further along the wall is no door."""
+    free = grid(9.0, 9.0)
+    box(free, 0.3, 0.5, 8.5, 8.5)
+    box(free, 4.3, 0.5, 4.5, 8.5, False)
+    box(free, 4.3, 2.05, 4.5, 2.95)
+    box(free, 4.3, 6.5, 4.5, 6.9)
+    fit = classify_places(free, RES)
+    assert len(fit.doors_) == 1 and fit.doors_[0].xy[1] == pytest.approx(2.5, abs=0.15)
+    assert at(fit, 4.4, 6.7) != Place.DOORWAY
+
+
 def test_place_array_covers_free_cells_only() -> None:
     free = two_rooms()
     fit = classify_places(free, RES)
@@ -202,6 +214,8 @@ def test_place_fractions_sum_to_one() -> None:
 def test_bad_config() -> None:
     with pytest.raises(ConfigError, match="places.door_width_max_m"):
         PlaceConfig(door_width_max_m=0.0)
+    with pytest.raises(ConfigError, match="places.door_width_min_m"):
+        PlaceConfig(door_width_min_m=1.5)
 
 
 # --- Ground truth of room segmentation (Bormann et al. 2016), when the data folder has it -----------------
