@@ -4,7 +4,11 @@ The method (lengths in metres, so nothing depends on the grid's resolution):
 
 1. *Structure.* Enclosed obstacles at most ``furniture_m`` across (chairs, pillars, clutter) are
    ignored: the classes describe the building. Longer ones stay, since a wall between two doors is an
-   enclosed obstacle too.
+   enclosed obstacle too. But one that stands loose in one space (a table with its chairs, a pillar in a
+   hall) is ignored from step 4 on, else it makes aisles and junctions around it: no border between the
+   regions of step 2 touches it, it is not elongated like a piece of wall (its sides' ratio is under
+   ``hall_elongation``), and a free disk as wide as itself fits beside it (a block between streets
+   narrower than itself is structure).
 2. *Regions.* ``D`` is the clearance (distance to the nearest obstacle). Space wider than a door
    (``D > door_width_max_m / 2``) falls into connected *cores*; cores smaller than ``min_room_area_m2``
    are not regions of their own. A watershed of ``-D`` from the cores splits free space into regions
@@ -297,6 +301,10 @@ class PlaceClassifier:
 
         # 3. Doors.
         doors, door_line = self._doors(regions, border, lo, hi, clearance, depth)
+        loose = self._loose(struct, border, clearance)
+        if loose.any():  # tables and pillars: no part of the building, and the axis goes through them
+            struct = struct | loose
+            clearance = ndi.distance_transform_edt(struct) * res
         cut = struct & ~border
 
         # 4. Corridors: classify points of the medial axis by what a laser scan sees there.
@@ -393,6 +401,34 @@ class PlaceClassifier:
             doors.append(Door(self._xy(r, c), float(2 * cl), (p // n, p % n)))
             door_line |= pieces == i
         return doors, door_line
+
+    def _loose(self, struct: np.ndarray, border: np.ndarray, clearance: np.ndarray) -> np.ndarray:
+        """Enclosed obstacles that stand loose in one space, like a table with its chairs or a pillar in a
+        hall: no region border touches them (they make no neck), they are not elongated like a piece of
+        wall (sides' ratio under ``hall_elongation``), and a free disk as wide as they are fits beside
+        them (a block between streets narrower than itself is structure)."""
+        from scipy import ndimage as ndi
+
+        res = self._res
+        lab, _ = ndi.label(~struct)
+        out = np.zeros(struct.shape, dtype=bool)
+        for i, sl in enumerate(ndi.find_objects(lab), start=1):
+            if sl is None or i == lab[0, 0]:  # the padded corner lies outside the building
+                continue
+            ext = max(sl[0].stop - sl[0].start, sl[1].stop - sl[1].start)
+            win = _grow(sl, ext + 1)
+            comp = lab[win] == i
+            if (ndi.binary_dilation(comp, structure=_EIGHT) & border[win]).any():
+                continue
+            rc = np.argwhere(comp).astype(float)
+            ev = np.linalg.eigvalsh(np.cov(rc.T)) if len(rc) > 2 else np.zeros(2)
+            if not ev[0] > 0 or ev[1] >= self.config.hall_elongation**2 * ev[0]:
+                continue
+            half = ext * res / 2
+            beside = (ndi.distance_transform_edt(~comp) * res <= half + res) & struct[win]
+            if clearance[win][beside].max() >= half:
+                out[win] |= comp
+        return out
 
     def _halls(self, regions: np.ndarray, doors: list[Door]) -> np.ndarray:
         """Per region: is it an elongated space that ``hall_doors`` or more doors open onto?"""

@@ -136,7 +136,20 @@ def test_furniture_makes_no_doors() -> None:
     free = grid(8.0, 8.0)
     box(free, 0.5, 0.5, 7.5, 7.5)
     box(free, 3.5, 3.5, 4.3, 4.3, False)  # a 0.8 m table: ignored
-    box(free, 1.5, 1.6, 3.0, 2.4, False)  # a 1.5 m desk: kept, but no neck around it
+    box(free, 1.5, 1.6, 3.0, 2.4, False)  # a 1.5 m desk: kept for the regions, but no neck around it
+    fit = classify_places(free, RES)
+    assert fit.doors_ == [] and fit.junctions_ == []
+    assert place_fractions(fit.places_)["room"] == 1.0
+
+
+def test_loose_tables_make_no_aisles_or_junctions() -> None:
+    """Two tables with their chairs (1.7 and 2.1 m across) in a 6 x 10 m room: between them and the walls
+    a scan looks like a corridor's and the axis branches (56 % corridor and 2 junctions when they counted
+    as structure). They stand loose, so the room is room."""
+    free = grid(8.0, 12.0)
+    box(free, 1.0, 1.0, 7.0, 11.0)
+    box(free, 2.2, 2.4, 3.9, 4.3, False)
+    box(free, 2.9, 5.6, 5.0, 7.7, False)
     fit = classify_places(free, RES)
     assert fit.doors_ == [] and fit.junctions_ == []
     assert place_fractions(fit.places_)["room"] == 1.0
