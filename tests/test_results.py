@@ -18,6 +18,7 @@ from lmslam.errors import DataFormatError
 from lmslam.results import (
     ResultsFolder,
     RunsJournal,
+    code_sessions,
     fingerprint,
     markdown_table,
     read_summary,
@@ -175,6 +176,18 @@ def test_results_folder_writes_manifest_summary_and_table(tmp_path: Path) -> Non
     assert (folder.path / "table.md").read_text() == "| a |\n"
     ResultsFolder(tmp_path / "exp", force=True)
     assert not (folder.path / "learn").exists()  # --force clears the learned policies
+
+
+def test_code_sessions_count_each_sessions_runs_and_forget_a_cleared_journals(tmp_path: Path) -> None:
+    def state(starts: list[int], rows: int) -> list[tuple[str, int | None]]:
+        doc = {"sessions": [{"git_commit": f"c{k}", "runs_at_start": n} for k, n in enumerate(starts)]}
+        (tmp_path / "versions.json").write_text(json.dumps(doc))
+        (tmp_path / "runs.csv").write_text("seed\n" + "1\n" * rows)
+        return [(s["git_commit"], n) for s, n in code_sessions(tmp_path)]
+
+    assert state([0, 10], 16) == [("c0", 10), ("c1", 6)]
+    assert state([0, 450, 0], 4) == [("c2", 4)]  # the journal was deleted before c2: c0's, c1's runs gone
+    assert state([0, 450], 4) == []  # cleared (--force) and killed before the session's manifest: unknown
 
 
 def test_fingerprint_is_stable_and_sensitive() -> None:
