@@ -460,16 +460,13 @@ def code_sessions(folder: Path) -> list[tuple[dict[str, Any], int | None]]:
     sessions = read_sessions(folder / VERSIONS_FILE)
     if not sessions:
         return []
-    ends = [s.get("runs_at_start") for s in sessions[1:]] + [journal_length(folder / RUNS_FILE)]
+    starts = [s.get("runs_at_start") for s in sessions]
+    ends = starts[1:] + [journal_length(folder / RUNS_FILE)]
+    added = [None if a is None or b is None else b - a for a, b in zip(starts, ends, strict=True)]
     # A journal shorter than at a session's start was cleared since (``--force``, killed before its
     # manifest was rewritten): the runs of that session and the ones before it are gone.
-    starts = [s.get("runs_at_start") for s in sessions]
-    pairs = enumerate(zip(starts, ends, strict=True))
-    cleared = [k + 1 for k, (a, b) in pairs if a is not None and b is not None and b < a]
-    if cleared:
-        sessions, ends = sessions[cleared[-1]:], ends[cleared[-1]:]
-    return [(s, None if s.get("runs_at_start") is None or end is None else end - s["runs_at_start"])
-            for s, end in zip(sessions, ends, strict=True)]  # fmt: skip
+    cleared = max((k + 1 for k, n in enumerate(added) if n is not None and n < 0), default=0)
+    return list(zip(sessions, added, strict=True))[cleared:]
 
 
 class ResultsFolder:
