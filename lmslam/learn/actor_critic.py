@@ -15,6 +15,7 @@ size. Failed episodes (SLAM failures) use up their index and are logged, but nev
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor, Future
@@ -26,11 +27,13 @@ import numpy as np
 
 from lmslam.config import from_dict, identity, to_dict
 from lmslam.errors import ConfigError, DataFormatError, LmslamError
+from lmslam.learn import paired
 from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
 from lmslam.learn.config import SYNTHETIC, LearnConfig
-from lmslam.learn.critic import Critic
+from lmslam.learn.critic import Critic, DifferenceCritic
 from lmslam.learn.executors import SerialExecutor, episode_seed
 from lmslam.learn.synthetic import SyntheticRunner
+from lmslam.policy.state import StateBins
 from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
@@ -108,6 +111,10 @@ class Outcome:
     wall_s: float
     decisions: np.ndarray
     E_to_go: np.ndarray | None = None  # EpisodeResult.E_to_go, for returns = "to_go"
+    # critic = "paired": the states whose twins ran and their samples of Q(s, drop) - Q(s, keep)
+    pair_states: np.ndarray | None = None
+    pair_diffs: np.ndarray | None = None
+    twins_failed: int = 0
 
 
 def run_task(runner: Runner, environment: str, policy: Policy, seed: int) -> Outcome:
@@ -125,6 +132,24 @@ def run_task(runner: Runner, environment: str, policy: Policy, seed: int) -> Out
                    float(r.wall_s), np.asarray(r.decisions, dtype=float), r.E_to_go)  # fmt: skip
 
 
+def run_paired_task(runner: Runner, environment: str, policy: Policy, seed: int, bins: StateBins) -> Outcome:
+    """Worker entry point of the paired critic: episode ``seed`` of ``policy``, then one twin per state it
+    visits (``lmslam.learn.paired``). A twin that fails gives no sample and is counted."""
+    out = run_task(runner, environment, policy, seed)
+    if out.failed:
+        return out
+    states, rows = paired.first_visits(out.decisions, bins)
+    keep = np.ones(len(states), dtype=bool)
+    diffs = np.zeros(len(states))
+    for i, (row, drop) in enumerate(zip(rows, paired.twin_actions(out.decisions, rows), strict=True)):
+        twin = run_task(runner, environment, paired.ForcedAt(policy, int(row), bool(drop)), seed)
+        keep[i] = not twin.failed
+        diffs[i] = paired.difference(out.E, twin.E, not drop) if keep[i] else np.nan
+        out = dataclasses.replace(out, wall_s=out.wall_s + twin.wall_s)
+    return dataclasses.replace(out, pair_states=states[keep], pair_diffs=diffs[keep],
+                               twins_failed=int((~keep).sum()))  # fmt: skip
+
+
 @dataclass
 class LearnState:
     """Everything a learning run has found so far; what a checkpoint holds."""
@@ -136,6 +161,7 @@ class LearnState:
     stable: int = 0  # consecutive generation changes without a significant change of the greedy policy
     failures: int = 0
     wasted: int = 0  # episodes put in flight, then thrown away (their actor was replaced meanwhile)
+    twins: int = 0  # critic = "paired": twin episodes run beside the folded ones (failed ones included)
     e_sum: float = 0.0  # sum of E over the current critic's episodes
     done: bool = False
     reason: str = ""
@@ -154,8 +180,8 @@ class LearnState:
         return {
             "actor": self.actor.to_json(),
             "critic": self.critic.to_json(),
-            **{k: getattr(self, k) for k in ("episode", "generation", "stable", "failures", "wasted", "e_sum",
-                                              "done", "reason", "last_fraction", "history")},
+            **{k: getattr(self, k) for k in ("episode", "generation", "stable", "failures", "wasted", "twins",
+                                              "e_sum", "done", "reason", "last_fraction", "history")},
         }  # fmt: skip
 
     @classmethod
@@ -163,6 +189,7 @@ class LearnState:
         return cls(
             actor=SoftmaxPolicy.from_json(data["actor"], "checkpoint actor"),
             critic=Critic.from_json(data["critic"]),
+            twins=int(data.get("twins", 0)),  # absent from checkpoints of before the paired critic
             **{k: data[k] for k in ("episode", "generation", "stable", "failures", "wasted", "e_sum", "done",
                                      "reason", "last_fraction", "history")},
         )  # fmt: skip
@@ -174,8 +201,7 @@ class ActorCritic:
     def __init__(self, config: LearnConfig, runner: Runner, state: LearnState | None = None) -> None:
         self.config = config
         self.runner = runner
-        bins = config.policy.bins
-        self.state = state or LearnState(SoftmaxPolicy.uniform(config.policy), Critic(bins.n_states, 2))
+        self.state = state or LearnState(SoftmaxPolicy.uniform(config.policy), self._new_critic())
         self._logged = len(self.state.rows)  # rows already in the log file
         self._pending: dict[int, Future[Outcome]] = {}  # episodes in flight by index (`learn_batch`)
 
@@ -268,9 +294,11 @@ class ActorCritic:
         envs = cfg.environments
         for i in range(st.episode, min(stop, cfg.episodes)):
             if i not in self._pending:
-                self._pending[i] = executor.submit(
-                    run_task, self.runner, envs[i % len(envs)], st.actor, episode_seed(cfg.seed, i)
-                )
+                task = (self.runner, envs[i % len(envs)], st.actor, episode_seed(cfg.seed, i))
+                if cfg.critic == "paired":
+                    self._pending[i] = executor.submit(run_paired_task, *task, cfg.policy.bins)
+                else:
+                    self._pending[i] = executor.submit(run_task, *task)
 
     def _discard(self) -> None:
         """Cancel the episodes in flight (run with an actor that is no longer current, or not needed)."""
@@ -286,6 +314,10 @@ class ActorCritic:
         promoted = False
         if out.failed:
             st.failures += 1
+        elif out.pair_states is not None and out.pair_diffs is not None:
+            st.critic.update(out.pair_states, np.zeros(len(out.pair_states), dtype=np.int64), out.pair_diffs)
+            st.twins += len(out.pair_states) + out.twins_failed
+            st.e_sum += out.E
         else:
             choice = out.decisions[:, _MARKERS] > 0  # no choice without markers: not learned
             rows = out.decisions[choice]
@@ -317,26 +349,23 @@ class ActorCritic:
         """The critic becomes the actor; a new critic starts; the stop rules are checked."""
         st, cfg = self.state, self.config
         critic, old = st.critic, st.actor
-        converged = critic.converged(cfg.alpha, cfg.tolerance, cfg.min_count)
+        est = critic.estimates(cfg.alpha, cfg.tolerance, cfg.min_count)
         # A state changes its choice only on converged evidence for both actions; elsewhere (rare
         # situations, or an action the actor has all but stopped taking) the old actor's row stays.
-        updated = np.all(converged, axis=1)[:, None]
-        q_hat = critic.q_hat()
+        updated = np.all(est.converged, axis=1)[:, None]
         # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's), so
         # the standard errors add in quadrature
         accumulate = cfg.improvement == "accumulate"
-        q_new = np.nan_to_num(old.q) + q_hat if accumulate else q_hat
+        q_new = np.nan_to_num(old.q) + est.q if accumulate else est.q
         q = np.where(updated, q_new, old.q)
         q_se = None  # unknown for an actor resumed from before standard errors were recorded
         if old.q_se is not None:
-            se = np.sqrt(critic.variance() / np.maximum(critic.count_, 1))
-            se_new = np.sqrt(np.nan_to_num(old.q_se) ** 2 + se**2) if accumulate else se
+            se_new = np.sqrt(np.nan_to_num(old.q_se) ** 2 + est.se**2) if accumulate else est.se
             q_se = np.where(updated, se_new, old.q_se)
-        counts = np.where(updated, critic.count_, old.counts)
+        counts = np.where(updated, est.counts, old.counts)
         new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
-                            np.where(updated, converged, old.converged), q_se=q_se)  # fmt: skip
-        hw = critic.half_width(cfg.alpha)
-        significant = np.abs(q_hat[:, 1] - q_hat[:, 0]) > hw[:, 0] + hw[:, 1]
+                            np.where(updated, est.converged, old.converged), q_se=q_se)  # fmt: skip
+        significant = np.abs(est.q[:, 1] - est.q[:, 0]) > est.difference_half_width
         comparable = updated[:, 0] & np.all(old.converged, axis=1)
         changed = comparable & significant & (new.greedy() != old.greedy())
         stable = bool(comparable.any()) and not changed.any()
@@ -350,7 +379,7 @@ class ActorCritic:
         })  # fmt: skip
         st.generation += 1
         st.actor = new
-        st.critic = Critic(cfg.policy.bins.n_states, 2)
+        st.critic = self._new_critic()
         st.e_sum = 0.0
         if st.stable >= cfg.patience:
             st.done, st.reason = True, "policy stable"
@@ -359,6 +388,10 @@ class ActorCritic:
         elif st.generation >= cfg.max_generations:
             st.done, st.reason = True, "max generations"
 
+    def _new_critic(self) -> Critic:
+        n = self.config.policy.bins.n_states
+        return DifferenceCritic(n) if self.config.critic == "paired" else Critic(n, 2)
+
     def final_policy(self) -> SoftmaxPolicy:
         """The current actor with the run's metadata (all of it reproducible: no times, no hosts)."""
         st, cfg = self.state, self.config
@@ -366,6 +399,7 @@ class ActorCritic:
             "environments": list(cfg.environments),
             "episodes": st.episode,
             "failures": st.failures,
+            **({"twin_episodes": st.twins} if cfg.critic == "paired" else {}),
             "generations": st.generation,
             "stop_reason": st.reason,
             "converged": st.reason == "policy stable",

@@ -17,6 +17,8 @@ SYNTHETIC = "synthetic"
 IMPROVEMENTS = ("replace", "accumulate")
 #: What a visited state-action pair is credited with (see `LearnConfig`).
 RETURNS = ("episode", "to_go")
+#: How the critic estimates the actions' values (see `LearnConfig`).
+CRITICS = ("monte_carlo", "paired")
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,12 @@ class LearnConfig:
     the paper's returns (paired p 0.84): the critic's noise is mostly that of the errors still to come.
     A learner can also lose by it: on the synthetic problem, where markers spent early leave later
     junctions uncovered, what is left of E varies more than E and learning took 598 episodes, not 399.
+
+    Critic (beyond the paper): ``"monte_carlo"`` (the paper's) estimates each Q(s, a) from the episodes
+    that took ``a`` at the first visit of ``s``. ``"paired"`` runs, beside every episode, a twin per
+    visited state with the same seed and the other action there (``lmslam.learn.paired``), and tests the
+    paired differences Q(s, drop) - Q(s, keep): ``tolerance`` then bounds the half-width of the
+    difference, and an index of the budget ``episodes`` is an episode with its twins (1 + k episodes).
     """
 
     environments: tuple[str, ...] = ("manhattan",)  # round robin: episode i runs in environments[i % n]
@@ -75,6 +83,7 @@ class LearnConfig:
     patience: int = 2
     improvement: str = "replace"  # "replace" (the paper's) | "accumulate" (see above)
     returns: str = field(default="episode", metadata=NEUTRAL_DEFAULT)  # "episode" (the paper's) | "to_go"
+    critic: str = field(default="monte_carlo", metadata=NEUTRAL_DEFAULT)  # the paper's | "paired" (see above)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)  # for environments = ["synthetic"]
@@ -105,4 +114,8 @@ class LearnConfig:
             raise ConfigError("improvement", f"must be one of {list(IMPROVEMENTS)}, got {self.improvement!r}")
         if self.returns not in RETURNS:
             raise ConfigError("returns", f"must be one of {list(RETURNS)}, got {self.returns!r}")
+        if self.critic not in CRITICS:
+            raise ConfigError("critic", f"must be one of {list(CRITICS)}, got {self.critic!r}")
+        if self.critic == "paired" and self.returns != "episode":
+            raise ConfigError("returns", "the paired critic compares whole episodes: leave it at 'episode'")
         method(self.episode.slam.association, "episode.slam.association")  # here, not in every episode

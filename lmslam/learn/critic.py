@@ -5,6 +5,10 @@ sum of squared deviations M2 (Welford's update, so S^2 = M2 / (n - 1) is Eq. 11 
 without the cancellation of the textbook sum-of-squares formula). With confidence 1 - alpha, Q lies within
 Q-hat +- sqrt(S^2 / n) t_{n-1, alpha/2}; a pair has converged when n >= min_count and that half-width is at
 most ``tolerance`` (in units of the return, i.e. of E).
+
+``DifferenceCritic`` (beyond the paper) keeps the same statistics of paired samples of the difference
+Q(s, drop) - Q(s, keep) instead (``lmslam.learn.paired``), and its test asks the half-width of that
+difference, the only thing the softmax acts on, to be within ``tolerance``.
 """
 
 from __future__ import annotations
@@ -29,6 +33,17 @@ class ConvergenceReport:
     def fraction(self) -> float:
         """Share of tested pairs that have converged (0 before anything was tested)."""
         return self.passed / self.tested if self.tested else 0.0
+
+
+@dataclass(frozen=True)
+class ActionEstimates:
+    """What a critic says about both actions of every state, in the actor's layout (n_states, 2)."""
+
+    q: np.ndarray  # Q-hat per action, NaN where not estimated (only the row's difference matters)
+    se: np.ndarray  # standard error of q
+    counts: np.ndarray  # first visits behind each estimate
+    converged: np.ndarray  # bool
+    difference_half_width: np.ndarray  # (n_states,) of Q(drop) - Q(keep), inf where unknown
 
 
 @lru_cache(maxsize=4096)
@@ -117,9 +132,21 @@ class Critic:
             visited=int(visited.sum()),
         )
 
+    def estimates(self, alpha: float, tolerance: float, min_count: int) -> ActionEstimates:
+        """Q-hat of both actions and how sure it is; the difference's half-width is bounded by the sum of
+        the two actions' (the two estimates come from different episodes, so no covariance is known)."""
+        with np.errstate(invalid="ignore", divide="ignore"):
+            se = np.sqrt(self.variance() / np.maximum(self.count_, 1))
+        hw = self.half_width(alpha)
+        converged = self.converged(alpha, tolerance, min_count)
+        return ActionEstimates(self.q_hat(), se, self.count_.copy(), converged, hw[:, 0] + hw[:, 1])
+
     # -- checkpoints ---------------------------------------------------------------------------------
+    kind = "monte_carlo"
+
     def to_json(self) -> dict[str, Any]:
         return {
+            "kind": self.kind,
             "episodes": self.episodes_,
             "count": self.count_.tolist(),
             "mean": self.mean_.tolist(),
@@ -128,10 +155,40 @@ class Critic:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> Critic:
+        """The critic ``to_json`` wrote, of its kind (files from before the kinds hold a Monte Carlo one)."""
+        kinds = {c.kind: c for c in (Critic, DifferenceCritic)}
+        kind = data.get("kind", Critic.kind)
+        if kind not in kinds:
+            raise ValueError(f"unknown critic kind {kind!r}")
         count = np.array(data["count"], dtype=np.int64)
-        critic = cls(*count.shape)
+        critic = kinds[kind](count.shape[0])
         critic.count_ = count
         critic.mean_ = np.array(data["mean"], dtype=float).reshape(count.shape)
         critic.m2_ = np.array(data["m2"], dtype=float).reshape(count.shape)
         critic.episodes_ = int(data["episodes"])
         return critic
+
+
+class DifferenceCritic(Critic):
+    """Statistics of paired samples d = Q(s, drop) - Q(s, keep) (one column per state): each sample is the
+    difference of an episode and its twin with the same seed and the other action at the state's first
+    visit (``lmslam.learn.paired``), so the noise the two share cancels. ``update(states, zeros, d)``."""
+
+    kind = "paired"
+
+    def __init__(self, n_states: int, n_actions: int = 1) -> None:
+        if n_actions != 1:
+            raise ValueError("a DifferenceCritic holds one column, the difference drop - keep")
+        super().__init__(n_states, 1)
+
+    def estimates(self, alpha: float, tolerance: float, min_count: int) -> ActionEstimates:
+        """Q-hat as (0, d-hat): only the difference is known, and only it matters to the softmax."""
+        d = self.q_hat()[:, 0]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            se = np.sqrt(self.variance()[:, 0] / np.maximum(self.count_[:, 0], 1))
+        known = np.isfinite(d)
+        q = np.column_stack([np.where(known, 0.0, np.nan), d])
+        both = np.column_stack([np.where(known, 0.0, np.nan), se])
+        counts = np.repeat(self.count_, 2, axis=1)
+        converged = np.repeat(self.converged(alpha, tolerance, min_count), 2, axis=1)
+        return ActionEstimates(q, both, counts, converged, self.half_width(alpha)[:, 0])

@@ -51,7 +51,7 @@ from __future__ import annotations
 import time
 import weakref
 from collections.abc import Callable, Generator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -155,8 +155,25 @@ def run_seeds(seed: int, n: int) -> list[int]:
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(n, np.uint32)]
 
 
+#: The last plan made in this process, by environment, sim config and seed: the paired critic's twins
+#: (``lmslam.learn.paired``) run their episode's seed again in the same worker, and a plan is about a
+#: sixth of an episode's time. Plans are read-only.
+_LAST_PLAN: list[tuple[weakref.ref[Environment], SimConfig, int, EpisodePlan]] = []
+
+
 def plan_episode(environment: Environment, sim: SimConfig, seed: int) -> EpisodePlan:
-    """Navigation, odometry and feature observations of episode ``seed`` (independent of any decision)."""
+    """Navigation, odometry and feature observations of episode ``seed`` (independent of any decision).
+    The plan of the previous call is reused, with ``wall_s`` 0, when the arguments are the same."""
+    if _LAST_PLAN:
+        ref, last_sim, last_seed, plan = _LAST_PLAN[0]
+        if ref() is environment and last_seed == seed and last_sim == sim:
+            return replace(plan, wall_s=0.0)
+    plan = _make_plan(environment, sim, seed)
+    _LAST_PLAN[:] = [(weakref.ref(environment), sim, seed, plan)]
+    return plan
+
+
+def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePlan:
     t0 = time.perf_counter()
     streams = episode_streams(seed, sim.sensor_draw)
     rng_tasks = np.random.default_rng(streams["tasks"])

@@ -100,6 +100,18 @@ def test_learn_writes_its_outputs(tmp_path, capsys):
     assert main(["policy", "show", str(out / "policy.json"), "--alpha", "1.5"]) == 2
 
 
+def test_learn_with_the_paired_critic_counts_its_twins(tmp_path, capsys):
+    out = tmp_path / "paired"
+    args = ["learn", "--config", str(write_config(tmp_path)), "--out", str(out), "--set", "critic=paired"]
+    assert main([*args, "--workers", "1", "--quiet"]) == 0
+    policy = SoftmaxPolicy.load(out / "policy.json")
+    meta = policy.metadata
+    assert meta["config"]["critic"] == "paired" and meta["converged"]
+    assert f"{meta['episodes']} episodes and {meta['twin_episodes']} twins" in capsys.readouterr().out
+    assert meta["twin_episodes"] > meta["episodes"]  # a twin per state an episode visits
+    assert np.all(policy.q[np.isfinite(policy.q[:, 0]), 0] == 0)  # only drop - keep is estimated
+
+
 def test_sigkill_and_resume_give_the_policy_of_an_uninterrupted_run(tmp_path):
     cfg = write_config(tmp_path, delay=0.004)  # a few seconds of "episodes"
     whole, killed = tmp_path / "whole", tmp_path / "killed"

@@ -300,3 +300,17 @@ def test_e_to_go_is_the_part_of_e_made_after_each_decision(monkeypatch: pytest.M
             assert r.E_to_go[k] == r.E - association_error(est.true_ids[:n], est.est_ids[:n])
         checked += int(r.E_to_go[0] > r.E_to_go[-1])
     assert checked  # some episode made errors between its first and last decision
+
+
+def test_the_last_plan_is_reused_only_for_the_same_environment_config_and_seed() -> None:
+    """The paired critic's twins replay their episode's seed in the same worker (lmslam.learn.paired)."""
+    a = plan_episode(ENV, CONFIG.sim, 21)
+    again = plan_episode(ENV, CONFIG.sim, 21)
+    assert again.true_path is a.true_path and again.wall_s == 0.0 < a.wall_s
+    other_seed = plan_episode(ENV, CONFIG.sim, 22)
+    redraw = replace(CONFIG.sim, sensor_draw=1)
+    redrawn = plan_episode(ENV, redraw, 22)
+    other_world = plan_episode(manhattan(rows=3, n_features=40, seed=2), redraw, 22)
+    assert other_seed.true_path is not a.true_path and redrawn.obs_z is not other_seed.obs_z
+    assert not np.array_equal(other_world.obs_ids, redrawn.obs_ids)
+    _assert_same(run_episode(ENV, AlwaysPolicy(), CONFIG, 21), run_episode(ENV, AlwaysPolicy(), CONFIG, 21))
