@@ -87,6 +87,9 @@ def show_handler(args: argparse.Namespace) -> int:
     if config.get("improvement") == "accumulate":
         print("Q is the sum of the critics' Q-hats (improvement = accumulate): only a row's difference "
               "matters.")
+    if config.get("critic") == "paired":
+        print("Paired critic: the visits are samples of Q(drop) - Q(keep) (an episode and its twin), so "
+              "Q keep is 0 and Q drop is that difference.")
     resolved, decided = policy.evidence(alpha)
     if resolved is None:
         print("No standard errors in this file (written before they were recorded): 'resolved' is "

@@ -110,6 +110,8 @@ def test_learn_with_the_paired_critic_counts_its_twins(tmp_path, capsys):
     assert f"{meta['episodes']} episodes and {meta['twin_episodes']} twins" in capsys.readouterr().out
     assert meta["twin_episodes"] > meta["episodes"]  # a twin per state an episode visits
     assert np.all(policy.q[np.isfinite(policy.q[:, 0]), 0] == 0)  # only drop - keep is estimated
+    assert main(["policy", "show", str(out / "policy.json")]) == 0
+    assert "Paired critic: the visits are samples of Q(drop) - Q(keep)" in capsys.readouterr().out
 
 
 def test_sigkill_and_resume_give_the_policy_of_an_uninterrupted_run(tmp_path):
