@@ -108,15 +108,24 @@ class Experiment:
         return Plan(runs=len(tasks), done=done, seconds=cost / self.workers)
 
     def estimate_learning(self, folder: Path, config: Any, episode_s: float) -> Plan:
-        """Plan of the learning run of ``config`` in ``folder``: the episodes its budget has left."""
+        """Plan of the learning run of ``config`` in ``folder``: the episodes its budget has left, with
+        the paired critic's twins at the rate its checkpoint shows (unknown before the first)."""
         from lmslam.learn.checkpoint import load_checkpoint
 
         if finished_run(folder / "policy.json", config):
             return Plan()
         ckpt = folder / "checkpoint"
-        done = int(load_checkpoint(ckpt)["state"]["episode"]) if ckpt.is_file() else 0
+        state = load_checkpoint(ckpt)["state"] if ckpt.is_file() else {}
+        done = int(state.get("episode", 0))
         left = max(config.episodes - done, 0)
-        return Plan(learn_episodes=left, seconds=left * episode_s / self.workers)
+        if getattr(config, "critic", "") != "paired":
+            return Plan(learn_episodes=left, seconds=left * episode_s / self.workers)
+        if not done:
+            note = (f"{folder.name}: plus the paired critic's twins, about one per state an episode visits "
+                    "(their rate is known after the first checkpoint)")
+            return Plan(learn_episodes=left, seconds=left * episode_s / self.workers, notes=[note])
+        simulated = round(left * (1 + int(state.get("twins", 0)) / done))
+        return Plan(learn_episodes=simulated, seconds=simulated * episode_s / self.workers)
 
     def plan(self) -> Plan:
         raise NotImplementedError

@@ -31,16 +31,19 @@ class Learned:
     decided: int = 0  # states where the policy has Q-hats for both actions
     resolved: int | None = None  # of those, the ones whose choice is significant (None: file without q_se)
     alpha: float = 0.05  # the level of that test (the learning run's)
+    twin_episodes: int = 0  # the paired critic's twins (LearnConfig.critic = "paired"), beside ``episodes``
 
     def phrase(self) -> str:
         """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
         drivers' table.md."""
-        return (f"{self.episodes} episodes ({plural(self.generations, 'critic generation')}, stop: "
+        twins = f" and {self.twin_episodes} twins" if self.twin_episodes else ""
+        return (f"{self.episodes} episodes{twins} ({plural(self.generations, 'critic generation')}, stop: "
                 f"{self.stop_reason}){resolution_note(self.summary())}")  # fmt: skip
 
     def summary(self) -> dict[str, Any]:
         resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
-        return resolution | {
+        twins = {"twin_episodes": self.twin_episodes} if self.twin_episodes else {}
+        return resolution | twins | {
             "folder": str(self.folder),
             "wall_s": round(self.wall_s, 1),
             "episodes": self.episodes,
@@ -143,6 +146,7 @@ def learn(
         decided,
         resolved,
         config.alpha,
+        int(meta.get("twin_episodes", 0)),
     )
 
 

@@ -55,6 +55,28 @@ def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused
         finished_run(folder / "policy.json", short)
 
 
+def test_a_paired_critics_learning_counts_and_estimates_its_twins(tmp_path: Path) -> None:
+    from experiments.manhattan import Manhattan
+    from lmslam.learn import ActorCritic
+
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path / "exp"), "--quiet"]))
+    config = small_config(critic="paired", episodes=40)
+    folder = learn_folder(tmp_path, "t", config)
+    fresh = exp.estimate_learning(folder, config, 1.0)
+    assert fresh.learn_episodes == 40 and "twins" in fresh.notes[0]
+    part = ActorCritic(config, small_runner())
+    part.learn_batch(SerialExecutor(), 10)
+    folder.mkdir(parents=True)
+    part.save(folder / "checkpoint", folder / "log.csv")
+    rate = part.state.twins / part.state.episode
+    assert rate > 1 and exp.estimate_learning(folder, config, 1.0).learn_episodes == round(30 * (1 + rate))
+    learned = learn(folder, config, SerialExecutor(), 1, small_runner(), quiet=True)
+    assert learned.twin_episodes == learned.summary()["twin_episodes"] > learned.episodes == 40
+    assert f"40 episodes and {learned.twin_episodes} twins" in learned.phrase()
+    assert "twin_episodes" not in learn(tmp_path / "mc", small_config(episodes=20), SerialExecutor(), 1,
+                                        small_runner(), quiet=True).summary()  # fmt: skip
+
+
 def test_the_estimate_uses_the_mean_episode_time_of_the_finished_runs(tmp_path: Path) -> None:
     """The estimate is a sum over runs, so it needs their mean time; the config's default stands in until
     three runs of the environment have finished."""
