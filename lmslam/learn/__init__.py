@@ -1,5 +1,6 @@
 """Learning where to drop markers: actor-critic first-visit Monte Carlo with the Student-t convergence test
-(paper Sec. III-D, IV-B..D), on any ``concurrent.futures`` executor, with checkpoints.
+(paper Sec. III-D, IV-B..D), on any ``concurrent.futures`` executor, with checkpoints; or, beyond the paper,
+with a critic of paired differences (``LearnConfig.critic = "paired"``, ``lmslam.learn.paired``).
 
     from lmslam.learn import ActorCritic, LearnConfig, make_executor, runner_for
     config = LearnConfig(environments=("manhattan",))
@@ -10,11 +11,12 @@
 
 from lmslam.learn.actor_critic import LOG_COLUMNS, ActorCritic, LearnState, SimRunner, runner_for
 from lmslam.learn.config import LearnConfig
-from lmslam.learn.critic import ConvergenceReport, Critic
+from lmslam.learn.critic import ConvergenceReport, Critic, DifferenceCritic
 from lmslam.learn.executors import dask_executor, episode_seed, make_executor
 from lmslam.learn.synthetic import SyntheticConfig, SyntheticRunner
 
 __all__ = [
-    "LOG_COLUMNS", "ActorCritic", "ConvergenceReport", "Critic", "LearnConfig", "LearnState", "SimRunner",
-    "SyntheticConfig", "SyntheticRunner", "dask_executor", "episode_seed", "make_executor", "runner_for",
+    "LOG_COLUMNS", "ActorCritic", "ConvergenceReport", "Critic", "DifferenceCritic", "LearnConfig",
+    "LearnState", "SimRunner", "SyntheticConfig", "SyntheticRunner", "dask_executor", "episode_seed",
+    "make_executor", "runner_for",
 ]  # fmt: skip
