@@ -1,8 +1,9 @@
 """Fig. 1 and Fig. 3 (Sec. V-B): learn in the Manhattan world, then evaluate every approach over held-out
 seeds: E, translational and rotational error with 95 % CIs, two-sided t-tests of ours against each; and,
 beyond the paper, the same comparison on a second, independent set of seeds (``[replication]``) and with a
-robust back end (``[robust_backend]``), and a direct search over simple rules on the learned policy's
-features (``[rule_search]``, `RuleSearch`).
+robust back end (``[robust_backend]``), a direct search over simple rules on the learned policy's
+features (``[rule_search]``, `RuleSearch`), and the learner again with the paired critic
+(``[paired_critic]``, `PairedCritic`).
 
     python -m experiments.manhattan [--quick] [--force] [--workers N] [--out DIR]
 """
@@ -22,6 +23,7 @@ from experiments.common.evaluation import (
     make_approach,
     replication_summaries,
     rule_tasks,
+    seed_tasks,
     split_variant,
     variant_summaries,
     with_association,
@@ -31,6 +33,7 @@ from experiments.common.learning import Learned, learn, learn_folder, learning_c
 from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate, place_shares
 from experiments.common.settings import (
     Evaluation,
+    PairedCritic,
     Replication,
     RobustVariant,
     RuleSearch,
@@ -64,6 +67,10 @@ class RuleRuns(NamedTuple):
     association: str
 
 
+#: The approach name of the policy learned with the paired critic (`PairedCritic`).
+PAIRED = "paired"
+
+
 def best_rule_label(rule: str) -> str:
     """How tables name the rule search's best rule on the evaluation's seeds."""
     return f"Best rule ({rule})"
@@ -80,6 +87,7 @@ class ManhattanConfig:
     replication: Replication = dataclasses.field(default_factory=Replication)
     robust_backend: RobustVariant = dataclasses.field(default_factory=RobustVariant)
     rule_search: RuleSearch = dataclasses.field(default_factory=RuleSearch)
+    paired_critic: PairedCritic = dataclasses.field(default_factory=PairedCritic)
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
@@ -153,19 +161,37 @@ class Manhattan(Experiment):
         return rule_tasks(c.environment, c.world_seed, c.n_features, episode, {label: search.rules[label]},
                           seeds)[0]  # fmt: skip
 
+    def _paired(self) -> tuple[LearnConfig, Any] | None:
+        """The paired critic's learning config and folder (`PairedCritic`); None without a budget."""
+        lc = self.config.paired_critic.learn_config(self._learn_config())
+        if lc is None:
+            return None
+        return lc, learn_folder(self.folder.path, f"{self.config.environment}-paired", lc)
+
+    def _paired_tasks(self, policy: Any) -> list[EpisodeTask]:
+        """The paired critic's policy on the evaluation's seeds and the replication's (first association)."""
+        c, ev = self.config, self.config.evaluation
+        seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
+        episode = with_association(c.episode, ev.associations[0])
+        return seed_tasks({}, c.environment, c.world_seed, c.n_features, PAIRED, policy, episode, seeds)
+
     def plan(self) -> Plan:
         c = self.config
         lc = self._learn_config()
         folder = learn_folder(self.folder.path, c.environment, lc)
         ep_s = self.episode_seconds(c.timing.episode_s)
         plan = self.estimate_learning(folder, lc, ep_s)
+        paired: list[EpisodeTask] = []
+        if (pair := self._paired()) is not None:
+            plan += self.estimate_learning(pair[1], pair[0], ep_s)
+            paired = self._paired_tasks(planned_policy(pair[1], pair[0]))
         tasks, robust = self._tasks(planned_policy(folder, lc))
         search = self._search()
         # the best rule is known after its training runs only: until then any rule's held-out runs stand in
         candidates = [self._held_out_tasks(search, label) for label in search.rules]
         held = chosen_rule_tasks(candidates, self.journal)
         plan += self.estimate_tasks(
-            tasks + robust + self._training_tasks(search)[0] + held, ep_s, c.timing.variant_factor,
+            tasks + robust + self._training_tasks(search)[0] + held + paired, ep_s, c.timing.variant_factor,
             c.evaluation.associations[0],
         )
         return plan
@@ -210,7 +236,8 @@ class Manhattan(Experiment):
         first = [r for r in gaussian if r["seed"] not in again]
         repeated = [r for r in gaussian if r["seed"] in again]
         search = self.rule_search(executor, first, repeated)
-        summary = self.summarize(first, learned, repeated, kernel, search)
+        paired = self.paired_critic(executor, first, repeated)
+        summary = self.summarize(first, learned, repeated, kernel, search, paired)
         self.figures(summary, first, tasks, kept)
 
     def rule_search(
@@ -242,6 +269,36 @@ class Manhattan(Experiment):
                 "best": best, "best_name": name, "association": search.association, "training": training,
                 "held_out": held_out, "both": both}  # fmt: skip
 
+    def paired_critic(
+        self, executor: Executor, first: Sequence[Mapping[str, Any]], again: Sequence[Mapping[str, Any]]
+    ) -> dict[str, Any]:
+        """Learn with the paired critic (`PairedCritic`) and summarise it for meta.json: the learning, the
+        range of its Q differences, their standard errors and p(drop), and its policy against every
+        approach as the best rule's (``first``, ``again``: see `rule_search`); empty without a budget."""
+        import numpy as np
+
+        if (pair := self._paired()) is None:
+            return {}
+        lc, folder = pair
+        learned = learn(folder, lc, executor, self.workers, desc=f"[{self.name}] learn, paired critic",
+                        quiet=self.args.quiet)  # fmt: skip
+        held = evaluate(self._paired_tasks(learned.policy), self.journal, executor,
+                        f"[{self.name}] paired critic", self.args.quiet)  # fmt: skip
+        nn = self.config.evaluation.associations[0]
+        evaluated = [r for r in first if r["association"] == nn]
+        held_out, both = chosen_rule_summaries(held, PAIRED, evaluated, again, ["association"])
+        policy = learned.policy
+        known = np.all(np.isfinite(policy.q), axis=1)
+        diff = (policy.q[:, 1] - policy.q[:, 0])[known]
+        q_se = policy.q_se if policy.q_se is not None else np.full_like(policy.q, np.nan)
+        se = np.hypot(q_se[known, 0], q_se[known, 1])
+        p_drop = policy.p_drop_[known]
+        ranges = {"diff": diff, "se": se, "p_drop": p_drop}
+        spans = {k: [float(v.min()), float(v.max())] if v.size else [] for k, v in ranges.items()}
+        return {"learning": learned.summary(), "phrase": learned.phrase(), "tolerance": lc.tolerance,
+                "states": int(known.sum()), **spans, "association": nn, "held_out": held_out,
+                "both": both}  # fmt: skip
+
     def summarize(
         self,
         rows: list[dict[str, Any]],
@@ -249,10 +306,12 @@ class Manhattan(Experiment):
         replication: Sequence[Mapping[str, Any]],
         robust: Sequence[Mapping[str, Any]],
         search: Mapping[str, Any],
+        paired: Mapping[str, Any],
     ) -> list[dict[str, Any]]:
         """table.md, summary.csv and meta.json from the evaluation's ``rows``, the ``replication``'s, the
-        ``robust`` back end's and the rule ``search`` (`rule_search`; their summaries go to meta.json, so
-        that summary.csv holds one row per approach and metric)."""
+        ``robust`` back end's, the rule ``search`` (`rule_search`) and the ``paired`` critic's
+        (`paired_critic`; their summaries go to meta.json, so that summary.csv holds one row per approach
+        and metric)."""
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
@@ -279,6 +338,7 @@ class Manhattan(Experiment):
             *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication),
             *robust_section(kernel, gaussian_summary, ev.approaches, nn, c.robust_backend),
             *rule_search_section(search, ev.approaches),
+            *paired_critic_section(paired, ev.approaches),
         ]
         self.write_outputs(
             rows,
@@ -295,6 +355,7 @@ class Manhattan(Experiment):
                 "replication": c.replication.meta(nn, repeated, pooled),
                 "robust_backend": c.robust_backend.meta(nn, kernel, gaussian_summary),
                 "rule_search": dict(search),
+                "paired_critic": dict(paired),
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
             },
         )
@@ -436,6 +497,30 @@ def rule_search_section(search: Mapping[str, Any], approaches: Sequence[str]) ->
         significance_table(search["held_out"], [name, *approaches], search["association"], ours=name),
         "",
         *both_sets_line(search.get("both") or [], name, approaches),
+    ]
+
+
+def paired_critic_section(paired: Mapping[str, Any], approaches: Sequence[str]) -> list[str]:
+    """The paired critic's learning, the size of the single decisions' effects it measured, and its
+    policy's significance table on the evaluation's seeds; no lines without it."""
+    if not paired:
+        return []
+    measured = "It estimated no difference. "
+    if paired["states"]:
+        (lo, hi), (se_lo, se_hi), (p_lo, p_hi) = paired["diff"], paired["se"], paired["p_drop"]
+        measured = (f"Its {paired['states']} differences lie between {lo:+.2f} and {hi:+.2f} E (standard "
+                    f"errors {se_lo:.2f} to {se_hi:.2f}), and p(drop) between {p_lo:.3f} and {p_hi:.3f}. ")
+    return [
+        "",
+        "## Is it the critic's noise? The paired critic (beyond the paper, tolerance "
+        f"{paired['tolerance']:g} E on each difference)\n",
+        "The learner again, each episode with a twin per state it visits: the same seed, the other action "
+        "at that state's first visit (`lmslam.learn.paired`), so that Q(drop) - Q(keep) is measured without "
+        f"the spread of E between episodes. Learned in {paired['phrase']}. {measured}On the evaluation's "
+        "seeds (p: of it against each):\n",
+        significance_table(paired["held_out"], [PAIRED, *approaches], paired["association"], ours=PAIRED),
+        "",
+        *both_sets_line(paired.get("both") or [], PAIRED, approaches),
     ]
 
 

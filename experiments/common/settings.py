@@ -232,3 +232,34 @@ class RuleSearch:
             for where, places in sets.items()
             for g in self.gaps
         }
+
+
+@dataclasses.dataclass(frozen=True)
+class PairedCritic:
+    """Beyond the paper: is it the critic's noise? The ``[learn]`` run again with the paired critic
+    (``LearnConfig.critic = "paired"``, ``lmslam.learn.paired``: each episode with a twin per state it
+    visits, the same seed and the other action there), ``tolerance`` bounding the half-width of each
+    Q(drop) - Q(keep) and ``generations`` critics at most; its policy then runs on the evaluation's and
+    the replication's seeds beside the approaches. Its table shows how large single decisions' effects are
+    once the spread of E between episodes is gone. 0 episodes: none."""
+
+    episodes: int = 0  # budget, in episodes with their twins (1 + k simulated episodes each)
+    tolerance: float = 0.5
+    generations: int = 1
+
+    def __post_init__(self) -> None:
+        if self.episodes < 0:
+            raise ConfigError("episodes", f"must be >= 0 (0: none), got {self.episodes}")
+        if not self.tolerance > 0:
+            raise ConfigError("tolerance", f"must be > 0, got {self.tolerance}")
+        if self.generations < 1:
+            raise ConfigError("generations", f"must be >= 1, got {self.generations}")
+
+    def learn_config(self, learn: Any) -> Any:
+        """``learn`` (the driver's learning config) with the paired critic; None without a budget."""
+        from lmslam.config import replace
+
+        if not self.episodes:
+            return None
+        return replace(learn, critic="paired", tolerance=self.tolerance, max_generations=self.generations,
+                       episodes=self.episodes)  # fmt: skip

@@ -33,6 +33,7 @@ LABELS = {
     "equidistant": "Equidistant",
     "random": "Random",
     "never": "Never",
+    "paired": "Ours, paired critic",
 }
 METRIC_NAMES = {"E": "E", "trans_err": "translational error", "rot_err": "rotational error"}
 

@@ -133,6 +133,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     notes += note
     lines += robust_variant(res, approaches, nn)
     lines += _rule_search(res, approaches)
+    lines += _paired_critic(res, approaches)
     same = res.kept("by_association")
     if len(assoc) > 1 and same.summary:
         rows = [
@@ -212,6 +213,34 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
     else:
         text += "; over these features the search finds no rule significantly better than the learned policy"
     return [text + ".\n"]
+
+
+def _paired_critic(res: Results, approaches: Sequence[str]) -> list[str]:
+    """The Manhattan driver's learner with the paired critic: how large the single decisions' effects are
+    that it measured, and where its policy stands over both seed sets; no lines without it."""
+    pc = res.meta.get("paired_critic") or {}
+    nn = pc.get("association", "nn")
+    both = res.kept("paired_critic", "both")
+    mine, ours = both.row("paired", association=nn), both.row("ours", association=nn)
+    if mine is None or ours is None:
+        return []
+    measured = "it estimated no difference"
+    if pc.get("states"):
+        (lo, hi), (se_lo, se_hi) = pc["diff"], pc["se"]
+        measured = (f"its {pc['states']} differences Q(drop) - Q(keep) lie between {lo:+.2f} and {hi:+.2f} E "
+                    f"(standard errors {se_lo:.2f} to {se_hi:.2f})")  # fmt: skip
+    above = [LABELS.get(a, a) for a in _paired_above(both, mine["mean"], approaches, nn)]
+    below = [LABELS.get(a, a) for a in approaches
+             if (r := both.row(a, association=nn)) is not None and r["mean"] < mine["mean"]
+             and r["p_paired"] < ALPHA]  # fmt: skip
+    return [
+        f"\n**Is it the critic's noise?** (beyond the paper) The learner again with the paired critic (each "
+        "episode with a twin per visited state, the same seed and the other action there), in "
+        f"{pc['phrase']}: {measured}. Over the evaluation's and the replication's seeds ({mine['n']} runs) "
+        f"its policy has E {mine['mean']:.2f} against ours {ours['mean']:.2f} (paired p "
+        f"{format_p(ours['p_paired'])}); significantly below it, paired: {', '.join(below) or 'none'}; "
+        f"significantly above it: {', '.join(above) or 'none'}.\n"
+    ]
 
 
 def _paired_above(summary: Results, mean: float, approaches: Sequence[str], nn: str) -> list[str]:

@@ -99,8 +99,9 @@ def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytes
     out = capsys.readouterr().out
     assert "[manhattan] full run" in out and "with the learning budgets used up" in out
     # 7 x (100 + 100 replicated + 100 robust back end) NN + 7 x 50 JCBB, and the rule search: 12 rules and
-    # Equidistant on 60 training seeds, the best rule on the 100 evaluation and 100 replication seeds
-    assert "3430 of 3430 evaluation runs to do" in out
+    # Equidistant on 60 training seeds, the best rule on the 100 evaluation and 100 replication seeds, and
+    # the paired critic's policy on those 200 too
+    assert "3630 of 3630 evaluation runs to do" in out and "the paired critic's twins" in out
     assert not (tmp_path / "m" / "runs.csv").exists() and not (tmp_path / "m" / "learn").exists()
 
 

@@ -31,6 +31,8 @@ runs = 2
 runs = 2
 seed = 7
 gaps = [0.0, 3.0]
+[paired_critic]
+episodes = 2
 [learn]
 episodes = 4
 seed = 9
@@ -74,9 +76,10 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     assert len(first) == 9 + 6 + 6
     # the rule search: 6 rules (corridor, junction, any place x 2 gaps) and Equidistant on its 2 training
     # seeds, then the best rule on the 3 evaluation seeds and the 2 of the replication
-    search = [r for r in journal if r not in first]
+    paired = [r for r in journal if r["approach"] == "paired"]
+    search = [r for r in journal if r not in first and r not in paired]
     assert len(search) == 6 * 2 + 2 + 3 + 2 and {r["approach"] for r in search} == {"rule", "equidistant"}
-    assert len(list((out / "learn").glob("*/policy.json"))) == 1
+    assert len(list((out / "learn").glob("*/policy.json"))) == 2  # ours, and the paired critic's
     meta = json.loads((out / "meta.json").read_text())
     # the replication's runs are journalled with the others but summarised apart, over their own seeds
     seeds = json.loads((out / "seeds.json").read_text())
@@ -141,6 +144,14 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
     both = {r["approach"]: r["n"] for r in rule["both"]}
     assert both == {rule["best_name"]: 5, "ours": 5, "always": 5, "never": 5}
     assert "## Is it the learner? A direct search over rules" in table and f"| {rule['best_name']} |" in table
+    # the paired critic: its learning counts the twins, its policy runs on both seed sets beside the others
+    pc = meta["paired_critic"]
+    assert pc["learning"]["episodes"] == 2 and pc["learning"]["twin_episodes"] > 0 and len(paired) == 5
+    assert {r["approach"]: r["n"] for r in pc["held_out"] if r["metric"] == "E"} == {
+        "paired": 3, "ours": 3, "always": 3, "never": 3
+    }  # fmt: skip
+    assert {r["approach"]: r["n"] for r in pc["both"]} == {"paired": 5, "ours": 5, "always": 5, "never": 5}
+    assert "## Is it the critic's noise? The paired critic" in table and "| Ours, paired critic |" in table
 
     wall = json.loads((out / "timing.json").read_text())["wall_s"]
     assert meta["wall_s"] == pytest.approx(wall, abs=0.1) and wall > 0
@@ -169,6 +180,7 @@ def test_manhattan_driver_end_to_end(tmp_path: Path) -> None:
         "## Fig. 1 and Fig. 3" in report and "Not run" in report and "![Fig. 3](manhattan/fig3.png)" in report
     )
     assert "**Is it the learner?** (beyond the paper) A direct search over 6 rules" in report
+    assert "**Is it the critic's noise?** (beyond the paper) The learner again with the paired" in report
 
 
 def test_bad_config_key_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
