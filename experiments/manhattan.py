@@ -54,6 +54,7 @@ from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.place import PlacePolicy
 from lmslam.report.common import error_moves, power_sentence
+from lmslam.report.manhattan import paired_effects
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
@@ -505,19 +506,16 @@ def paired_critic_section(paired: Mapping[str, Any], approaches: Sequence[str]) 
     policy's significance table on the evaluation's seeds; no lines without it."""
     if not paired:
         return []
-    measured = "It estimated no difference. "
-    if paired["states"]:
-        (lo, hi), (se_lo, se_hi), (p_lo, p_hi) = paired["diff"], paired["se"], paired["p_drop"]
-        measured = (f"Its {paired['states']} differences lie between {lo:+.2f} and {hi:+.2f} E (standard "
-                    f"errors {se_lo:.2f} to {se_hi:.2f}), and p(drop) between {p_lo:.3f} and {p_hi:.3f}. ")
+    measured = paired_effects(paired)
+    measured = measured[0].upper() + measured[1:]
     return [
         "",
         "## Is it the critic's noise? The paired critic (beyond the paper, tolerance "
         f"{paired['tolerance']:g} E on each difference)\n",
         "The learner again, each episode with a twin per state it visits: the same seed, the other action "
         "at that state's first visit (`lmslam.learn.paired`), so that Q(drop) - Q(keep) is measured without "
-        f"the spread of E between episodes. Learned in {paired['phrase']}. {measured}On the evaluation's "
-        "seeds (p: of it against each):\n",
+        f"the spread of E between episodes. Learned in {paired['phrase']}. {measured}. "
+        "On the evaluation's seeds (p: of it against each):\n",
         significance_table(paired["held_out"], [PAIRED, *approaches], paired["association"], ours=PAIRED),
         "",
         *both_sets_line(paired.get("both") or [], PAIRED, approaches),

@@ -117,15 +117,13 @@ class Experiment:
         ckpt = folder / "checkpoint"
         state = load_checkpoint(ckpt)["state"] if ckpt.is_file() else {}
         done = int(state.get("episode", 0))
-        left = max(config.episodes - done, 0)
-        if getattr(config, "critic", "") != "paired":
-            return Plan(learn_episodes=left, seconds=left * episode_s / self.workers)
-        if not done:
-            note = (f"{folder.name}: plus the paired critic's twins, about one per state an episode visits "
-                    "(their rate is known after the first checkpoint)")
-            return Plan(learn_episodes=left, seconds=left * episode_s / self.workers, notes=[note])
-        simulated = round(left * (1 + int(state.get("twins", 0)) / done))
-        return Plan(learn_episodes=simulated, seconds=simulated * episode_s / self.workers)
+        simulated, notes = max(config.episodes - done, 0), []
+        if getattr(config, "critic", "") == "paired" and done:
+            simulated = round(simulated * (1 + int(state.get("twins", 0)) / done))
+        elif getattr(config, "critic", "") == "paired":
+            notes = [f"{folder.name}: plus the paired critic's twins, about one per state an episode visits "
+                     "(their rate is known after the first checkpoint)"]
+        return Plan(learn_episodes=simulated, seconds=simulated * episode_s / self.workers, notes=notes)
 
     def plan(self) -> Plan:
         raise NotImplementedError

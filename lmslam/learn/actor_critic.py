@@ -141,12 +141,13 @@ def run_paired_task(runner: Runner, environment: str, policy: Policy, seed: int,
     states, rows = paired.first_visits(out.decisions, bins)
     keep = np.ones(len(states), dtype=bool)
     diffs = np.zeros(len(states))
+    wall = out.wall_s
     for i, (row, drop) in enumerate(zip(rows, paired.twin_actions(out.decisions, rows), strict=True)):
         twin = run_task(runner, environment, paired.ForcedAt(policy, int(row), bool(drop)), seed)
         keep[i] = not twin.failed
         diffs[i] = paired.difference(out.E, twin.E, not drop) if keep[i] else np.nan
-        out = dataclasses.replace(out, wall_s=out.wall_s + twin.wall_s)
-    return dataclasses.replace(out, pair_states=states[keep], pair_diffs=diffs[keep],
+        wall += twin.wall_s
+    return dataclasses.replace(out, wall_s=wall, pair_states=states[keep], pair_diffs=diffs[keep],
                                twins_failed=int((~keep).sum()))  # fmt: skip
 
 

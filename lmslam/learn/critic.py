@@ -63,6 +63,8 @@ def t_quantile(alpha: float, df: np.ndarray) -> np.ndarray:
 class Critic:
     """First-visit Monte Carlo estimate of Q under one fixed policy, over ``n_states`` x ``n_actions``."""
 
+    kind = "monte_carlo"  # what checkpoints call it (`to_json`)
+
     def __init__(self, n_states: int, n_actions: int = 2) -> None:
         self.count_: np.ndarray = np.zeros((n_states, n_actions), dtype=np.int64)
         self.mean_: np.ndarray = np.zeros((n_states, n_actions), dtype=float)
@@ -133,17 +135,15 @@ class Critic:
         )
 
     def estimates(self, alpha: float, tolerance: float, min_count: int) -> ActionEstimates:
-        """Q-hat of both actions and how sure it is; the difference's half-width is bounded by the sum of
-        the two actions' (the two estimates come from different episodes, so no covariance is known)."""
+        """Q-hat of each action and how sure it is; the difference's half-width is bounded by the sum of
+        the actions' (the estimates come from different episodes, so no covariance is known)."""
         with np.errstate(invalid="ignore", divide="ignore"):
             se = np.sqrt(self.variance() / np.maximum(self.count_, 1))
-        hw = self.half_width(alpha)
         converged = self.converged(alpha, tolerance, min_count)
-        return ActionEstimates(self.q_hat(), se, self.count_.copy(), converged, hw[:, 0] + hw[:, 1])
+        return ActionEstimates(self.q_hat(), se, self.count_.copy(), converged,
+                               self.half_width(alpha).sum(axis=1))  # fmt: skip
 
     # -- checkpoints ---------------------------------------------------------------------------------
-    kind = "monte_carlo"
-
     def to_json(self) -> dict[str, Any]:
         return {
             "kind": self.kind,
@@ -161,7 +161,7 @@ class Critic:
         if kind not in kinds:
             raise ValueError(f"unknown critic kind {kind!r}")
         count = np.array(data["count"], dtype=np.int64)
-        critic = kinds[kind](count.shape[0])
+        critic = kinds[kind](*count.shape)
         critic.count_ = count
         critic.mean_ = np.array(data["mean"], dtype=float).reshape(count.shape)
         critic.m2_ = np.array(data["m2"], dtype=float).reshape(count.shape)
@@ -183,12 +183,8 @@ class DifferenceCritic(Critic):
 
     def estimates(self, alpha: float, tolerance: float, min_count: int) -> ActionEstimates:
         """Q-hat as (0, d-hat): only the difference is known, and only it matters to the softmax."""
-        d = self.q_hat()[:, 0]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            se = np.sqrt(self.variance()[:, 0] / np.maximum(self.count_[:, 0], 1))
-        known = np.isfinite(d)
-        q = np.column_stack([np.where(known, 0.0, np.nan), d])
-        both = np.column_stack([np.where(known, 0.0, np.nan), se])
-        counts = np.repeat(self.count_, 2, axis=1)
-        converged = np.repeat(self.converged(alpha, tolerance, min_count), 2, axis=1)
-        return ActionEstimates(q, both, counts, converged, self.half_width(alpha)[:, 0])
+        d = super().estimates(alpha, tolerance, min_count)  # one column: the difference's own statistics
+        zero = np.where(np.isfinite(d.q), 0.0, np.nan)
+        q, se = np.hstack([zero, d.q]), np.hstack([zero, d.se])
+        both = np.repeat(d.counts, 2, axis=1), np.repeat(d.converged, 2, axis=1)
+        return ActionEstimates(q, se, *both, d.difference_half_width)

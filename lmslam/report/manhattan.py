@@ -215,6 +215,16 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
     return [text + ".\n"]
 
 
+def paired_effects(pc: Mapping[str, Any]) -> str:
+    """What the Manhattan driver's paired critic (its meta.json entry ``pc``) measured: the range of its Q
+    differences, their standard errors and the policy's p(drop); the table and the report both say it."""
+    if not pc.get("states"):
+        return "it estimated no difference"
+    (lo, hi), (se_lo, se_hi), (p_lo, p_hi) = pc["diff"], pc["se"], pc["p_drop"]
+    return (f"its {pc['states']} differences Q(drop) - Q(keep) lie between {lo:+.2f} and {hi:+.2f} E "
+            f"(standard errors {se_lo:.2f} to {se_hi:.2f}), and p(drop) between {p_lo:.3f} and {p_hi:.3f}")
+
+
 def _paired_critic(res: Results, approaches: Sequence[str]) -> list[str]:
     """The Manhattan driver's learner with the paired critic: how large the single decisions' effects are
     that it measured, and where its policy stands over both seed sets; no lines without it."""
@@ -224,30 +234,27 @@ def _paired_critic(res: Results, approaches: Sequence[str]) -> list[str]:
     mine, ours = both.row("paired", association=nn), both.row("ours", association=nn)
     if mine is None or ours is None:
         return []
-    measured = "it estimated no difference"
-    if pc.get("states"):
-        (lo, hi), (se_lo, se_hi) = pc["diff"], pc["se"]
-        measured = (f"its {pc['states']} differences Q(drop) - Q(keep) lie between {lo:+.2f} and {hi:+.2f} E "
-                    f"(standard errors {se_lo:.2f} to {se_hi:.2f})")  # fmt: skip
     above = [LABELS.get(a, a) for a in _paired_above(both, mine["mean"], approaches, nn)]
-    below = [LABELS.get(a, a) for a in approaches
-             if (r := both.row(a, association=nn)) is not None and r["mean"] < mine["mean"]
-             and r["p_paired"] < ALPHA]  # fmt: skip
+    below = [LABELS.get(a, a) for a in _paired_above(both, mine["mean"], approaches, nn, below=True)]
     return [
         f"\n**Is it the critic's noise?** (beyond the paper) The learner again with the paired critic (each "
         "episode with a twin per visited state, the same seed and the other action there), in "
-        f"{pc['phrase']}: {measured}. Over the evaluation's and the replication's seeds ({mine['n']} runs) "
+        f"{pc['phrase']}: {paired_effects(pc)}. Over the evaluation's and the replication's seeds "
+        f"({mine['n']} runs) "
         f"its policy has E {mine['mean']:.2f} against ours {ours['mean']:.2f} (paired p "
         f"{format_p(ours['p_paired'])}); significantly below it, paired: {', '.join(below) or 'none'}; "
         f"significantly above it: {', '.join(above) or 'none'}.\n"
     ]
 
 
-def _paired_above(summary: Results, mean: float, approaches: Sequence[str], nn: str) -> list[str]:
-    """The approaches whose E lies significantly above ``mean``, paired by seed against the summary's
-    reference (whose own row has no p-value, so it is never listed)."""
+def _paired_above(
+    summary: Results, mean: float, approaches: Sequence[str], nn: str, below: bool = False
+) -> list[str]:
+    """The approaches whose E lies significantly above ``mean`` (``below``: below it), paired by seed
+    against the summary's reference (whose own row has no p-value, so it is never listed)."""
     rows = {a: summary.row(a, "E", association=nn) for a in approaches}
-    return [a for a, r in rows.items() if r is not None and mean < r["mean"] and r["p_paired"] < ALPHA]
+    return [a for a, r in rows.items()
+            if r is not None and (r["mean"] < mean if below else mean < r["mean"]) and r["p_paired"] < ALPHA]
 
 
 def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list[str], list[str]]:

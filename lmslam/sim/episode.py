@@ -156,8 +156,8 @@ def run_seeds(seed: int, n: int) -> list[int]:
 
 
 #: The last plan made in this process, by environment, sim config and seed: the paired critic's twins
-#: (``lmslam.learn.paired``) run their episode's seed again in the same worker, and a plan is about a
-#: sixth of an episode's time. Plans are read-only.
+#: (``lmslam.learn.paired``) run their episode's seed again in the same worker, and a plan is 13 % of a
+#: manhattan episode's time (``make bench``). Plans are read-only.
 _LAST_PLAN: list[tuple[weakref.ref[Environment], SimConfig, int, EpisodePlan]] = []
 
 
