@@ -118,9 +118,10 @@ class Experiment:
         state = load_checkpoint(ckpt)["state"] if ckpt.is_file() else {}
         done = int(state.get("episode", 0))
         simulated, notes = max(config.episodes - done, 0), []
-        if getattr(config, "critic", "") == "paired" and done:
+        paired = getattr(config, "critic", "") == "paired"
+        if paired and done:
             simulated = round(simulated * (1 + int(state.get("twins", 0)) / done))
-        elif getattr(config, "critic", "") == "paired":
+        elif paired:
             notes = [f"{folder.name}: plus the paired critic's twins, about one per state an episode visits "
                      "(their rate is known after the first checkpoint)"]
         return Plan(learn_episodes=simulated, seconds=simulated * episode_s / self.workers, notes=notes)
