@@ -41,3 +41,8 @@ class ConfigError(LmslamError, ValueError):
 
 class MissingDataError(LmslamError, FileNotFoundError):
     """A map or data set the user asked for is not where the toolkit looks; says where it looked."""
+
+
+class LmslamWarning(UserWarning):
+    """Something works but not as well as it could (e.g. a slow cluster setup); the CLI prints it as one
+    line."""

@@ -7,8 +7,9 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
-from lmslam.errors import LmslamError
+from lmslam.errors import LmslamError, LmslamWarning
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS = ("replay", "world", "simulate", "consistency", "learn", "evaluate", "policy")
@@ -25,8 +26,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _format_warning(message, category, filename, lineno, line=None):  # type: ignore[no-untyped-def]
+    """The toolkit's own warnings as one line, like its errors; others as Python prints them."""
+    if issubclass(category, LmslamWarning):
+        return f"lmslam: warning: {message}\n"
+    return _python_format_warning(message, category, filename, lineno, line)
+
+
+_python_format_warning = warnings.formatwarning
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    warnings.formatwarning = _format_warning
     try:
         return int(args.func(args) or 0)
     except LmslamError as err:

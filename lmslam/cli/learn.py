@@ -72,7 +72,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.learn.actor_critic import ActorCritic, runner_for
     from lmslam.learn.checkpoint import load_checkpoint
     from lmslam.learn.config import LearnConfig
-    from lmslam.learn.executors import default_workers, make_executor
+    from lmslam.learn.executors import make_executor, slots
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.progress import progress
     from lmslam.results import package_versions
@@ -110,7 +110,6 @@ def handler(args: argparse.Namespace) -> int:
     atomic_write_text(out / CONFIG_FILE, toml_dumps(to_dict(config)))
     atomic_write_text(out / VERSIONS_FILE, json.dumps(package_versions(), indent=2, sort_keys=True) + "\n")
 
-    batch = args.batch or 4 * (args.workers or default_workers())
     bar = progress(total=config.episodes, initial=learner.state.episode, desc="learn", unit="ep",
                    quiet=args.quiet)  # fmt: skip
     start = time.perf_counter()
@@ -121,6 +120,7 @@ def handler(args: argparse.Namespace) -> int:
                         E=f"{state.actor_mean_e:.2f}", failed=state.failures, refresh=False)  # fmt: skip
 
     with make_executor(args.workers, args.scheduler) as executor:
+        batch = args.batch or 4 * slots(executor)  # a cluster's workers, not this machine's cores
         policy = learner.run(executor, batch, ckpt, on_batch, log)
     bar.close()
     wall = time.perf_counter() - start

@@ -12,11 +12,11 @@ with a critic of paired differences (``LearnConfig.critic = "paired"``, ``lmslam
 from lmslam.learn.actor_critic import LOG_COLUMNS, ActorCritic, LearnState, SimRunner, runner_for
 from lmslam.learn.config import LearnConfig
 from lmslam.learn.critic import ConvergenceReport, Critic, DifferenceCritic
-from lmslam.learn.executors import dask_executor, episode_seed, make_executor
+from lmslam.learn.executors import dask_executor, episode_seed, make_executor, slots
 from lmslam.learn.synthetic import SyntheticConfig, SyntheticRunner
 
 __all__ = [
     "LOG_COLUMNS", "ActorCritic", "ConvergenceReport", "Critic", "DifferenceCritic", "LearnConfig",
     "LearnState", "SimRunner", "SyntheticConfig", "SyntheticRunner", "dask_executor", "episode_seed",
-    "make_executor", "runner_for",
+    "make_executor", "runner_for", "slots",
 ]  # fmt: skip

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from lmslam.errors import ConfigError, LmslamError
+from lmslam.errors import ConfigError, LmslamError, LmslamWarning
 
 
 def episode_seed(root: int, index: int) -> int:
@@ -28,6 +29,8 @@ def episode_seed(root: int, index: int) -> int:
 
 class SerialExecutor(Executor):
     """Runs each task at submission, in this process (one worker; easiest to debug and profile)."""
+
+    slots = 1
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
         future: Future = Future()
@@ -86,7 +89,7 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> I
     # forkserver: workers start from a clean interpreter, not from a copy of a parent that may hold
     # threads (tqdm, Dask) or a gtsam state; environments load once per worker (the world's cache).
     ctx = multiprocessing.get_context("forkserver")
-    with _single_threaded_children(), ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+    with _single_threaded_children(), _Pool(n, ctx) as ex:
         yield ex
 
 
@@ -108,9 +111,52 @@ def _single_threaded_children() -> Iterator[None]:
             os.environ.pop(v, None)
 
 
+class ClusterExecutor(Executor):
+    """Tasks on a Dask cluster (its client's executor), which also says how many run at once."""
+
+    def __init__(self, client: Any) -> None:
+        self._client = client
+        self._executor = client.get_executor(pure=False)
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        return self._executor.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self._executor.shutdown(wait=wait)
+
+    @property
+    def slots(self) -> int:
+        """Worker threads connected now (at least 1: tasks wait for workers that join later)."""
+        return max(1, sum(self._client.nthreads().values()))
+
+
+class _Pool(ProcessPoolExecutor):
+    """A process pool that says how many tasks it runs at once."""
+
+    def __init__(self, workers: int, context: Any) -> None:
+        super().__init__(max_workers=workers, mp_context=context)
+        self.slots = workers
+
+
+def slots(executor: Executor) -> int:
+    """How many tasks ``executor`` runs at once, what a batch has to keep busy (the cores, for an executor
+    that does not say)."""
+    return int(getattr(executor, "slots", default_workers()))
+
+
+#: Threads of one Dask worker take turns: an episode holds Python's GIL nearly throughout
+#: (`bench/bench_learn.py` measures it: 2 threads in one worker are slower than 1).
+_THREADED_WORKERS = (
+    "Dask worker(s) {workers} run {threads} threads each, but an episode holds Python's GIL, so the threads "
+    "of one worker take turns, slower than one thread alone; start one single-threaded process per core: "
+    "dask worker ADDRESS --nworkers N --nthreads 1"
+)
+
+
 @contextmanager
 def dask_executor(address: Any) -> Iterator[Executor]:
-    """An executor on a Dask cluster: ``address`` is a scheduler address or a ``LocalCluster``."""
+    """An executor on a Dask cluster: ``address`` is a scheduler address or a ``LocalCluster``. Warns
+    (`LmslamWarning`) when connected workers run several threads, which slows episodes down."""
     try:
         from dask.distributed import Client
     except ImportError:
@@ -124,6 +170,12 @@ def dask_executor(address: Any) -> Iterator[Executor]:
     except ValueError as err:  # dask's parse of a malformed address
         raise ConfigError("scheduler", f"not a scheduler address, tcp://HOST:PORT ({err})") from None
     try:
-        yield client.get_executor(pure=False)
+        threaded = {w: n for w, n in client.nthreads().items() if n > 1}
+        if threaded:
+            counts = "/".join(str(n) for n in sorted(set(threaded.values())))
+            names = ", ".join(sorted(threaded)[:3]) + (", ..." if len(threaded) > 3 else "")
+            message = _THREADED_WORKERS.format(workers=names, threads=counts)
+            warnings.warn(message, LmslamWarning, stacklevel=3)
+        yield ClusterExecutor(client)
     finally:
         client.close()

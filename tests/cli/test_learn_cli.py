@@ -5,6 +5,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 
 from lmslam.cli import main
 from lmslam.config import load
+from lmslam.errors import LmslamWarning
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.tabular import SoftmaxPolicy
 
@@ -177,6 +179,22 @@ def test_workers_and_scheduler_are_exclusive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["learn", "--env", "synthetic", "--out", str(tmp_path), "--workers", "2", "--scheduler", "x"])
     assert "not allowed with" in capsys.readouterr().err
+
+
+def test_learning_on_a_dask_scheduler_matches_one_worker_and_warns_of_threaded_workers(tmp_path):
+    from dask.distributed import LocalCluster
+
+    cfg = write_config(tmp_path)
+    one, dask = tmp_path / "one", tmp_path / "dask"
+    assert main(["learn", "--config", str(cfg), "--out", str(one), "--workers", "1", "--quiet"]) == 0
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+        args = ["learn", "--config", str(cfg), "--out", str(dask), "--scheduler", cluster.scheduler_address]
+        with pytest.warns(LmslamWarning, match=r"run 2 threads each.*--nthreads 1") as caught:
+            assert main([*args, "--quiet"]) == 0
+    w = caught[0]  # the command prints it as one line, like its errors
+    line = warnings.formatwarning(w.message, w.category, w.filename, w.lineno)
+    assert line == f"lmslam: warning: {w.message}\n"
+    assert (dask / "policy.json").read_bytes() == (one / "policy.json").read_bytes()
 
 
 def test_evaluate_runs_a_learned_policy_file_like_simulate(tmp_path, capsys):

@@ -1,12 +1,20 @@
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
-from lmslam.errors import ConfigError
+from lmslam.errors import ConfigError, LmslamWarning
 from lmslam.learn.actor_critic import ActorCritic
-from lmslam.learn.executors import SerialExecutor, dask_executor, episode_seed, make_executor
+from lmslam.learn.executors import (
+    SerialExecutor,
+    dask_executor,
+    default_workers,
+    episode_seed,
+    make_executor,
+    slots,
+)
 
 from .helpers import small_config, small_runner
 
@@ -34,17 +42,32 @@ def learned_bytes(executor, tmp_path, name) -> bytes:
 
 def test_one_worker_two_workers_and_dask_learn_the_same_policy(tmp_path):
     with make_executor(1) as ex:
-        assert isinstance(ex, SerialExecutor)
+        assert isinstance(ex, SerialExecutor) and slots(ex) == 1
         serial = learned_bytes(ex, tmp_path, "serial.json")
     with make_executor(2) as ex:
+        assert slots(ex) == 2
         assert learned_bytes(ex, tmp_path, "pool.json") == serial
         expected = os.environ.get("OPENBLAS_NUM_THREADS", "1")
         assert ex.submit(os.getenv, "OPENBLAS_NUM_THREADS").result() == expected  # no BLAS thread pools
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
-        with dask_executor(cluster) as ex:
-            assert learned_bytes(ex, tmp_path, "dask.json") == serial
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", LmslamWarning)  # single-threaded workers: nothing to warn of
+            with dask_executor(cluster) as ex:
+                assert slots(ex) == 2  # the cluster's worker threads, whatever this machine's cores
+                assert learned_bytes(ex, tmp_path, "dask.json") == serial
+
+
+def test_dask_workers_with_several_threads_are_warned_of():
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=3, processes=False, dashboard_address=None) as cluster:
+        with pytest.warns(LmslamWarning, match=r"run 3 threads each.*--nthreads 1"):
+            with dask_executor(cluster) as ex:
+                assert slots(ex) == 3
+    with ThreadPoolExecutor(2) as pool:
+        assert slots(pool) == default_workers()  # an executor that does not say: one task per core
 
 
 class CountingPool(ThreadPoolExecutor):
