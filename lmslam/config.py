@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import tomllib
 import types
 import typing
@@ -86,6 +87,21 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
     return value
 
 
+def _paths_to(cls: type, name: str, depth: int = 3) -> list[str]:
+    """Dotted paths of the nested config tables below ``cls`` that have a key ``name`` (shortest first):
+    what a user who wrote ``slam.x`` where the config nests it as ``episode.slam.x`` meant."""
+    found: list[str] = []
+    if depth == 0:
+        return found
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        sub = hints[f.name]
+        if dataclasses.is_dataclass(sub) and isinstance(sub, type):
+            found += [f"{f.name}.{name}"] if any(g.name == name for g in dataclasses.fields(sub)) else []
+            found += [f"{f.name}.{p}" for p in _paths_to(sub, name, depth - 1)]
+    return sorted(found, key=lambda p: p.count("."))
+
+
 def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     """Build dataclass ``cls`` from a (nested) mapping; unknown keys and bad types raise ConfigError."""
     hints = typing.get_type_hints(cls, include_extras=True)
@@ -93,7 +109,9 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     for key in data:
         if key not in names:
             full = f"{prefix}.{key}" if prefix else key
-            raise ConfigError(full, f"unknown key (known: {', '.join(sorted(names))})")
+            meant = [f"{prefix}.{p}" if prefix else p for p in _paths_to(cls, key)]
+            hint = f"; did you mean '{meant[0]}'?" if meant else ""
+            raise ConfigError(full, f"unknown key (known: {', '.join(sorted(names))}){hint}")
     kwargs = {}
     for name, value in data.items():
         full = f"{prefix}.{name}" if prefix else name
@@ -169,7 +187,23 @@ def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any]
     data: dict[str, Any] = read_toml(path) if path is not None else {}
     for dotted, value in (overrides or {}).items():
         set_dotted(data, dotted, value)
-    return from_dict(cls, data)
+    try:
+        return from_dict(cls, data)
+    except ConfigError as err:
+        overridden = any(err.key == k or err.key.startswith(f"{k}.") for k in overrides or {})
+        if path is None or overridden:
+            raise
+        raise ConfigError(err.key, f"{err.why} ({_where(Path(path), err.key)})") from None
+
+
+def _where(path: Path, dotted: str) -> str:
+    """``path``, with the line that sets the key's last part (``key =`` or ``[...key]``) when exactly one
+    line does."""
+    last = re.escape(dotted.rsplit(".", 1)[-1])
+    pattern = re.compile(rf'^\s*(("?){last}\2\s*=|\[+[^\]]*\b{last}\s*\]+)')
+    text = path.read_text(encoding="utf-8").splitlines()
+    lines = [i for i, line in enumerate(text, 1) if pattern.match(line)]
+    return f"{path}:{lines[0]}" if len(lines) == 1 else str(path)
 
 
 def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:

@@ -1,7 +1,7 @@
 import pytest
 
 from lmslam.config import read_toml
-from lmslam.errors import DataFormatError, MissingDataError
+from lmslam.errors import ConfigError, DataFormatError, MissingDataError
 
 
 @pytest.mark.parametrize(
@@ -31,3 +31,28 @@ def test_an_override_is_read_as_toml_and_a_broken_list_says_why():
     for raw in ("[ours, never]", "[ours"):
         with pytest.raises(ConfigError, match="need quotes"):
             parse_override(f"evaluation.approaches={raw}")
+
+
+def test_a_bad_value_in_a_config_file_names_the_file_and_line_and_an_override_does_not(tmp_path):
+    from lmslam.config import load
+    from lmslam.learn.config import LearnConfig
+
+    path = tmp_path / "learn.toml"
+    path.write_text('episodes = 10\n\n[policy]\ntau = "hot"\n')
+    with pytest.raises(ConfigError, match=rf"'policy.tau': expected a number, got 'hot' \({path}:4\)"):
+        load(LearnConfig, path)
+    with pytest.raises(ConfigError) as info:
+        load(LearnConfig, path, {"policy.tau": "x"})
+    assert str(path) not in str(info.value)  # the override, not the file, holds the bad value
+
+
+def test_an_unknown_key_says_where_the_config_nests_it(tmp_path):
+    from lmslam.config import load
+    from lmslam.learn.config import LearnConfig
+
+    path = tmp_path / "learn.toml"
+    path.write_text("episodes = 10\n[slam]\nconfidence = 0.9\n")
+    with pytest.raises(ConfigError, match=rf"did you mean 'episode.slam'\? \({path}:2\)"):
+        load(LearnConfig, path)
+    with pytest.raises(ConfigError, match=r"'episode.detector': .*did you mean 'episode.sim.detector'\?"):
+        load(LearnConfig, None, {"episode.detector.radius": 1.0})

@@ -45,8 +45,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lmslam: error: {err}", file=sys.stderr)
         return 2
     except MemoryError as err:  # e.g. manhattan-1000: an environment too large to build, not a bug
-        hint = "try a smaller environment or fewer --workers"
-        print(f"lmslam: error: out of memory ({err}); {hint}", file=sys.stderr)
+        what = f" ({err})" if str(err) else ""
+        hint = "a smaller environment or map, or fewer --workers where the command has them"
+        print(f"lmslam: error: out of memory{what}; try {hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lmslam: interrupted", file=sys.stderr)

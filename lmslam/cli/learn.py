@@ -79,6 +79,8 @@ def handler(args: argparse.Namespace) -> int:
 
     out: Path = args.out
     ckpt = out / CHECKPOINT_FILE
+    if args.batch is not None and args.batch < 1:
+        raise ConfigError("--batch", f"must be >= 1, got {args.batch}")
     if args.resume and ckpt.is_file() and not (args.env or args.config or args.sensor_range):
         stored = load_checkpoint(ckpt)["config"]  # continue as configured, e.g. --set episodes=N to extend
         for key, value in (parse_override(s) for s in args.set):
@@ -120,7 +122,8 @@ def handler(args: argparse.Namespace) -> int:
                         E=f"{state.actor_mean_e:.2f}", failed=state.failures, refresh=False)  # fmt: skip
 
     with make_executor(args.workers, args.scheduler) as executor:
-        batch = args.batch or 4 * slots(executor)  # a cluster's workers, not this machine's cores
+        # 4 per task the executor runs at once: a cluster's worker threads, not this machine's cores
+        batch = args.batch if args.batch is not None else 4 * slots(executor)
         policy = learner.run(executor, batch, ckpt, on_batch, log)
     bar.close()
     wall = time.perf_counter() - start

@@ -102,8 +102,10 @@ def show_handler(args: argparse.Namespace) -> int:
         print()
         print(markdown_table(keys, [[_cell(h.get(k)) for k in keys] for h in history]))
     if args.json is not None:
+        from lmslam.results import strict_json
+
         doc = {"alpha": alpha, "states": rows, "history": history}
-        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
+        atomic_write_text(args.json, json.dumps(strict_json(doc), indent=2, allow_nan=False) + "\n")
     return 0
 
 

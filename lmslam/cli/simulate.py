@@ -205,11 +205,13 @@ def handler(args: argparse.Namespace) -> int:
     rows = [run_row(r) for r in results]
     summary = summarize(rows)
 
-    print(f"{environment.name}  policy={args.policy}  runs={len(rows)}  seed={args.seed}")
+    print(f"{environment.name}  policy={args.policy}  runs={len(rows)}  seed={args.seed}  "
+          f"(mean +- half-width of its 95 % confidence interval)")  # fmt: skip
     for col in COLUMNS:
         s = summary[col]
         half = (s["ci95"][1] - s["ci95"][0]) / 2
-        print(f"  {col:16s} {s['mean']:10.4g} +- {half:.3g}   (n={s['n']})")
+        spread = f" +- {half:.3g}" if s["n"] > 1 else ""  # one run has no interval
+        print(f"  {col:16s} {s['mean']:10.4g}{spread}   (n={s['n']})")
     for r in rows:
         if r["failed"]:
             print(f"  seed {r['seed']} failed: {r['reason']}")
@@ -223,7 +225,7 @@ def handler(args: argparse.Namespace) -> int:
             "runs": rows,
             "summary": summary,
         }
-        atomic_write_text(args.json, json.dumps(strict_json(doc), indent=1) + "\n")
+        atomic_write_text(args.json, json.dumps(strict_json(doc), indent=1, allow_nan=False) + "\n")
     if args.plot:
         good = [r for r in results if not r.failed]
         if good:

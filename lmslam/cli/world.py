@@ -58,6 +58,7 @@ def summary(env: Any) -> dict[str, Any]:
 
 
 def _describe(args: argparse.Namespace) -> int:
+    from lmslam.results import strict_json
     from lmslam.world import load_environment
 
     env = load_environment(args.env, seed=args.seed, n_features=args.features, data_dir=args.data_dir)
@@ -74,7 +75,7 @@ def _describe(args: argparse.Namespace) -> int:
           f"{info['junctions']} junctions)")
     print(f"  built in    {info['load_s']:.2f} s")
     if args.json:
-        text = json.dumps(info, indent=2)
+        text = json.dumps(strict_json(info), indent=2, allow_nan=False)
         if args.json == "-":
             print(text)
         else:

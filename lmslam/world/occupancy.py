@@ -14,16 +14,19 @@ yaw is read and kept but, as in most of ROS, not applied.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lmslam.errors import ConfigError, DataFormatError, MissingDataError
+from lmslam.errors import ConfigError, DataFormatError, LmslamWarning, MissingDataError
 from lmslam.world.types import OccupancyMap
 
 MODES = ("trinary", "scale", "raw")
+#: The finest map resolution read (1 mm); occupancy maps of buildings have 1 to 10 cm.
+MIN_RESOLUTION_M = 1e-3
 _REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 #: OccupancyGrid values, as ROS publishes them.
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1
@@ -127,8 +130,9 @@ def read_map_yaml(path: str | Path) -> MapMeta:
     if not isinstance(image, str) or not image:
         raise DataFormatError(path, lines.get("image"), f"'image' must be a file name, got {image!r}")
     resolution = _number(raw, "resolution", path, lines)
-    if resolution <= 0:
-        raise DataFormatError(path, lines.get("resolution"), f"'resolution' must be > 0, got {resolution}")
+    if resolution < MIN_RESOLUTION_M:  # finer cells make the clean-up's disks thousands of cells wide
+        raise DataFormatError(path, lines.get("resolution"),
+                              f"'resolution' must be >= {MIN_RESOLUTION_M} m per cell, got {resolution}")
     origin = raw["origin"]
     if (not isinstance(origin, list) or len(origin) != 3
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)):
@@ -147,6 +151,9 @@ def read_map_yaml(path: str | Path) -> MapMeta:
     mode = raw.get("mode", "trinary")
     if mode not in MODES:
         raise DataFormatError(path, lines.get("mode"), f"unknown mode {mode!r} (known: {', '.join(MODES)})")
+    if origin[2] != 0:
+        warnings.warn(f"{path}:{lines.get('origin')}: the origin's yaw ({origin[2]}) is ignored, as most of "
+                      "ROS does: the map is used unrotated", LmslamWarning, stacklevel=2)
     image_path = Path(image) if Path(image).is_absolute() else path.parent / image
     return MapMeta(path, image_path, resolution, (float(origin[0]), float(origin[1]), float(origin[2])),
                    bool(negate), occ, free, mode)

@@ -175,6 +175,14 @@ def test_resume_without_a_checkpoint_says_so(tmp_path, capsys):
     assert "nothing to resume" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("batch", ["0", "-3"])
+def test_a_batch_below_one_is_refused(tmp_path, capsys, batch):
+    args = ["learn", "--env", "synthetic", "--out", str(tmp_path / "run"), "--batch", batch]
+    assert main(args) == 2
+    assert f"'--batch': must be >= 1, got {batch}" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+
+
 def test_workers_and_scheduler_are_exclusive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["learn", "--env", "synthetic", "--out", str(tmp_path), "--workers", "2", "--scheduler", "x"])

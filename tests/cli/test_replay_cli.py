@@ -36,9 +36,11 @@ def test_json_keys_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) 
         ]
     )
     assert rc == 0
-    printed = json.loads(capsys.readouterr().out)
-    written = json.loads(out.read_text())
+    strict = {"parse_constant": pytest.fail}  # NaN or Infinity: not JSON that jq or a browser reads
+    printed = json.loads(capsys.readouterr().out, **strict)
+    written = json.loads(out.read_text(), **strict)
     assert KEYS <= set(printed) and printed["E"] == written["E"] == 0
+    assert written["config"]["local_map_drift"] is None  # inf by default
     assert printed["poses"] == 400 and printed["association"] == "gt"
     assert png.stat().st_size > 10_000
 

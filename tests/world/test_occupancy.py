@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from lmslam.errors import ConfigError, DataFormatError, MissingDataError
+from lmslam.errors import ConfigError, DataFormatError, LmslamWarning, MissingDataError
 from lmslam.world.occupancy import (
     FREE,
     OCCUPIED,
@@ -133,7 +133,8 @@ def test_origin_and_world_frame(tmp_path: Path) -> None:
         (good().replace("0.65", "1.5"), 6, "'occupied_thresh' must lie in [0, 1]"),
         (good().replace("0.196", "-0.1"), 7, "'free_thresh' must lie in [0, 1]"),
         (good().replace("0.196", "0.9"), 7, "must not exceed"),
-        (good(res=-1), 3, "'resolution' must be > 0"),
+        (good(res=-1), 3, "'resolution' must be >= 0.001 m per cell"),
+        (good(res=0.0001), 3, "'resolution' must be >= 0.001 m per cell"),  # not an out-of-memory
         (good(res="abc"), 3, "must be a number"),
         (good(negate=2), 5, "'negate' must be 0 or 1"),
         (good().replace("[0, 0, 0.0]", "[0, 0]"), 4, "'origin' must be [x, y, yaw]"),
@@ -149,6 +150,14 @@ def test_bad_yaml_names_file_and_line(tmp_path: Path, text: str, line: int | Non
     err = info.value
     assert err.path == str(path) and message in str(err)
     assert err.line == line
+
+
+def test_a_yaw_in_the_origin_is_warned_of_not_applied(tmp_path: Path) -> None:
+    path = tmp_path / "m.yaml"
+    path.write_text(good().replace("[0, 0, 0.0]", "[1.0, 2.0, 0.7]"))
+    with pytest.warns(LmslamWarning, match=rf"{path}:4: the origin's yaw \(0.7\) is ignored"):
+        meta = read_map_yaml(path)
+    assert meta.origin == (1.0, 2.0, 0.7)
 
 
 def test_yaml_syntax_error_line(tmp_path: Path) -> None:
