@@ -192,6 +192,12 @@ def handler(args: argparse.Namespace) -> int:
     environment = load_environment(args.env)
     if len(environment.features) == 0:
         print(f"lmslam: note: {environment.name} has no features, so E is 0 by construction", file=sys.stderr)
+    places = getattr(getattr(policy, "params", None), "places", None)  # a policy that drops at place classes
+    discerned = [p.name.lower() for p in environment.place_classes]
+    if places and not set(places) & set(discerned):
+        print(f"lmslam: note: {environment.name} discerns only {', '.join(discerned)}, so a policy that "
+              f"drops at {', '.join(places)} never drops (--set 'policy.places=[...]' picks others)",
+              file=sys.stderr)  # fmt: skip
     seeds = run_seeds(args.seed, args.runs)
     runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
     found: dict[int, Any] = {}

@@ -106,16 +106,21 @@ def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.Captu
     assert "--runs" in capsys.readouterr().err
 
 
-def test_set_policy_keys_change_the_policys_parameters(tmp_path: Path) -> None:
+def test_set_policy_keys_change_the_policys_parameters(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:  # fmt: skip
     def dropped(*policy: str) -> list[int]:
         out = tmp_path / "rule.json"
         argv = ["simulate", "manhattan", *policy, "--runs", "2", "--seed", "3", "--json", str(out), *SHORT]
         assert main(argv) == 0
         return [r["markers_dropped"] for r in json.loads(out.read_text())["runs"]]
 
-    assert dropped("--policy", "doorway") == [0, 0]  # Manhattan has no doorways
+    assert dropped("--policy", "doorway") == [0, 0]  # Manhattan has no doorways, and the command says so
+    assert "manhattan discerns only corridor, junction, so a policy that drops at doorway never drops" in (
+        capsys.readouterr().err
+    )
     rule = ["--set", 'policy.places=["junction"]', "--set", "policy.min_gap_m=3"]
     assert all(k > 0 for k in dropped("--policy", "doorway", *rule))
+    assert "never drops" not in capsys.readouterr().err
     assert main(["consistency", "manhattan", "--set", "policy.min_gap_m=3", "--runs", "1", *SHORT]) == 2
 
 
