@@ -18,9 +18,10 @@ wall times or host names), so identical runs give byte-identical files.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from statistics import NormalDist
 from typing import Any
@@ -197,7 +198,10 @@ class SoftmaxPolicy:
 
     @classmethod
     def from_json(cls, data: Any, source: str | Path = "<policy>") -> SoftmaxPolicy:
-        """Rebuild from ``to_json`` data; anything malformed raises DataFormatError naming ``source``."""
+        """Rebuild from ``to_json`` data; anything malformed raises DataFormatError naming ``source``.
+
+        A table passes only in a form a critic can give it (null where it has no estimate, per action): a
+        hand-edited or damaged one would otherwise act, and be shown by ``policy show``, as evidence."""
 
         def fail(why: str) -> DataFormatError:
             return DataFormatError(source, None, why)
@@ -213,27 +217,47 @@ class SoftmaxPolicy:
             raise fail(f"missing keys: {', '.join(missing)}")
         if data.get("actions", list(ACTIONS)) != list(ACTIONS):
             raise fail(f"actions must be {list(ACTIONS)}, got {data.get('actions')}")
+        if not isinstance(data["bins"], dict):
+            raise fail("'bins' must be a JSON object of bin edges")
+        # the writer records every edge: one left out would silently become today's default, which need not
+        # be the bins the table was learned on
+        absent = [f"bins.{f.name}" for f in dataclasses.fields(StateBins) if f.name not in data["bins"]]
+        if absent:
+            raise fail(f"missing keys: {', '.join(absent)}")
+        metadata = data.get("metadata", {})
+        if not isinstance(metadata, dict):
+            raise fail("'metadata' must be a JSON object")
         try:
             bins = from_dict(StateBins, data["bins"], prefix="bins")
             tau, prior = data["tau"], data["prior_drop"]
             if any(isinstance(v, bool) or not isinstance(v, int | float) for v in (tau, prior)):
                 raise fail("tau and prior_drop must be numbers")
 
-            def table(key: str, parse: Any) -> np.ndarray:
+            def table(key: str, cell: Callable[[Any], bool], what: str) -> list[list[Any]]:
                 try:
-                    return np.asarray(parse(data[key]))
-                except (ValueError, TypeError) as err:
+                    return _check_table(data[key], bins.n_states, cell, what)
+                except ValueError as err:
                     raise fail(f"'{key}': {err}") from None
 
-            q = table("q", _float_table)
-            counts = table("counts", lambda rows: np.array(rows, dtype=np.int64))
-            converged = table("converged", _bool_table)
-            q_se = None if data.get("q_se") is None else table("q_se", _float_table)
-            if any(t is not None and np.isinf(t).any() for t in (q, q_se)):
-                raise fail("'q' and 'q_se' must be finite (null marks an estimate that does not exist)")
-            if (counts < 0).any():
-                raise fail("'counts' must be >= 0")
-            return cls(bins, q, float(tau), float(prior), counts, converged, data.get("metadata") or {}, q_se)
+            estimate = "a finite number or null (null marks an estimate that does not exist)"
+            q = _float_table(table("q", lambda v: v is None or _finite(v), estimate))
+            counts = np.array(table("counts", _count, "an integer >= 0 (visits)"), dtype=np.int64)
+            flags = table("converged", lambda v: isinstance(v, bool), "true or false")
+            converged = np.array(flags, dtype=bool)
+            q_se = None
+            if "q_se" in data:
+                error = "a finite number >= 0 or null (standard errors are not negative; null: not estimated)"
+                q_se = _float_table(table("q_se", lambda v: v is None or _finite(v) and v >= 0, error))
+            # no critic tests or gives the error of an estimate it does not have
+            unknown = np.isnan(q)
+            orphans = [("converged", "is true", converged & unknown)]
+            if q_se is not None:
+                orphans.append(("q_se", "gives a standard error", np.isfinite(q_se) & unknown))
+            for key, what, bad in orphans:
+                if bad.any():
+                    s, a = np.argwhere(bad)[0]
+                    raise fail(f"'{key}' {what} for {ACTIONS[a]} in row {s}, where 'q' is null (no estimate)")
+            return cls(bins, q, float(tau), float(prior), counts, converged, metadata, q_se)
         except DataFormatError:
             raise
         except (LmslamError, ValueError, TypeError) as err:
@@ -250,6 +274,8 @@ class SoftmaxPolicy:
             raise DataFormatError(path, err.lineno, f"not valid JSON: {err.msg}") from None
         except UnicodeDecodeError:
             raise DataFormatError(path, None, "not a text file") from None
+        except ValueError as err:  # a number of more digits than Python converts
+            raise DataFormatError(path, None, f"not valid JSON: {err}") from None
         return cls.from_json(data, path)
 
 
@@ -267,8 +293,37 @@ def _float_table(rows: Any) -> np.ndarray:
     return np.array([[np.nan if v is None else v for v in row] for row in rows], dtype=float)
 
 
-def _bool_table(rows: Any) -> np.ndarray:
-    table = np.array(rows)
-    if table.dtype != bool:
-        raise ValueError("expected true or false in every cell")
-    return table
+def _check_table(rows: Any, n_states: int, cell: Callable[[Any], bool], what: str) -> list[list[Any]]:
+    """``rows`` if they are an (n_states x 2) table as `to_json` writes it with ``cell`` true of every entry,
+    else a ValueError saying where not. Checked in Python because numpy takes a ragged table with a message
+    about its own internals, and booleans, strings of digits or 3.5 visits as numbers without one."""
+    actions = ", ".join(ACTIONS)
+    shape = f"{n_states} x {len(ACTIONS)} (a row per state of the bins, a value per action: {actions})"
+    if not isinstance(rows, list):
+        raise ValueError(f"expected a table of shape {shape}, got {json.dumps(rows)[:40]}")
+    if len(rows) != n_states:
+        raise ValueError(f"expected a table of shape {shape}, got {len(rows)} rows")
+    for s, row in enumerate(rows):
+        if not isinstance(row, list) or len(row) != len(ACTIONS):
+            got = f"has length {len(row)}" if isinstance(row, list) else f"is {json.dumps(row)[:40]}"
+            raise ValueError(f"expected a table of shape {shape}, row {s} {got}")
+        for v in row:
+            if not cell(v):
+                raise ValueError(f"expected {what} in every cell, got {json.dumps(v)[:40]} in row {s}")
+    return rows
+
+
+def _finite(v: Any) -> bool:
+    """A JSON number that is a finite float (true and false are no numbers here; NaN and Infinity, which
+    Python's json reads, are no JSON numbers)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the floats
+        return False
+
+
+def _count(v: Any) -> bool:
+    """A visit count: an integer that fits the int64 table."""
+    return isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= np.iinfo(np.int64).max

@@ -5,10 +5,14 @@ import numpy as np
 import pytest
 
 from lmslam.errors import DataFormatError
+from lmslam.learn.actor_critic import ActorCritic
+from lmslam.learn.executors import SerialExecutor
 from lmslam.policy.config import PolicyConfig
 from lmslam.policy.state import StateBins
 from lmslam.policy.tabular import SoftmaxPolicy, drop_probability
 from lmslam.sim.interfaces import DecisionState
+
+from ..learn.helpers import small_config, small_runner
 
 BINS = StateBins(battery_edges=(50.0,), markers_edges=(2.0,), distance_edges=(2.0,))
 
@@ -19,8 +23,16 @@ def make_policy(seed: int = 0) -> SoftmaxPolicy:
     q[::3] = np.nan
     q[1::7, 0] = np.nan  # one action unknown: the state is undecided
     counts = rng.integers(0, 50, q.shape)
-    return SoftmaxPolicy(BINS, q, tau=0.7, prior_drop=0.3, counts=counts, converged=counts > 25,
+    converged = (counts > 25) & np.isfinite(q)  # a critic tests only what it has estimated
+    return SoftmaxPolicy(BINS, q, tau=0.7, prior_drop=0.3, counts=counts, converged=converged,
                          metadata={"environments": ["x"], "episodes": 12})
+
+
+def with_errors(pol: SoftmaxPolicy) -> SoftmaxPolicy:
+    """``pol`` with standard errors where it has estimates, as the learner records them."""
+    se = np.where(np.isfinite(pol.q), 0.25, np.nan)
+    return SoftmaxPolicy(pol.bins, pol.q, pol.tau, pol.prior_drop, pol.counts, pol.converged, pol.metadata,
+                         q_se=se)
 
 
 def test_drop_probability_is_eq6_with_an_even_prior():
@@ -85,21 +97,38 @@ def test_pickle_round_trip():
         (lambda d: d.update(format="something"), "not a policy file"),
         (lambda d: d.update(version=99), "version"),
         (lambda d: d.pop("q"), "missing keys: q"),
-        (lambda d: d.update(q=d["q"][:-1]), "shape"),
+        (lambda d: d.update(q=d["q"][:-1]), "'q': expected a table of shape 60 x 2 .*, got 59 rows"),
+        (lambda d: d["q"][2].append(-1.0), r"'q': expected a table of shape 60 x 2 \(a row per .* length 3"),
+        (lambda d: d["counts"].pop(), "'counts': expected a table of shape 60 x 2"),
+        (lambda d: d["converged"].__setitem__(2, True), "'converged': expected a table of .* row 2 is true"),
+        (lambda d: d.update(q_se={}), "'q_se': expected a table of shape"),
         (lambda d: d.update(tau=-1.0), "tau"),
         (lambda d: d.update(tau=True), "tau and prior_drop must be numbers"),
-        (lambda d: d["q"][0].__setitem__(0, "a"), "'q': could not convert"),
-        (lambda d: d["q"][0].__setitem__(0, float("inf")), "must be finite"),
-        (lambda d: d["counts"][0].__setitem__(0, -3), "'counts' must be >= 0"),
+        (lambda d: d["q"][0].__setitem__(0, "a"), "'q': expected a finite number or null"),
+        (lambda d: d["q"][2].__setitem__(0, "1.5"), "'q': expected a finite number or null .* got \"1.5\""),
+        (lambda d: d["q"][2].__setitem__(0, True), "'q': expected a finite number or null .* got true"),
+        (lambda d: d["q"][0].__setitem__(0, float("inf")), "'q': expected a finite number .* got Infinity"),
+        (lambda d: d["q"][2].__setitem__(0, float("nan")), "'q': expected a finite number .* NaN in row 2"),
+        (lambda d: d["q"][2].__setitem__(0, 10**400), "'q': expected a finite number"),
+        (lambda d: d["q_se"][2].__setitem__(1, -1.0), "'q_se': expected a finite number >= 0 .* -1.0 in"),
+        (lambda d: d["q_se"][0].__setitem__(0, 0.3), "'q_se' gives a standard error for keep in row 0"),
+        (lambda d: d["converged"][0].__setitem__(1, True), "'converged' is true for drop in row 0"),
+        (lambda d: d["counts"][0].__setitem__(0, -3), "'counts': expected an integer >= 0 .* got -3"),
+        (lambda d: d["counts"][2].__setitem__(0, 3.5), "'counts': expected an integer >= 0 .* got 3.5"),
+        (lambda d: d["counts"][2].__setitem__(0, True), "'counts': expected an integer >= 0 .* got true"),
+        (lambda d: d["counts"][2].__setitem__(0, 2**63), "'counts': expected an integer >= 0"),
         (lambda d: d["converged"][0].__setitem__(0, "yes"), "'converged': expected true or false"),
-        (lambda d: d.update(bins={"battery_edges": [3, 1]}), "battery_edges"),
-        (lambda d: d.update(bins={"nonsense": 1}), "unknown key"),
+        (lambda d: d["bins"].update(battery_edges=[3, 1]), "bins.battery_edges"),
+        (lambda d: d["bins"].update(nonsense=[1.0]), "unknown key"),
+        (lambda d: d["bins"].pop("markers_edges"), "missing keys: bins.markers_edges"),
+        (lambda d: d.update(bins=[[50.0], [2.0], [2.0]]), "'bins' must be a JSON object"),
+        (lambda d: d.update(metadata=["x"]), "'metadata' must be a JSON object"),
         (lambda d: d.update(actions=["drop", "keep"]), "actions"),
     ],
 )
 def test_malformed_files_name_the_file_and_the_problem(tmp_path, mutate, why):
     path = tmp_path / "policy.json"
-    make_policy().save(path)
+    with_errors(make_policy()).save(path)
     data = json.loads(path.read_text())
     mutate(data)
     path.write_text(json.dumps(data))
@@ -118,6 +147,9 @@ def test_truncated_file_reports_the_line(tmp_path):
     assert err.value.line is not None
     with pytest.raises(DataFormatError, match="not found"):
         SoftmaxPolicy.load(tmp_path / "missing.json")
+    path.write_text(text.replace('"tau": 0.7', '"tau": ' + "7" * 5000))
+    with pytest.raises(DataFormatError, match="not valid JSON: Exceeds the limit"):
+        SoftmaxPolicy.load(path)
 
 
 def test_with_params_changes_the_temperature_and_keeps_the_table():
@@ -160,8 +192,7 @@ def test_resolved_is_the_two_sided_test_of_the_q_difference():
 def test_standard_errors_round_trip_and_old_files_load_without_them(tmp_path):
     pol = make_policy()
     se = np.where(np.isfinite(pol.q), 0.25, np.nan)
-    with_se = SoftmaxPolicy(BINS, pol.q, pol.tau, pol.prior_drop, pol.counts, pol.converged, pol.metadata, se)
-    with_se.save(tmp_path / "a.json")
+    with_errors(pol).save(tmp_path / "a.json")
     back = SoftmaxPolicy.load(tmp_path / "a.json")
     assert np.array_equal(back.q_se, se, equal_nan=True)
     assert np.array_equal(back.with_params({"tau": 0.1}).q_se, se, equal_nan=True)
@@ -169,3 +200,19 @@ def test_standard_errors_round_trip_and_old_files_load_without_them(tmp_path):
     assert "q_se" not in json.loads((tmp_path / "old.json").read_text())
     assert SoftmaxPolicy.load(tmp_path / "old.json").q_se is None
     assert "q_se" not in pol.to_json()  # so such a file's identity (and its runs' fingerprints) is unchanged
+
+
+LEARNED = [{}, {"improvement": "accumulate"}, {"critic": "paired"}, {"episodes": 250}]
+
+
+@pytest.mark.parametrize("changes", LEARNED)
+def test_every_learned_policy_loads_back_as_it_was(tmp_path, changes):
+    """What the learner writes passes the checks: NaN rows, a paired critic's zero keep column and error, a
+    run stopped before its critic converged."""
+    policy = ActorCritic(small_config(**changes), small_runner()).run(SerialExecutor(), batch=32)
+    path = policy.save(tmp_path / "policy.json")
+    back = SoftmaxPolicy.load(path)
+    assert back.q_se is not None and np.isnan(back.q).any() and (back.greedy() >= 0).any()
+    assert np.array_equal(back.q, policy.q, equal_nan=True) and np.array_equal(back.counts, policy.counts)
+    assert np.array_equal(back.q_se, policy.q_se, equal_nan=True)
+    assert back.save(tmp_path / "again.json").read_bytes() == path.read_bytes()
