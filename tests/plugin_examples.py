@@ -28,5 +28,15 @@ def counting_nn(z, z_hat, C, R, confidence=0.95):
     return nearest_neighbour(z, z_hat, C, R, confidence)
 
 
+def pairs_all_with_the_first(z, z_hat, C, R, confidence=0.95):
+    """A method with a bug: every observation gets candidate 0."""
+    return np.zeros(len(z), dtype=int)
+
+
+def two_arguments(z, z_hat):
+    """Not an association method: it cannot take the front end's call."""
+    return np.full(len(z), -1)
+
+
 calls = 0
 not_callable = 42

@@ -59,6 +59,17 @@ def test_association_method_by_name_or_import_spec():
         method("tests.plugin_examples:not_callable", "slam.association")
     with pytest.raises(ConfigError, match="unknown method 'bogus' \\(known: gt, nn, jcbb"):
         method("bogus")
+    with pytest.raises(ConfigError, match=r"two_arguments' cannot be called as method\(z, z_hat, C, R, conf"):
+        method("tests.plugin_examples:two_arguments", "slam.association")
+    with pytest.raises(ValueError, match="fn must take"):
+        register("two", plugin_examples.two_arguments)
+
+
+def test_an_association_method_that_answers_wrongly_is_one_error_naming_it():
+    config = replace(CONFIG, **{"slam.association": "tests.plugin_examples:pairs_all_with_the_first"})
+    with pytest.raises(ConfigError, match=r"'tests.plugin_examples:pairs_all_with_the_first' must return \d+ "
+                                          r"integers in -1\.\.\d+ .* none twice; got \[0 0"):
+        run_episode(ENV, make_policy("never"), config, 0)
 
 
 def _episode(association: str, seed: int) -> tuple[float, int, np.ndarray]:

@@ -8,6 +8,7 @@ resolve by themselves (a name registered at run time exists only in the process 
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
 
 from lmslam.association.gating import IntArray
@@ -27,6 +28,8 @@ def register(name: str, fn: AssociationMethod, *, replace: bool = False) -> None
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     if not callable(fn):
         raise ValueError(f"fn must be callable, got {fn!r}")
+    if not _takes_the_arguments(fn):
+        raise ValueError(f"fn must take (z, z_hat, C, R, confidence), got {fn!r}")
     if name in METHODS and not replace:
         raise ValueError(f"name {name!r} is already registered (pass replace=True to override)")
     METHODS[name] = fn
@@ -45,7 +48,22 @@ def method(name: str, key: str = "association") -> AssociationMethod | None:
     fn = load(name, key)
     if not callable(fn):
         raise ConfigError(key, f"{name!r} is not callable")
+    if not _takes_the_arguments(fn):
+        raise ConfigError(key, f"{name!r} cannot be called as method(z, z_hat, C, R, confidence)")
     return fn
+
+
+def _takes_the_arguments(fn: AssociationMethod) -> bool:
+    """Whether ``fn`` accepts the front end's call (False only when its signature says it cannot)."""
+    try:
+        signature = inspect.signature(fn)
+    except (TypeError, ValueError):  # a builtin without one: the call will tell
+        return True
+    try:
+        signature.bind(None, None, None, None, 0.95)
+    except TypeError:
+        return False
+    return True
 
 
 __all__ = ["METHODS", "AssociationMethod", "jcbb", "method", "nearest_neighbour", "register"]

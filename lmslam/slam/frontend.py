@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from lmslam.association.gating import NotACovariance, chi2_threshold, innovations
+from lmslam.errors import ConfigError
 from lmslam.slam.backend import (
     Backend,
     SlamFailure,
@@ -118,6 +119,17 @@ def _nis(nu: FloatArray, S: FloatArray) -> FloatArray:
     a, b, c = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
     x, y = nu[..., 0], nu[..., 1]
     return (c * x * x - 2.0 * b * x * y + a * y * y) / (a * c - b * b)
+
+
+def _checked_assignment(a: object, m: int, n: int, name: str) -> IntArray:
+    """An association method's answer as the front end uses it, or a ConfigError naming the method: one
+    candidate index in -1..n-1 per observation, no candidate twice (a method of one's own may err)."""
+    out = np.asarray(a)
+    pairs = out[out >= 0] if out.shape == (m,) and out.dtype.kind in "iu" else None
+    if pairs is None or (out < -1).any() or (pairs >= n).any() or np.unique(pairs).size != pairs.size:
+        raise ConfigError("association", f"method {name!r} must return {m} integers in -1..{n - 1} for {m} "
+                          f"observations and {n} candidates, none twice; got {np.array2string(out)[:80]}")
+    return out.astype(int, copy=False)
 
 
 class LandmarkSLAM:
@@ -446,8 +458,9 @@ class LandmarkSLAM:
         C = H @ local.P @ H.T
         C = 0.5 * (C + C.T)
         t0 = perf_counter()
-        a = np.asarray(self._method(z, z_hat[cands], C, R, self.config.confidence), dtype=int)  # type: ignore[misc]
+        a = self._method(z, z_hat[cands], C, R, self.config.confidence)  # type: ignore[misc]
         self._timings["association"] += perf_counter() - t0
+        a = _checked_assignment(a, m, cands.size, self.config.association)
         a = np.where(self._distinct(a, nis[:, keep], wide[:, keep]), a, -1)
         ids = np.array([key_index(local.keys[s]) for s in cands.tolist()], dtype=int)
         paired = np.where(a >= 0, ids[np.maximum(a, 0)], -1)
