@@ -1,5 +1,5 @@
 """Shared machinery of the line-based readers: tokenising, strict vectorised conversion, and the checks
-(chain, known poses, positive-definite matrices) that turn a bad line into one ``DataFormatError``.
+(chain, known poses, magnitudes, usable covariances) that turn a bad line into one ``DataFormatError``.
 
 Every line is read once and each tag's rows are converted as one numpy block; only when a block fails
 does a per-row pass run, to name the offending line.
@@ -16,6 +16,19 @@ from numpy.typing import NDArray
 from lmslam.datasets.types import LandmarkDataset
 from lmslam.errors import DataFormatError, MissingDataError
 from lmslam.geometry import range_bearing_jacobian, to_range_bearing
+
+#: Largest magnitude accepted for a coordinate, a measurement or a standard deviation (metres or radians).
+#: A million km is beyond any robot's world, yet float64 still resolves 1.2e-7 there (so poses and wrapped
+#: angles keep their digits) and squares such as ranges and variances (<= 1e18) stay far from overflow;
+#: its reciprocal is the closest range with a bearing, keeping the bearing variance sigma^2 / r^2 finite.
+MAX_MAGNITUDE = 1e9
+#: Largest condition number accepted for the correlation matrix of a file's covariance or information
+#: matrix, eps**-0.5 = 2**26. Scaled to unit diagonal, because inverting and factorising a symmetric
+#: positive-definite matrix loses only the digits its correlations cost (van der Sluis: sigmas of very
+#: different sizes cost none). An inverse is off by about cond * eps, and each matrix is inverted twice on
+#: its way (g2o information to covariance here and back in gtsam; an ISAM covariance to information, then
+#: factorised in the solve), so the result keeps digits only while cond**2 * eps < 1.
+MAX_CONDITION = float(np.finfo(np.float64).eps) ** -0.5
 
 
 @dataclass(frozen=True)
@@ -110,6 +123,21 @@ def numbers(path: Path, rec: Records, cols: slice) -> NDArray[np.float64]:
     return _convert(path, rec, cols, np.float64, "a number")
 
 
+def coordinates(path: Path, rec: Records, cols: slice) -> NDArray[np.float64]:
+    """Float columns of ``rec`` in metres or radians, bounded by :data:`MAX_MAGNITUDE`."""
+    out = numbers(path, rec, cols)
+    big = np.abs(out) > MAX_MAGNITUDE
+    if big.any():
+        k = int(np.argmax(big.any(axis=1)))
+        bad = rec.fields[k, cols][np.argmax(big[k])]
+        raise DataFormatError(
+            path,
+            int(rec.lines[k]),
+            f"{rec.tag}: {str(bad)!r} exceeds {MAX_MAGNITUDE:g} in magnitude (metres or radians)",
+        )
+    return out
+
+
 def upper_to_symmetric(upper: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     """Row-major upper triangles ``(k, n(n+1)/2)`` to symmetric matrices ``(k, n, n)``."""
     rows, cols = np.triu_indices(n)
@@ -125,15 +153,50 @@ def symmetric_to_upper(mats: NDArray[np.floating]) -> NDArray[np.floating]:
     return mats[:, rows, cols]
 
 
-def check_positive_definite(
-    path: Path, lines: NDArray[np.int64], mats: NDArray[np.float64], what: str
-) -> None:
-    """Raise at the first line whose matrix is not symmetric positive definite."""
+def covariances(
+    path: Path, lines: NDArray[np.int64], mats: NDArray[np.float64], what: str, *, information: bool
+) -> NDArray[np.float64]:
+    """The covariances of the file's symmetric ``mats`` (information matrices, inverted, if ``information``).
+
+    Raises at the first line whose matrix is not positive definite, has no finite inverse, is numerically
+    singular (:data:`MAX_CONDITION`) or allows a standard deviation beyond :data:`MAX_MAGNITUDE`.
+    """
     if len(mats) == 0:
-        return
-    ok = np.linalg.eigvalsh(mats).min(axis=1) > 0.0
-    if not ok.all():
-        raise DataFormatError(path, int(lines[np.argmin(ok)]), f"{what} is not positive definite")
+        return mats
+    eig = np.linalg.eigvalsh(mats)  # ascending
+    low, high = eig[:, 0], eig[:, -1]
+    if (low <= 0.0).any():
+        raise DataFormatError(path, int(lines[np.argmax(low <= 0.0)]), f"{what} is not positive definite")
+    tiny = low < 1.0 / np.finfo(np.float64).max
+    if tiny.any():
+        k = int(np.argmax(tiny))
+        inverse = "covariance" if information else "information"
+        raise DataFormatError(
+            path,
+            int(lines[k]),
+            f"{what} has no finite {inverse}: its eigenvalue {low[k]:.3g} overflows when inverted",
+        )
+    scale = 1.0 / np.sqrt(np.diagonal(mats, axis1=1, axis2=2))
+    corr = np.linalg.eigvalsh(mats * scale[:, :, None] * scale[:, None, :])
+    singular = corr[:, -1] / MAX_CONDITION > corr[:, 0]
+    if singular.any():
+        k = int(np.argmax(singular))
+        raise DataFormatError(
+            path,
+            int(lines[k]),
+            f"{what} is numerically singular: its correlations' condition number "
+            f"{float(corr[k, -1]) / float(corr[k, 0]):.3g} exceeds {MAX_CONDITION:.3g}",
+        )
+    sigma = 1.0 / np.sqrt(low) if information else np.sqrt(high)  # the widest standard deviation
+    wide = sigma > MAX_MAGNITUDE
+    if wide.any():
+        k = int(np.argmax(wide))
+        raise DataFormatError(
+            path,
+            int(lines[k]),
+            f"{what} is too weak: a standard deviation of {sigma[k]:.3g} exceeds {MAX_MAGNITUDE:g}",
+        )
+    return np.linalg.inv(mats).astype(np.float64) if information else mats
 
 
 def chain(path: Path, rec: Records, src: NDArray[np.int64], dst: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -181,9 +244,14 @@ def xy_to_range_bearing(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Range-bearing of body-frame points and the Jacobian that carries their covariance over."""
     rb = to_range_bearing(xy)
-    zero = rb[:, 0] <= 0.0
-    if zero.any():
-        raise DataFormatError(path, int(lines[np.argmax(zero)]), "observation at zero range has no bearing")
+    near = rb[:, 0] < 1.0 / MAX_MAGNITUDE
+    if near.any():
+        k = int(np.argmax(near))
+        raise DataFormatError(
+            path,
+            int(lines[k]),
+            f"observation at range {rb[k, 0]:.3g} m has no bearing (closer than {1.0 / MAX_MAGNITUDE:g} m)",
+        )
     return rb, range_bearing_jacobian(xy)
 
 

@@ -43,20 +43,20 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     vpose, edge, vxy, obs = (recs[t] for t in _SCHEMA)
 
     pose_vertices = _text.ids(path, vpose, slice(0, 1))[:, 0]
-    _text.numbers(path, vpose, slice(1, 4))
+    _text.coordinates(path, vpose, slice(1, 4))
     _distinct(path, vpose, pose_vertices, np.zeros(0, dtype=np.int64))
     lm_vertices = _text.ids(path, vxy, slice(0, 1))[:, 0]
-    _text.numbers(path, vxy, slice(1, 3))
+    _text.coordinates(path, vxy, slice(1, 3))
     _distinct(path, vxy, lm_vertices, pose_vertices)
     if len(pose_vertices) == 0:
         raise DataFormatError(path, None, "no VERTEX_SE2 lines: the data set has no poses")
 
     edge_ids = _text.ids(path, edge, slice(0, 2))
-    edge_num = _text.numbers(path, edge, slice(2, 11))
+    step = _text.coordinates(path, edge, slice(2, 5))
+    info = _text.upper_to_symmetric(_text.numbers(path, edge, slice(5, 11)), 3)
     for col in (0, 1):
         _text.lookup(path, edge.lines, pose_vertices, edge_ids[:, col], "EDGE_SE2 to unknown pose {id}")
-    info = _text.upper_to_symmetric(edge_num[:, 3:], 3)
-    _text.check_positive_definite(path, edge.lines, info, "EDGE_SE2 information matrix")
+    step_cov = _text.covariances(path, edge.lines, info, "EDGE_SE2 information matrix", information=True)
     pose_ids = _text.chain(path, edge, edge_ids[:, 0], edge_ids[:, 1])
     if len(pose_ids) == 0:
         if len(pose_vertices) > 1:
@@ -70,18 +70,18 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
         )
 
     obs_ids = _text.ids(path, obs, slice(0, 2))
-    obs_num = _text.numbers(path, obs, slice(2, 7))
+    xy = _text.coordinates(path, obs, slice(2, 4))
+    obs_info = _text.upper_to_symmetric(_text.numbers(path, obs, slice(4, 7)), 2)
     _text.lookup(path, obs.lines, lm_vertices, obs_ids[:, 1], "EDGE_SE2_XY to unknown landmark {id}")
-    obs_info = _text.upper_to_symmetric(obs_num[:, 2:], 2)
-    _text.check_positive_definite(path, obs.lines, obs_info, "EDGE_SE2_XY information matrix")
-    rb, jac = _text.xy_to_range_bearing(path, obs.lines, obs_num[:, :2])
-    cov = jac @ np.linalg.inv(obs_info) @ jac.transpose(0, 2, 1)
+    cov_xy = _text.covariances(path, obs.lines, obs_info, "EDGE_SE2_XY information matrix", information=True)
+    rb, jac = _text.xy_to_range_bearing(path, obs.lines, xy)
+    cov = jac @ cov_xy @ jac.transpose(0, 2, 1)
 
     return _text.assemble(
         path,
         pose_ids,
-        edge_num[:, :3],
-        np.linalg.inv(info).astype(np.float64),
+        step,
+        step_cov,
         obs,
         obs_ids[:, 0],
         obs_ids[:, 1],

@@ -36,16 +36,22 @@ def read_isam(path: str | Path) -> LandmarkDataset:
     odo, obs = recs["ODOMETRY"], recs["LANDMARK"]
 
     odo_ids = _text.ids(path, odo, slice(0, 2))
-    odo_num = _text.numbers(path, odo, slice(2, 11))
-    odo_cov = _text.upper_to_symmetric(odo_num[:, 3:], 3)
-    _text.check_positive_definite(path, odo.lines, odo_cov, "ODOMETRY covariance")
+    step = _text.coordinates(path, odo, slice(2, 5))
+    odo_cov = _text.covariances(
+        path,
+        odo.lines,
+        _text.upper_to_symmetric(_text.numbers(path, odo, slice(5, 11)), 3),
+        "ODOMETRY covariance",
+        information=False,
+    )
     pose_ids = _text.chain(path, odo, odo_ids[:, 0], odo_ids[:, 1])
 
     obs_ids = _text.ids(path, obs, slice(0, 2))
-    obs_num = _text.numbers(path, obs, slice(2, 7))
-    xy, c = obs_num[:, :2], obs_num[:, 2:]
-    cov_xy = _text.upper_to_symmetric(c, 2)
-    _text.check_positive_definite(path, obs.lines, cov_xy, "LANDMARK covariance")
+    xy = _text.coordinates(path, obs, slice(2, 4))
+    c = _text.numbers(path, obs, slice(4, 7))
+    cov_xy = _text.covariances(
+        path, obs.lines, _text.upper_to_symmetric(c, 2), "LANDMARK covariance", information=False
+    )
     rb, jac = _text.xy_to_range_bearing(path, obs.lines, xy)
     cov = jac @ cov_xy @ jac.transpose(0, 2, 1)
     iso = (np.abs(c[:, 0] - c[:, 2]) < ISOTROPIC_TOL) & (c[:, 1] == 0.0)
@@ -53,4 +59,4 @@ def read_isam(path: str | Path) -> LandmarkDataset:
     cov[iso, 0, 0] = c[iso, 0]
     cov[iso, 1, 1] = c[iso, 0] / LOAD2D_BEARING_DIVISOR
 
-    return _text.assemble(path, pose_ids, odo_num[:, :3], odo_cov, obs, obs_ids[:, 0], obs_ids[:, 1], rb, cov)
+    return _text.assemble(path, pose_ids, step, odo_cov, obs, obs_ids[:, 0], obs_ids[:, 1], rb, cov)

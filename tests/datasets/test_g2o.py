@@ -127,6 +127,33 @@ BAD_CASES = [
         7,
         "ended at pose 1",
     ),
+    # matrices that pass as positive definite but give no usable covariance
+    (
+        "covariance overflows",
+        V + "EDGE_SE2 0 1 1 0 0 1e-320 0 0 1e-320 0 1e-320\n",
+        4,
+        "EDGE_SE2 information matrix has no finite covariance",
+    ),
+    (
+        "observation covariance overflows",
+        V + E01 + "EDGE_SE2_XY 1 5 1 1 1e-320 0 1e-320\n",
+        5,
+        "EDGE_SE2_XY information matrix has no finite covariance",
+    ),
+    ("ill-conditioned", V + "EDGE_SE2 0 1 1 0 0 1 0.99999999999 0 1 0 1\n", 4, "numerically singular"),
+    ("weak information", V + "EDGE_SE2 0 1 1 0 0 1e-200 0 0 1e-200 0 1e-200\n", 4, "too weak"),
+    (
+        "weak observation",
+        V + E01 + "EDGE_SE2_XY 1 5 1 1 1e-20 0 1e-20\n",
+        5,
+        "EDGE_SE2_XY information matrix is too weak",
+    ),
+    # magnitudes that leave no geometry
+    ("huge odometry", V + f"EDGE_SE2 0 1 1e300 1e300 0 {INFO3}\n", 4, "EDGE_SE2: '1e300' exceeds 1e\\+09"),
+    ("huge heading", V + f"EDGE_SE2 0 1 1 0 -2e9 {INFO3}\n", 4, "'-2e9' exceeds"),
+    ("huge observation", V + E01 + f"EDGE_SE2_XY 1 5 1e300 1e300 {INFO2}\n", 5, "EDGE_SE2_XY: '1e300'"),
+    ("huge vertex", "VERTEX_SE2 0 0 0 0\nVERTEX_XY 5 3 1.5e9\n", 2, "VERTEX_XY: '1.5e9' exceeds"),
+    ("observation too close", V + E01 + f"EDGE_SE2_XY 1 5 1e-200 0 {INFO2}\n", 5, "1e-200 m has no bearing"),
 ]
 
 
@@ -144,3 +171,24 @@ def test_no_poses_and_single_pose(tmp_path: Path) -> None:
         read_g2o(_write(tmp_path, "VERTEX_XY 5 3 4\n"))
     single = read_g2o(_write(tmp_path, f"VERTEX_SE2 3 0 0 0\nVERTEX_XY 5 3 4\nEDGE_SE2_XY 3 5 1 1 {INFO2}\n"))
     assert single.n_poses == 1 and single.odometry.shape == (0, 3) and single.obs_pose.tolist() == [0]
+
+
+def test_extreme_but_usable_values_are_read(tmp_path: Path) -> None:
+    # the limits themselves are usable: coordinates of 1e9, a range of 1e-9, condition 1e7, information 1e300
+    text = (
+        "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1e9 -1e9 0\nVERTEX_XY 5 3 4\n"
+        "EDGE_SE2 0 1 1e9 -1e9 3 1e7 0 0 1 0 1\n"
+        "EDGE_SE2_XY 1 5 1e-9 0 1e300 0 1e300\n"
+    )
+    d = read_g2o(_write(tmp_path, text))
+    np.testing.assert_allclose(d.odometry_cov[0], np.diag([1e-7, 1.0, 1.0]))
+    np.testing.assert_allclose(d.obs_z, [[1e-9, 0.0]])
+    assert np.isfinite(d.obs_cov).all()
+
+
+def test_sigmas_of_very_different_sizes_are_not_singular(tmp_path: Path) -> None:
+    # a condition number of 1e12 from the scales alone (1 mm against 1 km) loses no digits: only
+    # correlations make an information matrix numerically singular
+    text = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1e6 0 0 1e6 0 1e-6\n"
+    d = read_g2o(_write(tmp_path, text))
+    np.testing.assert_allclose(d.odometry_cov[0], np.diag([1e-6, 1e-6, 1e6]))

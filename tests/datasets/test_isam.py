@@ -126,8 +126,44 @@ BAD_CASES = [
         "returns to pose 0",
     ),
     ("self loop", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 1 1 0 0 {COV3}\n", 2, "returns to pose 1"),
-    ("zero range", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 0 0 0.4 0 0.4\n", 2, "zero range"),
+    ("zero range", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 0 0 0.4 0 0.4\n", 2, "range 0 m has no bearing"),
     ("negative landmark", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 -3 2 1 0.4 0 0.4\n", 2, "negative"),
+    # covariances that pass as positive definite but are unusable
+    (
+        "information overflows",
+        f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 1e-320 0 0 1e-320 0 1e-320\n",
+        2,
+        "ODOMETRY covariance has no finite information",
+    ),
+    (
+        "landmark information overflows",
+        f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 2 1 1e-320 0 1e-320\n",
+        2,
+        "LANDMARK covariance has no finite information",
+    ),
+    (
+        "ill-conditioned",
+        f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 1 0.99999999999 0 1 0 1\n",
+        2,
+        "ODOMETRY covariance is numerically singular",
+    ),
+    (
+        "weak odometry",
+        f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 1e200 0 0 1e200 0 1e200\n",
+        2,
+        "ODOMETRY covariance is too weak",
+    ),
+    (
+        "weak landmark",
+        f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 2 1 1e20 0 1e20\n",
+        2,
+        "LANDMARK covariance is too weak",
+    ),
+    # magnitudes that leave no geometry
+    ("huge odometry", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1e300 0 0 {COV3}\n", 2, "'1e300' exceeds"),
+    ("huge heading", f"ODOMETRY 0 1 1 0 1e10 {COV3}\n", 1, "ODOMETRY: '1e10' exceeds"),
+    ("huge landmark", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 2 -1e300 0.4 0 0.4\n", 2, "'-1e300' exceeds"),
+    ("landmark too close", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 0 1e-10 0.4 0 0.4\n", 2, "no bearing"),
 ]
 
 
