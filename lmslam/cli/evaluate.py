@@ -37,8 +37,8 @@ def register(subparsers: Any) -> None:
 
 
 def is_policy_file(text: str) -> bool:
-    """Whether ``--policy`` names a file rather than a registered policy."""
-    return text.endswith(".json") or Path(text).is_file()
+    """Whether ``--policy`` names a file (or a learning run's folder) rather than a registered policy."""
+    return text.endswith(".json") or Path(text).exists()
 
 
 def handler(args: argparse.Namespace) -> int:

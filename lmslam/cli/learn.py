@@ -131,7 +131,8 @@ def handler(args: argparse.Namespace) -> int:
     plot_learning_curve(read_log(log), out / CURVE_FILE)
     st = learner.state
     twins = f" and {st.twins} twins" if config.critic == "paired" else ""
-    print(f"{st.reason}: {st.episode} episodes{twins} ({st.failures} failed, {st.wasted} re-run), "
+    again = f"{st.wasted} run again under a new actor"
+    print(f"{st.reason}: {st.episode} episodes{twins} ({st.failures} failed, {again}), "
           f"{st.generation} critic generations, mean E of the last actor {st.actor_mean_e:.2f}, "
           f"{wall:.1f} s this session -> {out / POLICY_FILE}")  # fmt: skip
     resolved, decided = policy.evidence(config.alpha)

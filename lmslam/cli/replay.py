@@ -23,7 +23,8 @@ def register(subparsers: Any) -> None:
     parser.add_argument(
         "--association",
         default="nn",
-        help="gt (true ids), nn, jcbb, a registered lmslam.association method or package.module:function",
+        help="gt (true ids), nn (the default), jcbb, a registered lmslam.association method or "
+        "package.module:function",
     )
     parser.add_argument("--config", metavar="TOML", help="SlamConfig keys from a TOML file")
     parser.add_argument(

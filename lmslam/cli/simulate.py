@@ -31,7 +31,8 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
     p.add_argument(
-        "--policy", default="never", help="never, always, random, equidistant, ..., or package.module:attr"
+        "--policy", default="never",
+        help="never (the default), always, random, equidistant, ..., or package.module:attr"
     )
     add_config_arguments(p, runs=10)
     add_workers_argument(p)

@@ -14,7 +14,10 @@ from lmslam.files import atomic_write_text
 def register(subparsers: Any) -> None:
     parser = subparsers.add_parser("world", help="describe and draw environments (maps, places, features)")
     sub = parser.add_subparsers(dest="world_command", required=True, metavar="ACTION")
-    describe = sub.add_parser("describe", help="summary of one environment, optionally as JSON and a picture")
+    summary = "summary of one environment, optionally as JSON and a picture"
+    describe = sub.add_parser(
+        "describe", help=summary, description=f"Print the {summary}: size, free area, features, places."
+    )
     describe.add_argument("env", metavar="ENV", help="a name from data/environments.toml, office-<seed>, "
                           "manhattan-<rows>, or the path of a ROS map YAML")
     describe.add_argument(
@@ -71,8 +74,8 @@ def _describe(args: argparse.Namespace) -> int:
           f"{info['free_area_m2']:.1f} m^2 free")
     print(f"  features    {info['features']} (seed {info['seed']})")
     print("  places      " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in fr.items())
-          + f"  (discerned: {', '.join(info['place_classes'])}; {info['doors']} doors, "
-          f"{info['junctions']} junctions)")
+          + f"  (discerned: {', '.join(info['place_classes'])}; {_count(info['doors'], 'door')}, "
+          f"{_count(info['junctions'], 'junction')})")
     print(f"  built in    {info['load_s']:.2f} s")
     if args.json:
         text = json.dumps(strict_json(info), indent=2, allow_nan=False)
@@ -95,3 +98,7 @@ def _list(args: argparse.Namespace) -> int:
     for name, spec in registry().items():
         print(f"{name:12s} {spec.kind:10s} {spec.description}")
     return 0
+
+
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}" if n == 1 else f"{n} {thing}s"

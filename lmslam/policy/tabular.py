@@ -266,6 +266,10 @@ class SoftmaxPolicy:
     @classmethod
     def load(cls, path: str | Path) -> SoftmaxPolicy:
         path = Path(path)
+        if path.is_dir():
+            inside = path / "policy.json"
+            hint = f"; the learned policy in it is {inside}" if inside.is_file() else ""
+            raise DataFormatError(path, None, f"a folder, not a policy file{hint}")
         if not path.is_file():
             raise DataFormatError(path, None, "policy file not found")
         try:

@@ -81,17 +81,18 @@ class CleanupConfig:
                 raise ConfigError(f"cleanup.{key}", f"must be >= 0, got {getattr(self, key)}")
 
 
-def _yaml_lines(text: str) -> dict[str, int]:
-    """Top-level key -> 1-based line, so that a bad value can be reported where it is written."""
+def _yaml_keys(text: str) -> list[tuple[str, int]]:
+    """The top-level keys with their 1-based lines, in order, so that a bad value can be reported where it
+    is written (and a key written twice, which YAML readers take silently, found)."""
     import yaml
 
     try:
         node = yaml.compose(text)
     except yaml.YAMLError:
-        return {}
+        return []
     if not isinstance(node, yaml.MappingNode):
-        return {}
-    return {k.value: k.start_mark.line + 1 for k, _ in node.value if isinstance(k, yaml.ScalarNode)}
+        return []
+    return [(k.value, k.start_mark.line + 1) for k, _ in node.value if isinstance(k, yaml.ScalarNode)]
 
 
 def _number(raw: dict[str, Any], key: str, path: Path, lines: dict[str, int]) -> float:
@@ -121,11 +122,18 @@ def read_map_yaml(path: str | Path) -> MapMeta:
         raise DataFormatError(path, line, f"invalid YAML: {problem}") from None
     if not isinstance(raw, dict):
         raise DataFormatError(path, None, "not a map_server YAML (expected a mapping of keys)")
-    lines = _yaml_lines(text)
+    keys = _yaml_keys(text)
+    lines = dict(keys)
+    twice = [(k, line) for i, (k, line) in enumerate(keys) if k in dict(keys[:i])]
+    if twice:
+        raise DataFormatError(path, twice[0][1], f"key '{twice[0][0]}' is given twice")
     missing = [k for k in _REQUIRED if k not in raw]
     if missing:
-        raise DataFormatError(path, None, f"missing key(s) {', '.join(missing)} (map_server needs "
-                              f"{', '.join(_REQUIRED)})")
+        others = [str(k) for k in raw if k not in (*_REQUIRED, "mode")]
+        spelt = f"; the file has {', '.join(others)}, which map_server does not read" if others else ""
+        raise DataFormatError(path, lines.get(others[0]) if others else None,
+                              f"missing key(s) {', '.join(missing)} (map_server needs "
+                              f"{', '.join(_REQUIRED)}){spelt}")  # fmt: skip
     image = raw["image"]
     if not isinstance(image, str) or not image:
         raise DataFormatError(path, lines.get("image"), f"'image' must be a file name, got {image!r}")

@@ -137,6 +137,14 @@ def test_malformed_files_name_the_file_and_the_problem(tmp_path, mutate, why):
     assert str(path) in str(err.value)
 
 
+def test_a_folder_is_not_a_policy_file_but_one_holding_it_says_where_it_is(tmp_path):
+    with pytest.raises(DataFormatError, match="a folder, not a policy file$"):
+        SoftmaxPolicy.load(tmp_path)
+    make_policy().save(tmp_path / "policy.json")
+    with pytest.raises(DataFormatError, match=f"the learned policy in it is {tmp_path / 'policy.json'}"):
+        SoftmaxPolicy.load(tmp_path)
+
+
 def test_truncated_file_reports_the_line(tmp_path):
     path = tmp_path / "policy.json"
     make_policy().save(path)

@@ -140,6 +140,10 @@ def test_origin_and_world_frame(tmp_path: Path) -> None:
         (good().replace("[0, 0, 0.0]", "[0, 0]"), 4, "'origin' must be [x, y, yaw]"),
         ("image: m.png\nresolution: [0.05\n", 3, "invalid YAML"),
         ("- just\n- a list\n", None, "expected a mapping"),
+        (good().replace("resolution:", "resolutoin:"), 3,
+         "missing key(s) resolution (map_server needs image, resolution, origin, negate, occupied_thresh, "
+         "free_thresh); the file has resolutoin, which map_server does not read"),
+        (good() + "negate: 1\n", 8, "key 'negate' is given twice"),
     ],
 )
 def test_bad_yaml_names_file_and_line(tmp_path: Path, text: str, line: int | None, message: str) -> None:
