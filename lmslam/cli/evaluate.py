@@ -8,6 +8,7 @@ parameters tuned for the environment) and hands over to the simulate command's c
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -46,14 +47,21 @@ def handler(args: argparse.Namespace) -> int:
 
     from lmslam.cli import simulate
     from lmslam.policy import register_policy
-    from lmslam.policy.density import density_policy
+    from lmslam.policy.density import TUNED_FILE, density_policy, is_tuned
     from lmslam.policy.tabular import SoftmaxPolicy
+    from lmslam.world import load_environment
 
     if is_policy_file(args.policy):
         policy = SoftmaxPolicy.load(args.policy)  # fails here, with the file's name, if it is bad
         register_policy(args.policy, lambda: policy)
     elif args.policy == "density":
-        register_policy("density", partial(density_policy, scenario=Path(args.env).stem))
+        scenario = Path(args.env).stem
+        load_environment(args.env)  # an unknown one fails first (and is cached for the runs)
+        if not is_tuned(scenario):
+            print(f"lmslam: note: density has no parameters tuned for {scenario} in data/{TUNED_FILE}, so it "
+                  "runs with the [default] ones (python -m experiments.tune_density --scenarios NAME tunes "
+                  "them)", file=sys.stderr)  # fmt: skip
+        register_policy("density", partial(density_policy, scenario=scenario))
     forwarded = argparse.Namespace(**{k: v for k, v in vars(args).items() if k not in ("env", "func")})
     forwarded.env = args.env
     return int(simulate.handler(forwarded))

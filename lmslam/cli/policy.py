@@ -21,7 +21,7 @@ def register(subparsers: Any) -> None:
         "difference (files with standard errors). Several policies give panels side by side.",
     )
     plot.add_argument("policies", nargs="+", type=Path, metavar="PATH/policy.json")
-    plot.add_argument("--out", type=figure_file, required=True, help="PNG file to write")
+    plot.add_argument("--out", type=figure_file, required=True, help="picture to write (.png, .pdf, .svg)")
     plot.add_argument("--title", action="append", dest="titles",
                       help="a panel title, once per policy (default: the folder names)")  # fmt: skip
     plot.set_defaults(func=plot_handler)

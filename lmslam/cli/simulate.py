@@ -148,21 +148,26 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
     from lmslam.world import environment_label
 
     occ = environment.map
-    fig, (ax,) = style.new_figure(width=6.0, height=6.0 * occ.size_m[1] / max(occ.size_m[0], 1e-9))
+    height = 6.0 * occ.size_m[1] / max(occ.size_m[0], 1e-9)
+    fig, (ax,) = style.new_figure(width=7.6, height=height)  # the map 6 wide, and the legend
     x0, y0 = occ.origin_xy
     w, h = occ.size_m
     ax.imshow(np.where(occ.free, 1.0, 0.75), cmap="gray", vmin=0, vmax=1, origin="lower",
               extent=(x0, x0 + w, y0, y0 + h), interpolation="nearest")  # fmt: skip
-    ax.plot(result.true_path[:, 0], result.true_path[:, 1], **style.PATH_TRUE)
+    ax.plot(result.true_path[:, 0], result.true_path[:, 1], label="true path", **style.PATH_TRUE)
     if len(result.est_path):
-        ax.plot(result.est_path[:, 0], result.est_path[:, 1], **style.PATH)
-    ax.scatter(result.features_true[:, 0], result.features_true[:, 1], **style.FEATURE_TRUE)
+        ax.plot(result.est_path[:, 0], result.est_path[:, 1], label="estimated path", **style.PATH)
+    ax.scatter(result.features_true[:, 0], result.features_true[:, 1], label="true features",
+               **style.FEATURE_TRUE)  # fmt: skip
     if len(result.features_est):
-        ax.scatter(result.features_est[:, 0], result.features_est[:, 1], **style.FEATURE)
+        ax.scatter(result.features_est[:, 0], result.features_est[:, 1], label="estimated features",
+                   **style.FEATURE)  # fmt: skip
     if len(result.markers_true):
         ax.scatter(result.markers_true[:, 0], result.markers_true[:, 1], marker="^", s=60,
-                   facecolors="none", edgecolors="darkred", zorder=4)  # fmt: skip
-        ax.scatter(result.markers_est[:, 0], result.markers_est[:, 1], **style.MARKER)
+                   facecolors="none", edgecolors="darkred", zorder=4, label="true markers")  # fmt: skip
+        ax.scatter(result.markers_est[:, 0], result.markers_est[:, 1], label="estimated markers",
+                   **style.MARKER)  # fmt: skip
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
     ax.set_xlim(x0, x0 + w)
     ax.set_ylim(y0, y0 + h)
     ax.set_xlabel("x [m]")

@@ -72,8 +72,10 @@ def plot_policies(
 
     cax = make_axes_locatable(axes[-1]).append_axes("right", size="6%", pad=0.12)
     fig.colorbar(image, cax=cax, label="p(drop | s)")
+    key = ["hatched: not converged"]
     if any(p.q_se is not None for p in policies):
-        fig.text(0.01, 0.01, "dot: a choice there rests on a significant Q difference", fontsize=7)
+        key.append("dot: a choice there rests on a significant Q difference")
+    fig.text(0.01, 0.01, "; ".join(key), fontsize=7)
     out = Path(out)
     save(fig, str(out))
     return out

@@ -95,6 +95,12 @@ def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
     return from_dict(DensityParams, table, prefix=scenario)
 
 
+def is_tuned(scenario: str, path: str | Path | None = None) -> bool:
+    """Whether ``data/density_tuned.toml`` has a table of its own for ``scenario`` (else: ``[default]``)."""
+    path = Path(path) if path is not None else repo_data() / TUNED_FILE
+    return path.is_file() and scenario in read_toml(path)
+
+
 class DensityPolicy:
     """Drop where obstacles are dense on both sides and deployed markers are sparse. Picklable."""
 

@@ -147,3 +147,10 @@ def test_the_numbers_do_not_depend_on_the_workers(tmp_path: Path) -> None:
         runs = json.loads(out.read_text())["runs"]
         docs.append([{k: v for k, v in r.items() if k != "wall_s"} for r in runs])
     assert docs[0] == docs[1] and len({r["seed"] for r in docs[0]}) == 4
+
+
+def test_density_says_when_it_runs_untuned(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", "--env", "manhattan-2", "--policy", "density", "--runs", "1", *SHORT]) == 0
+    assert "density has no parameters tuned for manhattan-2" in capsys.readouterr().err
+    assert main(["evaluate", "--env", "manhattan", "--policy", "density", "--runs", "1", *SHORT]) == 0
+    assert "no parameters tuned" not in capsys.readouterr().err  # data/density_tuned.toml has [manhattan]
