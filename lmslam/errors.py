@@ -28,12 +28,14 @@ class DataFormatError(LmslamError, ValueError):
 
 
 class ConfigError(LmslamError, ValueError):
-    """A configuration value is missing, unknown or out of range; names the key."""
+    """A configuration value is missing, unknown or out of range; names the key (or the command-line
+    option, ``--runs``)."""
 
     def __init__(self, key: str, why: str) -> None:
         self.key = key
         self.why = why
-        super().__init__(f"config key '{key}': {why}")
+        what = "option" if key.startswith("-") else "config key"  # a command-line option: --runs
+        super().__init__(f"{what} '{key}': {why}")
 
     def __reduce__(self) -> tuple[type, tuple[str, str]]:
         return type(self), (self.key, self.why)

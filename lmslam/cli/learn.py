@@ -89,13 +89,13 @@ def handler(args: argparse.Namespace) -> int:
     else:
         if not args.env and not args.config:
             if args.resume:
-                raise ConfigError("resume", f"no checkpoint in {out}: nothing to resume (--env starts a run)")
-            raise ConfigError("env", "name the environment(s) with --env (or give a --config that does)")
+                raise ConfigError("--resume", f"no checkpoint in {out}: nothing to resume (--env starts one)")
+            raise ConfigError("--env", "name the environment(s) with --env (or give a --config that does)")
         if args.resume and not ckpt.is_file():
             print(f"lmslam learn: no checkpoint in {out}, starting a new run", file=sys.stderr)
         config = resolve_config(args)
     if ckpt.is_file() and not args.resume:
-        raise ConfigError("out", f"{out} already holds a learning run; pass --resume or choose another --out")
+        raise ConfigError("--out", f"{out} already holds a learning run; pass --resume or choose another")
     runner = runner_for(config)
     if config.environments != ("synthetic",):  # a missing map should fail now, not in every episode
         from lmslam.world import load_environment

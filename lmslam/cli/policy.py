@@ -48,7 +48,7 @@ def plot_handler(args: argparse.Namespace) -> int:
     policies = [SoftmaxPolicy.load(p) for p in args.policies]
     titles = args.titles or [p.resolve().parent.name for p in args.policies]
     if len(titles) != len(policies):
-        raise ConfigError("titles", f"{len(titles)} titles for {len(policies)} policies")
+        raise ConfigError("--title", f"{len(titles)} titles for {len(policies)} policies")
     print(plot_policies(policies, args.out, titles))
     return 0
 
@@ -69,7 +69,7 @@ def show_handler(args: argparse.Namespace) -> int:
         raise DataFormatError(args.policy, None, why)
     alpha = args.alpha if args.alpha is not None else config.get("alpha", 0.05)
     if isinstance(alpha, bool) or not isinstance(alpha, int | float) or not 0.0 < alpha < 1.0:
-        raise ConfigError("alpha", f"must lie in (0, 1), got {alpha!r}")
+        raise ConfigError("--alpha", f"must lie in (0, 1), got {alpha!r}")
     rows = policy.rows(alpha)
 
     def q(r: dict[str, Any], action: str) -> str:
