@@ -238,3 +238,16 @@ def test_command_line_overrides_resolve_into_the_config(tmp_path):
     assert config.episode.sim.detector.radius == 0.5
     assert config.tolerance == 0.25 and config.policy.bins.distance_edges == (1.0, 2.0)
     assert config.min_count == 10  # from the file
+
+
+def test_policy_show_says_which_episodes_the_history_leaves_out(tmp_path, capsys):
+    out = tmp_path / "short"
+    args = ["learn", "--config", str(write_config(tmp_path)), "--out", str(out), "--set", "episodes=300"]
+    assert main([*args, "--workers", "1", "--quiet"]) == 0
+    meta = SoftmaxPolicy.load(out / "policy.json").metadata
+    ended = meta["history"][-1]["ended_at"]
+    assert meta["stop_reason"] == "episode budget used up" and ended < meta["episodes"] == 300
+    capsys.readouterr()
+    assert main(["policy", "show", str(out / "policy.json")]) == 0
+    text = capsys.readouterr().out
+    assert f"Episodes {ended + 1} to 300 went to a critic that had not converged" in text
