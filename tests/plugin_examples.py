@@ -33,6 +33,11 @@ def pairs_all_with_the_first(z, z_hat, C, R, confidence=0.95):
     return np.zeros(len(z), dtype=int)
 
 
+def unfinished(z, z_hat, C, R, confidence=0.95):
+    """A method not written yet."""
+    raise NotImplementedError("TODO")
+
+
 def two_arguments(z, z_hat):
     """Not an association method: it cannot take the front end's call."""
     return np.full(len(z), -1)

@@ -70,6 +70,18 @@ def test_an_association_method_that_answers_wrongly_is_one_error_naming_it():
     with pytest.raises(ConfigError, match=r"'tests.plugin_examples:pairs_all_with_the_first' must return \d+ "
                                           r"integers in -1\.\.\d+ .* none twice; got \[0 0"):
         run_episode(ENV, make_policy("never"), config, 0)
+    config = replace(CONFIG, **{"slam.association": "tests.plugin_examples:unfinished"})
+    with pytest.raises(ConfigError, match="plugin_examples:unfinished' raised NotImplementedError: TODO"):
+        run_episode(ENV, make_policy("never"), config, 0)  # the caller's error, not a failed episode
+    for name in ("gt", "mine:nn"):
+        with pytest.raises(ValueError, match="other than 'gt'"):
+            register(name, nearest_neighbour)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.0, "1", True])
+def test_an_episode_seed_that_is_no_integer_from_0_up_is_one_error(seed):
+    with pytest.raises(ConfigError, match="'seed': an episode's seed must be an integer >= 0"):
+        run_episode(ENV, make_policy("never"), CONFIG, seed)
 
 
 def _episode(association: str, seed: int) -> tuple[float, int, np.ndarray]:

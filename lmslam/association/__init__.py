@@ -24,8 +24,9 @@ METHODS: dict[str, AssociationMethod] = {"nn": nearest_neighbour, "jcbb": jcbb}
 
 def register(name: str, fn: AssociationMethod, *, replace: bool = False) -> None:
     """Make `fn` available as METHODS[name]; refuses to shadow an existing name unless `replace`."""
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not name or name == "gt" or is_spec(name):
+        raise ValueError(f"name must be a non-empty string other than 'gt' (the true ids) and without ':' "
+                         f"(import specs), got {name!r}")
     if not callable(fn):
         raise ValueError(f"fn must be callable, got {fn!r}")
     if not _takes_the_arguments(fn):

@@ -109,6 +109,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         else:
             self._episode = self._steps(episode_seed)
         self._ended = None
+        self._last = np.int64(0)  # not the previous episode's, should this one end before its first decision
         try:
             obs, info = self._observe(next(self._episode))
         except StopIteration as stop:
@@ -128,6 +129,8 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
     def step(self, action: Any) -> tuple[np.int64, float, bool, bool, dict[str, Any]]:
         if self._episode is None:
             raise RuntimeError("call reset() before step()")
+        if not self.action_space.contains(action):
+            raise ValueError(f"action must be 0 (keep) or 1 (drop), got {action!r}")
         result = self._ended
         if result is None:
             try:

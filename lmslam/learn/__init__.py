@@ -2,10 +2,11 @@
 (paper Sec. III-D, IV-B..D), on any ``concurrent.futures`` executor, with checkpoints; or, beyond the paper,
 with a critic of paired differences (``LearnConfig.critic = "paired"``, ``lmslam.learn.paired``).
 
+    from pathlib import Path
     from lmslam.learn import ActorCritic, LearnConfig, make_executor, runner_for
     config = LearnConfig(environments=("manhattan",))
-    with make_executor(workers=2) as ex:
-        policy = ActorCritic(config, runner_for(config)).run(ex, batch=8, checkpoint=Path("ckpt"))
+    with make_executor(workers=2) as ex:  # the checkpoint is one file, rewritten after every batch
+        policy = ActorCritic(config, runner_for(config)).run(ex, batch=8, checkpoint=Path("run.ckpt"))
     policy.save("policy.json")
 """
 

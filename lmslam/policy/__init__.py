@@ -44,13 +44,19 @@ def policy_names() -> list[str]:
 
 
 def make_policy(name: str, **options: Any) -> Policy:
-    """A new policy of registered ``name`` (or of the factory an import spec names), built with ``options``;
-    an unknown name or option is a ConfigError naming the key ``policy``."""
+    """A new policy of registered ``name`` (or of the factory an import spec names), built with ``options``,
+    or the learned one a ``policy.json`` file holds (`SoftmaxPolicy.load`); an unknown name or option is a
+    ConfigError naming the key ``policy``."""
+    if name not in POLICIES and name.endswith(".json") and not options:
+        from lmslam.policy.tabular import SoftmaxPolicy
+
+        return SoftmaxPolicy.load(name)
     factory = POLICIES.get(name, name if is_spec(name) else None)
     if factory is None:
         raise ConfigError(
             "policy",
-            f"unknown policy {name!r} (known: {', '.join(policy_names())}, or package.module:attribute)",
+            f"unknown policy {name!r} (known: {', '.join(policy_names())}, package.module:attribute, or "
+            "PATH/policy.json)",
         )
     if isinstance(factory, str):
         factory = load(factory, "policy")

@@ -39,7 +39,8 @@ Semantics
   ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams alone.
 * **Failure.** A ``SlamFailure`` (the back end's, or the front end's when its covariance breaks down
   numerically), or any other error gtsam raises, ends the episode with
-  ``failed=True`` and the reason; it never propagates to the caller.
+  ``failed=True`` and the reason; it never propagates to the caller. An association method of one's own
+  that raises is an error of the caller's, not a failed episode (a ConfigError naming it).
 
 ``episode_steps`` is the inverted-control form (a generator that yields each ``DecisionState`` and
 receives the decision through ``send``) used by the Gymnasium environment and the learner;
@@ -48,6 +49,7 @@ receives the decision through ``send``) used by the Gymnasium environment and th
 
 from __future__ import annotations
 
+import numbers
 import time
 import weakref
 from collections.abc import Callable, Generator
@@ -164,6 +166,8 @@ _LAST_PLAN: list[tuple[weakref.ref[Environment], SimConfig, int, EpisodePlan]] =
 def plan_episode(environment: Environment, sim: SimConfig, seed: int) -> EpisodePlan:
     """Navigation, odometry and feature observations of episode ``seed`` (independent of any decision).
     The plan of the previous call is reused, with ``wall_s`` 0, when the arguments are the same."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ConfigError("seed", f"an episode's seed must be an integer >= 0, got {seed!r}")
     if _LAST_PLAN:
         ref, last_sim, last_seed, plan = _LAST_PLAN[0]
         if ref() is environment and last_seed == seed and last_sim == sim:

@@ -458,7 +458,11 @@ class LandmarkSLAM:
         C = H @ local.P @ H.T
         C = 0.5 * (C + C.T)
         t0 = perf_counter()
-        a = self._method(z, z_hat[cands], C, R, self.config.confidence)  # type: ignore[misc]
+        try:
+            a = self._method(z, z_hat[cands], C, R, self.config.confidence)  # type: ignore[misc]
+        except RuntimeError as err:  # not gtsam's: not a failed episode, but a method of one's own in error
+            why = f"method {self.config.association!r} raised {type(err).__name__}: {err}"
+            raise ConfigError("association", why) from err
         self._timings["association"] += perf_counter() - t0
         a = _checked_assignment(a, m, cands.size, self.config.association)
         a = np.where(self._distinct(a, nis[:, keep], wide[:, keep]), a, -1)

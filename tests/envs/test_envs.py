@@ -180,3 +180,32 @@ def test_the_simulator_pays_dense_rewards_as_the_slam_makes_errors():
     assert result.E == info["E"] == 2  # seed 7 makes its errors at two different decisions
     np.testing.assert_array_equal(rewards, dense_rewards_from(result))
     assert sum(r < 0 for r in rewards) == 2
+
+
+def test_actions_other_than_keep_and_drop_are_refused():
+    env = synthetic_env()
+    env.reset(seed=0)
+    for bad in (2, -1, 0.7, "drop", np.array([1])):
+        with pytest.raises(ValueError, match=r"action must be 0 \(keep\) or 1 \(drop\)"):
+            env.step(bad)
+    env.step(np.int64(1))  # numpy integers are actions too
+
+
+def test_an_episode_that_ends_before_its_first_decision_does_not_show_the_last_ones_state():
+    played = []
+
+    def steps(seed, **kwargs):
+        played.append(seed)
+        if len(played) == 1:
+            return synthetic_steps(SyntheticConfig(), seed, **kwargs)
+        return iter(())  # ends at once
+
+    env = LandmarkDeploymentEnv(bins=BINS, steps=steps)
+    env.reset(seed=1)
+    obs = None
+    for _ in range(1000):
+        obs, _, terminated, truncated, _ = env.step(1)
+        if terminated or truncated:
+            break
+    assert obs != 0  # the first episode ended in another state
+    assert env.reset(seed=2)[0] == 0

@@ -224,3 +224,15 @@ def test_every_learned_policy_loads_back_as_it_was(tmp_path, changes):
     assert np.array_equal(back.q, policy.q, equal_nan=True) and np.array_equal(back.counts, policy.counts)
     assert np.array_equal(back.q_se, policy.q_se, equal_nan=True)
     assert back.save(tmp_path / "again.json").read_bytes() == path.read_bytes()
+
+
+def test_make_policy_loads_a_policy_file(tmp_path):
+    from lmslam.policy import make_policy as by_name
+
+    path = tmp_path / "policy.json"
+    learned = make_policy()  # this module's helper: a learned table
+    learned.save(path)
+    loaded = by_name(str(path))
+    assert isinstance(loaded, SoftmaxPolicy) and np.array_equal(loaded.q, learned.q, equal_nan=True)
+    with pytest.raises(DataFormatError, match="policy file not found"):
+        by_name(str(tmp_path / "other.json"))
