@@ -33,6 +33,11 @@ def pairs_all_with_the_first(z, z_hat, C, R, confidence=0.95):
     return np.zeros(len(z), dtype=int)
 
 
+def pairs_nothing(z, z_hat, C, R, confidence=0.95):
+    """Leaves every observation unpaired: E counts no wrong pairing, so what it leaves out must show."""
+    return np.full(len(z), -1)
+
+
 def unfinished(z, z_hat, C, R, confidence=0.95):
     """A method not written yet."""
     raise NotImplementedError("TODO")

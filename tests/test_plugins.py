@@ -142,3 +142,11 @@ def test_an_experiment_names_the_key_of_a_spec_that_does_not_import(tmp_path, ca
         assert main(MarkerBenefit, ["--out", str(tmp_path), "--set", f"evaluation.{key}={value}"]) == 2
         err = capsys.readouterr().err
         assert f"evaluation.{key}" in err and "Traceback" not in err
+
+
+def test_what_an_association_leaves_unpaired_shows_in_the_observations_used():
+    config = replace(CONFIG, **{"slam.association": "tests.plugin_examples:pairs_nothing"})
+    nothing = run_episode(ENV, make_policy("never"), config, 1)
+    nn = run_episode(ENV, make_policy("never"), CONFIG, 1)
+    assert nothing.observations == nn.observations
+    assert nothing.observations_used < nn.observations_used <= nn.observations

@@ -17,7 +17,7 @@ from lmslam.cli.outputs import figure_file, output_file
 #: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics).
 COLUMNS = (
     "E", "E_unrecognised", "trans_err", "rot_err", "markers_dropped", "marker_returns", "steps", "distance_m",
-    "wall_s", "failed",
+    "observations", "observations_used", "wall_s", "failed",
 )  # fmt: skip
 
 
@@ -115,12 +115,10 @@ def policy_changes(args: argparse.Namespace) -> dict[str, Any]:
 def run_row(result: Any) -> dict[str, Any]:
     """The ``runs`` entry of one EpisodeResult."""
     row = {c: getattr(result, c) for c in COLUMNS}
-    row["markers_dropped"] = int(row["markers_dropped"])
-    row["marker_returns"] = int(row["marker_returns"])
-    row["steps"] = int(row["steps"])
+    for key in ("markers_dropped", "marker_returns", "steps", "observations", "observations_used"):
+        row[key] = int(row[key])
     row["failed"] = bool(row["failed"])
     row["seed"] = int(result.seed)
-    row["observations"] = int(result.observations)
     row["ate"] = float(result.ate)
     if result.failed:
         row["reason"] = result.reason

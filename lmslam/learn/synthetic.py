@@ -50,7 +50,7 @@ def _result(
         seed=seed, environment=name, policy="", failed=failed, reason=reason,
         E=e, E_unrecognised=float("nan"), trans_err=float("nan"), rot_err=float("nan"), ate=float("nan"),
         markers_dropped=dropped, marker_returns=0, steps=len(rows), distance_m=0.0, observations=0,
-        wall_s=0.0,
+        observations_used=0, wall_s=0.0,
         decisions=np.asarray(rows, dtype=float).reshape(-1, 5),
         true_path=path, odom_path=path, est_path=path, features_true=empty, features_est=empty,
         markers_true=empty, markers_est=empty, timings={}, E_to_go=to_go,

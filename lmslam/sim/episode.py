@@ -391,8 +391,10 @@ def _result(
     features_est = np.zeros((0, 2))
     e = unrecognised = trans = rot = abs_err = nan
     to_go = None
+    used = 0
     if estimate is not None:
         t0 = time.perf_counter()
+        used = int((estimate.est_ids >= 0).sum())
         est_path = np.asarray(estimate.path, dtype=float)
         features_est = np.asarray(estimate.features, dtype=float).reshape(-1, 2)
         for i, xy in estimate.markers.items():
@@ -423,6 +425,7 @@ def _result(
         steps=plan.steps,
         distance_m=float(plan.travelled[-1]),
         observations=int(plan.obs_ids.size),
+        observations_used=used,
         wall_s=wall,
         decisions=np.asarray(rows, dtype=float).reshape(-1, len(DECISION_COLUMNS)),
         true_path=plan.true_path,

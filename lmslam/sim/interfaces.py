@@ -74,6 +74,9 @@ class EpisodeResult:
     steps: int  # motion steps (SLAM poses)
     distance_m: float  # metres travelled
     observations: int  # ambiguous-feature observations made
+    # of those, the ones the association paired with a feature or made a new one of: the rest it left out as
+    # ambiguous, which E does not count (an association that pairs nothing would score E = 0)
+    observations_used: int
     wall_s: float
     decisions: np.ndarray  # (d, 5) float, columns DECISION_COLUMNS, one row per decision point
     true_path: np.ndarray  # (T, 3) x, y, theta

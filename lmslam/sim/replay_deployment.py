@@ -251,7 +251,7 @@ class ReplayDeployment:
         e = unrecognised = trans = rot = abs_err = nan
         est_path, features_est = np.zeros((0, 3)), np.zeros((0, 2))
         markers_est = np.full_like(markers_true, np.nan)
-        failed, reason, observations = False, "", self.data.n_observations
+        failed, reason, observations, used = False, "", self.data.n_observations, 0
         timings: dict[str, float] = {}
         to_go = None
         try:
@@ -265,6 +265,7 @@ class ReplayDeployment:
                 markers_est[int(i)] = xy
             e = float(result.E)
             estimate = result.estimate
+            used = int((estimate.est_ids >= 0).sum())
             unrecognised = float(association_error_parts(estimate.true_ids, estimate.est_ids)[0])
             # the replay saw the data set's observations in order; a drop at pose t is seen from t + 1 on
             decided_at = self.decision_poses()[: len(decisions)]
@@ -290,6 +291,7 @@ class ReplayDeployment:
             steps=len(ref) - 1,
             distance_m=float(self._travelled()[-1]),
             observations=observations,
+            observations_used=used,
             wall_s=time.perf_counter() - t0,
             decisions=decisions,
             true_path=ref,
