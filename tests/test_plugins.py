@@ -63,6 +63,11 @@ def test_association_method_by_name_or_import_spec():
         method("tests.plugin_examples:two_arguments", "slam.association")
     with pytest.raises(ValueError, match="fn must take"):
         register("two", plugin_examples.two_arguments)
+    from lmslam.slam import SlamConfig
+
+    with pytest.raises(ConfigError, match="unknown method 'nope'"):
+        SlamConfig(association="nope")  # when the config is made, not when an episode starts
+    assert SlamConfig(association="not.imported.yet:fn").association == "not.imported.yet:fn"
 
 
 def test_an_association_method_that_answers_wrongly_is_one_error_naming_it():

@@ -6,8 +6,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
+from lmslam.association import method
 from lmslam.config import NEUTRAL_DEFAULT
 from lmslam.errors import ConfigError
+from lmslam.plugins import is_spec
 
 
 @dataclass(frozen=True)
@@ -101,6 +103,8 @@ class SlamConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.association, str) or not self.association:
             raise ConfigError("association", f"must be a method name, got {self.association!r}")
+        if not is_spec(self.association):  # a name is known now; a spec is imported where it runs
+            method(self.association)
         for key in ("confidence", "new_feature_confidence"):
             value = getattr(self, key)
             if not 0.0 < value < 1.0:
