@@ -57,8 +57,8 @@ class ReplayResult:
     landmarks_created: int
     wrong_associations: int
     wall_s: float
-    estimate: SlamEstimate
-    timings: dict[str, float] = field(default_factory=dict)
+    estimate: SlamEstimate = field(repr=False)  # kilobytes of arrays
+    timings: dict[str, float] = field(default_factory=dict, repr=False)
 
     @property
     def path(self) -> FloatArray:

@@ -72,12 +72,12 @@ class Environment:
     """A map, its place classes and its ambiguous point features: everything an episode runs in."""
 
     name: str
-    map: OccupancyMap
-    places: np.ndarray  # int8 (H, W): a Place value per free cell, NO_PLACE elsewhere
-    features: np.ndarray  # (n, 2) world xy of the ambiguous environment features
+    map: OccupancyMap = field(repr=False)  # the arrays stay out of repr(): it would print kilobytes
+    places: np.ndarray = field(repr=False)  # int8 (H, W): a Place value per free cell, NO_PLACE elsewhere
+    features: np.ndarray = field(repr=False)  # (n, 2) world xy of the ambiguous environment features
     place_classes: tuple[Place, ...] = (Place.ROOM, Place.DOORWAY, Place.CORRIDOR, Place.JUNCTION)
-    description: str = ""
-    meta: dict = field(default_factory=dict)
+    description: str = field(default="", repr=False)
+    meta: dict = field(default_factory=dict, repr=False)
 
     def digest(self) -> str:
         """A short hash of everything an episode sees here (floor, place classes, features): it changes
