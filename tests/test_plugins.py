@@ -155,3 +155,22 @@ def test_what_an_association_leaves_unpaired_shows_in_the_observations_used():
     nn = run_episode(ENV, make_policy("never"), CONFIG, 1)
     assert nothing.observations == nn.observations
     assert nothing.observations_used < nn.observations_used <= nn.observations
+
+
+class SaysNo:
+    """A policy with a bug: it answers in words."""
+
+    name = "says-no"
+
+    def reset(self, info, rng):
+        pass
+
+    def act(self, state, rng):
+        return "no"
+
+
+def test_a_policy_must_answer_true_or_false_and_have_the_protocol():
+    with pytest.raises(ConfigError, match=r"says-no: act\(\) must return True \(drop\) or False \(keep\)"):
+        run_episode(ENV, SaysNo(), CONFIG, 0)
+    with pytest.raises(ConfigError, match="has not the name, reset and act of a Policy"):
+        run_episode(ENV, object(), CONFIG, 0)  # type: ignore[arg-type]

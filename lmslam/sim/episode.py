@@ -443,6 +443,8 @@ def _result(
 def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig, seed: int) -> EpisodeResult:
     """Run episode ``seed`` with ``policy`` deciding at every decision point (see the module docstring).
     SLAM failures come back as ``EpisodeResult(failed=True, reason=...)``, never as exceptions."""
+    if not isinstance(policy, Policy):
+        raise ConfigError("policy", f"{policy!r} has not the name, reset and act of a Policy")
     plan = plan_episode(environment, config.sim, seed)
     rng = policy_rng(plan)
     policy.reset(episode_info(plan, config), rng)
@@ -458,6 +460,14 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     try:
         state = next(steps)
         while True:
-            state = steps.send(bool(policy.act(state, rng)))
+            state = steps.send(_decision(policy.act(state, rng), policy.name))
     except StopIteration as stop:
         return stop.value
+
+
+def _decision(action: object, name: str) -> bool:
+    """A policy's answer as drop (True) or keep; anything but a bool or 0/1 is the policy's error (a string
+    such as "no" would otherwise count as a drop)."""
+    if isinstance(action, bool | np.bool_) or (isinstance(action, numbers.Integral) and action in (0, 1)):
+        return bool(action)
+    raise ConfigError("policy", f"{name}: act() must return True (drop) or False (keep), got {action!r}")
