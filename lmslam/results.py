@@ -120,6 +120,11 @@ def strict_json(value: Any) -> Any:
     return value
 
 
+def strict_dumps(value: Any, indent: int = 1) -> str:
+    """``value`` as strict JSON text, which jq or a browser reads (``strict_json``: no NaN, no Infinity)."""
+    return json.dumps(strict_json(value), indent=indent, allow_nan=False)
+
+
 #: Revision of the numbers the toolkit computes. Bump it with any change that gives other numbers for the
 #: same seed and config (a model fix): every fingerprint changes with it, so journals, learned policies and
 #: cached runs are computed anew instead of reused. Revision 1 stays out of the hash, so that the
@@ -490,7 +495,7 @@ class ResultsFolder:
         from lmslam.config import toml_dumps
 
         atomic_write_text(self.path / CONFIG_FILE, toml_dumps(_plain(config)))
-        atomic_write_text(self.path / SEEDS_FILE, json.dumps(strict_json(seeds), indent=1) + "\n")
+        atomic_write_text(self.path / SEEDS_FILE, strict_dumps(seeds) + "\n")
         sessions = [] if self.force else read_sessions(self.path / VERSIONS_FILE)
         sessions.append({**package_versions(), "runs_at_start": journal_length(self.path / RUNS_FILE)})
         atomic_write_text(self.path / VERSIONS_FILE, json.dumps({"sessions": sessions}, indent=2) + "\n")
@@ -513,7 +518,7 @@ class ResultsFolder:
 
     def write_meta(self, meta: Mapping[str, Any]) -> Path:
         return atomic_write_text(
-            self.path / META_FILE, json.dumps(strict_json(meta), indent=1, allow_nan=False) + "\n"
+            self.path / META_FILE, strict_dumps(meta) + "\n"
         )
 
     def read_meta(self) -> dict[str, Any]:

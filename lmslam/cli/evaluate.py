@@ -37,24 +37,15 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=handler)
 
 
-def is_policy_file(text: str) -> bool:
-    """Whether ``--policy`` names a file (or a learning run's folder) rather than a registered policy."""
-    return text.endswith(".json") or Path(text).exists()
-
-
 def handler(args: argparse.Namespace) -> int:
     from functools import partial
 
     from lmslam.cli import simulate
     from lmslam.policy import register_policy
     from lmslam.policy.density import TUNED_FILE, density_policy, is_tuned
-    from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.world import load_environment
 
-    if is_policy_file(args.policy):
-        policy = SoftmaxPolicy.load(args.policy)  # fails here, with the file's name, if it is bad
-        register_policy(args.policy, lambda: policy)
-    elif args.policy == "density":
+    if args.policy == "density":  # a policy file, like every other name, is make_policy's (simulate's)
         scenario = Path(args.env).stem
         load_environment(args.env)  # an unknown one fails first (and is cached for the runs)
         if not is_tuned(scenario):

@@ -54,7 +54,6 @@ def plot_handler(args: argparse.Namespace) -> int:
 
 
 def show_handler(args: argparse.Namespace) -> int:
-    import json
 
     from lmslam.errors import ConfigError, DataFormatError
     from lmslam.files import atomic_write_text
@@ -107,10 +106,10 @@ def show_handler(args: argparse.Namespace) -> int:
             print(f"Episodes {ended + 1} to {total} went to a critic that had not converged when learning "
                   f"stopped ({why}); the policy is the actor before it.")  # fmt: skip
     if args.json is not None:
-        from lmslam.results import strict_json
+        from lmslam.results import strict_dumps
 
         doc = {"alpha": alpha, "states": rows, "history": history}
-        atomic_write_text(args.json, json.dumps(strict_json(doc), indent=2, allow_nan=False) + "\n")
+        atomic_write_text(args.json, strict_dumps(doc, indent=2) + "\n")
     return 0
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from typing import Any
 
@@ -56,7 +55,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.datasets import load_dataset
     from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text
-    from lmslam.results import strict_json
+    from lmslam.results import strict_dumps
     from lmslam.slam import SlamConfig, replay
     from lmslam.slam.replay import calibrate_odometry
 
@@ -74,7 +73,7 @@ def handler(args: argparse.Namespace) -> int:
         config = dataclasses.replace(config, odometry_noise_scale=calibrate_odometry(data, config))
     result = replay(data, config, progress=sys.stderr.isatty())
     summary = {**result.summary(), "config": cfg.to_dict(config)}
-    text = json.dumps(strict_json(summary), indent=2, allow_nan=False)
+    text = strict_dumps(summary, indent=2)
     print(text)
     if args.json:
         atomic_write_text(args.json, text + "\n")

@@ -176,7 +176,6 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    import json
 
     from lmslam.config import to_dict
     from lmslam.errors import ConfigError
@@ -185,7 +184,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.learn.executors import as_finished, make_executor
     from lmslam.policy import make_policy, with_params
     from lmslam.progress import progress
-    from lmslam.results import strict_json
+    from lmslam.results import strict_dumps
     from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
@@ -235,7 +234,7 @@ def handler(args: argparse.Namespace) -> int:
             "runs": rows,
             "summary": summary,
         }
-        atomic_write_text(args.json, json.dumps(strict_json(doc), indent=1, allow_nan=False) + "\n")
+        atomic_write_text(args.json, strict_dumps(doc) + "\n")
     if args.plot:
         good = [r for r in results if not r.failed]
         if good:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
 from lmslam.cli.outputs import figure_file, json_file
@@ -61,7 +60,7 @@ def summary(env: Any) -> dict[str, Any]:
 
 
 def _describe(args: argparse.Namespace) -> int:
-    from lmslam.results import strict_json
+    from lmslam.results import strict_dumps
     from lmslam.world import load_environment
 
     env = load_environment(args.env, seed=args.seed, n_features=args.features, data_dir=args.data_dir)
@@ -78,7 +77,7 @@ def _describe(args: argparse.Namespace) -> int:
           f"{_count(info['junctions'], 'junction')})")
     print(f"  built in    {info['load_s']:.2f} s")
     if args.json:
-        text = json.dumps(strict_json(info), indent=2, allow_nan=False)
+        text = strict_dumps(info, indent=2)
         if args.json == "-":
             print(text)
         else:

@@ -7,6 +7,7 @@ does a per-row pass run, to name the offending line.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -153,6 +154,15 @@ def symmetric_to_upper(mats: NDArray[np.floating]) -> NDArray[np.floating]:
     return mats[:, rows, cols]
 
 
+def _refuse_first(
+    path: Path, lines: NDArray[np.int64], bad: NDArray[np.bool_], why: Callable[[int], str]
+) -> None:
+    """Raise at the first row ``k`` that is ``bad``, with ``why(k)``; the covariance checks' common end."""
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise DataFormatError(path, int(lines[k]), why(k))
+
+
 def covariances(
     path: Path, lines: NDArray[np.int64], mats: NDArray[np.float64], what: str, *, information: bool
 ) -> NDArray[np.float64]:
@@ -165,37 +175,21 @@ def covariances(
         return mats
     eig = np.linalg.eigvalsh(mats)  # ascending
     low, high = eig[:, 0], eig[:, -1]
-    if (low <= 0.0).any():
-        raise DataFormatError(path, int(lines[np.argmax(low <= 0.0)]), f"{what} is not positive definite")
-    tiny = low < 1.0 / np.finfo(np.float64).max
-    if tiny.any():
-        k = int(np.argmax(tiny))
-        inverse = "covariance" if information else "information"
-        raise DataFormatError(
-            path,
-            int(lines[k]),
-            f"{what} has no finite {inverse}: its eigenvalue {low[k]:.3g} overflows when inverted",
-        )
+    _refuse_first(path, lines, low <= 0.0, lambda k: f"{what} is not positive definite")
+    inverse = "covariance" if information else "information"
+    _refuse_first(path, lines, low < 1.0 / np.finfo(np.float64).max,
+                  lambda k: f"{what} has no finite {inverse}: its eigenvalue {low[k]:.3g} overflows when "
+                            "inverted")  # fmt: skip
     scale = 1.0 / np.sqrt(np.diagonal(mats, axis1=1, axis2=2))
     corr = np.linalg.eigvalsh(mats * scale[:, :, None] * scale[:, None, :])
-    singular = corr[:, -1] / MAX_CONDITION > corr[:, 0]
-    if singular.any():
-        k = int(np.argmax(singular))
-        raise DataFormatError(
-            path,
-            int(lines[k]),
-            f"{what} is numerically singular: its correlations' condition number "
-            f"{float(corr[k, -1]) / float(corr[k, 0]):.3g} exceeds {MAX_CONDITION:.3g}",
-        )
+    low_c, high_c = corr[:, 0], corr[:, -1]  # compared by product: low_c may round to 0
+    _refuse_first(path, lines, high_c / MAX_CONDITION > low_c,
+                  lambda k: f"{what} is numerically singular: its correlations' condition number "
+                            f"{high_c[k] / low_c[k]:.3g} exceeds {MAX_CONDITION:.3g}")  # fmt: skip
     sigma = 1.0 / np.sqrt(low) if information else np.sqrt(high)  # the widest standard deviation
-    wide = sigma > MAX_MAGNITUDE
-    if wide.any():
-        k = int(np.argmax(wide))
-        raise DataFormatError(
-            path,
-            int(lines[k]),
-            f"{what} is too weak: a standard deviation of {sigma[k]:.3g} exceeds {MAX_MAGNITUDE:g}",
-        )
+    _refuse_first(path, lines, sigma > MAX_MAGNITUDE,
+                  lambda k: f"{what} is too weak: a standard deviation of {sigma[k]:.3g} exceeds "
+                            f"{MAX_MAGNITUDE:g}")  # fmt: skip
     return np.linalg.inv(mats).astype(np.float64) if information else mats
 
 
@@ -244,14 +238,9 @@ def xy_to_range_bearing(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Range-bearing of body-frame points and the Jacobian that carries their covariance over."""
     rb = to_range_bearing(xy)
-    near = rb[:, 0] < 1.0 / MAX_MAGNITUDE
-    if near.any():
-        k = int(np.argmax(near))
-        raise DataFormatError(
-            path,
-            int(lines[k]),
-            f"observation at range {rb[k, 0]:.3g} m has no bearing (closer than {1.0 / MAX_MAGNITUDE:g} m)",
-        )
+    _refuse_first(path, lines, rb[:, 0] < 1.0 / MAX_MAGNITUDE,
+                  lambda k: f"observation at range {rb[k, 0]:.3g} m has no bearing "
+                            f"(closer than {1.0 / MAX_MAGNITUDE:g} m)")  # fmt: skip
     return rb, range_bearing_jacobian(xy)
 
 

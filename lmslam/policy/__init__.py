@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 from lmslam.config import from_dict, set_dotted, to_dict
@@ -47,7 +48,8 @@ def make_policy(name: str, **options: Any) -> Policy:
     """A new policy of registered ``name`` (or of the factory an import spec names), built with ``options``,
     or the learned one a ``policy.json`` file holds (`SoftmaxPolicy.load`); an unknown name or option is a
     ConfigError naming the key ``policy``."""
-    if name not in POLICIES and name.endswith(".json") and not options:
+    is_file = name.endswith(".json") or Path(name).exists()  # a folder is told where its policy.json is
+    if name not in POLICIES and not is_spec(name) and not options and is_file:
         from lmslam.policy.tabular import SoftmaxPolicy
 
         return SoftmaxPolicy.load(name)

@@ -85,7 +85,7 @@ def marker_density(offsets: np.ndarray | None, params: DensityParams) -> float:
 def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
     """Tuned parameters for ``scenario`` from ``data/density_tuned.toml``: its table, else the file's
     ``[default]`` table, else ``DensityParams()`` (also when the file does not exist)."""
-    path = Path(path) if path is not None else repo_data() / TUNED_FILE
+    path = _tuned_file(path)
     if not path.is_file():
         return DensityParams()
     tables = read_toml(path)
@@ -97,8 +97,12 @@ def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
 
 def is_tuned(scenario: str, path: str | Path | None = None) -> bool:
     """Whether ``data/density_tuned.toml`` has a table of its own for ``scenario`` (else: ``[default]``)."""
-    path = Path(path) if path is not None else repo_data() / TUNED_FILE
+    path = _tuned_file(path)
     return path.is_file() and scenario in read_toml(path)
+
+
+def _tuned_file(path: str | Path | None) -> Path:
+    return Path(path) if path is not None else repo_data() / TUNED_FILE
 
 
 class DensityPolicy:

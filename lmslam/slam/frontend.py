@@ -146,9 +146,11 @@ class LandmarkSLAM:
         self.config = config
         self._R = _matrix(range_bearing_cov, (2, 2), "range_bearing_cov")
         self._R_stacks: dict[int, FloatArray] = {}
-        from lmslam.association import method
+        from lmslam.association import jcbb, method, nearest_neighbour
 
         self._method: Callable[..., IntArray] | None = method(config.association)
+        # the shipped methods are tested; only a method of one's own has its answers checked (per scan)
+        self._own_method = self._method not in (None, nearest_neighbour, jcbb)
         self._wide = chi2_threshold(2, config.new_feature_confidence)
         scale = np.sqrt(np.asarray(config.odometry_noise_scale, dtype=float))
         self._odometry_scale = None if np.all(scale == 1.0) else scale
@@ -464,7 +466,8 @@ class LandmarkSLAM:
             why = f"method {self.config.association!r} raised {type(err).__name__}: {err}"
             raise ConfigError("association", why) from err
         self._timings["association"] += perf_counter() - t0
-        a = _checked_assignment(a, m, cands.size, self.config.association)
+        if self._own_method:
+            a = _checked_assignment(a, m, cands.size, self.config.association)
         a = np.where(self._distinct(a, nis[:, keep], wide[:, keep]), a, -1)
         ids = np.array([key_index(local.keys[s]) for s in cands.tolist()], dtype=int)
         paired = np.where(a >= 0, ids[np.maximum(a, 0)], -1)

@@ -124,7 +124,8 @@ def read_map_yaml(path: str | Path) -> MapMeta:
         raise DataFormatError(path, None, "not a map_server YAML (expected a mapping of keys)")
     keys = _yaml_keys(text)
     lines = dict(keys)
-    twice = [(k, line) for i, (k, line) in enumerate(keys) if k in dict(keys[:i])]
+    names = [k for k, _ in keys]
+    twice = [(k, line) for i, (k, line) in enumerate(keys) if k in names[:i]]
     if twice:
         raise DataFormatError(path, twice[0][1], f"key '{twice[0][0]}' is given twice")
     missing = [k for k in _REQUIRED if k not in raw]
