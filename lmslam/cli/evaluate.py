@@ -52,7 +52,7 @@ def handler(args: argparse.Namespace) -> int:
             print(f"lmslam: note: density has no parameters tuned for {scenario} in data/{TUNED_FILE}, so it "
                   "runs with the [default] ones (python -m experiments.tune_density --scenarios NAME tunes "
                   "them)", file=sys.stderr)  # fmt: skip
-        register_policy("density", partial(density_policy, scenario=scenario))
+        register_policy("density", partial(density_policy, scenario=scenario), replace=True)
     forwarded = argparse.Namespace(**{k: v for k, v in vars(args).items() if k not in ("env", "func")})
     forwarded.env = args.env
     return int(simulate.handler(forwarded))

@@ -34,8 +34,16 @@ POLICIES: dict[str, PolicyFactory] = {
 }
 
 
-def register_policy(name: str, factory: PolicyFactory) -> None:
-    """Make ``make_policy(name, ...)`` call ``factory`` (replacing an entry of the same name)."""
+def register_policy(name: str, factory: PolicyFactory, *, replace: bool = False) -> None:
+    """Make ``make_policy(name, ...)`` call ``factory``; refuses to shadow a registered name (a built-in
+    baseline, say) unless ``replace``, as ``lmslam.association.register`` does."""
+    if not isinstance(name, str) or not name or is_spec(name) or name.endswith(".json"):
+        raise ValueError(f"name must be a non-empty string without ':' (import specs) and not ending in "
+                         f"'.json' (policy files), got {name!r}")
+    if not (callable(factory) or (isinstance(factory, str) and is_spec(factory))):
+        raise ValueError(f"factory must be callable or a 'package.module:attribute' string, got {factory!r}")
+    if name in POLICIES and not replace:
+        raise ValueError(f"policy {name!r} is already registered (pass replace=True to override)")
     POLICIES[name] = factory
 
 

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 
@@ -67,6 +69,37 @@ class OccupancyMap:
         return out
 
 
+class ReadOnlyMeta(Mapping[str, Any]):
+    """An environment's metadata, read-only all the way down (nested dicts too, arrays not writeable):
+    `load_environment` shares one cached Environment with every caller in the process, so a caller's
+    change would otherwise reach all the others."""
+
+    __slots__ = ("_items",)
+
+    def __init__(self, items: Mapping[str, Any] | None = None) -> None:
+        self._items = {key: _read_only(value) for key, value in (items or {}).items()}
+
+    def __getitem__(self, key: str) -> Any:
+        return self._items[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._items)
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __repr__(self) -> str:
+        return f"ReadOnlyMeta(keys={list(self._items)})"
+
+
+def _read_only(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        value.flags.writeable = False
+    elif isinstance(value, Mapping):
+        return ReadOnlyMeta(value)
+    return value
+
+
 @dataclass(frozen=True, eq=False)
 class Environment:
     """A map, its place classes and its ambiguous point features: everything an episode runs in."""
@@ -77,7 +110,10 @@ class Environment:
     features: np.ndarray = field(repr=False)  # (n, 2) world xy of the ambiguous environment features
     place_classes: tuple[Place, ...] = (Place.ROOM, Place.DOORWAY, Place.CORRIDOR, Place.JUNCTION)
     description: str = field(default="", repr=False)
-    meta: dict = field(default_factory=dict, repr=False)
+    meta: Mapping[str, Any] = field(default_factory=dict, repr=False)  # stored as a ReadOnlyMeta
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "meta", ReadOnlyMeta(self.meta))
 
     def digest(self) -> str:
         """A short hash of everything an episode sees here (floor, place classes, features): it changes

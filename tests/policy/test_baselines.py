@@ -87,5 +87,18 @@ def test_registry() -> None:
     register_policy("test-never", NeverPolicy)
     try:
         assert make_policy("test-never").name == "never"
+        with pytest.raises(ValueError, match="already registered"):
+            register_policy("test-never", AlwaysPolicy)
+        register_policy("test-never", AlwaysPolicy, replace=True)
+        assert make_policy("test-never").name == "always"
     finally:
         del POLICIES["test-never"]
+    with pytest.raises(ValueError, match="already registered"):  # a built-in is not silently shadowed
+        register_policy("always", NeverPolicy)
+    assert isinstance(make_policy("always"), AlwaysPolicy)
+    for name in ("", "pkg.mod:Pol", "mine.json"):
+        with pytest.raises(ValueError, match="name must be"):
+            register_policy(name, NeverPolicy)
+    with pytest.raises(ValueError, match="factory must be callable"):
+        register_policy("test-three", 3)  # type: ignore[arg-type]
+    assert "test-three" not in POLICIES

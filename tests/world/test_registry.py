@@ -1,5 +1,6 @@
 """Named environments: the registry, the data folder, caching, and the errors a user can run into."""
 
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -92,6 +93,21 @@ def test_same_seed_same_environment_and_cache() -> None:
     assert load_environment("manhattan", n_features=10).features.shape == (10, 2)
     with pytest.raises(ValueError):
         a.features[0, 0] = 1.0  # shared through the cache: read-only
+
+
+def test_cached_metadata_is_read_only_and_pickles() -> None:
+    office = load_environment("office-3")
+    meta = office.meta
+    with pytest.raises(TypeError):
+        meta["building"] = 4  # type: ignore[index]
+    with pytest.raises(TypeError):
+        meta["timings"]["total_s"] = 0.0  # nested dicts too
+    with pytest.raises(ValueError):
+        meta["doors"][0, 0] = 0.0
+    assert load_environment("office-3").meta["building"] == 3 and "regions" in meta
+    back = pickle.loads(pickle.dumps(office))
+    assert dict(back.meta).keys() == dict(meta).keys() and back.meta["building"] == 3
+    assert np.array_equal(back.meta["regions"], meta["regions"]) and back.digest() == office.digest()
 
 
 def test_yaml_path_environment(tmp_path: Path) -> None:
