@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lmslam.datasets import LandmarkDataset
 from lmslam.metrics import association_error, wrong_associations
+from lmslam.slam.backend import SlamFailure
 from lmslam.slam.config import SlamConfig
 from lmslam.slam.frontend import LandmarkSLAM, SlamEstimate
 
@@ -112,8 +113,36 @@ def _run(
         range(1, dataset.n_poses), desc=f"replay {config.association}", unit="pose", quiet=not show
     )
     for t in poses:
-        slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t))  # type: ignore[arg-type]
+        try:
+            slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t))  # type: ignore[arg-type]
+        except SlamFailure as err:
+            raise SlamFailure(f"{err}{_weak_step(dataset, t)}") from err
     return slam
+
+
+#: A step this many times less certain than the data set's median step leaves a pose covariance whose
+#: scales differ by its square: past about 1e6 (measured) double precision cannot tell it from singular.
+WEAK_STEP_RATIO = 1e4
+
+
+def _weak_step(dataset: LandmarkDataset, upto: int) -> str:
+    """Why the estimate broke down at pose ``upto``, when a step before it is far less certain in x, y or
+    heading than the data set's median step (every file check passes: each matrix on its own is fine);
+    else nothing to add."""
+    sd = np.sqrt(np.diagonal(dataset.odometry_cov, axis1=1, axis2=2))  # (N-1, 3)
+    median = np.median(sd, axis=0)
+    if not np.all(median > 0):
+        return ""
+    ratio = sd[:upto] / median
+    k, c = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    if ratio[k, c] < WEAK_STEP_RATIO:
+        return ""
+    a, b = (int(i) for i in dataset.pose_ids[k:k + 2])
+    where = f" in {dataset.path}" if dataset.path is not None else ""
+    what, unit = (("x", "m"), ("y", "m"), ("heading", "rad"))[c]
+    return (f"; the step from pose {a} to {b}{where} has a standard deviation in {what} of {sd[k, c]:.3g} "
+            f"{unit}, {ratio[k, c]:.2g} times the data set's median step ({median[c]:.3g} {unit}): a step "
+            "that much weaker than the rest leaves a covariance too ill-conditioned to associate with")
 
 
 def replay(

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lmslam.datasets import LandmarkDataset, victoria_park
-from lmslam.slam import MarkerObservations, SlamConfig, replay
+from lmslam.slam import MarkerObservations, SlamConfig, SlamFailure, replay
 from lmslam.slam.jacobians import predict
 from lmslam.slam.replay import calibrate_odometry
 
@@ -73,3 +73,29 @@ def test_varying_observation_noise_is_used(data: LandmarkDataset) -> None:
     scaled = data.obs_cov * np.where(np.arange(data.n_observations) % 2, 1.0, 2.0)[:, None, None]
     r = replay(dataclasses.replace(data, obs_cov=scaled), SlamConfig(association="gt"))
     assert r.E == 0 and r.landmarks_created == r.landmarks_true
+
+
+def _line_of_poses(step_sigma: np.ndarray) -> LandmarkDataset:
+    """12 poses 1 m apart along x, each seeing the landmarks at (3, 1.5), (6, -1), (9, 1.2) within 3 m."""
+    n = len(step_sigma) + 1
+    marks = np.array([[3.0, 1.5], [6.0, -1.0], [9.0, 1.2]])
+    pose, lm, z = [], [], []
+    for t in range(n):
+        for j, (mx, my) in enumerate(marks):
+            if abs(mx - t) <= 3:
+                pose.append(t), lm.append(j), z.append([np.hypot(mx - t, my), np.arctan2(my, mx - t)])
+    cov = np.array([np.diag([s**2, s**2, (2 * s) ** 2]) for s in step_sigma])
+    return LandmarkDataset("line", None, np.tile([1.0, 0.0, 0.0], (n - 1, 1)), cov, np.array(pose),
+                           np.array(lm), np.array(z), np.tile(np.diag([0.01, 1e-4]), (len(pose), 1, 1)),
+                           np.arange(n))  # fmt: skip
+
+
+def test_a_step_far_weaker_than_the_rest_is_named_when_the_estimate_breaks_down() -> None:
+    sigma = np.full(11, 0.01)
+    assert replay(_line_of_poses(sigma), SlamConfig(association="nn")).E == 0
+    sigma[4] = 100.0  # 1e4 times the others: weak, but the association still copes
+    assert replay(_line_of_poses(sigma), SlamConfig(association="nn")).E == 0
+    sigma[4] = 1e6  # each matrix on its own is fine; against the rest it is numerically singular
+    with pytest.raises(SlamFailure, match=r"step from pose 4 to 5 has a standard deviation in x of 1e\+06 m, "
+                                          r"1e\+08 times the data set's median step \(0.01 m\)"):  # fmt: skip
+        replay(_line_of_poses(sigma), SlamConfig(association="nn"))
