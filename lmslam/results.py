@@ -182,6 +182,7 @@ class RunsJournal:
         if missing:
             raise ValueError(f"key columns {missing} are not journal columns")
         self._rows: dict[tuple[Any, ...], dict[str, Any]] = {}
+        self._used: dict[tuple[Any, ...], None] = {}  # keys `get` found, in order: what outputs rest on
         if force:
             self.path.unlink(missing_ok=True)
         self._load()
@@ -232,8 +233,17 @@ class RunsJournal:
         return len(self._rows)
 
     def get(self, row: Mapping[str, Any]) -> dict[str, Any] | None:
-        """The recorded row with the key of ``row``, or None."""
-        return self._rows.get(self.key_of(row))
+        """The recorded row with the key of ``row``, or None. A row found is counted as used (`used_rows`)."""
+        key = self.key_of(row)
+        found = self._rows.get(key)
+        if found is not None:
+            self._used[key] = None
+        return found
+
+    def used_rows(self) -> list[dict[str, Any]]:
+        """The rows `get` has returned since the journal was opened: the runs this session's outputs rest
+        on. The journal keeps every run ever recorded, those of superseded configurations too."""
+        return [self._rows[k] for k in self._used]
 
     def rows(self) -> list[dict[str, Any]]:
         """All recorded rows, in the order they were first written."""

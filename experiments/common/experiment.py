@@ -20,7 +20,7 @@ from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, Task, journal_columns, journal_key
 from lmslam.config import to_dict
 from lmslam.errors import LmslamError
-from lmslam.results import ResultsFolder, summarize_runs
+from lmslam.results import ResultsFolder, RunsJournal, summarize_runs
 
 
 @dataclasses.dataclass
@@ -166,6 +166,13 @@ class Experiment:
         return str(self.folder.figure(name))
 
 
+def runs_used(journal: RunsJournal) -> dict[str, Any]:
+    """Which rows of runs.csv this run's tables and figures rest on: those with these fingerprints (the
+    journal also keeps the runs of superseded configurations, for a config switched back)."""
+    used = journal.used_rows()
+    return {"fingerprints": sorted({str(r["fingerprint"]) for r in used}), "rows": len(used)}
+
+
 def main(cls: type[Experiment], argv: Sequence[str] | None = None) -> int:
     """Entry point of one driver. Errors the toolkit raises on purpose (bad config, missing map) end it
     with one line and exit code 2."""
@@ -229,9 +236,11 @@ def run_experiments(
                 print(f"[{exp.name}] failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)
             wall = time.perf_counter() - t0
             meta = exp.folder.read_meta()
+            ok = len(codes) == failures
             if meta and clock is not None:  # the report gives the wall time of every session, killed ones too
-                exp.folder.write_meta({**meta, "wall_s": round(clock.seconds, 1)})
-            ended = "done" if len(codes) == failures else "stopped"
+                meta = {**meta, "wall_s": round(clock.seconds, 1)}
+                exp.folder.write_meta({**meta, "runs_used": runs_used(exp.journal)} if ok else meta)
+            ended = "done" if ok else "stopped"
             print(f"[{exp.name}] {ended} in {format_duration(wall)} -> {exp.folder.path}", flush=True)
             if on_done is not None:
                 on_done(exp, wall)

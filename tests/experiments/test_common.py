@@ -1,3 +1,5 @@
+import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -186,6 +188,14 @@ def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
     assert journal.count("\n") == 1 + 4  # header, 2 approaches x 2 seeds
     assert main(Mine, argv) == 0  # resumed: every run is in the journal, nothing runs again
     assert (out / "runs.csv").read_text() == journal
+    config.write_text(config.read_text().replace("capacity_m = 12.0", "capacity_m = 10.0"))
+    assert main(Mine, argv) == 0  # a changed config: new runs beside the superseded ones
+    with (out / "runs.csv").open() as fh:
+        runs = list(csv.DictReader(fh))
+    used = json.loads((out / "meta.json").read_text())["runs_used"]
+    assert len(runs) == 8 and used["rows"] == 4
+    assert used["fingerprints"] == sorted({r["fingerprint"] for r in runs[4:]})
+    assert not {r["fingerprint"] for r in runs[:4]} & set(used["fingerprints"])
     bad = tmp_path / "bad.toml"
     bad.write_text("[evaluation]\nrunz = 2\n")
     capsys.readouterr()
