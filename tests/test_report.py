@@ -156,12 +156,14 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     # the place class ours prefers most above its share of the decision points
     assert "Where ours puts its markers: 0.50 of its drops are at junctions, which hold 0.20 of" in text
     # learning time against the paper's 2,800 episodes in 37.48 min
-    assert "2,800 episodes in 37.48 min" in text and "1,400 episodes in 9.00 min (0.39 s per episode)" in text
+    assert "2,800 episodes in 37.48 min" in text and "1,400 episodes in 9.00 min (0.39 s per episode" in text
     # substitutions, and the experiments that did not run
     assert "FR101 (another Freiburg office building) takes its column in Table II." in text
     assert "**Victoria Park markers are simulated**" in text and "procedural office buildings" not in text
     assert "Table I is simulated" not in text  # real_robot did not run: its substitution is not claimed
-    assert "## real_robot\n\nNot run" in text and "## sensor_range\n\nNot run" in text
+    assert "## Table I analog: the real-robot experiment, simulated (Sec. V-A)\n\nNot run here" in text
+    assert "## Fig. 4: adaptation to the sensor range (Sec. V-D)\n\nNot run here" in text
+    assert "`make fig-4` runs it" in text
     assert "<summary>crossval/table.md</summary>" in text
     assert "came back into view" not in text  # summaries without the diagnostics: no claim about them
 
@@ -719,10 +721,31 @@ def test_the_versions_line_names_the_commits_that_computed_the_runs(tmp_path: Pa
     sessions("manhattan", ("a" * 40, 0), ("b" * 40 + "-dirty", 10), ("c" * 40, 16))
     sessions("real_robot", ("a" * 40, 0))
     text = build_report(tmp_path)
-    assert ("Versions: python 3.11.7, gtsam 4.3.0; the runs' git commits: manhattan aaaaaaa (10 runs), "
-            "bbbbbbb-dirty (6 runs); real_robot aaaaaaa (16 runs).") in text  # fmt: skip
-    assert "the RFID reader (0.9 m circular field of view, range sigma 0.3 m) and 70 tags" in text
+    assert ("Versions: python 3.11.7, gtsam 4.3.0; the git commits each folder's sessions ran, with the "
+            "runs each added (-dirty: the working tree had changes not yet committed): manhattan aaaaaaa "
+            "(10 runs), bbbbbbb-dirty (6 runs); real_robot aaaaaaa (16 runs).") in text  # fmt: skip
+    assert ("the RFID reader (a circular field of view of radius 0.9 m, the paper's; range sigma 0.3 m and "
+            "bearing sigma") in text and "70 tags" in text  # fmt: skip
     sessions("manhattan", ("a" * 40, 0), ("c" * 40, 16))
     assert f"gtsam 4.3.0, git_commit {'a' * 40}." in build_report(tmp_path)  # c added nothing
     (tmp_path / "real_robot" / "versions.json").write_text(json.dumps({**versions, "git_commit": "d" * 40}))
-    assert "of the last session that wrote it, not necessarily the code" in build_report(tmp_path)
+    assert "the last session that wrote the folder, not necessarily the code" in build_report(tmp_path)
+
+
+def test_the_substitutions_name_the_front_end_gate_and_the_stop_rule_from_the_config(tmp_path: Path) -> None:
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0, "uncertainty": 2.5, "never": 3.5}, association="nn"),
+         ["association"],
+         {"environment": "manhattan", "approaches": ["ours", "uncertainty", "never"]})  # fmt: skip
+    assert "ambiguity gate" not in build_report(tmp_path)  # without its config.toml nothing is claimed
+    (tmp_path / "manhattan" / "config.toml").write_text(
+        '[episode.slam]\nconfidence = 0.95\nnew_feature_confidence = 0.99\noptimizer = "dogleg"\n'
+        "max_iterations = 7\n[learn]\nalpha = 0.1\ntolerance = 0.5\nmin_count = 12\nmin_fraction = 0.2\n"
+        "patience = 3\n[learn.policy]\ntau = 0.25\nprior_drop = 0.05\n"
+    )
+    text = build_report(tmp_path)
+    assert "iSAM2 (dogleg steps, up to 7 relinearizations per update)" in text
+    assert "within the chi2_2(0.95) gate" in text and "chi2_2(0.99) *ambiguity gate*" in text
+    assert "confidence 0.9, tolerance 0.5 E, at least 12 first visits" in text and "at least 20% of" in text
+    assert "for 3 generations" in text and "(tau 0.25)" in text and "prior p(drop) of 0.05" in text
+    assert "**Uncertainty (beyond the paper)**" in text
+    assert "`±` is the half-width of the 95 % confidence interval" in text

@@ -43,26 +43,55 @@ SECTIONS = {
     "marker_benefit": marker_benefit.section,
     "robust_backend": robust_backend.section,
 }
+#: What a section is called and which make target runs it, for one that has not run.
+NOT_RUN = {
+    "manhattan": ("Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)", "fig-1"),
+    "crossval": ("Table II: five-fold cross-validation (Sec. V-C)", "table-2"),
+    "sensor_range": ("Fig. 4: adaptation to the sensor range (Sec. V-D)", "fig-4"),
+    "victoria_park": ("Fig. 5: Victoria Park (Sec. V-E)", "fig-5"),
+    "real_robot": ("Table I analog: the real-robot experiment, simulated (Sec. V-A)", "table-1"),
+    "marker_benefit": ("Beyond the paper: how much markers can gain at all", "marker-benefit"),
+    "robust_backend": ("Beyond the paper: what markers gain with a robust back end", "robust-backend"),
+}
+#: The words the sections use, defined once at the top.
+GLOSSARY = (
+    "**How to read it.** `±` is the half-width of the 95 % confidence interval of the mean (Student t), "
+    "not a standard deviation. *Ours* is the policy the paper's learner learned here. A *critic "
+    "generation* is one critic's life: it collects episodes under a fixed actor until its Student-t test "
+    "(Sec. IV-D) passes, then becomes the actor. The states a learned policy *decides* are those its table "
+    "holds a Q-hat for with both actions; its choice there is *resolved* when the sign of Q(drop) - Q(keep) "
+    "is significant at 0.05 (`lmslam policy show`). A *marker return* is a deployed marker coming back into "
+    "view after the robot had driven a detector diameter without seeing it: a loop closure the deployment "
+    "offered. A *twin* (paired critic) is an episode on the same seed with one decision flipped; a *draw* "
+    "(headroom) is one sample of the sensor noise on an unchanged route. *Revision* 2 of the numbers "
+    "(`lmslam.results.NUMBERS_REVISION`) draws the odometry noise in the frame where the back end reads "
+    "it. Each folder's runs.csv journals every run ever made there, superseded configurations too; the "
+    "rows behind its tables are those whose fingerprint its meta.json lists under `runs_used`."
+)
 
 
 def _learning_speed(results: Mapping[str, Results]) -> str:
-    """The paper's 2,800 episodes in 37.48 min against our Manhattan learning run."""
-    res = results.get("manhattan")
+    """The paper's 2,800 episodes in 37.48 min (Sec. V-A: the real robot's policy) against our learning run
+    of its counterpart, the Table I analog, and of the Manhattan world."""
     paper = (
-        f"The paper learned in {PAPER_LEARNING['episodes']:,} episodes in {PAPER_LEARNING['minutes']} min "
-        f"({60 * PAPER_LEARNING['minutes'] / PAPER_LEARNING['episodes']:.2f} s per episode, "
-        "multi-threaded, Intel Core i7 2.8 GHz)."
+        f"The paper learned the real robot's policy (Sec. V-A) in {PAPER_LEARNING['episodes']:,} episodes "
+        f"in {PAPER_LEARNING['minutes']} min "
+        f"({60 * PAPER_LEARNING['minutes'] / PAPER_LEARNING['episodes']:.2f} s per episode, multi-threaded, "
+        "Intel Core i7 2.8 GHz); it gives no time for the other experiments."
     )
-    if res is None or not res.ok or "learning" not in res.meta:
-        return paper + " Our Manhattan learning run is missing.\n"
-    lr = res.meta["learning"]
-    eps, wall = int(lr.get("episodes", 0)), as_float(lr.get("wall_s"))
-    per = wall / eps if eps else math.nan
-    return (
-        paper + f" Ours (Manhattan, {res.meta.get('workers')} worker processes on this machine): "
-        f"{eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode), "
-        f"{'converged' if lr.get('converged') else 'stopped: ' + str(lr.get('stop_reason'))}.\n"
-    )
+    ours = []
+    for name, what in (("real_robot", "the Table I analog, its counterpart"), ("manhattan", "Manhattan")):
+        res = results.get(name)
+        if res is None or not res.ok or "learning" not in res.meta:
+            ours.append(f"{what}: not run")
+            continue
+        lr = res.meta["learning"]
+        eps, wall = int(lr.get("episodes", 0)), as_float(lr.get("wall_s"))
+        per = wall / eps if eps else math.nan
+        end = "policy stable" if lr.get("converged") else "stopped: " + str(lr.get("stop_reason"))
+        ours.append(f"{what}, {eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode; {end})")
+    workers = next((r.meta.get("workers") for r in results.values() if r.ok), None)
+    return f"{paper} Ours, on {workers} worker processes on this machine: {'; '.join(ours)}.\n"
 
 
 def _versions(present: Mapping[str, Results]) -> str:
@@ -80,8 +109,9 @@ def _versions(present: Mapping[str, Results]) -> str:
     uncounted = any(n is None for s in worked.values() for _, n in s)
     head = " Versions: "
     if uncounted:
-        head = (" Versions (where a folder does not count the runs each session added, of the last session "
-                "that wrote it, not necessarily the code that computed its runs): ")  # fmt: skip
+        head = (" Versions (\"runs not counted\": a session from before the versions file counted runs; it "
+                "names the last session that wrote the folder, not necessarily the code that computed its "
+                "runs): ")  # fmt: skip
     if len(commits) == 1:
         return f"{head}{', '.join(same)}, git_commit {commits.pop()}."
 
@@ -93,7 +123,10 @@ def _versions(present: Mapping[str, Results]) -> str:
 
     per = [f"{name} " + ", ".join(f"{short(str(v.get('git_commit')))} ({added(n)})" for v, n in s)
            for name, s in worked.items()]  # fmt: skip
-    return f"{head}{', '.join(same)}; the runs' git commits: {'; '.join(per)}."
+    dirty = " (-dirty: the working tree had changes not yet committed)" if any(
+        c.endswith("-dirty") for c in commits) else ""  # fmt: skip
+    return (f"{head}{', '.join(same)}; the git commits each folder's sessions ran, with the runs each "
+            f"added{dirty}: {'; '.join(per)}.")
 
 
 def _substitutions(present: Mapping[str, Results]) -> list[str]:
@@ -111,8 +144,10 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
         meta = present["real_robot"].meta
         detector = meta.get("detector", {})
         subs.append(
-            f"**Table I is simulated**: there is no robot; the RFID reader ({detector.get('radius')} m "
-            f"circular field of view, range sigma {detector.get('range_sigma')} m) and "
+            "**Table I is simulated**: there is no robot; the RFID reader (a circular field of view of "
+            f"radius {detector.get('radius')} m, the paper's; range sigma {detector.get('range_sigma')} m "
+            f"and bearing sigma {detector.get('bearing_sigma')} rad, ours: the paper says only \"very "
+            "noisy\") and "
             f"{meta.get('n_features')} tags are simulated in the "
             f"{environment_label(str(meta.get('environment')))} map."
         )
@@ -122,6 +157,7 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             "associations (the data set has neither markers nor a true trajectory), observed with the data "
             "set's sensor model."
         )
+    subs += _method_changes(present)
     variants = {name: res.meta.get("associations", [])[1:] for name, res in present.items()}
     where = [f"{name} ({', '.join(a).upper()})" for name, a in variants.items() if a]
     if where:
@@ -130,6 +166,44 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             "front end, with the policies learned with NN (each table says on how many seeds)."
         )
     return subs
+
+
+def _method_changes(present: Mapping[str, Results]) -> list[str]:
+    """Where the SLAM system and the learner depart from the paper's, read from the configs that ran."""
+    slam = next((c for c in (r.setting("episode", "slam") for r in present.values()) if c), None)
+    learn = next((c for c in (r.setting("learn") for r in present.values()) if c), None)
+    out = []
+    if slam:
+        out.append(
+            f"**The SLAM system**: iSAM2 ({slam.get('optimizer')} steps, up to "
+            f"{slam.get('max_iterations')} relinearizations per update) stands in for the paper's back end "
+            f"[9]. The nearest-neighbour front end pairs within the chi2_2({slam.get('confidence')}) gate, "
+            "but an observation outside it and inside the "
+            f"chi2_2({slam.get('new_feature_confidence')}) *ambiguity gate* of a feature is left out "
+            "instead of becoming a new feature (`SlamConfig`). The paper's plain rule makes every unpaired "
+            "observation a new one: that is most of why our Never's E is a fraction of the paper's (the "
+            "marker-benefit section measures it)."
+        )
+    if learn:
+        pol = learn.get("policy") or {}
+        share = float(learn.get("min_fraction", 0))
+        out.append(
+            "**The learner's stop rule is ours**: the paper specifies the critic's Student-t test "
+            f"(Sec. IV-D; here confidence {1 - float(learn.get('alpha', 0.05)):g}, tolerance "
+            f"{learn.get('tolerance')} E, at least {learn.get('min_count')} first visits, on the "
+            f"state-action pairs seen in at least {share:.0%} of the episodes rather than on all) but not "
+            "when learning ends; ours ends when no greedy choice flips significantly for "
+            f"{learn.get('patience')} generations. The softmax of Eq. 6 (tau {pol.get('tau')}) is weighted "
+            f"by a prior p(drop) of {pol.get('prior_drop')} (`lmslam.policy.tabular` says why: about 150 "
+            "decisions per episode)."
+        )
+    if any("uncertainty" in (r.meta.get("approaches") or []) for r in present.values()):
+        out.append(
+            "**Uncertainty (beyond the paper)** is a heuristic of ours: drop when the pose's marginal "
+            "covariance has grown past a threshold since the last marker. The paper's baselines are "
+            "Density, Always, Equidistant, Random and Never."
+        )
+    return out
 
 
 def _environments(res: Results) -> list[str]:
@@ -150,6 +224,7 @@ def build_report(root: str | Path) -> str:
         "Beinhofer, Kretzschmar, Burgard (ICRA 2013), reproduced with lmslam. Generated from the measured "
         "results in this folder by `lmslam.report` (the paper's numbers are quoted, ours are read from each "
         "experiment's results folder: summary.csv, meta.json, table.md).\n",
+        GLOSSARY + "\n",
     ]
     run = f"Mode: {', '.join(modes) or 'nothing run'}."
     if timing:
@@ -190,7 +265,10 @@ def build_report(root: str | Path) -> str:
     for name in SECTIONS:
         res = results[name]
         if not res.ok:
-            body.append(f"## {name}\n\nNot run (no summary in {res.path}).\n")
+            title, target = NOT_RUN[name]
+            estimate = f"`.venv/bin/python -m experiments.run_all --only {name} --estimate`"
+            body.append(f"## {title}\n\nNot run here (no summary in {res.path}): `make {target}` runs "
+                        f"it; {estimate} says how long it takes.\n")  # fmt: skip
             continue
         text, n = SECTIONS[name](res)
         body.append(text)

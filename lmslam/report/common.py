@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,17 @@ class Results:
         self.meta: dict[str, Any] = json.loads(meta.read_text(encoding="utf-8")) if meta.is_file() else {}
         table = self.path / TABLE_FILE
         self.table = table.read_text(encoding="utf-8") if table.is_file() else ""
+        config = self.path / "config.toml"
+        self.config: dict[str, Any] = (
+            tomllib.loads(config.read_text(encoding="utf-8")) if config.is_file() else {}
+        )
+
+    def setting(self, *keys: str) -> Any:
+        """The value at ``keys`` of the config the experiment ran with (config.toml), None if absent."""
+        node: Any = self.config
+        for key in keys:
+            node = node.get(key) if isinstance(node, dict) else None
+        return node
 
     @property
     def ok(self) -> bool:
