@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
-# Real indoor maps live outside the repo; point the toolkit at them when they exist.
+# Real indoor maps live outside the repo: ../shared/data unless LMSLAM_DATA is set.
 export LMSLAM_DATA ?= $(abspath ../shared/data)
 QUICK ?=
 
@@ -32,8 +32,9 @@ experiments: $(STAMP)
 experiments-quick: $(STAMP)
 	$(PY) -m experiments.run_all --quick
 
-fig-1 fig-3: $(STAMP)
+fig-1: $(STAMP)
 	$(PY) -m experiments.run_all --only manhattan $(QUICK)
+fig-3: fig-1  # one experiment draws both: `make fig-1 fig-3` runs it once
 table-2: $(STAMP)
 	$(PY) -m experiments.run_all --only crossval $(QUICK)
 fig-4: $(STAMP)
