@@ -226,6 +226,11 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     assert f"| Never | 23.10 | 25.00 ± {h:.2f} | 3.68 |" in text
     assert "procedural office buildings (office-<seed>)" in text  # no real maps: said plainly
     assert "significant (p < 0.05) in 3 of 3" in text
+    # the paper's claim is the size of the pose errors' fall (76 % and 62 %), not its significance
+    size = ("its pose errors are 28% (translational) and 28% (rotational) below Never's, against the paper's "
+            "76% and 62%")
+    assert f"In size, {size}." in text
+    assert f"- Table I analog: {size}; significantly in 3 of 3 errors." in text
 
 
 def test_report_sensor_range_verdicts(tmp_path: Path) -> None:

@@ -37,6 +37,8 @@ LABELS = {
     "paired": "Ours, paired critic",
 }
 METRIC_NAMES = {"E": "E", "trans_err": "translational error", "rot_err": "rotational error"}
+#: The baselines of the paper's Sec. V-B (Uncertainty, Doorway and the paired critic are ours).
+PAPER_BASELINES = ("density", "always", "equidistant", "random", "never")
 
 
 class Results:
@@ -424,8 +426,9 @@ def robust_variant(res: Results, approaches: Sequence[str], nn: str, heuristics:
             if a != "ours"
             and (won := significance(robust, [a], errors, test, association=nn))[0] == won[1] > 0
         ]
-        against = ", ".join(everywhere) or "none"
-        return f"{better} of {tested} approach/error pairs {how} (in all three errors against {against})"
+        against = f"in all three errors against {', '.join(everywhere)}" if everywhere else (
+            "against no approach in all three errors")  # fmt: skip
+        return f"{better} of {tested} approach/error pairs {how} ({against})"
 
     welch, paired = wins("p_welch", "by Welch's test"), wins("p_paired", "paired by seed")
     shown = [a for a in ("ours", "never") if a in approaches]

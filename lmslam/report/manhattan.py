@@ -11,6 +11,7 @@ from lmslam.report.common import (
     ALPHA,
     LABELS,
     METRIC_NAMES,
+    PAPER_BASELINES,
     Results,
     as_float,
     best_baseline,
@@ -111,9 +112,14 @@ def section(res: Results) -> tuple[str, list[str]]:
             f"**Here:** it does not hold everywhere: ours is significantly lower in {better} of {tested} "
             f"approach/error pairs; not against {'; '.join(misses)}."
         )
+        errors = ("E", "trans_err", "rot_err")
+        paired, _, _ = significance(res, approaches, errors, "p_paired", association=nn)
+        own = [a for a in approaches if a in PAPER_BASELINES or a == "ours"]
+        b5, t5, _ = significance(res, own, errors, association=nn)
         notes.append(
-            f"Manhattan: ours is significantly better in {better} of {tested} approach/error pairs, "
-            "not in all."
+            f"Manhattan: ours is significantly better in {better} of {tested} approach/error pairs by "
+            f"Welch's test ({paired} paired by seed), not in all; against the paper's own baselines in {b5} "
+            f"of {t5}."
         )
         means = {a: res.mean(a, "E", association=nn) for a in approaches}
         verdict += "\n\n" + why_not(

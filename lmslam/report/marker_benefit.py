@@ -252,7 +252,11 @@ def _headroom_places(shares: Mapping[str, Mapping[str, float]]) -> str:
             f"difference: {shown}), so the place class, the only spatial feature of the paper's state, does "
             "not tell the good schedules apart."
         )
-    return f" The clairvoyant choices' drops prefer some place classes (the largest difference: {shown})."
+    return (
+        f" The clairvoyant choices' drops differ from all schedules' by up to {100 * gap:.0f} percentage "
+        f"points (the largest difference: {shown}); with one chosen schedule per seed, no test here says "
+        "whether that is more than chance."
+    )
 
 
 def _gain(cell: Mapping[str, Any]) -> str:

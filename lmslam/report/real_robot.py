@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from lmslam.report.common import (
     ALPHA,
     LABELS,
@@ -76,8 +78,15 @@ def section(res: Results) -> tuple[str, list[str]]:
         f"significant (p < {ALPHA}) in {better} of {tested}"
         f"{' (not: ' + '; '.join(misses) + ')' if misses else ''}."
     )
-    if better < tested:
-        notes.append(f"Table I analog: ours is significantly below Never in {better} of {tested} errors.")
+    cut = {k: 1 - res.mean("ours", k, association=nn) / res.mean("never", k, association=nn)
+           for k in ("trans_err", "rot_err")}  # fmt: skip
+    paper_cut = {k: 1 - PAPER_TABLE1["ours"][k] / PAPER_TABLE1["never"][k] for k in cut}
+    size = (f"its pose errors are {cut['trans_err']:.0%} (translational) and {cut['rot_err']:.0%} "
+            f"(rotational) below Never's, against the paper's {paper_cut['trans_err']:.0%} and "
+            f"{paper_cut['rot_err']:.0%}")  # fmt: skip
+    verdict += f" In size, {size}."
+    if better < tested or min(cut.values()) < 0.5 * min(paper_cut.values()):
+        notes.append(f"Table I analog: {size}; significantly in {better} of {tested} errors.")
     if len(lower) < 3:
         means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
         causes = mean_diagnostics(res, ("ours", "never"), {"association": nn})
@@ -91,10 +100,21 @@ def section(res: Results) -> tuple[str, list[str]]:
         rows = [
             [LABELS[a], *(with_ci(res.row(a, "E", association=x)) for x in assoc)] for a in ("ours", "never")
         ]
+        def shown(a: str, x: str) -> list[Any]:
+            rows = [res.row(a, k, association=x) or {} for k in METRIC_NAMES]
+            return [r.get(f) for r in rows for f in ("mean", "half")]
+
+        same = all(shown(a, x) == shown(a, nn) for a in ("ours", "never") for x in assoc)
         lines += [
             "Beyond the paper, other association front ends:\n",
             markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
         ]
+        if same:
+            lines.append(
+                "\nEvery front end gives the same means and intervals here: front ends differ only where "
+                "a scan's observations compete for the same features, which with this detector's radius "
+                "did not happen in these runs."
+            )
     lines += robust_variant(res, ["ours", "never"], nn, heuristics=False)
     return "\n".join(
         lines + [failures_note(res, association=nn), "\n", figure(res, "table1.png", "Table I analog")]
