@@ -25,6 +25,10 @@ The method (lengths in metres, so nothing depends on the grid's resolution):
    and turns are closed, runs shorter than half the minimum length dropped, and narrow side branches
    at least ``arm_length_m`` long kept. An elongated *hall* that ``hall_doors`` or more doors open onto
    is corridor wherever its scan looks oblong, whatever its width: the building's circulation space.
+   So is, whatever its doors (a map often shows few), a piece of axis whose scans all look oblong but
+   wider than a corridor, when it stretches at least twice ``corridor_length_min_m`` end to end (the long
+   side of the rectangle with its points' second moments) and goes on into a corridor without a door: a
+   long wide hall off which the corridors branch. A long room behind a door stays a room.
    Each cell takes the class of the axis point it belongs to (the nearest one whose clearance disk
    holds it, else the nearest one reachable within its region); patches under ``min_patch_m2``
    surrounded by the other class join it.
@@ -328,6 +332,7 @@ class PlaceClassifier:
         near = which[jr, jc]
         hall = self._halls(regions, doors)[regions]
         axis_corr = skel & ((long_ & narrow)[near] | (hall & oblong[near]))
+        axis_corr |= self._long_halls(skel & (oblong & ~narrow)[near], axis_corr)
         axis_corr = self._smooth_axis(skel, axis_corr, skel & narrow[near], clearance)
 
         owner = self._owners(skel, clearance, struct, cut)
@@ -443,6 +448,27 @@ class PlaceClassifier:
             ev = np.linalg.eigvalsh(cov)
             hall[r] = ev[0] > 0 and np.sqrt(ev[1] / ev[0]) >= cfg.hall_elongation
         return hall
+
+    def _long_halls(self, wide: np.ndarray, corridor: np.ndarray) -> np.ndarray:
+        """Pieces of the axis ``wide`` (scans oblong but wider than a corridor) that reach at least twice
+        ``corridor_length_min_m`` end to end (the long side of the rectangle with their second moments)
+        and go on into ``corridor`` without a door: halls, however few of their doors the map shows. A
+        long room behind a door stays a room."""
+        from scipy import ndimage as ndi
+
+        lab, _ = ndi.label(wide, structure=_EIGHT)
+        out = np.zeros(wide.shape, dtype=bool)
+        for i, sl in enumerate(ndi.find_objects(lab), start=1):
+            win = _grow(sl, 1)
+            comp = lab[win] == i
+            rc = np.argwhere(comp).astype(float)
+            if len(rc) <= 2:
+                continue
+            span = np.sqrt(12 * np.linalg.eigvalsh(np.cov(rc.T))[1]) * self._res  # a uniform segment's length
+            joins = (ndi.binary_dilation(comp, structure=_EIGHT) & corridor[win]).any()
+            if span >= 2 * self.config.corridor_length_min_m and joins:
+                out[win] |= comp
+        return out
 
     def _owners(self, skel: np.ndarray, clearance: np.ndarray, struct: np.ndarray,
                 cut: np.ndarray) -> np.ndarray:

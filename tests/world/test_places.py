@@ -75,6 +75,23 @@ def test_long_corridor_is_corridor() -> None:
     assert frac["corridor"] > 0.95 and fit.junctions_ == [] and fit.doors_ == []
 
 
+def test_long_wide_hall_is_corridor_unless_behind_a_door() -> None:
+    # A 5 m x 40 m hall (wider than corridor_width_max_m) that three 2 m corridors cross, no doors mapped:
+    # the building's circulation space. The same hall reached through a door is a (long) room.
+    free = grid(42.0, 30.0)
+    box(free, 1.0, 12.5, 41.0, 17.5)
+    for x in (8.0, 21.0, 34.0):
+        box(free, x - 1.0, 1.0, x + 1.0, 29.0)
+    fit = classify_places(free, RES)
+    assert all(at(fit, x, 15.0) == Place.CORRIDOR for x in (4.0, 14.0, 28.0, 38.0))
+    free = grid(42.0, 10.0)
+    box(free, 1.0, 1.0, 41.0, 3.0)
+    box(free, 1.0, 3.2, 41.0, 8.2)
+    box(free, 20.5, 3.0, 21.5, 3.2)
+    fit = classify_places(free, RES)
+    assert len(fit.doors_) == 1 and all(at(fit, x, 5.7) == Place.ROOM for x in (4.0, 14.0, 28.0, 38.0))
+
+
 def test_corridor_is_corridor_at_any_resolution() -> None:
     for res in (0.05, 0.1, 0.2):
         n = int(round(1 / res))
