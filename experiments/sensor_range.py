@@ -226,9 +226,11 @@ class SensorRange(Experiment):
             },
         )
         policies = [learned[r].policy for r in c.ranges]
-        titles = [f"sensor range {range_label(r)}" for r in c.ranges]
+        titles = [f"sensor range {range_label(r)}" + ("" if learned[r].converged else
+                  f"\n(not converged: {learned[r].stop_reason})") for r in c.ranges]  # fmt: skip
         for ext in ("png", "pdf"):
-            plot_policies(policies, self.folder.path / f"fig4.{ext}", titles)
+            plot_policies(policies, self.folder.path / f"fig4.{ext}", titles,
+                          f"Fig. 4: learned p(drop | s), {self.environment}")  # fmt: skip
         self.place_figure(shares, present)
 
     def place_figure(self, shares: Mapping[float, Any], present: Sequence[str]) -> None:

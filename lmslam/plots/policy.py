@@ -39,7 +39,10 @@ def resolved_grid(policy: SoftmaxPolicy) -> np.ndarray:
 
 
 def plot_policies(
-    policies: Sequence[SoftmaxPolicy], out: str | Path, titles: Sequence[str] | None = None
+    policies: Sequence[SoftmaxPolicy],
+    out: str | Path,
+    titles: Sequence[str] | None = None,
+    suptitle: str | None = None,
 ) -> Path:
     """Fig. 4 for one or more policies side by side (e.g. one per sensor range), saved as PNG at ``out``.
     Place columns are those any of the policies learned (all when none did)."""
@@ -72,10 +75,12 @@ def plot_policies(
 
     cax = make_axes_locatable(axes[-1]).append_axes("right", size="6%", pad=0.12)
     fig.colorbar(image, cax=cax, label="p(drop | s)")
-    key = ["hatched: not converged"]
+    key = ["hatched: no converged state, the prior's p(drop)"]
     if any(p.q_se is not None for p in policies):
         key.append("dot: a choice there rests on a significant Q difference")
     fig.text(0.01, 0.01, "; ".join(key), fontsize=7)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=10)
     out = Path(out)
     save(fig, str(out))
     return out
