@@ -404,6 +404,7 @@ class Manhattan(Experiment):
                     r.features_est,
                     r.markers_est,
                     features_true=r.features_true,
+                    path_true=r.true_path,
                 )
             )
         map_panels(

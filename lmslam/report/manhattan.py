@@ -155,6 +155,8 @@ def section(res: Results) -> tuple[str, list[str]]:
         "\n",
         figure(res, "fig3.png", "Fig. 3"),
         figure(res, "fig1.png", "Fig. 1"),
+        "*Fig. 1 shows the run at the 90th percentile of the gain of ours over Never (its title names the "
+        "seed), not a typical one.*\n",
     ]
     return "\n".join(lines), notes
 
