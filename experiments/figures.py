@@ -14,6 +14,7 @@ import numpy as np
 
 from experiments.common.tables import METRIC_LABELS, approach_label
 from lmslam.plots import style
+from lmslam.stats import mean_ci
 
 #: One colour per approach, the same in every figure; ours in the markers' red.
 APPROACH_COLORS = {
@@ -125,9 +126,15 @@ def benefit_curves(
         left.errorbar(dodge, mean, yerr=np.nan_to_num(half), color=color, marker="o", ms=3, capsize=2, lw=1,
                       label=approach_label(a))  # fmt: skip
         if a != "never":
-            right.plot(xs, ratio, color=color, marker="o", ms=3, lw=1, label=approach_label(a))
+            right.plot(xs, ratio, color=color, marker="o", ms=3, lw=1)  # the left panel's legend names it
+            scale = np.divide(ratio, mean, out=np.full_like(ratio, np.nan), where=mean > 0)  # 1 / Never's E
+            band = ((mean - half) * scale, (mean + half) * scale)
+            right.fill_between(xs, *band, color=color, alpha=0.07, lw=0)
             if paper_ratio and a in paper_ratio:
                 right.axhline(paper_ratio[a], color=color, lw=0.8, ls="--")
+    for a in [a for a in paper_ratio or {} if a not in approaches]:  # the paper's learned policy, say
+        right.axhline((paper_ratio or {})[a], color=APPROACH_COLORS.get(a, "0.5"), lw=0.8, ls="--",
+                      label=f"paper: {approach_label(a)}")  # fmt: skip
     for ax in (left, right):
         ax.set_aspect("auto")
         ax.set_xscale("log")
@@ -141,7 +148,10 @@ def benefit_curves(
     right.axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8)
     right.set_ylim(0, max(1.2, float(np.nanmax([r["ratio_to_reference"] for r in rows.values()] + [1.0]))))
     right.set_ylabel("E / E of Never")
-    right.set_title("dashed: the paper's Table II averages", fontsize=8)
+    right.set_title("bands: 95 % CI (over Never's mean); dashed: the paper's\n"
+                    "Table II averages, over its own environments", fontsize=7)
+    if right.get_legend_handles_labels()[0]:
+        right.legend(fontsize=6.5, frameon=False, loc="lower left")
     fig.suptitle(title, fontsize=10)
     style.save(fig, out, pdf=True)
     return out
@@ -187,6 +197,7 @@ def headroom_scatter(
     first: Sequence[Sequence[float]],
     test: Sequence[Sequence[float]],
     picks: Mapping[str, Sequence[int]],
+    fixed: Mapping[str, Sequence[Sequence[float]]],
     select_draws: int,
     out: str,
     title: str,
@@ -194,9 +205,11 @@ def headroom_scatter(
     """Left: each random schedule's E (seed x schedule) on the first and on the test draw of the sensor
     noise, both minus its seed's mean over the schedules, jittered (a cloud along the diagonal: where the
     markers go decides E; a round one: luck); in red the schedule best on each seed's first draw, in green
-    the one best on the mean of the selection draws. Right: the mean E of those, of all schedules and of
-    the first draw's worst, on either draw. ``picks``: per seed the schedule index of "best" (selection
-    draws), "best_first" and "worst" (first draw), as marker_benefit's headroom_stats gives them."""
+    the one best on the mean of the selection draws. Right: the mean E of those, of all schedules, of
+    the first draw's worst and of the ``fixed`` approaches (name -> per-seed E on the first and the test
+    draw: Equidistant, Never), on either draw, with 95 % CIs over the seeds. ``picks``: per seed the
+    schedule index of "best" (selection draws), "best_first" and "worst" (first draw), as marker_benefit's
+    headroom_stats gives them."""
     a, b = np.asarray(first, dtype=float), np.asarray(test, dtype=float)
     da, db = a - a.mean(axis=1, keepdims=True), b - b.mean(axis=1, keepdims=True)
     jitter = np.random.default_rng(0).uniform(-0.12, 0.12, (2, *da.shape))  # E is a count: points stack
@@ -216,15 +229,20 @@ def headroom_scatter(
     left.set_xlabel("E - seed mean, first draw")
     left.set_ylabel("E - seed mean, test draw")
     left.legend(fontsize=7, frameon=False, loc="upper left")
-    groups = {**{k: pick for k, (pick, _) in chosen.items()}, "all schedules": None,
-              "first draw's worst": picks["worst"]}  # fmt: skip
+    groups: dict[str, Any] = {**{k: pick for k, (pick, _) in chosen.items()}, "all schedules": None,
+                              "first draw's worst": picks["worst"]}  # fmt: skip
+    groups.update({name.capitalize(): name for name in fixed})
     x = np.arange(len(groups))
     for k, (m, label) in enumerate(((a, "first draw"), (b, "test draw"))):
-        means = [m.mean() if pick is None else m[idx, pick].mean() for pick in groups.values()]
-        right.bar(x + (k - 0.5) * 0.38, means, width=0.36, label=label, color=("0.35", "0.7")[k], zorder=2)
+        per_seed = [m.mean(axis=1) if pick is None else np.asarray(fixed[pick][k], dtype=float)
+                    if isinstance(pick, str) else m[idx, pick] for pick in groups.values()]  # fmt: skip
+        cis = [mean_ci(v) for v in per_seed]
+        right.bar(x + (k - 0.5) * 0.38, [c.mean for c in cis], width=0.36, label=label,
+                  color=("0.35", "0.7")[k], zorder=2, yerr=[c.half for c in cis], capsize=2,
+                  error_kw={"elinewidth": 0.7, "ecolor": "0.15"})  # fmt: skip
     right.set_aspect("auto")
-    right.set_xticks(x, [textwrap.fill(g, 12) for g in groups], fontsize=7)
-    right.set_ylabel("mean E")
+    right.set_xticks(x, [textwrap.fill(g, 12) for g in groups], fontsize=6.5, rotation=35, ha="right")
+    right.set_ylabel("mean E (95 % CI over seeds)")
     right.grid(axis="y", color="0.9", zorder=0)
     right.legend(fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=10)

@@ -329,7 +329,8 @@ def headroom_stats(
         },
         **({"passes": passes_stats(sched.mean(axis=0), [passes[seed] for seed in kept])} if passes else {}),
         # for the figure: seed x schedule E on the first and the test draw, and each seed's picks
-        "scatter": [first.tolist(), last.tolist(), {k: v.tolist() for k, v in picks.items()}],
+        "scatter": [first.tolist(), last.tolist(), {k: v.tolist() for k, v in picks.items()},
+                    {a: [fixed[a, d][ok].tolist() for d in (0, test)] for a in ("equidistant", "never")}],
     }
 
 
