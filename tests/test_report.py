@@ -356,7 +356,8 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     assert "Over both seed sets, paired by seed, ours has a significantly lower E than Never.\n" in text
     line = f"| Uncertainty | 2.50 ± {half(8):.2f} | 3.20 ± {half(8):.2f} | "
     assert line in text and "| 2.85 ± " in next(x for x in text.splitlines() if x.startswith(line))
-    assert "has E 2.50 there and 3.20 here; ours 3.00 and" in text and "their order flips." in text
+    assert "has E 2.50 on the first seeds and 3.20 on these; ours 3.00 and" in text
+    assert "their order flips." in text
     # how far the 16 pairs see, with each approach's seeds needed in the sentence
     assert "How far 16 paired seeds can see (two-sided paired t-test at 0.05, 80 % power)" in text
     pooled = {r["approach"]: r for r in meta["replication"]["pooled"]}

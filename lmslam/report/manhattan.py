@@ -326,7 +326,8 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         return lines, []
     kept = (theirs[0] < ours[0]) == (theirs[1] < ours[1])
     lines.append(
-        f"\nThe first seeds' best baseline, {name}, has E {theirs[0]:.2f} there and {theirs[1]:.2f} here; "
+        f"\nThe first seeds' best baseline, {name}, has E {theirs[0]:.2f} on the first seeds and "
+        f"{theirs[1]:.2f} on these; "
         f"ours {ours[0]:.2f} and {ours[1]:.2f}: "
         + ("the order of the two holds.\n" if kept else "their order flips.\n")
     )

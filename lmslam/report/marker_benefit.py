@@ -59,7 +59,8 @@ def section(res: Results) -> tuple[str, list[str]]:
         low, who = best[at]
         span = f"x{min(best):g} to x{max(best):g}"
         text = (
-            f"\nThe best deployment keeps at least {low:.2f} of Never's E at every noise scale from {span} "
+            f"\nThe best of these deployments (the baselines and heuristics; no learned policy runs here) "
+            f"keeps at least {low:.2f} of Never's E at every noise scale from {span} "
             f"(lowest: {LABELS.get(who, who)} at x{at:g}); in the paper, Always alone keeps "
             f"{PAPER_RATIOS['always']:.2f} and the learned policy {PAPER_RATIOS['ours']:.2f}."
         )
@@ -74,7 +75,8 @@ def section(res: Results) -> tuple[str, list[str]]:
             )
             notes.append(
                 f"Markers gain less in `{m.get('environment')}` than in the paper's Table II: the best "
-                f"deployment keeps >= {low:.2f} of Never's E at every odometry noise from {span} (the "
+                f"baseline or heuristic keeps >= {low:.2f} of Never's E at every odometry noise from {span} "
+                "(the "
                 f"paper's Always {PAPER_RATIOS['always']:.2f}); see the marker_benefit section."
             )
         lines.append(text + "\n")
