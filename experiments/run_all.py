@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from experiments.common.cli import QUICK_RESULTS_DIR, RESULTS_DIR
-from experiments.common.experiment import Experiment, format_duration, run_experiments
+from experiments.common.experiment import Experiment, format_duration, interruptible, run_experiments
 from experiments.crossval import Crossval
 from experiments.manhattan import Manhattan
 from experiments.marker_benefit import MarkerBenefit
@@ -75,11 +75,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 *(["--workers", str(args.workers)] if args.workers else []),
             ]
             experiments.append(cls(driver_args(cls.name, cls.title, argv_e)))
-    except LmslamError as err:
+    except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in
         print(f"error: {err}", file=sys.stderr)
         return 2
-    code = run_experiments(experiments, args.workers, estimate_only=args.estimate)
-    if args.estimate:
+    code = interruptible(lambda: run_experiments(experiments, args.workers, estimate_only=args.estimate))
+    if args.estimate or code in (130, 143):  # interrupted: no report of a half-run session
         return code
     session = time.perf_counter() - start
     # Each experiment's clock counts all its sessions, killed ones too: their sum is the time of a

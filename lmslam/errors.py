@@ -6,7 +6,12 @@ worker's) reaches the caller as itself instead of breaking the pool.
 
 from __future__ import annotations
 
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 
 class LmslamError(Exception):
@@ -48,3 +53,31 @@ class MissingDataError(LmslamError, FileNotFoundError):
 class LmslamWarning(UserWarning):
     """Something works but not as well as it could (e.g. a slow cluster setup); the CLI prints it as one
     line."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill PID``, ``timeout``, a batch scheduler) raised like Ctrl-C, so that a run unwinds the
+    same way: its worker pool shut down, its files closed, nothing left behind (`sigterm_as_interrupt`)."""
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises `Terminated` in the main thread (elsewhere signals cannot be
+    handled, and the block changes nothing); the previous handler comes back after it."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminated(signum: int, frame: Any) -> None:
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def interrupted(err: KeyboardInterrupt) -> tuple[str, int]:
+    """What to say and the exit code for an interrupt: Ctrl-C 130, SIGTERM 143 (128 + the signal)."""
+    return ("terminated", 143) if isinstance(err, Terminated) else ("interrupted", 130)

@@ -40,7 +40,7 @@ from typing import Any
 
 from lmslam import stats
 from lmslam.errors import ConfigError, DataFormatError
-from lmslam.files import atomic_write_text
+from lmslam.files import atomic_write_text, hold_folder, release_folder
 
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.csv"
@@ -434,19 +434,33 @@ class WallClock:
         self.write()
 
 
-def check_recorded_environments(path: Path, digests: Mapping[str, str]) -> None:
+def environment_digests(worlds: Iterable[tuple[str, int, int]]) -> dict[str, str]:
+    """The digest (`lmslam.world.Environment.digest`) of each of ``worlds`` (name, world seed, feature
+    count; 0 = the default), keyed as `check_recorded_environments` records them."""
+    from lmslam.world import load_environment
+
+    return {
+        f"{name} (world seed {seed}, {n or 'default'} features)": load_environment(
+            name, seed=seed, n_features=n or None
+        ).digest()
+        for name, seed, n in dict.fromkeys(worlds)
+    }
+
+
+def check_recorded_environments(
+    path: Path, digests: Mapping[str, str], remedy: str = "rerun with --force or choose another --out"
+) -> None:
     """Record in ``path`` (environments.json) the digest of each environment a folder's runs are made in
-    (`lmslam.world.Environment.digest`), or raise ConfigError for one that differs from its record: the
-    journal's keys name environments, not their contents, so a changed registry table, map file or data
-    folder would otherwise have old runs reused as if made in the new environment."""
+    (`environment_digests`), or raise ConfigError for one that differs from its record (saying ``remedy``):
+    the journal's keys name environments, not their contents, so a changed registry table, map file or
+    data folder would otherwise have old runs reused as if made in the new environment."""
     recorded = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
     changed = sorted(name for name, d in digests.items() if recorded.get(name, d) != d)
     if changed:
         raise ConfigError(
             "environment",
             f"{', '.join(changed)} changed since the runs in {path.parent} were made (its map, features or "
-            "place classes: data/environments.toml, the map file or LMSLAM_DATA); rerun with --force or "
-            "choose another --out",
+            f"place classes: data/environments.toml, the map file or LMSLAM_DATA); {remedy}",
         )
     if any(name not in recorded for name in digests):
         atomic_write_text(path, json.dumps({**recorded, **digests}, indent=1, sort_keys=True) + "\n")
@@ -488,16 +502,29 @@ class ResultsFolder:
     """``results/<experiment>/`` and the files every experiment writes there (see the module docstring).
 
     ``force`` clears the journal and the derived folders (learned policies) so that everything is
-    recomputed; figures, tables and the manifest are rewritten by every run anyway."""
+    recomputed; figures, tables and the manifest are rewritten by every run anyway. The folder is held
+    (`lmslam.files.hold_folder`) until `close`: another process cannot write into it meanwhile."""
 
     def __init__(self, path: str | Path, force: bool = False) -> None:
         self.path = Path(path)
         self.force = force
-        self.path.mkdir(parents=True, exist_ok=True)
+        self._held = False
+        hold_folder(self.path)
+        self._held = True
         if force:
             for name in DERIVED_DIRS:
                 shutil.rmtree(self.path / name, ignore_errors=True)
             (self.path / ENVIRONMENTS_FILE).unlink(missing_ok=True)
+
+    def close(self) -> None:
+        """Let go of the folder: another process may write into it now."""
+        if self._held:
+            self._held = False
+            release_folder(self.path)
+
+    def __del__(self) -> None:
+        if getattr(self, "_held", False):
+            self.close()
 
     def write_manifest(self, config: Mapping[str, Any], seeds: Mapping[str, Any]) -> None:
         """The resolved config (TOML), the seeds, and this session's package versions appended to those of

@@ -1,8 +1,13 @@
+import os
+import re
 import stat
+import subprocess
+import sys
 
 import pytest
 
-from lmslam.files import atomic_write_text
+from lmslam.errors import ConfigError
+from lmslam.files import LOCK_FILE, atomic_write_text, hold_folder, holding_folder, release_folder
 
 
 def test_atomic_write_replaces_and_leaves_no_temporary_file(tmp_path):
@@ -27,3 +32,30 @@ def test_atomic_write_gives_the_permissions_a_plain_write_would(tmp_path):
     plain.write_text("x")
     written = atomic_write_text(tmp_path / "atomic.txt", "x")
     assert stat.S_IMODE(written.stat().st_mode) == stat.S_IMODE(plain.stat().st_mode)  # not 0600
+
+
+HOLDER = ("import sys, time\nfrom lmslam.files import hold_folder\nhold_folder(sys.argv[1])\n"
+          "print('held', flush=True)\ntime.sleep(60)\n")
+
+
+def test_a_folder_another_run_holds_is_refused_until_that_run_ends(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
+        folder = re.escape(str(tmp_path.resolve()))
+        holder = rf"option '--out': {folder} is being written by another lmslam run"
+        with pytest.raises(ConfigError, match=rf"{holder} \(pid {proc.pid}\); wait for it to end"):
+            hold_folder(tmp_path)
+    finally:
+        proc.kill()  # killed outright: the operating system lets go of its lock
+        proc.wait()
+    with holding_folder(tmp_path):
+        hold_folder(tmp_path)  # this process may hold it again (a driver and its learning run)
+        release_folder(tmp_path)
+        assert (tmp_path / LOCK_FILE).read_text() == f"pid {os.getpid()}\n"
+    proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:  # released: another process takes it
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
+    finally:
+        proc.kill()
+        proc.wait()

@@ -36,13 +36,6 @@ def indoor_environments(real: Sequence[str], procedural: Sequence[str]) -> tuple
 def check_environments(record: Path, worlds: Iterable[tuple[str, int, int]]) -> None:
     """Stop (ConfigError) when one of ``worlds`` (name, world seed, feature count; 0 = the default) is not
     the environment the runs recorded in ``record`` (environments.json) were made in; else record it."""
-    from lmslam.results import check_recorded_environments
-    from lmslam.world import load_environment
+    from lmslam.results import check_recorded_environments, environment_digests
 
-    digests = {
-        f"{name} (world seed {seed}, {n or 'default'} features)": load_environment(
-            name, seed=seed, n_features=n or None
-        ).digest()
-        for name, seed, n in dict.fromkeys(worlds)
-    }
-    check_recorded_environments(record, digests)
+    check_recorded_environments(record, environment_digests(worlds))

@@ -5,6 +5,7 @@ wall time of each at the end."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import sys
 import time
@@ -19,7 +20,7 @@ from experiments.common.cli import load_config, parse_args
 from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, Task, journal_columns, journal_key
 from lmslam.config import to_dict
-from lmslam.errors import LmslamError
+from lmslam.errors import LmslamError, interrupted, sigterm_as_interrupt
 from lmslam.results import ResultsFolder, RunsJournal, summarize_runs
 
 
@@ -179,10 +180,22 @@ def main(cls: type[Experiment], argv: Sequence[str] | None = None) -> int:
     try:
         args = parse_args(cls.name, cls.title, argv)
         experiment = cls(args)
-    except LmslamError as err:
+    except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in
         print(f"error: {err}", file=sys.stderr)
         return 2
-    return run_experiments([experiment], args.workers, estimate_only=args.estimate)
+    return interruptible(lambda: run_experiments([experiment], args.workers, estimate_only=args.estimate))
+
+
+def interruptible(run: Callable[[], int]) -> int:
+    """``run()``, with Ctrl-C or SIGTERM ending it in one line, not a traceback: the runs it finished
+    are journalled, and the same command resumes."""
+    try:
+        with sigterm_as_interrupt():
+            return run()
+    except KeyboardInterrupt as err:
+        what, code = interrupted(err)
+        print(f"{what}: the finished runs are kept, and the same command resumes", file=sys.stderr)
+        return code
 
 
 def run_experiments(
@@ -195,10 +208,6 @@ def run_experiments(
     wall time of each and of all at the end (``estimate_only``: the estimate alone). A failing experiment
     is reported and the others still run; the exit code is 1 if any failed with a bug, 2 if any failed on
     bad input or missing data, else 0."""
-    import traceback
-
-    from lmslam.learn.executors import make_executor
-
     total = Plan()
     codes, planned = [0], []
     for exp in experiments:
@@ -216,8 +225,27 @@ def run_experiments(
             print(f"[{exp.name}]   {note}", flush=True)
     if len(experiments) > 1:
         print(f"[all] estimate {total.text()}", flush=True)
-    if estimate_only:
-        return max(codes)
+    try:
+        if estimate_only:
+            return max(codes)
+        return _run_planned(planned, workers, codes, on_done, len(experiments))
+    finally:
+        for exp in experiments:  # another process may write into their folders now
+            exp.folder.close()
+
+
+def _run_planned(
+    planned: Sequence[Experiment],
+    workers: int | None,
+    codes: list[int],
+    on_done: Callable[[Experiment, float], None] | None,
+    n_experiments: int,
+) -> int:
+    """Run the planned experiments one after the other (`run_experiments`)."""
+    import traceback
+
+    from lmslam.learn.executors import make_executor
+
     start = time.perf_counter()
     with make_executor(workers) as executor:
         for exp in planned:
@@ -228,7 +256,7 @@ def run_experiments(
                 clock = exp.folder.clock()
                 with clock:
                     exp.run(executor)
-            except LmslamError as err:
+            except (LmslamError, OSError) as err:  # bad input, or a folder it cannot write in: one line
                 codes.append(2)
                 print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
             except Exception:  # noqa: BLE001 - one broken experiment must not lose the others' hours
@@ -239,11 +267,12 @@ def run_experiments(
             ok = len(codes) == failures
             if meta and clock is not None:  # the report gives the wall time of every session, killed ones too
                 meta = {**meta, "wall_s": round(clock.seconds, 1)}
-                exp.folder.write_meta({**meta, "runs_used": runs_used(exp.journal)} if ok else meta)
+                with contextlib.suppress(OSError):  # a folder it cannot write in was reported above
+                    exp.folder.write_meta({**meta, "runs_used": runs_used(exp.journal)} if ok else meta)
             ended = "done" if ok else "stopped"
             print(f"[{exp.name}] {ended} in {format_duration(wall)} -> {exp.folder.path}", flush=True)
             if on_done is not None:
                 on_done(exp, wall)
-    if len(experiments) > 1:
+    if n_experiments > 1:
         print(f"[all] total wall time {format_duration(time.perf_counter() - start)}", flush=True)
     return 1 if 1 in codes else max(codes)

@@ -9,7 +9,7 @@ import os
 import sys
 import warnings
 
-from lmslam.errors import LmslamError, LmslamWarning
+from lmslam.errors import LmslamError, LmslamWarning, interrupted, sigterm_as_interrupt
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS = ("replay", "world", "simulate", "consistency", "learn", "evaluate", "policy")
@@ -40,7 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     warnings.formatwarning = _format_warning
     try:
-        return int(args.func(args) or 0)
+        with sigterm_as_interrupt():
+            return int(args.func(args) or 0)
     except LmslamError as err:
         print(f"lmslam: error: {err}", file=sys.stderr)
         return 2
@@ -49,9 +50,10 @@ def main(argv: list[str] | None = None) -> int:
         hint = "a smaller environment or map, or fewer --workers where the command has them"
         print(f"lmslam: error: out of memory{what}; try {hint}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("lmslam: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM: a killed run resumes (learn --resume)
+        what, code = interrupted(err)
+        print(f"lmslam: {what}", file=sys.stderr)
+        return code
     except BrokenPipeError:  # the reader of stdout went away (`| head`): stop quietly, as Unix tools do
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
         return 1

@@ -63,19 +63,33 @@ def resolve_config(args: argparse.Namespace) -> Any:
 
 
 def handler(args: argparse.Namespace) -> int:
+    from lmslam.files import release_folder
+
+    try:
+        return _learn(args)
+    finally:
+        release_folder(args.out)  # nothing to let go of when bad input stopped it first
+
+
+def _learn(args: argparse.Namespace) -> int:
     import json
     import time
 
     from lmslam.config import from_dict, parse_override, set_dotted, to_dict, toml_dumps
     from lmslam.errors import ConfigError
-    from lmslam.files import atomic_write_text
+    from lmslam.files import atomic_write_text, hold_folder
     from lmslam.learn.actor_critic import ActorCritic, runner_for
     from lmslam.learn.checkpoint import load_checkpoint
     from lmslam.learn.config import LearnConfig
     from lmslam.learn.executors import make_executor, slots
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.progress import progress
-    from lmslam.results import package_versions
+    from lmslam.results import (
+        ENVIRONMENTS_FILE,
+        check_recorded_environments,
+        environment_digests,
+        package_versions,
+    )
 
     out: Path = args.out
     ckpt = out / CHECKPOINT_FILE
@@ -94,17 +108,20 @@ def handler(args: argparse.Namespace) -> int:
         if args.resume and not ckpt.is_file():
             print(f"lmslam learn: no checkpoint in {out}, starting a new run", file=sys.stderr)
         config = resolve_config(args)
+    hold_folder(out)  # the folder is ours from here on: a second `learn` into it would interleave the log
     if ckpt.is_file() and not args.resume:
         raise ConfigError("--out", f"{out} already holds a learning run; pass --resume or choose another")
     runner = runner_for(config)
-    if config.environments != ("synthetic",):  # a missing map should fail now, not in every episode
-        from lmslam.world import load_environment
-
-        for name in config.environments:
-            load_environment(name, seed=config.world_seed, n_features=config.n_features or None)
+    resuming = args.resume and ckpt.is_file()
+    if config.environments != ("synthetic",):  # a missing map fails now, a changed one before it is mixed in
+        record = out / ENVIRONMENTS_FILE
+        if not resuming:  # the record of a run killed before its first checkpoint speaks for no episode
+            record.unlink(missing_ok=True)
+        worlds = [(name, config.world_seed, config.n_features) for name in config.environments]
+        check_recorded_environments(record, environment_digests(worlds), "learn anew in another --out")
     out.mkdir(parents=True, exist_ok=True)
     log = out / LOG_FILE
-    if args.resume and ckpt.is_file():
+    if resuming:
         learner = ActorCritic.resume(ckpt, config, runner, log)
     else:
         log.unlink(missing_ok=True)  # a --resume of a run killed before its first checkpoint starts afresh

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
+import threading
+import time
 import warnings
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
@@ -90,7 +93,11 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> I
     # threads (tqdm, Dask) or a gtsam state; environments load once per worker (the world's cache).
     ctx = multiprocessing.get_context("forkserver")
     with _single_threaded_children(), _Pool(n, ctx) as ex:
-        yield ex
+        try:
+            yield ex
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: stop the episodes running now, do not wait for them
+            ex.stop_workers()
+            raise
 
 
 #: Thread pools of numerical libraries that worker processes should not start (one process per core).
@@ -134,8 +141,34 @@ class _Pool(ProcessPoolExecutor):
     """A process pool that says how many tasks it runs at once."""
 
     def __init__(self, workers: int, context: Any) -> None:
-        super().__init__(max_workers=workers, mp_context=context)
+        super().__init__(max_workers=workers, mp_context=context, initializer=_worker_start,
+                         initargs=(os.getpid(),))  # fmt: skip
         self.slots = workers
+
+    def stop_workers(self) -> None:
+        """End the workers now, with what they are running (the caller journals only finished runs)."""
+        for process in list(getattr(self, "_processes", {}).values()):  # the pool's own, by CPython's name
+            process.terminate()
+        self.shutdown(wait=False, cancel_futures=True)
+
+
+def _worker_start(parent: int) -> None:
+    """A pool worker leaves Ctrl-C to its parent, which reaches the whole process group: the parent shuts
+    the pool down, instead of every worker printing a traceback. And it ends itself once ``parent`` is
+    gone: a parent killed outright (SIGKILL, which no handler sees) would otherwise leave it idling."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(parent, 0)
+            except ProcessLookupError:
+                os._exit(1)
+            except PermissionError:  # a process of another user has the pid: ours is gone
+                os._exit(1)
+
+    threading.Thread(target=watch, name="lmslam-parent-watch", daemon=True).start()
 
 
 def slots(executor: Executor) -> int:

@@ -10,12 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from lmslam.cli import main
 from lmslam.config import load
 from lmslam.errors import LmslamWarning
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.tabular import SoftmaxPolicy
+from lmslam.world import registry as reg
 
 # A learning run of the synthetic problem: a few hundred episodes, two or three critic generations.
 CONFIG = """\
@@ -251,3 +253,24 @@ def test_policy_show_says_which_episodes_the_history_leaves_out(tmp_path, capsys
     assert main(["policy", "show", str(out / "policy.json")]) == 0
     text = capsys.readouterr().out
     assert f"Episodes {ended + 1} to 300 went to a critic that had not converged" in text
+
+
+def test_resuming_after_the_map_changed_is_refused(tmp_path, capsys):
+    img = np.full((60, 120), 254, dtype=np.uint8)
+    img[[0, -1], :] = img[:, [0, -1]] = 0
+    Image.fromarray(img).save(tmp_path / "hall.pgm")
+    yaml = tmp_path / "hall.yaml"
+    yaml.write_text("image: hall.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                    "occupied_thresh: 0.65\nfree_thresh: 0.196\n")  # fmt: skip
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet"]
+    assert main([*args, "--env", str(yaml), "--set", "episodes=2",
+                 "--set", "episode.sim.battery.capacity_m=10"]) == 0  # fmt: skip
+    img[20:40, 50:60] = 0  # a pillar in the hall: other episodes, which the checkpoint's must not mix with
+    Image.fromarray(img).save(tmp_path / "hall.pgm")
+    reg._cached.cache_clear()
+    capsys.readouterr()
+    assert main([*args, "--resume", "--set", "episodes=4"]) == 2
+    err = capsys.readouterr().err
+    assert "hall.yaml (world seed 0, default features) changed since the runs in" in err
+    assert "learn anew in another --out" in err and len(err.strip().splitlines()) == 1

@@ -282,3 +282,23 @@ def test_runs_resumed_in_a_changed_environment_stop_instead_of_being_reused(tmp_
     other = load_environment("manhattan-2", seed=1)
     assert other.digest() != load_environment("manhattan-2").digest()  # other features, other digest
     assert load_environment("manhattan-2").digest() == load_environment("manhattan-2").digest()
+
+
+def test_a_results_folder_another_run_writes_in_is_refused_in_one_line(tmp_path: Path, capsys) -> None:
+    import subprocess
+    import sys
+
+    from experiments.common.experiment import main
+    from experiments.manhattan import Manhattan
+    from tests.test_files import HOLDER
+
+    proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
+        assert main(Manhattan, ["--out", str(tmp_path), "--estimate"]) == 2
+    finally:
+        proc.kill()
+        proc.wait()
+    err = capsys.readouterr().err.strip()
+    assert f"is being written by another lmslam run (pid {proc.pid})" in err and len(err.splitlines()) == 1
+    assert main(Manhattan, ["--out", str(tmp_path), "--estimate"]) == 0  # the killed run holds nothing
