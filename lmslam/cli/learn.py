@@ -148,7 +148,7 @@ def _learn(args: argparse.Namespace) -> int:
     plot_learning_curve(read_log(log), out / CURVE_FILE)
     st = learner.state
     twins = f" and {st.twins} twins" if config.critic == "paired" else ""
-    again = f"{st.wasted} run again under a new actor"
+    again = f"{st.wasted} run again under a new actor; how many depends on the batches, the policy does not"
     print(f"{st.reason}: {st.episode} episodes{twins} ({st.failures} failed, {again}), "
           f"{st.generation} critic generations, mean E of the last actor {st.actor_mean_e:.2f}, "
           f"{wall:.1f} s this session -> {out / POLICY_FILE}")  # fmt: skip
