@@ -200,7 +200,7 @@ class SensorRange(Experiment):
             f"Environment `{self.environment}`{where}; one policy learned per detector range; "
             f"{ev.runs} evaluation runs each ({self.mode} run).\n",
             "## Share of drops per place class (share of decision points in brackets)\n",
-            markdown_table(["Range", "drops", *present], share_rows),
+            markdown_table(["Range", f"drops (all {ev.runs} runs)", *present], share_rows),
             f"\n## E of the learned policy ({association_label(nn)})\n",
             markdown_table(
                 ["Range", "Approach", "E", "p (Welch) vs ours", "markers dropped", "marker returns per run"],

@@ -92,9 +92,15 @@ def section(res: Results) -> tuple[str, list[str]]:
         causes = mean_diagnostics(res, ("ours", "never"), {"association": nn})
         gain = paper["ours"] / paper["never"]
         verdict += " " + why_not(means, learning_runs(m), gain, "Table I", None, causes)
+    relation = res.setting("episode", "evaluation", "relation_distance_m")
+    metric = "" if relation is None else (
+        f" The pose errors are mean relative errors over pose pairs about {relation:g} m apart along the "
+        "path (`lmslam.metrics`, after Burgard et al. 2009); the paper's come from that framework with "
+        "reference poses from Monte Carlo localization and relations of its own, so their sizes compare "
+        "only roughly.")  # fmt: skip
     lines.append(
-        f"\n{claim} {verdict} With {m.get('runs')} runs the test has little power (the paper's ten real runs "
-        f"give no test or spread). {power_sentence(res.rows('E', association=nn))}\n"
+        f"\n{claim} {verdict}{metric} With {m.get('runs')} runs the test has little power (the paper's ten "
+        f"real runs give no test or spread). {power_sentence(res.rows('E', association=nn))}\n"
     )
     if len(assoc) > 1:
         rows = [
