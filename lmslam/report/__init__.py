@@ -149,7 +149,7 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             f"and bearing sigma {detector.get('bearing_sigma')} rad, ours: the paper says only \"very "
             "noisy\") and "
             f"{meta.get('n_features')} tags are simulated in the "
-            f"{environment_label(str(meta.get('environment')))} map."
+            f"{environment_label(where := str(meta.get('environment')))} map{_described(where)}."
         )
     if "victoria_park" in present:
         subs.append(
@@ -166,6 +166,17 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             "front end, with the policies learned with NN (each table says on how many seeds)."
         )
     return subs
+
+
+def _described(name: str) -> str:
+    """': what the registry says of it' for a registry environment, else nothing."""
+    from lmslam.errors import LmslamError
+    from lmslam.world.registry import resolve
+
+    try:
+        return f": {resolve(name)[0].description.rstrip('.')}"
+    except LmslamError:
+        return ""
 
 
 def _method_changes(present: Mapping[str, Results]) -> list[str]:
