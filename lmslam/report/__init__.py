@@ -149,7 +149,7 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             f"and bearing sigma {detector.get('bearing_sigma')} rad, ours: the paper says only \"very "
             "noisy\") and "
             f"{meta.get('n_features')} tags are simulated in the "
-            f"{environment_label(where := str(meta.get('environment')))} map{_described(where)}."
+            f"{environment_label(table1 := str(meta.get('environment')))} map{_described(table1)}."
         )
     if "victoria_park" in present:
         subs.append(
