@@ -22,12 +22,13 @@ import numpy as np
 from experiments.common.evaluation import make_approach, split_variant, variant_summaries
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
-from experiments.common.runs import METRICS, evaluate, policy_identity
+from experiments.common.runs import METRICS, evaluate
 from experiments.common.settings import Evaluation, RobustVariant, Timing, episode_seeds
 from experiments.common.tables import results_sections
 from experiments.manhattan import representative_seed, robust_section
 from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig
+from lmslam.policy import policy_identity
 from lmslam.results import fingerprint, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.sim.interfaces import EpisodeResult, Policy

@@ -8,10 +8,11 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from experiments.common.environments import resolve_environment
-from experiments.common.runs import METRICS, EpisodeTask, Task, policy_identity
+from experiments.common.runs import METRICS, EpisodeTask, Task
 from experiments.common.settings import Evaluation, Replication, RobustVariant, episode_seeds
 from lmslam.config import identity
 from lmslam.errors import ConfigError
+from lmslam.policy import policy_identity
 from lmslam.results import RunsJournal, fingerprint, summarize_runs
 from lmslam.sim.interfaces import Policy
 from lmslam.world.registry import environment_label

@@ -15,7 +15,6 @@ from typing import Any, Protocol
 import numpy as np
 
 from experiments.common.environments import check_environments
-from lmslam.config import to_dict
 from lmslam.learn.executors import as_finished
 from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
 from lmslam.results import ENVIRONMENTS_FILE, RunsJournal
@@ -99,15 +98,6 @@ def journal_columns(groups: Mapping[str, type]) -> dict[str, Any]:
 
 def journal_key(groups: Mapping[str, type]) -> tuple[str, ...]:
     return (*groups, "approach", "environment", "association", "seed", "fingerprint")
-
-
-def policy_identity(policy: Policy) -> Any:
-    """What decides a policy's behaviour, as plain data: its table (learned), its parameters (heuristics)
-    or just its name (baselines)."""
-    if hasattr(policy, "to_json"):
-        return policy.to_json()
-    params = getattr(policy, "params", None)
-    return {"name": policy.name, "params": to_dict(params) if dataclasses.is_dataclass(params) else params}
 
 
 def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:

@@ -3,13 +3,15 @@
 Prints a summary table; ``--json`` writes ``runs`` (one dict per episode) and ``summary`` (mean and 95 %
 confidence interval of each column, over the episodes that did not fail, Student t), plus the resolved
 config and the episode seeds; ``--plot`` draws the first successful episode (map, true and estimated
-paths, features and markers).
+paths, features and markers). With ``--json FILE``, every finished episode goes to ``FILE.partial`` first:
+a killed run, run again with the same arguments, resumes from there.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from lmslam.cli.outputs import figure_file, output_file
@@ -182,9 +184,9 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import SimRunner
     from lmslam.learn.executors import as_finished, make_executor
-    from lmslam.policy import make_policy, with_params
+    from lmslam.policy import make_policy, policy_identity, with_params
     from lmslam.progress import progress
-    from lmslam.results import strict_dumps
+    from lmslam.results import fingerprint, strict_dumps
     from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
@@ -203,15 +205,24 @@ def handler(args: argparse.Namespace) -> int:
               file=sys.stderr)  # fmt: skip
     seeds = run_seeds(args.seed, args.runs)
     runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
-    found: dict[int, Any] = {}
+    # with --json, each finished run goes to FILE.partial first, so that a killed run resumes there
+    partial = Path(f"{args.json}.partial") if args.json else None
+    key = fingerprint(policy_identity(policy), to_dict(config), environment.digest())
+    rows_by_seed = _finished_runs(partial, key, seeds) if partial else {}
+    todo = [seed for seed in seeds if seed not in rows_by_seed]
+    fresh: dict[int, Any] = {}
     with make_executor(args.workers) as executor, progress(
-        total=len(seeds), desc=f"{args.policy} @ {environment.name}", unit="ep", quiet=args.quiet
-    ) as bar:
-        for i, future in as_finished(executor, [(runner, (args.env, policy, seed)) for seed in seeds]):
-            found[i] = future.result()
+        total=len(seeds), initial=len(seeds) - len(todo), desc=f"{args.policy} @ {environment.name}",
+        unit="ep", quiet=args.quiet,
+    ) as bar:  # fmt: skip
+        for i, future in as_finished(executor, [(runner, (args.env, policy, seed)) for seed in todo]):
+            result = future.result()
+            fresh[todo[i]] = result
+            rows_by_seed[todo[i]] = run_row(result)
+            if partial:
+                _journal_run(partial, key, rows_by_seed[todo[i]])
             bar.update(1)
-    results = [found[i] for i in range(len(seeds))]
-    rows = [run_row(r) for r in results]
+    rows = [rows_by_seed[seed] for seed in seeds]
     summary = summarize(rows)
 
     print(f"{environment.name}  policy={args.policy}  runs={len(rows)}  seed={args.seed}  "
@@ -235,10 +246,49 @@ def handler(args: argparse.Namespace) -> int:
             "summary": summary,
         }
         atomic_write_text(args.json, strict_dumps(doc) + "\n")
+        if partial:
+            partial.unlink(missing_ok=True)
     if args.plot:
-        good = [r for r in results if not r.failed]
-        if good:
-            plot_episode(environment, good[0], args.plot)
+        good = next((r["seed"] for r in rows if not r["failed"]), None)
+        if good is not None:  # a run resumed from FILE.partial is run again: the same seed, the same episode
+            plot_episode(environment, fresh.get(good) or runner(args.env, policy, good), args.plot)
         else:
             print("  no successful episode to plot", file=sys.stderr)
     return 0
+
+
+def _finished_runs(partial: Path, key: str, seeds: list[int]) -> dict[int, dict[str, Any]]:
+    """The rows a killed run of the same command journalled in ``partial`` (a torn last line is left
+    out); none, with a note, when they are of another policy, config or environment."""
+    import json
+
+    if not partial.is_file():
+        return {}
+    rows, other = {}, 0
+    for line in partial.read_text(encoding="utf-8").splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:  # the line being written when the run was killed
+            continue
+        if entry.get("key") != key:
+            other += 1
+        elif entry["row"]["seed"] in seeds:
+            rows[int(entry["row"]["seed"])] = entry["row"]
+    if other:
+        print(f"lmslam: note: {partial} holds runs of another policy, config or environment; they are not "
+              "used", file=sys.stderr)  # fmt: skip
+    if rows:
+        print(f"lmslam: note: {len(rows)} of the {len(seeds)} runs resumed from {partial}", file=sys.stderr)
+    return rows
+
+
+def _journal_run(partial: Path, key: str, row: dict[str, Any]) -> None:
+    """Append one finished run to ``partial``, durably."""
+    import os
+
+    from lmslam.results import strict_dumps
+
+    with partial.open("a", encoding="utf-8") as fh:
+        fh.write(strict_dumps({"key": key, "row": row}).replace("\n", " ") + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())

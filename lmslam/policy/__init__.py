@@ -104,3 +104,12 @@ def with_params(policy: Policy, changes: Mapping[str, Any]) -> Policy:
         return type(policy)(from_dict(type(params), data, prefix="policy"))  # type: ignore[call-arg]
     except ConfigError as err:  # a parameter's own check names it under its class ("place.min_gap_m")
         raise ConfigError(f"policy.{err.key.rsplit('.', 1)[-1]}", err.why) from None
+
+
+def policy_identity(policy: Policy) -> Any:
+    """What decides a policy's behaviour, as plain data (what fingerprints of its runs hash): its table
+    (learned), its parameters (heuristics) or just its name (baselines)."""
+    if hasattr(policy, "to_json"):
+        return policy.to_json()
+    params = getattr(policy, "params", None)
+    return {"name": policy.name, "params": to_dict(params) if dataclasses.is_dataclass(params) else params}

@@ -154,3 +154,37 @@ def test_density_says_when_it_runs_untuned(capsys: pytest.CaptureFixture[str]) -
     assert "density has no parameters tuned for manhattan-2" in capsys.readouterr().err
     assert main(["evaluate", "--env", "manhattan", "--policy", "density", "--runs", "1", *SHORT]) == 0
     assert "no parameters tuned" not in capsys.readouterr().err  # data/density_tuned.toml has [manhattan]
+
+
+def test_a_killed_run_with_json_resumes_from_its_partial_file(tmp_path: Path, monkeypatch, capsys) -> None:
+    import lmslam.files
+
+    def without_wall(doc: dict) -> list[dict]:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in doc["runs"]]
+
+    args = ["simulate", "manhattan", "--policy", "equidistant", "--runs", "3", "--seed", "5",
+            "--workers", "1", *SHORT]  # fmt: skip
+    assert main([*args, "--json", str(tmp_path / "whole.json")]) == 0
+    whole = json.loads((tmp_path / "whole.json").read_text())
+    assert not (tmp_path / "whole.json.partial").exists()  # done: nothing is left to resume
+
+    def killed(path: Path, text: str) -> None:
+        raise KeyboardInterrupt  # the run is killed just before it writes its JSON
+
+    out = tmp_path / "run.json"
+    monkeypatch.setattr(lmslam.files, "atomic_write_text", killed)
+    assert main([*args, "--json", str(out)]) == 130
+    monkeypatch.undo()
+    partial = Path(f"{out}.partial")
+    assert len(partial.read_text().splitlines()) == 3
+    with partial.open("a") as fh:
+        fh.write('{"key": "torn')  # the line being written at the kill
+    capsys.readouterr()
+    assert main([*args, "--json", str(out)]) == 0
+    assert "3 of the 3 runs resumed from" in capsys.readouterr().err
+    assert without_wall(json.loads(out.read_text())) == without_wall(whole) and not partial.exists()
+    partial.write_text(json.dumps({"key": "another run's", "row": whole["runs"][0]}) + "\n")
+    assert main([*args, "--json", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "holds runs of another policy, config or environment; they are not used" in err
+    assert "resumed" not in err and without_wall(json.loads(out.read_text())) == without_wall(whole)
