@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -95,13 +93,3 @@ def release_folder(folder: str | Path) -> None:
     if held[1] == 0:
         held[0].close()
         del _HELD[key]
-
-
-@contextmanager
-def holding_folder(folder: str | Path, option: str = "--out") -> Iterator[None]:
-    """`hold_folder` for the length of a ``with`` block."""
-    hold_folder(folder, option)
-    try:
-        yield
-    finally:
-        release_folder(folder)

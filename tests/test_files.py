@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from lmslam.errors import ConfigError
-from lmslam.files import LOCK_FILE, atomic_write_text, hold_folder, holding_folder, release_folder
+from lmslam.files import LOCK_FILE, atomic_write_text, hold_folder, release_folder
 
 
 def test_atomic_write_replaces_and_leaves_no_temporary_file(tmp_path):
@@ -49,10 +49,11 @@ def test_a_folder_another_run_holds_is_refused_until_that_run_ends(tmp_path):
     finally:
         proc.kill()  # killed outright: the operating system lets go of its lock
         proc.wait()
-    with holding_folder(tmp_path):
-        hold_folder(tmp_path)  # this process may hold it again (a driver and its learning run)
-        release_folder(tmp_path)
-        assert (tmp_path / LOCK_FILE).read_text() == f"pid {os.getpid()}\n"
+    hold_folder(tmp_path)
+    hold_folder(tmp_path)  # this process may hold it again (a driver and its learning run)
+    release_folder(tmp_path)
+    assert (tmp_path / LOCK_FILE).read_text() == f"pid {os.getpid()}\n"
+    release_folder(tmp_path)
     proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:  # released: another process takes it
         assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
