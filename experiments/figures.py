@@ -113,6 +113,7 @@ def benefit_curves(
     """Two panels over the odometry-noise scale (log axis): E per approach with its 95 % CI, and E relative
     to Never's at the same scale; ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed
     lines in the approach's colour, so the gap between the paper's regime and ours is one glance."""
+    paper = paper_ratio or {}
     rows = {(float(r["noise_scale"]), r["approach"]): r for r in summary if r["metric"] == "E"}
     xs = np.asarray(scales, dtype=float)
     fig, (left, right) = style.new_figure(ncols=2, width=4.2, height=3.6)
@@ -130,10 +131,10 @@ def benefit_curves(
             scale = np.divide(ratio, mean, out=np.full_like(ratio, np.nan), where=mean > 0)  # 1 / Never's E
             band = ((mean - half) * scale, (mean + half) * scale)
             right.fill_between(xs, *band, color=color, alpha=0.07, lw=0)
-            if paper_ratio and a in paper_ratio:
-                right.axhline(paper_ratio[a], color=color, lw=0.8, ls="--")
-    for a in [a for a in paper_ratio or {} if a not in approaches]:  # the paper's learned policy, say
-        right.axhline((paper_ratio or {})[a], color=APPROACH_COLORS.get(a, "0.5"), lw=0.8, ls="--",
+            if a in paper:
+                right.axhline(paper[a], color=color, lw=0.8, ls="--")
+    for a in [a for a in paper if a not in approaches]:  # the paper's learned policy, say
+        right.axhline(paper[a], color=APPROACH_COLORS.get(a, "0.5"), lw=0.8, ls="--",
                       label=f"paper: {approach_label(a)}")  # fmt: skip
     for ax in (left, right):
         ax.set_aspect("auto")
@@ -229,19 +230,19 @@ def headroom_scatter(
     left.set_xlabel("E - seed mean, first draw")
     left.set_ylabel("E - seed mean, test draw")
     left.legend(fontsize=7, frameon=False, loc="upper left")
-    groups: dict[str, Any] = {**{k: pick for k, (pick, _) in chosen.items()}, "all schedules": None,
-                              "first draw's worst": picks["worst"]}  # fmt: skip
-    groups.update({name.capitalize(): name for name in fixed})
-    x = np.arange(len(groups))
-    for k, (m, label) in enumerate(((a, "first draw"), (b, "test draw"))):
-        per_seed = [m.mean(axis=1) if pick is None else np.asarray(fixed[pick][k], dtype=float)
-                    if isinstance(pick, str) else m[idx, pick] for pick in groups.values()]  # fmt: skip
-        cis = [mean_ci(v) for v in per_seed]
+    # per bar, each seed's E on the first and on the test draw
+    series = {label: (a[idx, pick], b[idx, pick]) for label, (pick, _) in chosen.items()}
+    series["all schedules"] = (a.mean(axis=1), b.mean(axis=1))
+    series["first draw's worst"] = (a[idx, picks["worst"]], b[idx, picks["worst"]])
+    series.update({approach_label(name): (draws[0], draws[1]) for name, draws in fixed.items()})
+    x = np.arange(len(series))
+    for k, label in enumerate(("first draw", "test draw")):
+        cis = [mean_ci(draws[k]) for draws in series.values()]
         right.bar(x + (k - 0.5) * 0.38, [c.mean for c in cis], width=0.36, label=label,
                   color=("0.35", "0.7")[k], zorder=2, yerr=[c.half for c in cis], capsize=2,
                   error_kw={"elinewidth": 0.7, "ecolor": "0.15"})  # fmt: skip
     right.set_aspect("auto")
-    right.set_xticks(x, [textwrap.fill(g, 12) for g in groups], fontsize=6.5, rotation=35, ha="right")
+    right.set_xticks(x, [textwrap.fill(g, 12) for g in series], fontsize=6.5, rotation=35, ha="right")
     right.set_ylabel("mean E (95 % CI over seeds)")
     right.grid(axis="y", color="0.9", zorder=0)
     right.legend(fontsize=7, frameon=False)

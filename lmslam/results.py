@@ -120,7 +120,7 @@ def strict_json(value: Any) -> Any:
     return value
 
 
-def strict_dumps(value: Any, indent: int = 1) -> str:
+def strict_dumps(value: Any, indent: int | None = 1) -> str:
     """``value`` as strict JSON text, which jq or a browser reads (``strict_json``: no NaN, no Infinity)."""
     return json.dumps(strict_json(value), indent=indent, allow_nan=False)
 

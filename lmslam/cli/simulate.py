@@ -289,6 +289,6 @@ def _journal_run(partial: Path, key: str, row: dict[str, Any]) -> None:
     from lmslam.results import strict_dumps
 
     with partial.open("a", encoding="utf-8") as fh:
-        fh.write(strict_dumps({"key": key, "row": row}).replace("\n", " ") + "\n")
+        fh.write(strict_dumps({"key": key, "row": row}, indent=None) + "\n")  # one line per run
         fh.flush()
         os.fsync(fh.fileno())

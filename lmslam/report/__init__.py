@@ -32,27 +32,22 @@ from lmslam.world.registry import environment_label
 __all__ = ["REPORT_FILE", "build_report", "write_report"]
 
 REPORT_FILE = "REPORT.md"
-#: Each experiment's section, in the order of the paper, then those beyond it: (its text, the claims that do
-#: not hold here) from its results folder.
+#: Each experiment's section module, in the order of the paper, then those beyond it: its ``TITLE``, and
+#: ``section(results)`` giving its text and the claims that do not hold here.
 SECTIONS = {
-    "manhattan": manhattan.section,
-    "crossval": crossval.section,
-    "sensor_range": sensor_range.section,
-    "victoria_park": victoria_park.section,
-    "real_robot": real_robot.section,
-    "marker_benefit": marker_benefit.section,
-    "robust_backend": robust_backend.section,
+    "manhattan": manhattan,
+    "crossval": crossval,
+    "sensor_range": sensor_range,
+    "victoria_park": victoria_park,
+    "real_robot": real_robot,
+    "marker_benefit": marker_benefit,
+    "robust_backend": robust_backend,
 }
-#: What a section is called and which make target runs it, for one that has not run.
-NOT_RUN = {
-    "manhattan": ("Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)", "fig-1"),
-    "crossval": ("Table II: five-fold cross-validation (Sec. V-C)", "table-2"),
-    "sensor_range": ("Fig. 4: adaptation to the sensor range (Sec. V-D)", "fig-4"),
-    "victoria_park": ("Fig. 5: Victoria Park (Sec. V-E)", "fig-5"),
-    "real_robot": ("Table I analog: the real-robot experiment, simulated (Sec. V-A)", "table-1"),
-    "marker_benefit": ("Beyond the paper: how much markers can gain at all", "marker-benefit"),
-    "robust_backend": ("Beyond the paper: what markers gain with a robust back end", "robust-backend"),
-}
+#: The make target that runs each, named in the report when it has not run.
+MAKE_TARGETS = {
+    "manhattan": "fig-1", "crossval": "table-2", "sensor_range": "fig-4", "victoria_park": "fig-5",
+    "real_robot": "table-1", "marker_benefit": "marker-benefit", "robust_backend": "robust-backend",
+}  # fmt: skip
 #: The words the sections use, defined once at the top.
 GLOSSARY = (
     "**How to read it.** `±` is the half-width of the 95 % confidence interval of the mean (Student t), "
@@ -276,12 +271,11 @@ def build_report(root: str | Path) -> str:
     for name in SECTIONS:
         res = results[name]
         if not res.ok:
-            title, target = NOT_RUN[name]
             estimate = f"`.venv/bin/python -m experiments.run_all --only {name} --estimate`"
-            body.append(f"## {title}\n\nNot run here (no summary in {res.path}): `make {target}` runs "
-                        f"it; {estimate} says how long it takes.\n")  # fmt: skip
+            body.append(f"## {SECTIONS[name].TITLE}\n\nNot run here (no summary in {res.path}): "
+                        f"`make {MAKE_TARGETS[name]}` runs it; {estimate} says how long it takes.\n")
             continue
-        text, n = SECTIONS[name](res)
+        text, n = SECTIONS[name].section(res)
         body.append(text)
         notes += n
     out.append("## Where the paper's claims do not hold here\n")

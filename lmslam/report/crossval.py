@@ -26,6 +26,9 @@ from lmslam.report.common import (
 from lmslam.report.paper import PAPER_TABLE2, PAPER_TABLE2_ENVS, TABLE2_REAL
 from lmslam.results import markdown_table
 
+#: The section's heading in REPORT.md.
+TITLE = "Table II: five-fold cross-validation (Sec. V-C)"
+
 
 def section(res: Results) -> tuple[str, list[str]]:
     m = res.meta
@@ -35,7 +38,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     approaches = [a for a in m.get("approaches", []) if a in PAPER_TABLE2] + [
         a for a in m.get("approaches", []) if a not in PAPER_TABLE2
     ]
-    lines = ["## Table II: five-fold cross-validation (Sec. V-C)\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     where = (
         "the real maps; FR101 stands in for the paper's FR106, which has no public map"
         if real

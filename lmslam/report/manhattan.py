@@ -35,6 +35,9 @@ from lmslam.report.paper import PAPER_RATIOS
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
+#: The section's heading in REPORT.md.
+TITLE = "Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)"
+
 
 def _place_preference(shares: Mapping[str, Any], learning: Mapping[str, Any]) -> str:
     """Where ours drops most above the share of the decision points a place class holds (one sentence;
@@ -65,7 +68,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     assoc = m.get("associations", ["nn"])
     nn = assoc[0]
     approaches = m.get("approaches", [])
-    lines = ["## Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     lines.append(
         f"Policy learned in `{m.get('environment')}`: {learning_line(m.get('learning', {}))}. "
         f"Each approach evaluated over {m.get('runs')} held-out seeds (the same seeds for every "

@@ -26,6 +26,9 @@ from lmslam.results import (
 )
 from lmslam.stats import format_p
 
+#: The section's heading in REPORT.md.
+TITLE = "Beyond the paper: how much markers can gain at all"
+
 
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never per odometry-noise scale, against the paper's Table II ratios."""
@@ -36,7 +39,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     def ratio(a: str, s: float) -> float:
         return as_float((res.row(a, "E", noise_scale=s) or {}).get("ratio_to_reference"))
 
-    lines = ["## Beyond the paper: how much markers can gain at all\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     lines.append(
         f"`{m.get('environment')}`, {m.get('runs')} runs per approach and noise scale, the same seeds at "
         "every scale; every odometry-noise sigma (simulation and SLAM model) times the scale. E relative to "

@@ -25,13 +25,16 @@ from lmslam.report.common import (
 from lmslam.report.paper import PAPER_TABLE1
 from lmslam.results import markdown_table
 
+#: The section's heading in REPORT.md.
+TITLE = "Table I analog: the real-robot experiment, simulated (Sec. V-A)"
+
 
 def section(res: Results) -> tuple[str, list[str]]:
     m = res.meta
     assoc = m.get("associations", ["nn"])
     nn = assoc[0]
     det = m.get("detector", {})
-    lines = ["## Table I analog: the real-robot experiment, simulated (Sec. V-A)\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     where = "" if m.get("real_maps") else " (a procedural office building: the real maps were not found)"
     lines.append(
         f"**Substitution:** no robot; the experiment is **simulated**: `{m.get('environment')}`{where}, "

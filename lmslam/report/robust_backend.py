@@ -7,6 +7,9 @@ import math
 from lmslam.report.common import LABELS, Results, as_float, fixed, mode_line
 from lmslam.results import markdown_table
 
+#: The section's heading in REPORT.md.
+TITLE = "Beyond the paper: what markers gain with a robust back end"
+
 
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never and the translational error with each back-end kernel."""
@@ -18,7 +21,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         r = res.row(a, metric, environment=env, robust_kernel=k) or {}
         return as_float(r.get("ratio_to_reference" if metric == "E" and a != "never" else "mean"))
 
-    lines = ["## Beyond the paper: what markers gain with a robust back end\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     lines.append(
         f"{m.get('runs')} runs per approach, environment and kernel, the same seeds everywhere; the kernel "
         f"(scale {as_float(m.get('robust_scale')):g}) acts on the feature observations in iSAM2, markers "

@@ -20,6 +20,9 @@ from lmslam.report.common import (
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
+#: The section's heading in REPORT.md.
+TITLE = "Fig. 4: adaptation to the sensor range (Sec. V-D)"
+
 
 def _panel_evidence(learning: Mapping[str, Any], ranges: Sequence[float]) -> list[str]:
     """How many of each range's choices rest on evidence (learning summaries with ``resolved``); none
@@ -41,7 +44,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     m = res.meta
     shares = m.get("place_shares", {})
     ranges = [float(r) for r in m.get("ranges", [])]
-    lines = ["## Fig. 4: adaptation to the sensor range (Sec. V-D)\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     where = (
         "FR101, standing in for the paper's FR106 (no public map)"
         if m.get("real_maps")

@@ -24,6 +24,9 @@ from lmslam.report.paper import PAPER_VICTORIA_PARK
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
+#: The section's heading in REPORT.md.
+TITLE = "Fig. 5: Victoria Park (Sec. V-E)"
+
 
 def section(res: Results) -> tuple[str, list[str]]:
     m = res.meta
@@ -31,7 +34,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     approaches = [
         a for a in ("ours", "equidistant", "always", "random", "never") if a in m.get("approaches", [])
     ]
-    lines = ["## Fig. 5: Victoria Park (Sec. V-E)\n", mode_line(res)]
+    lines = [f"## {TITLE}\n", mode_line(res)]
     lines.append(
         f"`{m.get('dataset')}`, {as_float(m.get('length_m')):.0f} m, {m.get('decision_points')} decision "
         "points. **Substitution:** the data set has no markers and no true trajectory; as in the paper "
