@@ -52,16 +52,7 @@ from lmslam.report.common import ALPHA, POWER, format_seeds, paired_reach
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
-from lmslam.world.registry import environment_label
-
-#: Column titles of the environments (the paper's names; FR101 stands in for FR106).
-ENV_LABELS = {
-    "intel-a": "Intel A",
-    "intel-b": "Intel B",
-    "fr079-a": "FR079 A",
-    "fr079-b": "FR079 B",
-    "fr101": "FR101 (for FR106)",
-}
+from lmslam.world.registry import environment_label, environment_title
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,10 +80,6 @@ class CrossvalConfig:
 
 #: How Table II's rule-search rows name the rule each fold chose (`RuleSearch`).
 FOLD_RULE = "Best rule of the fold"
-
-
-def env_label(name: str) -> str:
-    return ENV_LABELS.get(name, name)
 
 
 def average_row(
@@ -126,7 +113,7 @@ def cv_table(
         cells = [cell(by.get((association, e, a, metric))) for e in environments]
         avg = average_row(by, association, a, environments, metric)
         rows.append([approach_label(a), *cells, f"{avg:.2f}" if math.isfinite(avg) else "–"])
-    return markdown_table(["Approach", *(env_label(e) for e in environments), "Average"], rows)
+    return markdown_table(["Approach", *(environment_title(e) for e in environments), "Average"], rows)
 
 
 def ours_vs_table(
@@ -148,7 +135,7 @@ def ours_vs_table(
             r = by.get((association, e, a, metric))
             cells.append("–" if r is None else cell_of(r))
         rows.append([approach_label(a), *cells])
-    return markdown_table(["Ours vs.", *(env_label(e) for e in environments)], rows)
+    return markdown_table(["Ours vs.", *(environment_title(e) for e in environments)], rows)
 
 
 def p_cell(r: Mapping[str, Any]) -> str:
@@ -198,8 +185,8 @@ def rule_search_section(
     if not search:
         return []
     nn, best, training = search["association"], search["best"], search["training"]
-    chose = [[env_label(e), best[e], f"{training[e]['rule']:.2f}", f"{training[e]['equidistant']:.2f}"]
-             for e in environments if e in best]  # fmt: skip
+    chose = [[environment_title(e), best[e], f"{training[e]['rule']:.2f}",
+              f"{training[e]['equidistant']:.2f}"] for e in environments if e in best]  # fmt: skip
     by = lookup(search["held_out"], "association", "environment")
     p_rows = [
         [approach_label(a), *(format_p(by[(nn, e, a, "E")]["p_welch"]) if (nn, e, a, "E") in by else "–"
@@ -217,7 +204,7 @@ def rule_search_section(
         "\nThe chosen rules in their held-out environments, beside the approaches of Table II:\n",
         cv_table(search["held_out"], [FOLD_RULE, *approaches], environments, nn),
         "\nTwo-sided p-values (Welch) of the fold's rule against each approach:\n",
-        markdown_table(["Rule vs.", *(env_label(e) for e in environments)], p_rows),
+        markdown_table(["Rule vs.", *(environment_title(e) for e in environments)], p_rows),
         *both_sets_section(search.get("both") or [], approaches, environments, nn),
     ]
 
@@ -242,7 +229,7 @@ def both_sets_section(
         "\nOver the evaluation's and the replication's seeds together, mean E:\n",
         cv_table(both, [FOLD_RULE, *approaches], environments, association),
         "\nTwo-sided p-values of the fold's rule against each approach there, paired by seed:\n",
-        markdown_table(["Rule vs.", *(env_label(e) for e in environments)], rows),
+        markdown_table(["Rule vs.", *(environment_title(e) for e in environments)], rows),
     ]
 
 
@@ -505,16 +492,16 @@ class Crossval(Experiment):
             },
         )
         by = lookup(summary, "association", "environment")
-        cells = {(env_label(e), a): (by[(nn, e, a, "E")]["mean"], by[(nn, e, a, "E")]["half"])
+        cells = {(environment_title(e), a): (by[(nn, e, a, "E")]["mean"], by[(nn, e, a, "E")]["half"])
                  for e in envs for a in ev.approaches if (nn, e, a, "E") in by}  # fmt: skip
         cells |= {("Average", a): (average_row(by, nn, a, envs), math.nan) for a in ev.approaches}
         paper = None
+        labels = [*(environment_title(e) for e in envs), "Average"]
         if self.real and tuple(envs) == TABLE2_REAL:
-            labels = [*(env_label(e) for e in envs), "Average"]
             paper = {(g, a): v for a, row in PAPER_TABLE2.items() for g, v in zip(labels, row, strict=True)}
-        grouped_bars(cells, [*(env_label(e) for e in envs), "Average"], ev.approaches, self.figure("table2"),
+        grouped_bars(cells, labels, ev.approaches, self.figure("table2"),
                      f"Table II: E in the held-out environment, mean and 95 % CI over {ev.runs} runs "
-                     f"({association_label(nn)})" + ("; diamonds: the paper" if paper else ""),
+                     f"({association_label(nn)})",
                      paper=paper)  # fmt: skip
 
 

@@ -36,35 +36,57 @@ def error_bars(
     title: str,
     where: Mapping[str, Any] | None = None,
     paper: Mapping[str, Mapping[str, float]] | None = None,
+    reference: str = "never",
 ) -> str:
     """One panel per metric, one bar per approach: the mean with its 95 % CI as error bar (no bar where an
-    approach has a single run). ``where`` selects summary rows (e.g. ``{"association": "nn"}``); ``paper``
-    (approach -> metric -> value) adds the paper's values as black diamonds."""
+    approach has a single run). ``where`` selects summary rows (e.g. ``{"association": "nn"}``).
+
+    ``paper`` (approach -> metric -> value) adds a second row: each metric relative to ``reference``'s,
+    with the paper's ratios as black diamonds. The paper's robot and environments are not ours, so its
+    absolute values would only set the scale; what the two can share is how much each approach gains."""
     where = where or {}
     rows = {(r["approach"], r["metric"]): r for r in summary if all(r.get(k) == v for k, v in where.items())}
     present = [a for a in approaches if any((a, m) in rows for m in metrics)]
-    fig, axes = style.new_figure(ncols=len(metrics), width=max(2.6, 0.55 * len(present) + 1.2), height=3.6)
+    relative = bool(paper) and reference in present
+    fig, axes = style.new_figure(ncols=len(metrics), nrows=2 if relative else 1,
+                                 width=max(2.6, 0.55 * len(present) + 1.2), height=3.6)  # fmt: skip
     x = np.arange(len(present))
-    for ax, metric in zip(axes, metrics, strict=True):
-        ax.set_aspect("auto")
+    for k, metric in enumerate(metrics):
         means = np.array([rows[(a, metric)]["mean"] if (a, metric) in rows else np.nan for a in present])
         halves = np.array([rows[(a, metric)]["half"] if (a, metric) in rows else np.nan for a in present])
-        colors = [APPROACH_COLORS.get(a, "0.5") for a in present]
-        ax.bar(x, means, color=colors, width=0.7, zorder=2)
-        ok = np.isfinite(halves)
-        ax.errorbar(x[ok], means[ok], yerr=halves[ok], fmt="none", ecolor="black", capsize=3, lw=1, zorder=3)
-        if paper:
-            pv = np.array([paper.get(a, {}).get(metric, np.nan) for a in present])
-            if np.isfinite(pv).any():
-                ax.scatter(x, pv, marker="D", s=22, color="black", zorder=4, label="paper")
-                ax.legend(fontsize=7, frameon=False, loc="upper left")
-        ax.set_xticks(x, [approach_label(a) for a in present], rotation=40, ha="right", fontsize=8)
-        ax.set_ylabel(METRIC_LABELS.get(metric, metric))
-        ax.grid(axis="y", color="0.9", zorder=0)
-        ax.set_ylim(bottom=0)
+        _bars(axes[k], x, means, halves, present, METRIC_LABELS.get(metric, metric))
+        if not relative:
+            continue
+        assert paper is not None
+        scale = means[present.index(reference)]
+        ax = axes[len(metrics) + k]
+        name = METRIC_LABELS.get(metric, metric).split(" [")[0]  # a ratio has no unit
+        _bars(ax, x, means / scale, halves / scale, present, f"{name} / {approach_label(reference)}'s")
+        pv = np.array([paper.get(a, {}).get(metric, np.nan) for a in present])
+        pv = pv / paper.get(reference, {}).get(metric, np.nan)
+        if np.isfinite(pv).any():
+            ax.scatter(x, pv, marker="D", s=22, color="black", zorder=4, label="paper")
+            ax.legend(fontsize=7, frameon=False, loc="best")
+        ax.axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)
+    if relative:
+        title += (f"\nbelow: relative to {approach_label(reference)}'s mean (its CI over that mean); "
+                  "diamonds: the paper's, relative to its own")  # fmt: skip
     fig.suptitle(title, fontsize=10)
     style.save(fig, out, pdf=True)
     return out
+
+
+def _bars(ax: Any, x: np.ndarray, means: np.ndarray, halves: np.ndarray, approaches: Sequence[str],
+          ylabel: str) -> None:  # fmt: skip
+    """One bar per approach in its colour, with its CI half-width as error bar where it is finite."""
+    ax.set_aspect("auto")
+    ax.bar(x, means, color=[APPROACH_COLORS.get(a, "0.5") for a in approaches], width=0.7, zorder=2)
+    ok = np.isfinite(halves)
+    ax.errorbar(x[ok], means[ok], yerr=halves[ok], fmt="none", ecolor="black", capsize=3, lw=1, zorder=3)
+    ax.set_xticks(x, [approach_label(a) for a in approaches], rotation=40, ha="right", fontsize=8)
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", color="0.9", zorder=0)
+    ax.set_ylim(bottom=0)
 
 
 def grouped_bars(
@@ -75,10 +97,34 @@ def grouped_bars(
     title: str,
     ylabel: str = "E",
     paper: Mapping[tuple[str, str], float] | None = None,
+    reference: str = "never",
 ) -> str:
     """Bars per group (e.g. environment) and approach: ``cells[(group, approach)] = (mean, CI half-width)``
-    (NaN half: no error bar); ``paper[(group, approach)]`` adds the paper's values as black diamonds."""
-    fig, (ax,) = style.new_figure(width=1.6 + 0.18 * len(groups) * len(approaches), height=3.8)
+    (NaN half: no error bar). ``paper[(group, approach)]`` adds a second panel: each mean relative to
+    ``reference``'s in its group, with the paper's ratios as black diamonds (as in `error_bars`)."""
+    relative = bool(paper) and reference in approaches
+    fig, axes = style.new_figure(width=1.6 + 0.18 * len(groups) * len(approaches), height=3.8,
+                                 nrows=2 if relative else 1)  # fmt: skip
+    nan = (np.nan, np.nan)
+    _grouped(axes[0], cells, groups, approaches, ylabel)
+    axes[0].set_title(title, fontsize=9)
+    if relative:
+        assert paper is not None
+        ref = {g: cells.get((g, reference), nan)[0] for g in groups}
+        scaled = {(g, a): (m / ref[g], h / ref[g]) for (g, a), (m, h) in cells.items() if g in ref}
+        _grouped(axes[1], scaled, groups, approaches, f"{ylabel} / {approach_label(reference)}'s",
+                 {(g, a): v / paper.get((g, reference), np.nan) for (g, a), v in paper.items()})  # fmt: skip
+        axes[1].axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)
+        axes[1].set_title(f"Relative to {approach_label(reference)} in the same environment (its CI over "
+                          "that mean); diamonds: the paper's", fontsize=9)  # fmt: skip
+    style.save(fig, out, pdf=True)
+    return out
+
+
+def _grouped(ax: Any, cells: Mapping[tuple[str, str], tuple[float, float]], groups: Sequence[str],
+             approaches: Sequence[str], ylabel: str,
+             diamonds: Mapping[tuple[str, str], float] | None = None) -> None:  # fmt: skip
+    """One panel of `grouped_bars`: the approaches' bars side by side in each group."""
     ax.set_aspect("auto")
     w = 0.8 / len(approaches)
     x = np.arange(len(groups))
@@ -86,20 +132,18 @@ def grouped_bars(
         xs = x + (k - (len(approaches) - 1) / 2) * w
         mean = np.array([cells.get((g, a), (np.nan, np.nan))[0] for g in groups])
         half = np.array([cells.get((g, a), (np.nan, np.nan))[1] for g in groups])
-        ax.bar(xs, mean, w, color=APPROACH_COLORS.get(a, "0.5"), label=approach_label(a), zorder=2)
+        label = None if diamonds else approach_label(a)  # the panel above names the colours
+        ax.bar(xs, mean, w, color=APPROACH_COLORS.get(a, "0.5"), label=label, zorder=2)
         ok = np.isfinite(half)
         ax.errorbar(xs[ok], mean[ok], yerr=half[ok], fmt="none", ecolor="black", capsize=2, lw=0.8, zorder=3)
-        if paper:
-            pv = np.array([paper.get((g, a), np.nan) for g in groups])
+        if diamonds:
+            pv = np.array([diamonds.get((g, a), np.nan) for g in groups])
             ax.scatter(xs, pv, marker="D", s=14, color="black", zorder=4, label="paper" if k == 0 else None)
     ax.set_xticks(x, list(groups), fontsize=8)
     ax.set_ylabel(ylabel)
     ax.set_ylim(bottom=0)
     ax.grid(axis="y", color="0.9", zorder=0)
     ax.legend(fontsize=7, frameon=False, ncol=4)
-    ax.set_title(title, fontsize=9)
-    style.save(fig, out, pdf=True)
-    return out
 
 
 def benefit_curves(

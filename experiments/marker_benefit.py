@@ -36,7 +36,7 @@ from lmslam.report.paper import PAPER_RATIOS
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import MeanCI, format_p, mean_ci, significance_threshold
-from lmslam.world.registry import environment_label
+from lmslam.world.registry import environment_label, environment_title
 
 #: The motion-noise sigmas a noise scale multiplies (the floors only keep covariances positive definite).
 SCALED_SIGMAS = ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad")
@@ -390,7 +390,7 @@ def headroom_text(by_env: Mapping[str, Mapping[str, Any]]) -> list[str]:
             else "most of that spread is luck (the sensor noise), not where the markers went"
         )
         text += [
-            f"### `{env}`: {stats['seeds']} seeds, mean E\n",
+            f"### {environment_title(env)}: {stats['seeds']} seeds, mean E\n",
             markdown_table(["Deployment", "first draw", "test draw"], rows),
             "",
             f"Within a seed the schedules' E spreads with a standard deviation of "
@@ -728,14 +728,14 @@ class MarkerBenefit(Experiment):
             ev.approaches,
             scales,
             self.figure("benefit"),
-            f"What markers can gain in {c.environment} as the odometry noise grows "
+            f"What markers can gain in {environment_title(c.environment)} as the odometry noise grows "
             f"({ev.runs} runs per point, 95 % CI)",
             paper_ratio=PAPER_RATIOS,
         )
         gain_curves(
             gains,
             self.figure("returns"),
-            f"What a marker seen again is worth ({c.environment})",
+            f"What a marker seen again is worth ({environment_title(c.environment)})",
             cap=RETURNS_CAP,
         )
         for env, stats in room_stats.items():
@@ -743,7 +743,7 @@ class MarkerBenefit(Experiment):
                 *stats["scatter"],
                 c.headroom.select_draws,
                 self.figure(f"headroom-{env}"),
-                f"Does it matter where the markers go? ({env}, {stats['seeds']} seeds x "
+                f"Does it matter where the markers go? ({environment_title(env)}, {stats['seeds']} seeds x "
                 f"{stats['schedules']} random schedules)",
             )
 

@@ -149,8 +149,7 @@ class RealRobot(Experiment):
             ev.approaches,
             METRICS[:3],
             self.figure("table1"),
-            f"Table I analog (simulated): mean and 95 % CI over {ev.runs} runs ({association_label(nn)}); "
-            "diamonds: the paper's real robot",
+            f"Table I analog (simulated): mean and 95 % CI over {ev.runs} runs ({association_label(nn)})",
             where={"association": nn},
             paper=PAPER_TABLE1,
         )

@@ -26,7 +26,7 @@ from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.slam.config import SlamConfig
 from lmslam.stats import format_p
-from lmslam.world.registry import environment_label
+from lmslam.world.registry import environment_label, environment_title
 
 
 @dataclasses.dataclass(frozen=True)
@@ -134,7 +134,8 @@ class RobustBackend(Experiment):
             "paired t-test against Never with the same kernel.\n",
         ]
         for env in labels:
-            text += [f"## {env}\n", kernel_table(summary, ev.approaches, c.kernels, env), ""]
+            text += [f"## {environment_title(env)}\n", kernel_table(summary, ev.approaches, c.kernels, env)]
+            text.append("")
         self.write_outputs(
             rows,
             group_by,

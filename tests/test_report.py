@@ -320,7 +320,7 @@ def test_report_says_what_the_robust_kernel_changes(tmp_path: Path) -> None:
     text = build_report(tmp_path)
     assert "| Always | 0.75 / 0.300 | 0.40 / 0.200 |" in text and "| Never (its E) | 4.00 / 0.400 |" in text
     assert (
-        "In `manhattan`, cauchy instead of none takes the best deployment from 0.75 to 0.40 of Never's E "
+        "In Manhattan, cauchy instead of none takes the best deployment from 0.75 to 0.40 of Never's E "
         "(Never's own E 4.00 -> 5.00) and the deploying approaches' translational error from 0.300-0.300 to "
         "0.200-0.200 m (Never's 0.400 -> 0.500)." in text
     )

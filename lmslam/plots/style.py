@@ -14,17 +14,18 @@ PLACE_COLORS = {0: "#9ecae1", 1: "#fd8d3c", 2: "#fee391", 3: "#74c476"}
 PLACE_NAMES = {0: "room", 1: "doorway", 2: "corridor", 3: "junction"}
 
 
-def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.5) -> tuple[Any, Any]:
-    """A figure with ``ncols`` equal-aspect axes, using the non-interactive backend."""
+def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.5, nrows: int = 1) -> tuple[Any, Any]:
+    """A figure with ``nrows`` x ``ncols`` equal-aspect axes (row by row, in one flat array), using the
+    non-interactive backend; ``width`` and ``height`` are one panel's."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, ncols, figsize=(width * ncols, height), squeeze=False)
-    for ax in axes[0]:
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), squeeze=False)
+    for ax in axes.flat:
         ax.set_aspect("equal")
-    return fig, axes[0]
+    return fig, axes.ravel()
 
 
 def save(fig: Any, path: str, pdf: bool = False) -> None:

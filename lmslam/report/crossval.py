@@ -25,6 +25,7 @@ from lmslam.report.common import (
 )
 from lmslam.report.paper import PAPER_TABLE2, PAPER_TABLE2_ENVS, TABLE2_REAL
 from lmslam.results import markdown_table
+from lmslam.world.registry import environment_title
 
 #: The section's heading in REPORT.md.
 TITLE = "Table II: five-fold cross-validation (Sec. V-C)"
@@ -46,13 +47,14 @@ def section(res: Results) -> tuple[str, list[str]]:
         "to the paper's environments one by one: compare the averages and the orderings"
     )
     lines.append(
-        f"Environments: {', '.join(envs)} ({where}). {m.get('runs')} runs per approach and held-out "
-        "environment; each policy learned in the other four.\n"
+        f"Environments: {', '.join(f'`{e}`' for e in envs)} ({where}). {m.get('runs')} runs per approach "
+        "and held-out environment; each policy learned in the other four.\n"
     )
     comparable = real and tuple(envs) == TABLE2_REAL
     head = ["Approach"]
     for k, e in enumerate(envs):
-        head += [f"{PAPER_TABLE2_ENVS[k]} paper", f"{e} ours"] if comparable else [e]
+        title = environment_title(e)
+        head += [f"{PAPER_TABLE2_ENVS[k]} paper", f"{title} ours"] if comparable else [title]
     head += ["Average paper", "Average ours", "÷ Never paper", "÷ Never ours"]
     rows = []
     averages: dict[str, float] = {}

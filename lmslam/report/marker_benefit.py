@@ -25,6 +25,7 @@ from lmslam.results import (
     plural,
 )
 from lmslam.stats import format_p
+from lmslam.world.registry import environment_title
 
 #: The section's heading in REPORT.md.
 TITLE = "Beyond the paper: how much markers can gain at all"
@@ -117,7 +118,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     rooms = {env: room for env, room in (m.get("headroom") or {}).items() if room.get("seeds", 0) >= 2}
     lines += [_headroom(env, room) for env, room in rooms.items()]
     figures = [figure(res, "benefit.png", "Marker benefit"), figure(res, "returns.png", "Marker returns")]
-    figures += [figure(res, f"headroom-{env}.png", f"Headroom, {env}") for env in rooms]
+    figures += [figure(res, f"headroom-{env}.png", f"Headroom, {environment_title(env)}") for env in rooms]
     return "\n".join(lines + ["\n", *figures]), notes
 
 
@@ -200,9 +201,9 @@ def _headroom(env: str, room: Mapping[str, Any]) -> str:
     n = room.get("needed_runs")
     runs = f"with {n} runs" if n else "with the Fig. 3 evaluation's runs"
     return (
-        f"Does it matter where the markers go? In `{env}`, of {room.get('schedules')} random schedules per "
-        f"seed ({room.get('seeds')} seeds, the configured odometry noise), the one best on {over} (a choice "
-        "that knows the route; E "
+        f"Does it matter where the markers go? In {environment_title(env)}, of {room.get('schedules')} "
+        f"random schedules per seed ({room.get('seeds')} seeds, the configured odometry noise), the one best "
+        f"on {over} (a choice that knows the route; E "
         f"{first['best']:.2f} on the first draw) has E "
         f"{test['best']:.2f} on a further draw with the same route and odometry (all schedules "
         f"{test['mean']:.2f}, Equidistant {test['equidistant']:.2f}, Never {test['never']:.2f}){alone}. The "

@@ -6,6 +6,7 @@ import math
 
 from lmslam.report.common import LABELS, Results, as_float, fixed, mode_line
 from lmslam.results import markdown_table
+from lmslam.world.registry import environment_title
 
 #: The section's heading in REPORT.md.
 TITLE = "Beyond the paper: what markers gain with a robust back end"
@@ -33,7 +34,8 @@ def section(res: Results) -> tuple[str, list[str]]:
         for a in [*approaches, "never"]
     ]  # fmt: skip
     rows[-1][0] = "Never (its E)"
-    lines.append(markdown_table(["Approach", *(f"{e}, {k}" for e in envs for k in kernels)], rows))
+    head = [f"{environment_title(e)}, {k}" for e in envs for k in kernels]
+    lines.append(markdown_table(["Approach", *head], rows))
     if len(kernels) >= 2:
         ref, alt = kernels[0], kernels[1]
         for e in envs:
@@ -42,9 +44,10 @@ def section(res: Results) -> tuple[str, list[str]]:
             if not all(math.isfinite(x) for x in (*best.values(), *tr[ref], *tr[alt])):
                 continue
             lines.append(
-                f"In `{e}`, {alt} instead of {ref} takes the best deployment from {best[ref]:.2f} to "
-                f"{best[alt]:.2f} of Never's E (Never's own E {value('never', 'E', e, ref):.2f} -> "
-                f"{value('never', 'E', e, alt):.2f}) and the deploying approaches' translational error from "
+                f"In {environment_title(e)}, {alt} instead of {ref} takes the best deployment from "
+                f"{best[ref]:.2f} to {best[alt]:.2f} of Never's E (Never's own E "
+                f"{value('never', 'E', e, ref):.2f} -> {value('never', 'E', e, alt):.2f}) and the deploying "
+                "approaches' translational error from "
                 f"{min(tr[ref]):.3f}-{max(tr[ref]):.3f} to {min(tr[alt]):.3f}-{max(tr[alt]):.3f} m (Never's "
                 f"{value('never', 'trans_err', e, ref):.3f} -> {value('never', 'trans_err', e, alt):.3f}).\n"
             )

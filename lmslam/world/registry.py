@@ -99,6 +99,13 @@ def environment_label(name: str) -> str:
     return Path(name).stem if _is_yaml_path(name) else name
 
 
+def environment_title(name: str) -> str:
+    """How a table's heading or a picture's title names an environment: its registry ``label`` (the
+    paper's name, "FR079 A"), else `environment_label` (what a command line takes)."""
+    spec = registry().get(name)
+    return spec.label if spec is not None and spec.label else environment_label(name)
+
+
 def resolve(name: str) -> tuple[EnvironmentSpec, dict[str, Any]]:
     """The spec of ``name`` and the family parameters its name carries (``{"seed": 3}`` for office-3,
     ``{"rows": 24}`` for manhattan-24). Unknown names raise LmslamError listing the known ones."""
@@ -235,8 +242,8 @@ def build_environment(name: str, spec: EnvironmentSpec, seed: int = 0, n_feature
     features = sample_features(occ, n, rng, spec.features.min_separation_m, spec.features.min_clearance_m)
     for arr in (occ.free, places, features):
         arr.flags.writeable = False
-    label = spec.label if spec.label and name in registry() else name  # office-3 is not "Office"
-    meta.update(label=label, source=occ.source, seed=int(seed), doors=doors, junctions=junctions,
+    meta.update(label=environment_title(name), source=occ.source, seed=int(seed), doors=doors,
+                junctions=junctions,
                 timings={"map_s": t_map, "places_s": t_places, "total_s": time.perf_counter() - t0})
     return Environment(name=name, map=occ, places=places, features=features, place_classes=classes,
                        description=spec.description, meta=meta)

@@ -31,7 +31,7 @@ from lmslam.errors import ConfigError
 from lmslam.policy.baselines import RandomPolicy
 from lmslam.report import build_report
 from lmslam.sim.episode import EpisodeConfig, run_episode, run_seeds
-from lmslam.world import load_environment
+from lmslam.world import environment_title, load_environment
 
 TINY = """
 environment = "manhattan"
@@ -144,9 +144,10 @@ def test_marker_benefit_end_to_end(tmp_path: Path) -> None:
     room = json.loads((out / "meta.json").read_text())["headroom"]["manhattan"]
     assert room["seeds"] == 2 and room["schedules"] == 2 and "scatter" not in room
     assert "## Does it matter where the markers go? (headroom)" in table
-    assert "Does it matter where the markers go? In `manhattan`, of 2 random schedules per seed" in report
-    assert "![Headroom, manhattan](marker_benefit/headroom-manhattan.png)" in report
-    assert f"In `{indoor}`, of 2 random schedules" in report and (out / f"headroom-{indoor}.png").is_file()
+    assert "Does it matter where the markers go? In Manhattan, of 2 random schedules per seed" in report
+    assert "![Headroom, Manhattan](marker_benefit/headroom-manhattan.png)" in report
+    assert f"In {environment_title(indoor)}, of 2 random schedules" in report
+    assert (out / f"headroom-{indoor}.png").is_file()
     assert report.count("The clairvoyant choices' drops") == 2 and "(the largest difference: " in report
     assert "Where the clairvoyant choices dropped their markers" in table
     assert set(room["passes"]) == {"before", "after"} and room["passes"]["after"]["n"] <= 2

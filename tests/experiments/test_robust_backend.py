@@ -58,7 +58,7 @@ def test_robust_backend_end_to_end(tmp_path: Path) -> None:
     meta = json.loads((out / "meta.json").read_text())
     assert meta["kernels"] == ["none", "cauchy"] and meta["environments"] == ["manhattan"]
     table = (out / "table.md").read_text()
-    assert "## manhattan" in table and "| Always |" in table and "E, cauchy (÷ Never, p)" in table
+    assert "## Manhattan" in table and "| Always |" in table and "E, cauchy (÷ Never, p)" in table
     report = build_report(tmp_path)
     assert "## Beyond the paper: what markers gain with a robust back end" in report
-    assert "| Approach | manhattan, none | manhattan, cauchy |" in report
+    assert "| Approach | Manhattan, none | Manhattan, cauchy |" in report

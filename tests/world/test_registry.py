@@ -11,7 +11,13 @@ from lmslam.errors import ConfigError, LmslamError, MissingDataError
 from lmslam.paths import data_dir
 from lmslam.world import registry as reg
 from lmslam.world.places import place_fractions
-from lmslam.world.registry import environment_label, list_environments, load_environment, resolve
+from lmslam.world.registry import (
+    environment_label,
+    environment_title,
+    list_environments,
+    load_environment,
+    resolve,
+)
 from lmslam.world.types import Place
 
 HAVE_MAPS = data_dir() is not None and (data_dir() / "maps" / "intel" / "intel.yaml").is_file()  # type: ignore[operator]
@@ -163,3 +169,10 @@ def test_environment_label_names_a_map_yaml_by_its_file() -> None:
     assert environment_label("/data/maps/mit_csail/csail.yaml") == "csail"
     assert environment_label("maps/fr079/fr079_full.YML") == "fr079_full"
     assert environment_label("fr079-a") == "fr079-a" and environment_label("manhattan-8") == "manhattan-8"
+def test_environment_title_is_the_papers_name_where_the_registry_gives_one() -> None:
+    assert environment_title("fr079-a") == "FR079 A" and environment_title("manhattan") == "Manhattan"
+    assert environment_title("office") == "Office" and environment_title("office-3") == "office-3"
+    assert environment_title("manhattan-8") == "manhattan-8"
+    assert environment_title("/data/maps/mit_csail/csail.yaml") == "csail"
+
+
