@@ -283,8 +283,13 @@ def episode_steps(
             pose = plan.true_path[t]
             lo, hi = plan.obs_start[t], plan.obs_start[t + 1]
             marker_z = marker_ids = None
+            in_disc = False
             if markers_xy:
                 points = np.asarray(markers_xy)
+                d = points - pose[:2]
+                # most steps have no marker in the detector's disc: then no ray casting, nothing measured
+                in_disc = bool((np.hypot(d[:, 0], d[:, 1]) <= det.radius).any())
+            if in_disc:
                 ids = np.arange(len(points))
                 seen = sensors.visible(environment.map, det, pose[None], points, np.zeros_like(ids), ids)
                 if seen.any():

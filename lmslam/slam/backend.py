@@ -93,10 +93,14 @@ class _NoiseCache:
 
 
 def _gaussian(cov: FloatArray) -> gtsam.noiseModel.Base:
+    d = np.diag(cov)
+    # odometry's covariance, new every step, is diagonal: it needs no eigendecomposition
+    if np.count_nonzero(cov) == np.count_nonzero(d):  # diagonal, or a zero on it (not positive definite)
+        if not np.all((d > 0.0) & (d < np.inf)):
+            raise SlamFailure(f"covariance is not positive definite: {cov.tolist()}")
+        return gtsam.noiseModel.Diagonal.Sigmas(np.sqrt(d))
     if not np.all(np.isfinite(cov)) or np.any(np.linalg.eigvalsh(cov) <= 0.0):
         raise SlamFailure(f"covariance is not positive definite: {cov.tolist()}")
-    if not np.any(cov - np.diag(np.diag(cov))):
-        return gtsam.noiseModel.Diagonal.Sigmas(np.sqrt(np.diag(cov)))
     return gtsam.noiseModel.Gaussian.Covariance(cov)
 
 

@@ -22,9 +22,10 @@ def predict(pose: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArra
     Returns ``z_hat`` (n, 2), ``H_pose`` (n, 2, 3) w.r.t. the body-frame pose perturbation and
     ``H_point`` (n, 2, 2) w.r.t. the world-frame point.
     """
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    wx = points[:, 0] - pose[0]
-    wy = points[:, 1] - pose[1]
+    x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+    c, s = math.cos(theta), math.sin(theta)
+    wx = points[:, 0] - x
+    wy = points[:, 1] - y
     dx = c * wx + s * wy  # the point in the body frame
     dy = -s * wx + c * wy
     r2 = dx * dx + dy * dy
@@ -35,15 +36,17 @@ def predict(pose: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArra
     z_hat[:, 1] = np.arctan2(dy, dx)
     # d(range, bearing)/d(body point): rows [dx/r, dy/r] and [-dy/r2, dx/r2]
     # d(body point)/d(vx, vy, omega) = [-I | (dy, -dx)];  d(body point)/d(world point) = R^T
+    # Four quotients serve both Jacobians: (-a) / b is exactly -(a / b) in IEEE arithmetic.
+    ar, br = dx / r, dy / r
+    q, bb = dy / r2, dx / r2
+    ab = -q
     H_pose = np.zeros((n, 2, 3))
-    H_pose[:, 0, 0] = -dx / r
-    H_pose[:, 0, 1] = -dy / r
-    H_pose[:, 1, 0] = dy / r2
-    H_pose[:, 1, 1] = -dx / r2
+    H_pose[:, 0, 0] = -ar
+    H_pose[:, 0, 1] = -br
+    H_pose[:, 1, 0] = q
+    H_pose[:, 1, 1] = -bb
     H_pose[:, 1, 2] = -1.0
     H_point = np.empty((n, 2, 2))
-    ar, br = dx / r, dy / r
-    ab, bb = -dy / r2, dx / r2
     H_point[:, 0, 0] = ar * c - br * s
     H_point[:, 0, 1] = ar * s + br * c
     H_point[:, 1, 0] = ab * c - bb * s

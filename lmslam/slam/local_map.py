@@ -36,6 +36,7 @@ class LocalMap:
     def reset(self, pose: Pose, cov: FloatArray, keys: list[int], xy: FloatArray) -> None:
         """Start from a joint marginal ``cov`` over [pose, keys...] (3 + 2n square) , means pose, xy."""
         n = len(keys)
+        self._predicted: tuple[FloatArray, FloatArray, FloatArray] | None = None  # see `predict_all`
         self.pose = pose
         self.drift = 0.0  # the pose corrections of the updates since the reset, summed (largest component)
         self.keys = list(keys)
@@ -70,6 +71,7 @@ class LocalMap:
     def move(self, U: Pose, A: FloatArray, Q: FloatArray) -> None:
         """Apply composed odometry ``U`` with ``A = Ad(U^-1)`` and noise ``Q`` (in the new body frame)."""
         self.pose = compose(self.pose, U)
+        self._predicted = None
         P = self.P
         P[:3, :] = A @ P[:3, :]
         P[:, :3] = P[:, :3] @ A.T
@@ -81,6 +83,8 @@ class LocalMap:
         blocks C_jj (n, 2, 2) of H P H^T (no measurement noise)."""
         n = self.n
         z_hat, Hp, Hl = predict(np.array(self.pose), self.xy)
+        # kept for `update`, which follows with the same pose and means (predict is elementwise per landmark)
+        self._predicted = (z_hat, Hp, Hl)
         P = self.P
         Ppp = P[:3, :3]
         Ppl = P[:3, 3:].reshape(3, n, 2).transpose(1, 0, 2)  # (n, 3, 2)
@@ -103,7 +107,11 @@ class LocalMap:
         k = len(slots)
         if k == 0:
             return
-        z_hat, Hp, Hl = predict(np.array(self.pose), self.xy[slots])
+        if self._predicted is not None:  # nothing moved since `predict_all`: the same numbers, rows slots
+            z_hat, Hp, Hl = (a[slots] for a in self._predicted)
+        else:
+            z_hat, Hp, Hl = predict(np.array(self.pose), self.xy[slots])
+        self._predicted = None
         H = self.jacobian(slots, Hp, Hl)
         nu = (z - z_hat).reshape(-1)
         nu[1::2] = wrap_angle(nu[1::2])
@@ -124,6 +132,7 @@ class LocalMap:
     def augment(self, key: int, z: FloatArray, R: FloatArray) -> FloatArray:
         """Add landmark ``key`` first seen as ``z`` (2,) with noise ``R`` (2, 2); returns its position."""
         pts, Jp, Jz = invert(np.array(self.pose), z[None])
+        self._predicted = None
         n, d = self.n, 3 + 2 * self.n
         if n == len(self._xy):
             self._grow()

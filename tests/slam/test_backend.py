@@ -6,7 +6,15 @@ import pytest
 
 from lmslam.errors import LmslamError
 from lmslam.slam import SlamConfig, SlamFailure
-from lmslam.slam.backend import Backend, feature_key, is_feature_key, key_index, marker_key, pose_key
+from lmslam.slam.backend import (
+    Backend,
+    _gaussian,
+    feature_key,
+    is_feature_key,
+    key_index,
+    marker_key,
+    pose_key,
+)
 
 
 def test_keys_are_gtsam_symbols() -> None:
@@ -103,3 +111,22 @@ def test_a_robust_kernel_lets_the_consistent_observations_outvote_a_wrong_one() 
         SlamConfig(robust_kernel="tukey")
     with pytest.raises(LmslamError, match="robust_scale"):
         SlamConfig(robust_scale=0.0)
+
+
+@pytest.mark.parametrize(
+    "cov",
+    [np.diag([0.01, 0.0, 0.01]), np.diag([0.01, -1e-4, 0.01]), np.diag([0.01, np.nan, 0.01]),
+     np.diag([np.inf, 0.01, 0.01]), np.array([[0.01, 0.02, 0.0], [0.02, 0.01, 0.0], [0.0, 0.0, 0.01]]),
+     np.array([[0.01, np.nan, 0.0], [np.nan, 0.01, 0.0], [0.0, 0.0, 0.01]])],
+)  # fmt: skip
+def test_an_odometry_covariance_that_is_not_positive_definite_is_a_slam_failure(cov: np.ndarray) -> None:
+    with pytest.raises(SlamFailure, match="not positive definite"):
+        _gaussian(cov)
+
+
+def test_a_diagonal_covariance_becomes_a_diagonal_model_with_its_sigmas() -> None:
+    model = _gaussian(np.diag([0.04, 0.01, 0.0025]))
+    assert isinstance(model, gtsam.noiseModel.Diagonal)
+    np.testing.assert_allclose(model.sigmas(), [0.2, 0.1, 0.05])
+    full = _gaussian(np.array([[0.04, 0.01, 0.0], [0.01, 0.04, 0.0], [0.0, 0.0, 0.01]]))
+    assert not isinstance(full, gtsam.noiseModel.Diagonal)

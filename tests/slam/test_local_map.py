@@ -93,3 +93,34 @@ def test_update_with_noise_moves_like_one_gauss_newton_step() -> None:
     np.testing.assert_allclose(local.pose, _pose(step.atPose2(X(0))), atol=1e-6)
     for j in range(2):
         np.testing.assert_allclose(local.xy[j], step.atPoint2(L(j)), atol=1e-6)
+
+
+def test_update_after_predict_all_gives_the_numbers_of_one_without_it() -> None:
+    """`update` reuses `predict_all`'s rows; after a move or a new landmark it must predict afresh."""
+    rng = np.random.default_rng(5)
+    landmarks = rng.uniform(-4.0, 4.0, (5, 2))
+    start = (0.3, -0.1, 0.4)
+    sigma = np.eye(3 + 2 * len(landmarks)) * 1e-2
+    u = (0.8, 0.1, 0.2)
+
+    def run(predict_first: bool) -> LocalMap:
+        local = LocalMap(start, np.eye(3))
+        local.reset(start, sigma, [L(j) for j in range(len(landmarks))], landmarks.copy())
+        for step in range(3):
+            if predict_first:
+                local.predict_all()
+            if step == 1:
+                local.move(u, adjoint_inverse(u), ODO_COV)  # the rows predicted above are stale now
+            if step == 2:
+                local.augment(L(9), np.array([2.0, 0.3]), R)  # a row predict_all did not have
+            slots = np.array([0, 2, 5] if step == 2 else [0, 2, 3])  # 5: the new landmark
+            z, _, _ = predict(np.array(local.pose), local.xy[slots])
+            local.update(slots, z + rng.normal(0, 0.01, z.shape), np.stack([R] * len(slots)))
+        return local
+
+    rng_state = rng.bit_generator.state
+    plain = run(False)
+    rng.bit_generator.state = rng_state
+    reused = run(True)
+    assert np.array_equal(plain.P, reused.P) and np.array_equal(plain.xy, reused.xy)
+    assert plain.pose == reused.pose
