@@ -10,6 +10,8 @@ with any number of workers, as long as the module is importable where the worker
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from typing import Any
 
 from lmslam.errors import ConfigError
@@ -26,6 +28,7 @@ def load(spec: str, key: str) -> Any:
     module, _, attr = spec.partition(":")
     if not module or not attr:
         raise ConfigError(key, f"{spec!r} is not an import spec 'package.module:attribute'")
+    _import_from_here()
     try:
         obj: Any = importlib.import_module(module)
     except Exception as err:  # a user module may fail in any way while it imports
@@ -36,3 +39,12 @@ def load(spec: str, key: str) -> Any:
         except AttributeError:
             raise ConfigError(key, f"module {module!r} has no attribute {attr!r}") from None
     return obj
+
+
+def _import_from_here() -> None:
+    """Let a spec name a package in the current folder. ``python -m`` puts that folder on the import path,
+    the ``lmslam`` command does not; it is appended, so it shadows nothing installed. The worker processes,
+    started later, inherit the path."""
+    here = os.getcwd()
+    if here not in sys.path and "" not in sys.path:
+        sys.path.append(here)

@@ -2,6 +2,7 @@ import concurrent.futures
 import math
 import multiprocessing
 import os.path
+import sys
 
 import numpy as np
 import pytest
@@ -38,6 +39,16 @@ def test_load_resolves_module_and_dotted_attribute():
 def test_load_names_the_key_when_the_spec_does_not_import(spec, why):
     with pytest.raises(ConfigError, match=f"config key 'policy': .*{why}"):
         load(spec, "policy")
+
+
+def test_a_spec_names_a_package_in_the_current_folder(tmp_path, monkeypatch):
+    """As with ``python -m``, though the ``lmslam`` command does not put that folder on the path itself."""
+    (tmp_path / "herepkg").mkdir()
+    (tmp_path / "herepkg" / "__init__.py").write_text("VALUE = 42\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    assert load("herepkg:VALUE", "policy") == 42
+    assert sys.path[-1] == str(tmp_path)
 
 
 def test_make_policy_by_import_spec():

@@ -1,15 +1,12 @@
 """``lmslam evaluate``: run a baseline, a heuristic or a learned ``policy.json`` in one environment.
 
-The output (table, ``--json`` document, ``--plot``) is that of ``lmslam simulate``: this command only
-resolves the policy (a registered name, or a path to a learned ``policy.json``; ``density`` gets the
-parameters tuned for the environment) and hands over to the simulate command's code.
+``lmslam simulate`` with the environment given as ``--env`` and the policy required, and the same output
+(table, ``--json`` document, ``--plot``): it hands its arguments over to the simulate command's code.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 from typing import Any
 
 from lmslam.cli.outputs import figure_file, output_file
@@ -38,21 +35,6 @@ def register(subparsers: Any) -> None:
 
 
 def handler(args: argparse.Namespace) -> int:
-    from functools import partial
-
     from lmslam.cli import simulate
-    from lmslam.policy import register_policy
-    from lmslam.policy.density import TUNED_FILE, density_policy, is_tuned
-    from lmslam.world import load_environment
 
-    if args.policy == "density":  # a policy file, like every other name, is make_policy's (simulate's)
-        scenario = Path(args.env).stem
-        load_environment(args.env)  # an unknown one fails first (and is cached for the runs)
-        if not is_tuned(scenario):
-            print(f"lmslam: note: density has no parameters tuned for {scenario} in data/{TUNED_FILE}, so it "
-                  "runs with the [default] ones (python -m experiments.tune_density --scenarios NAME tunes "
-                  "them)", file=sys.stderr)  # fmt: skip
-        register_policy("density", partial(density_policy, scenario=scenario), replace=True)
-    forwarded = argparse.Namespace(**{k: v for k, v in vars(args).items() if k not in ("env", "func")})
-    forwarded.env = args.env
-    return int(simulate.handler(forwarded))
+    return int(simulate.handler(args))

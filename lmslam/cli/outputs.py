@@ -27,7 +27,10 @@ def _writable_place(path: Path, folder: bool) -> Path:
 
 
 def output_file(text: str) -> Path:
-    """A file to (over)write; its missing folders are made when it is written."""
+    """A file to (over)write; its missing folders are made when it is written. Not ``-``: a file of that
+    name is rarely what was meant (only ``json_file`` takes it, for stdout)."""
+    if text == "-":
+        raise argparse.ArgumentTypeError("'-' (stdout) is not taken here: name a file")
     return _writable_place(Path(text), folder=False)
 
 

@@ -34,7 +34,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
     p.add_argument(
         "--policy", default="never",
-        help="never (the default), always, random, equidistant, ..., or package.module:attr"
+        help="never (the default), always, random, equidistant, density (tuned for ENV, see "
+        "data/density_tuned.toml), uncertainty, ..., package.module:attr or PATH/policy.json"
     )
     add_config_arguments(p, runs=10)
     add_workers_argument(p)
@@ -114,6 +115,23 @@ def policy_changes(args: argparse.Namespace) -> dict[str, Any]:
     return {k.removeprefix(POLICY_PREFIX): v for k, v in sets if k.startswith(POLICY_PREFIX)}
 
 
+def deployment_policy(name: str, env: str) -> Any:
+    """``make_policy(name)``, but ``density`` with the parameters tuned for ``env``, as the experiments run
+    it, and a note where ``data/density_tuned.toml`` has none for it."""
+    from lmslam.policy import make_policy
+    from lmslam.policy.density import TUNED_FILE, is_tuned
+    from lmslam.world import environment_label
+
+    if name != "density":
+        return make_policy(name)
+    scenario = environment_label(env)
+    if not is_tuned(scenario):
+        print(f"lmslam: note: density has no parameters tuned for {scenario} in data/{TUNED_FILE}, so it "
+              "runs with the [default] ones (python -m experiments.tune_density --scenarios NAME tunes "
+              "them)", file=sys.stderr)  # fmt: skip
+    return make_policy("density", scenario=scenario)
+
+
 def run_row(result: Any) -> dict[str, Any]:
     """The ``runs`` entry of one EpisodeResult."""
     row = {c: getattr(result, c) for c in COLUMNS}
@@ -145,7 +163,7 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
     import numpy as np
 
     from lmslam.plots import style
-    from lmslam.world import environment_label
+    from lmslam.world import environment_title
 
     occ = environment.map
     height = 6.0 * occ.size_m[1] / max(occ.size_m[0], 1e-9)
@@ -168,11 +186,16 @@ def plot_episode(environment: Any, result: Any, path: str) -> None:
         ax.scatter(result.markers_est[:, 0], result.markers_est[:, 1], label="estimated markers",
                    **style.MARKER)  # fmt: skip
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
-    ax.set_xlim(x0, x0 + w)
-    ax.set_ylim(y0, y0 + h)
+    # the map, and the estimates where drift took them beyond it
+    shown = [np.array([[x0, y0], [x0 + w, y0 + h]]), result.est_path[:, :2], result.features_est,
+             result.markers_est]  # fmt: skip
+    shown = [np.asarray(p, dtype=float).reshape(-1, 2) for p in shown if len(p)]
+    lo, hi = np.min([p.min(axis=0) for p in shown], axis=0), np.max([p.max(axis=0) for p in shown], axis=0)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    name = environment_label(result.environment)
+    name = environment_title(result.environment)
     ax.set_title(f"{name}, {result.policy}: E = {result.E:g}, seed {result.seed}")
     style.save(fig, path)
 
@@ -184,7 +207,7 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import SimRunner
     from lmslam.learn.executors import as_finished, make_executor
-    from lmslam.policy import make_policy, policy_identity, with_params
+    from lmslam.policy import policy_identity, with_params
     from lmslam.progress import progress
     from lmslam.results import fingerprint, strict_dumps
     from lmslam.sim.episode import run_seeds
@@ -193,8 +216,8 @@ def handler(args: argparse.Namespace) -> int:
     if args.runs < 1:
         raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
     config = resolve_config(args, policy_keys=True)
-    policy = with_params(make_policy(args.policy), policy_changes(args))
-    environment = load_environment(args.env)
+    environment = load_environment(args.env)  # an unknown one fails before the policy is built
+    policy = with_params(deployment_policy(args.policy, args.env), policy_changes(args))
     if len(environment.features) == 0:
         print(f"lmslam: note: {environment.name} has no features, so E is 0 by construction", file=sys.stderr)
     places = getattr(getattr(policy, "params", None), "places", None)  # a policy that drops at place classes

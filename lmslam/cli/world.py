@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from lmslam.cli.outputs import figure_file, json_file
@@ -66,16 +67,17 @@ def _describe(args: argparse.Namespace) -> int:
     env = load_environment(args.env, seed=args.seed, n_features=args.features, data_dir=args.data_dir)
     info = summary(env)
     fr = info["place_fractions"]
-    print(f"{info['label']}: {info['description']}")
-    print(f"  source      {info['source']}")
+    out = sys.stderr if args.json == "-" else sys.stdout  # stdout holds the JSON alone then
+    print(f"{info['label']}: {info['description']}", file=out)
+    print(f"  source      {info['source']}", file=out)
     width, height = info["size_m"]
     print(f"  size        {width:.1f} x {height:.1f} m at {info['resolution']} m/cell, "
-          f"{info['free_area_m2']:.1f} m^2 free")
-    print(f"  features    {info['features']} (seed {info['seed']})")
+          f"{info['free_area_m2']:.1f} m^2 free", file=out)  # fmt: skip
+    print(f"  features    {info['features']} (seed {info['seed']})", file=out)
     print("  places      " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in fr.items())
           + f"  (discerned: {', '.join(info['place_classes'])}; {_count(info['doors'], 'door')}, "
-          f"{_count(info['junctions'], 'junction')})")
-    print(f"  built in    {info['load_s']:.2f} s")
+          f"{_count(info['junctions'], 'junction')})", file=out)  # fmt: skip
+    print(f"  built in    {info['load_s']:.2f} s", file=out)
     if args.json:
         text = strict_dumps(info, indent=2)
         if args.json == "-":

@@ -19,6 +19,7 @@ def test_output_paths_are_checked_before_anything_runs(tmp_path):
         (output_file, afile / "x.json", "is a file, not a folder"),
         (figure_file, tmp_path / "fig.xyz", "a figure is one of"),
         (output_folder, afile, "is a file"),
+        (output_file, "-", "not taken here: name a file"),
     ]:
         with pytest.raises(argparse.ArgumentTypeError, match=why):
             check(str(text))

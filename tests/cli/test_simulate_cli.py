@@ -188,3 +188,18 @@ def test_a_killed_run_with_json_resumes_from_its_partial_file(tmp_path: Path, mo
     err = capsys.readouterr().err
     assert "holds runs of another policy, config or environment; they are not used" in err
     assert "resumed" not in err and without_wall(json.loads(out.read_text())) == without_wall(whole)
+
+
+def test_simulate_and_evaluate_run_density_with_its_tuned_parameters(tmp_path: Path) -> None:
+    """Both commands run the Density the experiments run: tuned for the environment."""
+    from lmslam.cli.simulate import deployment_policy
+    from lmslam.policy.density import DensityParams, DensityPolicy
+
+    tuned = DensityPolicy.for_environment("manhattan").params
+    assert tuned != DensityParams() and deployment_policy("density", "manhattan").params == tuned
+    a, b = tmp_path / "sim.json", tmp_path / "eval.json"
+    runs = ["--policy", "density", "--runs", "2", *SHORT]
+    assert main(["simulate", "manhattan", *runs, "--json", str(a)]) == 0
+    assert main(["evaluate", "--env", "manhattan", *runs, "--json", str(b)]) == 0
+    es = [[r["E"] for r in json.loads(p.read_text())["runs"]] for p in (a, b)]
+    assert es[0] == es[1]

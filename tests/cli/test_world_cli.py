@@ -31,8 +31,9 @@ def test_describe_writes_json_and_plot(tmp_path: Path, capsys: pytest.CaptureFix
 
 def test_describe_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli.main(["world", "describe", "office-2", "--features", "12", "--seed", "3", "--json", "-"]) == 0
-    text = capsys.readouterr().out
-    doc = json.loads(text[text.index("{"):])
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)  # stdout holds the JSON alone, the summary goes to stderr
+    assert "features    12 (seed 3)" in captured.err
     assert doc["features"] == 12 and doc["seed"] == 3 and doc["doors"] > 0
 
 
