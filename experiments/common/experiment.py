@@ -72,6 +72,15 @@ class Experiment:
     config_cls: ClassVar[type]
     groups: ClassVar[dict[str, type]] = {}
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A driver without its name, title or config class fails where it is defined, saying so, not
+        later with an AttributeError from deep in the command line."""
+        super().__init_subclass__(**kwargs)
+        missing = [k for k in ("name", "title", "config_cls") if not hasattr(cls, k)]
+        if missing:
+            raise TypeError(f"{cls.__name__} must set {', '.join(missing)} (the class attributes "
+                            "experiments.common.experiment.Experiment names)")  # fmt: skip
+
     def __init__(self, args: argparse.Namespace) -> None:
         from lmslam.learn.executors import default_workers
 

@@ -302,3 +302,12 @@ def test_a_results_folder_another_run_writes_in_is_refused_in_one_line(tmp_path:
     err = capsys.readouterr().err.strip()
     assert f"is being written by another lmslam run (pid {proc.pid})" in err and len(err.splitlines()) == 1
     assert main(Manhattan, ["--out", str(tmp_path), "--estimate"]) == 0  # the killed run holds nothing
+
+
+def test_a_driver_without_its_name_title_or_config_fails_where_it_is_defined() -> None:
+    from experiments.common.experiment import Experiment
+
+    with pytest.raises(TypeError, match="Nameless must set name, config_cls"):
+
+        class Nameless(Experiment):
+            title = "Nameless"
