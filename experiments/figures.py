@@ -61,7 +61,8 @@ def error_bars(
         scale = means[present.index(reference)]
         ax = axes[len(metrics) + k]
         name = METRIC_LABELS.get(metric, metric).split(" [")[0]  # a ratio has no unit
-        _bars(ax, x, means / scale, halves / scale, present, f"{name} / {approach_label(reference)}'s")
+        ylabel = f"{name} / {approach_label(reference)}'s"
+        _bars(ax, x, _over(means, scale), _over(halves, scale), present, ylabel)
         pv = np.array([paper.get(a, {}).get(metric, np.nan) for a in present])
         pv = pv / paper.get(reference, {}).get(metric, np.nan)
         if np.isfinite(pv).any():
@@ -74,6 +75,11 @@ def error_bars(
     fig.suptitle(title, fontsize=10)
     style.save(fig, out, pdf=True)
     return out
+
+
+def _over(value: Any, reference: float) -> Any:
+    """``value / reference``, NaN (nothing drawn) where the reference is not positive: no ratio to a 0."""
+    return np.asarray(value, dtype=float) / reference if reference > 0 else np.full(np.shape(value), np.nan)
 
 
 def _bars(ax: Any, x: np.ndarray, means: np.ndarray, halves: np.ndarray, approaches: Sequence[str],
@@ -111,7 +117,8 @@ def grouped_bars(
     if relative:
         assert paper is not None
         ref = {g: cells.get((g, reference), nan)[0] for g in groups}
-        scaled = {(g, a): (m / ref[g], h / ref[g]) for (g, a), (m, h) in cells.items() if g in ref}
+        scaled = {(g, a): (_over(m, ref[g]), _over(h, ref[g])) for (g, a), (m, h) in cells.items()
+                  if g in ref}  # fmt: skip
         _grouped(axes[1], scaled, groups, approaches, f"{ylabel} / {approach_label(reference)}'s",
                  {(g, a): v / paper.get((g, reference), np.nan) for (g, a), v in paper.items()})  # fmt: skip
         axes[1].axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)

@@ -53,7 +53,7 @@ from experiments.common.tables import (
 from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
 from lmslam.policy.place import PlacePolicy
-from lmslam.report.common import error_moves, power_sentence
+from lmslam.report.common import ascending, error_moves, power_sentence
 from lmslam.report.manhattan import paired_effects
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
@@ -432,8 +432,9 @@ def replication_section(
 
     def order(rows: Sequence[Mapping[str, Any]]) -> str:
         by = lookup(rows, "association")
-        means = {a: by[(association, a, "E")]["mean"] for a in approaches if (association, a, "E") in by}
-        return " < ".join(f"{approach_label(a)} {means[a]:.2f}" for a in sorted(means, key=means.__getitem__))
+        means = {approach_label(a): by[(association, a, "E")]["mean"] for a in approaches
+                 if (association, a, "E") in by}  # fmt: skip
+        return ascending(means)
 
     by = lookup(pooled, "association")
     pooled_e = [r for r in pooled if (r["association"], r["metric"]) == (association, "E")]

@@ -324,6 +324,8 @@ def test_report_says_what_the_robust_kernel_changes(tmp_path: Path) -> None:
         "(Never's own E 4.00 -> 5.00) and the deploying approaches' translational error from 0.300-0.300 to "
         "0.200-0.200 m (Never's 0.400 -> 0.500)." in text
     )
+    # beyond the paper, it checks none of its claims: the report must not say they all hold
+    assert "- None was checked: no experiment here compares" in text and "Every claim checked" not in text
 
 
 def test_report_reads_null_numbers_back(tmp_path: Path) -> None:
@@ -755,3 +757,11 @@ def test_the_substitutions_name_the_front_end_gate_and_the_stop_rule_from_the_co
     assert "for 3 generations" in text and "(tau 0.25)" in text and "prior p(drop) of 0.05" in text
     assert "**Uncertainty (beyond the paper)**" in text
     assert "`±` is the half-width of the 95 % confidence interval" in text
+
+
+def test_an_order_of_means_says_where_the_printed_numbers_tie() -> None:
+    from lmslam.report.common import ascending
+
+    assert ascending({"B": 2.581, "A": 2.41, "C": 2.579}) == "A 2.41 < C 2.58 = B 2.58"
+    assert ascending({"X": 15.44, "Y": 9.6}, digits=1, show="{name} ({value})") == "Y (9.6) < X (15.4)"
+    assert ascending({}) == ""

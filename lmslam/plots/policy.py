@@ -10,6 +10,7 @@ choice of some state rests on evidence (``SoftmaxPolicy.resolved``; only for fil
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -78,11 +79,13 @@ def plot_policies(
     key = ["hatched: no converged state, the prior's p(drop)"]
     if any(p.q_se is not None for p in policies):
         key.append("dot: a choice there rests on a significant Q difference")
-    fig.text(0.01, 0.01, "; ".join(key), fontsize=7)
+    # wrapped to the figure's width (a 7 pt character is about 1/17 in wide), with room kept below the axes
+    lines = textwrap.wrap("; ".join(key), width=int(17 * fig.get_figwidth()))
+    fig.text(0.01, 0.01, "\n".join(lines), fontsize=7, va="bottom")
     if suptitle:
         fig.suptitle(suptitle, fontsize=10)
     out = Path(out)
-    save(fig, str(out))
+    save(fig, str(out), bottom=(len(lines) * 9.5 + 4) / 72 / fig.get_figheight())
     return out
 
 

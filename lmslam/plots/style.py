@@ -28,11 +28,12 @@ def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.5, nrows: i
     return fig, axes.ravel()
 
 
-def save(fig: Any, path: str, pdf: bool = False) -> None:
-    """Save the figure as PNG at ``path``; with ``pdf=True`` also a vector PDF beside it (for papers)."""
+def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
+    """Save the figure as PNG at ``path``; with ``pdf=True`` also a vector PDF beside it (for papers).
+    ``bottom``: the share of the height kept free below the axes (for a key set with ``fig.text``)."""
     from pathlib import Path
 
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
     fig.savefig(path, dpi=150)
     if pdf:
         fig.savefig(Path(path).with_suffix(".pdf"))

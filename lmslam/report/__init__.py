@@ -279,7 +279,13 @@ def build_report(root: str | Path) -> str:
         body.append(text)
         notes += n
     out.append("## Where the paper's claims do not hold here\n")
-    out += [f"- {n}" for n in notes] if notes else ["- Every claim checked below holds in these results."]
+    checked = [n for n in present if getattr(SECTIONS[n], "CHECKS_CLAIMS", True)]
+    if notes:
+        out += [f"- {n}" for n in notes]
+    elif checked:
+        out.append("- Every claim checked below holds in these results.")
+    else:
+        out.append("- None was checked: no experiment here compares its results with the paper's.")
     out.append("")
     out += body
     out.append("## Per-experiment tables\n")

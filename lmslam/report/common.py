@@ -147,6 +147,18 @@ def fixed(x: float, digits: int = 2) -> str:
     return f"{x:.{digits}f}" if math.isfinite(x) else "–"
 
 
+def ascending(means: Mapping[str, float], digits: int = 2, show: str = "{name} {value}") -> str:
+    """``means`` (name -> value) from the lowest up, each as ``show``, joined by "<", or by "=" where two
+    print the same at ``digits`` (a strict order the printed numbers do not show would mislead)."""
+    order = sorted(means, key=means.__getitem__)
+    text = [f"{means[k]:.{digits}f}" for k in order]
+    parts = [show.format(name=k, value=v) for k, v in zip(order, text, strict=True)]
+    out = parts[0] if parts else ""
+    for a, b, part in zip(text, text[1:], parts[1:], strict=False):
+        out += f" {'=' if a == b else '<'} {part}"
+    return out
+
+
 def with_ci(r: Mapping[str, Any] | None, digits: int = 2) -> str:
     if r is None or not math.isfinite(r["mean"]):
         return "–"

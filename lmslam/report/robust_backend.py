@@ -10,6 +10,8 @@ from lmslam.world.registry import environment_title
 
 #: The section's heading in REPORT.md.
 TITLE = "Beyond the paper: what markers gain with a robust back end"
+#: The paper has no robust back end: this section checks none of its claims.
+CHECKS_CLAIMS = False
 
 
 def section(res: Results) -> tuple[str, list[str]]:

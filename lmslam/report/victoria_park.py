@@ -8,6 +8,7 @@ from lmslam.report.common import (
     LABELS,
     Results,
     as_float,
+    ascending,
     failures_note,
     figure,
     fixed,
@@ -119,7 +120,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     kernel = {a: robust.mean(a, "E", association=nn) for a in approaches}
     if robust.summary and all(math.isfinite(e) for e in kernel.values()):
         order = sorted(approaches, key=lambda a: kernel[a])  # ``approaches`` are in the paper's order
-        ranked = " < ".join(f"{LABELS[a]} ({kernel[a]:.1f})" for a in order)
+        ranked = ascending({LABELS[a]: kernel[a] for a in order}, digits=1, show="{name} ({value})")
         holds = "holds" if order == list(approaches) else "does not hold"
         lines.append(f"With the robust back end: {ranked}: the paper's ordering {holds} there.\n")
     return "\n".join(lines + [failures_note(res), "\n", figure(res, "fig5.png", "Fig. 5")]), notes
