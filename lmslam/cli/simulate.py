@@ -132,6 +132,27 @@ def deployment_policy(name: str, env: str) -> Any:
     return make_policy("density", scenario=scenario)
 
 
+def _note_learned_elsewhere(policy: Any, config: dict[str, Any]) -> None:
+    """A note when a learned policy runs in episodes other than those it learned in (its policy.json keeps
+    the learning config): a policy learned on a 60 m battery, say, decides badly on a 150 m one."""
+    learned = getattr(policy, "metadata", {}).get("config", {}).get("episode")
+    if not isinstance(learned, dict):
+        return
+    differ = [f"{key} {was!r} -> {now!r}" for key, was, now in _differences(learned, config)]
+    if differ:
+        shown = "; ".join(differ[:4]) + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
+        print(f"lmslam: note: the policy was learned in episodes unlike these (learned -> here): {shown}",
+              file=sys.stderr)  # fmt: skip
+
+
+def _differences(a: Any, b: Any, prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """(dotted key, value in ``a``, value in ``b``) wherever two nested dicts differ, over the keys both
+    have (a policy.json of an older version lacks the keys added since)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return [d for k in sorted(set(a) & set(b)) for d in _differences(a[k], b[k], f"{prefix}{k}.")]
+    return [] if a == b else [(prefix.rstrip("."), a, b)]
+
+
 def run_row(result: Any) -> dict[str, Any]:
     """The ``runs`` entry of one EpisodeResult."""
     row = {c: getattr(result, c) for c in COLUMNS}
@@ -220,6 +241,7 @@ def handler(args: argparse.Namespace) -> int:
     policy = with_params(deployment_policy(args.policy, args.env), policy_changes(args))
     if len(environment.features) == 0:
         print(f"lmslam: note: {environment.name} has no features, so E is 0 by construction", file=sys.stderr)
+    _note_learned_elsewhere(policy, to_dict(config))
     places = getattr(getattr(policy, "params", None), "places", None)  # a policy that drops at place classes
     discerned = [p.name.lower() for p in environment.place_classes]
     if places and not set(places) & set(discerned):

@@ -203,3 +203,18 @@ def test_simulate_and_evaluate_run_density_with_its_tuned_parameters(tmp_path: P
     assert main(["evaluate", "--env", "manhattan", *runs, "--json", str(b)]) == 0
     es = [[r["E"] for r in json.loads(p.read_text())["runs"]] for p in (a, b)]
     assert es[0] == es[1]
+
+
+def test_a_learned_policy_run_in_other_episodes_than_its_own_gets_a_note(capsys) -> None:
+    from types import SimpleNamespace
+
+    from lmslam.cli.simulate import _note_learned_elsewhere
+
+    learned = {"sim": {"battery": {"capacity_m": 60.0}, "markers": 5}, "slam": {"association": "nn"}}
+    here = {"sim": {"battery": {"capacity_m": 150.0}, "markers": 5, "added_since": 1},
+            "slam": {"association": "nn"}}  # fmt: skip
+    _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), here)
+    assert capsys.readouterr().err.strip().endswith("(learned -> here): sim.battery.capacity_m 60.0 -> 150.0")
+    _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), learned)
+    _note_learned_elsewhere(SimpleNamespace(), here)  # a heuristic: nothing learned
+    assert capsys.readouterr().err == ""
