@@ -69,7 +69,11 @@ def handler(args: argparse.Namespace) -> int:
         if not 1 <= args.poses <= data.n_poses:
             raise ConfigError("--poses", f"must be in 1..{data.n_poses}, got {args.poses}")
         data = data.slice(args.poses)
-    if args.calibrate_odometry:
+    if data.n_observations == 0:
+        nothing = " and there is nothing to calibrate the odometry against" if args.calibrate_odometry else ""
+        print(f"lmslam: note: {data.name} has no landmark observations, so E is 0 by construction{nothing}",
+              file=sys.stderr)  # fmt: skip
+    elif args.calibrate_odometry:
         config = dataclasses.replace(config, odometry_noise_scale=calibrate_odometry(data, config))
     result = replay(data, config, progress=sys.stderr.isatty())
     summary = {**result.summary(), "config": cfg.to_dict(config)}

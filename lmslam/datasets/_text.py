@@ -45,16 +45,20 @@ class Records:
 
 
 def read_records(
-    path: Path, schema: dict[str, int], ignored: frozenset[str] = frozenset()
+    path: Path,
+    schema: dict[str, int],
+    ignored: frozenset[str] = frozenset(),
+    hints: dict[str, str] | None = None,
 ) -> dict[str, Records]:
     """Split ``path`` into per-tag records; ``schema`` maps each known tag to its number of fields.
 
-    Blank lines and lines starting with ``#`` are skipped; tags in ``ignored`` are accepted and dropped.
+    Blank lines and lines starting with ``#`` are skipped; tags in ``ignored`` are accepted and dropped. An
+    unknown tag in ``hints`` (the tag of another format, say) is refused with that hint.
     """
     if not path.is_file():
         raise MissingDataError(f"{path}: no such data file")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark, as some editors write, is not data
     except UnicodeDecodeError as exc:
         raise DataFormatError(path, None, f"not a text file ({exc.reason})") from None
     rows: dict[str, tuple[list[int], list[list[str]]]] = {tag: ([], []) for tag in schema}
@@ -69,7 +73,8 @@ def read_records(
             continue
         if tag not in schema:
             known = ", ".join(sorted(schema))
-            raise DataFormatError(path, number, f"unknown tag {tag!r} (expected one of {known})")
+            hint = f": {hints[tag]}" if hints and tag in hints else ""
+            raise DataFormatError(path, number, f"unknown tag {tag!r} (expected one of {known}){hint}")
         if len(parts) - 1 != schema[tag]:
             raise DataFormatError(
                 path, number, f"{tag} needs {schema[tag]} fields after the tag, got {len(parts) - 1}"
@@ -193,6 +198,13 @@ def covariances(
     return np.linalg.inv(mats).astype(np.float64) if information else mats
 
 
+#: What a pose-graph loop closure in a data set is told.
+_NO_LOOP_CLOSURES = (
+    "a loop closure, which lmslam does not take (it replays landmark SLAM: one odometry chain in file order "
+    "and landmark observations, and finds the loops through the landmarks)"
+)
+
+
 def chain(path: Path, rec: Records, src: NDArray[np.int64], dst: NDArray[np.int64]) -> NDArray[np.int64]:
     """The pose ids visited by edges ``src[k] -> dst[k]``, which must form one chain in file order."""
     if len(src) == 0:
@@ -200,11 +212,17 @@ def chain(path: Path, rec: Records, src: NDArray[np.int64], dst: NDArray[np.int6
     gaps = np.flatnonzero(src[1:] != dst[:-1]) + 1
     if len(gaps):
         k = int(gaps[0])
+        if src[k] in dst[:k] or src[k] == src[0]:
+            why = f"; pose {src[k]} is in the chain already: {_NO_LOOP_CLOSURES}"
+        elif dst[k] == src[k - 1]:
+            why = f"; it runs backwards: write each step forwards, from pose i to the next ({rec.tag} i j)"
+        else:
+            why = ""
         raise DataFormatError(
             path,
             int(rec.lines[k]),
             f"{rec.tag} {src[k]} -> {dst[k]} breaks the odometry chain: the previous edge "
-            f"(line {rec.lines[k - 1]}) ended at pose {dst[k - 1]}",
+            f"(line {rec.lines[k - 1]}) ended at pose {dst[k - 1]}{why}",
         )
     poses = np.concatenate([src[:1], dst])
     order = np.argsort(poses, kind="stable")
@@ -214,7 +232,8 @@ def chain(path: Path, rec: Records, src: NDArray[np.int64], dst: NDArray[np.int6
         raise DataFormatError(
             path,
             int(rec.lines[k]),
-            f"{rec.tag} {src[k]} -> {dst[k]} returns to pose {dst[k]} already in the chain",
+            f"{rec.tag} {src[k]} -> {dst[k]} returns to pose {dst[k]} already in the chain: "
+            + _NO_LOOP_CLOSURES,
         )
     return poses
 

@@ -8,7 +8,9 @@
 
 g2o stores information matrices: they are inverted to covariances, and the observation's x-y covariance
 is carried to [range, bearing] with the measurement Jacobian (``J C J^T``). Poses and landmarks share one
-id space, as in g2o. EDGE_SE2 lines must form one chain through every VERTEX_SE2 in file order.
+id space, as in g2o. EDGE_SE2 lines must form one chain through every VERTEX_SE2 in file order. The
+vertices may be left out (gtsam's example files do): the edges then name the poses and landmarks.
+Pose-to-pose loop closures are refused: the loops are found through the landmarks.
 """
 
 from __future__ import annotations
@@ -24,6 +26,13 @@ from lmslam.files import atomic_write_text
 from lmslam.geometry import from_range_bearing, range_bearing_jacobian, transform_points
 
 _SCHEMA = {"VERTEX_SE2": 4, "EDGE_SE2": 11, "VERTEX_XY": 3, "EDGE_SE2_XY": 7}
+#: Tags of other formats, and what to do about them.
+_HINTS = {
+    "ODOMETRY": "ISAM text, which the .txt reader takes",
+    "LANDMARK": "ISAM text, which the .txt reader takes",
+    "VERTEX_SE3:QUAT": "a 3-D data set; lmslam replays 2-D (SE2) ones",
+    "EDGE_SE3:QUAT": "a 3-D data set; lmslam replays 2-D (SE2) ones",
+}
 
 
 def _distinct(path: Path, rec: _text.Records, ids: np.ndarray, taken: np.ndarray) -> None:
@@ -39,7 +48,7 @@ def _distinct(path: Path, rec: _text.Records, ids: np.ndarray, taken: np.ndarray
 def read_g2o(path: str | Path) -> LandmarkDataset:
     """Read a 2-D g2o landmark data set; bad lines raise ``DataFormatError`` naming file:line."""
     path = Path(path)
-    recs = _text.read_records(path, _SCHEMA, ignored=frozenset({"FIX"}))
+    recs = _text.read_records(path, _SCHEMA, ignored=frozenset({"FIX"}), hints=_HINTS)
     vpose, edge, vxy, obs = (recs[t] for t in _SCHEMA)
 
     pose_vertices = _text.ids(path, vpose, slice(0, 1))[:, 0]
@@ -48,16 +57,18 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     lm_vertices = _text.ids(path, vxy, slice(0, 1))[:, 0]
     _text.coordinates(path, vxy, slice(1, 3))
     _distinct(path, vxy, lm_vertices, pose_vertices)
-    if len(pose_vertices) == 0:
-        raise DataFormatError(path, None, "no VERTEX_SE2 lines: the data set has no poses")
+    if len(pose_vertices) == 0 and len(edge) == 0:
+        raise DataFormatError(path, None, "no VERTEX_SE2 or EDGE_SE2 lines: the data set has no poses")
 
     edge_ids = _text.ids(path, edge, slice(0, 2))
     step = _text.coordinates(path, edge, slice(2, 5))
     info = _text.upper_to_symmetric(_text.numbers(path, edge, slice(5, 11)), 3)
-    for col in (0, 1):
+    for col in (0, 1) if len(pose_vertices) else ():
         _text.lookup(path, edge.lines, pose_vertices, edge_ids[:, col], "EDGE_SE2 to unknown pose {id}")
     step_cov = _text.covariances(path, edge.lines, info, "EDGE_SE2 information matrix", information=True)
     pose_ids = _text.chain(path, edge, edge_ids[:, 0], edge_ids[:, 1])
+    if len(pose_vertices) == 0:
+        pose_vertices = pose_ids  # no vertices: the chain names the poses
     if len(pose_ids) == 0:
         if len(pose_vertices) > 1:
             raise DataFormatError(path, int(vpose.lines[1]), "several poses but no EDGE_SE2 odometry")
@@ -72,7 +83,14 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     obs_ids = _text.ids(path, obs, slice(0, 2))
     xy = _text.coordinates(path, obs, slice(2, 4))
     obs_info = _text.upper_to_symmetric(_text.numbers(path, obs, slice(4, 7)), 2)
-    _text.lookup(path, obs.lines, lm_vertices, obs_ids[:, 1], "EDGE_SE2_XY to unknown landmark {id}")
+    if len(lm_vertices):
+        _text.lookup(path, obs.lines, lm_vertices, obs_ids[:, 1], "EDGE_SE2_XY to unknown landmark {id}")
+    else:  # no VERTEX_XY: the observations name the landmarks, in g2o's one id space with the poses
+        clash = np.isin(obs_ids[:, 1], pose_vertices)
+        if clash.any():
+            k = int(np.argmax(clash))
+            why = f"EDGE_SE2_XY landmark {obs_ids[k, 1]} has a pose's id (g2o has one id space for both)"
+            raise DataFormatError(path, int(obs.lines[k]), why)
     cov_xy = _text.covariances(path, obs.lines, obs_info, "EDGE_SE2_XY information matrix", information=True)
     rb, jac = _text.xy_to_range_bearing(path, obs.lines, xy)
     cov = jac @ cov_xy @ jac.transpose(0, 2, 1)

@@ -1,4 +1,6 @@
-"""Reader for the ISAM text format (Victoria Park as shipped with gtsam), matching ``gtsam.load2D``.
+"""Reader for gtsam's ISAM-style landmark text (Victoria Park as shipped with gtsam), read as ``gtsam.load2D``
+reads its ODOMETRY and LANDMARK lines. Not iSAM's own EDGE2 files (square-root information), nor the
+other tags load2D takes (g2o lines, BR bearing-range observations): those are refused by their line.
 
     ODOMETRY i j dx dy dtheta  c11 c12 c13 c22 c23 c33   # body-frame step, upper triangle of its covariance
     LANDMARK i l x y           c11 c12 c22               # landmark l seen at robot-frame (x, y) from pose i
@@ -23,6 +25,15 @@ import numpy as np
 from lmslam.datasets import _text
 from lmslam.datasets.types import LandmarkDataset
 
+#: Tags of other formats, and what to do about them.
+_HINTS = {
+    "VERTEX_SE2": "a g2o file, which the .g2o reader takes: name it .g2o",
+    "EDGE_SE2": "a g2o file, which the .g2o reader takes: name it .g2o",
+    "EDGE2": "iSAM's own format, whose matrices are square-root information: convert it to ODOMETRY lines "
+    "with covariances, or to g2o",
+    "BR": "a bearing-range observation of gtsam's .graph files: convert it to a LANDMARK line (robot-frame "
+    "x y) or to g2o",
+}
 #: load2D's tolerance for calling a LANDMARK covariance isotropic.
 ISOTROPIC_TOL = 1e-4
 #: load2D's assumed reference range: bearing variance = x-y variance / 10.
@@ -32,7 +43,7 @@ LOAD2D_BEARING_DIVISOR = 10.0
 def read_isam(path: str | Path) -> LandmarkDataset:
     """Read an ISAM-format landmark data set; bad lines raise ``DataFormatError`` naming file:line."""
     path = Path(path)
-    recs = _text.read_records(path, {"ODOMETRY": 11, "LANDMARK": 7})
+    recs = _text.read_records(path, {"ODOMETRY": 11, "LANDMARK": 7}, hints=_HINTS)
     odo, obs = recs["ODOMETRY"], recs["LANDMARK"]
 
     odo_ids = _text.ids(path, odo, slice(0, 2))

@@ -73,3 +73,16 @@ def test_bad_input_is_one_line_and_exit_code_2(
     err = capsys.readouterr().err
     assert rc == 2
     assert err.count("\n") == 1 and err.startswith("lmslam: error:") and needle in err
+
+
+def test_a_data_set_without_landmark_observations_says_its_E_is_0_by_construction(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = tmp_path / "odometry.g2o"
+    data.write_text("".join(f"EDGE_SE2 {i} {i + 1} 1 0 0.1 100 0 0 100 0 100\n" for i in range(5)))
+    assert main(["replay", str(data), "--association", "nn", "--calibrate-odometry"]) == 0
+    captured = capsys.readouterr()
+    assert json.loads(captured.out)["E"] == 0
+    assert "has no landmark observations, so E is 0 by construction and there is nothing to calibrate" in (
+        captured.err
+    )

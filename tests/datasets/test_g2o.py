@@ -107,7 +107,8 @@ V = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nVERTEX_XY 5 3 4\n"
 E01 = f"EDGE_SE2 0 1 1 0 0 {INFO3}\n"
 BAD_CASES = [
     ("short vertex", "VERTEX_SE2 0 0 0\n", 1, "needs 4 fields"),
-    ("unknown tag", V + "EDGE_SE3:QUAT 0 1\n", 4, "unknown tag"),
+    ("unknown tag", V + "EDGE_SE3:QUAT 0 1\n", 4, "unknown tag .*a 3-D data set"),
+    ("ISAM text", "ODOMETRY 0 1 1 0 0 1 0 0 1 0 1\n", 1, "ISAM text, which the .txt reader takes"),
     ("edge to unknown pose", V + f"EDGE_SE2 0 9 1 0 0 {INFO3}\n", 4, "EDGE_SE2 to unknown pose 9"),
     (
         "information not PD",
@@ -127,6 +128,25 @@ BAD_CASES = [
         7,
         "ended at pose 1",
     ),
+    (
+        "loop closure",
+        V + "VERTEX_SE2 2 0 0 0\n" + E01 + f"EDGE_SE2 1 2 1 0 0 {INFO3}\nEDGE_SE2 2 0 1 0 0 {INFO3}\n",
+        7,
+        "returns to pose 0 already in the chain: a loop closure, which lmslam does not take",
+    ),
+    (
+        "loop closure after the chain",
+        V + "VERTEX_SE2 2 0 0 0\n" + E01 + f"EDGE_SE2 1 2 1 0 0 {INFO3}\nEDGE_SE2 0 2 1 0 0 {INFO3}\n",
+        7,
+        "pose 0 is in the chain already: a loop closure",
+    ),
+    (
+        "odometry backwards",
+        V + "VERTEX_SE2 2 0 0 0\n" + f"EDGE_SE2 1 0 1 0 0 {INFO3}\nEDGE_SE2 2 1 1 0 0 {INFO3}\n",
+        6,
+        "it runs backwards",
+    ),
+    ("landmark with a pose id", E01 + f"EDGE_SE2_XY 1 0 1 1 {INFO2}\n", 2, "landmark 0 has a pose's id"),
     # matrices that pass as positive definite but give no usable covariance
     (
         "covariance overflows",
@@ -166,8 +186,17 @@ def test_bad_input_names_file_and_line(tmp_path: Path, text: str, line: int, why
     assert str(info.value).startswith(f"{path}:{line}: ")
 
 
+def test_vertices_may_be_left_out_as_in_gtsams_files(tmp_path: Path) -> None:
+    """Vertices are initial guesses, which the reader does not keep: without them, the same data set."""
+    full = read_g2o(_write(tmp_path, SMALL))
+    bare = "".join(line + "\n" for line in SMALL.splitlines() if not line.startswith("VERTEX"))
+    without = read_g2o(_write(tmp_path, "\ufeff" + bare))  # and a byte-order mark is not data
+    for field in ("pose_ids", "odometry", "odometry_cov", "obs_pose", "obs_landmark", "obs_z", "obs_cov"):
+        np.testing.assert_array_equal(getattr(without, field), getattr(full, field))
+
+
 def test_no_poses_and_single_pose(tmp_path: Path) -> None:
-    with pytest.raises(DataFormatError, match="no VERTEX_SE2"):
+    with pytest.raises(DataFormatError, match="no VERTEX_SE2 or EDGE_SE2"):
         read_g2o(_write(tmp_path, "VERTEX_XY 5 3 4\n"))
     single = read_g2o(_write(tmp_path, f"VERTEX_SE2 3 0 0 0\nVERTEX_XY 5 3 4\nEDGE_SE2_XY 3 5 1 1 {INFO2}\n"))
     assert single.n_poses == 1 and single.odometry.shape == (0, 3) and single.obs_pose.tolist() == [0]

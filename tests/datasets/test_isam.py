@@ -104,6 +104,8 @@ BAD_CASES = [
     ),
     ("infinite", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 1e400 0 0.4 0 0.4\n", 2, "non-finite"),
     ("unknown tag", f"ODOMETRY 0 1 1 0 0 {COV3}\n\nPOINT 3 1 2\n", 3, "unknown tag 'POINT'"),
+    ("iSAM's own format", "EDGE2 0 1 1 0 0 1 0 0 1 0 1\n", 1, "iSAM's own format, whose matrices are sq"),
+    ("g2o in a .txt file", "VERTEX_SE2 0 0 0 0\n", 1, "a g2o file, which the .g2o reader takes"),
     (
         "odometry not PD",
         f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 {PD_BAD}\n",
