@@ -30,6 +30,10 @@ _SCHEMA = {"VERTEX_SE2": 4, "EDGE_SE2": 11, "VERTEX_XY": 3, "EDGE_SE2_XY": 7}
 _HINTS = {
     "ODOMETRY": "ISAM text, which the .txt reader takes",
     "LANDMARK": "ISAM text, which the .txt reader takes",
+    "LANDMARK2": "gtsam's own landmark tag (robot-frame x y, a square-root information): write it as "
+    "EDGE_SE2_XY with the information itself, and landmark ids apart from the poses'",
+    "VERTEX2": "a TORO-style tag: write VERTEX_SE2 instead",
+    "EDGE2": "a TORO-style tag: write EDGE_SE2 instead (the information's upper triangle row by row)",
     "VERTEX_SE3:QUAT": "a 3-D data set; lmslam replays 2-D (SE2) ones",
     "EDGE_SE3:QUAT": "a 3-D data set; lmslam replays 2-D (SE2) ones",
 }
