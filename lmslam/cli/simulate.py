@@ -178,49 +178,6 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def plot_episode(environment: Any, result: Any, path: str) -> None:
-    """The map with the true (dashed) and estimated (grey) paths, true features (open circles), estimated
-    features (blue) and the markers' true (outlined) and estimated (red) positions."""
-    import numpy as np
-
-    from lmslam.plots import style
-    from lmslam.world import environment_title
-
-    occ = environment.map
-    height = 6.0 * occ.size_m[1] / max(occ.size_m[0], 1e-9)
-    fig, (ax,) = style.new_figure(width=7.6, height=height)  # the map 6 wide, and the legend
-    x0, y0 = occ.origin_xy
-    w, h = occ.size_m
-    ax.imshow(np.where(occ.free, 1.0, 0.75), cmap="gray", vmin=0, vmax=1, origin="lower",
-              extent=(x0, x0 + w, y0, y0 + h), interpolation="nearest")  # fmt: skip
-    ax.plot(result.true_path[:, 0], result.true_path[:, 1], label="true path", **style.PATH_TRUE)
-    if len(result.est_path):
-        ax.plot(result.est_path[:, 0], result.est_path[:, 1], label="estimated path", **style.PATH)
-    ax.scatter(result.features_true[:, 0], result.features_true[:, 1], label="true features",
-               **style.FEATURE_TRUE)  # fmt: skip
-    if len(result.features_est):
-        ax.scatter(result.features_est[:, 0], result.features_est[:, 1], label="estimated features",
-                   **style.FEATURE)  # fmt: skip
-    if len(result.markers_true):
-        ax.scatter(result.markers_true[:, 0], result.markers_true[:, 1], marker="^", s=60,
-                   facecolors="none", edgecolors="darkred", zorder=4, label="true markers")  # fmt: skip
-        ax.scatter(result.markers_est[:, 0], result.markers_est[:, 1], label="estimated markers",
-                   **style.MARKER)  # fmt: skip
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7, frameon=False)
-    # the map, and the estimates where drift took them beyond it
-    shown = [np.array([[x0, y0], [x0 + w, y0 + h]]), result.est_path[:, :2], result.features_est,
-             result.markers_est]  # fmt: skip
-    shown = [np.asarray(p, dtype=float).reshape(-1, 2) for p in shown if len(p)]
-    lo, hi = np.min([p.min(axis=0) for p in shown], axis=0), np.max([p.max(axis=0) for p in shown], axis=0)
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    name = environment_title(result.environment)
-    ax.set_title(f"{name}, {result.policy}: E = {result.E:g}, seed {result.seed}")
-    style.save(fig, path)
-
-
 def handler(args: argparse.Namespace) -> int:
 
     from lmslam.config import to_dict
@@ -296,7 +253,10 @@ def handler(args: argparse.Namespace) -> int:
     if args.plot:
         good = next((r["seed"] for r in rows if not r["failed"]), None)
         if good is not None:  # a run resumed from FILE.partial is run again: the same seed, the same episode
-            plot_episode(environment, fresh.get(good) or runner(args.env, policy, good), args.plot)
+            from lmslam.plots.episode import episode_figure
+            from lmslam.plots.style import save
+
+            save(episode_figure(environment, fresh.get(good) or runner(args.env, policy, good)), args.plot)
         else:
             print("  no successful episode to plot", file=sys.stderr)
     return 0

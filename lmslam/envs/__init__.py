@@ -20,11 +20,20 @@
   back end failed: the episode has no E, the reward is 0 (dense rewards already paid stand) and
   ``info["failed"]`` is True.
 
+* ``reset(seed=S)`` seeds the env's generator, which draws each episode's seed (``info["episode_seed"]``);
+  ``reset(options={"episode_seed": N})`` runs episode N itself, the one ``lmslam.sim.episode.run_episode``
+  and ``lmslam simulate`` run for that seed, so a learner's episodes can be paired with the toolkit's.
+* ``render_mode="rgb_array"``: ``render()`` draws the last episode that ended (map, true and estimated
+  paths, features, markers; the map alone before one has), as an (H, W, 3) array.
+* ``info`` at every step: the state's four features (at the end, the last decision's), and at the end also
+  E, E_unrecognised, the pose errors, markers_dropped, failed and reason.
+
 Each ``step`` runs the simulator up to the next decision point (``lmslam.sim.episode.episode_steps``).
 """
 
 from __future__ import annotations
 
+import functools
 import inspect
 from collections.abc import Callable, Generator
 from typing import Any
@@ -51,7 +60,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
     (seed -> generator), e.g. ``lmslam.learn.synthetic.synthetic_steps`` for quick experiments.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # a frame per episode, say
 
     def __init__(
         self,
@@ -62,9 +71,14 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         n_features: int = 0,
         steps: Steps | None = None,
         reward: str = "terminal",
+        render_mode: str | None = None,
     ) -> None:
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {REWARDS}, got {reward!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got "
+                             f"{render_mode!r}")  # fmt: skip
+        self.render_mode = render_mode
         reports_errors = steps is None or "on_decision" in inspect.signature(steps).parameters
         if reward == "dense" and not reports_errors:
             raise ValueError("reward='dense' needs steps that take on_decision= (see episode_steps)")
@@ -72,23 +86,19 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         self.bins = bins or StateBins()
         self.observation_space = spaces.Discrete(self.bins.n_states)
         self.action_space = spaces.Discrete(2)
+        self.world = None
         if steps is None:
             from lmslam.sim.episode import EpisodeConfig, episode_steps
             from lmslam.world import load_environment
 
-            world = load_environment(environment, seed=world_seed, n_features=n_features or None)
-            episode = config or EpisodeConfig()
-
-            def sim_steps(
-                seed: int, on_decision: Callable[[float], None] | None = None
-            ) -> Generator[DecisionState, bool, EpisodeResult]:
-                return episode_steps(world, episode, seed, on_decision=on_decision)
-
-            steps = sim_steps
+            self.world = load_environment(environment, seed=world_seed, n_features=n_features or None)
+            steps = functools.partial(episode_steps, self.world, config or EpisodeConfig())  # picklable
         self._steps = steps
+        self._result: EpisodeResult | None = None  # the last episode that ended, for render()
         self._episode: Generator[DecisionState, bool, EpisodeResult] | None = None
         self._ended: EpisodeResult | None = None  # an episode that ended before its first decision
         self._last = np.int64(0)  # the last observation, repeated as the terminal one
+        self._info: dict[str, Any] = {}  # and its features
         self._made = 0.0  # E made up to the latest decision point (dense rewards)
         self._rewarded = 0.0  # E already paid out as rewards
 
@@ -96,6 +106,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         info = {"battery": state.battery, "markers_left": state.markers_left,
                 "nearest_marker_m": state.nearest_marker_m, "place": state.place}  # fmt: skip
         self._last = np.int64(self.bins.index(state))
+        self._info = info
         return self._last, info
 
     def reset(
@@ -103,13 +114,19 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
     ) -> tuple[np.int64, dict[str, Any]]:
         super().reset(seed=seed)
         episode_seed = int(self.np_random.integers(0, 2**63 - 1))
+        chosen = (options or {}).get("episode_seed")
+        if chosen is not None:
+            integer = isinstance(chosen, int | np.integer) and not isinstance(chosen, bool)
+            if not integer or not 0 <= chosen < 2**63:
+                raise ValueError(f"options['episode_seed'] must be an integer in [0, 2**63), got {chosen!r}")
+            episode_seed = int(chosen)
         self._made = self._rewarded = 0.0
         if self.reward == "dense":
             self._episode = self._steps(episode_seed, on_decision=self._record)
         else:
             self._episode = self._steps(episode_seed)
         self._ended = None
-        self._last = np.int64(0)  # not the previous episode's, should this one end before its first decision
+        self._last, self._info = np.int64(0), {}  # not the previous episode's, should this one end at once
         try:
             obs, info = self._observe(next(self._episode))
         except StopIteration as stop:
@@ -139,15 +156,28 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             except StopIteration as stop:
                 result = stop.value
         self._episode = None
-        info = {"E": result.E, "trans_err": result.trans_err, "rot_err": result.rot_err,
-                "failed": result.failed, "reason": result.reason,
-                "markers_dropped": result.markers_dropped}  # fmt: skip
+        self._result = result
+        info = {**self._info, "E": result.E, "E_unrecognised": result.E_unrecognised,
+                "trans_err": result.trans_err, "rot_err": result.rot_err,
+                "markers_dropped": result.markers_dropped, "failed": result.failed,
+                "reason": result.reason}  # fmt: skip
         if result.failed or not np.isfinite(result.E):
             info["failed"] = True
             return self._last, 0.0, False, True, info
         if self.reward == "dense":
             return self._last, self._pay(float(result.E)), True, False, info
         return self._last, -float(result.E), True, False, info
+
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """The last episode that ended, drawn (``render_mode="rgb_array"``); None without a render mode."""
+        if self.render_mode is None:
+            return None
+        if self.world is None:
+            raise RuntimeError("render() draws the simulator's episodes; these steps come from elsewhere")
+        from lmslam.plots.episode import episode_figure, figure_pixels
+
+        return figure_pixels(episode_figure(self.world, self._result))
 
 
 if ENV_ID not in gym.registry:

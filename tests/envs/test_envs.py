@@ -209,3 +209,47 @@ def test_an_episode_that_ends_before_its_first_decision_does_not_show_the_last_o
             break
     assert obs != 0  # the first episode ended in another state
     assert env.reset(seed=2)[0] == 0
+
+
+def test_an_episode_seed_in_the_options_runs_the_toolkits_episode_of_that_seed():
+    import pickle
+
+    from lmslam.config import replace
+    from lmslam.policy import make_policy
+    from lmslam.sim.episode import EpisodeConfig, run_episode
+    from lmslam.world import load_environment
+
+    short = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 12.0})
+    env = pickle.loads(pickle.dumps(LandmarkDeploymentEnv(environment="manhattan", config=short)))
+    for seed in (3, 2**40):
+        _, info = env.reset(seed=0, options={"episode_seed": seed})
+        assert info["episode_seed"] == seed
+        keys = set(info) - {"episode_seed"}
+        terminated = truncated = False
+        while not (terminated or truncated):
+            _, _, terminated, truncated, last = env.step(1)
+        expected = run_episode(load_environment("manhattan"), make_policy("always"), short, seed)
+        assert last["E"] == expected.E and last["E_unrecognised"] == expected.E_unrecognised
+        assert keys <= set(last)  # the last decision's features, and the episode's results
+    with pytest.raises(ValueError, match="episode_seed"):
+        env.reset(options={"episode_seed": -1})
+
+
+def test_rgb_array_renders_the_map_and_then_the_last_episode():
+    from lmslam.config import replace
+    from lmslam.sim.episode import EpisodeConfig
+
+    short = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 12.0})
+    env = gym.make(ENV_ID, environment="manhattan", config=short, render_mode="rgb_array")
+    check_env(env.unwrapped)
+    env.reset(seed=1)
+    before = env.render()
+    assert before.dtype == np.uint8 and before.ndim == 3 and before.shape[2] == 3
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, _ = env.step(1)
+    after = env.render()
+    assert after.shape == before.shape and not np.array_equal(after, before)  # the paths, features, markers
+    assert LandmarkDeploymentEnv(environment="manhattan", config=short).render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        LandmarkDeploymentEnv(environment="manhattan", config=short, render_mode="human")
