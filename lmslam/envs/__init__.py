@@ -26,7 +26,7 @@
 * ``render_mode="rgb_array"``: ``render()`` draws the last episode that ended (map, true and estimated
   paths, features, markers; the map alone before one has), as an (H, W, 3) array.
 * ``info`` at every step: the state's four features (at the end, the last decision's), and at the end also
-  E, E_unrecognised, the pose errors, markers_dropped, failed and reason.
+  the episode seed, E, E_unrecognised, the pose errors, markers_dropped, failed and reason.
 
 Each ``step`` runs the simulator up to the next decision point (``lmslam.sim.episode.episode_steps``).
 """
@@ -99,6 +99,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         self._ended: EpisodeResult | None = None  # an episode that ended before its first decision
         self._last = np.int64(0)  # the last observation, repeated as the terminal one
         self._info: dict[str, Any] = {}  # and its features
+        self._episode_seed = 0
         self._made = 0.0  # E made up to the latest decision point (dense rewards)
         self._rewarded = 0.0  # E already paid out as rewards
 
@@ -120,6 +121,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             if not integer or not 0 <= chosen < 2**63:
                 raise ValueError(f"options['episode_seed'] must be an integer in [0, 2**63), got {chosen!r}")
             episode_seed = int(chosen)
+        self._episode_seed = episode_seed
         self._made = self._rewarded = 0.0
         if self.reward == "dense":
             self._episode = self._steps(episode_seed, on_decision=self._record)
@@ -157,7 +159,8 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
                 result = stop.value
         self._episode = None
         self._result = result
-        info = {**self._info, "E": result.E, "E_unrecognised": result.E_unrecognised,
+        info = {**self._info, "episode_seed": self._episode_seed, "E": result.E,
+                "E_unrecognised": result.E_unrecognised,
                 "trans_err": result.trans_err, "rot_err": result.rot_err,
                 "markers_dropped": result.markers_dropped, "failed": result.failed,
                 "reason": result.reason}  # fmt: skip

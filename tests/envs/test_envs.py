@@ -230,7 +230,7 @@ def test_an_episode_seed_in_the_options_runs_the_toolkits_episode_of_that_seed()
             _, _, terminated, truncated, last = env.step(1)
         expected = run_episode(load_environment("manhattan"), make_policy("always"), short, seed)
         assert last["E"] == expected.E and last["E_unrecognised"] == expected.E_unrecognised
-        assert keys <= set(last)  # the last decision's features, and the episode's results
+        assert keys <= set(last) and last["episode_seed"] == seed  # the last decision's features, the results
     with pytest.raises(ValueError, match="episode_seed"):
         env.reset(options={"episode_seed": -1})
 
