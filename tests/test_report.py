@@ -227,8 +227,8 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     assert "procedural office buildings (office-<seed>)" in text  # no real maps: said plainly
     assert "significant (p < 0.05) in 3 of 3" in text
     # the paper's claim is the size of the pose errors' fall (76 % and 62 %), not its significance
-    size = ("its pose errors are 28% (translational) and 28% (rotational) below Never's, against the paper's "
-            "76% and 62%")
+    size = ("its translational error is 28% below Never's and its rotational error 28% below, against the "
+            "paper's 76% and 62% below")
     assert f"In size, {size}." in text
     assert f"- Table I analog: {size}; significantly in 3 of 3 errors." in text
 
@@ -765,3 +765,9 @@ def test_an_order_of_means_says_where_the_printed_numbers_tie() -> None:
     assert ascending({"B": 2.581, "A": 2.41, "C": 2.579}) == "A 2.41 < C 2.58 = B 2.58"
     assert ascending({"X": 15.44, "Y": 9.6}, digits=1, show="{name} ({value})") == "Y (9.6) < X (15.4)"
     assert ascending({}) == ""
+
+
+def test_a_pose_error_above_nevers_is_said_to_be_above() -> None:
+    from lmslam.report.real_robot import _versus
+
+    assert (_versus(0.104), _versus(-0.052), _versus(-0.004)) == ("10% below", "5% above", "level with")

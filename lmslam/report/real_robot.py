@@ -84,9 +84,9 @@ def section(res: Results) -> tuple[str, list[str]]:
     cut = {k: 1 - res.mean("ours", k, association=nn) / res.mean("never", k, association=nn)
            for k in ("trans_err", "rot_err")}  # fmt: skip
     paper_cut = {k: 1 - PAPER_TABLE1["ours"][k] / PAPER_TABLE1["never"][k] for k in cut}
-    size = (f"its pose errors are {cut['trans_err']:.0%} (translational) and {cut['rot_err']:.0%} "
-            f"(rotational) below Never's, against the paper's {paper_cut['trans_err']:.0%} and "
-            f"{paper_cut['rot_err']:.0%}")  # fmt: skip
+    size = (f"its translational error is {_versus(cut['trans_err'])} Never's and its rotational error "
+            f"{_versus(cut['rot_err'])}, against the paper's {paper_cut['trans_err']:.0%} and "
+            f"{paper_cut['rot_err']:.0%} below")  # fmt: skip
     verdict += f" In size, {size}."
     if better < tested or min(cut.values()) < 0.5 * min(paper_cut.values()):
         notes.append(f"Table I analog: {size}; significantly in {better} of {tested} errors.")
@@ -128,3 +128,11 @@ def section(res: Results) -> tuple[str, list[str]]:
     return "\n".join(
         lines + [failures_note(res, association=nn), "\n", figure(res, "table1.png", "Table I analog")]
     ), notes
+
+
+def _versus(cut: float) -> str:
+    """How far below (a positive ``cut``, a share) or above Never's an error is, as a reader says it."""
+    percent = round(100 * cut)
+    if percent == 0:
+        return "level with"
+    return f"{abs(percent)}% {'below' if percent > 0 else 'above'}"
