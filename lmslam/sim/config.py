@@ -14,6 +14,10 @@ from dataclasses import dataclass, field
 from lmslam.config import NEUTRAL_DEFAULT
 from lmslam.errors import ConfigError
 
+#: The most motion steps (SLAM poses) an episode may take: far beyond any experiment's (300 by default), and
+#: still within memory and a day's compute, where a mistyped step length is not.
+MAX_STEPS = 1e6
+
 
 def _positive(key: str, value: float) -> None:
     if not (value > 0 and math.isfinite(value)):
@@ -165,3 +169,8 @@ class SimConfig:
             raise ConfigError("sensor_draw", f"must be an integer >= 0, got {draw!r}")
         _positive("step_length", self.step_length)
         _positive("decision_every_m", self.decision_every_m)
+        steps = self.battery.capacity_m / self.step_length
+        if steps > MAX_STEPS:
+            raise ConfigError("step_length", f"{self.step_length:g} m steps on a {self.battery.capacity_m:g} "
+                              f"m battery make {steps:.3g} SLAM poses per episode, more than "
+                              f"{MAX_STEPS:.0e}")  # fmt: skip

@@ -185,6 +185,10 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
     tasks = navigation.random_route(planner, sim.battery.capacity_m, rng_tasks)
     heading = float(rng_tasks.uniform(-np.pi, np.pi))
     true_path, drained = navigation.follow(tasks, heading, sim.step_length, sim.battery)
+    if len(true_path) < 2:
+        b = sim.battery
+        raise ConfigError("sim.battery", f"empty before the first step (capacity_m {b.capacity_m:g}, "
+                          f"turn_cost_m_per_rad {b.turn_cost_m_per_rad:g}): no episode to run")  # fmt: skip
     steps = motion.true_steps(true_path)
     odometry, odometry_cov = motion.noisy_odometry(
         steps, sim.motion, np.random.default_rng(streams["motion"])
@@ -257,6 +261,11 @@ def episode_steps(
         plan = plan_episode(environment, sim, seed)
     else:  # planned before this call: count its time too
         t_start -= plan.wall_s
+    every = config.evaluation.relation_every
+    if len(plan.true_path) <= every:  # no two anchors of a relation (lmslam.metrics.relations)
+        n = len(plan.true_path)
+        why = f"{every} is not below the episode's {n} poses: no relation for the pose error"
+        raise ConfigError("evaluation.relation_every", why)
     rng_markers = np.random.default_rng(plan.streams["markers"])
     decision_at = set(plan.decision_poses.tolist())
     markers_xy: list[np.ndarray] = []

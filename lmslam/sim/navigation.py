@@ -59,12 +59,12 @@ class Planner:
         reach = np.flatnonzero(np.isfinite(cost))
         offset = self.waypoints[reach] - self.waypoints[start]
         d2 = offset[:, 0] ** 2 + offset[:, 1] ** 2
-        goals = reach[d2 >= cfg.min_goal_distance**2]
+        goals = reach[(d2 >= cfg.min_goal_distance**2) & (reach != start)]  # a goal at the start goes nowhere
         if goals.size == 0:  # a map smaller than min_goal_distance: any other reachable node will do
             goals = reach[d2 > 0]
         if goals.size == 0:
             raise ConfigError(
-                "navigation.goal_radius_m", f"no goal within {cfg.goal_radius_m} m of path cost"
+                "sim.navigation.goal_radius_m", f"no goal within {cfg.goal_radius_m} m of path cost"
             )
         nodes = [int(goals[rng.integers(goals.size)])]
         while nodes[-1] != start:
@@ -107,6 +107,10 @@ def build_planner(occupancy: OccupancyMap, config: Navigation) -> Planner:
     clearance = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * res
     f = max(1, int(round(config.plan_resolution / res)))
     h, w = occupancy.shape
+    if f >= max(h, w):
+        why = (f"{config.plan_resolution:g} m cells leave one cell for the whole map ({w * res:.1f} x "
+               f"{h * res:.1f} m): nothing to plan between")
+        raise ConfigError("sim.navigation.plan_resolution", why)
     hc, wc = -(-h // f), -(-w // f)
     padded_clearance = np.zeros((hc * f, wc * f))
     padded_clearance[:h, :w] = clearance

@@ -26,6 +26,7 @@ def test_bad_radius_names_the_key(radius: float) -> None:
         ({"detector": {"radius": 1.0, "min_range": 1.0}}, "detector.min_range"),
         ({"battery": {"capacity_m": -5}}, "battery.capacity_m"),
         ({"step_length": 0}, "step_length"),
+        ({"step_length": 1e-6}, "step_length"),  # 1.5e8 poses on the default battery
         ({"markers": -1}, "markers"),
         ({"laser": {"beams": 0}}, "laser.beams"),
         ({"navigation": {"goal_radius_m": 1.0}}, "navigation.goal_radius_m"),

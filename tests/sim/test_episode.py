@@ -314,3 +314,23 @@ def test_the_last_plan_is_reused_only_for_the_same_environment_config_and_seed()
     assert other_seed.true_path is not a.true_path and redrawn.obs_z is not other_seed.obs_z
     assert not np.array_equal(other_world.obs_ids, redrawn.obs_ids)
     _assert_same(run_episode(ENV, AlwaysPolicy(), CONFIG, 21), run_episode(ENV, AlwaysPolicy(), CONFIG, 21))
+
+
+@pytest.mark.parametrize(
+    ("changes", "key"),
+    [
+        ({"sim.navigation.plan_resolution": 1e6}, "sim.navigation.plan_resolution"),  # one cell for the map
+        ({"sim.battery.turn_cost_m_per_rad": 1e9}, "sim.battery"),  # empty at the first turn
+        ({"evaluation.relation_every": 1000}, "evaluation.relation_every"),  # no two anchors
+        # only the start within the goal radius: once a task that went nowhere, and the route never ended
+        ({"sim.navigation.clearance_weight": 2e6, "sim.navigation.min_goal_distance": 0.0},
+         "sim.navigation.goal_radius_m"),
+    ],
+)  # fmt: skip
+def test_a_config_that_leaves_no_episode_to_run_is_one_error_naming_its_key(changes, key) -> None:
+    from lmslam.world import load_environment
+
+    config = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 8.0, **changes})
+    with pytest.raises(ConfigError) as err:
+        run_episode(load_environment("manhattan-2"), AlwaysPolicy(), config, 1)
+    assert err.value.key == key
