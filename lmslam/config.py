@@ -147,6 +147,19 @@ def to_dict(obj: Any) -> dict[str, Any]:
     return _plain(obj, identity=False)
 
 
+def differences(a: Any, b: Any, common: bool = False, prefix: str = "") -> list[tuple[str, Any, Any]]:
+    """(dotted key, value in ``a``, value in ``b``) wherever two nested config dicts differ, by key; a key
+    one lacks has the value None there, or with ``common`` only the keys both have count (a file written by
+    an older version lacks the keys added since)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        keys = set(a) & set(b) if common else set(a) | set(b)
+        out = []
+        for k in sorted(keys):
+            out += differences(a.get(k), b.get(k), common, f"{prefix}.{k}" if prefix else k)
+        return out
+    return [] if a == b else [(prefix, a, b)]
+
+
 def identity(obj: Any) -> dict[str, Any]:
     """`to_dict` without the `NEUTRAL_DEFAULT` options at their defaults: what decides a result, for
     fingerprints."""

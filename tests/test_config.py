@@ -56,3 +56,13 @@ def test_an_unknown_key_says_where_the_config_nests_it(tmp_path):
         load(LearnConfig, path)
     with pytest.raises(ConfigError, match=r"'episode.detector': .*did you mean 'episode.sim.detector'\?"):
         load(LearnConfig, None, {"episode.detector.radius": 1.0})
+
+
+def test_differences_of_nested_configs_by_dotted_key() -> None:
+    from lmslam.config import differences
+
+    a = {"sim": {"battery": {"capacity_m": 60.0}, "markers": 5}, "old": 1}
+    b = {"sim": {"battery": {"capacity_m": 150.0}, "markers": 5}, "new": 2}
+    assert differences(a, b) == [("new", None, 2), ("old", 1, None), ("sim.battery.capacity_m", 60.0, 150.0)]
+    assert differences(a, b, common=True) == [("sim.battery.capacity_m", 60.0, 150.0)]
+    assert differences(a, a) == []

@@ -135,22 +135,16 @@ def deployment_policy(name: str, env: str) -> Any:
 def _note_learned_elsewhere(policy: Any, config: dict[str, Any]) -> None:
     """A note when a learned policy runs in episodes other than those it learned in (its policy.json keeps
     the learning config): a policy learned on a 60 m battery, say, decides badly on a 150 m one."""
+    from lmslam.config import differences
+
     learned = getattr(policy, "metadata", {}).get("config", {}).get("episode")
     if not isinstance(learned, dict):
         return
-    differ = [f"{key} {was!r} -> {now!r}" for key, was, now in _differences(learned, config)]
+    differ = [f"{key} {was!r} -> {now!r}" for key, was, now in differences(learned, config, common=True)]
     if differ:
         shown = "; ".join(differ[:4]) + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
         print(f"lmslam: note: the policy was learned in episodes unlike these (learned -> here): {shown}",
               file=sys.stderr)  # fmt: skip
-
-
-def _differences(a: Any, b: Any, prefix: str = "") -> list[tuple[str, Any, Any]]:
-    """(dotted key, value in ``a``, value in ``b``) wherever two nested dicts differ, over the keys both
-    have (a policy.json of an older version lacks the keys added since)."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return [d for k in sorted(set(a) & set(b)) for d in _differences(a[k], b[k], f"{prefix}{k}.")]
-    return [] if a == b else [(prefix.rstrip("."), a, b)]
 
 
 def run_row(result: Any) -> dict[str, Any]:

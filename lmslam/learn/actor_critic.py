@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lmslam.config import from_dict, identity, to_dict
+from lmslam.config import differences, from_dict, identity, to_dict
 from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.learn import paired
 from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
@@ -229,7 +229,7 @@ class ActorCritic:
         wanted = to_dict(config)
         stored["episodes"] = wanted["episodes"]
         if stored != wanted:
-            diff = sorted(_diff_keys(stored, wanted))
+            diff = [key for key, _, _ in differences(stored, wanted)]
             raise ConfigError(", ".join(diff) or "config", f"differs from the checkpointed run in {path}")
         try:
             state = LearnState.from_json(data["state"])
@@ -410,12 +410,3 @@ class ActorCritic:
         a = st.actor
         return SoftmaxPolicy(a.bins, a.q, a.tau, a.prior_drop, a.counts, a.converged, meta, a.q_se)
 
-
-def _diff_keys(a: Any, b: Any, prefix: str = "") -> set[str]:
-    """Dotted keys where two nested config dicts differ."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        out: set[str] = set()
-        for key in set(a) | set(b):
-            out |= _diff_keys(a.get(key), b.get(key), f"{prefix}.{key}" if prefix else key)
-        return out
-    return set() if a == b else {prefix}
