@@ -67,8 +67,9 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     edge_ids = _text.ids(path, edge, slice(0, 2))
     step = _text.coordinates(path, edge, slice(2, 5))
     info = _text.upper_to_symmetric(_text.numbers(path, edge, slice(5, 11)), 3)
-    for col in (0, 1) if len(pose_vertices) else ():
-        _text.lookup(path, edge.lines, pose_vertices, edge_ids[:, col], "EDGE_SE2 to unknown pose {id}")
+    if len(pose_vertices):  # without vertices the edges themselves name the poses
+        for col in (0, 1):
+            _text.lookup(path, edge.lines, pose_vertices, edge_ids[:, col], "EDGE_SE2 to unknown pose {id}")
     step_cov = _text.covariances(path, edge.lines, info, "EDGE_SE2 information matrix", information=True)
     pose_ids = _text.chain(path, edge, edge_ids[:, 0], edge_ids[:, 1])
     if len(pose_vertices) == 0:

@@ -171,7 +171,6 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             return self._last, self._pay(float(result.E)), True, False, info
         return self._last, -float(result.E), True, False, info
 
-
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """The last episode that ended, drawn (``render_mode="rgb_array"``); None without a render mode."""
         if self.render_mode is None:

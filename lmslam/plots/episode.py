@@ -25,8 +25,8 @@ def episode_figure(environment: Any, result: Any | None = None) -> Any:
     shown = [np.array([[x0, y0], [x0 + w, y0 + h]])]  # the map, and the estimates drift took beyond it
     if result is not None:
         _draw(ax, result)
-        shown += [np.asarray(p, dtype=float).reshape(-1, 2)[:, :2] for p in
-                  (result.est_path[:, :2], result.features_est, result.markers_est) if len(p)]  # fmt: skip
+        estimates = (result.est_path[:, :2], result.features_est, result.markers_est)
+        shown += [np.asarray(p, dtype=float).reshape(-1, 2) for p in estimates if len(p)]
         name = environment_title(result.environment)
         ax.set_title(f"{name}, {result.policy}: E = {result.E:g}, seed {result.seed}")
     else:

@@ -144,7 +144,7 @@ def _map_path(name: str, spec: EnvironmentSpec, data_dir: str | Path | None) -> 
         looked = ", ".join(f"{path} ({origin})" for path, origin in tried)
         raise MissingDataError(
             f"environment '{name}' needs {spec.map} from the data folder, and there is none: set "
-            f"${paths.DATA_ENV} to the folder holding maps/ (in Python, or pass load_environment's "
+            f"${paths.DATA_ENV} to the folder holding maps/ (or, in Python, pass load_environment's "
             f"data_dir); not a folder: {looked}")
     where = "the data_dir argument" if data_dir is not None else next(o for p, o in tried if p == root)
     full = root / rel
