@@ -50,6 +50,18 @@ def between(a: ArrayLike, b: ArrayLike) -> FloatArray:
     return np.concatenate([xy, wrap_angle(b[..., 2] - a[..., 2])[..., None]], axis=-1)
 
 
+def adjoint(pose: ArrayLike) -> FloatArray:
+    """gtsam's ``Pose2.AdjointMap`` ``(..., 3, 3)``: ``Exp(xi) T = T Exp(Ad(T^-1) xi)``. It carries the
+    body-frame covariance of a step ``T`` to that of ``T^-1``: ``Ad(T) C Ad(T)^T`` (edges read backwards)."""
+    pose = np.asarray(pose, dtype=np.float64)
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    out = np.zeros((*pose.shape[:-1], 3, 3))
+    out[..., 0, 0], out[..., 0, 1], out[..., 0, 2] = c, -s, pose[..., 1]
+    out[..., 1, 0], out[..., 1, 1], out[..., 1, 2] = s, c, -pose[..., 0]
+    out[..., 2, 2] = 1.0
+    return out
+
+
 def transform_points(pose: ArrayLike, points: ArrayLike) -> FloatArray:
     """Body-frame points ``(..., 2)`` of ``pose`` to the world frame."""
     pose = np.asarray(pose, dtype=np.float64)

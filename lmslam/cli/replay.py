@@ -14,11 +14,16 @@ def register(subparsers: Any) -> None:
         "replay",
         help="replay a landmark data set through SLAM and score the data association (E, Eq. 8-9)",
         description=(
-            "Replay victoria-park (the gtsam wheel's copy) or an ISAM .txt / g2o .g2o file through lmslam's "
-            "iSAM2 SLAM and print E, the number of landmarks created and more as JSON."
+            "Replay victoria-park (the gtsam wheel's copy) or a data file (ISAM .txt, g2o .g2o, gtsam "
+            ".graph) through lmslam's iSAM2 SLAM and print E, the number of landmarks created and more as "
+            "JSON. The poses are one trajectory in ascending id; edges beside it are loop closures."
         ),
     )
-    parser.add_argument("source", help="victoria-park, or a data file: PATH.txt (ISAM format) or PATH.g2o")
+    parser.add_argument(
+        "source",
+        help="victoria-park, or a data file: PATH.txt (ISAM format, or g2o lines), PATH.g2o or PATH.graph "
+        "(gtsam's VERTEX2/EDGE2/BR, read as gtsam.load2D reads it)",
+    )
     parser.add_argument(
         "--association",
         default="nn",
@@ -87,6 +92,7 @@ def handler(args: argparse.Namespace) -> int:
 
         fig, (ax,) = new_figure(width=6.0, height=6.0)
         title = f"{data.name}, {config.association}: E = {result.E}, {result.landmarks_created} landmarks"
-        plot_estimate(ax, result.path, result.features, result.estimate.markers, title=title)
+        markers = result.estimate.markers
+        plot_estimate(ax, result.path, result.features, markers, title=title, loops=data.loop_pose)
         save(fig, args.plot)
     return 0

@@ -1,5 +1,5 @@
-"""Landmark SLAM data sets: one in-memory form (``LandmarkDataset``) and strict readers for ISAM text
-and g2o 2-D files, whose errors name file and line."""
+"""Landmark SLAM data sets: one in-memory form (``LandmarkDataset``) and strict readers for ISAM text, g2o
+2-D and gtsam ``.graph`` files, whose errors name file and line."""
 
 from __future__ import annotations
 
@@ -7,19 +7,36 @@ from collections.abc import Callable
 from pathlib import Path
 
 from lmslam.datasets.g2o import read_g2o, write_g2o
+from lmslam.datasets.graph import read_graph
 from lmslam.datasets.isam import read_isam
 from lmslam.datasets.types import LandmarkDataset
 from lmslam.datasets.victoria_park import victoria_park
 from lmslam.errors import DataFormatError, MissingDataError
 
 #: Readers by file extension.
-READERS: dict[str, Callable[[str | Path], LandmarkDataset]] = {".txt": read_isam, ".g2o": read_g2o}
+READERS: dict[str, Callable[[str | Path], LandmarkDataset]] = {
+    ".txt": read_isam,
+    ".g2o": read_g2o,
+    ".graph": read_graph,
+}
+#: Tags that make a ``.txt`` file g2o text, as gtsam names some of its g2o examples (pose2example.txt).
+G2O_TAGS = frozenset({"VERTEX_SE2", "EDGE_SE2", "VERTEX_XY", "EDGE_SE2_XY"})
 #: Data sets known by name (the CLI's ``replay victoria-park``).
 NAMED: dict[str, Callable[[], LandmarkDataset]] = {"victoria-park": victoria_park}
 
 
+def _first_tag(path: Path) -> str | None:
+    with path.open(encoding="utf-8-sig", errors="replace") as lines:
+        for line in lines:
+            parts = line.split()
+            if parts and not parts[0].startswith("#"):
+                return parts[0]
+    return None
+
+
 def load_dataset(path: str | Path) -> LandmarkDataset:
-    """Load a data set by file (``.txt`` = ISAM, ``.g2o`` = g2o 2-D) or by a name in :data:`NAMED`."""
+    """Load a data set by file (``.txt`` = ISAM, or g2o when its first tag is one of g2o's; ``.g2o`` = g2o
+    2-D; ``.graph`` = gtsam's) or by a name in :data:`NAMED`."""
     if isinstance(path, str) and path in NAMED:
         return NAMED[path]()
     path = Path(path)
@@ -27,6 +44,8 @@ def load_dataset(path: str | Path) -> LandmarkDataset:
         names = ", ".join(NAMED)
         raise MissingDataError(f"{path}: no such data file (named data sets: {names})")
     reader = READERS.get(path.suffix.lower())
+    if reader is read_isam and _first_tag(path) in G2O_TAGS:
+        reader = read_g2o
     if reader is None:
         kinds = ", ".join(f"{ext} ({fn.__name__})" for ext, fn in READERS.items())
         raise DataFormatError(path, None, f"unknown data set format {path.suffix!r}: expected {kinds}")
@@ -39,6 +58,7 @@ __all__ = [
     "LandmarkDataset",
     "load_dataset",
     "read_g2o",
+    "read_graph",
     "read_isam",
     "victoria_park",
     "write_g2o",

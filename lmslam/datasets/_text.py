@@ -1,5 +1,6 @@
 """Shared machinery of the line-based readers: tokenising, strict vectorised conversion, and the checks
-(chain, known poses, magnitudes, usable covariances) that turn a bad line into one ``DataFormatError``.
+(one trajectory, known poses, magnitudes, usable covariances) that turn a bad line into one
+``DataFormatError``.
 
 Every line is read once and each tag's rows are converted as one numpy block; only when a block fails
 does a per-row pass run, to name the offending line.
@@ -16,7 +17,7 @@ from numpy.typing import NDArray
 
 from lmslam.datasets.types import LandmarkDataset
 from lmslam.errors import DataFormatError, MissingDataError
-from lmslam.geometry import range_bearing_jacobian, to_range_bearing
+from lmslam.geometry import adjoint, inverse, range_bearing_jacobian, to_range_bearing
 
 #: Largest magnitude accepted for a coordinate, a measurement or a standard deviation (metres or radians).
 #: A million km is beyond any robot's world, yet float64 still resolves 1.2e-7 there (so poses and wrapped
@@ -144,6 +145,30 @@ def coordinates(path: Path, rec: Records, cols: slice) -> NDArray[np.float64]:
     return out
 
 
+def vertices(
+    path: Path, rec: Records, n_values: int, taken: NDArray[np.int64] | None = None
+) -> NDArray[np.int64]:
+    """The ids of vertex lines ``id v1 .. vn`` (their values, initial guesses, are checked and dropped); an id
+    defined twice, or already one of ``taken`` (a file with one id space), is refused at its line."""
+    ids_ = ids(path, rec, slice(0, 1))[:, 0]
+    coordinates(path, rec, slice(1, 1 + n_values))
+    before = np.zeros(0, dtype=np.int64) if taken is None else taken
+    all_ids = np.concatenate([before, ids_])
+    order = np.argsort(all_ids, kind="stable")
+    dup = np.flatnonzero(all_ids[order][1:] == all_ids[order][:-1])
+    if len(dup):
+        k = int(order[dup + 1].min()) - len(before)
+        raise DataFormatError(path, int(rec.lines[k]), f"{rec.tag} id {ids_[k]} is already defined")
+    return ids_
+
+
+def edges_to_known(path: Path, rec: Records, edges: NDArray[np.int64], known: NDArray[np.int64]) -> None:
+    """Both ends of every edge must be a pose among the vertices ``known``, if the file has any."""
+    if len(known):
+        for col in (0, 1):
+            lookup(path, rec.lines, known, edges[:, col], f"{rec.tag} to unknown pose {{id}}")
+
+
 def upper_to_symmetric(upper: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     """Row-major upper triangles ``(k, n(n+1)/2)`` to symmetric matrices ``(k, n, n)``."""
     rows, cols = np.triu_indices(n)
@@ -159,7 +184,7 @@ def symmetric_to_upper(mats: NDArray[np.floating]) -> NDArray[np.floating]:
     return mats[:, rows, cols]
 
 
-def _refuse_first(
+def refuse_first(
     path: Path, lines: NDArray[np.int64], bad: NDArray[np.bool_], why: Callable[[int], str]
 ) -> None:
     """Raise at the first row ``k`` that is ``bad``, with ``why(k)``; the covariance checks' common end."""
@@ -180,62 +205,84 @@ def covariances(
         return mats
     eig = np.linalg.eigvalsh(mats)  # ascending
     low, high = eig[:, 0], eig[:, -1]
-    _refuse_first(path, lines, low <= 0.0, lambda k: f"{what} is not positive definite")
+    refuse_first(path, lines, low <= 0.0, lambda k: f"{what} is not positive definite")
     inverse = "covariance" if information else "information"
-    _refuse_first(path, lines, low < 1.0 / np.finfo(np.float64).max,
+    refuse_first(path, lines, low < 1.0 / np.finfo(np.float64).max,
                   lambda k: f"{what} has no finite {inverse}: its eigenvalue {low[k]:.3g} overflows when "
                             "inverted")  # fmt: skip
     scale = 1.0 / np.sqrt(np.diagonal(mats, axis1=1, axis2=2))
     corr = np.linalg.eigvalsh(mats * scale[:, :, None] * scale[:, None, :])
     low_c, high_c = corr[:, 0], corr[:, -1]  # compared by product: low_c may round to 0
-    _refuse_first(path, lines, high_c / MAX_CONDITION > low_c,
+    refuse_first(path, lines, high_c / MAX_CONDITION > low_c,
                   lambda k: f"{what} is numerically singular: its correlations' condition number "
                             f"{high_c[k] / low_c[k]:.3g} exceeds {MAX_CONDITION:.3g}")  # fmt: skip
     sigma = 1.0 / np.sqrt(low) if information else np.sqrt(high)  # the widest standard deviation
-    _refuse_first(path, lines, sigma > MAX_MAGNITUDE,
+    refuse_first(path, lines, sigma > MAX_MAGNITUDE,
                   lambda k: f"{what} is too weak: a standard deviation of {sigma[k]:.3g} exceeds "
                             f"{MAX_MAGNITUDE:g}")  # fmt: skip
     return np.linalg.inv(mats).astype(np.float64) if information else mats
 
 
-#: What a pose-graph loop closure in a data set is told.
-_NO_LOOP_CLOSURES = (
-    "a loop closure, which lmslam does not take (it replays landmark SLAM: one odometry chain in file order "
-    "and landmark observations, and finds the loops through the landmarks)"
-)
+@dataclass(frozen=True)
+class PoseGraph:
+    """A file's pose-to-pose edges as one trajectory: its pose ids in order, the odometry from each pose to
+    the next, and every other edge as a loop closure between two pose indices (``loop_z``: the second pose
+    in the frame of the first, as the file wrote it)."""
+
+    pose_ids: NDArray[np.int64]  # (N,)
+    odometry: NDArray[np.float64]  # (N-1, 3)
+    odometry_cov: NDArray[np.float64]  # (N-1, 3, 3)
+    loop_pose: NDArray[np.int64]  # (K, 2)
+    loop_z: NDArray[np.float64]  # (K, 3)
+    loop_cov: NDArray[np.float64]  # (K, 3, 3)
 
 
-def chain(path: Path, rec: Records, src: NDArray[np.int64], dst: NDArray[np.int64]) -> NDArray[np.int64]:
-    """The pose ids visited by edges ``src[k] -> dst[k]``, which must form one chain in file order."""
-    if len(src) == 0:
-        return np.zeros(0, dtype=np.int64)
-    gaps = np.flatnonzero(src[1:] != dst[:-1]) + 1
-    if len(gaps):
-        k = int(gaps[0])
-        if src[k] in dst[:k] or src[k] == src[0]:
-            why = f"; pose {src[k]} is in the chain already: {_NO_LOOP_CLOSURES}"
-        elif dst[k] == src[k - 1]:
-            why = f"; it runs backwards: write each step forwards, from pose i to the next ({rec.tag} i j)"
-        else:
-            why = ""
+def pose_graph(
+    path: Path,
+    rec: Records,
+    edges: NDArray[np.int64],
+    z: NDArray[np.float64],
+    cov: NDArray[np.float64],
+    vertices: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+) -> PoseGraph:
+    """Edges ``edges[k] = (i, j)`` (pose j in the frame of pose i: ``z[k]``, covariance ``cov[k]``) as one
+    trajectory through the poses in ascending id, which is how data sets number them in time.
+
+    The first edge in file order between two consecutive poses is the odometry from one to the next; one
+    written backwards (from the later pose) is inverted, its covariance carried over by the adjoint. Every
+    other edge is a loop closure. ``vertices`` (ids, lines) adds poses that no edge names; a pose that no
+    edge links to the one before it is refused at the line that first names it.
+    """
+    src, dst = edges[:, 0], edges[:, 1]
+    refuse_first(path, rec.lines, src == dst,
+                 lambda k: f"{rec.tag} {src[k]} -> {dst[k]} joins a pose to itself")  # fmt: skip
+    v_ids, v_lines = vertices if vertices is not None else (np.zeros(0, np.int64), np.zeros(0, np.int64))
+    ids = np.unique(np.concatenate([v_ids, src, dst]))
+    a, b = np.searchsorted(ids, src), np.searchsorted(ids, dst)
+    low = np.minimum(a, b)
+    links = np.flatnonzero(np.abs(a - b) == 1)
+    steps, first = np.unique(low[links], return_index=True)  # the first edge in file order of each step
+    odo = links[first]
+    if len(steps) < len(ids) - 1:
+        k = int(np.flatnonzero(np.isin(np.arange(len(ids) - 1), steps, invert=True))[0])
+        later, earlier = ids[k + 1], ids[k]
+        named = np.concatenate([rec.lines[(src == later) | (dst == later)], v_lines[v_ids == later]])
         raise DataFormatError(
             path,
-            int(rec.lines[k]),
-            f"{rec.tag} {src[k]} -> {dst[k]} breaks the odometry chain: the previous edge "
-            f"(line {rec.lines[k - 1]}) ended at pose {dst[k - 1]}{why}",
+            int(named.min()),
+            f"pose {later} is not linked to pose {earlier}, the pose before it, by any {rec.tag}: lmslam "
+            "replays one trajectory through the poses in ascending id, each linked to the next by odometry",
         )
-    poses = np.concatenate([src[:1], dst])
-    order = np.argsort(poses, kind="stable")
-    repeat = np.flatnonzero(poses[order][1:] == poses[order][:-1])
-    if len(repeat):
-        k = int(order[repeat + 1].min()) - 1  # edge that first returns to a visited pose
-        raise DataFormatError(
-            path,
-            int(rec.lines[k]),
-            f"{rec.tag} {src[k]} -> {dst[k]} returns to pose {dst[k]} already in the chain: "
-            + _NO_LOOP_CLOSURES,
-        )
-    return poses
+    backwards = a[odo] > b[odo]
+    odometry, odometry_cov = z[odo].copy(), cov[odo].copy()
+    if backwards.any():
+        ad = adjoint(z[odo][backwards])
+        odometry[backwards] = inverse(z[odo][backwards])
+        odometry_cov[backwards] = ad @ cov[odo][backwards] @ ad.transpose(0, 2, 1)
+    loops = np.setdiff1d(np.arange(len(src)), odo)  # file order
+    return PoseGraph(
+        ids, odometry, odometry_cov, np.column_stack([a[loops], b[loops]]), z[loops], cov[loops]
+    )
 
 
 def lookup(
@@ -257,7 +304,7 @@ def xy_to_range_bearing(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Range-bearing of body-frame points and the Jacobian that carries their covariance over."""
     rb = to_range_bearing(xy)
-    _refuse_first(path, lines, rb[:, 0] < 1.0 / MAX_MAGNITUDE,
+    refuse_first(path, lines, rb[:, 0] < 1.0 / MAX_MAGNITUDE,
                   lambda k: f"observation at range {rb[k, 0]:.3g} m has no bearing "
                             f"(closer than {1.0 / MAX_MAGNITUDE:g} m)")  # fmt: skip
     return rb, range_bearing_jacobian(xy)
@@ -265,30 +312,31 @@ def xy_to_range_bearing(
 
 def assemble(
     path: Path,
-    pose_ids: NDArray[np.int64],
-    odometry: NDArray[np.float64],
-    odometry_cov: NDArray[np.float64],
+    graph: PoseGraph,
     obs: Records,
     obs_pose_ids: NDArray[np.int64],
     obs_landmark: NDArray[np.int64],
     obs_z: NDArray[np.float64],
     obs_cov: NDArray[np.float64],
 ) -> LandmarkDataset:
-    """Map observation pose ids to chain indices, sort observations by pose, and build the data set."""
+    """Map observation pose ids to pose indices, sort observations by pose, and build the data set."""
     negative = obs_landmark < 0
     if negative.any():
         k = int(np.argmax(negative))
         raise DataFormatError(path, int(obs.lines[k]), f"landmark id {obs_landmark[k]} is negative")
-    index = lookup(path, obs.lines, pose_ids, obs_pose_ids, "observation from unknown pose {id}")
+    index = lookup(path, obs.lines, graph.pose_ids, obs_pose_ids, "observation from unknown pose {id}")
     order = np.argsort(index, kind="stable")
     return LandmarkDataset(
         name=path.stem,
         path=path,
-        odometry=odometry,
-        odometry_cov=odometry_cov,
+        odometry=graph.odometry,
+        odometry_cov=graph.odometry_cov,
         obs_pose=index[order],
         obs_landmark=obs_landmark[order],
         obs_z=obs_z[order],
         obs_cov=obs_cov[order],
-        pose_ids=pose_ids,
+        pose_ids=graph.pose_ids,
+        loop_pose=graph.loop_pose,
+        loop_z=graph.loop_z,
+        loop_cov=graph.loop_cov,
     )

@@ -1,4 +1,4 @@
-"""Reader and writer for 2-D g2o files with an odometry chain and point landmarks.
+"""Reader and writer for 2-D g2o files: a pose graph and point landmarks.
 
     VERTEX_SE2 id x y theta                 # a pose (its value is only an initial guess: not kept)
     EDGE_SE2 i j dx dy dtheta  I11 I12 I13 I22 I23 I33   # odometry, upper triangle of its information
@@ -8,9 +8,10 @@
 
 g2o stores information matrices: they are inverted to covariances, and the observation's x-y covariance
 is carried to [range, bearing] with the measurement Jacobian (``J C J^T``). Poses and landmarks share one
-id space, as in g2o. EDGE_SE2 lines must form one chain through every VERTEX_SE2 in file order. The
-vertices may be left out (gtsam's example files do): the edges then name the poses and landmarks.
-Pose-to-pose loop closures are refused: the loops are found through the landmarks.
+id space, as in g2o. The poses are one trajectory in ascending id: the first EDGE_SE2 between two
+consecutive poses is the odometry (one written backwards, as TORO-style files do, is inverted) and every
+other EDGE_SE2 a loop closure (`lmslam.datasets._text.pose_graph`). The vertices may be left out (gtsam's
+example files do): the edges then name the poses and landmarks.
 """
 
 from __future__ import annotations
@@ -32,21 +33,14 @@ _HINTS = {
     "LANDMARK": "ISAM text, which the .txt reader takes",
     "LANDMARK2": "gtsam's own landmark tag (robot-frame x y, a square-root information): write it as "
     "EDGE_SE2_XY with the information itself, and landmark ids apart from the poses'",
-    "VERTEX2": "a TORO-style tag: write VERTEX_SE2 instead",
-    "EDGE2": "a TORO-style tag: write EDGE_SE2 instead (the information's upper triangle row by row)",
+    "VERTEX2": "a TORO-style tag: name the file .graph, whose reader takes VERTEX2 and EDGE2 as gtsam's "
+    "load2D does, or write VERTEX_SE2",
+    "EDGE2": "a TORO-style tag: name the file .graph, whose reader takes VERTEX2 and EDGE2 as gtsam's "
+    "load2D does, or write EDGE_SE2 (the information's upper triangle row by row)",
+    "BR": "a bearing-range observation of gtsam's .graph files: name the file .graph",
     "VERTEX_SE3:QUAT": "a 3-D data set; lmslam replays 2-D (SE2) ones",
     "EDGE_SE3:QUAT": "a 3-D data set; lmslam replays 2-D (SE2) ones",
 }
-
-
-def _distinct(path: Path, rec: _text.Records, ids: np.ndarray, taken: np.ndarray) -> None:
-    """Vertex ids must be unique within the file (one id space for poses and landmarks)."""
-    all_ids = np.concatenate([taken, ids])
-    order = np.argsort(all_ids, kind="stable")
-    dup = np.flatnonzero(all_ids[order][1:] == all_ids[order][:-1])
-    if len(dup):
-        k = int(order[dup + 1].min()) - len(taken)
-        raise DataFormatError(path, int(rec.lines[k]), f"{rec.tag} id {ids[k]} is already defined")
 
 
 def read_g2o(path: str | Path) -> LandmarkDataset:
@@ -55,35 +49,19 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     recs = _text.read_records(path, _SCHEMA, ignored=frozenset({"FIX"}), hints=_HINTS)
     vpose, edge, vxy, obs = (recs[t] for t in _SCHEMA)
 
-    pose_vertices = _text.ids(path, vpose, slice(0, 1))[:, 0]
-    _text.coordinates(path, vpose, slice(1, 4))
-    _distinct(path, vpose, pose_vertices, np.zeros(0, dtype=np.int64))
-    lm_vertices = _text.ids(path, vxy, slice(0, 1))[:, 0]
-    _text.coordinates(path, vxy, slice(1, 3))
-    _distinct(path, vxy, lm_vertices, pose_vertices)
+    pose_vertices = _text.vertices(path, vpose, 3)
+    lm_vertices = _text.vertices(path, vxy, 2, taken=pose_vertices)
     if len(pose_vertices) == 0 and len(edge) == 0:
         raise DataFormatError(path, None, "no VERTEX_SE2 or EDGE_SE2 lines: the data set has no poses")
 
     edge_ids = _text.ids(path, edge, slice(0, 2))
     step = _text.coordinates(path, edge, slice(2, 5))
     info = _text.upper_to_symmetric(_text.numbers(path, edge, slice(5, 11)), 3)
-    if len(pose_vertices):  # without vertices the edges themselves name the poses
-        for col in (0, 1):
-            _text.lookup(path, edge.lines, pose_vertices, edge_ids[:, col], "EDGE_SE2 to unknown pose {id}")
+    _text.edges_to_known(path, edge, edge_ids, pose_vertices)  # without vertices the edges name the poses
     step_cov = _text.covariances(path, edge.lines, info, "EDGE_SE2 information matrix", information=True)
-    pose_ids = _text.chain(path, edge, edge_ids[:, 0], edge_ids[:, 1])
-    if len(pose_vertices) == 0:
-        pose_vertices = pose_ids  # no vertices: the chain names the poses
-    if len(pose_ids) == 0:
-        if len(pose_vertices) > 1:
-            raise DataFormatError(path, int(vpose.lines[1]), "several poses but no EDGE_SE2 odometry")
-        pose_ids = pose_vertices
-    elif len(pose_ids) != len(pose_vertices):
-        on_chain = np.isin(pose_vertices, pose_ids)
-        k = int(np.argmin(on_chain))
-        raise DataFormatError(
-            path, int(vpose.lines[k]), f"pose {pose_vertices[k]} is not on the EDGE_SE2 odometry chain"
-        )
+    if len(edge) == 0 and len(pose_vertices) > 1:
+        raise DataFormatError(path, int(vpose.lines[1]), "several poses but no EDGE_SE2 odometry")
+    graph = _text.pose_graph(path, edge, edge_ids, step, step_cov, vertices=(pose_vertices, vpose.lines))
 
     obs_ids = _text.ids(path, obs, slice(0, 2))
     xy = _text.coordinates(path, obs, slice(2, 4))
@@ -91,7 +69,7 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     if len(lm_vertices):
         _text.lookup(path, obs.lines, lm_vertices, obs_ids[:, 1], "EDGE_SE2_XY to unknown landmark {id}")
     else:  # no VERTEX_XY: the observations name the landmarks, in g2o's one id space with the poses
-        clash = np.isin(obs_ids[:, 1], pose_vertices)
+        clash = np.isin(obs_ids[:, 1], graph.pose_ids)
         if clash.any():
             k = int(np.argmax(clash))
             why = f"EDGE_SE2_XY landmark {obs_ids[k, 1]} has a pose's id (g2o has one id space for both)"
@@ -100,17 +78,7 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
     rb, jac = _text.xy_to_range_bearing(path, obs.lines, xy)
     cov = jac @ cov_xy @ jac.transpose(0, 2, 1)
 
-    return _text.assemble(
-        path,
-        pose_ids,
-        step,
-        step_cov,
-        obs,
-        obs_ids[:, 0],
-        obs_ids[:, 1],
-        rb,
-        cov,
-    )
+    return _text.assemble(path, graph, obs, obs_ids[:, 0], obs_ids[:, 1], rb, cov)
 
 
 def _rows(tag: str, *columns: np.ndarray) -> list[str]:
@@ -146,6 +114,13 @@ def write_g2o(
             pid[1:],
             *dataset.odometry.T,
             *_text.symmetric_to_upper(np.linalg.inv(dataset.odometry_cov)).T,
+        ),
+        *_rows(
+            "EDGE_SE2",
+            pid[dataset.loop_pose[:, 0]],
+            pid[dataset.loop_pose[:, 1]],
+            *dataset.loop_z.T,
+            *_text.symmetric_to_upper(np.linalg.inv(dataset.loop_cov)).T,
         ),
         *_rows(
             "EDGE_SE2_XY",

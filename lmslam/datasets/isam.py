@@ -1,9 +1,13 @@
 """Reader for gtsam's ISAM-style landmark text (Victoria Park as shipped with gtsam), read as ``gtsam.load2D``
-reads its ODOMETRY and LANDMARK lines. Not iSAM's own EDGE2 files (square-root information), nor the
-other tags load2D takes (g2o lines, BR bearing-range observations): those are refused by their line.
+reads its ODOMETRY and LANDMARK lines. Not iSAM's own EDGE2 files (square-root information), which are
+refused by their line; a ``.txt`` of g2o lines goes to the g2o reader (`lmslam.datasets.load_dataset`),
+and the BR lines of gtsam's ``.graph`` files to that reader.
 
     ODOMETRY i j dx dy dtheta  c11 c12 c13 c22 c23 c33   # body-frame step, upper triangle of its covariance
     LANDMARK i l x y           c11 c12 c22               # landmark l seen at robot-frame (x, y) from pose i
+
+ODOMETRY lines between poses that are not consecutive are loop closures, as load2D's between factors
+(see `lmslam.datasets._text.pose_graph`).
 
 Both matrices are read as covariances, as ``load2D`` does (its automatic noise format picks "COV" for
 these files: row-major upper triangles, giving Victoria Park odometry sigmas (0.01, 0.002, 0.002)).
@@ -31,8 +35,7 @@ _HINTS = {
     "EDGE_SE2": "a g2o file, which the .g2o reader takes: name it .g2o",
     "EDGE2": "iSAM's own format, whose matrices are square-root information: convert it to ODOMETRY lines "
     "with covariances, or to g2o",
-    "BR": "a bearing-range observation of gtsam's .graph files: convert it to a LANDMARK line (robot-frame "
-    "x y) or to g2o",
+    "BR": "a bearing-range observation of gtsam's .graph files: name the file .graph",
 }
 #: load2D's tolerance for calling a LANDMARK covariance isotropic.
 ISOTROPIC_TOL = 1e-4
@@ -55,7 +58,7 @@ def read_isam(path: str | Path) -> LandmarkDataset:
         "ODOMETRY covariance",
         information=False,
     )
-    pose_ids = _text.chain(path, odo, odo_ids[:, 0], odo_ids[:, 1])
+    graph = _text.pose_graph(path, odo, odo_ids, step, odo_cov)
 
     obs_ids = _text.ids(path, obs, slice(0, 2))
     xy = _text.coordinates(path, obs, slice(2, 4))
@@ -70,4 +73,4 @@ def read_isam(path: str | Path) -> LandmarkDataset:
     cov[iso, 0, 0] = c[iso, 0]
     cov[iso, 1, 1] = c[iso, 0] / LOAD2D_BEARING_DIVISOR
 
-    return _text.assemble(path, pose_ids, step, odo_cov, obs, obs_ids[:, 0], obs_ids[:, 1], rb, cov)
+    return _text.assemble(path, graph, obs, obs_ids[:, 0], obs_ids[:, 1], rb, cov)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
@@ -23,7 +23,8 @@ def _frozen(a: ArrayLike, dtype: type, shape: tuple[int | None, ...], name: str)
 
 @dataclass(frozen=True, eq=False)
 class LandmarkDataset:
-    """An odometry chain with range-bearing observations of landmarks whose true ids are known.
+    """An odometry chain with range-bearing observations of landmarks whose true ids are known, and
+    optionally loop closures: pose-to-pose constraints beside the odometry (scan matching's, say).
 
     Poses are indexed ``0..N-1`` in chain order; ``pose_ids`` keeps the file's own ids. Observations are
     sorted by pose (stable, so the file's order within a pose is kept). ``obs_z`` is ``[range, bearing]``
@@ -40,6 +41,9 @@ class LandmarkDataset:
     obs_z: NDArray[np.float64]  # (M, 2) [range, bearing]
     obs_cov: NDArray[np.float64]  # (M, 2, 2) covariance of [range, bearing]
     pose_ids: NDArray[np.int64]  # (N,) ids in the source file
+    loop_pose: NDArray[np.int64] = field(default_factory=lambda: np.zeros((0, 2), np.int64))  # (K, 2) i, j
+    loop_z: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3) j in i's frame
+    loop_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (K, 3, 3)
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -58,6 +62,14 @@ class LandmarkDataset:
             raise ValueError("LandmarkDataset.obs_pose: must be sorted pose indices in 0..N-1")
         if m and self.obs_landmark.min() < 0:
             raise ValueError("LandmarkDataset.obs_landmark: ids must be >= 0 (-1 means 'not associated')")
+        put(self, "loop_pose", _frozen(self.loop_pose, np.int64, (None, 2), "loop_pose"))
+        k = len(self.loop_pose)
+        put(self, "loop_z", _frozen(self.loop_z, np.float64, (k, 3), "loop_z"))
+        put(self, "loop_cov", _frozen(self.loop_cov, np.float64, (k, 3, 3), "loop_cov"))
+        if k and (self.loop_pose.min() < 0 or self.loop_pose.max() >= n
+                  or np.any(self.loop_pose[:, 0] == self.loop_pose[:, 1])):
+            raise ValueError("LandmarkDataset.loop_pose: must be pairs of two different pose indices in "
+                             "0..N-1")
 
     @property
     def n_poses(self) -> int:
@@ -66,6 +78,10 @@ class LandmarkDataset:
     @property
     def n_observations(self) -> int:
         return len(self.obs_pose)
+
+    @property
+    def n_loop_closures(self) -> int:
+        return len(self.loop_pose)
 
     @cached_property
     def landmark_ids(self) -> NDArray[np.int64]:
@@ -94,10 +110,12 @@ class LandmarkDataset:
         return accumulate(self.odometry, start)
 
     def slice(self, n_poses: int) -> LandmarkDataset:
-        """The first ``n_poses`` poses with their odometry and observations (for short end-to-end runs)."""
+        """The first ``n_poses`` poses with their odometry, observations and the loop closures among them (for
+        short end-to-end runs)."""
         if not 1 <= n_poses <= self.n_poses:
             raise ValueError(f"slice: n_poses must be in 1..{self.n_poses}, got {n_poses}")
         m = int(self.obs_offsets[n_poses])
+        loops = self.loop_pose.max(axis=1, initial=0) < n_poses
         return LandmarkDataset(
             name=f"{self.name}[:{n_poses}]",
             path=self.path,
@@ -108,10 +126,13 @@ class LandmarkDataset:
             obs_z=self.obs_z[:m],
             obs_cov=self.obs_cov[:m],
             pose_ids=self.pose_ids[:n_poses],
+            loop_pose=self.loop_pose[loops],
+            loop_z=self.loop_z[loops],
+            loop_cov=self.loop_cov[loops],
         )
 
     def __repr__(self) -> str:
         return (
             f"LandmarkDataset({self.name!r}, poses={self.n_poses}, observations={self.n_observations}, "
-            f"landmarks={self.n_landmarks})"
+            f"landmarks={self.n_landmarks}, loop_closures={self.n_loop_closures})"
         )

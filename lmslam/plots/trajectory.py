@@ -18,9 +18,11 @@ def plot_estimate(
     markers: Mapping[int, ArrayLike] | None = None,
     true_path: ArrayLike | None = None,
     title: str | None = None,
+    loops: ArrayLike | None = None,
 ) -> Any:
-    """Draw an estimated ``path`` (T, >=2), its ``features`` (q, 2), optional ``markers`` {id: xy} and a
-    reference ``true_path`` on ``ax``; returns ``ax``. Axes are metres, equal aspect."""
+    """Draw an estimated ``path`` (T, >=2), its ``features`` (q, 2), optional ``markers`` {id: xy}, a
+    reference ``true_path`` and ``loops`` (K, 2), the pose index pairs of loop closures, on ``ax``; returns
+    ``ax``. Axes are metres, equal aspect."""
     p = np.asarray(path, dtype=float)
     if p.ndim != 2 or p.shape[1] < 2:
         raise ValueError(f"path must have shape (T, 2) or (T, 3), got {p.shape}")
@@ -28,6 +30,11 @@ def plot_estimate(
         t = np.asarray(true_path, dtype=float)
         ax.plot(t[:, 0], t[:, 1], label="true path", **style.PATH_TRUE)
     ax.plot(p[:, 0], p[:, 1], label="estimated path", **style.PATH)
+    pairs = np.asarray(loops if loops is not None else np.zeros((0, 2)), dtype=int).reshape(-1, 2)
+    if len(pairs):  # one line, its segments apart by NaN rows
+        gaps = np.full((len(pairs), 1, 2), np.nan)
+        ends = np.concatenate([p[pairs][:, :, :2], gaps], axis=1).reshape(-1, 2)
+        ax.plot(ends[:, 0], ends[:, 1], label="loop closures", **style.LOOP_CLOSURE)
     f = np.asarray(features, dtype=float).reshape(-1, 2)
     if len(f):
         ax.scatter(f[:, 0], f[:, 1], label="features", **style.FEATURE)

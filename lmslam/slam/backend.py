@@ -170,6 +170,12 @@ class Backend:
         self.n_poses += 1
         return self.n_poses - 1
 
+    def add_loop_closure(self, i: int, j: int, z: tuple[float, float, float], cov: FloatArray) -> None:
+        """A pose-to-pose constraint beside the odometry: pose ``j`` seen from pose ``i`` (both added)."""
+        self._graph.add(
+            gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), gtsam.Pose2(*z), self._odometry_noise(cov))
+        )
+
     def add_point(self, key: int, xy: FloatArray) -> None:
         """Initial value of a new feature or marker."""
         self._values.insert(key, np.asarray(xy, dtype=float))
@@ -260,22 +266,25 @@ class Backend:
         return values
 
     def residual_variance(self, values: gtsam.Values) -> dict[str, FloatArray]:
-        """Mean squared whitened residual per component at ``values``: "odometry" (dx, dy, dtheta) and
-        "measurement" (range, bearing), over every factor in the graph. Near 1 where the stated noise fits the
-        data, far below where it is overstated, far above where understated (compare kinds with each other:
-        the residuals of a smoothing solution are smaller than the noise by the redundancy)."""
+        """Mean squared whitened residual per component at ``values``: "odometry" (dx, dy, dtheta),
+        "measurement" (range, bearing) and, where there are any, "loop_closure" (dx, dy, dtheta), over every
+        factor in the graph. Near 1 where the stated noise fits the data, far below where it is overstated,
+        far above where understated (compare kinds with each other: the residuals of a smoothing solution are
+        smaller than the noise by the redundancy)."""
         sums = {"odometry": np.zeros(3), "measurement": np.zeros(2)}
-        counts = {"odometry": 0, "measurement": 0}
+        counts = dict.fromkeys(sums, 0)
         with _gtsam_errors("residuals"):
             factors = self._isam.getFactorsUnsafe()
             for k in range(factors.size()):
                 factor = factors.at(k)
                 if isinstance(factor, gtsam.BetweenFactorPose2):
-                    kind, order = "odometry", slice(None)
+                    a, b = (key_index(key) for key in factor.keys())
+                    kind, order = ("odometry" if b - a == 1 else "loop_closure"), slice(None)
                 elif isinstance(factor, gtsam.BearingRangeFactor2D):
                     kind, order = "measurement", slice(None, None, -1)  # gtsam: bearing, range
                 else:
                     continue
-                sums[kind] += np.asarray(factor.whitenedError(values))[order] ** 2
-                counts[kind] += 1
+                error = np.asarray(factor.whitenedError(values))[order]
+                sums[kind] = sums.get(kind, np.zeros(3)) + error**2
+                counts[kind] = counts.get(kind, 0) + 1
         return {kind: sums[kind] / max(counts[kind], 1) for kind in sums}

@@ -174,6 +174,7 @@ class LandmarkSLAM:
         self._est: list[IntArray] = []
         self._scans_since_reset = 0
         self._scans_since_refresh = 0
+        self._loop_closed = False  # a loop closure waits for the next scan (`close_loop`)
         # features outside the local map: none yet (see `_reset`)
         self._outside_centre, self._outside_radius, self._outside_sd = np.zeros(2), 0.0, 0.0
         self._final: gtsam.Values | None = None
@@ -208,11 +209,19 @@ class LandmarkSLAM:
         """Add one pose reached by ``odometry`` (body-frame [dx, dy, dtheta], covariance (3, 3)) and the
         observations made there: ``z`` (m, 2) [range, bearing] of ambiguous features (their ``true_ids`` when
         known), ``marker_z`` (k, 2) of markers with known ``marker_ids``. Returns the estimated feature id of
-        each ambiguous observation, -1 where it was not used.
+        each ambiguous observation, -1 where it was not used. The same as `move` followed by `observe`.
 
         ``z_cov`` (m, 2, 2), optional, replaces ``range_bearing_cov`` for this scan's feature factors (data
         sets whose noise varies); the association gets one R per scan, their mean.
         """
+        i = self.move(odometry, odometry_cov)
+        t0 = perf_counter()
+        est = self._observe(i, z, true_ids, marker_z, marker_ids, z_cov)
+        self._timings["step"] += perf_counter() - t0
+        return est
+
+    def move(self, odometry: ArrayLike, odometry_cov: ArrayLike) -> int:
+        """Add one pose reached by ``odometry`` (as in `step`) without observing there; returns its index."""
         t0 = perf_counter()
         u_arr = _matrix(odometry, (3,), "odometry")
         u: Pose = (float(u_arr[0]), float(u_arr[1]), float(u_arr[2]))
@@ -224,9 +233,21 @@ class LandmarkSLAM:
         self._A = A @ self._A
         self._Q = A @ self._Q @ A.T + cov
         self._U = compose(self._U, u)
-        est = self._observe(i, z, true_ids, marker_z, marker_ids, z_cov)
         self._timings["step"] += perf_counter() - t0
-        return est
+        return i
+
+    def close_loop(self, i: int, j: int, z: ArrayLike, cov: ArrayLike) -> None:
+        """A loop closure (scan matching's, say): pose ``j`` seen from pose ``i`` (body-frame [dx, dy,
+        dtheta], covariance (3, 3), not scaled by ``odometry_noise_scale``), both poses added already. It
+        reaches iSAM2 at the next scan with observations, which rebuilds the local map and re-reads every
+        feature position, since a closed loop can move them all."""
+        if not (0 <= i < self.n_poses and 0 <= j < self.n_poses and i != j):
+            raise ValueError(f"close_loop: poses must be two different indices in 0..{self.n_poses - 1}, got "
+                             f"{i} and {j}")
+        u = _matrix(z, (3,), "z")
+        pose: Pose = (float(u[0]), float(u[1]), float(u[2]))
+        self._backend.add_loop_closure(int(i), int(j), pose, _matrix(cov, (3, 3), "cov"))
+        self._loop_closed = True
 
     def observe(
         self,
@@ -336,7 +357,7 @@ class LandmarkSLAM:
         involved = self._involved(zs, truth, covs, mids)
         missing = any(k not in local.slot for k in involved)
         stale = local.drift > self.config.local_map_drift
-        if missing or stale or self._scans_since_reset >= self.config.local_map_scans:
+        if missing or stale or self._loop_closed or self._scans_since_reset >= self.config.local_map_scans:
             self._reset(i, involved)
         est = self._associate(zs, truth, R) if m else np.full(0, -1, dtype=int)
         self._commit(i, zs, est, truth, covs, mz, mids)
@@ -412,8 +433,9 @@ class LandmarkSLAM:
         backend.flush(self._init)
         self._init = {}
         self._scans_since_refresh += self._scans_since_reset
-        if self._scans_since_refresh >= self.config.index_refresh_scans:
+        if self._loop_closed or self._scans_since_refresh >= self.config.index_refresh_scans:
             self._refresh_index()
+        self._loop_closed = False
         pose = backend.pose_tuple(i)
         radius = self.config.local_map_scale * self._reach
         near = self._index.query(np.array([pose[:2]]), np.array([radius]))

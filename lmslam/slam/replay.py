@@ -52,6 +52,7 @@ class ReplayResult:
     association: str
     E: int
     poses: int
+    loop_closures: int
     observations: int
     observations_used: int
     landmarks_true: int
@@ -75,6 +76,7 @@ class ReplayResult:
             "association": self.association,
             "E": self.E,
             "poses": self.poses,
+            "loop_closures": self.loop_closures,
             "observations": self.observations,
             "observations_used": self.observations_used,
             "landmarks_true": self.landmarks_true,
@@ -88,7 +90,8 @@ class ReplayResult:
 def _run(
     dataset: LandmarkDataset, config: SlamConfig, markers: MarkerObservations | None, show: bool
 ) -> LandmarkSLAM:
-    """Feed the data set, pose by pose in chain order, to a new `LandmarkSLAM` (not finished)."""
+    """Feed the data set, pose by pose in chain order with its loop closures, to a new `LandmarkSLAM` (not
+    finished)."""
     from lmslam.progress import progress
 
     R = np.array(dataset.obs_cov[0]) if dataset.n_observations else np.diag([1.0, 0.01])
@@ -109,12 +112,20 @@ def _run(
     if dataset.obs_offsets[1] > 0 or (marker_off is not None and marker_off[1] > 0):
         slam.observe(**scan(0))  # type: ignore[arg-type]
     odometry, odometry_cov = dataset.odometry, dataset.odometry_cov
+    # each loop closure joins the trajectory when its later pose does, before that pose's scan
+    later = dataset.loop_pose.max(axis=1, initial=0)
+    loops = np.argsort(later, kind="stable")
+    loop_off = np.searchsorted(later[loops], np.arange(dataset.n_poses + 1))
     poses = progress(
         range(1, dataset.n_poses), desc=f"replay {config.association}", unit="pose", quiet=not show
     )
     for t in poses:
         try:
-            slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t))  # type: ignore[arg-type]
+            slam.move(odometry[t - 1], odometry_cov[t - 1])
+            for k in loops[loop_off[t]:loop_off[t + 1]].tolist():
+                i, j = dataset.loop_pose[k].tolist()
+                slam.close_loop(i, j, dataset.loop_z[k], dataset.loop_cov[k])
+            slam.observe(**scan(t))  # type: ignore[arg-type]
         except SlamFailure as err:
             raise SlamFailure(f"{err}{_weak_step(dataset, t)}") from err
     return slam
@@ -162,6 +173,7 @@ def replay(
         association=config.association,
         E=association_error(estimate.true_ids, estimate.est_ids),
         poses=len(estimate.path),
+        loop_closures=dataset.n_loop_closures,
         observations=len(estimate.est_ids),
         observations_used=int((estimate.est_ids >= 0).sum()),
         landmarks_true=dataset.n_landmarks,

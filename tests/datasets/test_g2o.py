@@ -1,5 +1,5 @@
-"""g2o reader and writer: a hand-made file, gtsam.readG2o for the odometry, a Victoria Park round trip,
-and every bad-input case."""
+"""g2o reader and writer: a hand-made file, gtsam.readG2o for the odometry and loop closures, a Victoria
+Park round trip, edges backwards or in any order, and every bad-input case."""
 
 from pathlib import Path
 
@@ -7,7 +7,7 @@ import gtsam
 import numpy as np
 import pytest
 
-from lmslam.datasets import victoria_park
+from lmslam.datasets import load_dataset, victoria_park
 from lmslam.datasets.g2o import read_g2o, write_g2o
 from lmslam.datasets.victoria_park import victoria_park_path
 from lmslam.errors import DataFormatError
@@ -120,32 +120,21 @@ BAD_CASES = [
     ("unknown landmark", V + E01 + f"EDGE_SE2_XY 1 7 1 1 {INFO2}\n", 5, "unknown landmark 7"),
     ("observation info not PD", V + E01 + "EDGE_SE2_XY 1 5 1 1 1 2 1\n", 5, "EDGE_SE2_XY information"),
     ("duplicate vertex", V + "VERTEX_XY 1 0 0\n", 4, "id 1 is already defined"),
-    ("pose off the chain", V + "VERTEX_SE2 2 0 0 0\n" + E01, 4, "pose 2 is not on the EDGE_SE2"),
+    ("pose off the trajectory", V + "VERTEX_SE2 2 0 0 0\n" + E01, 4, "pose 2 is not linked to pose 1"),
     ("no odometry", V, 2, "several poses but no EDGE_SE2"),
     (
-        "broken chain",
+        "a gap in the trajectory",
         V + "VERTEX_SE2 2 0 0 0\nVERTEX_SE2 3 0 0 0\n" + E01 + f"EDGE_SE2 2 3 1 0 0 {INFO3}\n",
-        7,
-        "ended at pose 1",
+        4,
+        "pose 2 is not linked to pose 1, the pose before it, by any EDGE_SE2",
     ),
     (
-        "loop closure",
-        V + "VERTEX_SE2 2 0 0 0\n" + E01 + f"EDGE_SE2 1 2 1 0 0 {INFO3}\nEDGE_SE2 2 0 1 0 0 {INFO3}\n",
-        7,
-        "returns to pose 0 already in the chain: a loop closure, which lmslam does not take",
+        "a gap, without vertices",
+        E01 + f"EDGE_SE2 3 4 1 0 0 {INFO3}\nEDGE_SE2 4 0 1 0 0 {INFO3}\n",
+        2,
+        "pose 3 is not linked to pose 1",
     ),
-    (
-        "loop closure after the chain",
-        V + "VERTEX_SE2 2 0 0 0\n" + E01 + f"EDGE_SE2 1 2 1 0 0 {INFO3}\nEDGE_SE2 0 2 1 0 0 {INFO3}\n",
-        7,
-        "pose 0 is in the chain already: a loop closure",
-    ),
-    (
-        "odometry backwards",
-        V + "VERTEX_SE2 2 0 0 0\n" + f"EDGE_SE2 1 0 1 0 0 {INFO3}\nEDGE_SE2 2 1 1 0 0 {INFO3}\n",
-        6,
-        "it runs backwards",
-    ),
+    ("an edge to itself", V + E01 + f"EDGE_SE2 1 1 1 0 0 {INFO3}\n", 5, "1 -> 1 joins a pose to itself"),
     ("landmark with a pose id", E01 + f"EDGE_SE2_XY 1 0 1 1 {INFO2}\n", 2, "landmark 0 has a pose's id"),
     # matrices that pass as positive definite but give no usable covariance
     (
@@ -221,3 +210,68 @@ def test_sigmas_of_very_different_sizes_are_not_singular(tmp_path: Path) -> None
     text = "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1e6 0 0 1e6 0 1e-6\n"
     d = read_g2o(_write(tmp_path, text))
     np.testing.assert_allclose(d.odometry_cov[0], np.diag([1e-6, 1e-6, 1e6]))
+
+
+LOOP = V + "VERTEX_SE2 2 0 0 0\n" + E01 + f"EDGE_SE2 1 2 1 0 0 {INFO3}\nEDGE_SE2 2 0 -2 0.1 0.05 {INFO3}\n"
+
+
+def test_loop_closures_are_kept_beside_the_odometry(tmp_path: Path) -> None:
+    d = read_g2o(_write(tmp_path, LOOP))
+    assert d.pose_ids.tolist() == [0, 1, 2] and len(d.odometry) == 2
+    assert d.loop_pose.tolist() == [[2, 0]]
+    np.testing.assert_allclose(d.loop_z, [[-2.0, 0.1, 0.05]])
+    info = np.array([[100.0, 10, 0], [10, 200, 0], [0, 0, 300]])
+    np.testing.assert_allclose(d.loop_cov[0], np.linalg.inv(info))
+    back = read_g2o(write_g2o(d, tmp_path / "back.g2o"))
+    for field in ("pose_ids", "odometry", "loop_pose", "loop_z"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(d, field))
+    np.testing.assert_allclose(back.loop_cov, d.loop_cov, rtol=1e-12)
+    assert d.slice(2).n_loop_closures == 0 and d.slice(3).n_loop_closures == 1
+
+
+def test_odometry_written_backwards_is_the_same_constraint(tmp_path: Path) -> None:
+    """A step from the later pose to the earlier one, as TORO-style files write them, is inverted: gtsam's
+    factor on the file's edge and on the step read have the same error at any two poses."""
+    d = read_g2o(_write(tmp_path, V + f"EDGE_SE2 1 0 0.8 -0.3 0.4 {INFO3}\n"))
+    assert d.n_loop_closures == 0
+    info = np.array([[100.0, 10, 0], [10, 200, 0], [0, 0, 300]])
+    as_written = gtsam.BetweenFactorPose2(
+        1, 0, gtsam.Pose2(0.8, -0.3, 0.4), gtsam.noiseModel.Gaussian.Information(info)
+    )
+    as_read = gtsam.BetweenFactorPose2(
+        0, 1, gtsam.Pose2(*d.odometry[0]), gtsam.noiseModel.Gaussian.Covariance(d.odometry_cov[0])
+    )
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        values = gtsam.Values()
+        for key in (0, 1):
+            values.insert(key, gtsam.Pose2(*rng.normal(size=3)))
+        assert as_read.error(values) == pytest.approx(as_written.error(values), rel=1e-9)
+
+
+def test_edges_may_come_in_any_order(tmp_path: Path) -> None:
+    """The trajectory runs through the poses in ascending id, whatever the order of the lines."""
+    lines = LOOP.splitlines(keepends=True)
+    d = read_g2o(_write(tmp_path, LOOP))
+    shuffled = read_g2o(_write(tmp_path, "".join(lines[:4] + lines[4:][::-1])))
+    for field in ("pose_ids", "odometry", "odometry_cov", "loop_pose", "loop_z", "loop_cov"):
+        np.testing.assert_array_equal(getattr(shuffled, field), getattr(d, field))
+
+
+def test_gtsams_pose_graph_with_loop_closures() -> None:
+    """gtsam's pose2example.txt (g2o lines in a .txt, as gtsam names them): readG2o's 12 between factors are
+    the reader's 10 steps and 2 loop closures."""
+    path = Path(gtsam.findExampleDataFile("pose2example.txt"))
+    d = load_dataset(path)
+    graph, _ = gtsam.readG2o(str(path), False)
+    assert (d.n_poses, len(d.odometry), d.n_loop_closures, graph.size()) == (11, 10, 2, 12)
+    ids = d.pose_ids.tolist()
+    ours = {(ids[k], ids[k + 1]): (d.odometry[k], d.odometry_cov[k]) for k in range(10)}
+    for p, z, c in zip(d.loop_pose.tolist(), d.loop_z, d.loop_cov, strict=True):
+        ours[ids[p[0]], ids[p[1]]] = (z, c)
+    for k in range(graph.size()):
+        factor = graph.at(k)
+        z, cov = ours[tuple(factor.keys())]
+        m = factor.measured()
+        np.testing.assert_allclose(z, [m.x(), m.y(), m.theta()])
+        np.testing.assert_allclose(cov, factor.noiseModel().covariance(), rtol=1e-9)

@@ -19,7 +19,18 @@ def test_dispatch(tmp_path: Path) -> None:
 def test_unknown_extension_and_missing_file(tmp_path: Path) -> None:
     other = tmp_path / "data.csv"
     other.write_text("1,2\n")
-    with pytest.raises(DataFormatError, match=r"unknown data set format '\.csv'.*\.txt.*\.g2o"):
+    with pytest.raises(DataFormatError, match=r"unknown data set format .\.csv.*\.txt.*\.g2o.*\.graph"):
         load_dataset(other)
     with pytest.raises(MissingDataError, match="victoria-park"):
         load_dataset(tmp_path / "nowhere.txt")
+
+
+def test_a_txt_of_g2o_lines_is_read_as_g2o(tmp_path: Path) -> None:
+    """gtsam names some g2o files .txt (pose2example.txt): the first tag decides."""
+    g2o = write_g2o(victoria_park().slice(50), tmp_path / "short.g2o")
+    txt = tmp_path / "short.txt"
+    txt.write_text("# a comment first\n" + g2o.read_text())
+    assert load_dataset(txt).n_observations == load_dataset(g2o).n_observations > 0
+    graph = tmp_path / "tiny.graph"
+    graph.write_text("EDGE2 0 1 1 0 0 1 0 1 1 0 0\nBR 1 3 0.2 4 0.01 0.1\n")
+    assert load_dataset(graph).n_observations == 1

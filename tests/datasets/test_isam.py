@@ -54,6 +54,17 @@ def test_small_file_agrees_with_load2d(tmp_path: Path) -> None:
         assert d.obs_cov[k, 0, 1] == 0.0
 
 
+def test_odometry_back_to_an_earlier_pose_is_a_loop_closure(tmp_path: Path) -> None:
+    """load2D makes every ODOMETRY line a between factor; the reader keeps the ones beside the trajectory."""
+    text = f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 {COV3}\nODOMETRY 2 0 -2 0 0 {COV3}\n"
+    path = _write(tmp_path, text)
+    d = read_isam(path)
+    assert len(d.odometry) == 2 and d.loop_pose.tolist() == [[2, 0]]
+    graph, _ = gtsam.load2D(str(path))
+    assert graph.size() == 3 and tuple(graph.at(2).keys()) == (2, 0)
+    np.testing.assert_allclose(graph.at(2).noiseModel().covariance(), d.loop_cov[0])
+
+
 def test_comments_and_blank_lines_are_skipped(tmp_path: Path) -> None:
     plain = read_isam(_write(tmp_path, GOOD, "plain.txt"))
     noisy = read_isam(
@@ -120,14 +131,8 @@ BAD_CASES = [
     ),
     ("unknown pose", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 7 3 2 1 0.4 0 0.4\n", 2, "unknown pose 7"),
     ("only landmarks", "LANDMARK 0 3 2 1 0.4 0 0.4\n", 1, "unknown pose 0"),
-    ("broken chain", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 2 3 1 0 0 {COV3}\n", 2, "ended at pose 1"),
-    (
-        "revisit",
-        f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 {COV3}\nODOMETRY 2 0 1 0 0 {COV3}\n",
-        3,
-        "returns to pose 0",
-    ),
-    ("self loop", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 1 1 0 0 {COV3}\n", 2, "returns to pose 1"),
+    ("a gap", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 2 3 1 0 0 {COV3}\n", 2, "pose 2 is not linked to pose 1"),
+    ("self loop", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 1 1 0 0 {COV3}\n", 2, "joins a pose to itself"),
     ("zero range", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 0 0 0.4 0 0.4\n", 2, "range 0 m has no bearing"),
     ("negative landmark", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 -3 2 1 0.4 0 0.4\n", 2, "negative"),
     # covariances that pass as positive definite but are unusable

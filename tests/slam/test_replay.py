@@ -1,12 +1,22 @@
-"""End-to-end replays of the first 1500 poses of Victoria Park (a few seconds in all)."""
+"""End-to-end replays of the first 1500 poses of Victoria Park (a few seconds in all), and of pose graphs
+with loop closures against gtsam's batch optimum."""
 
 import dataclasses
 
+import gtsam
 import numpy as np
 import pytest
 
-from lmslam.datasets import LandmarkDataset, victoria_park
-from lmslam.slam import MarkerObservations, SlamConfig, SlamFailure, replay
+from lmslam.datasets import LandmarkDataset, load_dataset, victoria_park
+from lmslam.geometry import (
+    accumulate,
+    between,
+    from_range_bearing,
+    inverse_transform_points,
+    to_range_bearing,
+    transform_points,
+)
+from lmslam.slam import LandmarkSLAM, MarkerObservations, SlamConfig, SlamFailure, replay
 from lmslam.slam.jacobians import predict
 from lmslam.slam.replay import calibrate_odometry
 
@@ -99,3 +109,87 @@ def test_a_step_far_weaker_than_the_rest_is_named_when_the_estimate_breaks_down(
     with pytest.raises(SlamFailure, match=r"step from pose 4 to 5 has a standard deviation in x of 1e\+06 m, "
                                           r"1e\+08 times the data set's median step \(0.01 m\)"):  # fmt: skip
         replay(_line_of_poses(sigma), SlamConfig(association="nn"))
+
+
+def _square_with_a_loop_closure(loop: bool) -> LandmarkDataset:
+    """40 poses once around a 10 m square back to the start, 8 landmarks beside it, noisy odometry and
+    observations, and (if ``loop``) a loop closure from the last pose to the first."""
+    rng = np.random.default_rng(5)
+    steps = np.tile([1.0, 0.0, 0.0], (40, 1))
+    steps[9::10, 2] = np.pi / 2
+    truth = accumulate(steps)
+    odo_sd, obs_sd = np.array([0.05, 0.05, 0.02]), np.array([0.1, 0.02])
+    marks = np.array([[5.0, -2], [12, 5], [5, 12], [-2, 5], [2, 2], [8, 8], [12, -2], [-2, 12]])
+    pose, lm, z = [], [], []
+    for t in range(1, len(truth)):
+        rb = to_range_bearing(inverse_transform_points(truth[t], marks))
+        for j in np.flatnonzero(rb[:, 0] < 6.0):
+            pose.append(t), lm.append(j), z.append(rb[j] + rng.normal(0, obs_sd))
+    loops = {}
+    if loop:
+        back = between(truth[-1], truth[0]) + rng.normal(0, odo_sd / 5)
+        loops = {"loop_pose": [[40, 0]], "loop_z": [back], "loop_cov": [np.diag((odo_sd / 5) ** 2)]}
+    obs_cov = np.tile(np.diag(obs_sd**2), (len(pose), 1, 1))
+    return LandmarkDataset("square", None, steps + rng.normal(0, odo_sd, steps.shape),
+                           np.tile(np.diag(odo_sd**2), (40, 1, 1)), np.array(pose), np.array(lm), np.array(z),
+                           obs_cov, np.arange(41), **loops)  # fmt: skip
+
+
+def _batch_optimum(data: LandmarkDataset) -> np.ndarray:
+    """The data set's whole factor graph, built here independently of the replay, by Levenberg-Marquardt
+    from dead reckoning: the path the replay must end at."""
+    graph, initial = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    x = lambda i: gtsam.symbol("x", int(i))  # noqa: E731
+    graph.add(gtsam.PriorFactorPose2(x(0), gtsam.Pose2(), gtsam.noiseModel.Isotropic.Sigma(3, 1e-3)))
+    path = data.dead_reckoning()
+    for i, p in enumerate(path):
+        initial.insert(x(i), gtsam.Pose2(*p))
+    edges = [(k, k + 1, data.odometry[k], data.odometry_cov[k]) for k in range(len(data.odometry))]
+    edges += [(i, j, z, c) for (i, j), z, c in zip(data.loop_pose, data.loop_z, data.loop_cov, strict=True)]
+    for i, j, z, c in edges:
+        noise = gtsam.noiseModel.Gaussian.Covariance(c)
+        graph.add(gtsam.BetweenFactorPose2(x(i), x(j), gtsam.Pose2(*z), noise))
+    for t, j, (r, b), c in zip(data.obs_pose, data.obs_landmark, data.obs_z, data.obs_cov, strict=True):
+        key = gtsam.symbol("l", int(j))
+        if not initial.exists(key):
+            initial.insert(key, transform_points(path[t], from_range_bearing([r, b])))
+        noise = gtsam.noiseModel.Diagonal.Sigmas(np.sqrt(np.diag(c))[::-1])
+        graph.add(gtsam.BearingRangeFactor2D(x(t), key, gtsam.Rot2(b), r, noise))
+    params = gtsam.LevenbergMarquardtParams()
+    params.setRelativeErrorTol(1e-12)
+    return gtsam.utilities.extractPose2(gtsam.LevenbergMarquardtOptimizer(graph, initial, params).optimize())
+
+
+def test_loop_closures_reach_the_estimate() -> None:
+    """With the true associations the replay ends at the batch optimum of its whole graph, loop closure
+    included; the closure pulls the last pose back to the start."""
+    closed, open_ = _square_with_a_loop_closure(True), _square_with_a_loop_closure(False)
+    optimum = _batch_optimum(closed)
+    # measured: 6e-6 (relinearising past 1 mm), 1.9e-3 with the default threshold of 0.1
+    tight = replay(closed, SlamConfig(association="gt", relinearize_threshold=1e-3))
+    np.testing.assert_allclose(tight.path, optimum, atol=2e-5)
+    result = replay(closed, SlamConfig(association="gt"))
+    assert result.summary()["loop_closures"] == 1
+    np.testing.assert_allclose(result.path, optimum, atol=5e-3)
+    gap = {name: float(np.hypot(*replay(d, SlamConfig(association="gt")).path[-1, :2]))
+           for name, d in (("closed", closed), ("open", open_))}  # fmt: skip
+    assert gap["closed"] < 0.05 < gap["open"]
+    assert replay(closed, SlamConfig(association="nn")).loop_closures == 1
+
+
+def test_gtsams_pose_graph_replays_to_its_optimum() -> None:
+    """pose2example.txt has no landmarks: the replay ends at gtsam's pose-graph optimum (E 0 by
+    construction)."""
+    data = load_dataset(gtsam.findExampleDataFile("pose2example.txt"))
+    result = replay(data, SlamConfig(association="nn", relinearize_threshold=1e-3))
+    assert result.E == 0 and result.loop_closures == 2
+    np.testing.assert_allclose(result.path, _batch_optimum(data), atol=1e-8)  # measured: 6e-10
+
+
+def test_close_loop_refuses_unknown_poses() -> None:
+    slam = LandmarkSLAM(SlamConfig(), np.diag([0.01, 1e-4]))
+    slam.move([1.0, 0.0, 0.0], np.eye(3) * 1e-4)
+    with pytest.raises(ValueError, match=r"two different indices in 0..1, got 0 and 2"):
+        slam.close_loop(0, 2, [1.0, 0.0, 0.0], np.eye(3))
+    with pytest.raises(ValueError, match="got 1 and 1"):
+        slam.close_loop(1, 1, [1.0, 0.0, 0.0], np.eye(3))
