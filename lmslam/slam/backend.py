@@ -109,15 +109,17 @@ def _bearing_range(cov: FloatArray) -> gtsam.noiseModel.Base:
     return _gaussian(cov[::-1, ::-1].copy())
 
 
-def _robust_bearing_range(kernel: str, scale: float) -> Callable[[FloatArray], gtsam.noiseModel.Base]:
-    """``_bearing_range`` under the M-estimator ``kernel`` ("none": as it is)."""
+def _robust(
+    base: Callable[[FloatArray], gtsam.noiseModel.Base], kernel: str, scale: float
+) -> Callable[[FloatArray], gtsam.noiseModel.Base]:
+    """The model ``base`` makes, under the M-estimator ``kernel`` ("none": as it is)."""
     if kernel == "none":
-        return _bearing_range
+        return base
     estimators = gtsam.noiseModel.mEstimator
     loss = (estimators.Huber if kernel == "huber" else estimators.Cauchy).Create(scale)
 
     def make(cov: FloatArray) -> gtsam.noiseModel.Base:
-        return gtsam.noiseModel.Robust.Create(loss, _bearing_range(cov))
+        return gtsam.noiseModel.Robust.Create(loss, base(cov))
 
     return make
 
@@ -145,7 +147,9 @@ class Backend:
         self._threshold = config.relinearize_threshold
         self._odometry_noise = _NoiseCache(_gaussian)
         self._measurement_noise = _NoiseCache(_bearing_range)
-        self._feature_noise = _NoiseCache(_robust_bearing_range(config.robust_kernel, config.robust_scale))
+        # the constraints that may be wrong (a feature's association, a data set's loop closure) are robust
+        self._feature_noise = _NoiseCache(_robust(_bearing_range, config.robust_kernel, config.robust_scale))
+        self._loop_noise = _NoiseCache(_robust(_gaussian, config.robust_kernel, config.robust_scale))
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
         self._pending_odometry: list[tuple[tuple[float, float, float], gtsam.noiseModel.Base]] = []
@@ -171,9 +175,10 @@ class Backend:
         return self.n_poses - 1
 
     def add_loop_closure(self, i: int, j: int, z: tuple[float, float, float], cov: FloatArray) -> None:
-        """A pose-to-pose constraint beside the odometry: pose ``j`` seen from pose ``i`` (both added)."""
+        """A pose-to-pose constraint beside the odometry: pose ``j`` seen from pose ``i`` (both added), under
+        the configured robust kernel (place recognition's loop closures can be false)."""
         self._graph.add(
-            gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), gtsam.Pose2(*z), self._odometry_noise(cov))
+            gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), gtsam.Pose2(*z), self._loop_noise(cov))
         )
 
     def add_point(self, key: int, xy: FloatArray) -> None:

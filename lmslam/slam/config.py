@@ -96,6 +96,10 @@ class SlamConfig:
     #: longer below Never's (0.179). The episodes cost about the same (median wall time per episode in the
     #: robust-back-end experiment, Cauchy / Gaussian: 1.09 in fr079-a, 0.95 on manhattan).
     #: ``experiments/robust_backend.py`` repeats the comparison on fresh seeds.
+    #: A data set's loop closures are under the same kernel (place recognition can be wrong too): on a
+    #: simulated square (`tests/slam/test_replay.py`) one false closure moved the path by 6.9 m (median)
+    #: without, 0.22 m with Cauchy 1.0, but a true closure after drift of many sigmas is then only partly
+    #: pulled in (0.09 m without, 0.25 m with).
     #: Off by default: the other experiments' results were computed without.
     robust_kernel: Literal["none", "huber", "cauchy"] = field(default="none", metadata=NEUTRAL_DEFAULT)
     robust_scale: float = field(default=1.0, metadata=NEUTRAL_DEFAULT)

@@ -111,12 +111,16 @@ def test_a_step_far_weaker_than_the_rest_is_named_when_the_estimate_breaks_down(
         replay(_line_of_poses(sigma), SlamConfig(association="nn"))
 
 
+#: Once around a 10 m square in 1 m steps, turning left at each corner.
+_SQUARE_STEPS = np.tile([1.0, 0.0, 0.0], (40, 1))
+_SQUARE_STEPS[9::10, 2] = np.pi / 2
+
+
 def _square_with_a_loop_closure(loop: bool) -> LandmarkDataset:
     """40 poses once around a 10 m square back to the start, 8 landmarks beside it, noisy odometry and
     observations, and (if ``loop``) a loop closure from the last pose to the first."""
     rng = np.random.default_rng(5)
-    steps = np.tile([1.0, 0.0, 0.0], (40, 1))
-    steps[9::10, 2] = np.pi / 2
+    steps = _SQUARE_STEPS
     truth = accumulate(steps)
     odo_sd, obs_sd = np.array([0.05, 0.05, 0.02]), np.array([0.1, 0.02])
     marks = np.array([[5.0, -2], [12, 5], [5, 12], [-2, 5], [2, 2], [8, 8], [12, -2], [-2, 12]])
@@ -193,3 +197,17 @@ def test_close_loop_refuses_unknown_poses() -> None:
         slam.close_loop(0, 2, [1.0, 0.0, 0.0], np.eye(3))
     with pytest.raises(ValueError, match="got 1 and 1"):
         slam.close_loop(1, 1, [1.0, 0.0, 0.0], np.eye(3))
+
+
+def test_a_false_loop_closure_is_outvoted_under_a_robust_kernel() -> None:
+    """Place recognition can close a loop falsely: under robust_kernel the closure is down-weighted like a
+    wrong association (measured: median path error 6.9 m Gaussian, 0.22 m Cauchy)."""
+    good = _square_with_a_loop_closure(True)
+    bad = dataclasses.replace(good, loop_pose=np.vstack([good.loop_pose, [[5, 25]]]),  # truly 14 m apart
+                              loop_z=np.vstack([good.loop_z, [[0.0, 0.0, 0.0]]]),
+                              loop_cov=np.concatenate([good.loop_cov, good.loop_cov]))  # fmt: skip
+    truth = accumulate(_SQUARE_STEPS)[:, :2]
+    error = {kernel: np.median(np.hypot(*(replay(bad, SlamConfig(association="gt", robust_kernel=kernel))
+                                          .path[:, :2] - truth).T))
+             for kernel in ("none", "cauchy")}  # fmt: skip
+    assert error["cauchy"] < 0.5 < 2.0 < error["none"]
