@@ -27,12 +27,15 @@
   paths, features, markers; the map alone before one has), as an (H, W, 3) array.
 * ``info`` at every step: the state's four features (at the end, the last decision's), and at the end also
   the episode seed, E, E_unrecognised, the pose errors, markers_dropped, failed and reason.
+* ``copy.deepcopy(env)`` mid-episode continues the episode from the same decision point, for planners that
+  branch (tree search, counterfactual rollouts): the copy replays the episode's seed and actions so far.
 
 Each ``step`` runs the simulator up to the next decision point (``lmslam.sim.episode.episode_steps``).
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 import inspect
 from collections.abc import Callable, Generator
@@ -100,6 +103,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         self._last = np.int64(0)  # the last observation, repeated as the terminal one
         self._info: dict[str, Any] = {}  # and its features
         self._episode_seed = 0
+        self._actions: list[bool] = []  # taken in this episode so far (a deep copy replays them)
         self._made = 0.0  # E made up to the latest decision point (dense rewards)
         self._rewarded = 0.0  # E already paid out as rewards
 
@@ -123,10 +127,8 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             episode_seed = int(chosen)
         self._episode_seed = episode_seed
         self._made = self._rewarded = 0.0
-        if self.reward == "dense":
-            self._episode = self._steps(episode_seed, on_decision=self._record)
-        else:
-            self._episode = self._steps(episode_seed)
+        self._actions = []
+        self._episode = self._start(episode_seed)
         self._ended = None
         self._last, self._info = np.int64(0), {}  # not the previous episode's, should this one end at once
         try:
@@ -136,6 +138,26 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             obs, info = self._last, {}
         info["episode_seed"] = episode_seed
         return obs, info
+
+    def _start(self, episode_seed: int) -> Generator[DecisionState, bool, EpisodeResult]:
+        if self.reward == "dense":
+            return self._steps(episode_seed, on_decision=self._record)
+        return self._steps(episode_seed)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> LandmarkDeploymentEnv:
+        """A copy at the same point of the same episode. A generator cannot be copied, so the copy runs the
+        episode's seed and actions again (the simulator is deterministic in them); the world, bins and
+        steps, which nothing changes, are shared."""
+        clone = copy.copy(self)
+        memo[id(self)] = clone
+        clone._np_random = copy.deepcopy(self._np_random, memo)
+        clone._info, clone._actions = dict(self._info), list(self._actions)
+        if self._episode is not None and self._ended is None:
+            clone._episode = clone._start(self._episode_seed)
+            next(clone._episode)
+            for action in self._actions:
+                clone._episode.send(action)
+        return clone
 
     def _record(self, made: float) -> None:
         self._made = made
@@ -152,8 +174,9 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
             raise ValueError(f"action must be 0 (keep) or 1 (drop), got {action!r}")
         result = self._ended
         if result is None:
+            self._actions.append(bool(int(action)))
             try:
-                obs, info = self._observe(self._episode.send(bool(int(action))))
+                obs, info = self._observe(self._episode.send(self._actions[-1]))
                 return obs, self._pay(self._made) if self.reward == "dense" else 0.0, False, False, info
             except StopIteration as stop:
                 result = stop.value

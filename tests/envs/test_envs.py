@@ -253,3 +253,42 @@ def test_rgb_array_renders_the_map_and_then_the_last_episode():
     assert LandmarkDeploymentEnv(environment="manhattan", config=short).render() is None
     with pytest.raises(ValueError, match="render_mode"):
         LandmarkDeploymentEnv(environment="manhattan", config=short, render_mode="human")
+
+
+def _finish(env: LandmarkDeploymentEnv, act) -> tuple[list[int], list[float], dict]:
+    """Play the episode under way to its end; the observations, rewards and the last info."""
+    observations, rewards = [], []
+    while True:
+        obs, reward, terminated, truncated, info = env.step(int(act(len(rewards))))
+        observations.append(int(obs))
+        rewards.append(reward)
+        if terminated or truncated:
+            return observations, rewards, info
+
+
+def test_a_deep_copy_continues_the_episode_from_the_same_decision():
+    """Planners that branch copy the env mid-episode: the copy, driven like the original, gives what the
+    original gives; driven otherwise, it leaves the original as it was."""
+    import copy
+
+    from lmslam.config import replace
+    from lmslam.sim.episode import EpisodeConfig
+
+    config = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 40.0})
+    for reward in ("terminal", "dense"):
+        env = LandmarkDeploymentEnv(environment="manhattan", config=config, reward=reward)
+        env.reset(seed=0, options={"episode_seed": 11})
+        for _ in range(6):
+            env.step(0)
+        twin, other = copy.deepcopy(env), copy.deepcopy(env)
+        assert twin.world is env.world  # shared, not copied
+        _finish(other, lambda n: 1)  # another future for the second copy
+        drop_third = lambda n: n == 2  # noqa: E731
+        ours, theirs = _finish(env, drop_third), _finish(twin, drop_third)
+        assert ours[:2] == theirs[:2] and ours[2]["E"] == theirs[2]["E"]
+        fresh = LandmarkDeploymentEnv(environment="manhattan", config=config, reward=reward)
+        fresh.reset(seed=0, options={"episode_seed": 11})
+        for _ in range(6):
+            fresh.step(0)
+        assert _finish(fresh, drop_third)[:2] == ours[:2]
+    assert copy.deepcopy(LandmarkDeploymentEnv(bins=BINS, steps=partial(synthetic_steps, SyntheticConfig())))
