@@ -6,8 +6,9 @@ landmarks near it) that starts from *one* iSAM2 ``jointMarginalCovariance`` call
 the nearby landmarks; pending factors reach iSAM2 in one update when the local map is *reset*: when a scan
 may involve a landmark outside it (a candidate found by the spatial index under a conservative covariance
 bound, a known marker, a true id's feature for ``"gt"``), every ``local_map_scans`` scans so that the
-smoothed, relinearised iSAM2 estimate flows back, or once the local map's updates have moved its pose by
-``local_map_drift`` (its linearisations no longer hold). A scan with observations
+smoothed, relinearised iSAM2 estimate flows back, once the local map's updates have moved its pose by
+``local_map_drift`` (its linearisations no longer hold), or after a data set's loop closure (`close_loop`),
+which can move every landmark. A scan with observations
 
 1. moves the local map by the odometry composed since the last scan (pose block through ``Ad``: Pose2
    covariances live in the body frame),
