@@ -20,7 +20,7 @@ READERS: dict[str, Callable[[str | Path], LandmarkDataset]] = {
     ".graph": read_graph,
 }
 #: Tags that make a ``.txt`` file g2o text, as gtsam names some of its g2o examples (pose2example.txt).
-G2O_TAGS = frozenset({"VERTEX_SE2", "EDGE_SE2", "VERTEX_XY", "EDGE_SE2_XY"})
+G2O_TAGS = frozenset({"VERTEX_SE2", "EDGE_SE2", "VERTEX_XY", "EDGE_SE2_XY", "FIX"})
 #: Data sets known by name (the CLI's ``replay victoria-park``).
 NAMED: dict[str, Callable[[], LandmarkDataset]] = {"victoria-park": victoria_park}
 

@@ -8,7 +8,8 @@
 load2D's automatic noise format tells a covariance's layout by where its zeros are, and takes only diagonal
 ones: ``v1 0 v3 v4 0 0`` is TORO's order (xx xy yy tt xt yt) and ``v1 0 0 v4 0 v6`` row order (xx xy xt yy
 yt tt). Any other pattern load2D refuses, and so does this reader. Landmark ids are an id space of their
-own (load2D keys them ``L(l)``). The poses form one trajectory with loop closures, as in every reader here
+own (load2D keys them ``L(l)``). ``EQUIV i j`` lines (gtsam's w100.graph has them) are skipped, as load2D
+skips them. The poses form one trajectory with loop closures, as in every reader here
 (`lmslam.datasets._text.pose_graph`).
 """
 
@@ -26,7 +27,6 @@ from lmslam.geometry import wrap_angle
 _SCHEMA = {"VERTEX2": 4, "EDGE2": 11, "BR": 6}
 #: Tags of other formats, and what to do about them.
 _HINTS = {
-    "EQUIV": "two poses declared the same, which gtsam's load2D skips and lmslam does not read",
     "VERTEX_SE2": "a g2o file, which the .g2o reader takes: name it .g2o",
     "EDGE_SE2": "a g2o file, which the .g2o reader takes: name it .g2o",
     "ODOMETRY": "ISAM text, which the .txt reader takes",
@@ -60,7 +60,7 @@ def _edge_covariances(path: Path, edge: _text.Records) -> np.ndarray:
 def read_graph(path: str | Path) -> LandmarkDataset:
     """Read a gtsam ``.graph`` landmark data set; bad lines raise ``DataFormatError`` naming file:line."""
     path = Path(path)
-    recs = _text.read_records(path, _SCHEMA, hints=_HINTS)
+    recs = _text.read_records(path, _SCHEMA, ignored=frozenset({"EQUIV"}), hints=_HINTS)
     vertex, edge, obs = (recs[t] for t in _SCHEMA)
     pose_vertices = _text.vertices(path, vertex, 3)
     if len(pose_vertices) == 0 and len(edge) == 0:

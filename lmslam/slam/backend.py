@@ -272,10 +272,10 @@ class Backend:
 
     def residual_variance(self, values: gtsam.Values) -> dict[str, FloatArray]:
         """Mean squared whitened residual per component at ``values``: "odometry" (dx, dy, dtheta),
-        "measurement" (range, bearing) and, where there are any, "loop_closure" (dx, dy, dtheta), over every
-        factor in the graph. Near 1 where the stated noise fits the data, far below where it is overstated,
-        far above where understated (compare kinds with each other: the residuals of a smoothing solution are
-        smaller than the noise by the redundancy)."""
+        "measurement" (range, bearing) and, where there are any, "loop_closure" (dx, dy, dtheta; one between
+        consecutive poses counts as odometry), over every factor in the graph. Near 1 where the stated noise
+        fits the data, far below where it is overstated, far above where understated (compare kinds with each
+        other: the residuals of a smoothing solution are smaller than the noise by the redundancy)."""
         sums = {"odometry": np.zeros(3), "measurement": np.zeros(2)}
         counts = dict.fromkeys(sums, 0)
         with _gtsam_errors("residuals"):
@@ -284,7 +284,7 @@ class Backend:
                 factor = factors.at(k)
                 if isinstance(factor, gtsam.BetweenFactorPose2):
                     a, b = (key_index(key) for key in factor.keys())
-                    kind, order = ("odometry" if b - a == 1 else "loop_closure"), slice(None)
+                    kind, order = ("odometry" if abs(b - a) == 1 else "loop_closure"), slice(None)
                 elif isinstance(factor, gtsam.BearingRangeFactor2D):
                     kind, order = "measurement", slice(None, None, -1)  # gtsam: bearing, range
                 else:

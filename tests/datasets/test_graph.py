@@ -56,6 +56,14 @@ def test_load2ds_two_layouts(tmp_path: Path, noise: str, variances: list[float])
     np.testing.assert_allclose(graph.at(0).noiseModel().covariance(), d.odometry_cov[0])
 
 
+def test_gtsams_w100_with_its_equiv_lines() -> None:
+    """load2D skips EQUIV lines, and so does the reader: w100.graph's 300 edges are 99 steps and 201 loop
+    closures."""
+    d = load_dataset(gtsam.findExampleDataFile("w100.graph"))
+    graph, _ = gtsam.load2D(gtsam.findExampleDataFile("w100.graph"))
+    assert (d.n_poses, len(d.odometry), d.n_loop_closures, graph.size()) == (100, 99, 201, 300)
+
+
 def test_loop_closures_and_backwards_steps(tmp_path: Path) -> None:
     text = V + "VERTEX2 2 0 0 0\n" + E01 + "EDGE2 2 1 -1 0 0 1 0 1 1 0 0\nEDGE2 0 2 2 0 0 1 0 1 1 0 0\n"
     d = read_graph(_write(tmp_path, text))
@@ -66,7 +74,6 @@ def test_loop_closures_and_backwards_steps(tmp_path: Path) -> None:
 BAD_CASES = [
     ("no poses", "BR 0 1 0.1 5 0.01 0.1\n", None, "no VERTEX2 or EDGE2"),
     ("neither layout", V + "EDGE2 0 1 1 0 0 1 0.1 1 1 0 0\n", 3, "EDGE2 noise 1 0.1 1 1 0 0 is in neither"),
-    ("a gtsam EQUIV line", V + E01 + "EQUIV 0 1\n", 4, "EQUIV.*does not read"),
     ("g2o lines", "VERTEX_SE2 0 0 0 0\n", 1, "a g2o file, which the .g2o reader takes"),
     ("edge to unknown pose", V + "EDGE2 0 7 1 0 0 1 0 1 1 0 0\n", 3, "EDGE2 to unknown pose 7"),
     ("zero sd", V + E01 + "BR 1 4 0.1 5 0 0.1\n", 4, "BR standard deviations must be positive"),

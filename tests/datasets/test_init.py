@@ -31,6 +31,8 @@ def test_a_txt_of_g2o_lines_is_read_as_g2o(tmp_path: Path) -> None:
     txt = tmp_path / "short.txt"
     txt.write_text("# a comment first\n" + g2o.read_text())
     assert load_dataset(txt).n_observations == load_dataset(g2o).n_observations > 0
+    txt.write_text("FIX 0\n" + g2o.read_text())
+    assert load_dataset(txt).n_observations == load_dataset(g2o).n_observations
     graph = tmp_path / "tiny.graph"
     graph.write_text("EDGE2 0 1 1 0 0 1 0 1 1 0 0\nBR 1 3 0.2 4 0.01 0.1\n")
     assert load_dataset(graph).n_observations == 1
