@@ -240,8 +240,8 @@ class LandmarkSLAM:
     def close_loop(self, i: int, j: int, z: ArrayLike, cov: ArrayLike) -> None:
         """A loop closure (scan matching's, say): pose ``j`` seen from pose ``i`` (body-frame [dx, dy,
         dtheta], covariance (3, 3), not scaled by ``odometry_noise_scale``), both poses added already. It
-        reaches iSAM2 at the next scan with observations, which rebuilds the local map and re-reads every
-        feature position, since a closed loop can move them all."""
+        reaches iSAM2 at the next scan with observations (or at `finish`), which rebuilds the local map and
+        re-reads every feature position, since a closed loop can move them all."""
         if not (0 <= i < self.n_poses and 0 <= j < self.n_poses and i != j):
             raise ValueError(f"close_loop: poses must be two different indices in 0..{self.n_poses - 1}, got "
                              f"{i} and {j}")
