@@ -45,6 +45,11 @@ def register(subparsers: Any) -> None:
         help="first scale the odometry heading noise from a ground-truth replay (needs true ids)",
     )
     parser.add_argument("--poses", type=int, metavar="N", help="replay only the first N poses")
+    parser.add_argument(
+        "--no-loop-closures",
+        action="store_true",
+        help="leave the data set's loop closures out: the landmarks alone must find the loops",
+    )
     parser.add_argument("--json", metavar="FILE", type=output_file, help="also write the summary to FILE")
     parser.add_argument(
         "--plot", metavar="FILE", type=figure_file, help="draw the estimated path and features (PNG/PDF)"
@@ -74,6 +79,8 @@ def handler(args: argparse.Namespace) -> int:
         if not 1 <= args.poses <= data.n_poses:
             raise ConfigError("--poses", f"must be in 1..{data.n_poses}, got {args.poses}")
         data = data.slice(args.poses)
+    if args.no_loop_closures:
+        data = data.without_loop_closures()
     if data.n_observations == 0:
         nothing = " and there is nothing to calibrate the odometry against" if args.calibrate_odometry else ""
         print(f"lmslam: note: {data.name} has no landmark observations, so E is 0 by construction{nothing}",

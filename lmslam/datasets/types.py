@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -129,6 +130,12 @@ class LandmarkDataset:
             loop_pose=self.loop_pose[loops],
             loop_z=self.loop_z[loops],
             loop_cov=self.loop_cov[loops],
+        )
+
+    def without_loop_closures(self) -> LandmarkDataset:
+        """The same data set with odometry and observations only: what the landmarks find on their own."""
+        return dataclasses.replace(
+            self, loop_pose=np.zeros((0, 2), np.int64), loop_z=np.zeros((0, 3)), loop_cov=np.zeros((0, 3, 3))
         )
 
     def __repr__(self) -> str:

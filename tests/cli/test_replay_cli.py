@@ -86,3 +86,14 @@ def test_a_data_set_without_landmark_observations_says_its_E_is_0_by_constructio
     assert "has no landmark observations, so E is 0 by construction and there is nothing to calibrate" in (
         captured.err
     )
+
+
+def test_loop_closures_are_counted_and_can_be_left_out(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    data = tmp_path / "loop.g2o"
+    edges = [f"EDGE_SE2 {i} {i + 1} 1 0 1.5708 100 0 0 100 0 100\n" for i in range(4)]
+    data.write_text("".join(edges) + "EDGE_SE2 4 0 0 0 0 100 0 0 100 0 100\n")  # round a square, back at 0
+    for extra, closures in (([], 1), (["--no-loop-closures"], 0)):
+        assert main(["replay", str(data), *extra, "--plot", str(tmp_path / "loop.png")]) == 0
+        assert json.loads(capsys.readouterr().out)["loop_closures"] == closures
