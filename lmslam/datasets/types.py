@@ -64,13 +64,11 @@ class LandmarkDataset:
         if m and self.obs_landmark.min() < 0:
             raise ValueError("LandmarkDataset.obs_landmark: ids must be >= 0 (-1 means 'not associated')")
         put(self, "loop_pose", _frozen(self.loop_pose, np.int64, (None, 2), "loop_pose"))
-        k = len(self.loop_pose)
-        put(self, "loop_z", _frozen(self.loop_z, np.float64, (k, 3), "loop_z"))
-        put(self, "loop_cov", _frozen(self.loop_cov, np.float64, (k, 3, 3), "loop_cov"))
-        if k and (self.loop_pose.min() < 0 or self.loop_pose.max() >= n
-                  or np.any(self.loop_pose[:, 0] == self.loop_pose[:, 1])):
-            raise ValueError("LandmarkDataset.loop_pose: must be pairs of two different pose indices in "
-                             "0..N-1")
+        pairs = self.loop_pose
+        put(self, "loop_z", _frozen(self.loop_z, np.float64, (len(pairs), 3), "loop_z"))
+        put(self, "loop_cov", _frozen(self.loop_cov, np.float64, (len(pairs), 3, 3), "loop_cov"))
+        if len(pairs) and (pairs.min() < 0 or pairs.max() >= n or np.any(pairs[:, 0] == pairs[:, 1])):
+            raise ValueError("LandmarkDataset.loop_pose: must be pairs of different pose indices in 0..N-1")
 
     @property
     def n_poses(self) -> int:

@@ -78,6 +78,6 @@ def test_rejects_inconsistent_shapes() -> None:
 @pytest.mark.parametrize("pairs", [[[0, 0]], [[0, 5]], [[-1, 1]]], ids=["same pose", "beyond", "negative"])
 def test_rejects_bad_loop_closures(pairs: list[list[int]]) -> None:
     d = _dataset()
-    with pytest.raises(ValueError, match="loop_pose: must be pairs of two different pose indices"):
+    with pytest.raises(ValueError, match="loop_pose: must be pairs of different pose indices"):
         type(d)("x", None, d.odometry, d.odometry_cov, d.obs_pose, d.obs_landmark, d.obs_z, d.obs_cov,
                 d.pose_ids, loop_pose=pairs, loop_z=[[1.0, 0, 0]], loop_cov=[np.eye(3)])  # fmt: skip
