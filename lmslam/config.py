@@ -166,12 +166,16 @@ def identity(obj: Any) -> dict[str, Any]:
     return _plain(obj, identity=True)
 
 
+def _default(f: dataclasses.Field[Any]) -> Any:
+    return f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc, operator]
+
+
 def _plain(v: Any, identity: bool) -> Any:
     if dataclasses.is_dataclass(v):
         return {
             f.name: _plain(getattr(v, f.name), identity)
             for f in dataclasses.fields(v)
-            if not (identity and f.metadata.get("neutral_default") and getattr(v, f.name) == f.default)
+            if not (identity and f.metadata.get("neutral_default") and getattr(v, f.name) == _default(f))
         }
     if isinstance(v, tuple | list):
         return [_plain(x, identity) for x in v]

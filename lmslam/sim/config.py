@@ -140,6 +140,30 @@ class Navigation:
 
 
 @dataclass(frozen=True)
+class LoopClosures:
+    """Simulated place recognition (beyond the paper; off by default): a scan matcher that, back within
+    ``radius_m`` of a place it passed at least ``min_gap_m`` of travel earlier, recognises it with
+    ``probability`` per step and reports the relative pose of the two (true relative pose plus Gaussian
+    body-frame noise of ``sigma``: x, y in m, heading in rad). Why: to ask whether deploying markers still
+    pays off on a robot that closes loops by itself."""
+
+    probability: float = 0.0  # per step at a recognisable place; 0: no loop closures
+    radius_m: float = 1.0
+    min_gap_m: float = 10.0
+    sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.probability <= 1.0:
+            raise ConfigError("loop_closures.probability", f"must be in [0, 1], got {self.probability!r}")
+        _positive("loop_closures.radius_m", self.radius_m)
+        _positive("loop_closures.min_gap_m", self.min_gap_m)
+        if len(self.sigma) != 3:
+            raise ConfigError("loop_closures.sigma", f"must be 3 numbers (x, y, heading), got {self.sigma!r}")
+        for value in self.sigma:
+            _positive("loop_closures.sigma", value)
+
+
+@dataclass(frozen=True)
 class SimConfig:
     """The simulated robot of the paper's Sec. V.
 
@@ -160,6 +184,7 @@ class SimConfig:
     #: that did well on one seed did so because of where its markers went (a gain that survives a new
     #: draw) or by luck (experiments/marker_benefit.py, its headroom section).
     sensor_draw: int = field(default=0, metadata=NEUTRAL_DEFAULT)
+    loop_closures: LoopClosures = field(default_factory=LoopClosures, metadata=NEUTRAL_DEFAULT)
 
     def __post_init__(self) -> None:
         if self.markers < 0:

@@ -66,7 +66,7 @@ from lmslam.metrics import (
     marker_returns,
     pose_errors,
 )
-from lmslam.sim import motion, navigation, sensors
+from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
 from lmslam.slam import LandmarkSLAM, SlamEstimate, SlamFailure
@@ -120,6 +120,10 @@ class EpisodePlan:
     obs_z: np.ndarray  # (M, 2) noisy range-bearing
     streams: dict[str, np.random.SeedSequence]
     wall_s: float
+    # simulated place recognition (``SimConfig.loop_closures``): pose pairs (earlier, t), sorted by t
+    loop_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))  # (K, 2)
+    loop_z: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3)
+    loop_cov: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (K, 3, 3)
 
     @property
     def steps(self) -> int:
@@ -148,6 +152,8 @@ def episode_streams(seed: int, sensor_draw: int = 0) -> dict[str, np.random.Seed
         # would be those of the 64-bit seed ``seed + draw * 2**32``).
         fresh = np.random.SeedSequence(seed, spawn_key=(len(STREAMS), sensor_draw)).spawn(len(SENSOR_STREAMS))
         streams.update(zip(SENSOR_STREAMS, fresh, strict=True))
+    # the child after STREAMS (spawn key length one, unlike the sensor draws'), added later: the others stay
+    streams["loop_closures"] = np.random.SeedSequence(seed, spawn_key=(len(STREAMS),))
     return streams
 
 
@@ -207,6 +213,11 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
     pose_idx, feat_idx, z = pose_idx[reported], feat_idx[reported], z[reported]
     obs_start = np.searchsorted(pose_idx, np.arange(len(true_path) + 1))
     battery = 100.0 * np.clip(1.0 - drained / sim.battery.capacity_m, 0.0, 1.0)
+    loops = {}
+    if sim.loop_closures.probability > 0.0:
+        rng_loops = np.random.default_rng(streams["loop_closures"])
+        pairs, loop_z, loop_cov = loop_closures.simulate(true_path, travelled, sim.loop_closures, rng_loops)
+        loops = {"loop_pose": pairs, "loop_z": loop_z, "loop_cov": loop_cov}
     return EpisodePlan(
         seed=seed,
         true_path=true_path,
@@ -220,6 +231,7 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
         obs_z=z,
         streams=streams,
         wall_s=time.perf_counter() - t0,
+        **loops,
     )
 
 
@@ -288,6 +300,7 @@ def episode_steps(
         est = slam.observe(plan.obs_z[: plan.obs_start[1]], plan.obs_ids[: plan.obs_start[1]])
         if tally is not None:
             tally.add(plan.obs_ids[: plan.obs_start[1]], est)
+        loop_start = np.searchsorted(plan.loop_pose[:, 1], np.arange(plan.steps + 2))
         for t in range(1, plan.steps + 1):
             pose = plan.true_path[t]
             lo, hi = plan.obs_start[t], plan.obs_start[t + 1]
@@ -308,6 +321,8 @@ def episode_steps(
                     marker_ids, marker_z = ids[seen][reported], marker_z[reported]
                     sighted_at += [t] * len(marker_ids)
                     sighted_ids += marker_ids.tolist()
+            loops = [(int(plan.loop_pose[k, 0]), t, plan.loop_z[k], plan.loop_cov[k])
+                     for k in range(loop_start[t], loop_start[t + 1])]  # fmt: skip
             est = slam.step(
                 plan.odometry[t - 1],
                 plan.odometry_cov[t - 1],
@@ -315,6 +330,7 @@ def episode_steps(
                 plan.obs_ids[lo:hi],
                 marker_z,
                 marker_ids,
+                loop_closures=loops,
             )
             if tally is not None:
                 tally.add(plan.obs_ids[lo:hi], est)

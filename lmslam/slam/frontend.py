@@ -27,7 +27,7 @@ changed E in 11 and 21 of them, the means within noise (paired p 0.51 both), so 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from time import perf_counter
 
@@ -206,16 +206,20 @@ class LandmarkSLAM:
         marker_z: ArrayLike | None = None,
         marker_ids: ArrayLike | None = None,
         z_cov: ArrayLike | None = None,
+        loop_closures: Iterable[tuple[int, int, ArrayLike, ArrayLike]] = (),
     ) -> IntArray:
         """Add one pose reached by ``odometry`` (body-frame [dx, dy, dtheta], covariance (3, 3)) and the
         observations made there: ``z`` (m, 2) [range, bearing] of ambiguous features (their ``true_ids`` when
         known), ``marker_z`` (k, 2) of markers with known ``marker_ids``. Returns the estimated feature id of
-        each ambiguous observation, -1 where it was not used. The same as `move` followed by `observe`.
+        each ambiguous observation, -1 where it was not used. The same as `move`, `close_loop` for each of
+        ``loop_closures`` (found at this pose, by scan matching say) and `observe`.
 
         ``z_cov`` (m, 2, 2), optional, replaces ``range_bearing_cov`` for this scan's feature factors (data
         sets whose noise varies); the association gets one R per scan, their mean.
         """
         i = self.move(odometry, odometry_cov)
+        for a, b, relative, cov in loop_closures:
+            self.close_loop(a, b, relative, cov)
         t0 = perf_counter()
         est = self._observe(i, z, true_ids, marker_z, marker_ids, z_cov)
         self._timings["step"] += perf_counter() - t0

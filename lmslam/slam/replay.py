@@ -121,11 +121,9 @@ def _run(
     )
     for t in poses:
         try:
-            slam.move(odometry[t - 1], odometry_cov[t - 1])
-            for k in loops[loop_off[t]:loop_off[t + 1]].tolist():
-                i, j = dataset.loop_pose[k].tolist()
-                slam.close_loop(i, j, dataset.loop_z[k], dataset.loop_cov[k])
-            slam.observe(**scan(t))  # type: ignore[arg-type]
+            closing = [(*dataset.loop_pose[k].tolist(), dataset.loop_z[k], dataset.loop_cov[k])
+                       for k in loops[loop_off[t]:loop_off[t + 1]].tolist()]  # fmt: skip
+            slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t), loop_closures=closing)  # type: ignore[arg-type]
         except SlamFailure as err:
             raise SlamFailure(f"{err}{_weak_step(dataset, t)}") from err
     return slam

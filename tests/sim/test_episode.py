@@ -96,11 +96,11 @@ def test_markers_are_observed_with_identity_after_the_drop(monkeypatch: pytest.M
     calls: list[tuple] = []
     original = episode_module.LandmarkSLAM.step
 
-    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None):  # noqa: ANN001
+    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None, **kw):  # noqa: ANN001, ANN003
         calls.append(
             (None if marker_ids is None else marker_ids.copy(), None if marker_z is None else marker_z)
         )
-        return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids)
+        return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids, **kw)
 
     monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
     r = run_episode(ENV, AlwaysPolicy(), CONFIG, 3)
@@ -121,10 +121,10 @@ def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
     sighted: list[tuple[int, int]] = []  # (pose, marker id) of every marker observation the SLAM got
     original = episode_module.LandmarkSLAM.step
 
-    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None):  # noqa: ANN001
+    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None, **kw):  # noqa: ANN001, ANN003
         pose = self.n_poses  # the pose this step adds
         sighted.extend((pose, int(i)) for i in ([] if marker_ids is None else marker_ids))
-        return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids)
+        return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids, **kw)
 
     monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
     config = replace(CONFIG, **{"sim.battery.capacity_m": 120.0})
@@ -190,7 +190,7 @@ def test_a_sensor_draw_redraws_the_measurements_alone() -> None:
     pb = plan_episode(ENV, replace(CONFIG.sim, sensor_draw=1), 6)
     assert np.array_equal(pa.obs_ids, pb.obs_ids)  # the same features in view ...
     assert not np.allclose(pa.obs_z, pb.obs_z)  # ... measured with other noise
-    assert set(episode_module.episode_streams(6, 2)) == set(episode_module.STREAMS)
+    assert set(episode_module.episode_streams(6, 2)) == {*episode_module.STREAMS, "loop_closures"}
     # A redraw of seed 6 is no other seed's own draw (SeedSequence([6, 1]) was that of 6 + 2**32).
     states = [
         tuple(ss.generate_state(4))
@@ -334,3 +334,24 @@ def test_a_config_that_leaves_no_episode_to_run_is_one_error_naming_its_key(chan
     with pytest.raises(ConfigError) as err:
         run_episode(load_environment("manhattan-2"), AlwaysPolicy(), config, 1)
     assert err.value.key == key
+
+
+def test_simulated_loop_closures_join_the_episode_and_change_nothing_else() -> None:
+    """Place recognition (beyond the paper) adds pose pairs from its own random stream: the route, odometry
+    and measurements stay those of the seed, and at probability 0 (the default) nothing changes."""
+    on = replace(CONFIG, **{"sim.battery.capacity_m": 60.0, "sim.loop_closures.probability": 1.0})
+    off = replace(on, **{"sim.loop_closures.probability": 0.0})
+    p_on, p_off = plan_episode(ENV, on.sim, 3), plan_episode(ENV, off.sim, 3)
+    for key in ("true_path", "odometry", "obs_ids", "obs_z"):
+        assert np.array_equal(getattr(p_on, key), getattr(p_off, key)), key
+    assert len(p_off.loop_pose) == 0 < len(p_on.loop_pose)
+    earlier, later = p_on.loop_pose.T
+    gap = np.hypot(*(p_on.true_path[earlier, :2] - p_on.true_path[later, :2]).T)
+    assert gap.max() <= on.sim.loop_closures.radius_m
+    assert (p_on.travelled[later] - p_on.travelled[earlier]).min() >= on.sim.loop_closures.min_gap_m
+    a, b = run_episode(ENV, NeverPolicy(), on, 3), run_episode(ENV, NeverPolicy(), on, 3)
+    _assert_same(a, b)
+    assert not a.failed and not np.array_equal(a.est_path, run_episode(ENV, NeverPolicy(), off, 3).est_path)
+    assert "loop_closures" not in identity(off.sim) and "loop_closures" in identity(on.sim)
+    with pytest.raises(ConfigError, match="loop_closures.probability"):
+        replace(CONFIG, **{"sim.loop_closures.probability": 1.5})

@@ -1,0 +1,36 @@
+"""Simulated place recognition: which poses are recognised, and what the scan matcher reports."""
+
+import numpy as np
+
+from lmslam.geometry import accumulate, between, wrap_angle
+from lmslam.sim.config import LoopClosures
+from lmslam.sim.loop_closures import simulate
+
+
+def _out_and_back() -> tuple[np.ndarray, np.ndarray]:
+    """12 m out along x in 0.5 m steps, a half turn on the spot, and back."""
+    steps = np.array([[0.5, 0.0, 0.0]] * 24 + [[0.0, 0.0, np.pi]] + [[0.5, 0.0, 0.0]] * 24)
+    path = accumulate(steps)
+    travelled = np.concatenate([[0.0], np.cumsum(np.abs(steps[:, 0]))])
+    return path, travelled
+
+
+def test_the_way_back_recognises_the_way_out() -> None:
+    path, travelled = _out_and_back()
+    config = LoopClosures(probability=1.0, radius_m=0.3, min_gap_m=10.0, sigma=(1e-9, 1e-9, 1e-9))
+    pairs, z, cov = simulate(path, travelled, config, np.random.default_rng(0))
+    # pose 25 + k is back at x = 12 - 0.5 k, where pose 24 - k was k metres of travel earlier
+    assert pairs.tolist() == [[24 - k, 25 + k] for k in range(10, 25)]
+    error = z - between(path[pairs[:, 0]], path[pairs[:, 1]])
+    error[:, 2] = wrap_angle(error[:, 2])  # a half turn reads as pi or -pi
+    np.testing.assert_allclose(error, 0.0, atol=1e-8)
+    np.testing.assert_allclose(cov, np.tile(np.eye(3) * 1e-18, (len(pairs), 1, 1)))
+
+
+def test_probability_thins_the_recognitions_and_zero_turns_them_off() -> None:
+    path, travelled = _out_and_back()
+    every = simulate(path, travelled, LoopClosures(probability=1.0), np.random.default_rng(1))[0]
+    some = simulate(path, travelled, LoopClosures(probability=0.5), np.random.default_rng(1))[0]
+    none = simulate(path, travelled, LoopClosures(probability=0.0), np.random.default_rng(1))[0]
+    assert len(none) == 0 < len(some) < len(every)
+    assert {tuple(p) for p in some.tolist()} <= {tuple(p) for p in every.tolist()}
