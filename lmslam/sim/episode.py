@@ -9,7 +9,8 @@ Semantics
 * **Each motion step** t = 1..T: true motion -> odometry = true body-frame step plus noise
   (``lmslam.sim.motion``) -> detector observations of the environment features (range-bearing, no
   identity; their true index kept for evaluation) and of the deployed markers (with identity) from the
-  true pose t -> ``LandmarkSLAM.step``. The features seen from the start pose go to
+  true pose t, and the loop closures of simulated place recognition (``SimConfig.loop_closures``, off by
+  default) -> ``LandmarkSLAM.step``. The features seen from the start pose go to
   ``LandmarkSLAM.observe``. ``steps`` counts motion steps; paths hold T + 1 poses.
 * **Decision points.** After the SLAM step of every pose at which the distance travelled passes a
   multiple of ``SimConfig.decision_every_m`` (1 m by default), and only while markers are left, the
@@ -35,7 +36,8 @@ Semantics
 * **Seeds.** ``SeedSequence(seed).spawn`` gives independent streams for the navigation tasks, the
   odometry noise, the feature-measurement noise, the marker-measurement noise and the policy, so the same
   seed gives the same episode in any process, and two policies run with the same seed see the same
-  trajectory, odometry and feature measurements (common random numbers for comparisons).
+  trajectory, odometry and feature measurements (common random numbers for comparisons). Place
+  recognition has a stream of its own, the child after these.
   ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams alone.
 * **Failure.** A ``SlamFailure`` (the back end's, or the front end's when its covariance breaks down
   numerically), or any other error gtsam raises, ends the episode with
