@@ -19,8 +19,10 @@ READERS: dict[str, Callable[[str | Path], LandmarkDataset]] = {
     ".g2o": read_g2o,
     ".graph": read_graph,
 }
-#: Tags that make a ``.txt`` file g2o text, as gtsam names some of its g2o examples (pose2example.txt).
-G2O_TAGS = frozenset({"VERTEX_SE2", "EDGE_SE2", "VERTEX_XY", "EDGE_SE2_XY", "FIX"})
+#: Tags that make a ``.txt`` file g2o text, as gtsam names some of its g2o examples (pose2example.txt; its
+#: 3-D ones, which the g2o reader refuses with a hint).
+G2O_TAGS = frozenset({"VERTEX_SE2", "EDGE_SE2", "VERTEX_XY", "EDGE_SE2_XY", "FIX", "VERTEX_SE3:QUAT",
+                      "EDGE_SE3:QUAT"})  # fmt: skip
 #: Data sets known by name (the CLI's ``replay victoria-park``).
 NAMED: dict[str, Callable[[], LandmarkDataset]] = {"victoria-park": victoria_park}
 

@@ -36,6 +36,8 @@ _HINTS = {
     "EDGE2": "iSAM's own format, whose matrices are square-root information: convert it to ODOMETRY lines "
     "with covariances, or to g2o",
     "BR": "a bearing-range observation of gtsam's .graph files: name the file .graph",
+    "VERTEX2": "a TORO-style tag: name the file .graph, whose reader takes VERTEX2 and EDGE2 as gtsam's "
+    "load2D does",
 }
 #: load2D's tolerance for calling a LANDMARK covariance isotropic.
 ISOTROPIC_TOL = 1e-4

@@ -27,7 +27,8 @@ class LandmarkDataset:
     """An odometry chain with range-bearing observations of landmarks whose true ids are known, and
     optionally loop closures: pose-to-pose constraints beside the odometry (scan matching's, say).
 
-    Poses are indexed ``0..N-1`` in chain order; ``pose_ids`` keeps the file's own ids. Observations are
+    Poses are indexed ``0..N-1`` in chain order; ``pose_ids`` keeps the file's own ids, which increase
+    along it. Observations are
     sorted by pose (stable, so the file's order within a pose is kept). ``obs_z`` is ``[range, bearing]``
     and ``obs_cov`` is its covariance in that same order (gtsam's ``BearingRange`` uses the opposite
     order: swap when building factors). Arrays are read-only so a cached data set can be shared safely.
@@ -52,6 +53,8 @@ class LandmarkDataset:
         n = len(self.pose_ids)
         if n == 0:
             raise ValueError("LandmarkDataset: needs at least one pose")
+        if np.any(np.diff(self.pose_ids) <= 0):  # the readers' trajectory order, so a written file reads back
+            raise ValueError("LandmarkDataset.pose_ids: must increase along the trajectory")
         put(self, "odometry", _frozen(self.odometry, np.float64, (n - 1, 3), "odometry"))
         put(self, "odometry_cov", _frozen(self.odometry_cov, np.float64, (n - 1, 3, 3), "odometry_cov"))
         put(self, "obs_pose", _frozen(self.obs_pose, np.int64, (None,), "obs_pose"))

@@ -179,10 +179,10 @@ class SimConfig:
     laser: Laser = field(default_factory=Laser)
     battery: Battery = field(default_factory=Battery)
     navigation: Navigation = field(default_factory=Navigation)
-    #: Which draw of the sensor noise (feature and marker measurements) an episode seed gets: 0 its own,
-    #: k > 0 an independent one with the route and odometry unchanged. Why: to tell whether a deployment
-    #: that did well on one seed did so because of where its markers went (a gain that survives a new
-    #: draw) or by luck (experiments/marker_benefit.py, its headroom section).
+    #: Which draw of the sensor noise (feature and marker measurements, place recognition) an episode seed
+    #: gets: 0 its own, k > 0 an independent one with the route and odometry unchanged. Why: to tell whether
+    #: a deployment that did well on one seed did so because of where its markers went (a gain that
+    #: survives a new draw) or by luck (experiments/marker_benefit.py, its headroom section).
     sensor_draw: int = field(default=0, metadata=NEUTRAL_DEFAULT)
     loop_closures: LoopClosures = field(default_factory=LoopClosures, metadata=NEUTRAL_DEFAULT)
 

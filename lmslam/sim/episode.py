@@ -38,7 +38,7 @@ Semantics
   seed gives the same episode in any process, and two policies run with the same seed see the same
   trajectory, odometry and feature measurements (common random numbers for comparisons). Place
   recognition has a stream of its own, the child after these.
-  ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams alone.
+  ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams and place recognition's alone.
 * **Failure.** A ``SlamFailure`` (the back end's, or the front end's when its covariance breaks down
   numerically), or any other error gtsam raises, ends the episode with
   ``failed=True`` and the reason; it never propagates to the caller. An association method of one's own
@@ -120,12 +120,11 @@ class EpisodePlan:
     obs_start: np.ndarray  # (T+2,) feature observations of pose t are rows obs_start[t]:obs_start[t+1]
     obs_ids: np.ndarray  # (M,) true feature index of each observation
     obs_z: np.ndarray  # (M, 2) noisy range-bearing
+    loop_pose: np.ndarray  # (K, 2) place recognition's pose pairs (earlier, t), sorted by t
+    loop_z: np.ndarray  # (K, 3) pose t seen from the earlier one, noisy
+    loop_cov: np.ndarray  # (K, 3, 3)
     streams: dict[str, np.random.SeedSequence]
     wall_s: float
-    # simulated place recognition (``SimConfig.loop_closures``): pose pairs (earlier, t), sorted by t
-    loop_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))  # (K, 2)
-    loop_z: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))  # (K, 3)
-    loop_cov: np.ndarray = field(default_factory=lambda: np.zeros((0, 3, 3)))  # (K, 3, 3)
 
     @property
     def steps(self) -> int:
@@ -141,21 +140,21 @@ def _feature_index(environment: Environment) -> sensors.FeatureIndex:
     return _FEATURE_INDEX[environment]
 
 
-#: The streams ``SimConfig.sensor_draw`` redraws.
-SENSOR_STREAMS = ("features", "markers")
+#: The streams ``SimConfig.sensor_draw`` redraws: the measurements, and what place recognition recognises.
+SENSOR_STREAMS = ("features", "markers", "loop_closures")
 
 
 def episode_streams(seed: int, sensor_draw: int = 0) -> dict[str, np.random.SeedSequence]:
     """The independent seed sequences of an episode, by name (``STREAMS``); ``sensor_draw`` > 0 replaces
     the sensor streams (``SENSOR_STREAMS``) with independent ones, the others unchanged."""
     streams = dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
+    # the child after STREAMS (spawn key length one, unlike the sensor draws'), added later: the others stay
+    streams["loop_closures"] = np.random.SeedSequence(seed, spawn_key=(len(STREAMS),))
     if sensor_draw:
         # A spawn key of length two: no other episode's streams have it (``SeedSequence([seed, draw])``
         # would be those of the 64-bit seed ``seed + draw * 2**32``).
         fresh = np.random.SeedSequence(seed, spawn_key=(len(STREAMS), sensor_draw)).spawn(len(SENSOR_STREAMS))
         streams.update(zip(SENSOR_STREAMS, fresh, strict=True))
-    # the child after STREAMS (spawn key length one, unlike the sensor draws'), added later: the others stay
-    streams["loop_closures"] = np.random.SeedSequence(seed, spawn_key=(len(STREAMS),))
     return streams
 
 
@@ -215,11 +214,8 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
     pose_idx, feat_idx, z = pose_idx[reported], feat_idx[reported], z[reported]
     obs_start = np.searchsorted(pose_idx, np.arange(len(true_path) + 1))
     battery = 100.0 * np.clip(1.0 - drained / sim.battery.capacity_m, 0.0, 1.0)
-    loops = {}
-    if sim.loop_closures.probability > 0.0:
-        rng_loops = np.random.default_rng(streams["loop_closures"])
-        pairs, loop_z, loop_cov = loop_closures.simulate(true_path, travelled, sim.loop_closures, rng_loops)
-        loops = {"loop_pose": pairs, "loop_z": loop_z, "loop_cov": loop_cov}
+    rng_loops = np.random.default_rng(streams["loop_closures"])
+    loop_pose, loop_z, loop_cov = loop_closures.simulate(true_path, travelled, sim.loop_closures, rng_loops)
     return EpisodePlan(
         seed=seed,
         true_path=true_path,
@@ -231,9 +227,11 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
         obs_start=obs_start,
         obs_ids=feat_idx,
         obs_z=z,
+        loop_pose=loop_pose,
+        loop_z=loop_z,
+        loop_cov=loop_cov,
         streams=streams,
         wall_s=time.perf_counter() - t0,
-        **loops,
     )
 
 

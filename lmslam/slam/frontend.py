@@ -82,6 +82,23 @@ def _matrix(value: ArrayLike, shape: tuple[int, ...], name: str) -> FloatArray:
     return arr
 
 
+def _loop_closure(
+    i: int, j: int, z: ArrayLike, cov: ArrayLike, n_poses: int
+) -> tuple[int, int, Pose, FloatArray]:
+    """A loop closure's arguments, checked: two different integer pose indices below ``n_poses``, a
+    relative pose and a symmetric positive-definite covariance."""
+    integer = all(isinstance(k, int | np.integer) and not isinstance(k, bool) for k in (i, j))
+    if not (integer and 0 <= i < n_poses and 0 <= j < n_poses and i != j):
+        raise ValueError(f"close_loop: poses must be two different integer indices in 0..{n_poses - 1}, "
+                         f"got {i!r} and {j!r}")  # fmt: skip
+    u = _matrix(z, (3,), "z")
+    c = _matrix(cov, (3, 3), "cov")
+    symmetric = np.abs(c - c.T).max() <= 1e-9 * np.abs(c).max()  # to round-off: an inverse need not be exact
+    if not (symmetric and np.linalg.eigvalsh(c)[0] > 0.0):
+        raise ValueError(f"close_loop: cov must be symmetric positive definite, got {c.tolist()}")
+    return int(i), int(j), (float(u[0]), float(u[1]), float(u[2])), c
+
+
 def _largest_eig(S: FloatArray) -> FloatArray:
     """Largest eigenvalue of each symmetric 2x2 matrix in ``S`` (..., 2, 2), in closed form."""
     a, b, c = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
@@ -217,9 +234,10 @@ class LandmarkSLAM:
         ``z_cov`` (m, 2, 2), optional, replaces ``range_bearing_cov`` for this scan's feature factors (data
         sets whose noise varies); the association gets one R per scan, their mean.
         """
+        loops = [_loop_closure(*loop, self.n_poses + 1) for loop in loop_closures]  # checked before changes
         i = self.move(odometry, odometry_cov)
-        for a, b, relative, cov in loop_closures:
-            self.close_loop(a, b, relative, cov)
+        for loop in loops:
+            self._add_loop_closure(*loop)
         t0 = perf_counter()
         est = self._observe(i, z, true_ids, marker_z, marker_ids, z_cov)
         self._timings["step"] += perf_counter() - t0
@@ -246,12 +264,10 @@ class LandmarkSLAM:
         dtheta], covariance (3, 3), not scaled by ``odometry_noise_scale``), both poses added already. It
         reaches iSAM2 at the next scan with observations (or at `finish`), which rebuilds the local map and
         re-reads every feature position, since a closed loop can move them all."""
-        if not (0 <= i < self.n_poses and 0 <= j < self.n_poses and i != j):
-            raise ValueError(f"close_loop: poses must be two different indices in 0..{self.n_poses - 1}, got "
-                             f"{i} and {j}")
-        u = _matrix(z, (3,), "z")
-        pose: Pose = (float(u[0]), float(u[1]), float(u[2]))
-        self._backend.add_loop_closure(int(i), int(j), pose, _matrix(cov, (3, 3), "cov"))
+        self._add_loop_closure(*_loop_closure(i, j, z, cov, self.n_poses))
+
+    def _add_loop_closure(self, i: int, j: int, z: Pose, cov: FloatArray) -> None:
+        self._backend.add_loop_closure(i, j, z, cov)
         self._loop_closed = True
 
     def observe(

@@ -193,7 +193,7 @@ def test_gtsams_pose_graph_replays_to_its_optimum() -> None:
 def test_close_loop_refuses_unknown_poses() -> None:
     slam = LandmarkSLAM(SlamConfig(), np.diag([0.01, 1e-4]))
     slam.move([1.0, 0.0, 0.0], np.eye(3) * 1e-4)
-    with pytest.raises(ValueError, match=r"two different indices in 0..1, got 0 and 2"):
+    with pytest.raises(ValueError, match=r"two different integer indices in 0..1, got 0 and 2"):
         slam.close_loop(0, 2, [1.0, 0.0, 0.0], np.eye(3))
     with pytest.raises(ValueError, match="got 1 and 1"):
         slam.close_loop(1, 1, [1.0, 0.0, 0.0], np.eye(3))
@@ -211,3 +211,23 @@ def test_a_false_loop_closure_is_outvoted_under_a_robust_kernel() -> None:
                                           .path[:, :2] - truth).T))
              for kernel in ("none", "cauchy")}  # fmt: skip
     assert error["cauchy"] < 0.5 < 2.0 < error["none"]
+
+
+@pytest.mark.parametrize(
+    ("i", "j", "cov", "why"),
+    [
+        (0.5, 1, np.eye(3), "integer indices"),
+        (False, True, np.eye(3), "integer indices"),
+        ("0", 1, np.eye(3), "integer indices"),
+        (0, 1, np.zeros((3, 3)), "symmetric positive definite"),
+        (0, 1, np.array([[1.0, 0.5, 0], [0, 1, 0], [0, 0, 1]]), "symmetric positive definite"),
+    ],
+)
+def test_a_bad_loop_closure_in_a_step_changes_nothing(
+    i: object, j: object, cov: np.ndarray, why: str
+) -> None:
+    slam = LandmarkSLAM(SlamConfig(), np.diag([0.01, 1e-4]))
+    loops = [(i, j, np.zeros(3), cov)]
+    with pytest.raises(ValueError, match=why):
+        slam.step([1.0, 0.0, 0.0], np.eye(3) * 1e-4, np.zeros((0, 2)), loop_closures=loops)  # type: ignore[arg-type]
+    assert slam.n_poses == 1  # checked before the pose was added
