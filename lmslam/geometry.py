@@ -52,7 +52,8 @@ def between(a: ArrayLike, b: ArrayLike) -> FloatArray:
 
 def adjoint(pose: ArrayLike) -> FloatArray:
     """gtsam's ``Pose2.AdjointMap`` ``(..., 3, 3)``: ``Exp(xi) T = T Exp(Ad(T^-1) xi)``. It carries the
-    body-frame covariance of a step ``T`` to that of ``T^-1``: ``Ad(T) C Ad(T)^T`` (edges read backwards)."""
+    body-frame covariance of a step ``T`` to that of ``T^-1``: ``Ad(T) C Ad(T)^T`` (edges read backwards).
+    The front end's per-step ``lmslam.slam.jacobians.adjoint_inverse`` is its scalar ``Ad(T^-1)``."""
     pose = np.asarray(pose, dtype=np.float64)
     c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
     out = np.zeros((*pose.shape[:-1], 3, 3))

@@ -136,7 +136,7 @@ class LandmarkDataset:
     def without_loop_closures(self) -> LandmarkDataset:
         """The same data set with odometry and observations only: what the landmarks find on their own."""
         return dataclasses.replace(
-            self, loop_pose=np.zeros((0, 2), np.int64), loop_z=np.zeros((0, 3)), loop_cov=np.zeros((0, 3, 3))
+            self, loop_pose=self.loop_pose[:0], loop_z=self.loop_z[:0], loop_cov=self.loop_cov[:0]
         )
 
     def __repr__(self) -> str:

@@ -144,8 +144,9 @@ class LoopClosures:
     """Simulated place recognition (beyond the paper; off by default): a scan matcher that, back within
     ``radius_m`` of a place it passed at least ``min_gap_m`` of travel earlier, recognises it with
     ``probability`` per step and reports the relative pose of the two (true relative pose plus Gaussian
-    body-frame noise of ``sigma``: x, y in m, heading in rad). Why: to ask whether deploying markers still
-    pays off on a robot that closes loops by itself."""
+    body-frame noise of ``sigma``: x, y in m, heading in rad). The heading does not matter, as for a laser
+    scan of 360 degrees. Why: to ask whether deploying markers still pays off on a robot that closes loops
+    by itself."""
 
     probability: float = 0.0  # per step at a recognisable place; 0: no loop closures
     radius_m: float = 1.0
