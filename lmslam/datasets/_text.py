@@ -162,13 +162,6 @@ def vertices(
     return ids_
 
 
-def edges_to_known(path: Path, rec: Records, edges: NDArray[np.int64], known: NDArray[np.int64]) -> None:
-    """Both ends of every edge must be a pose among the vertices ``known``, if the file has any."""
-    if len(known):
-        for col in (0, 1):
-            lookup(path, rec.lines, known, edges[:, col], f"{rec.tag} to unknown pose {{id}}")
-
-
 def upper_to_symmetric(upper: NDArray[np.float64], n: int) -> NDArray[np.float64]:
     """Row-major upper triangles ``(k, n(n+1)/2)`` to symmetric matrices ``(k, n, n)``."""
     rows, cols = np.triu_indices(n)
@@ -243,20 +236,31 @@ def pose_graph(
     edges: NDArray[np.int64],
     z: NDArray[np.float64],
     cov: NDArray[np.float64],
-    vertices: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+    vertices: tuple[Records, NDArray[np.int64]] | None = None,
 ) -> PoseGraph:
     """Edges ``edges[k] = (i, j)`` (pose j in the frame of pose i: ``z[k]``, covariance ``cov[k]``) as one
     trajectory through the poses in ascending id, which is how data sets number them in time.
 
     The first edge in file order between two consecutive poses is the odometry from one to the next; one
     written backwards (from the later pose) is inverted, its covariance carried over by the adjoint. Every
-    other edge is a loop closure. ``vertices`` (ids, lines) adds poses that no edge names; a pose that no
-    edge links to the one before it is refused at the line that first names it.
+    other edge is a loop closure. ``vertices`` (the pose vertex lines and their ids), in a format that has
+    them, add poses that no edge names, and the edges must name only those when there are any. A pose that
+    no edge links to the one before it is refused at the line that first names it.
     """
     src, dst = edges[:, 0], edges[:, 1]
+    v_ids, v_lines = np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if vertices is not None:
+        v_rec, v_ids = vertices
+        v_lines = v_rec.lines
+        if len(v_ids) == 0 and len(rec) == 0:
+            raise DataFormatError(path, None, f"no {v_rec.tag} or {rec.tag} lines: the data set has no poses")
+        if len(rec) == 0 and len(v_ids) > 1:
+            raise DataFormatError(path, int(v_lines[1]), f"several poses but no {rec.tag} odometry")
+        if len(v_ids):  # without vertices the edges themselves name the poses
+            for col in (src, dst):
+                lookup(path, rec.lines, v_ids, col, f"{rec.tag} to unknown pose {{id}}")
     refuse_first(path, rec.lines, src == dst,
                  lambda k: f"{rec.tag} {src[k]} -> {dst[k]} joins a pose to itself")  # fmt: skip
-    v_ids, v_lines = vertices if vertices is not None else (np.zeros(0, np.int64), np.zeros(0, np.int64))
     ids = np.unique(np.concatenate([v_ids, src, dst]))
     a, b = np.searchsorted(ids, src), np.searchsorted(ids, dst)
     low = np.minimum(a, b)

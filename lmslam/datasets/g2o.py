@@ -51,17 +51,12 @@ def read_g2o(path: str | Path) -> LandmarkDataset:
 
     pose_vertices = _text.vertices(path, vpose, 3)
     lm_vertices = _text.vertices(path, vxy, 2, taken=pose_vertices)
-    if len(pose_vertices) == 0 and len(edge) == 0:
-        raise DataFormatError(path, None, "no VERTEX_SE2 or EDGE_SE2 lines: the data set has no poses")
 
     edge_ids = _text.ids(path, edge, slice(0, 2))
     step = _text.coordinates(path, edge, slice(2, 5))
     info = _text.upper_to_symmetric(_text.numbers(path, edge, slice(5, 11)), 3)
-    _text.edges_to_known(path, edge, edge_ids, pose_vertices)  # without vertices the edges name the poses
     step_cov = _text.covariances(path, edge.lines, info, "EDGE_SE2 information matrix", information=True)
-    if len(edge) == 0 and len(pose_vertices) > 1:
-        raise DataFormatError(path, int(vpose.lines[1]), "several poses but no EDGE_SE2 odometry")
-    graph = _text.pose_graph(path, edge, edge_ids, step, step_cov, vertices=(pose_vertices, vpose.lines))
+    graph = _text.pose_graph(path, edge, edge_ids, step, step_cov, vertices=(vpose, pose_vertices))
 
     obs_ids = _text.ids(path, obs, slice(0, 2))
     xy = _text.coordinates(path, obs, slice(2, 4))

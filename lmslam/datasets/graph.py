@@ -63,16 +63,10 @@ def read_graph(path: str | Path) -> LandmarkDataset:
     recs = _text.read_records(path, _SCHEMA, ignored=frozenset({"EQUIV"}), hints=_HINTS)
     vertex, edge, obs = (recs[t] for t in _SCHEMA)
     pose_vertices = _text.vertices(path, vertex, 3)
-    if len(pose_vertices) == 0 and len(edge) == 0:
-        raise DataFormatError(path, None, "no VERTEX2 or EDGE2 lines: the data set has no poses")
     edge_ids = _text.ids(path, edge, slice(0, 2))
-    _text.edges_to_known(path, edge, edge_ids, pose_vertices)
     step = _text.coordinates(path, edge, slice(2, 5))
-    if len(edge) == 0 and len(pose_vertices) > 1:
-        raise DataFormatError(path, int(vertex.lines[1]), "several poses but no EDGE2 odometry")
-    graph = _text.pose_graph(
-        path, edge, edge_ids, step, _edge_covariances(path, edge), vertices=(pose_vertices, vertex.lines)
-    )
+    step_cov = _edge_covariances(path, edge)
+    graph = _text.pose_graph(path, edge, edge_ids, step, step_cov, vertices=(vertex, pose_vertices))
 
     obs_ids = _text.ids(path, obs, slice(0, 2))
     bearing_range = _text.coordinates(path, obs, slice(2, 4))

@@ -71,7 +71,7 @@ from lmslam.metrics import (
 from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
-from lmslam.slam import LandmarkSLAM, SlamEstimate, SlamFailure
+from lmslam.slam import LandmarkSLAM, SlamEstimate, SlamFailure, loop_closures_by_pose
 from lmslam.slam.config import SlamConfig
 from lmslam.world.types import NO_PLACE, Environment
 
@@ -300,7 +300,7 @@ def episode_steps(
         est = slam.observe(plan.obs_z[: plan.obs_start[1]], plan.obs_ids[: plan.obs_start[1]])
         if tally is not None:
             tally.add(plan.obs_ids[: plan.obs_start[1]], est)
-        loop_start = np.searchsorted(plan.loop_pose[:, 1], np.arange(plan.steps + 2))
+        closing = loop_closures_by_pose(plan.loop_pose, plan.loop_z, plan.loop_cov)
         for t in range(1, plan.steps + 1):
             pose = plan.true_path[t]
             lo, hi = plan.obs_start[t], plan.obs_start[t + 1]
@@ -321,8 +321,6 @@ def episode_steps(
                     marker_ids, marker_z = ids[seen][reported], marker_z[reported]
                     sighted_at += [t] * len(marker_ids)
                     sighted_ids += marker_ids.tolist()
-            loops = [(int(plan.loop_pose[k, 0]), t, plan.loop_z[k], plan.loop_cov[k])
-                     for k in range(loop_start[t], loop_start[t + 1])]  # fmt: skip
             est = slam.step(
                 plan.odometry[t - 1],
                 plan.odometry_cov[t - 1],
@@ -330,7 +328,7 @@ def episode_steps(
                 plan.obs_ids[lo:hi],
                 marker_z,
                 marker_ids,
-                loop_closures=loops,
+                loop_closures=closing.get(t, ()),
             )
             if tally is not None:
                 tally.add(plan.obs_ids[lo:hi], est)

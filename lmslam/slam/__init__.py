@@ -7,7 +7,7 @@
 
 from lmslam.slam.backend import SlamFailure
 from lmslam.slam.config import SlamConfig
-from lmslam.slam.frontend import LandmarkSLAM, SlamEstimate
+from lmslam.slam.frontend import LandmarkSLAM, SlamEstimate, loop_closures_by_pose
 from lmslam.slam.replay import MarkerObservations, ReplayResult, replay
 
 __all__ = [
@@ -17,5 +17,6 @@ __all__ = [
     "SlamConfig",
     "SlamEstimate",
     "SlamFailure",
+    "loop_closures_by_pose",
     "replay",
 ]

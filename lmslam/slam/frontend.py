@@ -99,6 +99,19 @@ def _loop_closure(
     return int(i), int(j), (float(u[0]), float(u[1]), float(u[2])), c
 
 
+#: `LandmarkSLAM.step`'s ``loop_closures``: (pose i, pose j, j seen from i, its covariance).
+LoopClosure = tuple[int, int, FloatArray, FloatArray]
+
+
+def loop_closures_by_pose(pairs: IntArray, z: FloatArray, cov: FloatArray) -> dict[int, list[LoopClosure]]:
+    """Loop closures ``pairs`` (K, 2), ``z`` (K, 3), ``cov`` (K, 3, 3) grouped by their later pose, in their
+    order: what `LandmarkSLAM.step` takes at that pose."""
+    out: dict[int, list[LoopClosure]] = {}
+    for (i, j), zk, ck in zip(pairs.tolist(), z, cov, strict=True):
+        out.setdefault(max(i, j), []).append((i, j, zk, ck))
+    return out
+
+
 def _largest_eig(S: FloatArray) -> FloatArray:
     """Largest eigenvalue of each symmetric 2x2 matrix in ``S`` (..., 2, 2), in closed form."""
     a, b, c = S[..., 0, 0], S[..., 0, 1], S[..., 1, 1]
@@ -223,7 +236,7 @@ class LandmarkSLAM:
         marker_z: ArrayLike | None = None,
         marker_ids: ArrayLike | None = None,
         z_cov: ArrayLike | None = None,
-        loop_closures: Iterable[tuple[int, int, ArrayLike, ArrayLike]] = (),
+        loop_closures: Iterable[LoopClosure] = (),
     ) -> IntArray:
         """Add one pose reached by ``odometry`` (body-frame [dx, dy, dtheta], covariance (3, 3)) and the
         observations made there: ``z`` (m, 2) [range, bearing] of ambiguous features (their ``true_ids`` when

@@ -14,7 +14,7 @@ from lmslam.datasets import LandmarkDataset
 from lmslam.metrics import association_error, wrong_associations
 from lmslam.slam.backend import SlamFailure
 from lmslam.slam.config import SlamConfig
-from lmslam.slam.frontend import LandmarkSLAM, SlamEstimate
+from lmslam.slam.frontend import LandmarkSLAM, SlamEstimate, loop_closures_by_pose
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
@@ -113,17 +113,14 @@ def _run(
         slam.observe(**scan(0))  # type: ignore[arg-type]
     odometry, odometry_cov = dataset.odometry, dataset.odometry_cov
     # each loop closure joins the trajectory when its later pose does, before that pose's scan
-    later = dataset.loop_pose.max(axis=1, initial=0)
-    loops = np.argsort(later, kind="stable")
-    loop_off = np.searchsorted(later[loops], np.arange(dataset.n_poses + 1))
+    closing = loop_closures_by_pose(dataset.loop_pose, dataset.loop_z, dataset.loop_cov)
     poses = progress(
         range(1, dataset.n_poses), desc=f"replay {config.association}", unit="pose", quiet=not show
     )
     for t in poses:
         try:
-            closing = [(*dataset.loop_pose[k].tolist(), dataset.loop_z[k], dataset.loop_cov[k])
-                       for k in loops[loop_off[t]:loop_off[t + 1]].tolist()]  # fmt: skip
-            slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t), loop_closures=closing)  # type: ignore[arg-type]
+            slam.step(odometry[t - 1], odometry_cov[t - 1], **scan(t),  # type: ignore[arg-type]
+                      loop_closures=closing.get(t, ()))  # fmt: skip
         except SlamFailure as err:
             raise SlamFailure(f"{err}{_weak_step(dataset, t)}") from err
     return slam

@@ -291,4 +291,6 @@ def test_a_deep_copy_continues_the_episode_from_the_same_decision():
         for _ in range(6):
             fresh.step(0)
         assert _finish(fresh, drop_third)[:2] == ours[:2]
-    assert copy.deepcopy(LandmarkDeploymentEnv(bins=BINS, steps=partial(synthetic_steps, SyntheticConfig())))
+    unstarted = copy.deepcopy(synthetic_env())
+    with pytest.raises(RuntimeError, match="reset"):  # a copy before reset is as unstarted as the original
+        unstarted.step(0)

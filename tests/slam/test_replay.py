@@ -178,7 +178,8 @@ def test_loop_closures_reach_the_estimate() -> None:
     gap = {name: float(np.hypot(*replay(d, SlamConfig(association="gt")).path[-1, :2]))
            for name, d in (("closed", closed), ("open", open_))}  # fmt: skip
     assert gap["closed"] < 0.05 < gap["open"]
-    assert replay(closed, SlamConfig(association="nn")).loop_closures == 1
+    nn = replay(closed, SlamConfig(association="nn"))  # measured: every association right, 8 landmarks
+    assert (nn.loop_closures, nn.E, nn.landmarks_created) == (1, 0, 8)
 
 
 def test_gtsams_pose_graph_replays_to_its_optimum() -> None:
