@@ -328,13 +328,12 @@ class Crossval(Experiment):
         self.write_manifest(
             {
                 "learning_root": c.learn.seed,
-                "evaluation_root": ev.seed,
                 "world_seed": c.world_seed,
-                "evaluation": episode_seeds(ev.seed, ev.runs),
                 "environments": self.environments,
                 "replication_root": c.replication.seed,
                 "replication": replication,
-            }
+            },
+            ev,
         )
         rows: list[dict[str, Any]] = []
         robust_rows: list[dict[str, Any]] = []

@@ -1,7 +1,7 @@
 """Figures the experiments share: bars of the errors per approach with 95 % CIs (Fig. 3, Table I, Victoria
-Park), E against the odometry noise and against the marker returns (marker_benefit), and estimated maps side
-by side (Fig. 1, Fig. 5), in the paper's conventions (``lmslam.plots.style``: features blue, markers red
-triangles, path grey). Each is saved as PNG and PDF."""
+Park), E against a swept setting (marker_benefit's odometry noise, place recognition) and against the marker
+returns (marker_benefit), and estimated maps side by side (Fig. 1, Fig. 5), in the paper's conventions
+(``lmslam.plots.style``: features blue, markers red triangles, path grey). Each is saved as PNG and PDF."""
 
 from __future__ import annotations
 
@@ -153,28 +153,35 @@ def _grouped(ax: Any, cells: Mapping[tuple[str, str], tuple[float, float]], grou
     ax.legend(fontsize=7, frameon=False, ncol=4)
 
 
-def benefit_curves(
+def sweep_curves(
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
-    scales: Sequence[float],
+    column: str,
+    values: Sequence[Any],
     out: str,
     title: str,
+    xlabel: str,
+    ticks: Sequence[str],
+    note: str = "bands: 95 % CI (over Never's mean)",
     paper_ratio: Mapping[str, float] | None = None,
+    where: Mapping[str, Any] | None = None,
 ) -> str:
-    """Two panels over the odometry-noise scale (log axis): E per approach with its 95 % CI, and E relative
-    to Never's at the same scale; ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed
-    lines in the approach's colour, so the gap between the paper's regime and ours is one glance."""
-    paper = paper_ratio or {}
-    rows = {(float(r["noise_scale"]), r["approach"]): r for r in summary if r["metric"] == "E"}
-    xs = np.asarray(scales, dtype=float)
+    """Two panels over one swept setting (``column``'s ``values``, equally spaced and labelled ``ticks``):
+    E per approach with its 95 % CI, and E relative to Never's under the same value (``note`` heads it).
+    ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed lines in the approach's colour,
+    so the gap between the paper's regime and ours is one glance. ``where`` selects summary rows."""
+    paper, where = paper_ratio or {}, where or {}
+    rows = {(float(r[column]), r["approach"]): r for r in summary
+            if r["metric"] == "E" and all(r.get(k) == v for k, v in where.items())}  # fmt: skip
+    xs = np.arange(len(values), dtype=float)
     fig, (left, right) = style.new_figure(ncols=2, width=4.2, height=3.6)
     for k, a in enumerate(approaches):
-        cells = [rows.get((float(s), a)) for s in scales]
+        cells = [rows.get((float(v), a)) for v in values]
         mean = np.array([c["mean"] if c else np.nan for c in cells])
         half = np.array([c["half"] if c else np.nan for c in cells])
         ratio = np.array([c["ratio_to_reference"] if c else np.nan for c in cells])
         color = APPROACH_COLORS.get(a, "0.5")
-        dodge = xs * 1.04 ** (k - (len(approaches) - 1) / 2)  # side by side, so the CIs stay readable
+        dodge = xs + 0.06 * (k - (len(approaches) - 1) / 2)  # side by side, so the CIs stay readable
         left.errorbar(dodge, mean, yerr=np.nan_to_num(half), color=color, marker="o", ms=3, capsize=2, lw=1,
                       label=approach_label(a))  # fmt: skip
         if a != "never":
@@ -189,10 +196,8 @@ def benefit_curves(
                       label=f"paper: {approach_label(a)}")  # fmt: skip
     for ax in (left, right):
         ax.set_aspect("auto")
-        ax.set_xscale("log")
-        ax.set_xticks(xs, [f"x{s:g}" for s in scales])
-        ax.minorticks_off()
-        ax.set_xlabel("odometry noise (sigma scale)")
+        ax.set_xticks(xs, list(ticks))
+        ax.set_xlabel(xlabel)
         ax.grid(color="0.9", zorder=0)
     left.set_ylabel("E")
     left.set_ylim(bottom=0)
@@ -200,8 +205,7 @@ def benefit_curves(
     right.axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8)
     right.set_ylim(0, max(1.2, float(np.nanmax([r["ratio_to_reference"] for r in rows.values()] + [1.0]))))
     right.set_ylabel("E / E of Never")
-    right.set_title("bands: 95 % CI (over Never's mean); dashed: the paper's\n"
-                    "Table II averages, over its own environments", fontsize=7)
+    right.set_title(note, fontsize=7)
     if right.get_legend_handles_labels()[0]:
         right.legend(fontsize=6.5, frameon=False, loc="lower left")
     fig.suptitle(title, fontsize=10)

@@ -205,12 +205,11 @@ class Manhattan(Experiment):
         self.write_manifest(
             {
                 "learning_root": lc.seed,
-                "evaluation_root": ev.seed,
                 "world_seed": c.world_seed,
-                "evaluation": episode_seeds(ev.seed, ev.runs),
                 "replication_root": c.replication.seed,
                 "replication": replication,
-            }
+            },
+            ev,
         )
         learned = learn(
             learn_folder(self.folder.path, c.environment, lc),

@@ -602,11 +602,10 @@ class MarkerBenefit(Experiment):
         c, ev = self.config, self.config.evaluation
         self.write_manifest(
             {
-                "evaluation_root": ev.seed,
                 "world_seed": c.world_seed,
-                "evaluation": episode_seeds(ev.seed, ev.runs),
                 "environment": c.environment,
-            }
+            },
+            ev,
         )
         main, (headroom, what) = self._tasks(c.episode, ev), self._headroom_tasks()
         rows = evaluate(main, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
@@ -721,15 +720,20 @@ class MarkerBenefit(Experiment):
             },
             ours="never",
         )
-        from experiments.figures import benefit_curves, gain_curves, headroom_scatter
+        from experiments.figures import gain_curves, headroom_scatter, sweep_curves
 
-        benefit_curves(
+        sweep_curves(
             summary,
             ev.approaches,
+            "noise_scale",
             scales,
             self.figure("benefit"),
             f"What markers can gain in {environment_title(c.environment)} as the odometry noise grows "
             f"({ev.runs} runs per point, 95 % CI)",
+            "odometry noise (sigma scale)",
+            [f"x{s:g}" for s in scales],
+            "bands: 95 % CI (over Never's mean); dashed: the paper's\n"
+            "Table II averages, over its own environments",
             paper_ratio=PAPER_RATIOS,
         )
         gain_curves(

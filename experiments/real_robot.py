@@ -17,7 +17,7 @@ from experiments.common.evaluation import evaluation_tasks, make_approach, split
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
 from experiments.common.runs import METRICS, EpisodeTask, evaluate
-from experiments.common.settings import Evaluation, Replication, RobustVariant, Timing, episode_seeds
+from experiments.common.settings import Evaluation, Replication, RobustVariant, Timing
 from experiments.common.tables import association_label, results_sections
 from experiments.manhattan import robust_section
 from lmslam.config import Seed
@@ -94,11 +94,10 @@ class RealRobot(Experiment):
         self.write_manifest(
             {
                 "learning_root": lc.seed,
-                "evaluation_root": ev.seed,
                 "world_seed": c.world_seed,
-                "evaluation": episode_seeds(ev.seed, ev.runs),
                 "environment": self.environment,
-            }
+            },
+            ev,
         )
         learned = learn(
             self._folder(), lc, executor, self.workers, desc=f"[{self.name}] learn", quiet=self.args.quiet

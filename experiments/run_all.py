@@ -1,5 +1,5 @@
-"""Every experiment of the paper's Sec. V (and marker_benefit, beyond it), then ``results/REPORT.md``
-(``make experiments``).
+"""Every experiment of the paper's Sec. V (and those beyond it: marker_benefit, robust_backend,
+place_recognition), then ``results/REPORT.md`` (``make experiments``).
 
 Prints the estimate of each experiment and of all at the start, the wall time of each and the total at the
 end. Each experiment writes ``results/<name>/`` and resumes where it stopped when run again; a failing
@@ -22,6 +22,7 @@ from experiments.common.experiment import Experiment, format_duration, interrupt
 from experiments.crossval import Crossval
 from experiments.manhattan import Manhattan
 from experiments.marker_benefit import MarkerBenefit
+from experiments.place_recognition import PlaceRecognition
 from experiments.real_robot import RealRobot
 from experiments.robust_backend import RobustBackend
 from experiments.sensor_range import SensorRange
@@ -32,7 +33,7 @@ from lmslam.results import TIMING_FILE, WallClock
 
 #: In the order they run: the cheap and central ones first.
 EXPERIMENTS: tuple[type[Experiment], ...] = (
-    Manhattan, RealRobot, MarkerBenefit, RobustBackend, SensorRange, Crossval, VictoriaPark
+    Manhattan, RealRobot, MarkerBenefit, RobustBackend, PlaceRecognition, SensorRange, Crossval, VictoriaPark
 )
 
 

@@ -21,7 +21,7 @@ from experiments.common.evaluation import episode_tasks, make_approach
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
 from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate, place_shares
-from experiments.common.settings import Evaluation, Timing, episode_seeds
+from experiments.common.settings import Evaluation, Timing
 from experiments.common.tables import approach_label, association_label, cell, lookup
 from lmslam.config import Seed, replace
 from lmslam.errors import ConfigError
@@ -126,11 +126,10 @@ class SensorRange(Experiment):
         self.write_manifest(
             {
                 "learning_root": c.learn.seed,
-                "evaluation_root": ev.seed,
                 "world_seed": c.world_seed,
-                "evaluation": episode_seeds(ev.seed, ev.runs),
                 "environment": self.environment,
-            }
+            },
+            ev,
         )
         rows: list[dict[str, Any]] = []
         learned = {}

@@ -175,13 +175,7 @@ class VictoriaPark(Experiment):
     def run(self, executor: Executor) -> None:
         c, ev = self.config, self.config.evaluation
         lc = self._learn_config()
-        self.write_manifest(
-            {
-                "learning_root": lc.seed,
-                "evaluation_root": ev.seed,
-                "evaluation": episode_seeds(ev.seed, ev.runs),
-            }
-        )
+        self.write_manifest({"learning_root": lc.seed}, ev)
         print(f"[{self.name}] reference run with the ground-truth associations ...", flush=True)
         nn = ev.associations[0]
         deployment = ReplayDeployment.prepare(c.dataset, c.deployment, self._slam(nn))

@@ -4,6 +4,7 @@ measurements, substitutions, missing experiments."""
 import json
 import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -42,9 +43,11 @@ def half(runs: int, scale: float = 1.0) -> float:
     return mean_ci(np.linspace(-1.5, 1.5, runs) * scale).half
 
 
-def make(root: Path, name: str, rows: list[dict], group_by: list[str], meta: dict) -> None:
+def make(
+    root: Path, name: str, rows: list[dict], group_by: list[str], meta: dict, ours: str = "ours"
+) -> None:
     folder = ResultsFolder(root / name)
-    folder.write_summary(summarize_runs(rows, group_by, METRICS))
+    folder.write_summary(summarize_runs(rows, group_by, METRICS, ours=ours))
     folder.write_meta({"experiment": name, "mode": "full", "workers": 2, "wall_s": 600.0, **meta})
     folder.write_table(f"# {name} table\n")
 
@@ -308,22 +311,42 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
     )
 
 
-def test_report_says_what_the_robust_kernel_changes(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("experiment", "column", "variants", "labels", "meta", "said"),
+    [
+        ("robust_backend", "robust_kernel", ["none", "cauchy"], ["none", "cauchy"], {"robust_scale": 1.0},
+         ["The kernel (scale 1) acts on the feature observations in iSAM2", "cauchy instead of none"]),
+        ("place_recognition", "loop_closure_probability", [0.0, 0.5], ["P = 0", "P = 0.5"],
+         {"place_recognition": {"radius_m": 1.0, "min_gap_m": 10.0, "sigma": [0.05, 0.05, 0.02]},
+          "loop_closures_per_episode": {"manhattan": [0.0, 29.8]}},
+         ["Back within 1 m of a place passed at least 10 m of travel earlier",
+          "(noise 0.05, 0.05, 0.02: m, m, rad)", "| Loop closures per episode | 0.0 | 29.8 |",
+          "P = 0.5 instead of P = 0"]),
+    ],
+)  # fmt: skip
+def test_report_says_what_a_variant_changes(
+    tmp_path: Path, experiment: str, column: str, variants: list[Any], labels: list[str],
+    meta: dict[str, Any], said: list[str]
+) -> None:  # fmt: skip
     rows = []
-    for kernel, means in (("none", {"always": 3.0, "never": 4.0}), ("cauchy", {"always": 2.0, "never": 5.0})):
-        rows += fake_rows(means, association="nn", environment="manhattan", robust_kernel=kernel)
+    per_variant = ({"always": 3.0, "never": 4.0}, {"always": 2.0, "never": 5.0})
+    for v, means in zip(variants, per_variant, strict=True):
+        rows += fake_rows(means, association="nn", environment="manhattan", **{column: v})
     make(
-        tmp_path, "robust_backend", rows, ["environment", "robust_kernel", "association"],
-        {"environments": ["manhattan"], "kernels": ["none", "cauchy"], "robust_scale": 1.0, "runs": 8,
-         "approaches": ["always", "never"]},
+        tmp_path, experiment, rows, ["environment", column, "association"],
+        {"environments": ["manhattan"], "variant_column": column, "variants": variants,
+         "variant_labels": labels, "runs": 8, "approaches": ["always", "never"], **meta}, ours="never",
     )  # fmt: skip
     text = build_report(tmp_path)
     assert "| Always | 0.75 / 0.300 | 0.40 / 0.200 |" in text and "| Never (its E) | 4.00 / 0.400 |" in text
+    assert f"| Approach | Manhattan, {labels[0]} | Manhattan, {labels[1]} |" in text
+    assert "| Significantly below Never's E | 1 of 1 | 1 of 1 |" in text
     assert (
-        "In Manhattan, cauchy instead of none takes the best deployment from 0.75 to 0.40 of Never's E "
-        "(Never's own E 4.00 -> 5.00) and the deploying approaches' translational error from 0.300-0.300 to "
-        "0.200-0.200 m (Never's 0.400 -> 0.500)." in text
+        f"In Manhattan, {labels[1]} instead of {labels[0]} takes the best deployment from 0.75 to 0.40 of "
+        "Never's E (paired p <0.001 -> <0.001; Never's own E 4.00 -> 5.00) and the deploying approaches' "
+        "translational error from 0.300-0.300 to 0.200-0.200 m (Never's 0.400 -> 0.500)." in text
     )
+    assert all(s in text for s in said)
     # beyond the paper, it checks none of its claims: the report must not say they all hold
     assert "- None was checked: no experiment here compares" in text and "Every claim checked" not in text
 

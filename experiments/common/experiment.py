@@ -19,6 +19,7 @@ import numpy as np
 from experiments.common.cli import load_config, parse_args
 from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, Task, journal_columns, journal_key
+from experiments.common.settings import episode_seeds
 from lmslam.config import to_dict
 from lmslam.errors import LmslamError, interrupted, sigterm_as_interrupt
 from lmslam.results import ResultsFolder, RunsJournal, summarize_runs
@@ -72,10 +73,12 @@ class Experiment:
     config_cls: ClassVar[type]
     groups: ClassVar[dict[str, type]] = {}
 
-    def __init_subclass__(cls, **kwargs: Any) -> None:
+    def __init_subclass__(cls, abstract: bool = False, **kwargs: Any) -> None:
         """A driver without its name, title or config class fails where it is defined, saying so, not
-        later with an AttributeError from deep in the command line."""
+        later with an AttributeError from deep in the command line (``abstract``: a skeleton of drivers)."""
         super().__init_subclass__(**kwargs)
+        if abstract:
+            return
         missing = [k for k in ("name", "title", "config_cls") if not hasattr(cls, k)]
         if missing:
             raise TypeError(f"{cls.__name__} must set {', '.join(missing)} (the class attributes "
@@ -161,9 +164,12 @@ class Experiment:
         )
         return summary
 
-    def write_manifest(self, seeds: Mapping[str, Any]) -> None:
-        """config.toml, seeds.json (the roots, the evaluation seeds, and how every other seed derives from
-        them) and versions.json."""
+    def write_manifest(self, seeds: Mapping[str, Any], evaluation: Any = None) -> None:
+        """config.toml, seeds.json (the roots, the evaluation seeds of ``evaluation`` (an `Evaluation`), and
+        how every other seed derives from them) and versions.json."""
+        if evaluation is not None:
+            root, runs = evaluation.seed, evaluation.runs
+            seeds = {"evaluation_root": root, "evaluation": episode_seeds(root, runs), **seeds}
         config = {"experiment": self.name, "mode": self.mode, **to_dict(self.config)}
         derivation = {
             "evaluation": "lmslam.sim.episode.run_seeds(evaluation_root, runs), the same first m for any n",

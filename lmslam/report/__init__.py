@@ -19,6 +19,7 @@ from lmslam.report import (
     crossval,
     manhattan,
     marker_benefit,
+    place_recognition,
     real_robot,
     robust_backend,
     sensor_range,
@@ -42,11 +43,13 @@ SECTIONS = {
     "real_robot": real_robot,
     "marker_benefit": marker_benefit,
     "robust_backend": robust_backend,
+    "place_recognition": place_recognition,
 }
 #: The make target that runs each, named in the report when it has not run.
 MAKE_TARGETS = {
     "manhattan": "fig-1", "crossval": "table-2", "sensor_range": "fig-4", "victoria_park": "fig-5",
     "real_robot": "table-1", "marker_benefit": "marker-benefit", "robust_backend": "robust-backend",
+    "place_recognition": "place-recognition",
 }  # fmt: skip
 #: The words the sections use, defined once at the top.
 GLOSSARY = (

@@ -1,0 +1,159 @@
+"""The skeleton of the drivers beyond the paper that ask what markers gain under variants of the robot or
+its back end (`experiments/robust_backend.py`: the kernel on the feature factors;
+`experiments/place_recognition.py`: loop closures the robot finds by itself). The naive deployments and the
+heuristics run over the same seeds under each variant, with Never under the same variant as the reference,
+in Manhattan and an indoor map. Nothing is learned."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from typing import Any, ClassVar
+
+from experiments.common.environments import indoor_environments
+from experiments.common.evaluation import episode_tasks, make_approach
+from experiments.common.experiment import Experiment, Plan
+from experiments.common.runs import DIAGNOSTICS, METRICS, EpisodeTask, evaluate
+from experiments.common.settings import Evaluation, Timing
+from experiments.common.tables import approach_label, association_label, cell, lookup
+from lmslam.config import Seed, replace
+from lmslam.results import markdown_table, summarize_runs
+from lmslam.sim.episode import EpisodeConfig
+from lmslam.stats import format_p
+from lmslam.world.registry import environment_label, environment_title
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    """What every sweep shares; a driver's config adds its variants."""
+
+    #: Always run; then the indoor maps (their procedural stand-ins without the real maps).
+    environments: tuple[str, ...] = ("manhattan",)
+    environments_real: tuple[str, ...] = ("fr079-a",)
+    environments_procedural: tuple[str, ...] = ("office-6",)
+    world_seed: Seed = 0
+    n_features: int = 0  # 0 = each environment's default
+    episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
+    evaluation: Evaluation = dataclasses.field(default_factory=lambda: Evaluation.of_baselines(100, 2021))
+    timing: Timing = dataclasses.field(default_factory=Timing)
+
+    def __post_init__(self) -> None:
+        self.evaluation.check_baselines_only()
+
+
+def variant_table(
+    summary: Sequence[Mapping[str, Any]],
+    approaches: Sequence[str],
+    column: str,
+    variants: Mapping[Any, str],
+    environment: str,
+) -> str:
+    """Approach x variant (``variants``: journal value -> label) in one environment: E (ratio to Never's,
+    paired p against Never) and the mean translational error (paired p against Never)."""
+    by = lookup(summary, "environment", column)
+    rows = []
+    for a in approaches:
+        cells = []
+        for v in variants:
+            e, tr = (by.get((environment, v, a, m)) for m in ("E", "trans_err"))
+            if e is None or tr is None:
+                cells += ["–", "–"]
+            elif a == "never":
+                cells += [cell(e), f"{tr['mean']:.3f}"]
+            else:
+                cells += [
+                    f"{cell(e)} ({e['ratio_to_reference']:.2f}, p {format_p(e['p_paired'])})",
+                    f"{tr['mean']:.3f} (p {format_p(tr['p_paired'])})",
+                ]
+        rows.append([approach_label(a), *cells])
+    head = [h for k in variants.values() for h in (f"E, {k} (÷ Never, p)", f"transl. error [m], {k} (p)")]
+    return markdown_table(["Approach", *head], rows)
+
+
+class VariantSweep(Experiment, abstract=True):
+    """A driver over variants of the episode config. Subclasses set ``groups`` to the one journal column
+    naming the variant and implement `variants` and `describe`; `extra_meta` adds what the report needs to
+    say what they are, `note` a line under each table and `draw` the figures."""
+
+    config_cls: ClassVar[type[SweepConfig]]
+
+    def __init__(self, args: Any) -> None:
+        super().__init__(args)
+        c = self.config
+        indoor, self.real = indoor_environments(c.environments_real, c.environments_procedural)
+        self.environments = [*c.environments, *indoor]
+        (self.column,) = self.groups
+
+    def variants(self) -> dict[Any, tuple[str, dict[str, Any]]]:
+        """Each variant's journal value -> (its label in tables, its overrides of the episode config), the
+        reference first."""
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        """What the variants change, for the table's heading."""
+        raise NotImplementedError
+
+    def extra_meta(self, executor: Executor) -> dict[str, Any]:
+        """meta.json's entries beyond those every sweep writes."""
+        return {}
+
+    def note(self, environment: str, meta: Mapping[str, Any]) -> str:
+        """A line under an environment's table ("" for none)."""
+        return ""
+
+    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
+        """The figures, if any, from the summary rows and meta.json's entries."""
+
+    def episode(self, overrides: Mapping[str, Any]) -> EpisodeConfig:
+        return replace(self.config.episode, **overrides)
+
+    def _tasks(self) -> list[EpisodeTask]:
+        c = self.config
+        tasks = []
+        for env in self.environments:
+            policies = {a: make_approach(a, environment_label(env), None) for a in c.evaluation.approaches}
+            for value, (_, overrides) in self.variants().items():
+                tasks += episode_tasks({self.column: value}, env, c.world_seed, c.n_features, policies,
+                                       self.episode(overrides), c.evaluation)  # fmt: skip
+        return tasks
+
+    def plan(self) -> Plan:
+        plan = self.estimate_tasks(self._tasks(), self.episode_seconds(self.config.timing.episode_s))
+        if not self.real and self.config.environments_procedural:
+            stand_ins = ", ".join(self.config.environments_procedural)
+            plan.notes.append(f"real maps not found: procedural office buildings {stand_ins}")
+        return plan
+
+    def run(self, executor: Executor) -> None:
+        c, ev = self.config, self.config.evaluation
+        self.write_manifest({"world_seed": c.world_seed, "environments": self.environments}, ev)
+        rows = evaluate(self._tasks(), self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
+        group_by = ["environment", self.column, "association"]
+        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), ours="never")
+        labels = {value: label for value, (label, _) in self.variants().items()}
+        envs = [environment_label(e) for e in self.environments]
+        meta = {
+            "environments": envs,
+            "real_maps": self.real,
+            "variant_column": self.column,
+            "variants": list(labels),
+            "variant_labels": list(labels.values()),
+            "runs": ev.runs,
+            "approaches": list(ev.approaches),
+            "associations": list(ev.associations),
+            **self.extra_meta(executor),
+        }
+        text = [
+            f"# {self.title}\n",
+            f"{ev.runs} runs per approach, environment and variant ({self.mode} run), association "
+            f"{association_label(ev.associations[0])}, the same seeds everywhere. {self.describe()} p: "
+            "two-sided paired t-test against Never under the same variant.\n",
+        ]
+        for env in envs:
+            table = variant_table(summary, ev.approaches, self.column, labels, env)
+            text += [f"## {environment_title(env)}\n", table]
+            if note := self.note(env, meta):
+                text.append(note)
+            text.append("")
+        self.draw(self.write_outputs(rows, group_by, "\n".join(text), meta, ours="never"), meta)

@@ -1,0 +1,132 @@
+"""Beyond the paper: do markers still pay off on a robot that closes loops by itself? The naive deployments
+and the heuristics over the same seeds, without and with simulated place recognition
+(`lmslam.sim.config.LoopClosures`: back near a place it passed well before, the robot recognises it with
+probability P per step, and its scan matcher's relative pose enters the SLAM as a loop closure). A marker is
+a loop closure the robot plants; place recognition finds them for free where the route comes back.
+Nothing is learned.
+
+    python -m experiments.place_recognition [--quick] [--force] [--workers N] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from concurrent.futures import Executor
+from contextlib import closing
+from typing import Any
+
+import numpy as np
+
+from experiments.common.experiment import main
+from experiments.common.settings import episode_seeds
+from experiments.common.variants import SweepConfig, VariantSweep
+from lmslam.errors import ConfigError
+from lmslam.learn.executors import as_finished
+from lmslam.sim.config import LoopClosures, SimConfig
+from lmslam.world.registry import environment_label, environment_title
+
+#: The journal column of the variants.
+COLUMN = "loop_closure_probability"
+
+
+@dataclasses.dataclass(frozen=True)
+class PlaceRecognitionConfig(SweepConfig):
+    #: ``sim.loop_closures.probability`` values, the first the reference (0: no place recognition); the
+    #: rest of ``episode.sim.loop_closures`` (radius, gap, noise) holds for all of them.
+    probabilities: tuple[float, ...] = (0.0, 0.1, 0.5)
+
+    def __post_init__(self) -> None:
+        p = self.probabilities
+        if len(p) < 2 or len(set(p)) != len(p):
+            raise ConfigError("probabilities", f"name at least two different probabilities, got {list(p)}")
+        for value in p:
+            try:
+                LoopClosures(probability=value)
+            except ConfigError as err:  # named as here
+                raise ConfigError("probabilities", err.why) from None
+        super().__post_init__()
+
+
+def loop_closures(environment: str, world_seed: int, n_features: int, sim: SimConfig, seed: int) -> int:
+    """How many loop closures place recognition finds in episode ``seed``: its plan's, the same whatever the
+    policy decides (a worker's call)."""
+    from lmslam.sim.episode import plan_episode
+    from lmslam.world import load_environment
+
+    world = load_environment(environment, seed=world_seed, n_features=n_features or None)
+    return len(plan_episode(world, sim, seed).loop_pose)
+
+
+class PlaceRecognition(VariantSweep):
+    name = "place_recognition"
+    title = "Beyond the paper: what markers gain on a robot with place recognition"
+    config_cls = PlaceRecognitionConfig
+    groups = {COLUMN: float}
+
+    def variants(self) -> dict[Any, tuple[str, dict[str, Any]]]:
+        return {p: (f"P = {p:g}", {"sim.loop_closures.probability": p}) for p in self.config.probabilities}
+
+    def describe(self) -> str:
+        lc = self.config.episode.sim.loop_closures
+        sx, sy, sh = lc.sigma
+        return (
+            f"Back within {lc.radius_m:g} m of a place it passed at least {lc.min_gap_m:g} m of travel "
+            "earlier, the robot recognises it with probability P per step; its scan matcher's noise is "
+            f"({sx:g} m, {sy:g} m, {sh:g} rad)."
+        )
+
+    def extra_meta(self, executor: Executor) -> dict[str, Any]:
+        """The loop closures per episode in each environment and variant (over the evaluation's seeds)."""
+        c = self.config
+        seeds = episode_seeds(c.evaluation.seed, c.evaluation.runs)
+        calls = []
+        for env in self.environments:
+            for p in c.probabilities:
+                sim = self.episode(self.variants()[p][1]).sim
+                calls += [(loop_closures, (env, c.world_seed, c.n_features, sim, s)) for s in seeds]
+        counts = np.zeros(len(calls))
+        with closing(as_finished(executor, calls)) as finished:
+            for i, future in finished:
+                counts[i] = future.result()
+        means = counts.reshape(len(self.environments), len(c.probabilities), len(seeds)).mean(axis=2)
+        lc = c.episode.sim.loop_closures
+        return {
+            "loop_closures_per_episode": {
+                environment_label(env): [round(float(m), 2) for m in row]
+                for env, row in zip(self.environments, means, strict=True)
+            },
+            "place_recognition": {
+                "radius_m": lc.radius_m,
+                "min_gap_m": lc.min_gap_m,
+                "sigma": list(lc.sigma),
+            },
+        }
+
+    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
+        """E and E relative to Never's against P, one figure per environment."""
+        from experiments.figures import sweep_curves
+
+        for env in meta["environments"]:
+            counts = meta["loop_closures_per_episode"][env]
+            sweep_curves(
+                summary,
+                self.config.evaluation.approaches,
+                COLUMN,
+                self.config.probabilities,
+                self.figure(f"curves-{env}"),
+                f"What markers gain in {environment_title(env)} with place recognition "
+                f"({self.config.evaluation.runs} runs per point, 95 % CI)",
+                "place recognition per step (loop closures per episode)",
+                [f"P = {p:g}\n({n:.1f})" for p, n in zip(self.config.probabilities, counts, strict=True)],
+                where={"environment": env},
+            )
+
+    def note(self, environment: str, meta: Mapping[str, Any]) -> str:
+        counts = meta["loop_closures_per_episode"][environment]
+        per = "; ".join(f"{label}: {n:.1f}" for label, n in zip(meta["variant_labels"], counts, strict=True))
+        return f"Loop closures per episode: {per}."
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(PlaceRecognition))

@@ -1,0 +1,94 @@
+"""The sweeps beyond the paper (robust back end, place recognition): config errors, and one tiny run each
+end to end into its results folder and the report."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from experiments.common.experiment import main
+from experiments.place_recognition import PlaceRecognition
+from experiments.robust_backend import RobustBackend
+from lmslam.report import build_report
+
+TINY = """
+environments = ["{environment}"]
+environments_real = []
+environments_procedural = []
+{variants}
+[episode.sim.battery]
+capacity_m = {capacity}
+[evaluation]
+runs = 2
+seed = 5
+approaches = ["always", "never"]
+associations = ["nn"]
+"""
+
+
+@pytest.mark.parametrize(
+    ("driver", "change", "key", "why"),
+    [
+        (RobustBackend, 'kernels=["none"]', "'kernels'", "at least two"),
+        (RobustBackend, 'kernels=["none", "tukey"]', "'kernels'", "tukey"),
+        (RobustBackend, "robust_scale=0", "'robust_scale'", "> 0"),
+        (RobustBackend, 'evaluation.approaches=["always"]', "evaluation.approaches", "needs 'never'"),
+        (PlaceRecognition, "probabilities=[0.1, 0.1]", "'probabilities'", "at least two different"),
+        (PlaceRecognition, "probabilities=[0, 1.5]", "'probabilities'", "[0, 1]"),
+        (PlaceRecognition, 'evaluation.approaches=["ours"]', "evaluation.approaches", "learns nothing"),
+        (PlaceRecognition, "episode.sim.loop_closures.radius_m=0", "loop_closures.radius_m", "> 0"),
+    ],
+)
+def test_bad_settings_are_one_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], driver: type, change: str, key: str, why: str
+) -> None:
+    code = main(driver, ["--out", str(tmp_path / "x"), "--set", change])
+    err = capsys.readouterr().err
+    assert code == 2 and key in err and why in err and "Traceback" not in err
+
+
+def run_tiny(
+    tmp_path: Path, driver: type, variants: str, environment: str = "manhattan", capacity: float = 12.0
+) -> tuple[list[dict], dict, str, str]:
+    """The runs, meta.json, table.md and the report of a tiny run of ``driver``."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY.format(variants=variants, environment=environment, capacity=capacity))
+    out = tmp_path / driver.name
+    assert main(driver, ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]) == 0
+    with (out / "runs.csv").open() as fh:
+        runs = list(csv.DictReader(fh))
+    meta = json.loads((out / "meta.json").read_text())
+    return runs, meta, (out / "table.md").read_text(), build_report(tmp_path)
+
+
+def same_seeds_other_numbers(runs: list[dict], column: str, values: tuple[str, str]) -> None:
+    """The same seeds under both variants, and different fingerprints: the variant decides the numbers."""
+    assert len(runs) == 8 and {r[column] for r in runs} == set(values)
+    by = {v: {r["seed"] for r in runs if r[column] == v} for v in values}
+    assert by[values[0]] == by[values[1]]
+    assert len({r["fingerprint"] for r in runs if r["approach"] == "never"}) == 2
+
+
+def test_robust_backend_end_to_end(tmp_path: Path) -> None:
+    runs, meta, table, report = run_tiny(tmp_path, RobustBackend, 'kernels = ["none", "cauchy"]')
+    same_seeds_other_numbers(runs, "robust_kernel", ("none", "cauchy"))
+    assert meta["kernels"] == meta["variants"] == ["none", "cauchy"] and meta["environments"] == ["manhattan"]
+    assert "## Manhattan" in table and "| Always |" in table and "E, cauchy (÷ Never, p)" in table
+    assert "## Beyond the paper: what markers gain with a robust back end" in report
+    assert "| Approach | Manhattan, none | Manhattan, cauchy |" in report
+
+
+def test_place_recognition_end_to_end(tmp_path: Path) -> None:
+    # a route of 20 m through the office rooms comes back to places it passed 10 m before
+    variants = "probabilities = [0.0, 1.0]\n[episode.sim.loop_closures]\nradius_m = 1.5"
+    runs, meta, table, report = run_tiny(tmp_path, PlaceRecognition, variants, "office-6", 20.0)
+    same_seeds_other_numbers(runs, "loop_closure_probability", ("0.0", "1.0"))
+    assert meta["variant_labels"] == ["P = 0", "P = 1"] and meta["place_recognition"]["radius_m"] == 1.5
+    # no place recognition finds nothing; certain recognition finds some on a route that comes back
+    none, every = meta["loop_closures_per_episode"]["office-6"]
+    assert none == 0 and every > 0
+    assert "E, P = 1 (÷ Never, p)" in table
+    assert f"Loop closures per episode: P = 0: 0.0; P = 1: {every:.1f}." in table
+    assert "## Beyond the paper: what markers gain on a robot with place recognition" in report
+    assert f"| Loop closures per episode | 0.0 | {every:.1f} |" in report
