@@ -90,3 +90,5 @@ class EpisodeResult:
     # (d,) the part of E made after each decision point, what that decision could still change
     # (metrics.association_error_steps); None where the producer cannot tell, or the episode failed
     E_to_go: np.ndarray | None = None
+    # loop closures that reached the SLAM besides the markers' (simulated place recognition, a data set's)
+    loop_closures: int = 0

@@ -351,7 +351,9 @@ def test_simulated_loop_closures_join_the_episode_and_change_nothing_else() -> N
     assert (p_on.travelled[later] - p_on.travelled[earlier]).min() >= on.sim.loop_closures.min_gap_m
     a, b = run_episode(ENV, NeverPolicy(), on, 3), run_episode(ENV, NeverPolicy(), on, 3)
     _assert_same(a, b)
-    assert not a.failed and not np.array_equal(a.est_path, run_episode(ENV, NeverPolicy(), off, 3).est_path)
+    without = run_episode(ENV, NeverPolicy(), off, 3)
+    assert not a.failed and not np.array_equal(a.est_path, without.est_path)
+    assert a.loop_closures == len(p_on.loop_pose) and without.loop_closures == 0  # the result counts them
     assert "loop_closures" not in identity(off.sim) and "loop_closures" in identity(on.sim)
     with pytest.raises(ConfigError, match="loop_closures.probability"):
         replace(CONFIG, **{"sim.loop_closures.probability": 1.5})

@@ -20,8 +20,9 @@ RADIUS, POSES = 10.0, 151  # two laps of a 10 m circle, ~0.84 m per step
 R = np.diag([0.05**2, 0.01**2])
 
 
-def circle_run(tmp: Path) -> Path:
-    """A recorded run: odometry along two laps, range-bearing observations of 12 landmarks (true ids)."""
+def circle_run(tmp: Path, loop_closures: bool = False) -> Path:
+    """A recorded run: odometry along two laps, range-bearing observations of 12 landmarks (true ids); with
+    ``loop_closures``, each pose of the second lap also sees its twin of the first one lap back."""
     rng = np.random.default_rng(0)
     a = np.linspace(0.0, 4 * np.pi, POSES)
     path = np.stack([RADIUS * np.cos(a), RADIUS * np.sin(a), a + np.pi / 2], axis=1)
@@ -41,6 +42,12 @@ def circle_run(tmp: Path) -> Path:
         obs_pose=np.array(obs_pose), obs_landmark=np.array(obs_lm) + 1000, obs_z=np.array(obs_z),
         obs_cov=np.repeat(R[None], len(obs_pose), 0), pose_ids=np.arange(POSES),
     )  # fmt: skip
+    if loop_closures:
+        lap = (POSES - 1) // 2
+        pairs = np.stack([np.arange(lap), np.arange(lap) + lap], axis=1)
+        z = np.array([between(path[i], path[j]) for i, j in pairs])
+        cov = np.repeat(np.diag([0.05, 0.05, 0.02])[None] ** 2, lap, 0)
+        data = dataclasses.replace(data, loop_pose=pairs, loop_z=z, loop_cov=cov)
     return write_g2o(data, tmp / "circle.g2o")
 
 
@@ -111,6 +118,7 @@ def test_episode_scores_and_is_reproducible(deployment: ReplayDeployment) -> Non
     never = deployment.run(NeverPolicy(), 3)
     always = deployment.run(AlwaysPolicy(), 3)
     assert not never.failed and never.markers_dropped == 0 and always.markers_dropped == 5
+    assert never.loop_closures == 0
     assert np.isfinite([never.E, never.trans_err, never.rot_err, never.ate]).all()
     assert always.markers_true.shape == (5, 2) and np.isfinite(always.markers_est).all()
     assert np.allclose(always.markers_est, always.markers_true, atol=1.0)
@@ -185,3 +193,13 @@ def test_bad_config_names_the_key() -> None:
         ReplayDeploymentConfig(poses=1)
     with pytest.raises(ConfigError, match="deployment.min_range_m"):
         ReplayDeploymentConfig(min_range_m=0.0)
+
+
+def test_a_data_sets_loop_closures_reach_the_slam_and_are_counted(
+    tmp_path: Path, deployment: ReplayDeployment
+) -> None:
+    config = ReplayDeploymentConfig(decision_every_m=5.0, radius_m=4.0, fov_deg=180.0, min_range_m=0.5)
+    closed = ReplayDeployment.prepare(str(circle_run(tmp_path, loop_closures=True)), config, SlamConfig())
+    result = closed.run(NeverPolicy(), 3)
+    assert not result.failed and result.loop_closures == closed.data.n_loop_closures == (POSES - 1) // 2
+    assert not np.allclose(result.est_path, deployment.run(NeverPolicy(), 3).est_path)  # the same run without
