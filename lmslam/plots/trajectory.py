@@ -30,11 +30,8 @@ def plot_estimate(
         t = np.asarray(true_path, dtype=float)
         ax.plot(t[:, 0], t[:, 1], label="true path", **style.PATH_TRUE)
     ax.plot(p[:, 0], p[:, 1], label="estimated path", **style.PATH)
-    pairs = np.asarray(loops if loops is not None else np.zeros((0, 2)), dtype=int).reshape(-1, 2)
-    if len(pairs):  # one line, its segments apart by NaN rows
-        gaps = np.full((len(pairs), 1, 2), np.nan)
-        ends = np.concatenate([p[pairs][:, :, :2], gaps], axis=1).reshape(-1, 2)
-        ax.plot(ends[:, 0], ends[:, 1], label="loop closures", **style.LOOP_CLOSURE)
+    if loops is not None:
+        draw_loop_closures(ax, p, loops)
     f = np.asarray(features, dtype=float).reshape(-1, 2)
     if len(f):
         ax.scatter(f[:, 0], f[:, 1], label="features", **style.FEATURE)
@@ -48,3 +45,13 @@ def plot_estimate(
         ax.set_title(title, fontsize=9)
     ax.legend(loc="best", fontsize=7, frameon=False)
     return ax
+
+
+def draw_loop_closures(ax: Any, path: ArrayLike, pairs: ArrayLike) -> None:
+    """The loop closures ``pairs`` (K, 2), pose index pairs into ``path`` (T, >=2), as one line whose
+    segments NaN rows keep apart (one legend entry, one artist however many there are)."""
+    p, ij = np.asarray(path, dtype=float), np.asarray(pairs, dtype=int).reshape(-1, 2)
+    if len(ij):
+        gaps = np.full((len(ij), 1, 2), np.nan)
+        ends = np.concatenate([p[ij][:, :, :2], gaps], axis=1).reshape(-1, 2)
+        ax.plot(ends[:, 0], ends[:, 1], label="loop closures", **style.LOOP_CLOSURE)

@@ -465,7 +465,7 @@ def _result(
         markers_est=markers_est,
         timings=timings,
         E_to_go=to_go,
-        loop_closures=len(plan.loop_pose),
+        loop_pose=plan.loop_pose,
     )
 
 

@@ -8,7 +8,7 @@ episodes can run in worker processes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -90,5 +90,10 @@ class EpisodeResult:
     # (d,) the part of E made after each decision point, what that decision could still change
     # (metrics.association_error_steps); None where the producer cannot tell, or the episode failed
     E_to_go: np.ndarray | None = None
-    # loop closures that reached the SLAM besides the markers' (simulated place recognition, a data set's)
-    loop_closures: int = 0
+    # (K, 2) pose index pairs of the loop closures that reached the SLAM besides the markers' (simulated
+    # place recognition's, a replayed data set's), for the plots
+    loop_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+
+    @property
+    def loop_closures(self) -> int:
+        return len(self.loop_pose)

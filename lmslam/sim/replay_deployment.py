@@ -303,7 +303,7 @@ class ReplayDeployment:
             markers_est=markers_est,
             timings=timings,
             E_to_go=to_go,
-            loop_closures=self.data.n_loop_closures,
+            loop_pose=self.data.loop_pose,
         )
 
     def __call__(self, environment: str, policy: Policy, seed: int) -> EpisodeResult:

@@ -24,3 +24,17 @@ def test_plot_estimate_draws_every_layer() -> None:
     np.testing.assert_allclose(ax.collections[0].get_offsets(), [[1.0, 2.0], [3.0, 4.0]])
     with pytest.raises(ValueError, match="path"):
         plot_estimate(ax, np.zeros(5), np.zeros((0, 2)))
+
+
+def test_loop_closures_are_one_line_whose_segments_join_their_poses() -> None:
+    """Two loop closures on the path: one artist, each segment from pose i to pose j, NaN between them."""
+    fig, (ax,) = style.new_figure()
+    path = np.c_[np.arange(6.0), np.arange(6.0) ** 2, np.zeros(6)]
+    plot_estimate(ax, path, np.zeros((0, 2)), loops=np.array([[0, 4], [1, 5]]))
+    (line,) = [ln for ln in ax.get_lines() if ln.get_label() == "loop closures"]
+    xy = np.asarray(line.get_xydata())
+    np.testing.assert_array_equal(xy[[0, 1, 3, 4]], path[[0, 4, 1, 5], :2])
+    assert np.isnan(xy[[2, 5]]).all()
+    fig, (ax,) = style.new_figure()
+    plot_estimate(ax, path, np.zeros((0, 2)), loops=np.zeros((0, 2)))  # none: no line, no legend entry
+    assert "loop closures" not in [ln.get_label() for ln in ax.get_lines()]
