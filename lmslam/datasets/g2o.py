@@ -31,8 +31,10 @@ _SCHEMA = {"VERTEX_SE2": 4, "EDGE_SE2": 11, "VERTEX_XY": 3, "EDGE_SE2_XY": 7}
 _HINTS = {
     "ODOMETRY": "ISAM text, which the .txt reader takes",
     "LANDMARK": "ISAM text, which the .txt reader takes",
-    "LANDMARK2": "gtsam's own landmark tag (robot-frame x y, a square-root information): write it as "
-    "EDGE_SE2_XY with the information itself, and landmark ids apart from the poses'",
+    "LANDMARK2": "a tag gtsam's readers skip (robot-frame x y, a square-root information, landmark ids of "
+    "their own): write it as EDGE_SE2_XY with the information itself and ids apart from the poses'. In "
+    "gtsam's victoriaPark_reduced_1k.g2o and cityTrees_reduced_1k.g2o the EDGE_SE2 matrices are "
+    "square-root information too; gtsam's victoria_park.txt (ISAM text) is the whole Victoria Park run",
     "VERTEX2": "a TORO-style tag: name the file .graph, whose reader takes VERTEX2 and EDGE2 as gtsam's "
     "load2D does, or write VERTEX_SE2",
     "EDGE2": "a TORO-style tag: name the file .graph, whose reader takes VERTEX2 and EDGE2 as gtsam's "

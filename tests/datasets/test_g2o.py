@@ -109,6 +109,7 @@ BAD_CASES = [
     ("short vertex", "VERTEX_SE2 0 0 0\n", 1, "needs 4 fields"),
     ("unknown tag", V + "EDGE_SE3:QUAT 0 1\n", 4, "unknown tag .*a 3-D data set"),
     ("ISAM text", "ODOMETRY 0 1 1 0 0 1 0 0 1 0 1\n", 1, "ISAM text, which the .txt reader takes"),
+    ("LANDMARK2", E01 + "LANDMARK2 1 5 1 1 10 0 10\n", 2, "gtsam's readers skip .*square-root information"),
     ("edge to unknown pose", V + f"EDGE_SE2 0 9 1 0 0 {INFO3}\n", 4, "EDGE_SE2 to unknown pose 9"),
     (
         "information not PD",
