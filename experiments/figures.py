@@ -166,7 +166,7 @@ def sweep_curves(
     paper_ratio: Mapping[str, float] | None = None,
     where: Mapping[str, Any] | None = None,
 ) -> str:
-    """Two panels over one swept setting (``column``'s ``values``, equally spaced and labelled ``ticks``):
+    """Two panels over one numeric setting swept (``column``'s ``values``, equally spaced, as ``ticks``):
     E per approach with its 95 % CI, and E relative to Never's under the same value (``note`` heads it).
     ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed lines in the approach's colour,
     so the gap between the paper's regime and ours is one glance. ``where`` selects summary rows."""

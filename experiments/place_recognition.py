@@ -12,18 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
-from concurrent.futures import Executor
-from contextlib import closing
 from typing import Any
 
 import numpy as np
 
 from experiments.common.experiment import main
-from experiments.common.settings import episode_seeds
 from experiments.common.variants import SweepConfig, VariantSweep
 from lmslam.errors import ConfigError
-from lmslam.learn.executors import as_finished
-from lmslam.sim.config import LoopClosures, SimConfig
+from lmslam.sim.config import LoopClosures
 from lmslam.world.registry import environment_label, environment_title
 
 #: The journal column of the variants.
@@ -45,17 +41,10 @@ class PlaceRecognitionConfig(SweepConfig):
                 LoopClosures(probability=value)
             except ConfigError as err:  # named as here
                 raise ConfigError("probabilities", err.why) from None
+        if self.episode.sim.loop_closures.probability != LoopClosures().probability:
+            why = "is set by 'probabilities': leave it out"
+            raise ConfigError("episode.sim.loop_closures.probability", why)
         super().__post_init__()
-
-
-def loop_closures(environment: str, world_seed: int, n_features: int, sim: SimConfig, seed: int) -> int:
-    """How many loop closures place recognition finds in episode ``seed``: its plan's, the same whatever the
-    policy decides (a worker's call)."""
-    from lmslam.sim.episode import plan_episode
-    from lmslam.world import load_environment
-
-    world = load_environment(environment, seed=world_seed, n_features=n_features or None)
-    return len(plan_episode(world, sim, seed).loop_pose)
 
 
 class PlaceRecognition(VariantSweep):
@@ -63,6 +52,7 @@ class PlaceRecognition(VariantSweep):
     title = "Beyond the paper: what markers gain on a robot with place recognition"
     config_cls = PlaceRecognitionConfig
     groups = {COLUMN: float}
+    columns = ("loop_closures",)
 
     def variants(self) -> dict[Any, tuple[str, dict[str, Any]]]:
         return {p: (f"P = {p:g}", {"sim.loop_closures.probability": p}) for p in self.config.probabilities}
@@ -76,31 +66,18 @@ class PlaceRecognition(VariantSweep):
             f"({sx:g} m, {sy:g} m, {sh:g} rad)."
         )
 
-    def extra_meta(self, executor: Executor) -> dict[str, Any]:
-        """The loop closures per episode in each environment and variant (over the evaluation's seeds)."""
-        c = self.config
-        seeds = episode_seeds(c.evaluation.seed, c.evaluation.runs)
-        calls = []
-        for env in self.environments:
-            for p in c.probabilities:
-                sim = self.episode(self.variants()[p][1]).sim
-                calls += [(loop_closures, (env, c.world_seed, c.n_features, sim, s)) for s in seeds]
-        counts = np.zeros(len(calls))
-        with closing(as_finished(executor, calls)) as finished:
-            for i, future in finished:
-                counts[i] = future.result()
-        means = counts.reshape(len(self.environments), len(c.probabilities), len(seeds)).mean(axis=2)
-        lc = c.episode.sim.loop_closures
+    def extra_meta(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """The loop closures per episode in each environment and variant (the same for every approach: the
+        route and place recognition do not depend on the decisions)."""
+        def mean(env: str, p: float) -> float:
+            n = [r["loop_closures"] for r in rows if r["environment"] == env and r[COLUMN] == p]
+            return round(float(np.mean(n)), 2) if n else float("nan")
+
         return {
             "loop_closures_per_episode": {
-                environment_label(env): [round(float(m), 2) for m in row]
-                for env, row in zip(self.environments, means, strict=True)
-            },
-            "place_recognition": {
-                "radius_m": lc.radius_m,
-                "min_gap_m": lc.min_gap_m,
-                "sigma": list(lc.sigma),
-            },
+                environment_label(env): [mean(env, p) for p in self.config.probabilities]
+                for env in self.environments
+            }
         }
 
     def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:

@@ -10,7 +10,7 @@ them. Nothing is learned.
 from __future__ import annotations
 
 import dataclasses
-from concurrent.futures import Executor
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from experiments.common.experiment import main
@@ -33,6 +33,11 @@ class RobustBackendConfig(SweepConfig):
                 SlamConfig(robust_kernel=k, robust_scale=self.robust_scale)
             except ConfigError as err:  # named as here
                 raise ConfigError(err.key.replace("robust_kernel", "kernels"), err.why) from None
+        slam, default = self.episode.slam, SlamConfig()
+        for key in ("robust_kernel", "robust_scale"):
+            if getattr(slam, key) != getattr(default, key):
+                set_by = "kernels" if key == "robust_kernel" else "robust_scale"
+                raise ConfigError(f"episode.slam.{key}", f"is set by {set_by!r}: leave it out")
         super().__post_init__()
 
 
@@ -50,7 +55,7 @@ class RobustBackend(VariantSweep):
         return (f"The kernels act on the feature observations in iSAM2 (scale {self.config.robust_scale:g}); "
                 "markers stay Gaussian.")  # fmt: skip
 
-    def extra_meta(self, executor: Executor) -> dict[str, Any]:
+    def extra_meta(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         return {"kernels": list(self.config.kernels), "robust_scale": self.config.robust_scale}
 
 

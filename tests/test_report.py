@@ -314,14 +314,10 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
 @pytest.mark.parametrize(
     ("experiment", "column", "variants", "labels", "meta", "said"),
     [
-        ("robust_backend", "robust_kernel", ["none", "cauchy"], ["none", "cauchy"], {"robust_scale": 1.0},
-         ["The kernel (scale 1) acts on the feature observations in iSAM2", "cauchy instead of none"]),
+        ("robust_backend", "robust_kernel", ["none", "cauchy"], ["none", "cauchy"], {}, []),
         ("place_recognition", "loop_closure_probability", [0.0, 0.5], ["P = 0", "P = 0.5"],
-         {"place_recognition": {"radius_m": 1.0, "min_gap_m": 10.0, "sigma": [0.05, 0.05, 0.02]},
-          "loop_closures_per_episode": {"manhattan": [0.0, 29.8]}},
-         ["Back within 1 m of a place passed at least 10 m of travel earlier",
-          "(noise 0.05, 0.05, 0.02: m, m, rad)", "| Loop closures per episode | 0.0 | 29.8 |",
-          "P = 0.5 instead of P = 0"]),
+         {"loop_closures_per_episode": {"manhattan": [0.0, 29.8]}},
+         ["| Loop closures per episode | 0.0 | 29.8 |", "![Place recognition, Manhattan]"]),
     ],
 )  # fmt: skip
 def test_report_says_what_a_variant_changes(
@@ -329,22 +325,27 @@ def test_report_says_what_a_variant_changes(
     meta: dict[str, Any], said: list[str]
 ) -> None:  # fmt: skip
     rows = []
-    per_variant = ({"always": 3.0, "never": 4.0}, {"always": 2.0, "never": 5.0})
+    per_variant = ({"always": 3.0, "random": 3.5, "never": 4.0}, {"always": 2.0, "random": 2.0, "never": 5.0})
     for v, means in zip(variants, per_variant, strict=True):
         rows += fake_rows(means, association="nn", environment="manhattan", **{column: v})
     make(
         tmp_path, experiment, rows, ["environment", column, "association"],
         {"environments": ["manhattan"], "variant_column": column, "variants": variants,
-         "variant_labels": labels, "runs": 8, "approaches": ["always", "never"], **meta}, ours="never",
+         "variant_labels": labels, "runs": 8, "approaches": ["always", "random", "never"],
+         "variant_description": "What the variants are.", **meta}, ours="never",
     )  # fmt: skip
+    ResultsFolder(tmp_path / experiment).figure("curves-manhattan").write_bytes(b"png")
     text = build_report(tmp_path)
     assert "| Always | 0.75 / 0.300 | 0.40 / 0.200 |" in text and "| Never (its E) | 4.00 / 0.400 |" in text
     assert f"| Approach | Manhattan, {labels[0]} | Manhattan, {labels[1]} |" in text
-    assert "| Significantly below Never's E | 1 of 1 | 1 of 1 |" in text
+    assert "the same seeds everywhere. What the variants are. E relative to Never's" in text
+    assert "| Significantly below Never's E | 2 of 2 | 2 of 2 |" in text
+    # a tie for the best deployment names both, each with its p
     assert (
-        f"In Manhattan, {labels[1]} instead of {labels[0]} takes the best deployment from 0.75 to 0.40 of "
-        "Never's E (paired p <0.001 -> <0.001; Never's own E 4.00 -> 5.00) and the deploying approaches' "
-        "translational error from 0.300-0.300 to 0.200-0.200 m (Never's 0.400 -> 0.500)." in text
+        f"In Manhattan, {labels[1]} instead of {labels[0]} takes the best deployment from 0.75 (Always, "
+        "paired p <0.001) to 0.40 (Always and Random, p <0.001, <0.001) of Never's E (Never's own E 4.00 -> "
+        "5.00) and the deploying approaches' translational error from 0.300-0.350 to 0.200-0.200 m (Never's "
+        "0.400 -> 0.500)." in text
     )
     assert all(s in text for s in said)
     # beyond the paper, it checks none of its claims: the report must not say they all hold
@@ -794,3 +795,12 @@ def test_a_pose_error_above_nevers_is_said_to_be_above() -> None:
     from lmslam.report.real_robot import _versus
 
     assert (_versus(0.104), _versus(-0.052), _versus(-0.004)) == ("10% below", "5% above", "level with")
+
+
+def test_a_sweep_whose_meta_predates_the_shared_section_says_how_to_rewrite_it(tmp_path: Path) -> None:
+    rows = fake_rows({"always": 3.0, "never": 4.0}, association="nn", environment="manhattan",
+                     robust_kernel="none")  # fmt: skip
+    old_meta = {"environments": ["manhattan"], "kernels": ["none"], "runs": 8, "approaches": ["always"]}
+    make(tmp_path, "robust_backend", rows, ["environment", "robust_kernel", "association"], old_meta)
+    text = build_report(tmp_path)
+    assert "`python -m experiments.robust_backend` rewrites it from the journalled runs, running none" in text

@@ -65,13 +65,14 @@ def format_duration(seconds: float) -> str:
 class Experiment:
     """Base of the drivers: config, results folder, journal, estimate, main loop.
 
-    Subclasses set ``name``, ``title``, ``config_cls`` and ``groups`` (the journal's group columns), and
-    implement ``plan`` and ``run``."""
+    Subclasses set ``name``, ``title``, ``config_cls``, ``groups`` (the journal's group columns) and maybe
+    ``columns``, and implement ``plan`` and ``run``."""
 
     name: ClassVar[str]
     title: ClassVar[str]
     config_cls: ClassVar[type]
     groups: ClassVar[dict[str, type]] = {}
+    columns: ClassVar[tuple[str, ...]] = ()  # optional journal columns it keeps (runs.OPTIONAL_COLUMNS)
 
     def __init_subclass__(cls, abstract: bool = False, **kwargs: Any) -> None:
         """A driver without its name, title or config class fails where it is defined, saying so, not
@@ -91,7 +92,8 @@ class Experiment:
         self.config = load_config(self.config_cls, args)
         self.workers = args.workers or default_workers()
         self.folder = ResultsFolder(args.out, force=args.force)
-        self.journal = self.folder.journal(journal_columns(self.groups), journal_key(self.groups))
+        columns = journal_columns(self.groups, self.columns)
+        self.journal = self.folder.journal(columns, journal_key(self.groups))
         self.mode = "quick" if args.quick else "full"
 
     # -- estimates ----------------------------------------------------------------------------------------
@@ -164,12 +166,11 @@ class Experiment:
         )
         return summary
 
-    def write_manifest(self, seeds: Mapping[str, Any], evaluation: Any = None) -> None:
+    def write_manifest(self, seeds: Mapping[str, Any], evaluation: Any) -> None:
         """config.toml, seeds.json (the roots, the evaluation seeds of ``evaluation`` (an `Evaluation`), and
         how every other seed derives from them) and versions.json."""
-        if evaluation is not None:
-            root, runs = evaluation.seed, evaluation.runs
-            seeds = {"evaluation_root": root, "evaluation": episode_seeds(root, runs), **seeds}
+        root = evaluation.seed
+        seeds = {"evaluation_root": root, "evaluation": episode_seeds(root, evaluation.runs), **seeds}
         config = {"experiment": self.name, "mode": self.mode, **to_dict(self.config)}
         derivation = {
             "evaluation": "lmslam.sim.episode.run_seeds(evaluation_root, runs), the same first m for any n",

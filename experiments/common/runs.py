@@ -28,6 +28,10 @@ METRICS = ("E", "trans_err", "rot_err", "ate")
 #: markers went down (a heuristic such as Doorway may leave some on board).
 DIAGNOSTICS = ("E_unrecognised", "marker_returns", "markers_dropped")
 
+#: Per-run counts a driver may journal beside the common columns (those its ``Experiment.columns`` names):
+#: the loop closures besides the markers' that reached the SLAM (place recognition's, a data set's).
+OPTIONAL_COLUMNS: dict[str, type] = {"loop_closures": int}
+
 #: Place classes of the per-run drop counts: the learned policy's place bins (none, room, doorway, ...).
 PLACE_KEYS = PLACE_LABELS
 
@@ -66,9 +70,9 @@ class EpisodeTask:
         return run_episode(world, self.policy, self.episode, self.seed)
 
 
-def journal_columns(groups: Mapping[str, type]) -> dict[str, Any]:
-    """Columns of an experiment's ``runs.csv``: its group columns, the common key, the metrics, counts and
-    the drops and decision points per place class."""
+def journal_columns(groups: Mapping[str, type], optional: Sequence[str] = ()) -> dict[str, Any]:
+    """Columns of an experiment's ``runs.csv``: its group columns, the common key, the metrics, counts, the
+    drops and decision points per place class, and the ``optional`` ones it keeps (`OPTIONAL_COLUMNS`)."""
     cols: dict[str, Any] = {
         **groups,
         "approach": str,
@@ -93,6 +97,7 @@ def journal_columns(groups: Mapping[str, type]) -> dict[str, Any]:
     )
     cols.update({f"drops_{p}": int for p in PLACE_KEYS})
     cols.update({f"decisions_{p}": int for p in PLACE_KEYS})
+    cols.update({c: OPTIONAL_COLUMNS[c] for c in optional})
     return cols
 
 
@@ -101,7 +106,7 @@ def journal_key(groups: Mapping[str, type]) -> tuple[str, ...]:
 
 
 def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
-    """The journal row of one finished run."""
+    """The journal row of one finished run, with every optional column (a journal keeps those it has)."""
     dec = np.asarray(r.decisions, dtype=float).reshape(-1, len(DECISION_COLUMNS))
     place, drop = dec[:, _PLACE].astype(int), dec[:, _DROP] > 0
     row: dict[str, Any] = {**key}
@@ -122,6 +127,7 @@ def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
     for value, label in zip(PLACE_VALUES, PLACE_KEYS, strict=True):
         row[f"drops_{label}"] = int(np.sum(drop & (place == value)))
         row[f"decisions_{label}"] = int(np.sum(place == value))
+    row.update({c: kind(getattr(r, c)) for c, kind in OPTIONAL_COLUMNS.items()})
     return row
 
 
@@ -168,7 +174,7 @@ def evaluate(
     with bar, closing(as_finished(executor, calls)) as finished:  # closing: a kill cancels what is queued
         for _, future in finished:
             row, result = future.result()
-            journal.append(row)
+            journal.append({k: v for k, v in row.items() if k in journal.columns})
             if result is not None and kept is not None:
                 kept[journal.key_of(row)] = result
             bar.update(1)

@@ -94,8 +94,8 @@ class VariantSweep(Experiment, abstract=True):
         """What the variants change, for the table's heading."""
         raise NotImplementedError
 
-    def extra_meta(self, executor: Executor) -> dict[str, Any]:
-        """meta.json's entries beyond those every sweep writes."""
+    def extra_meta(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """meta.json's entries beyond those every sweep writes, from the runs' journal ``rows``."""
         return {}
 
     def note(self, environment: str, meta: Mapping[str, Any]) -> str:
@@ -142,7 +142,8 @@ class VariantSweep(Experiment, abstract=True):
             "runs": ev.runs,
             "approaches": list(ev.approaches),
             "associations": list(ev.associations),
-            **self.extra_meta(executor),
+            "variant_description": self.describe(),
+            **self.extra_meta(rows),
         }
         text = [
             f"# {self.title}\n",

@@ -13,7 +13,7 @@ import signal
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any
@@ -45,7 +45,7 @@ class SerialExecutor(Executor):
 
 
 def as_finished(executor: Executor, calls: Iterable[tuple[Callable[..., Any], tuple[Any, ...]]]
-                ) -> Iterator[tuple[int, Future]]:
+                ) -> Generator[tuple[int, Future], None, None]:
     """Submit ``fn(*args)`` for each of ``calls`` and yield (its index, its future) as each finishes.
 
     A pool gets every call at once (every worker has work); a `SerialExecutor` runs a call only when the

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from lmslam.report import variants
-from lmslam.report.common import Results, as_float, figure
+from lmslam.report.common import Results, figure
 from lmslam.world.registry import environment_title
 
 #: The section's heading in REPORT.md.
@@ -14,16 +14,9 @@ CHECKS_CLAIMS = False
 
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never and the translational error at each probability of place
-    recognition, with the loop closures it found per episode."""
-    pr = res.meta.get("place_recognition") or {}
-    sigma = ", ".join(f"{as_float(s):g}" for s in pr.get("sigma", []))
-    intro = (
-        f"Back within {as_float(pr.get('radius_m')):g} m of a place passed at least "
-        f"{as_float(pr.get('min_gap_m')):g} m of travel earlier, the robot recognises it with probability P "
-        f"per step, and the relative pose (noise {sigma}: m, m, rad) enters the SLAM as a loop closure."
-    )
+    recognition, with the loop closures it found per episode and a figure per environment."""
     counts = ("Loop closures per episode", res.meta.get("loop_closures_per_episode") or {})
-    text, failed = variants.section(res, TITLE, intro, counts)
+    text, failed = variants.section(res, TITLE, counts)
     figures = [figure(res, f"curves-{e}.png", f"Place recognition, {environment_title(e)}")
                for e in res.meta.get("environments", [])]  # fmt: skip
     return "\n".join([text, *figures]), failed

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from lmslam.report import variants
-from lmslam.report.common import Results, as_float
+from lmslam.report.common import Results
 
 #: The section's heading in REPORT.md.
 TITLE = "Beyond the paper: what markers gain with a robust back end"
@@ -13,6 +13,4 @@ CHECKS_CLAIMS = False
 
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never and the translational error with each back-end kernel."""
-    scale = as_float(res.meta.get("robust_scale"))
-    intro = f"The kernel (scale {scale:g}) acts on the feature observations in iSAM2; markers stay Gaussian."
-    return variants.section(res, TITLE, intro)
+    return variants.section(res, TITLE)

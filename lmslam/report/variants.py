@@ -37,19 +37,24 @@ class _Cells:
 
 
 def section(
-    res: Results, title: str, intro: str, counts: tuple[str, Mapping[str, Sequence[float]]] | None = None
+    res: Results, title: str, counts: tuple[str, Mapping[str, Sequence[float]]] | None = None
 ) -> tuple[str, list[str]]:
-    """The section headed ``title``: ``intro`` (what the variants are), the table, and a sentence per
-    environment and variant against the first. ``counts`` (row label, environment -> one number per
-    variant) adds a row under the table."""
+    """The section headed ``title``: what the variants are (the driver's words in meta.json), the table,
+    and a sentence per environment and variant against the first. ``counts`` (row label, environment -> one
+    number per variant) adds a row under the table."""
     m = res.meta
+    lines = [f"## {title}\n", mode_line(res)]
+    if "variants" not in m:  # a meta.json written before the sweeps shared this section
+        lines.append(f"Its meta.json predates this report: `python -m experiments.{res.name}` rewrites it "
+                     "from the journalled runs, running none again.\n")  # fmt: skip
+        return "\n".join(lines), []
     cells = _Cells(res, str(m.get("variant_column", "")))
-    variants, labels = list(m.get("variants", [])), list(m.get("variant_labels", []))
+    variants, labels = list(m["variants"]), list(m.get("variant_labels", []))
     envs = list(m.get("environments", []))
     approaches = [a for a in m.get("approaches", []) if a != "never"]
-    lines = [f"## {title}\n", mode_line(res)]
     lines.append(
-        f"{m.get('runs')} runs per approach, environment and variant, the same seeds everywhere. {intro} "
+        f"{m.get('runs')} runs per approach, environment and variant, the same seeds everywhere. "
+        f"{m.get('variant_description', '')} "
         "E relative to Never's under the same variant / translational error [m], and how many deployments "
         f"have an E significantly below Never's (paired t-test, p < {ALPHA:g}):\n"
     )
@@ -76,22 +81,26 @@ def _change(
     cells: _Cells, env: str, approaches: Sequence[str], variants: tuple[Any, Any], labels: tuple[str, str]
 ) -> list[str]:
     """What the second variant changes against the first in ``env``: the best deployment's E relative to
-    Never's (and its paired p), Never's own E, the deploying approaches' translational errors."""
+    Never's (with its paired p; every approach that ties for best is named), Never's own E, the deploying
+    approaches' translational errors."""
     ref, alt = variants
-    ratio, p, tr = {}, {}, {}
+    best, tr = {}, {}
     for v in variants:
         by = {a: cells.value(a, "E", env, v) for a in approaches}
-        best = min(by, key=by.__getitem__, default=None)
-        if best is None:
+        low = min(by.values(), default=math.nan)
+        if not math.isfinite(low):
             return []
-        ratio[v], p[v] = by[best], format_p(as_float(cells.row(best, "E", env, v).get("p_paired")))
+        tied = [a for a in approaches if by[a] == low]
+        p = ", ".join(format_p(as_float(cells.row(a, "E", env, v).get("p_paired"))) for a in tied)
+        best[v] = (low, " and ".join(LABELS.get(a, a) for a in tied), p)
         tr[v] = [cells.value(a, "trans_err", env, v) for a in approaches]
-    if not all(math.isfinite(x) for x in (*ratio.values(), *tr[ref], *tr[alt])):
+    if not all(math.isfinite(x) for x in (*tr[ref], *tr[alt])):
         return []
     never = {(m, v): cells.value("never", m, env, v) for m in ("E", "trans_err") for v in variants}
+    (r0, who0, p0), (r1, who1, p1) = best[ref], best[alt]
     return [
         f"In {environment_title(env)}, {labels[1]} instead of {labels[0]} takes the best deployment from "
-        f"{ratio[ref]:.2f} to {ratio[alt]:.2f} of Never's E (paired p {p[ref]} -> {p[alt]}; Never's own E "
+        f"{r0:.2f} ({who0}, paired p {p0}) to {r1:.2f} ({who1}, p {p1}) of Never's E (Never's own E "
         f"{never['E', ref]:.2f} -> {never['E', alt]:.2f}) and the deploying approaches' translational error "
         f"from {min(tr[ref]):.3f}-{max(tr[ref]):.3f} to {min(tr[alt]):.3f}-{max(tr[alt]):.3f} m (Never's "
         f"{never['trans_err', ref]:.3f} -> {never['trans_err', alt]:.3f}).\n"

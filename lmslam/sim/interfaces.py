@@ -90,8 +90,8 @@ class EpisodeResult:
     # (d,) the part of E made after each decision point, what that decision could still change
     # (metrics.association_error_steps); None where the producer cannot tell, or the episode failed
     E_to_go: np.ndarray | None = None
-    # (K, 2) pose index pairs of the loop closures that reached the SLAM besides the markers' (simulated
-    # place recognition's, a replayed data set's), for the plots
+    # (K, 2) pose index pairs of the loop closures given to the SLAM besides the markers' (simulated place
+    # recognition's, a replayed data set's; all of them, also where the SLAM failed before some), for plots
     loop_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
 
     @property

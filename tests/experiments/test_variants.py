@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from experiments.common.experiment import main
-from experiments.place_recognition import PlaceRecognition
+from experiments.place_recognition import COLUMN, PlaceRecognition
 from experiments.robust_backend import RobustBackend
 from lmslam.report import build_report
 
@@ -38,6 +38,13 @@ associations = ["nn"]
         (PlaceRecognition, "probabilities=[0, 1.5]", "'probabilities'", "[0, 1]"),
         (PlaceRecognition, 'evaluation.approaches=["ours"]', "evaluation.approaches", "learns nothing"),
         (PlaceRecognition, "episode.sim.loop_closures.radius_m=0", "loop_closures.radius_m", "> 0"),
+        # what the variants set cannot also be set for all of them
+        (PlaceRecognition, "episode.sim.loop_closures.probability=0.3",
+         "episode.sim.loop_closures.probability", "set by 'probabilities'"),
+        (RobustBackend, "episode.slam.robust_kernel='huber'", "episode.slam.robust_kernel",
+         "set by 'kernels'"),
+        (RobustBackend, "episode.slam.robust_scale=2.0", "episode.slam.robust_scale",
+         "set by 'robust_scale'"),
     ],
 )
 def test_bad_settings_are_one_clear_error(
@@ -73,6 +80,7 @@ def same_seeds_other_numbers(runs: list[dict], column: str, values: tuple[str, s
 def test_robust_backend_end_to_end(tmp_path: Path) -> None:
     runs, meta, table, report = run_tiny(tmp_path, RobustBackend, 'kernels = ["none", "cauchy"]')
     same_seeds_other_numbers(runs, "robust_kernel", ("none", "cauchy"))
+    assert "loop_closures" not in runs[0]  # an optional column only the place-recognition driver keeps
     assert meta["kernels"] == meta["variants"] == ["none", "cauchy"] and meta["environments"] == ["manhattan"]
     assert "## Manhattan" in table and "| Always |" in table and "E, cauchy (÷ Never, p)" in table
     assert "## Beyond the paper: what markers gain with a robust back end" in report
@@ -83,11 +91,15 @@ def test_place_recognition_end_to_end(tmp_path: Path) -> None:
     # a route of 20 m through the office rooms comes back to places it passed 10 m before
     variants = "probabilities = [0.0, 1.0]\n[episode.sim.loop_closures]\nradius_m = 1.5"
     runs, meta, table, report = run_tiny(tmp_path, PlaceRecognition, variants, "office-6", 20.0)
-    same_seeds_other_numbers(runs, "loop_closure_probability", ("0.0", "1.0"))
-    assert meta["variant_labels"] == ["P = 0", "P = 1"] and meta["place_recognition"]["radius_m"] == 1.5
-    # no place recognition finds nothing; certain recognition finds some on a route that comes back
+    same_seeds_other_numbers(runs, COLUMN, ("0.0", "1.0"))
+    assert meta["variant_labels"] == ["P = 0", "P = 1"] and "Back within 1.5 m" in meta["variant_description"]
+    # no place recognition finds nothing; certain recognition finds some on a route that comes back, the same
+    # for every approach (the route does not depend on the decisions)
     none, every = meta["loop_closures_per_episode"]["office-6"]
     assert none == 0 and every > 0
+    found = {(r["approach"], r["seed"]): int(r["loop_closures"]) for r in runs if r[COLUMN] == "1.0"}
+    assert {found["always", s] for _, s in found} == {found["never", s] for _, s in found}
+    assert sum(found.values()) / len(found) == every
     assert "E, P = 1 (÷ Never, p)" in table
     assert f"Loop closures per episode: P = 0: 0.0; P = 1: {every:.1f}." in table
     assert "## Beyond the paper: what markers gain on a robot with place recognition" in report
