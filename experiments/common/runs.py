@@ -29,8 +29,9 @@ METRICS = ("E", "trans_err", "rot_err", "ate")
 DIAGNOSTICS = ("E_unrecognised", "marker_returns", "markers_dropped")
 
 #: Per-run counts a driver may journal beside the common columns (those its ``Experiment.columns`` names):
-#: the loop closures besides the markers' that reached the SLAM (place recognition's, a data set's).
-OPTIONAL_COLUMNS: dict[str, type] = {"loop_closures": int}
+#: the loop closures besides the markers' that reached the SLAM (place recognition's, a data set's), and
+#: of them those simulated perceptual aliasing made.
+OPTIONAL_COLUMNS: dict[str, type] = {"loop_closures": int, "false_loop_closures": int}
 
 #: Place classes of the per-run drop counts: the learned policy's place bins (none, room, doorway, ...).
 PLACE_KEYS = PLACE_LABELS

@@ -19,7 +19,7 @@ from lmslam.cli.outputs import figure_file, output_file
 #: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics).
 COLUMNS = (
     "E", "E_unrecognised", "trans_err", "rot_err", "markers_dropped", "marker_returns", "steps", "distance_m",
-    "observations", "observations_used", "loop_closures", "wall_s", "failed",
+    "observations", "observations_used", "loop_closures", "false_loop_closures", "wall_s", "failed",
 )  # fmt: skip
 
 
@@ -151,7 +151,7 @@ def run_row(result: Any) -> dict[str, Any]:
     """The ``runs`` entry of one EpisodeResult."""
     row = {c: getattr(result, c) for c in COLUMNS}
     for key in ("markers_dropped", "marker_returns", "steps", "observations", "observations_used",
-                "loop_closures"):  # fmt: skip
+                "loop_closures", "false_loop_closures"):  # fmt: skip
         row[key] = int(row[key])
     row["failed"] = bool(row["failed"])
     row["seed"] = int(result.seed)

@@ -12,9 +12,9 @@ from lmslam.plots.trajectory import draw_loop_closures
 
 def episode_figure(environment: Any, result: Any | None = None) -> Any:
     """The map with the true (dashed) and estimated (grey) paths, the loop closures of place recognition
-    (green), true features (open circles), estimated features (blue) and the markers' true (outlined) and
-    estimated (red) positions; the map alone when
-    ``result`` is None (no episode has ended yet). The caller saves or closes the figure."""
+    (green; red dashed: perceptual aliasing's), true features (open circles), estimated features (blue) and
+    the markers' true (outlined) and estimated (red) positions; the map alone when ``result`` is None (no
+    episode has ended yet). The caller saves or closes the figure."""
     from lmslam.world import environment_title
 
     occ = environment.map
@@ -45,7 +45,7 @@ def _draw(ax: Any, result: Any) -> None:
     ax.plot(result.true_path[:, 0], result.true_path[:, 1], label="true path", **style.PATH_TRUE)
     if len(result.est_path):
         ax.plot(result.est_path[:, 0], result.est_path[:, 1], label="estimated path", **style.PATH)
-        draw_loop_closures(ax, result.est_path, result.loop_pose)
+        draw_loop_closures(ax, result.est_path, result.loop_pose, result.loop_false)
     ax.scatter(result.features_true[:, 0], result.features_true[:, 1], label="true features",
                **style.FEATURE_TRUE)  # fmt: skip
     if len(result.features_est):

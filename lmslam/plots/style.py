@@ -10,6 +10,7 @@ MARKER = {"color": "red", "marker": "^", "s": 60, "edgecolors": "darkred", "zord
 PATH = {"color": "0.55", "linewidth": 0.8, "zorder": 1}
 PATH_TRUE = {"color": "black", "linewidth": 0.6, "linestyle": "--", "zorder": 1}
 LOOP_CLOSURE = {"color": "tab:green", "linewidth": 0.6, "alpha": 0.7, "zorder": 2}
+FALSE_LOOP_CLOSURE = {"color": "tab:red", "linewidth": 0.8, "alpha": 0.8, "linestyle": "--", "zorder": 2}
 #: Place classes coloured as in the paper's Fig. 2 (corridors yellow, doorways orange, rooms blue).
 PLACE_COLORS = {0: "#9ecae1", 1: "#fd8d3c", 2: "#fee391", 3: "#74c476"}
 PLACE_NAMES = {0: "room", 1: "doorway", 2: "corridor", 3: "junction"}

@@ -47,11 +47,15 @@ def plot_estimate(
     return ax
 
 
-def draw_loop_closures(ax: Any, path: ArrayLike, pairs: ArrayLike) -> None:
+def draw_loop_closures(ax: Any, path: ArrayLike, pairs: ArrayLike, false: ArrayLike | None = None) -> None:
     """The loop closures ``pairs`` (K, 2), pose index pairs into ``path`` (T, >=2), as one line whose
-    segments NaN rows keep apart (one legend entry, one artist however many there are)."""
+    segments NaN rows keep apart (one legend entry, one artist however many there are); those ``false``
+    marks (simulated perceptual aliasing's) as a second, red line."""
     p, ij = np.asarray(path, dtype=float), np.asarray(pairs, dtype=int).reshape(-1, 2)
-    if len(ij):
-        gaps = np.full((len(ij), 1, 2), np.nan)
-        ends = np.concatenate([p[ij][:, :, :2], gaps], axis=1).reshape(-1, 2)
-        ax.plot(ends[:, 0], ends[:, 1], label="loop closures", **style.LOOP_CLOSURE)
+    wrong = np.zeros(len(ij), bool) if false is None else np.asarray(false, dtype=bool)
+    for mine, label, look in ((~wrong, "loop closures", style.LOOP_CLOSURE),
+                              (wrong, "false loop closures", style.FALSE_LOOP_CLOSURE)):  # fmt: skip
+        if mine.any():
+            gaps = np.full((int(mine.sum()), 1, 2), np.nan)
+            ends = np.concatenate([p[ij[mine]][:, :, :2], gaps], axis=1).reshape(-1, 2)
+            ax.plot(ends[:, 0], ends[:, 1], label=label, **look)

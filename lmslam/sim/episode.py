@@ -123,6 +123,7 @@ class EpisodePlan:
     loop_pose: np.ndarray  # (K, 2) place recognition's pose pairs (earlier, t), sorted by t
     loop_z: np.ndarray  # (K, 3) pose t seen from the earlier one, noisy
     loop_cov: np.ndarray  # (K, 3, 3)
+    loop_false: np.ndarray  # (K,) bool: perceptual aliasing's, between poses apart
     streams: dict[str, np.random.SeedSequence]
     wall_s: float
 
@@ -215,7 +216,7 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
     obs_start = np.searchsorted(pose_idx, np.arange(len(true_path) + 1))
     battery = 100.0 * np.clip(1.0 - drained / sim.battery.capacity_m, 0.0, 1.0)
     rng_loops = np.random.default_rng(streams["loop_closures"])
-    loop_pose, loop_z, loop_cov = loop_closures.simulate(true_path, travelled, sim.loop_closures, rng_loops)
+    loops = loop_closures.simulate(true_path, travelled, sim.loop_closures, rng_loops)
     return EpisodePlan(
         seed=seed,
         true_path=true_path,
@@ -227,9 +228,10 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
         obs_start=obs_start,
         obs_ids=feat_idx,
         obs_z=z,
-        loop_pose=loop_pose,
-        loop_z=loop_z,
-        loop_cov=loop_cov,
+        loop_pose=loops[0],
+        loop_z=loops[1],
+        loop_cov=loops[2],
+        loop_false=loops[3],
         streams=streams,
         wall_s=time.perf_counter() - t0,
     )
@@ -466,6 +468,7 @@ def _result(
         timings=timings,
         E_to_go=to_go,
         loop_pose=plan.loop_pose,
+        loop_false=plan.loop_false,
     )
 
 

@@ -93,7 +93,12 @@ class EpisodeResult:
     # (K, 2) pose index pairs of the loop closures given to the SLAM besides the markers' (simulated place
     # recognition's, a replayed data set's; all of them, also where the SLAM failed before some), for plots
     loop_pose: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    loop_false: np.ndarray = field(default_factory=lambda: np.zeros(0, bool))  # (K,) simulated aliasing's
 
     @property
     def loop_closures(self) -> int:
         return len(self.loop_pose)
+
+    @property
+    def false_loop_closures(self) -> int:
+        return int(np.count_nonzero(self.loop_false))

@@ -304,6 +304,7 @@ class ReplayDeployment:
             timings=timings,
             E_to_go=to_go,
             loop_pose=self.data.loop_pose,
+            loop_false=np.zeros(self.data.n_loop_closures, bool),  # a data set's: not known to be false
         )
 
     def __call__(self, environment: str, policy: Policy, seed: int) -> EpisodeResult:

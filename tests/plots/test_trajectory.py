@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lmslam.plots import style
-from lmslam.plots.trajectory import plot_estimate
+from lmslam.plots.trajectory import draw_loop_closures, plot_estimate
 
 
 def test_plot_estimate_draws_every_layer() -> None:
@@ -38,3 +38,8 @@ def test_loop_closures_are_one_line_whose_segments_join_their_poses() -> None:
     fig, (ax,) = style.new_figure()
     plot_estimate(ax, path, np.zeros((0, 2)), loops=np.zeros((0, 2)))  # none: no line, no legend entry
     assert "loop closures" not in [ln.get_label() for ln in ax.get_lines()]
+    fig, (ax,) = style.new_figure()  # perceptual aliasing's apart, in red
+    draw_loop_closures(ax, path, np.array([[0, 4], [1, 5]]), np.array([False, True]))
+    lines = {ln.get_label(): np.asarray(ln.get_xydata()) for ln in ax.get_lines()}
+    np.testing.assert_array_equal(lines["loop closures"][:2], path[[0, 4], :2])
+    np.testing.assert_array_equal(lines["false loop closures"][:2], path[[1, 5], :2])
