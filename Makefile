@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 export LMSLAM_DATA ?= $(abspath ../shared/data)
 QUICK ?=
 
-.PHONY: venv test bench lint experiments experiments-quick fig-1 fig-3 fig-4 fig-5 table-1 table-2 marker-benefit robust-backend place-recognition clean
+.PHONY: venv test bench lint experiments experiments-quick fig-1 fig-3 fig-4 fig-5 table-1 table-2 marker-benefit robust-backend place-recognition aliasing clean
 
 venv: $(STAMP)
 $(STAMP): pyproject.toml
@@ -49,6 +49,8 @@ robust-backend: $(STAMP)
 	$(PY) -m experiments.run_all --only robust_backend $(QUICK)
 place-recognition: $(STAMP)
 	$(PY) -m experiments.run_all --only place_recognition $(QUICK)
+aliasing: $(STAMP)
+	$(PY) -m experiments.run_all --only aliasing $(QUICK)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache

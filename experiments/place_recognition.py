@@ -14,13 +14,10 @@ import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
 from experiments.common.experiment import main
 from experiments.common.variants import SweepConfig, VariantSweep
-from lmslam.errors import ConfigError
 from lmslam.sim.config import LoopClosures
-from lmslam.world.registry import environment_label, environment_title
+from lmslam.world.registry import environment_title
 
 #: The journal column of the variants.
 COLUMN = "loop_closure_probability"
@@ -33,17 +30,8 @@ class PlaceRecognitionConfig(SweepConfig):
     probabilities: tuple[float, ...] = (0.0, 0.1, 0.5)
 
     def __post_init__(self) -> None:
-        p = self.probabilities
-        if len(p) < 2 or len(set(p)) != len(p):
-            raise ConfigError("probabilities", f"name at least two different probabilities, got {list(p)}")
-        for value in p:
-            try:
-                LoopClosures(probability=value)
-            except ConfigError as err:  # named as here
-                raise ConfigError("probabilities", err.why) from None
-        if self.episode.sim.loop_closures.probability != LoopClosures().probability:
-            why = "is set by 'probabilities': leave it out"
-            raise ConfigError("episode.sim.loop_closures.probability", why)
+        self.check_values("probabilities", self.probabilities, lambda p: LoopClosures(probability=p))
+        self.check_left_out({"sim.loop_closures.probability": "probabilities"})
         super().__post_init__()
 
 
@@ -66,26 +54,12 @@ class PlaceRecognition(VariantSweep):
             f"({sx:g} m, {sy:g} m, {sh:g} rad)."
         )
 
-    def extra_meta(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-        """The loop closures per episode in each environment and variant (the same for every approach: the
-        route and place recognition do not depend on the decisions)."""
-        def mean(env: str, p: float) -> float:
-            n = [r["loop_closures"] for r in rows if r["environment"] == env and r[COLUMN] == p]
-            return round(float(np.mean(n)), 2) if n else float("nan")
-
-        return {
-            "loop_closures_per_episode": {
-                environment_label(env): [mean(env, p) for p in self.config.probabilities]
-                for env in self.environments
-            }
-        }
-
     def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
         """E and E relative to Never's against P, one figure per environment."""
         from experiments.figures import sweep_curves
 
         for env in meta["environments"]:
-            counts = meta["loop_closures_per_episode"][env]
+            counts = meta["per_episode"]["loop closures"][env]
             sweep_curves(
                 summary,
                 self.config.evaluation.approaches,
@@ -98,11 +72,6 @@ class PlaceRecognition(VariantSweep):
                 [f"P = {p:g}\n({n:.1f})" for p, n in zip(self.config.probabilities, counts, strict=True)],
                 where={"environment": env},
             )
-
-    def note(self, environment: str, meta: Mapping[str, Any]) -> str:
-        counts = meta["loop_closures_per_episode"][environment]
-        per = "; ".join(f"{label}: {n:.1f}" for label, n in zip(meta["variant_labels"], counts, strict=True))
-        return f"Loop closures per episode: {per}."
 
 
 if __name__ == "__main__":

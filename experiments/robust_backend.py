@@ -15,7 +15,6 @@ from typing import Any
 
 from experiments.common.experiment import main
 from experiments.common.variants import SweepConfig, VariantSweep
-from lmslam.errors import ConfigError
 from lmslam.slam.config import SlamConfig
 
 
@@ -26,18 +25,9 @@ class RobustBackendConfig(SweepConfig):
     robust_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if len(self.kernels) < 2 or len(set(self.kernels)) != len(self.kernels):
-            raise ConfigError("kernels", f"name at least two different kernels, got {list(self.kernels)}")
-        for k in self.kernels:
-            try:
-                SlamConfig(robust_kernel=k, robust_scale=self.robust_scale)
-            except ConfigError as err:  # named as here
-                raise ConfigError(err.key.replace("robust_kernel", "kernels"), err.why) from None
-        slam, default = self.episode.slam, SlamConfig()
-        for key in ("robust_kernel", "robust_scale"):
-            if getattr(slam, key) != getattr(default, key):
-                set_by = "kernels" if key == "robust_kernel" else "robust_scale"
-                raise ConfigError(f"episode.slam.{key}", f"is set by {set_by!r}: leave it out")
+        SlamConfig(robust_scale=self.robust_scale)
+        self.check_values("kernels", self.kernels, lambda k: SlamConfig(robust_kernel=k))
+        self.check_left_out({"slam.robust_kernel": "kernels", "slam.robust_scale": "robust_scale"})
         super().__post_init__()
 
 

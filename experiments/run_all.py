@@ -1,5 +1,5 @@
 """Every experiment of the paper's Sec. V (and those beyond it: marker_benefit, robust_backend,
-place_recognition), then ``results/REPORT.md`` (``make experiments``).
+place_recognition, aliasing), then ``results/REPORT.md`` (``make experiments``).
 
 Prints the estimate of each experiment and of all at the start, the wall time of each and the total at the
 end. Each experiment writes ``results/<name>/`` and resumes where it stopped when run again; a failing
@@ -17,6 +17,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from experiments.aliasing import Aliasing
 from experiments.common.cli import QUICK_RESULTS_DIR, RESULTS_DIR
 from experiments.common.experiment import Experiment, format_duration, interruptible, run_experiments
 from experiments.crossval import Crossval
@@ -33,7 +34,8 @@ from lmslam.results import TIMING_FILE, WallClock
 
 #: In the order they run: the cheap and central ones first.
 EXPERIMENTS: tuple[type[Experiment], ...] = (
-    Manhattan, RealRobot, MarkerBenefit, RobustBackend, PlaceRecognition, SensorRange, Crossval, VictoriaPark
+    Manhattan, RealRobot, MarkerBenefit, RobustBackend, PlaceRecognition, Aliasing, SensorRange, Crossval,
+    VictoriaPark,
 )
 
 

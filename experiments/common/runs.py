@@ -28,10 +28,13 @@ METRICS = ("E", "trans_err", "rot_err", "ate")
 #: markers went down (a heuristic such as Doorway may leave some on board).
 DIAGNOSTICS = ("E_unrecognised", "marker_returns", "markers_dropped")
 
-#: Per-run counts a driver may journal beside the common columns (those its ``Experiment.columns`` names):
-#: the loop closures besides the markers' that reached the SLAM (place recognition's, a data set's), and
-#: of them those simulated perceptual aliasing made.
-OPTIONAL_COLUMNS: dict[str, type] = {"loop_closures": int, "false_loop_closures": int}
+#: Per-run counts a driver may journal beside the common columns (those its ``Experiment.columns`` names),
+#: with what they count: the loop closures besides the markers' that reached the SLAM (place recognition's,
+#: a data set's), and of them those simulated perceptual aliasing made.
+OPTIONAL_COLUMNS: dict[str, tuple[type, str]] = {
+    "loop_closures": (int, "loop closures"),
+    "false_loop_closures": (int, "false loop closures"),
+}
 
 #: Place classes of the per-run drop counts: the learned policy's place bins (none, room, doorway, ...).
 PLACE_KEYS = PLACE_LABELS
@@ -98,7 +101,7 @@ def journal_columns(groups: Mapping[str, type], optional: Sequence[str] = ()) ->
     )
     cols.update({f"drops_{p}": int for p in PLACE_KEYS})
     cols.update({f"decisions_{p}": int for p in PLACE_KEYS})
-    cols.update({c: OPTIONAL_COLUMNS[c] for c in optional})
+    cols.update({c: OPTIONAL_COLUMNS[c][0] for c in optional})
     return cols
 
 
@@ -128,7 +131,7 @@ def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
     for value, label in zip(PLACE_VALUES, PLACE_KEYS, strict=True):
         row[f"drops_{label}"] = int(np.sum(drop & (place == value)))
         row[f"decisions_{label}"] = int(np.sum(place == value))
-    row.update({c: kind(getattr(r, c)) for c, kind in OPTIONAL_COLUMNS.items()})
+    row.update({c: kind(getattr(r, c)) for c, (kind, _) in OPTIONAL_COLUMNS.items()})
     return row
 
 

@@ -7,17 +7,20 @@ in Manhattan and an indoor map. Nothing is learned."""
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any, ClassVar
+
+import numpy as np
 
 from experiments.common.environments import indoor_environments
 from experiments.common.evaluation import episode_tasks, make_approach
 from experiments.common.experiment import Experiment, Plan
-from experiments.common.runs import DIAGNOSTICS, METRICS, EpisodeTask, evaluate
+from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, EpisodeTask, evaluate
 from experiments.common.settings import Evaluation, Timing
 from experiments.common.tables import approach_label, association_label, cell, lookup
 from lmslam.config import Seed, replace
+from lmslam.errors import ConfigError
 from lmslam.results import markdown_table, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
@@ -40,6 +43,28 @@ class SweepConfig:
 
     def __post_init__(self) -> None:
         self.evaluation.check_baselines_only()
+
+    @staticmethod
+    def check_values(key: str, values: Sequence[Any], check: Callable[[Any], object], least: int = 2) -> None:
+        """``values`` (of config key ``key``): at least ``least``, all different, each passing ``check`` (the
+        ConfigError it raises named as ``key``)."""
+        if len(values) < least or len(set(values)) != len(values):
+            raise ConfigError(key, f"name at least {least} different values, got {list(values)}")
+        for v in values:
+            try:
+                check(v)
+            except ConfigError as err:
+                raise ConfigError(key, err.why) from None
+
+    def check_left_out(self, set_by: Mapping[str, str]) -> None:
+        """The episode settings the variants set (dotted key under ``episode`` -> the key that sets them) are
+        left at their defaults: given for all variants, they would be overwritten without a word."""
+        for dotted, key in set_by.items():
+            mine, default = self.episode, EpisodeConfig()
+            for part in dotted.split("."):
+                mine, default = getattr(mine, part), getattr(default, part)
+            if mine != default:
+                raise ConfigError(f"episode.{dotted}", f"is set by {key!r}: leave it out")
 
 
 def variant_table(
@@ -73,8 +98,8 @@ def variant_table(
 
 class VariantSweep(Experiment, abstract=True):
     """A driver over variants of the episode config. Subclasses set ``groups`` to the one journal column
-    naming the variant and implement `variants` and `describe`; `extra_meta` adds what the report needs to
-    say what they are, `note` a line under each table and `draw` the figures."""
+    naming the variant and implement `variants` and `describe`; ``columns`` names optional journal columns
+    it averages per episode, `extra_meta` adds what else the report needs and `draw` the figures."""
 
     config_cls: ClassVar[type[SweepConfig]]
 
@@ -98,9 +123,27 @@ class VariantSweep(Experiment, abstract=True):
         """meta.json's entries beyond those every sweep writes, from the runs' journal ``rows``."""
         return {}
 
+    def per_episode(self, rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, list[float]]]:
+        """The mean of each of the driver's optional journal columns (``columns``) per episode, by what it
+        counts, environment and variant."""
+        def mean(column: str, env: str, value: Any) -> float:
+            n = [r[column] for r in rows if r["environment"] == env and r[self.column] == value]
+            return round(float(np.mean(n)), 2) if n else float("nan")
+
+        return {
+            OPTIONAL_COLUMNS[c][1]: {environment_label(e): [mean(c, e, v) for v in self.variants()]
+                                     for e in self.environments}
+            for c in self.columns
+        }  # fmt: skip
+
     def note(self, environment: str, meta: Mapping[str, Any]) -> str:
-        """A line under an environment's table ("" for none)."""
-        return ""
+        """The counts per episode under an environment's table."""
+        lines = []
+        for what, by_env in meta["per_episode"].items():
+            counts = zip(meta["variant_labels"], by_env[environment], strict=True)
+            per = "; ".join(f"{k}: {n:.1f}" for k, n in counts)
+            lines.append(f"{what.capitalize()} per episode: {per}.")
+        return "\n".join(lines)
 
     def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
         """The figures, if any, from the summary rows and meta.json's entries."""
@@ -143,6 +186,7 @@ class VariantSweep(Experiment, abstract=True):
             "approaches": list(ev.approaches),
             "associations": list(ev.associations),
             "variant_description": self.describe(),
+            "per_episode": self.per_episode(rows),
             **self.extra_meta(rows),
         }
         text = [

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from lmslam.files import atomic_write_text
 from lmslam.report import (
+    aliasing,
     crossval,
     manhattan,
     marker_benefit,
@@ -44,12 +45,13 @@ SECTIONS = {
     "marker_benefit": marker_benefit,
     "robust_backend": robust_backend,
     "place_recognition": place_recognition,
+    "aliasing": aliasing,
 }
 #: The make target that runs each, named in the report when it has not run.
 MAKE_TARGETS = {
     "manhattan": "fig-1", "crossval": "table-2", "sensor_range": "fig-4", "victoria_park": "fig-5",
     "real_robot": "table-1", "marker_benefit": "marker-benefit", "robust_backend": "robust-backend",
-    "place_recognition": "place-recognition",
+    "place_recognition": "place-recognition", "aliasing": "aliasing",
 }  # fmt: skip
 #: The words the sections use, defined once at the top.
 GLOSSARY = (

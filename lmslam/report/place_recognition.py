@@ -15,8 +15,7 @@ CHECKS_CLAIMS = False
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never and the translational error at each probability of place
     recognition, with the loop closures it found per episode and a figure per environment."""
-    counts = ("Loop closures per episode", res.meta.get("loop_closures_per_episode") or {})
-    text, failed = variants.section(res, TITLE, counts)
+    text, failed = variants.section(res, TITLE)
     figures = [figure(res, f"curves-{e}.png", f"Place recognition, {environment_title(e)}")
                for e in res.meta.get("environments", [])]  # fmt: skip
     return "\n".join([text, *figures]), failed

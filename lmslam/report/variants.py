@@ -36,12 +36,10 @@ class _Cells:
                    for r in rows)  # fmt: skip
 
 
-def section(
-    res: Results, title: str, counts: tuple[str, Mapping[str, Sequence[float]]] | None = None
-) -> tuple[str, list[str]]:
-    """The section headed ``title``: what the variants are (the driver's words in meta.json), the table,
-    and a sentence per environment and variant against the first. ``counts`` (row label, environment -> one
-    number per variant) adds a row under the table."""
+def section(res: Results, title: str) -> tuple[str, list[str]]:
+    """The section headed ``title``: what the variants are (the driver's words in meta.json), the table
+    (with a row per count the driver averaged per episode), and a sentence per environment and variant
+    against the first."""
     m = res.meta
     lines = [f"## {title}\n", mode_line(res)]
     if "variants" not in m:  # a meta.json written before the sweeps shared this section
@@ -66,9 +64,9 @@ def section(
     rows[-1][0] = "Never (its E)"
     below = [f"{cells.below_never(approaches, e, v)} of {len(approaches)}" for e in envs for v in variants]
     rows.append(["Significantly below Never's E", *below])
-    if counts is not None:
-        label, per_env = counts
-        rows.append([label, *(f"{n:.1f}" for e in envs for n in per_env.get(e, [math.nan] * len(variants)))])
+    for what, per_env in (m.get("per_episode") or {}).items():
+        counts = [n for e in envs for n in per_env.get(e, [math.nan] * len(variants))]
+        rows.append([f"{what.capitalize()} per episode", *(f"{n:.1f}" for n in counts)])
     head = [f"{environment_title(e)}, {k}" for e in envs for k in labels]
     lines.append(markdown_table(["Approach", *head], rows))
     for e in envs:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from experiments.aliasing import Aliasing
 from experiments.common.experiment import main
 from experiments.place_recognition import COLUMN, PlaceRecognition
 from experiments.robust_backend import RobustBackend
@@ -30,11 +31,11 @@ associations = ["nn"]
 @pytest.mark.parametrize(
     ("driver", "change", "key", "why"),
     [
-        (RobustBackend, 'kernels=["none"]', "'kernels'", "at least two"),
+        (RobustBackend, 'kernels=["none"]', "'kernels'", "at least 2 different"),
         (RobustBackend, 'kernels=["none", "tukey"]', "'kernels'", "tukey"),
         (RobustBackend, "robust_scale=0", "'robust_scale'", "> 0"),
         (RobustBackend, 'evaluation.approaches=["always"]', "evaluation.approaches", "needs 'never'"),
-        (PlaceRecognition, "probabilities=[0.1, 0.1]", "'probabilities'", "at least two different"),
+        (PlaceRecognition, "probabilities=[0.1, 0.1]", "'probabilities'", "at least 2 different"),
         (PlaceRecognition, "probabilities=[0, 1.5]", "'probabilities'", "[0, 1]"),
         (PlaceRecognition, 'evaluation.approaches=["ours"]', "evaluation.approaches", "learns nothing"),
         (PlaceRecognition, "episode.sim.loop_closures.radius_m=0", "loop_closures.radius_m", "> 0"),
@@ -45,6 +46,10 @@ associations = ["nn"]
          "set by 'kernels'"),
         (RobustBackend, "episode.slam.robust_scale=2.0", "episode.slam.robust_scale",
          "set by 'robust_scale'"),
+        (Aliasing, "false_probabilities=[2.0]", "'false_probabilities'", "[0, 1]"),
+        (Aliasing, 'kernels=["none", "none"]', "'kernels'", "at least 1 different"),
+        (Aliasing, "episode.sim.loop_closures.false_probability=0.1",
+         "episode.sim.loop_closures.false_probability", "set by 'false_probabilities'"),
     ],
 )
 def test_bad_settings_are_one_clear_error(
@@ -95,7 +100,7 @@ def test_place_recognition_end_to_end(tmp_path: Path) -> None:
     assert meta["variant_labels"] == ["P = 0", "P = 1"] and "Back within 1.5 m" in meta["variant_description"]
     # no place recognition finds nothing; certain recognition finds some on a route that comes back, the same
     # for every approach (the route does not depend on the decisions)
-    none, every = meta["loop_closures_per_episode"]["office-6"]
+    none, every = meta["per_episode"]["loop closures"]["office-6"]
     assert none == 0 and every > 0
     found = {(r["approach"], r["seed"]): int(r["loop_closures"]) for r in runs if r[COLUMN] == "1.0"}
     assert {found["always", s] for _, s in found} == {found["never", s] for _, s in found}
@@ -104,3 +109,20 @@ def test_place_recognition_end_to_end(tmp_path: Path) -> None:
     assert f"Loop closures per episode: P = 0: 0.0; P = 1: {every:.1f}." in table
     assert "## Beyond the paper: what markers gain on a robot with place recognition" in report
     assert f"| Loop closures per episode | 0.0 | {every:.1f} |" in report
+
+
+def test_aliasing_needs_two_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--out", str(tmp_path / "x"), "--set", "false_probabilities=[0.0]", "--set", 'kernels=["none"]']
+    assert main(Aliasing, argv) == 2
+    assert "'false_probabilities': with the kernels, name at least two variants" in capsys.readouterr().err
+
+
+def test_aliasing_end_to_end(tmp_path: Path) -> None:
+    variants = 'probability = 0.1\nfalse_probabilities = [0.0, 0.5]\nkernels = ["cauchy"]'
+    runs, meta, table, report = run_tiny(tmp_path, Aliasing, variants, "office-6", 20.0)
+    same_seeds_other_numbers(runs, "aliasing", ("false 0, cauchy", "false 0.5, cauchy"))
+    false = meta["per_episode"]["false loop closures"]["office-6"]
+    assert false[0] == 0 < false[1] <= meta["per_episode"]["loop closures"]["office-6"][1]
+    assert all(int(r["false_loop_closures"]) <= int(r["loop_closures"]) for r in runs)
+    assert "False loop closures per episode: false 0, cauchy: 0.0;" in table
+    assert "## Beyond the paper: what markers gain when place recognition aliases" in report

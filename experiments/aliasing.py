@@ -1,0 +1,86 @@
+"""Beyond the paper: what markers gain when place recognition is fooled. A robot with place recognition
+(`lmslam.sim.config.LoopClosures`, probability P per step) that also aliases places: where it recognises
+nothing, it takes the place for another one passed before with ``false_probability`` per step, and closes
+a false loop. The naive deployments and the heuristics over the same seeds, without and with aliasing,
+in a Gaussian back end and under a robust kernel (which holds the loop closures too). The paper's markers
+are uniquely identifiable; places are not. Nothing is learned.
+
+    python -m experiments.aliasing [--quick] [--force] [--workers N] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from experiments.common.experiment import main
+from experiments.common.variants import SweepConfig, VariantSweep
+from lmslam.errors import ConfigError
+from lmslam.sim.config import LoopClosures
+from lmslam.slam.config import SlamConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class AliasingConfig(SweepConfig):
+    #: ``sim.loop_closures.probability`` in every variant.
+    probability: float = 0.1
+    #: ``sim.loop_closures.false_probability`` values, each with every kernel; the first with the first
+    #: kernel is the reference.
+    false_probabilities: tuple[float, ...] = (0.0, 0.01)
+    #: ``slam.robust_kernel`` values ("none": Gaussian), at ``robust_scale``.
+    kernels: tuple[str, ...] = ("none", "cauchy")
+    robust_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.check_values("probability", [self.probability], lambda p: LoopClosures(probability=p), least=1)
+        self.check_values("false_probabilities", self.false_probabilities,
+                          lambda f: LoopClosures(false_probability=f), least=1)  # fmt: skip
+        SlamConfig(robust_scale=self.robust_scale)
+        self.check_values("kernels", self.kernels, lambda k: SlamConfig(robust_kernel=k), least=1)
+        if len(self.false_probabilities) * len(self.kernels) < 2:
+            raise ConfigError("false_probabilities", "with the kernels, name at least two variants")
+        self.check_left_out({
+            "sim.loop_closures.probability": "probability",
+            "sim.loop_closures.false_probability": "false_probabilities",
+            "slam.robust_kernel": "kernels",
+            "slam.robust_scale": "robust_scale",
+        })  # fmt: skip
+        super().__post_init__()
+
+
+class Aliasing(VariantSweep):
+    name = "aliasing"
+    title = "Beyond the paper: what markers gain when place recognition aliases"
+    config_cls = AliasingConfig
+    groups = {"aliasing": str}
+    columns = ("loop_closures", "false_loop_closures")
+
+    def variants(self) -> dict[Any, tuple[str, dict[str, Any]]]:
+        c = self.config
+        out = {}
+        for k in c.kernels:
+            for f in c.false_probabilities:
+                label = f"false {f:g}, {k}"
+                out[label] = (label, {
+                    "sim.loop_closures.probability": c.probability,
+                    "sim.loop_closures.false_probability": f,
+                    "slam.robust_kernel": k,
+                    "slam.robust_scale": c.robust_scale,
+                })  # fmt: skip
+        return out
+
+    def describe(self) -> str:
+        c = self.config
+        lc = c.episode.sim.loop_closures
+        return (
+            f"Place recognition closes a loop with probability {c.probability:g} per step back within "
+            f"{lc.radius_m:g} m of a place passed at least {lc.min_gap_m:g} m of travel earlier; where it "
+            "recognises nothing, it takes the place for another passed that long before with the false "
+            "probability per step, and reports a relative pose as a match looks, as confidently. The kernel "
+            f"(scale {c.robust_scale:g}) holds the feature observations and the loop closures; markers stay "
+            "Gaussian."
+        )
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(Aliasing))
