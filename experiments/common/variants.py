@@ -1,8 +1,9 @@
 """The skeleton of the drivers beyond the paper that ask what markers gain under variants of the robot or
 its back end (`experiments/robust_backend.py`: the kernel on the feature factors;
-`experiments/place_recognition.py`: loop closures the robot finds by itself). The naive deployments and the
-heuristics run over the same seeds under each variant, with Never under the same variant as the reference,
-in Manhattan and an indoor map. Nothing is learned."""
+`experiments/place_recognition.py`: loop closures the robot finds by itself; `experiments/aliasing.py`:
+false ones, Gaussian and robust). The naive deployments and the heuristics run over the same seeds under
+each variant, with Never under the same variant as the reference, in Manhattan and an indoor map. Nothing
+is learned."""
 
 from __future__ import annotations
 
@@ -49,7 +50,8 @@ class SweepConfig:
         """``values`` (of config key ``key``): at least ``least``, all different, each passing ``check`` (the
         ConfigError it raises named as ``key``)."""
         if len(values) < least or len(set(values)) != len(values):
-            raise ConfigError(key, f"name at least {least} different values, got {list(values)}")
+            many = "a value" if least == 1 else f"at least {least} values"
+            raise ConfigError(key, f"name {many}, each once, got {list(values)}")
         for v in values:
             try:
                 check(v)

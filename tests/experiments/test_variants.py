@@ -31,11 +31,11 @@ associations = ["nn"]
 @pytest.mark.parametrize(
     ("driver", "change", "key", "why"),
     [
-        (RobustBackend, 'kernels=["none"]', "'kernels'", "at least 2 different"),
+        (RobustBackend, 'kernels=["none"]', "'kernels'", "at least 2 values, each once"),
         (RobustBackend, 'kernels=["none", "tukey"]', "'kernels'", "tukey"),
         (RobustBackend, "robust_scale=0", "'robust_scale'", "> 0"),
         (RobustBackend, 'evaluation.approaches=["always"]', "evaluation.approaches", "needs 'never'"),
-        (PlaceRecognition, "probabilities=[0.1, 0.1]", "'probabilities'", "at least 2 different"),
+        (PlaceRecognition, "probabilities=[0.1, 0.1]", "'probabilities'", "at least 2 values, each once"),
         (PlaceRecognition, "probabilities=[0, 1.5]", "'probabilities'", "[0, 1]"),
         (PlaceRecognition, 'evaluation.approaches=["ours"]', "evaluation.approaches", "learns nothing"),
         (PlaceRecognition, "episode.sim.loop_closures.radius_m=0", "loop_closures.radius_m", "> 0"),
@@ -47,7 +47,7 @@ associations = ["nn"]
         (RobustBackend, "episode.slam.robust_scale=2.0", "episode.slam.robust_scale",
          "set by 'robust_scale'"),
         (Aliasing, "false_probabilities=[2.0]", "'false_probabilities'", "[0, 1]"),
-        (Aliasing, 'kernels=["none", "none"]', "'kernels'", "at least 1 different"),
+        (Aliasing, 'kernels=["none", "none"]', "'kernels'", "a value, each once"),
         (Aliasing, "episode.sim.loop_closures.false_probability=0.1",
          "episode.sim.loop_closures.false_probability", "set by 'false_probabilities'"),
     ],
