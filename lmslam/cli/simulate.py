@@ -224,11 +224,12 @@ def handler(args: argparse.Namespace) -> int:
 
     print(f"{environment.name}  policy={args.policy}  runs={len(rows)}  seed={args.seed}  "
           f"(mean +- half-width of its 95 % confidence interval)")  # fmt: skip
+    width = max(map(len, COLUMNS))
     for col in COLUMNS:
         s = summary[col]
         half = (s["ci95"][1] - s["ci95"][0]) / 2
         spread = f" +- {half:.3g}" if s["n"] > 1 else ""  # one run has no interval
-        print(f"  {col:16s} {s['mean']:10.4g}{spread}   (n={s['n']})")
+        print(f"  {col:{width}s} {s['mean']:10.4g}{spread}   (n={s['n']})")
     for r in rows:
         if r["failed"]:
             print(f"  seed {r['seed']} failed: {r['reason']}")
