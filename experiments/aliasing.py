@@ -33,8 +33,10 @@ class AliasingConfig(SweepConfig):
 
     def __post_init__(self) -> None:
         self.check_values("probability", [self.probability], lambda p: LoopClosures(probability=p), least=1)
-        self.check_values("false_probabilities", self.false_probabilities,
-                          lambda f: LoopClosures(false_probability=f), least=1)  # fmt: skip
+        def aliasing(f: float) -> LoopClosures:
+            return LoopClosures(probability=self.probability, false_probability=f)
+
+        self.check_values("false_probabilities", self.false_probabilities, aliasing, least=1)
         SlamConfig(robust_scale=self.robust_scale)
         self.check_values("kernels", self.kernels, lambda k: SlamConfig(robust_kernel=k), least=1)
         if len(self.false_probabilities) * len(self.kernels) < 2:

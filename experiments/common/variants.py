@@ -47,11 +47,12 @@ class SweepConfig:
 
     @staticmethod
     def check_values(key: str, values: Sequence[Any], check: Callable[[Any], object], least: int = 2) -> None:
-        """``values`` (of config key ``key``): at least ``least``, all different, each passing ``check`` (the
-        ConfigError it raises named as ``key``)."""
-        if len(values) < least or len(set(values)) != len(values):
-            many = "a value" if least == 1 else f"at least {least} values"
-            raise ConfigError(key, f"name {many}, each once, got {list(values)}")
+        """``values`` (of config key ``key``): at least ``least``, all different as the tables print them,
+        each passing ``check`` (the ConfigError it raises named as ``key``)."""
+        printed = {f"{v:g}" if isinstance(v, float) else str(v) for v in values}
+        if len(values) < least or len(printed) != len(values):
+            many = "one or more values" if least == 1 else f"at least {least} values"
+            raise ConfigError(key, f"name {many}, each once (as printed), got {list(values)}")
         for v in values:
             try:
                 check(v)

@@ -13,5 +13,5 @@ CHECKS_CLAIMS = False
 
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never and the translational error with and without aliasing, in a
-    Gaussian and a robust back end, with the loop closures, true and false, per episode."""
+    Gaussian and a robust back end, with the loop closures per episode, all and the false ones."""
     return variants.section(res, TITLE)

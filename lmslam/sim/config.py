@@ -151,18 +151,22 @@ class LoopClosures:
     ``false_probability`` adds perceptual aliasing: at a step where it recognises nothing, the matcher takes
     the place for one passed at least ``min_gap_m`` earlier but farther than ``radius_m`` away, chosen at
     random, and reports a relative pose as a true match would look (within ``radius_m``, any heading) with
-    the same confidence. Why: the paper's markers are uniquely identifiable, places are not."""
+    the same confidence. It draws from a random stream of its own: the true recognitions stay those without
+    it. Why: the paper's markers are uniquely identifiable, places are not."""
 
     probability: float = 0.0  # per step at a recognisable place; 0: no loop closures
     radius_m: float = 1.0
     min_gap_m: float = 10.0
     sigma: tuple[float, float, float] = (0.05, 0.05, 0.02)
-    false_probability: float = field(default=0.0, metadata=NEUTRAL_DEFAULT)  # per step elsewhere; 0: none
+    false_probability: float = field(default=0.0, metadata=NEUTRAL_DEFAULT)  # per step recognising nothing
 
     def __post_init__(self) -> None:
         for key in ("probability", "false_probability"):
             if not 0.0 <= getattr(self, key) <= 1.0:
                 raise ConfigError(f"loop_closures.{key}", f"must be in [0, 1], got {getattr(self, key)!r}")
+        if self.false_probability > 0.0 and self.probability == 0.0:
+            raise ConfigError("loop_closures.false_probability", "is place recognition's error: it needs "
+                              "loop_closures.probability > 0")  # fmt: skip
         _positive("loop_closures.radius_m", self.radius_m)
         _positive("loop_closures.min_gap_m", self.min_gap_m)
         if len(self.sigma) != 3:

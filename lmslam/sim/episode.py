@@ -141,16 +141,19 @@ def _feature_index(environment: Environment) -> sensors.FeatureIndex:
     return _FEATURE_INDEX[environment]
 
 
-#: The streams ``SimConfig.sensor_draw`` redraws: the measurements, and what place recognition recognises.
-SENSOR_STREAMS = ("features", "markers", "loop_closures")
+#: The streams ``SimConfig.sensor_draw`` redraws: the measurements, and what place recognition recognises,
+#: rightly and by aliasing.
+SENSOR_STREAMS = ("features", "markers", "loop_closures", "aliasing")
 
 
 def episode_streams(seed: int, sensor_draw: int = 0) -> dict[str, np.random.SeedSequence]:
     """The independent seed sequences of an episode, by name (``STREAMS``); ``sensor_draw`` > 0 replaces
     the sensor streams (``SENSOR_STREAMS``) with independent ones, the others unchanged."""
     streams = dict(zip(STREAMS, np.random.SeedSequence(seed).spawn(len(STREAMS)), strict=True))
-    # the child after STREAMS (spawn key length one, unlike the sensor draws'), added later: the others stay
+    # the children after STREAMS (spawn keys of length one, unlike the sensor draws'), added later: the
+    # others stay; aliasing has its own, so that the true recognitions are the same with and without it
     streams["loop_closures"] = np.random.SeedSequence(seed, spawn_key=(len(STREAMS),))
+    streams["aliasing"] = np.random.SeedSequence(seed, spawn_key=(len(STREAMS) + 1,))
     if sensor_draw:
         # A spawn key of length two: no other episode's streams have it (``SeedSequence([seed, draw])``
         # would be those of the 64-bit seed ``seed + draw * 2**32``).
@@ -215,8 +218,8 @@ def _make_plan(environment: Environment, sim: SimConfig, seed: int) -> EpisodePl
     pose_idx, feat_idx, z = pose_idx[reported], feat_idx[reported], z[reported]
     obs_start = np.searchsorted(pose_idx, np.arange(len(true_path) + 1))
     battery = 100.0 * np.clip(1.0 - drained / sim.battery.capacity_m, 0.0, 1.0)
-    rng_loops = np.random.default_rng(streams["loop_closures"])
-    loops = loop_closures.simulate(true_path, travelled, sim.loop_closures, rng_loops)
+    rngs = (np.random.default_rng(streams["loop_closures"]), np.random.default_rng(streams["aliasing"]))
+    loops = loop_closures.simulate(true_path, travelled, sim.loop_closures, *rngs)
     return EpisodePlan(
         seed=seed,
         true_path=true_path,

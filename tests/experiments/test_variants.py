@@ -47,9 +47,12 @@ associations = ["nn"]
         (RobustBackend, "episode.slam.robust_scale=2.0", "episode.slam.robust_scale",
          "set by 'robust_scale'"),
         (Aliasing, "false_probabilities=[2.0]", "'false_probabilities'", "[0, 1]"),
-        (Aliasing, 'kernels=["none", "none"]', "'kernels'", "a value, each once"),
-        (Aliasing, "episode.sim.loop_closures.false_probability=0.1",
-         "episode.sim.loop_closures.false_probability", "set by 'false_probabilities'"),
+        (Aliasing, "false_probabilities=[0.01, 0.0100000001]", "'false_probabilities'",
+         "each once (as printed)"),
+        (Aliasing, "probability=0", "'false_probabilities'", "needs loop_closures.probability > 0"),
+        (Aliasing, 'kernels=["none", "none"]', "'kernels'", "one or more values, each once"),
+        (Aliasing, "episode.sim.loop_closures.probability=0.2",
+         "episode.sim.loop_closures.probability", "set by 'probability'"),
     ],
 )
 def test_bad_settings_are_one_clear_error(

@@ -190,7 +190,7 @@ def test_a_sensor_draw_redraws_the_measurements_alone() -> None:
     pb = plan_episode(ENV, replace(CONFIG.sim, sensor_draw=1), 6)
     assert np.array_equal(pa.obs_ids, pb.obs_ids)  # the same features in view ...
     assert not np.allclose(pa.obs_z, pb.obs_z)  # ... measured with other noise
-    assert set(episode_module.episode_streams(6, 2)) == {*episode_module.STREAMS, "loop_closures"}
+    assert set(episode_module.episode_streams(6, 2)) == {*episode_module.STREAMS, "loop_closures", "aliasing"}
     # A redraw of seed 6 is no other seed's own draw (SeedSequence([6, 1]) was that of 6 + 2**32).
     states = [
         tuple(ss.generate_state(4))
@@ -355,5 +355,10 @@ def test_simulated_loop_closures_join_the_episode_and_change_nothing_else() -> N
     assert not a.failed and not np.array_equal(a.est_path, without.est_path)
     assert a.loop_closures == len(p_on.loop_pose) and without.loop_closures == 0  # the result counts them
     assert "loop_closures" not in identity(off.sim) and "loop_closures" in identity(on.sim)
+    # aliasing adds false ones from a stream of its own: the true ones stay, with their measurements
+    aliased = plan_episode(ENV, replace(on.sim, **{"loop_closures.false_probability": 0.5}), 3)
+    assert aliased.loop_false.any() and not p_on.loop_false.any()
+    assert np.array_equal(aliased.loop_pose[~aliased.loop_false], p_on.loop_pose)
+    assert np.array_equal(aliased.loop_z[~aliased.loop_false], p_on.loop_z)
     with pytest.raises(ConfigError, match="loop_closures.probability"):
         replace(CONFIG, **{"sim.loop_closures.probability": 1.5})

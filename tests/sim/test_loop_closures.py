@@ -2,7 +2,9 @@
 matcher reports."""
 
 import numpy as np
+import pytest
 
+from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, between, wrap_angle
 from lmslam.sim.config import LoopClosures
 from lmslam.sim.loop_closures import simulate
@@ -16,10 +18,15 @@ def _out_and_back() -> tuple[np.ndarray, np.ndarray]:
     return path, travelled
 
 
+def rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The streams of true recognitions and of aliasing."""
+    return np.random.default_rng(seed), np.random.default_rng(seed + 100)
+
+
 def test_the_way_back_recognises_the_way_out() -> None:
     path, travelled = _out_and_back()
     config = LoopClosures(probability=1.0, radius_m=0.3, min_gap_m=10.0, sigma=(1e-9, 1e-9, 1e-9))
-    pairs, z, cov, false = simulate(path, travelled, config, np.random.default_rng(0))
+    pairs, z, cov, false = simulate(path, travelled, config, *rngs(0))
     assert not false.any()
     # pose 25 + k is back at x = 12 - 0.5 k, where pose 24 - k was k metres of travel earlier
     assert pairs.tolist() == [[24 - k, 25 + k] for k in range(10, 25)]
@@ -31,30 +38,33 @@ def test_the_way_back_recognises_the_way_out() -> None:
 
 def test_probability_thins_the_recognitions_and_zero_turns_them_off() -> None:
     path, travelled = _out_and_back()
-    every = simulate(path, travelled, LoopClosures(probability=1.0), np.random.default_rng(1))[0]
-    some = simulate(path, travelled, LoopClosures(probability=0.5), np.random.default_rng(1))[0]
-    none = simulate(path, travelled, LoopClosures(probability=0.0), np.random.default_rng(1))[0]
+    every = simulate(path, travelled, LoopClosures(probability=1.0), *rngs(1))[0]
+    some = simulate(path, travelled, LoopClosures(probability=0.5), *rngs(1))[0]
+    none = simulate(path, travelled, LoopClosures(probability=0.0), *rngs(1))[0]
     assert len(none) == 0 < len(some) < len(every)
     assert {tuple(p) for p in some.tolist()} <= {tuple(p) for p in every.tolist()}
 
 
 def test_aliasing_takes_other_places_for_one_passed_before() -> None:
     """Where nothing is recognised, perceptual aliasing pairs the pose with one far from it, and reports a
-    relative pose as a match looks; the true recognitions stay where they were."""
+    relative pose as a match looks; the true recognitions and their noise stay those without aliasing."""
     path, travelled = _out_and_back()
-    config = LoopClosures(probability=1.0, radius_m=0.3, false_probability=1.0)
-    pairs, z, cov, false = simulate(path, travelled, config, np.random.default_rng(2))
-    true_only = LoopClosures(probability=1.0, radius_m=0.3)
-    alone = simulate(path, travelled, true_only, np.random.default_rng(2))[0]
-    assert pairs[~false].tolist() == alone.tolist()
+    config = LoopClosures(probability=0.5, radius_m=0.3, false_probability=1.0)
+    pairs, z, cov, false = simulate(path, travelled, config, *rngs(2))
+    true_only = LoopClosures(probability=0.5, radius_m=0.3)
+    alone = simulate(path, travelled, true_only, np.random.default_rng(2), np.random.default_rng(4))
+    assert pairs[~false].tolist() == alone[0].tolist() and np.array_equal(z[~false], alone[1])
     # every other step with a pose 10 m of travel back gets a false one
     first = int(np.flatnonzero(travelled >= 10.0)[0])
     assert pairs[:, 1].tolist() == list(range(first, len(path)))
-    assert false.sum() == len(path) - first - len(alone) > 0
+    assert false.sum() == len(path) - first - len(alone[0]) > 0 and 0 < len(alone[0])
     earlier, later = pairs[false].T
     assert (np.hypot(*(path[earlier, :2] - path[later, :2]).T) > 0.3).all()
     assert (travelled[later] - travelled[earlier] >= 10.0).all()
     assert (np.hypot(z[false, 0], z[false, 1]) < 0.3 + 5 * 0.05).all()  # as a match looks, with the noise
     assert len(cov) == len(pairs)
-    never = simulate(path, travelled, LoopClosures(false_probability=0.0), np.random.default_rng(2))
-    assert len(never[0]) == 0 and not never[3].any()
+
+
+def test_aliasing_needs_place_recognition() -> None:
+    with pytest.raises(ConfigError, match="needs loop_closures.probability > 0"):
+        LoopClosures(probability=0.0, false_probability=0.1)
