@@ -18,7 +18,7 @@ import numpy as np
 
 from experiments.common.cli import load_config, parse_args
 from experiments.common.learning import finished_run
-from experiments.common.runs import DIAGNOSTICS, METRICS, Task, journal_columns, journal_key
+from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task, journal_columns, journal_key
 from experiments.common.settings import episode_seeds
 from lmslam.config import to_dict
 from lmslam.errors import LmslamError, interrupted, sigterm_as_interrupt
@@ -80,6 +80,11 @@ class Experiment:
         super().__init_subclass__(**kwargs)
         if abstract:
             return
+        unknown = sorted(set(cls.columns) - set(OPTIONAL_COLUMNS))
+        if unknown:
+            known = ", ".join(OPTIONAL_COLUMNS)
+            raise TypeError(f"{cls.__name__}.columns names {unknown}, not optional journal columns "
+                            f"(experiments.common.runs.OPTIONAL_COLUMNS: {known})")  # fmt: skip
         missing = [k for k in ("name", "title", "config_cls") if not hasattr(cls, k)]
         if missing:
             raise TypeError(f"{cls.__name__} must set {', '.join(missing)} (the class attributes "

@@ -311,3 +311,13 @@ def test_a_driver_without_its_name_title_or_config_fails_where_it_is_defined() -
 
         class Nameless(Experiment):
             title = "Nameless"
+
+
+def test_a_driver_keeping_an_unknown_journal_column_fails_where_it_is_defined() -> None:
+    from experiments.common.experiment import Experiment
+
+    with pytest.raises(TypeError, match=r"Typo.columns names \['loop_closure'\], not optional journal"):
+
+        class Typo(Experiment):
+            name, title, config_cls = "typo", "Typo", object
+            columns = ("loop_closure",)
