@@ -11,6 +11,7 @@ are uniquely identifiable; places are not. Nothing is learned.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from experiments.common.experiment import main
@@ -18,6 +19,7 @@ from experiments.common.variants import SweepConfig, VariantSweep
 from lmslam.errors import ConfigError
 from lmslam.sim.config import LoopClosures
 from lmslam.slam.config import SlamConfig
+from lmslam.world.registry import environment_title
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +72,21 @@ class Aliasing(VariantSweep):
                     "slam.robust_scale": c.robust_scale,
                 })  # fmt: skip
         return out
+
+    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> dict[str, str]:
+        """E per approach and variant, one bar chart per environment."""
+        from experiments.figures import grouped_bars
+
+        drawn = {}
+        for env in meta["environments"]:
+            cells = {(r["aliasing"], r["approach"]): (r["mean"], r["half"]) for r in summary
+                     if r["metric"] == "E" and r["environment"] == env}  # fmt: skip
+            c, where = self.config, environment_title(env)
+            title = f"E in {where}, P = {c.probability:g} ({c.evaluation.runs} runs, 95 % CI)"
+            out = self.figure(f"bars-{env}")
+            grouped_bars(cells, meta["variant_labels"], c.evaluation.approaches, out, title)
+            drawn[f"bars-{env}.png"] = f"Aliasing, {where}"
+        return drawn
 
     def describe(self) -> str:
         c = self.config

@@ -148,7 +148,8 @@ def _grouped(ax: Any, cells: Mapping[tuple[str, str], tuple[float, float]], grou
             ax.scatter(xs, pv, marker="D", s=14, color="black", zorder=4, label="paper" if k == 0 else None)
     ax.set_xticks(x, list(groups), fontsize=8)
     ax.set_ylabel(ylabel)
-    ax.set_ylim(bottom=0)
+    tops = [m + (h if np.isfinite(h) else 0.0) for m, h in cells.values() if np.isfinite(m)]
+    ax.set_ylim(0, 1.2 * max(tops, default=0.0) or 1.0)  # room above the bars for the legend
     ax.grid(axis="y", color="0.9", zorder=0)
     ax.legend(fontsize=7, frameon=False, ncol=4)
 

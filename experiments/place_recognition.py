@@ -54,10 +54,11 @@ class PlaceRecognition(VariantSweep):
             f"({sx:g} m, {sy:g} m, {sh:g} rad)."
         )
 
-    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
+    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> dict[str, str]:
         """E and E relative to Never's against P, one figure per environment."""
         from experiments.figures import sweep_curves
 
+        drawn = {}
         for env in meta["environments"]:
             counts = meta["per_episode"]["loop closures"][env]
             sweep_curves(
@@ -72,6 +73,8 @@ class PlaceRecognition(VariantSweep):
                 [f"P = {p:g}\n({n:.1f})" for p, n in zip(self.config.probabilities, counts, strict=True)],
                 where={"environment": env},
             )
+            drawn[f"curves-{env}.png"] = f"Place recognition, {environment_title(env)}"
+        return drawn
 
 
 if __name__ == "__main__":

@@ -316,7 +316,8 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
     [
         ("robust_backend", "robust_kernel", ["none", "cauchy"], ["none", "cauchy"], {}, []),
         ("place_recognition", "loop_closure_probability", [0.0, 0.5], ["P = 0", "P = 0.5"],
-         {"per_episode": {"loop closures": {"manhattan": [0.0, 29.8]}}},
+         {"per_episode": {"loop closures": {"manhattan": [0.0, 29.8]}},
+          "figures": {"curves-manhattan.png": "Place recognition, Manhattan"}},
          ["| Loop closures per episode | 0.0 | 29.8 |", "![Place recognition, Manhattan]"]),
     ],
 )  # fmt: skip

@@ -148,8 +148,9 @@ class VariantSweep(Experiment, abstract=True):
             lines.append(f"{what.capitalize()} per episode: {per}.")
         return "\n".join(lines)
 
-    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> None:
-        """The figures, if any, from the summary rows and meta.json's entries."""
+    def draw(self, summary: Sequence[Mapping[str, Any]], meta: Mapping[str, Any]) -> dict[str, str]:
+        """The figures, if any, from the summary rows and meta.json's entries: file name -> caption."""
+        return {}
 
     def episode(self, overrides: Mapping[str, Any]) -> EpisodeConfig:
         return replace(self.config.episode, **overrides)
@@ -204,4 +205,5 @@ class VariantSweep(Experiment, abstract=True):
             if note := self.note(env, meta):
                 text.append(note)
             text.append("")
-        self.draw(self.write_outputs(rows, group_by, "\n".join(text), meta, ours="never"), meta)
+        meta["figures"] = self.draw(summary, meta)
+        self.write_outputs(rows, group_by, "\n".join(text), meta, ours="never")

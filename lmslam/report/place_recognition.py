@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from lmslam.report import variants
-from lmslam.report.common import Results, figure
-from lmslam.world.registry import environment_title
+from lmslam.report.common import Results
 
 #: The section's heading in REPORT.md.
 TITLE = "Beyond the paper: what markers gain on a robot with place recognition"
@@ -15,7 +14,4 @@ CHECKS_CLAIMS = False
 def section(res: Results) -> tuple[str, list[str]]:
     """Beyond the paper: E relative to Never and the translational error at each probability of place
     recognition, with the loop closures it found per episode and a figure per environment."""
-    text, failed = variants.section(res, TITLE)
-    figures = [figure(res, f"curves-{e}.png", f"Place recognition, {environment_title(e)}")
-               for e in res.meta.get("environments", [])]  # fmt: skip
-    return "\n".join([text, *figures]), failed
+    return variants.section(res, TITLE)

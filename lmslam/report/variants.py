@@ -8,7 +8,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from lmslam.report.common import ALPHA, LABELS, Results, as_float, fixed, mode_line
+from lmslam.report.common import ALPHA, LABELS, Results, as_float, figure, fixed, mode_line
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 from lmslam.world.registry import environment_title
@@ -38,8 +38,8 @@ class _Cells:
 
 def section(res: Results, title: str) -> tuple[str, list[str]]:
     """The section headed ``title``: what the variants are (the driver's words in meta.json), the table
-    (with a row per count the driver averaged per episode), and a sentence per environment and variant
-    against the first."""
+    (with a row per count the driver averaged per episode), a sentence per environment and variant
+    against the first, and the driver's figures."""
     m = res.meta
     lines = [f"## {title}\n", mode_line(res)]
     if "variants" not in m:  # a meta.json written before the sweeps shared this section
@@ -72,6 +72,7 @@ def section(res: Results, title: str) -> tuple[str, list[str]]:
     for e in envs:
         for alt in range(1, len(variants)):
             lines += _change(cells, e, approaches, (variants[0], variants[alt]), (labels[0], labels[alt]))
+    lines += [figure(res, name, caption) for name, caption in (m.get("figures") or {}).items()]
     return "\n".join(lines), []
 
 

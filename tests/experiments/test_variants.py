@@ -129,3 +129,4 @@ def test_aliasing_end_to_end(tmp_path: Path) -> None:
     assert all(int(r["false_loop_closures"]) <= int(r["loop_closures"]) for r in runs)
     assert "False loop closures per episode: false 0, cauchy: 0.0;" in table
     assert "## Beyond the paper: what markers gain when place recognition aliases" in report
+    assert "![Aliasing, office-6](aliasing/bars-office-6.png)" in report
