@@ -37,8 +37,8 @@ Semantics
   odometry noise, the feature-measurement noise, the marker-measurement noise and the policy, so the same
   seed gives the same episode in any process, and two policies run with the same seed see the same
   trajectory, odometry and feature measurements (common random numbers for comparisons). Place
-  recognition has a stream of its own, the child after these.
-  ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams and place recognition's alone.
+  recognition and its aliasing have a stream each, the children after these.
+  ``SimConfig.sensor_draw`` > 0 redraws the two measurement streams and those two alone.
 * **Failure.** A ``SlamFailure`` (the back end's, or the front end's when its covariance breaks down
   numerically), or any other error gtsam raises, ends the episode with
   ``failed=True`` and the reason; it never propagates to the caller. An association method of one's own

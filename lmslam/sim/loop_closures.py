@@ -27,6 +27,8 @@ def simulate(
     as a match looks, uniform within ``radius_m`` and in heading, with the same noise. Aliasing draws from
     ``rng_aliasing`` alone, so the true recognitions are the same with it and without. ``travelled`` (metres
     driven up to each pose) does not decrease."""
+    if config.probability == 0.0:  # no place recognition, so no aliasing either (LoopClosures): the default
+        return np.zeros((0, 2), np.int64), np.zeros((0, 3)), np.zeros((0, 3, 3)), np.zeros(0, bool)
     back = np.searchsorted(travelled, travelled - config.min_gap_m, side="right")  # poses far enough back
     steps = np.flatnonzero(back > 0).tolist()
     sigma = np.asarray(config.sigma, dtype=np.float64)
@@ -35,12 +37,11 @@ def simulate(
         return np.hypot(*(true_path[: back[t], :2] - true_path[t, :2]).T)
 
     pairs: list[tuple[int, int]] = []
-    if config.probability > 0.0:
-        for t in steps:
-            d = gaps(t)
-            k = int(np.argmin(d))
-            if d[k] <= config.radius_m and rng.random() < config.probability:
-                pairs.append((k, t))
+    for t in steps:
+        d = gaps(t)
+        k = int(np.argmin(d))
+        if d[k] <= config.radius_m and rng.random() < config.probability:
+            pairs.append((k, t))
     true = np.array(pairs, dtype=np.int64).reshape(-1, 2)
     z = compose(between(true_path[true[:, 0]], true_path[true[:, 1]]), rng.normal(0.0, sigma, (len(true), 3)))
 

@@ -107,7 +107,7 @@ def test_place_recognition_end_to_end(tmp_path: Path) -> None:
     assert none == 0 and every > 0
     found = {(r["approach"], r["seed"]): int(r["loop_closures"]) for r in runs if r[COLUMN] == "1.0"}
     assert {found["always", s] for _, s in found} == {found["never", s] for _, s in found}
-    assert sum(found.values()) / len(found) == every
+    assert sum(found.values()) / len(found) == pytest.approx(every, abs=0.005)  # meta rounds to 2 places
     assert "E, P = 1 (÷ Never, p)" in table
     assert f"Loop closures per episode: P = 0: 0.0; P = 1: {every:.1f}." in table
     assert "## Beyond the paper: what markers gain on a robot with place recognition" in report
