@@ -129,7 +129,7 @@ def strict_dumps(value: Any, indent: int | None = 1) -> str:
 #: same seed and config (a model fix): every fingerprint changes with it, so journals, learned policies and
 #: cached runs are computed anew instead of reused. Revision 1 stays out of the hash, so that the
 #: fingerprints written before it existed still hold.
-NUMBERS_REVISION = 2
+NUMBERS_REVISION = 3
 
 
 def fingerprint(*parts: Any) -> str:

@@ -63,10 +63,11 @@ GLOSSARY = (
     "is significant at 0.05 (`lmslam policy show`). A *marker return* is a deployed marker coming back into "
     "view after the robot had driven a detector diameter without seeing it: a loop closure the deployment "
     "offered. A *twin* (paired critic) is an episode on the same seed with one decision flipped; a *draw* "
-    "(headroom) is one sample of the sensor noise on an unchanged route. *Revision* 2 of the numbers "
-    "(`lmslam.results.NUMBERS_REVISION`) draws the odometry noise in the frame where the back end reads "
-    "it. Each folder's runs.csv journals every run ever made there, superseded configurations too; the "
-    "rows behind its tables are those whose fingerprint its meta.json lists under `runs_used`."
+    "(headroom) is one sample of the sensor noise on an unchanged route. *Revision* 3 of the numbers "
+    "(`lmslam.results.NUMBERS_REVISION`) predicts with a robocentric local map, whose covariance is "
+    "honest (revision 2 drew the odometry noise in the frame where the back end reads it). Each folder's "
+    "runs.csv journals every run ever made there, superseded configurations too; the rows behind its "
+    "tables are those whose fingerprint its meta.json lists under `runs_used`."
 )
 
 

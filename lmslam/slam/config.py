@@ -35,18 +35,18 @@ class SlamConfig:
     #: observation of the candidate, inside the ambiguity gate has a NIS at least this much larger
     #: (0: plain association; inf: the pairing must be the only one inside the ambiguity gate).
     pairing_margin: float = 0.0
-    #: The local map (an EKF between iSAM2 queries) is rebuilt from iSAM2 at least every this many scans ...
-    #: A trade of honesty for speed, measured (bench/bench_episode.py): the EKF, linearised at moving
-    #: estimates, grows over-confident between rebuilds; with the true associations 29 % of Manhattan's poses
-    #: lie beyond chi2_3(0.999) at 50 and 2.1 % at 1, which costs 2.8x the CPU time per episode (one
-    #: iSAM2 update and joint marginal per scan). E falls a little, the pose errors do not (60 Manhattan
-    #: runs, paired: Never 3.65 -> 3.40 at 1, p 0.20, and 3.33 with local_map_drift 0.3, p 0.029;
-    #: Equidistant 3.12 -> 2.87, p 0.11, and 3.02, p 0.53).
+    #: The local map (a robocentric EKF between iSAM2 queries, `lmslam.slam.local_map`) is rebuilt from
+    #: iSAM2 at least every this many scans ... A rebuild brings back iSAM2's smoothed, relinearised
+    #: estimates; the covariance stays about as honest between rebuilds. Measured (bench/bench_episode.py, 10
+    #: Manhattan runs with the true associations): 4.6 % of the poses beyond chi2_3(0.999) at 50, 0.4 % at 1,
+    #: which costs about 4x the CPU time per episode (one iSAM2 update and joint marginal per scan). E does
+    #: not fall significantly at 1 (100 Manhattan runs, root seed 4242, paired: Never 3.48 -> 3.29, p 0.33;
+    #: Uncertainty 2.96 -> 2.88, p 0.64) and the median episode takes 2.1x as long.
     local_map_scans: int = 50
     #: ... and as soon as its updates have moved the pose estimate this far since the rebuild (the sum over
     #: scans of each update's largest pose correction, in m or rad, as iSAM2's relinearize_threshold): the
-    #: earlier scans' linearisations no longer hold. inf: by scan count alone. Measured on Manhattan with the
-    #: true associations: 0.3 leaves 2.9 % of the poses beyond chi2_3(0.999), at 1.9x the CPU time.
+    #: earlier scans' linearisations no longer hold. inf: by scan count alone. Measured as above: 0.3 leaves
+    #: 0.7 % of the poses beyond chi2_3(0.999), at about twice the CPU time.
     local_map_drift: float = field(default=math.inf, metadata=NEUTRAL_DEFAULT)
     #: ... over the landmarks within this multiple of the longest range observed so far.
     local_map_scale: float = 2.5

@@ -303,7 +303,7 @@ class LandmarkSLAM:
 
     def current_pose_cov(self) -> FloatArray:
         """(3, 3) covariance of the newest pose in its body frame."""
-        cov: FloatArray = self._A @ self._local.P[:3, :3] @ self._A.T + self._Q
+        cov: FloatArray = self._A @ self._local.pose_cov @ self._A.T + self._Q
         return cov
 
     def marker_estimates(self) -> dict[int, FloatArray]:
@@ -430,7 +430,7 @@ class LandmarkSLAM:
         if self._outside_sd > 0.0:
             local = self._local
             points, Jp, Jz = invert(np.array(local.pose), z)
-            S_obs = Jp @ local.P[:3, :3] @ Jp.transpose(0, 2, 1) + Jz @ covs @ Jz.transpose(0, 2, 1)
+            S_obs = Jp @ local.pose_cov @ Jp.transpose(0, 2, 1) + Jz @ covs @ Jz.transpose(0, 2, 1)
             root_gate = np.sqrt(self._wide * self.config.candidate_slack)
             radii = root_gate * (np.sqrt(_largest_eig(S_obs)) + self._outside_sd)
             # every feature outside the local map is farther than _outside_radius from _outside_centre
@@ -504,7 +504,7 @@ class LandmarkSLAM:
         slots = np.flatnonzero(self._local_feature)
         if slots.size == 0:
             return np.full(m, -2, dtype=int)
-        z_hat, Hp, Hl, C_diag = local.predict_all()
+        z_hat, Hl, C_diag = local.predict_all()
         nu = innovations(z, z_hat[slots])  # (m, n, 2)
         nis = _nis(nu, C_diag[slots][None] + R)
         wide = nis <= self._wide
@@ -512,8 +512,7 @@ class LandmarkSLAM:
         cands = slots[keep]
         if cands.size == 0:
             return np.full(m, -2, dtype=int)
-        H = local.jacobian(cands, Hp[cands], Hl[cands])
-        C = H @ local.P @ H.T
+        C = local.innovation_cov(cands, Hl[cands])
         C = 0.5 * (C + C.T)
         t0 = perf_counter()
         try:
@@ -593,7 +592,7 @@ class LandmarkSLAM:
             key = feature_key(j)
             xy = local.augment(key, z[k], covs[k])
             self._index.add(xy[None])
-            cov = local.P[-2:, -2:]
+            cov = local.point_cov()[-1]
             self._feature_cov = np.concatenate([self._feature_cov, cov[None]])
             self._feature_lam = np.append(self._feature_lam, _largest_eig(cov))
             self._local_feature = np.append(self._local_feature, True)

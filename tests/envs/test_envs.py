@@ -175,11 +175,11 @@ def test_the_simulator_pays_dense_rewards_as_the_slam_makes_errors():
 
     config = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 60.0})
     env = LandmarkDeploymentEnv(environment="manhattan", config=config, reward="dense")
-    episode_seed, actions, rewards, info = play(env, 7, lambda n: (n + 1) % 20 == 0)
+    episode_seed, actions, rewards, info = play(env, 2, lambda n: (n + 1) % 20 == 0)
     result = replay(episode_steps(load_environment("manhattan"), config, episode_seed), actions)
-    assert result.E == info["E"] == 2  # seed 7 makes its errors at two different decisions
+    assert result.E == info["E"] == 3  # seed 2 makes its errors at three different decisions
     np.testing.assert_array_equal(rewards, dense_rewards_from(result))
-    assert sum(r < 0 for r in rewards) == 2
+    assert sum(r < 0 for r in rewards) == 3
 
 
 def test_actions_other_than_keep_and_drop_are_refused():

@@ -204,7 +204,7 @@ def test_a_numerically_broken_local_map_is_a_slam_failure(method: str) -> None:
     for u, (ids, z) in zip(scene.odometry[:-1], scene.obs[:-1], strict=True):
         slam.step(u, ODO, z, ids)
     P = slam._local.P
-    P *= -1.0  # in place: the local map hands out a view of its covariance
+    P *= -1e3  # in place (the local map hands out a view of its covariance), beyond what a move adds
     ids, z = scene.obs[-1]
     with pytest.raises(SlamFailure, match="front end at pose 20: C must be positive semi-definite"):
         slam.step(scene.odometry[-1], ODO, z, ids)

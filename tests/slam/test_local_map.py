@@ -1,5 +1,6 @@
 """The local map (EKF) reproduces what iSAM2 computes from the same factors: moving through odometry, an
-update with observations of known landmarks, and a new landmark, starting from an iSAM2 joint marginal."""
+update with observations of known landmarks, and a new landmark, starting from an iSAM2 joint marginal; and
+it stays honest where a world-frame EKF does not."""
 
 import gtsam
 import numpy as np
@@ -60,17 +61,31 @@ def test_move_update_and_augment_match_isam2() -> None:
 
     np.testing.assert_allclose(local.pose, x1, atol=1e-9)
     np.testing.assert_allclose(local.xy, landmarks, atol=1e-9)
-    np.testing.assert_allclose(local.P, sigma1, rtol=1e-6, atol=1e-10)
+    # what the front end reads: the world marginals, and the joint innovation covariance of all three
+    np.testing.assert_allclose(local.pose_cov, sigma1[:3, :3], rtol=1e-6, atol=1e-10)
+    blocks = [sigma1[3 + 2 * j : 5 + 2 * j, 3 + 2 * j : 5 + 2 * j] for j in range(3)]
+    np.testing.assert_allclose(local.point_cov(), np.stack(blocks), rtol=1e-6, atol=1e-10)
+    _, Hp, Hl = predict(x1, landmarks)
+    H = np.zeros((6, 9))
+    for j in range(3):
+        H[2 * j : 2 * j + 2, :3], H[2 * j : 2 * j + 2, 3 + 2 * j : 5 + 2 * j] = Hp[j], Hl[j]
+    _, H_local, C_diag = local.predict_all()
+    C = local.innovation_cov(np.arange(3), H_local)
+    np.testing.assert_allclose(C, H @ sigma1 @ H.T, rtol=1e-6, atol=1e-10)
+    np.testing.assert_allclose(C_diag, np.stack([C[2 * j : 2 * j + 2, 2 * j : 2 * j + 2] for j in range(3)]))
 
 
-def test_update_with_noise_moves_like_one_gauss_newton_step() -> None:
+def _gauss_newton_gap(offset: float) -> tuple[float, float]:
+    """How far one update from a start ``offset`` times (0.05, 0.05, 0.01) off the truth, with ``offset``
+    times a draw of the measurement noise, lands from one Gauss-Newton step on the same factors: (pose,
+    landmarks), largest component."""
     rng = np.random.default_rng(3)
     landmarks = np.array([[4.0, 1.0], [3.0, -2.0]])
     truth = np.array([0.5, -0.2, 0.05])
     z, _, _ = predict(truth, landmarks)
-    z = z + rng.normal(0, np.sqrt(np.diag(R)), z.shape)
+    z = z + offset * rng.normal(0, np.sqrt(np.diag(R)), z.shape)
     prior_cov = np.diag([0.2, 0.2, 0.05]) ** 2
-    start = (0.45, -0.15, 0.06)
+    start = tuple(truth - offset * np.array([0.05, -0.05, -0.01]))
     sigma = np.zeros((7, 7))
     sigma[:3, :3] = prior_cov
     sigma[3:, 3:] = np.eye(4) * 1e-4
@@ -90,9 +105,20 @@ def test_update_with_noise_moves_like_one_gauss_newton_step() -> None:
     params = gtsam.GaussNewtonParams()
     params.setMaxIterations(1)
     step = gtsam.GaussNewtonOptimizer(graph, values, params).optimize()
-    np.testing.assert_allclose(local.pose, _pose(step.atPose2(X(0))), atol=1e-6)
-    for j in range(2):
-        np.testing.assert_allclose(local.xy[j], step.atPoint2(L(j)), atol=1e-6)
+    pose_gap = np.abs(np.subtract(local.pose, _pose(step.atPose2(X(0))))).max()
+    point_gap = max(np.abs(local.xy[j] - step.atPoint2(L(j))).max() for j in range(2))
+    return float(pose_gap), float(point_gap)
+
+
+def test_update_with_noise_moves_like_one_gauss_newton_step() -> None:
+    """The same linear solve: the pose step is Gauss-Newton's. The landmarks, kept in the robot's frame,
+    turn with the pose's correction, so they agree to second order: half the correction, a quarter of the
+    gap."""
+    pose_gap, point_gap = _gauss_newton_gap(1.0)
+    assert pose_gap < 1e-6
+    assert 1e-5 < point_gap < 5e-3
+    _, half = _gauss_newton_gap(0.5)
+    assert 3.0 < point_gap / half < 5.0
 
 
 def test_update_after_predict_all_gives_the_numbers_of_one_without_it() -> None:
