@@ -45,8 +45,8 @@ class SlamConfig:
     local_map_scans: int = 50
     #: ... and as soon as its updates have moved the pose estimate this far since the rebuild (the sum over
     #: scans of each update's largest pose correction, in m or rad, as iSAM2's relinearize_threshold): the
-    #: earlier scans' linearisations no longer hold. inf: by scan count alone. Measured as above: 0.3 leaves
-    #: 0.7 % of the poses beyond chi2_3(0.999), at about twice the CPU time.
+    #: filter has moved far from iSAM2's smoothed estimate. inf: by scan count alone. Measured as above: 0.3
+    #: leaves 0.7 % of the poses beyond chi2_3(0.999), at about twice the CPU time.
     local_map_drift: float = field(default=math.inf, metadata=NEUTRAL_DEFAULT)
     #: ... over the landmarks within this multiple of the longest range observed so far.
     local_map_scale: float = 2.5

@@ -1,17 +1,17 @@
 """The SLAM front end: candidate selection, predicted measurements and their joint covariance, association,
 the new-feature rule, and the bookkeeping of which feature every observation went to.
 
-One ``step`` per robot pose. The front end predicts with a `LocalMap` (an EKF over the newest pose and the
-landmarks near it) that starts from *one* iSAM2 ``jointMarginalCovariance`` call over the newest pose and
-the nearby landmarks; pending factors reach iSAM2 in one update when the local map is *reset*: when a scan
-may involve a landmark outside it (a candidate found by the spatial index under a conservative covariance
-bound, a known marker, a true id's feature for ``"gt"``), every ``local_map_scans`` scans so that the
-smoothed, relinearised iSAM2 estimate flows back, once the local map's updates have moved its pose by
-``local_map_drift`` (its linearisations no longer hold), or after a data set's loop closure (`close_loop`),
-which can move every landmark. A scan with observations
+One ``step`` per robot pose. The front end predicts with a `LocalMap` (a robocentric EKF over the newest
+pose and the landmarks near it) that starts from *one* iSAM2 ``jointMarginalCovariance`` call over the newest
+pose and the nearby landmarks; pending factors reach iSAM2 in one update when the local map is *reset*: when
+a scan may involve a landmark outside it (a candidate found by the spatial index under a conservative
+covariance bound, a known marker, a true id's feature for ``"gt"``), every ``local_map_scans`` scans so that
+the smoothed, relinearised iSAM2 estimate flows back, once the local map's updates have moved its pose by
+``local_map_drift``, or after a data set's loop closure (`close_loop`), which can move every landmark. A scan
+with observations
 
-1. moves the local map by the odometry composed since the last scan (pose block through ``Ad``: Pose2
-   covariances live in the body frame),
+1. moves the local map by the odometry composed since the last scan (the pose through ``Ad``, as Pose2
+   covariances live in the body frame, and the landmarks into the new robot frame),
 2. resets it if needed (above),
 3. forms ``z_hat`` and the individual blocks of ``C = H Sigma H^T`` for all local features, keeps those
    inside the ambiguity gate of some observation as candidates, and runs the association on their joint

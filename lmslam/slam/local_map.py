@@ -17,8 +17,8 @@ measurement is then a function of one landmark alone, linearised where the robot
 is only ever changed through what it shares with the landmarks.
 
 Conventions are those of `lmslam.slam.jacobians`: the pose is perturbed in its body frame (right), points
-additively. Slots index the landmarks in state order; ``keys[slot]`` is the gtsam key. The outputs
-(`pose`, `pose_cov`, `xy`, `point_cov`) are in the world frame.
+additively. Slots index the landmarks in state order; ``keys[slot]`` is the gtsam key. `pose`, `xy` and
+`point_cov` are in the world frame, `pose_cov` in the pose's body frame (as gtsam's Pose2 marginals).
 """
 
 from __future__ import annotations
