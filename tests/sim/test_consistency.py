@@ -21,14 +21,18 @@ def test_pose_nees_on_hand_made_cases() -> None:
     assert nees_summary([0.0, 1.0, 17.0]) == {"beyond_999": pytest.approx(1 / 3), "median": 1.0, "poses": 3}
 
 
-@pytest.mark.parametrize("rebuild", [{"slam.local_map_scans": 1}, {"slam.local_map_drift": 0.3}])
-def test_rebuilding_the_local_map_often_keeps_the_pose_covariance_consistent(rebuild: dict) -> None:
-    # With the true associations, 10 Manhattan runs (2981 poses), measured: 2.2 % of the poses beyond
-    # chi2_3(0.999) when the local map is rebuilt from iSAM2 every scan (median NEES 2.2; chi2_3's is 2.37),
-    # 2.8 % when rebuilt once its pose moved 0.3 by its updates. The default, every 50 scans, gives 29 %
-    # (median 6.0): bench/bench_episode.py reports these and their cost.
+@pytest.mark.parametrize(
+    ("rebuild", "tail"),
+    [({}, 0.10), ({"slam.local_map_scans": 1}, 0.05), ({"slam.local_map_drift": 0.3}, 0.05)],
+)
+def test_the_local_map_keeps_the_pose_covariance_consistent(rebuild: dict, tail: float) -> None:
+    # With the true associations, these 10 Manhattan runs (2981 poses), measured: 4.6 % of the poses beyond
+    # chi2_3(0.999) with the robocentric local map rebuilt from iSAM2 every 50 scans (the default; median NEES
+    # 2.07, chi2_3's is 2.37), 0.4 % rebuilt every scan, 0.7 % rebuilt once its pose moved 0.3 by its
+    # updates. A world-frame local map gave 32 % at the default (median 6.8): bench/bench_episode.py reports
+    # these and their cost.
     config = replace(EpisodeConfig(), **{"slam.association": "gt", **rebuild})
     env = load_environment("manhattan")
     nees = np.concatenate([episode_pose_nees(env, config, seed) for seed in range(10)])
-    assert np.mean(nees > stats.chi2.ppf(0.999, 3)) < 0.05
+    assert np.mean(nees > stats.chi2.ppf(0.999, 3)) < tail
     assert 1.5 < np.median(nees) < 3.5
