@@ -10,8 +10,9 @@ end commits the pending factors and re-initialises it (a *reset*).
 Robocentric, because a world-frame EKF is not honest here. Its landmark Jacobians hold the estimated global
 heading, which every update moves, so the scans seem to observe the robot's global heading and position,
 which no local measurement can: the known inconsistency of EKF SLAM. With the true associations on the
-Manhattan world (6 runs, ``lmslam consistency``), a world-frame EKF rebuilt every 50 scans left 29 % of the
-poses beyond chi2_3(0.999) and had a median NEES of 7.5 (chi2_3's: 2.37). So the state here is the robot's
+Manhattan world (``lmslam consistency manhattan --runs 10 --association gt``), a world-frame EKF rebuilt
+every 50 scans left 31.8 % of the poses beyond chi2_3(0.999), with a median NEES of 6.23 (chi2_3's: 2.37);
+this one leaves 4.4 % (2.12). So the state here is the robot's
 global pose and the landmarks *in the robot's frame*, re-expressed in the new frame at each move. A
 measurement is then a function of one landmark alone, linearised where the robot sees it. The global pose
 is only ever changed through what it shares with the landmarks.
