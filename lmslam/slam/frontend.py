@@ -592,7 +592,7 @@ class LandmarkSLAM:
             key = feature_key(j)
             xy = local.augment(key, z[k], covs[k])
             self._index.add(xy[None])
-            cov = local.point_cov()[-1]
+            cov = local.point_cov(np.array([local.n - 1]))[0]
             self._feature_cov = np.concatenate([self._feature_cov, cov[None]])
             self._feature_lam = np.append(self._feature_lam, _largest_eig(cov))
             self._local_feature = np.append(self._local_feature, True)

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from lmslam.geometry import wrap_angle
-from lmslam.slam.jacobians import compose, predict
+from lmslam.slam.jacobians import compose, invert, predict
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int_]
@@ -98,20 +98,22 @@ class LocalMap:
         out: FloatArray = self._l[: self.n] @ rot.T + np.array(p[:2])
         return out
 
-    def point_cov(self) -> FloatArray:
-        """(n, 2, 2) world-frame marginal covariance blocks of the landmarks."""
-        n = self.n
+    def point_cov(self, slots: IntArray | None = None) -> FloatArray:
+        """(k, 2, 2) world-frame marginal covariance blocks of the landmarks ``slots`` (default: all)."""
+        if slots is None:
+            slots = np.arange(self.n)
         rot = _rotation(self.pose[2])
-        local = self._l[:n]
+        local = self._l[slots]
         # w = t + R l: d w = R [I | (-ly, lx)] d pose + R d l
-        Jp = np.zeros((n, 2, 3))
+        Jp = np.zeros((len(slots), 2, 3))
         Jp[:, :, :2] = rot
         Jp[:, :, 2] = np.column_stack([-local[:, 1], local[:, 0]]) @ rot.T
         P = self.P
-        Ppl = P[:3, 3:].reshape(3, n, 2).transpose(1, 0, 2)  # (n, 3, 2)
+        rows = _rows(slots)
+        Ppl = P[:3, rows].reshape(3, -1, 2).transpose(1, 0, 2)  # (k, 3, 2)
         cross = Jp @ Ppl @ rot.T
         out: FloatArray = Jp @ P[:3, :3] @ Jp.transpose(0, 2, 1) + cross + cross.transpose(0, 2, 1)
-        out += rot @ _diagonal_blocks(P[3:, 3:], n) @ rot.T
+        out += rot @ _diagonal_blocks(P[np.ix_(rows, rows)], len(slots)) @ rot.T
         return out
 
     # --- motion -------------------------------------------------------------------------------------------
@@ -190,14 +192,12 @@ class LocalMap:
         n, d = self.n, 3 + 2 * self.n
         if n == len(self._l):
             self._grow()
-        r, b = float(z[0]), float(z[1])
-        cb, sb = math.cos(b), math.sin(b)
-        Jz = np.array([[cb, -r * sb], [sb, r * cb]])
+        point, _, Jz = invert(_ORIGIN, z[None])  # seen from the robot, at the origin of its own frame
         P = self._P
         P[d : d + 2, :d] = 0.0
         P[:d, d : d + 2] = 0.0
-        P[d : d + 2, d : d + 2] = Jz @ R @ Jz.T
-        self._l[n] = (r * cb, r * sb)
+        P[d : d + 2, d : d + 2] = Jz[0] @ R @ Jz[0].T
+        self._l[n] = point[0]
         self.slot[key] = n
         self.keys.append(key)
         return self.xy[n]
@@ -218,7 +218,9 @@ def _rotation(theta: float) -> FloatArray:
 
 
 def _to_body(pose: Pose, points: FloatArray) -> FloatArray:
-    """``points`` (n, 2) seen from ``pose``: R^T (p - t)."""
+    """``points`` (n, 2) seen from ``pose``: R^T (p - t). `lmslam.geometry.inverse_transform_points` in one
+    matrix product, per move on the hot path; the two differ in the last bits, and revision 3's numbers are
+    this one's."""
     out: FloatArray = (points - np.array(pose[:2])) @ _rotation(pose[2])
     return out
 

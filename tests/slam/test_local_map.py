@@ -65,6 +65,7 @@ def test_move_update_and_augment_match_isam2() -> None:
     np.testing.assert_allclose(local.pose_cov, sigma1[:3, :3], rtol=1e-6, atol=1e-10)
     blocks = [sigma1[3 + 2 * j : 5 + 2 * j, 3 + 2 * j : 5 + 2 * j] for j in range(3)]
     np.testing.assert_allclose(local.point_cov(), np.stack(blocks), rtol=1e-6, atol=1e-10)
+    np.testing.assert_allclose(local.point_cov(np.array([2, 0])), local.point_cov()[[2, 0]], rtol=1e-12)
     _, Hp, Hl = predict(x1, landmarks)
     H = np.zeros((6, 9))
     for j in range(3):
