@@ -58,6 +58,7 @@ from lmslam.report.manhattan import paired_effects
 from lmslam.results import markdown_table
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.stats import format_p
+from lmslam.world.registry import environment_title
 
 
 class RuleRuns(NamedTuple):
@@ -378,7 +379,7 @@ class Manhattan(Experiment):
             ev.approaches,
             METRICS[:3],
             self.figure("fig3"),
-            f"Fig. 3: errors in the Manhattan world, mean and 95 % CI over {ev.runs} runs "
+            f"Fig. 3: errors in {environment_title(c.environment)}, mean and 95 % CI over {ev.runs} runs "
             f"({association_label(nn)})",
             where={"association": nn},
         )

@@ -395,6 +395,13 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     # the verdict list names it
     assert "- Manhattan: the differences between the approaches do not replicate: on 8 further seeds the " \
         "first seeds' best baseline (Uncertainty, 2.50) has 3.20, ours 3.00 -> " in text  # fmt: skip
+    assert "## Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)\n" in text
+    # the driver run elsewhere (--set environment=fr079-a) says where, in the heading and the verdicts
+    make(tmp_path, "manhattan", first, ["association"], {**meta, "environment": "fr079-a"})
+    text = build_report(tmp_path)
+    assert "## Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B), run in FR079 A\n" in text
+    assert "- FR079 A: the differences between the approaches do not replicate" in text
+    assert "- FR079 A: ours is significantly better in" in text and "- Manhattan:" not in text
 
     # where the order holds, nothing is claimed; without a replication, no paragraph
     meta["replication"]["summary"] = summarize_runs(first, ["association"], METRICS)

@@ -34,6 +34,7 @@ from lmslam.report.common import (
 from lmslam.report.paper import PAPER_RATIOS
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
+from lmslam.world.registry import environment_title
 
 #: The section's heading in REPORT.md.
 TITLE = "Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)"
@@ -63,12 +64,20 @@ def _place_preference(shares: Mapping[str, Any], learning: Mapping[str, Any]) ->
     )
 
 
+def _place_name(meta: Mapping[str, Any]) -> str:
+    """The driver's environment as titles name it: the driver runs Fig. 3's protocol wherever
+    ``environment`` points (`--set environment=fr079-a`)."""
+    return environment_title(str(meta.get("environment", "manhattan")))
+
+
 def section(res: Results) -> tuple[str, list[str]]:
     m = res.meta
     assoc = m.get("associations", ["nn"])
     nn = assoc[0]
     approaches = m.get("approaches", [])
-    lines = [f"## {TITLE}\n", mode_line(res)]
+    place = _place_name(m)
+    heading = TITLE if place == "Manhattan" else f"{TITLE}, run in {place}"
+    lines = [f"## {heading}\n", mode_line(res)]
     lines.append(
         f"Policy learned in `{m.get('environment')}`: {learning_line(m.get('learning', {}))}. "
         f"Each approach evaluated over {m.get('runs')} held-out seeds (the same seeds for every "
@@ -120,7 +129,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         own = [a for a in approaches if a in PAPER_BASELINES or a == "ours"]
         b5, t5, _ = significance(res, own, errors, association=nn)
         notes.append(
-            f"Manhattan: ours is significantly better in {better} of {tested} approach/error pairs by "
+            f"{place}: ours is significantly better in {better} of {tested} approach/error pairs by "
             f"Welch's test ({paired} paired by seed), not in all; against the paper's own baselines in {b5} "
             f"of {t5}."
         )
@@ -337,7 +346,7 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     if kept:
         return lines, []
     return lines, [
-        f"Manhattan: the differences between the approaches do not replicate: on {rep.get('runs')} further "
-        f"seeds the first seeds' best baseline ({name}, {theirs[0]:.2f}) has {theirs[1]:.2f}, ours "
-        f"{ours[0]:.2f} -> {ours[1]:.2f}."
+        f"{_place_name(res.meta)}: the differences between the approaches do not replicate: on "
+        f"{rep.get('runs')} further seeds the first seeds' best baseline ({name}, {theirs[0]:.2f}) has "
+        f"{theirs[1]:.2f}, ours {ours[0]:.2f} -> {ours[1]:.2f}."
     ]
