@@ -76,7 +76,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     nn = assoc[0]
     approaches = m.get("approaches", [])
     place = _place_name(m)
-    heading = TITLE if place == "Manhattan" else f"{TITLE}, run in {place}"
+    heading = TITLE if m.get("environment", "manhattan") == "manhattan" else f"{TITLE}, run in {place}"
     lines = [f"## {heading}\n", mode_line(res)]
     lines.append(
         f"Policy learned in `{m.get('environment')}`: {learning_line(m.get('learning', {}))}. "
