@@ -194,6 +194,22 @@ def test_report_explains_with_marker_returns_and_unrecognised_features(tmp_path:
     assert "How far 8 paired seeds can see" in text and "Random 2, Never 2 seeds." in text
 
 
+def test_report_gives_victoria_parks_ratios_under_the_other_front_ends(tmp_path: Path) -> None:
+    means = {
+        "nn": {"ours": 41.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0},
+        "jcbb": {"ours": 20.0, "equidistant": 10.0, "always": 30.0, "random": 60.0, "never": 100.0},
+    }
+    rows = [r for x, m in means.items() for r in fake_rows(m, association=x)]
+    meta = {"dataset": "victoria-park", "runs": 8, "approaches": list(means["nn"])}
+    make(tmp_path, "victoria_park", rows, ["association"], {**meta, "associations": ["nn", "jcbb"]})
+    text = build_report(tmp_path)
+    assert "| Approach | E (JCBB) | ÷ Never (JCBB) |" in text
+    assert f"| Equidistant | 10.0 ± {half(8):.1f} | 0.10 |" in text  # against JCBB's Never, not NN's
+    assert f"| Never | 100.0 ± {half(8):.1f} | 1.00 |" in text
+    make(tmp_path, "victoria_park", rows[: len(rows) // 2], ["association"], {**meta, "associations": ["nn"]})
+    assert "E (JCBB)" not in build_report(tmp_path)  # a run with one front end: no such table
+
+
 def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     rows = fake_rows({"ours": 18.0, "never": 25.0}, runs=10, association="nn")
     make(

@@ -108,6 +108,7 @@ def section(res: Results) -> tuple[str, list[str]]:
             "trees into several features than the paper's did; the paper itself notes that the vanilla "
             "NN filter performs especially badly here. Compare the ratios to Never.\n"
         )
+    lines += _other_associations(res, approaches, m.get("associations", ["nn"])[1:])
     learning = m.get("learning", {})
     if not learning.get("converged"):
         lines.append(
@@ -124,3 +125,25 @@ def section(res: Results) -> tuple[str, list[str]]:
         holds = "holds" if order == list(approaches) else "does not hold"
         lines.append(f"With the robust back end: {ranked}: the paper's ordering {holds} there.\n")
     return "\n".join(lines + [failures_note(res), "\n", figure(res, "fig5.png", "Fig. 5")]), notes
+
+
+def _other_associations(res: Results, approaches: list[str], others: list[str]) -> list[str]:
+    """E and its ratio to Never under each front end beyond the first: a greedy NN pairing turns on near
+    ties between trees here, so the ratios of a joint test (JCBB) say how much of Fig. 5 is the markers."""
+    shown = [x for x in others if res.row("never", "E", association=x)]
+    if not shown:
+        return []
+    rows = []
+    for a in approaches:
+        cells = []
+        for x in shown:
+            r = res.row(a, "E", association=x)
+            cells += [with_ci(r, 1), fixed(r["ratio_to_reference"]) if r else "–"]
+        rows.append([LABELS[a], *cells])
+    header = [h for x in shown for h in (f"E ({x.upper()})", f"÷ Never ({x.upper()})")]
+    return [
+        "Beyond the paper, the same policies and seeds with other association front ends (each ratio to "
+        "that front end's Never):\n",
+        markdown_table(["Approach", *header], rows),
+        "",
+    ]
