@@ -729,6 +729,18 @@ def test_report_says_on_how_much_evidence_the_learned_policy_rests(tmp_path: Pat
     assert (few in text) == (resolved == 1)
 
 
+def test_the_learning_line_says_what_the_critic_the_budget_cut_off_found() -> None:
+    from lmslam.report.common import learning_line
+
+    cut = LEARNING | {"converged": False, "stop_reason": "budget", "resolved": 0, "decided": 0}
+    line = learning_line(cut | {"open_critic": {"compared": 14, "drop": 6, "keep": 0}})
+    assert line.endswith(
+        "the prior in every state (no critic converged); the critic the budget cut off found dropping "
+        "significantly better in 6 and keeping in 0 of the 14 states it compared"
+    )
+    assert "cut off" not in learning_line(cut)  # a summary from before the open critic was kept
+
+
 def test_report_calls_a_place_preference_learned_only_where_the_choices_are_resolved() -> None:
     from lmslam.report.manhattan import _place_preference
 

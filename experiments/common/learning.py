@@ -32,6 +32,8 @@ class Learned:
     resolved: int | None = None  # of those, the ones whose choice is significant (None: file without q_se)
     alpha: float = 0.05  # the level of that test (the learning run's)
     twin_episodes: int = 0  # the paired critic's twins (LearnConfig.critic = "paired"), beside ``episodes``
+    #: (states compared, dropping significantly better, keeping) by the critic the budget cut off, if any
+    open_critic: tuple[int, int, int] | None = None
 
     def phrase(self) -> str:
         """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
@@ -43,6 +45,8 @@ class Learned:
     def summary(self) -> dict[str, Any]:
         resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
         twins = {"twin_episodes": self.twin_episodes} if self.twin_episodes else {}
+        if self.open_critic is not None:
+            twins["open_critic"] = dict(zip(("compared", "drop", "keep"), self.open_critic, strict=True))
         return resolution | twins | {
             "folder": str(self.folder),
             "wall_s": round(self.wall_s, 1),
@@ -91,6 +95,7 @@ def learn(
     from lmslam.cli import learn as cli
     from lmslam.files import atomic_write_text
     from lmslam.learn import ActorCritic, runner_for
+    from lmslam.learn.actor_critic import BUDGET_USED_UP
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.progress import progress
@@ -147,7 +152,20 @@ def learn(
         resolved,
         config.alpha,
         int(meta.get("twin_episodes", 0)),
+        _open_critic(folder / cli.CHECKPOINT_FILE, config.alpha) if meta.get("stop_reason") == BUDGET_USED_UP
+        else None,
     )
+
+
+def _open_critic(checkpoint: Path, alpha: float) -> tuple[int, int, int] | None:
+    """`Critic.preferences` of the critic a run's budget cut off (kept in its last checkpoint)."""
+    from lmslam.learn.checkpoint import load_checkpoint
+    from lmslam.learn.critic import Critic
+
+    if not checkpoint.is_file():
+        return None
+    critic = Critic.from_json(load_checkpoint(checkpoint)["state"]["critic"])
+    return critic.preferences(alpha) if critic.episodes_ else None
 
 
 def planned_policy(folder: Path, config: Any) -> Any:

@@ -13,8 +13,10 @@ difference, the only thing the softmax acts on, to be within ``tolerance``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
+from statistics import NormalDist
 from typing import Any
 
 import numpy as np
@@ -142,6 +144,18 @@ class Critic:
         converged = self.converged(alpha, tolerance, min_count)
         return ActionEstimates(self.q_hat(), se, self.count_.copy(), converged,
                                self.half_width(alpha).sum(axis=1))  # fmt: skip
+
+    def preferences(self, alpha: float) -> tuple[int, int, int]:
+        """(states with both actions estimated, those where Q(drop) - Q(keep) is significantly positive,
+        significantly negative): what a critic that has not converged already shows, with the two-sided
+        normal test of `lmslam.policy.tabular.SoftmaxPolicy.resolved` at level ``alpha``."""
+        est = self.estimates(alpha, math.inf, 2)
+        with np.errstate(invalid="ignore"):
+            d = est.q[:, 1] - est.q[:, 0]
+            se = np.sqrt(est.se[:, 0] ** 2 + est.se[:, 1] ** 2)
+        compared = np.isfinite(d) & np.isfinite(se)
+        edge = NormalDist().inv_cdf(1.0 - alpha / 2.0) * se
+        return int(compared.sum()), int((compared & (d > edge)).sum()), int((compared & (d < -edge)).sum())
 
     # -- checkpoints ---------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:

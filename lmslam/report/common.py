@@ -219,12 +219,20 @@ def resolution_note(learning: Mapping[str, Any]) -> str:
     critic's noise."""
     if "resolved" not in learning:
         return ""
+    alpha = learning.get("alpha", 0.05)
     if not learning.get("decided"):
-        return ", the prior in every state (no critic converged)"
-    return (
-        f", its choice resolved in {learning['resolved']} of the {learning.get('decided')} states it decides "
-        f"(sign of Q(drop) - Q(keep) significant at {learning.get('alpha', 0.05):g}; `lmslam policy show`)"
-    )
+        note = ", the prior in every state (no critic converged)"
+    else:
+        note = (
+            f", its choice resolved in {learning['resolved']} of the {learning.get('decided')} states it "
+            f"decides (sign of Q(drop) - Q(keep) significant at {alpha:g}; `lmslam policy show`)"
+        )
+    if cut := learning.get("open_critic"):
+        note += (
+            f"; the critic the budget cut off found dropping significantly better in {cut['drop']} and "
+            f"keeping in {cut['keep']} of the {cut['compared']} states it compared"
+        )
+    return note
 
 
 def learning_runs(meta: Mapping[str, Any]) -> list[Mapping[str, Any]]:

@@ -53,6 +53,14 @@ def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused
     assert not finished_run(folder / "policy.json", long)
     second = learn(folder, long, SerialExecutor(), 1, small_runner(), quiet=True)
     assert second.episodes == 60 and second.stop_reason == "episode budget used up"
+    # what the critic the budget cut off had found is kept in the summary and said in the phrase
+    from lmslam.learn.checkpoint import load_checkpoint
+    from lmslam.learn.critic import Critic
+
+    cut = second.summary()["open_critic"]
+    stored = Critic.from_json(load_checkpoint(folder / "checkpoint")["state"]["critic"])
+    assert stored.episodes_ > 0 and tuple(cut.values()) == stored.preferences(long.alpha)
+    assert f"keeping in {cut['keep']} of the {cut['compared']} states it compared" in second.phrase()
     with pytest.raises(ConfigError, match="learn.episodes"):
         finished_run(folder / "policy.json", short)
 

@@ -88,3 +88,22 @@ def test_per_visit_returns_credit_each_pair_with_its_first_visit() -> None:
     critic.update(np.array([1, 2, 1, 3]), np.array([0, 1, 0, 1]), np.array([-5.0, -4.0, -1.0, -0.5]))
     assert critic.q_hat()[1, 0] == -5.0 and critic.q_hat()[2, 1] == -4.0 and critic.q_hat()[3, 1] == -0.5
     assert critic.count_.sum() == 3
+
+
+
+def test_preferences_count_the_states_whose_q_difference_is_significant() -> None:
+    """Four states by hand: dropping (action 1) 5 E better, keeping 5 E better, 0.1 E apart (within the
+    noise), and one whose drop was tried once (no variance: not compared). Noise sd 1, 20 visits each."""
+    critic = Critic(4)
+    noise = np.random.default_rng(3).normal(0.0, 1.0, 20)
+    for s, gain in ((0, 5.0), (1, -5.0), (2, 0.1)):
+        for e in noise:
+            critic.update([s], [0], -10.0 + e)
+            critic.update([s], [1], -10.0 + gain + e)
+    critic.update([3], [0], -10.0)
+    critic.update([3], [0], -11.0)
+    critic.update([3], [1], 50.0)
+    assert critic.preferences(0.05) == (3, 1, 1)
+    # a level loose enough to call 0.1 E over a standard error of 0.32 significant moves the third state
+    z = 0.1 / np.sqrt(2 * np.var(noise, ddof=1) / 20)
+    assert critic.preferences(2 * stats.norm.sf(z) * 1.01) == (3, 2, 1)
