@@ -34,6 +34,7 @@ class Learned:
     twin_episodes: int = 0  # the paired critic's twins (LearnConfig.critic = "paired"), beside ``episodes``
     #: (states compared, dropping significantly better, keeping) by the critic the budget cut off, if any
     open_critic: tuple[int, int, int] | None = None
+    promoted: bool = False  # that critic's converged rows made the policy (LearnConfig.at_budget)
 
     def phrase(self) -> str:
         """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
@@ -47,6 +48,7 @@ class Learned:
         twins = {"twin_episodes": self.twin_episodes} if self.twin_episodes else {}
         counts = dict(zip(("compared", "drop", "keep"), self.open_critic or (), strict=False))
         cut = {"open_critic": counts} if self.open_critic is not None else {}
+        cut |= {"promoted_at_budget": True} if self.promoted else {}
         return resolution | twins | cut | {
             "folder": str(self.folder),
             "wall_s": round(self.wall_s, 1),
@@ -62,21 +64,26 @@ class Learned:
 
 def learn_folder(root: Path, tag: str, config: Any) -> Path:
     """Where the learning run of ``config`` lives: named by a tag and the fingerprint of the config without
-    its budget, so a changed config learns anew while a larger budget continues the run (see `learn`)."""
-    return root / "learn" / f"{tag}-{fingerprint({**identity(config), 'episodes': None})}"
+    its budget and what a run cut off there returns (``at_budget``), so a changed config learns anew while
+    a larger budget continues the run (see `learn`)."""
+    named = {key: value for key, value in identity(config).items() if key != "at_budget"}
+    return root / "learn" / f"{tag}-{fingerprint({**named, 'episodes': None})}"
 
 
 def finished_run(policy_file: Path, config: Any) -> bool:
     """Whether ``policy_file`` holds the finished run of ``config``: not when that run used up a smaller
     budget (`learn` continues it, ending where a run given this budget from the start would; the rule is
     `lmslam.learn.actor_critic.extends`)."""
-    from lmslam.learn.actor_critic import extends
+    from lmslam.learn.actor_critic import BUDGET_USED_UP, extends
     from lmslam.policy.tabular import SoftmaxPolicy
 
     if not policy_file.is_file():
         return False
     meta = SoftmaxPolicy.load(policy_file).metadata
     done, reason = int(meta.get("episodes", 0)), str(meta.get("stop_reason", ""))
+    returned = dict(meta.get("config") or {}).get("at_budget", "actor")
+    if reason == BUDGET_USED_UP and returned != config.at_budget:
+        return False  # `learn` resumes the checkpoint, which returns the other policy at once
     return not extends(done, reason, config.episodes, policy_file.parent, key="learn.episodes")
 
 
@@ -154,6 +161,7 @@ def learn(
         int(meta.get("twin_episodes", 0)),
         _open_critic(folder / cli.CHECKPOINT_FILE, config.alpha) if meta.get("stop_reason") == BUDGET_USED_UP
         else None,
+        bool(meta.get("promoted_at_budget", False)),
     )
 
 

@@ -30,7 +30,7 @@ from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.learn import paired
 from lmslam.learn.checkpoint import append_rows, load_checkpoint, save_checkpoint, truncate_rows
 from lmslam.learn.config import SYNTHETIC, LearnConfig
-from lmslam.learn.critic import Critic, DifferenceCritic
+from lmslam.learn.critic import ActionEstimates, Critic, DifferenceCritic
 from lmslam.learn.executors import SerialExecutor, episode_seed
 from lmslam.learn.synthetic import SyntheticRunner
 from lmslam.policy.state import StateBins
@@ -220,14 +220,15 @@ class ActorCritic:
 
         ``config`` must equal the checkpointed one except for the budget ``episodes``, which may grow: a
         run that used up its budget then goes on, and ends exactly as a run given the larger budget from
-        the start would (episode seeds depend on the index only)."""
+        the start would (episode seeds depend on the index only); and ``at_budget``, which decides only
+        what a run cut off there returns."""
         data = load_checkpoint(path)
         try:  # read through today's LearnConfig: a key added since the checkpoint takes its default
             stored = to_dict(from_dict(LearnConfig, dict(data.get("config") or {})))
         except ConfigError as err:
             raise DataFormatError(path, None, f"the checkpointed config: {err}") from None
         wanted = to_dict(config)
-        stored["episodes"] = wanted["episodes"]
+        stored["episodes"], stored["at_budget"] = wanted["episodes"], wanted["at_budget"]
         if stored != wanted:
             diff = [key for key, _, _ in differences(stored, wanted)]
             raise ConfigError(", ".join(diff) or "config", f"differs from the checkpointed run in {path}")
@@ -350,22 +351,7 @@ class ActorCritic:
         """The critic becomes the actor; a new critic starts; the stop rules are checked."""
         st, cfg = self.state, self.config
         critic, old = st.critic, st.actor
-        est = critic.estimates(cfg.alpha, cfg.tolerance, cfg.min_count)
-        # A state changes its choice only on converged evidence for both actions; elsewhere (rare
-        # situations, or an action the actor has all but stopped taking) the old actor's row stays.
-        updated = np.all(est.converged, axis=1)[:, None]
-        # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's), so
-        # the standard errors add in quadrature
-        accumulate = cfg.improvement == "accumulate"
-        q_new = np.nan_to_num(old.q) + est.q if accumulate else est.q
-        q = np.where(updated, q_new, old.q)
-        q_se = None  # unknown for an actor resumed from before standard errors were recorded
-        if old.q_se is not None:
-            se_new = np.sqrt(np.nan_to_num(old.q_se) ** 2 + est.se**2) if accumulate else est.se
-            q_se = np.where(updated, se_new, old.q_se)
-        counts = np.where(updated, est.counts, old.counts)
-        new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
-                            np.where(updated, est.converged, old.converged), q_se=q_se)  # fmt: skip
+        new, updated, est = self._improved()
         significant = np.abs(est.q[:, 1] - est.q[:, 0]) > est.difference_half_width
         comparable = updated[:, 0] & np.all(old.converged, axis=1)
         changed = comparable & significant & (new.greedy() != old.greedy())
@@ -389,13 +375,37 @@ class ActorCritic:
         elif st.generation >= cfg.max_generations:
             st.done, st.reason = True, "max generations"
 
+    def _improved(self) -> tuple[SoftmaxPolicy, np.ndarray, ActionEstimates]:
+        """The actor the current critic makes, the (n_states, 1) rows it changes, and the critic's estimates.
+        A state changes its choice only on converged evidence for both actions; elsewhere (rare
+        situations, or an action the actor has all but stopped taking) the old actor's row stays."""
+        st, cfg = self.state, self.config
+        old = st.actor
+        est = st.critic.estimates(cfg.alpha, cfg.tolerance, cfg.min_count)
+        updated = np.all(est.converged, axis=1)[:, None]
+        # "accumulate": added to the actor's Q (rows the actor has no Q for start from this critic's), so
+        # the standard errors add in quadrature
+        accumulate = cfg.improvement == "accumulate"
+        q_new = np.nan_to_num(old.q) + est.q if accumulate else est.q
+        q = np.where(updated, q_new, old.q)
+        q_se = None  # unknown for an actor resumed from before standard errors were recorded
+        if old.q_se is not None:
+            se_new = np.sqrt(np.nan_to_num(old.q_se) ** 2 + est.se**2) if accumulate else est.se
+            q_se = np.where(updated, se_new, old.q_se)
+        counts = np.where(updated, est.counts, old.counts)
+        new = SoftmaxPolicy(cfg.policy.bins, q, cfg.policy.tau, cfg.policy.prior_drop, counts,
+                            np.where(updated, est.converged, old.converged), q_se=q_se)  # fmt: skip
+        return new, updated, est
+
     def _new_critic(self) -> Critic:
         n = self.config.policy.bins.n_states
         return DifferenceCritic(n) if self.config.critic == "paired" else Critic(n, 2)
 
     def final_policy(self) -> SoftmaxPolicy:
-        """The current actor with the run's metadata (all of it reproducible: no times, no hosts)."""
+        """The current actor with the run's metadata (all of it reproducible: no times, no hosts); at the
+        budget with ``at_budget = "promote"``, the actor its open critic makes (the state stays as it is)."""
         st, cfg = self.state, self.config
+        promoted = cfg.at_budget == "promote" and st.reason == BUDGET_USED_UP and st.critic.episodes_ > 0
         meta = {
             "environments": list(cfg.environments),
             "episodes": st.episode,
@@ -406,7 +416,8 @@ class ActorCritic:
             "converged": st.reason == "policy stable",
             "history": st.history,
             "config": identity(cfg),  # without new options at their neutral defaults, as fingerprints
+            **({"promoted_at_budget": True} if promoted else {}),
         }
-        a = st.actor
+        a = self._improved()[0] if promoted else st.actor
         return SoftmaxPolicy(a.bins, a.q, a.tau, a.prior_drop, a.counts, a.converged, meta, a.q_se)
 

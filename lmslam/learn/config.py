@@ -19,6 +19,8 @@ IMPROVEMENTS = ("replace", "accumulate")
 RETURNS = ("episode", "to_go")
 #: How the critic estimates the actions' values (see `LearnConfig`).
 CRITICS = ("monte_carlo", "paired")
+#: What a run whose budget runs out returns (see `LearnConfig`).
+AT_BUDGET = ("actor", "promote")
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,13 @@ class LearnConfig:
     A learner can also lose by it: on the synthetic problem, where markers spent early leave later
     junctions uncovered, what is left of E varies more than E and learning took 598 episodes, not 399.
 
+    At the budget (beyond the paper): ``"actor"`` returns the last actor, whatever its critic has found
+    (the paper stops only on convergence). ``"promote"`` returns the actor that critic would make if it
+    converged now: only the rows whose two actions passed the test change, as at any promotion. It
+    changes the returned policy only, not the run, so a larger budget still continues it. Why: on
+    Victoria Park (revision 3) 1,000 episodes converged no critic, so "actor" returned the prior (E 182),
+    while the rows that had converged made an actor with E 39 (its config says more).
+
     Critic (beyond the paper): ``"monte_carlo"`` (the paper's) estimates each Q(s, a) from the episodes
     that took ``a`` at the first visit of ``s``. ``"paired"`` runs, beside every episode, a twin per
     visited state with the same seed and the other action there (``lmslam.learn.paired``), and tests the
@@ -84,6 +93,7 @@ class LearnConfig:
     improvement: str = "replace"  # "replace" (the paper's) | "accumulate" (see above)
     returns: str = field(default="episode", metadata=NEUTRAL_DEFAULT)  # "episode" (the paper's) | "to_go"
     critic: str = field(default="monte_carlo", metadata=NEUTRAL_DEFAULT)  # the paper's | "paired" (see above)
+    at_budget: str = field(default="actor", metadata=NEUTRAL_DEFAULT)  # the paper's | "promote" (see above)
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)  # for environments = ["synthetic"]
@@ -116,6 +126,8 @@ class LearnConfig:
             raise ConfigError("returns", f"must be one of {list(RETURNS)}, got {self.returns!r}")
         if self.critic not in CRITICS:
             raise ConfigError("critic", f"must be one of {list(CRITICS)}, got {self.critic!r}")
+        if self.at_budget not in AT_BUDGET:
+            raise ConfigError("at_budget", f"must be one of {list(AT_BUDGET)}, got {self.at_budget!r}")
         if self.critic == "paired" and self.returns != "episode":
             raise ConfigError("returns", "the paired critic compares whole episodes: leave it at 'episode'")
         method(self.episode.slam.association, "episode.slam.association")  # here, not in every episode

@@ -228,9 +228,11 @@ def resolution_note(learning: Mapping[str, Any]) -> str:
             f"decides (sign of Q(drop) - Q(keep) significant at {alpha:g}; `lmslam policy show`)"
         )
     if cut := learning.get("open_critic"):
+        promoted = " (its converged rows make the policy: at_budget = promote)" * bool(
+            learning.get("promoted_at_budget"))  # fmt: skip
         note += (
-            f"; the critic the budget cut off found dropping significantly better in {cut['drop']} and "
-            f"keeping in {cut['keep']} of the {cut['compared']} states it compared"
+            f"; the critic the budget cut off{promoted} found dropping significantly better in {cut['drop']} "
+            f"and keeping in {cut['keep']} of the {cut['compared']} states it compared"
         )
     return note
 

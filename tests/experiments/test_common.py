@@ -63,6 +63,14 @@ def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused
     assert f"keeping in {cut['keep']} of the {cut['compared']} states it compared" in second.phrase()
     with pytest.raises(ConfigError, match="learn.episodes"):
         finished_run(folder / "policy.json", short)
+    # what the cut-off run returns does not name it: switching resumes it and returns at once
+    promote = small_config(episodes=60, at_budget="promote")
+    assert learn_folder(tmp_path, "t", promote) == folder
+    assert not finished_run(folder / "policy.json", promote)
+    third = learn(folder, promote, SerialExecutor(), 1, small_runner(), quiet=True)
+    assert third.episodes == 60 and third.summary()["promoted_at_budget"]
+    assert "at_budget = promote" in third.phrase()
+    assert finished_run(folder / "policy.json", promote) and not finished_run(folder / "policy.json", long)
 
 
 def test_a_paired_critics_learning_counts_and_estimates_its_twins(tmp_path: Path) -> None:

@@ -263,3 +263,29 @@ def test_returns_to_go_learn_the_known_best_policy_and_need_a_runner_that_report
 
     with pytest.raises(ConfigError, match="returns"):
         learn(config=small_config(returns="to_go"), runner=blind)
+
+
+def test_a_run_cut_off_by_its_budget_can_return_what_its_open_critic_makes(tmp_path) -> None:
+    """at_budget = "promote": the converged rows of the open critic make the returned policy, as a promotion
+    would; the run itself (log, checkpoint, the actor kept in it) is the paper's, so a checkpoint of either
+    returns the other's policy without an episode more, and a larger budget continues the same run."""
+    plain = ActorCritic(small_config(episodes=100), small_runner())
+    actor = plain.run(SerialExecutor(), 4, tmp_path / "ckpt", log=tmp_path / "log.csv")
+    promote = ActorCritic(small_config(episodes=100, at_budget="promote"), small_runner())
+    promoted = promote.run(SerialExecutor(), 4)
+    assert plain.state.reason == promote.state.reason == "episode budget used up"
+    assert plain.state.to_json() == promote.state.to_json()  # the same run
+    rows = promote._improved()[1][:, 0]
+    assert rows.any() and not rows.all()
+    assert np.array_equal(promoted.q[~rows], actor.q[~rows], equal_nan=True)
+    assert not np.allclose(promoted.p_drop_[rows], actor.p_drop_[rows])
+    assert promoted.metadata["promoted_at_budget"] and "promoted_at_budget" not in actor.metadata
+
+    class NoEpisodes:
+        def __call__(self, *args):
+            raise AssertionError("no episode may run")
+
+    again = ActorCritic.resume(tmp_path / "ckpt", promote.config, NoEpisodes())
+    assert np.array_equal(again.run(SerialExecutor(), 4).q, promoted.q, equal_nan=True)
+    with pytest.raises(ConfigError, match="at_budget"):
+        small_config(at_budget="best")
