@@ -46,9 +46,9 @@ class Learned:
     def summary(self) -> dict[str, Any]:
         resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
         twins = {"twin_episodes": self.twin_episodes} if self.twin_episodes else {}
-        counts = dict(zip(("compared", "drop", "keep"), self.open_critic or (), strict=False))
-        cut = {"open_critic": counts} if self.open_critic is not None else {}
-        cut |= {"promoted_at_budget": True} if self.promoted else {}
+        cut: dict[str, Any] = {"promoted_at_budget": True} if self.promoted else {}
+        if self.open_critic is not None:
+            cut["open_critic"] = dict(zip(("compared", "drop", "keep"), self.open_critic, strict=True))
         return resolution | twins | cut | {
             "folder": str(self.folder),
             "wall_s": round(self.wall_s, 1),

@@ -16,10 +16,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from statistics import NormalDist
 from typing import Any
 
 import numpy as np
+
+from lmslam.policy.tabular import choice_sign
 
 
 @dataclass(frozen=True)
@@ -147,15 +148,12 @@ class Critic:
 
     def preferences(self, alpha: float) -> tuple[int, int, int]:
         """(states with both actions estimated, those where Q(drop) - Q(keep) is significantly positive,
-        significantly negative): what a critic that has not converged already shows, with the two-sided
-        normal test of `lmslam.policy.tabular.SoftmaxPolicy.resolved` at level ``alpha``."""
+        significantly negative): what a critic that has not converged already shows, with the test the
+        learned policy's choices get (`lmslam.policy.tabular.choice_sign`) at level ``alpha``."""
         est = self.estimates(alpha, math.inf, 2)
-        with np.errstate(invalid="ignore"):
-            d = est.q[:, 1] - est.q[:, 0]
-            se = np.sqrt(est.se[:, 0] ** 2 + est.se[:, 1] ** 2)
-        compared = np.isfinite(d) & np.isfinite(se)
-        edge = NormalDist().inv_cdf(1.0 - alpha / 2.0) * se
-        return int(compared.sum()), int((compared & (d > edge)).sum()), int((compared & (d < -edge)).sum())
+        compared = np.all(np.isfinite(est.q) & np.isfinite(est.se), axis=1)
+        sign = choice_sign(est.q, est.se, alpha)
+        return int(compared.sum()), int((sign > 0).sum()), int((sign < 0).sum())
 
     # -- checkpoints ---------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:

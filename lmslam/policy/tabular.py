@@ -53,6 +53,16 @@ def drop_probability(q: np.ndarray, tau: float, prior_drop: float) -> np.ndarray
     return np.where(known, p, prior_drop)
 
 
+def choice_sign(q: np.ndarray, q_se: np.ndarray, alpha: float) -> np.ndarray:
+    """(n_states,) int: +1 where Q(drop) - Q(keep) is significantly positive at level ``alpha``, -1 where
+    significantly negative, 0 elsewhere (two-sided, normal: the critics' counts are in the tens to
+    hundreds; the two Q-hats come from different episodes, so their standard errors add in quadrature)."""
+    with np.errstate(invalid="ignore"):
+        d = q[:, 1] - q[:, 0]
+        edge = NormalDist().inv_cdf(1.0 - alpha / 2.0) * np.sqrt(q_se[:, 0] ** 2 + q_se[:, 1] ** 2)
+        return np.where(d > edge, 1, np.where(d < -edge, -1, 0))
+
+
 class SoftmaxPolicy:
     """pi(a | s) ~ pi0(a) exp(Q(s, a) / tau) over the binned state (the module docstring says why the prior
     pi0). Picklable.
@@ -128,15 +138,12 @@ class SoftmaxPolicy:
         return np.where(known, (self.q[:, 1] > self.q[:, 0]).astype(np.int64), -1)
 
     def resolved(self, alpha: float = 0.05) -> np.ndarray:
-        """(n_states,) bool: the sign of Q(drop) - Q(keep) is significant at level ``alpha`` (two-sided,
-        normal: the critics' counts are in the tens to hundreds), i.e. the state's choice rests on evidence
-        rather than on the critic's noise. All False without ``q_se``."""
+        """(n_states,) bool: the sign of Q(drop) - Q(keep) is significant at level ``alpha`` (`choice_sign`),
+        i.e. the state's choice rests on evidence rather than on the critic's noise. All False without
+        ``q_se``."""
         if self.q_se is None:
             return np.zeros(self.bins.n_states, dtype=bool)
-        with np.errstate(invalid="ignore"):
-            se = np.sqrt(self.q_se[:, 0] ** 2 + self.q_se[:, 1] ** 2)
-            z = NormalDist().inv_cdf(1.0 - alpha / 2.0)
-            return np.asarray(np.abs(self.q[:, 1] - self.q[:, 0]) > z * se) & np.isfinite(se)
+        return np.asarray(choice_sign(self.q, self.q_se, alpha) != 0)
 
     def evidence(self, alpha: float = 0.05) -> tuple[int | None, int]:
         """(states whose choice is ``resolved``, None without ``q_se``; states the table decides, i.e. with

@@ -228,8 +228,9 @@ def resolution_note(learning: Mapping[str, Any]) -> str:
             f"decides (sign of Q(drop) - Q(keep) significant at {alpha:g}; `lmslam policy show`)"
         )
     if cut := learning.get("open_critic"):
-        promoted = " (its converged rows make the policy: at_budget = promote)" * bool(
-            learning.get("promoted_at_budget"))  # fmt: skip
+        promoted = ""
+        if learning.get("promoted_at_budget"):
+            promoted = " (its converged rows make the policy: at_budget = promote)"
         note += (
             f"; the critic the budget cut off{promoted} found dropping significantly better in {cut['drop']} "
             f"and keeping in {cut['keep']} of the {cut['compared']} states it compared"
