@@ -101,6 +101,7 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
                 "converged": False,
                 "stop_reason": "episode budget",
                 "improvement": "accumulate",
+                "promoted_at_budget": True,
             },
             "detection_probability": 1.0,
             "decision_points": 201,
@@ -153,6 +154,8 @@ def test_report_puts_paper_and_measured_numbers_side_by_side(tmp_path: Path) -> 
     # the experiments whose critics accumulated are named, once; manhattan (the paper's rule) is not
     assert text.count("mirror-descent policy iteration") == 1
     assert "**Policy improvement (beyond the paper)** in crossval, victoria_park:" in text
+    # only the experiment whose cut-off learner returned the open critic's rows is named for that
+    assert "**Policy at the budget (beyond the paper)** in victoria_park:" in text
 
     # Manhattan: ours significantly lower than both others in all three errors
     assert "**Here:** holds: ours is significantly lower in all 6 approach/error pairs." in text

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
 
 from lmslam.files import atomic_write_text
 from lmslam.report import (
@@ -223,6 +224,11 @@ def _environments(res: Results) -> list[str]:
     return [env] if isinstance(env, str) else list(env)
 
 
+def _learners_where(present: Mapping[str, Results], test: Callable[[Mapping[str, Any]], bool]) -> list[str]:
+    """The experiments with a learning run whose summary passes ``test``."""
+    return [n for n, v in present.items() if any(test(lr) for lr in learning_runs(v.meta))]
+
+
 def build_report(root: str | Path) -> str:
     """The text of REPORT.md from the results under ``root``."""
     root = Path(root)
@@ -254,16 +260,19 @@ def build_report(root: str | Path) -> str:
         )
     out.append("## Substitutions\n")
     subs = _substitutions(present)
-    accumulated = [
-        n
-        for n, v in present.items()
-        if any(lr.get("improvement") == "accumulate" for lr in learning_runs(v.meta))
-    ]
+    accumulated = _learners_where(present, lambda lr: lr.get("improvement") == "accumulate")
     if accumulated:
         subs.append(
             f"**Policy improvement (beyond the paper)** in {', '.join(accumulated)}: each converged critic's "
             "Q-hat is added to the actor's (mirror-descent policy iteration) instead of replacing it; "
             '`improvement = "replace"` is the paper\'s rule (lmslam.learn.config.LearnConfig says why).'
+        )
+    promoted = _learners_where(present, lambda lr: bool(lr.get("promoted_at_budget")))
+    if promoted:
+        subs.append(
+            f"**Policy at the budget (beyond the paper)** in {', '.join(promoted)}: a learning run its "
+            "episode budget cut off returns the policy the open critic's converged rows make, not its last "
+            'actor; `at_budget = "actor"` is the paper\'s (each learning line below says which runs).'
         )
     if any(not v.meta.get("real_maps", True) for v in present.values()):
         subs.append(
