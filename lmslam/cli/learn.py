@@ -152,6 +152,8 @@ def _learn(args: argparse.Namespace) -> int:
     print(f"{st.reason}: {st.episode} episodes{twins} ({st.failures} failed, {again}), "
           f"{st.generation} critic generations, mean E of the last actor {st.actor_mean_e:.2f}, "
           f"{wall:.1f} s this session -> {out / POLICY_FILE}")  # fmt: skip
+    if policy.metadata.get("promoted_at_budget"):
+        print("the budget cut off the open critic: its converged rows make the policy (at_budget = promote)")
     resolved, decided = policy.evidence(config.alpha)
     if resolved is not None:
         print(f"its choice rests on a significant Q difference in {resolved} of the {decided} states it "

@@ -149,6 +149,17 @@ def test_sigkill_and_resume_give_the_policy_of_an_uninterrupted_run(tmp_path):
     assert log_without_wall(killed / "log.csv") == log_without_wall(whole / "log.csv")
 
 
+def test_a_run_its_budget_cuts_off_says_which_policy_it_returns(tmp_path, capsys):
+    cfg = write_config(tmp_path)
+    args = ["learn", "--config", str(cfg), "--workers", "1", "--batch", "16", "--quiet"]
+    args += ["--set", "episodes=32"]
+    assert main([*args, "--out", str(tmp_path / "actor")]) == 0
+    assert "at_budget" not in capsys.readouterr().out
+    assert main([*args, "--out", str(tmp_path / "promote"), "--set", "at_budget=promote"]) == 0
+    printed = capsys.readouterr().out
+    assert "episode budget used up" in printed and "rows make the policy (at_budget = promote)" in printed
+
+
 def test_resume_with_a_larger_budget_extends_a_run_to_the_uninterrupted_one(tmp_path):
     cfg = write_config(tmp_path)
     whole, short = tmp_path / "whole", tmp_path / "short"
