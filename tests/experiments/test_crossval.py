@@ -13,6 +13,7 @@ from experiments.crossval import Crossval, ours_vs_table, p_cell, power_cell
 from lmslam.report import build_report
 from lmslam.results import summarize_runs
 from lmslam.stats import format_p, paired_detectable, paired_runs_needed
+from lmslam.world.registry import environment_title
 
 
 def test_ours_against_each_approach_per_environment() -> None:
@@ -121,6 +122,9 @@ def test_crossval_driver_end_to_end_with_a_replication(tmp_path: Path) -> None:
     assert "Ours against each, paired by seed over both sets" in table
     assert "## Is it the learner? A direct search over rules" in table
     assert "| Best rule of the fold |" in table
+    # each fold's learning run, as the learner summed it up
+    for env in envs:
+        assert f"- {environment_title(env)} held out: {meta['folds'][env]['episodes']} episodes (" in table
 
     root = tmp_path / "root"  # a results root holding only this experiment
     root.mkdir()
