@@ -33,7 +33,7 @@ from experiments.common.evaluation import (
     with_association,
 )
 from experiments.common.experiment import Experiment, Plan, main
-from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
+from experiments.common.learning import learn, learn_folder, learning_config, learning_phrase, planned_policy
 from experiments.common.runs import METRICS, EpisodeTask, evaluate
 from experiments.common.settings import (
     Evaluation,
@@ -348,7 +348,7 @@ class Crossval(Experiment):
                 desc=f"[{self.name}] learn without {env}",
                 quiet=self.args.quiet,
             )
-            folds[env] = learned.summary() | {"train": list(lc.environments), "phrase": learned.phrase()}
+            folds[env] = learned.summary() | {"train": list(lc.environments)}
             tasks, robust = self._tasks(env, learned.policy)
             done = evaluate(
                 tasks + robust, self.journal, executor, f"[{self.name}] evaluate {env}", self.args.quiet
@@ -439,7 +439,7 @@ class Crossval(Experiment):
             f"# {self.title}\n",
             f"Environments: {', '.join(envs)} ({where}); {ev.runs} runs per approach and environment "
             f"({self.mode} run). Each column: the policy learned in the other four environments:\n",
-            "".join(f"- {environment_title(e)} held out: {folds[e]['phrase']}\n" for e in envs),
+            "".join(f"- {environment_title(e)} held out: {learning_phrase(folds[e])}\n" for e in envs),
             f"## E, association {association_label(nn)} (the paper's Table II)\n",
             cv_table(summary, ev.approaches, envs, nn),
             "\nTwo-sided p-values of ours against each approach (Welch / paired by seed):\n",

@@ -4,7 +4,7 @@ fingerprint: a checkpointed run resumes, a finished one is reused, one given a l
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
@@ -37,11 +37,8 @@ class Learned:
     promoted: bool = False  # that critic's converged rows made the policy (LearnConfig.at_budget)
 
     def phrase(self) -> str:
-        """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
-        drivers' table.md."""
-        twins = f" and {self.twin_episodes} twins" if self.twin_episodes else ""
-        return (f"{self.episodes} episodes{twins} ({plural(self.generations, 'critic generation')}, stop: "
-                f"{self.stop_reason}){resolution_note(self.summary())}")  # fmt: skip
+        """`learning_phrase` of this run."""
+        return learning_phrase(self.summary())
 
     def summary(self) -> dict[str, Any]:
         resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
@@ -60,6 +57,14 @@ class Learned:
             "improvement": self.improvement,
             "decided": self.decided,
         }
+
+
+def learning_phrase(summary: Mapping[str, Any]) -> str:
+    """"918 episodes (3 critic generations, stop: policy stable), its choice resolved in ...", for the
+    drivers' table.md, from a `Learned.summary`."""
+    twins = f" and {summary['twin_episodes']} twins" if summary.get("twin_episodes") else ""
+    return (f"{summary['episodes']} episodes{twins} ({plural(summary['generations'], 'critic generation')}, "
+            f"stop: {summary['stop_reason']}){resolution_note(summary)}")  # fmt: skip
 
 
 def learn_folder(root: Path, tag: str, config: Any) -> Path:
