@@ -50,4 +50,7 @@ def progress(
     kwargs.pop("mininterval", None)
     total = kwargs.get("total", len(iterable) if isinstance(iterable, Sized) else None)
     kwargs["bar_format"] = _LOG_FORMAT if total is not None else _LOG_FORMAT_OPEN
+    # tqdm's monitor thread redraws a bar not drawn for `maxinterval` (10 s) seconds: below the interval,
+    # that put a second, stale line into the log after every line
+    kwargs["maxinterval"] = max(float(kwargs.get("maxinterval", 0.0)), LOG_INTERVAL_S)
     return _LogLines(iterable, file=out, mininterval=LOG_INTERVAL_S, leave=False, **kwargs)

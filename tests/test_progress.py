@@ -44,6 +44,13 @@ def test_a_log_gets_a_line_per_interval(monkeypatch: pytest.MonkeyPatch):
     assert "gen=2" in lines[-1]
 
 
+def test_the_monitor_thread_adds_no_line_between_intervals():
+    """tqdm's monitor thread redraws a bar that has not drawn for ``maxinterval`` seconds; with that below
+    the log's interval, every line of a long run was followed by a stale copy some seconds later."""
+    with progress(total=3, desc="learn", unit="ep", file=io.StringIO()) as bar:
+        assert bar.maxinterval >= bar.mininterval == progress_module.LOG_INTERVAL_S
+
+
 def test_a_log_without_a_total_shows_no_share():
     out = io.StringIO()
     for _ in progress(iter(range(4)), desc="replay", unit="pose", file=out):
