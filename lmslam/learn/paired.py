@@ -6,7 +6,7 @@ the difference it acts on carries the whole spread of E between episodes (a stan
 same seed is run again with the other action forced at the first visit of ``s`` and the actor everywhere
 else. Trajectory, odometry, feature measurements and the policy's random numbers are the same in both (the
 simulator draws them from separate streams, ``lmslam.sim.episode``), and so is everything before the
-visit, so E(twin) - E(episode) measures what that one decision changed. On manhattan (the README's
+visit, so E(twin) - E(episode) measures what that one decision changed. On manhattan (docs/findings.md's
 paired-critic run) the samples have a pooled standard deviation of 1.9 E, against 3.6 E for E itself and
 so about 5.1 E for the difference of two independent episodes: one twin is worth about seven episodes.
 
