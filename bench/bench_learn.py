@@ -5,9 +5,8 @@ test is set never to pass, so every configuration runs exactly the same episodes
 and of two single-threaded worker processes, and of one worker with two threads (what ``dask worker``
 starts by default, and what ``dask_executor`` warns of). Workers load the environment before the clock
 starts (the world's per-process cache), as they do once per learning run, and run without Dask's
-statistical profiler (docs/usage.md: an idle worker took 3.5 % of a core with it, 2.2 % without; ``--profiler``
-turns it on). Also checks
-that all give the same critic.
+statistical profiler (docs/usage.md: an idle worker took 3.5 % of a core with it, 2.2 % without;
+``--profiler`` turns it on). Also checks that all give the same critic.
 Run: .venv/bin/python bench/bench_learn.py [--env manhattan] [--episodes 32] [--repeats 3] [--profiler]
 """
 

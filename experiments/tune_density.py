@@ -3,27 +3,34 @@
 For every scenario and every point of a small grid over ``DensityParams`` this runs ``--runs`` simulated
 episodes (tuning seeds, disjoint from the evaluation seeds of the experiments) and keeps the point with the
 lowest mean E. It writes ``data/density_tuned.toml``: one table per scenario, plus ``[default]``, the point
-with the best mean E relative to each scenario's best (the fallback for scenarios not tuned).
+with the best mean E relative to each scenario's best (the fallback for scenarios not tuned), and the numbers
+revision it was tuned at. Every grid point runs on the same seeds, so the points are compared paired. Tuning
+only some scenarios (``--scenarios``, your own map's YAML path among them) keeps the file's other tables.
 
-Run: .venv/bin/python -m experiments.tune_density [--scenarios manhattan,intel-a,...] [--runs 12]
+Run: .venv/bin/python -m experiments.tune_density [--scenarios manhattan,intel-a,...] [--runs 30]
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 import time
-from concurrent.futures import Executor
+from concurrent.futures import Executor, as_completed
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from lmslam.config import to_dict
+from lmslam.config import read_toml, to_dict
+from lmslam.errors import ConfigError, LmslamError
 from lmslam.files import atomic_write_text
 from lmslam.learn.executors import make_executor
 from lmslam.paths import repo_data
-from lmslam.policy.density import TUNED_FILE, DensityParams, DensityPolicy
+from lmslam.policy.density import REVISION_KEY, TUNED_FILE, DensityParams, DensityPolicy, tuned_revision
+from lmslam.progress import progress
+from lmslam.results import NUMBERS_REVISION
+from lmslam.world.registry import environment_label
 
 SCENARIOS = ("manhattan", "intel-a", "intel-b", "fr079-a", "fr079-b", "fr101")
 #: The grid: how dense the walls must be on both sides, and how far apart markers should be.
@@ -65,6 +72,9 @@ def tune(executor: Executor, scenarios: list[str], runs: int) -> dict[str, np.nd
         for i, p in enumerate(points)
         for seed in seeds
     }
+    with progress(as_completed(tasks.values()), total=len(tasks), desc="tune density", unit="ep") as bar:
+        for _ in bar:
+            pass
     out = {}
     for s in scenarios:
         e = np.array([[tasks[(s, i, seed)].result() for seed in seeds] for i in range(len(points))])
@@ -75,26 +85,59 @@ def tune(executor: Executor, scenarios: list[str], runs: int) -> dict[str, np.nd
     return out
 
 
-def main() -> None:
+def kept_tables(out: Path, scenarios: list[str]) -> dict[str, object]:
+    """The tables of ``out`` that a tuning of only some scenarios keeps: the others', and ``[default]``
+    (which all of them chose). They must be of the current numbers revision, or every scenario is re-tuned."""
+    if set(SCENARIOS) <= set(scenarios) or not out.is_file():
+        return {}
+    revision = tuned_revision(out)
+    if revision != NUMBERS_REVISION:
+        raise ConfigError(
+            f"{out}:{REVISION_KEY}",
+            f"tuned at numbers revision {revision}, the numbers are at {NUMBERS_REVISION}: its other"
+            " scenarios' values are stale, so tune them all (leave out --scenarios)",
+        )
+    tuned = {environment_label(s) for s in scenarios}
+    return {k: v for k, v in read_toml(out).items() if k != REVISION_KEY and k not in tuned}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Tune, write the file; 2 with one line on stderr for bad input (an unknown scenario, a stale file)."""
+    try:
+        tune_and_write(argv)
+    except LmslamError as err:
+        print(f"tune_density: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def tune_and_write(argv: list[str] | None) -> None:
     from lmslam.config import toml_dumps
+    from lmslam.world import load_environment
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
-    parser.add_argument("--runs", type=int, default=12, help="episodes per grid point and scenario")
+    parser.add_argument("--runs", type=int, default=30, help="episodes per grid point and scenario")
     parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     parser.add_argument("--out", type=Path, default=repo_data() / TUNED_FILE)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    for scenario in scenarios:  # an unknown name fails here in one line, not in a worker
+        load_environment(scenario)
+    kept = kept_tables(args.out, scenarios)
     start = time.perf_counter()
     with make_executor(args.workers) as ex:
         means = tune(ex, scenarios, args.runs)
     points = grid_points()
     relative = np.nanmean([m / np.nanmin(m) for m in means.values()], axis=0)
-    tables = {"default": to_dict(points[int(np.nanargmin(relative))])}
-    tables |= {s: to_dict(points[int(np.nanargmin(m))]) for s, m in means.items()}
+    tables: dict[str, object] = {REVISION_KEY: NUMBERS_REVISION, **kept}
+    if "default" not in kept:
+        tables["default"] = to_dict(points[int(np.nanargmin(relative))])
+    tables |= {environment_label(s): to_dict(points[int(np.nanargmin(m))]) for s, m in means.items()}
     header = (
         f"# Density heuristic parameters tuned by experiments/tune_density.py: grid {GRID},\n"
-        f"# {args.runs} episodes per point and scenario (tuning seeds from {TUNING_SEED}).\n"
+        f"# {args.runs} episodes per point and scenario (tuning seeds from {TUNING_SEED}),"
+        f" at numbers revision {NUMBERS_REVISION}.\n"
         "# [default] is the fallback for scenarios not listed.\n\n"
     )
     atomic_write_text(args.out, header + toml_dumps(tables))
@@ -102,4 +145,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -117,9 +117,10 @@ def policy_changes(args: argparse.Namespace) -> dict[str, Any]:
 
 def deployment_policy(name: str, env: str) -> Any:
     """``make_policy(name)``, but ``density`` with the parameters tuned for ``env``, as the experiments run
-    it, and a note where ``data/density_tuned.toml`` has none for it."""
+    it, and a note where ``data/density_tuned.toml`` has none for it or was tuned on another model."""
     from lmslam.policy import make_policy
-    from lmslam.policy.density import TUNED_FILE, is_tuned
+    from lmslam.policy.density import TUNED_FILE, is_tuned, tuned_revision
+    from lmslam.results import NUMBERS_REVISION
     from lmslam.world import environment_label
 
     if name != "density":
@@ -129,6 +130,10 @@ def deployment_policy(name: str, env: str) -> Any:
         print(f"lmslam: note: density has no parameters tuned for {scenario} in data/{TUNED_FILE}, so it "
               "runs with the [default] ones (python -m experiments.tune_density --scenarios NAME tunes "
               "them)", file=sys.stderr)  # fmt: skip
+    elif (revision := tuned_revision()) != NUMBERS_REVISION:
+        print(f"lmslam: note: data/{TUNED_FILE} was tuned at numbers revision {revision}, and the model is "
+              f"at {NUMBERS_REVISION}: other values may be best now (python -m experiments.tune_density "
+              "re-tunes them)", file=sys.stderr)  # fmt: skip
     return make_policy("density", scenario=scenario)
 
 

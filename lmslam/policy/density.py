@@ -17,7 +17,8 @@ offsets, i.e. roughly the number of markers within ``h_m``.
 Its parameters were hand-tuned per scenario in the paper; ``experiments/tune_density.py`` does that by grid
 search and writes ``data/density_tuned.toml``, which ``DensityPolicy.for_environment`` reads by scenario
 name. Scenarios not in that file get the ``[default]`` table of the file, or, without one, the defaults
-of ``DensityParams``.
+of ``DensityParams``. The file records the numbers revision (`lmslam.results.NUMBERS_REVISION`) it was tuned
+at: a model change makes other values best, and `lmslam simulate` notes a file tuned on an older model.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ from lmslam.sim.interfaces import DecisionState, EpisodeInfo
 
 #: The tuned parameters, one table per scenario name.
 TUNED_FILE = "density_tuned.toml"
+#: Its top-level key holding the numbers revision it was tuned at.
+REVISION_KEY = "numbers_revision"
 
 
 @dataclass(frozen=True)
@@ -88,7 +91,7 @@ def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
     path = _tuned_file(path)
     if not path.is_file():
         return DensityParams()
-    tables = read_toml(path)
+    tables = _tables(read_toml(path))
     table = tables.get(scenario, tables.get("default", {}))
     if not isinstance(table, dict):
         raise ConfigError(f"{path}:{scenario}", "expected a table of density parameters")
@@ -98,7 +101,24 @@ def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
 def is_tuned(scenario: str, path: str | Path | None = None) -> bool:
     """Whether ``data/density_tuned.toml`` has a table of its own for ``scenario`` (else: ``[default]``)."""
     path = _tuned_file(path)
-    return path.is_file() and scenario in read_toml(path)
+    return path.is_file() and scenario in _tables(read_toml(path))
+
+
+def tuned_revision(path: str | Path | None = None) -> int | None:
+    """The numbers revision ``data/density_tuned.toml`` was tuned at (None: no file, or one that predates
+    the record)."""
+    path = _tuned_file(path)
+    if not path.is_file():
+        return None
+    revision = read_toml(path).get(REVISION_KEY)
+    if revision is not None and (isinstance(revision, bool) or not isinstance(revision, int)):
+        raise ConfigError(f"{path}:{REVISION_KEY}", f"expected an integer, got {revision!r}")
+    return revision
+
+
+def _tables(data: dict[str, object]) -> dict[str, object]:
+    """The scenario tables of a tuned file (its top-level keys are not scenarios)."""
+    return {k: v for k, v in data.items() if k != REVISION_KEY}
 
 
 def _tuned_file(path: str | Path | None) -> Path:

@@ -149,11 +149,17 @@ def test_the_numbers_do_not_depend_on_the_workers(tmp_path: Path) -> None:
     assert docs[0] == docs[1] and len({r["seed"] for r in docs[0]}) == 4
 
 
-def test_density_says_when_it_runs_untuned(capsys: pytest.CaptureFixture[str]) -> None:
+def test_density_says_when_it_runs_untuned(capsys: pytest.CaptureFixture[str], monkeypatch) -> None:
+    import lmslam.policy.density
+
     assert main(["evaluate", "--env", "manhattan-2", "--policy", "density", "--runs", "1", *SHORT]) == 0
     assert "density has no parameters tuned for manhattan-2" in capsys.readouterr().err
     assert main(["evaluate", "--env", "manhattan", "--policy", "density", "--runs", "1", *SHORT]) == 0
-    assert "no parameters tuned" not in capsys.readouterr().err  # data/density_tuned.toml has [manhattan]
+    err = capsys.readouterr().err
+    assert "no parameters tuned" not in err and "revision" not in err  # the shipped file has [manhattan]
+    monkeypatch.setattr(lmslam.policy.density, "tuned_revision", lambda path=None: 1)
+    assert main(["evaluate", "--env", "manhattan", "--policy", "density", "--runs", "1", *SHORT]) == 0
+    assert "tuned at numbers revision 1" in capsys.readouterr().err
 
 
 def test_a_killed_run_with_json_resumes_from_its_partial_file(tmp_path: Path, monkeypatch, capsys) -> None:

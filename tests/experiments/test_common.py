@@ -154,8 +154,8 @@ def test_the_estimate_counts_the_chosen_rules_runs_once_it_is_known() -> None:
 def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The recipe for a new experiment in docs/usage.md: an Experiment subclass with a config dataclass, plan() and
-    run() on the shared tasks, journal and tables, run through main() with its own TOML."""
+    """The recipe for a new experiment in docs/usage.md: an Experiment subclass with a config dataclass,
+    plan() and run() on the shared tasks, journal and tables, run through main() with its own TOML."""
     import dataclasses
     from typing import Any
 

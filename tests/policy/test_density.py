@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 
 from lmslam.errors import ConfigError
-from lmslam.policy.density import DensityParams, DensityPolicy, load_tuned, marker_density, obstacle_density
+from lmslam.policy.density import (
+    DensityParams,
+    DensityPolicy,
+    is_tuned,
+    load_tuned,
+    marker_density,
+    obstacle_density,
+    tuned_revision,
+)
 from lmslam.sim.interfaces import DecisionState
 
 ANGLES = np.radians(np.linspace(-135, 135, 90))  # no beam on a sector edge
@@ -84,3 +92,14 @@ def test_shipped_tuned_file_parses():
 
     for scenario in read_toml(tuned):
         assert isinstance(load_tuned(scenario, tuned), DensityParams)
+
+
+def test_the_tuned_file_records_its_revision(tmp_path):
+    path = tmp_path / "tuned.toml"
+    path.write_text("numbers_revision = 2\n\n[office]\nobstacle_threshold = 0.1\n")
+    assert tuned_revision(path) == 2 and is_tuned("office", path) and not is_tuned("numbers_revision", path)
+    assert load_tuned("office", path) == DensityParams(obstacle_threshold=0.1)
+    assert tuned_revision(tmp_path / "missing.toml") is None
+    path.write_text('numbers_revision = "3"\n')
+    with pytest.raises(ConfigError, match="numbers_revision"):
+        tuned_revision(path)
