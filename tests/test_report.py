@@ -818,8 +818,21 @@ def test_the_substitutions_name_the_front_end_gate_and_the_stop_rule_from_the_co
     assert "within the chi2_2(0.95) gate" in text and "chi2_2(0.99) *ambiguity gate*" in text
     assert "confidence 0.9, tolerance 0.5 E, at least 12 first visits" in text and "at least 20% of" in text
     assert "for 3 generations" in text and "(tau 0.25)" in text and "prior p(drop) of 0.05" in text
-    assert "**Uncertainty (beyond the paper)**" in text
+    assert "**Uncertainty (beyond the paper)**" in text and "Density is tuned" not in text
     assert "`±` is the half-width of the 95 % confidence interval" in text
+
+
+def test_the_report_says_on_which_model_density_was_tuned(tmp_path: Path) -> None:
+    from lmslam.report import _density_tuning
+    from lmslam.results import NUMBERS_REVISION
+
+    make(tmp_path, "manhattan", fake_rows({"density": 3.0, "never": 3.5}, association="nn"), ["association"],
+         {"environment": "manhattan", "approaches": ["density", "never"]})  # fmt: skip
+    text = build_report(tmp_path)
+    assert f"tuning seeds no evaluation uses at numbers revision {NUMBERS_REVISION}." in text
+    tuned = tmp_path / "tuned.toml"
+    tuned.write_text(f"numbers_revision = {NUMBERS_REVISION - 1}\n")
+    assert f"**the numbers are at revision {NUMBERS_REVISION}**" in _density_tuning(tuned)
 
 
 def test_an_order_of_means_says_where_the_printed_numbers_tie() -> None:

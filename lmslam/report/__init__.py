@@ -210,6 +210,8 @@ def _method_changes(present: Mapping[str, Results]) -> list[str]:
             f"by a prior p(drop) of {pol.get('prior_drop')} (`lmslam.policy.tabular` says why: about 150 "
             "decisions per episode)."
         )
+    if any("density" in (r.meta.get("approaches") or []) for r in present.values()):
+        out.append(_density_tuning())
     if any("uncertainty" in (r.meta.get("approaches") or []) for r in present.values()):
         out.append(
             "**Uncertainty (beyond the paper)** is a heuristic of ours: drop when the pose's marginal "
@@ -217,6 +219,22 @@ def _method_changes(present: Mapping[str, Results]) -> list[str]:
             "Density, Always, Equidistant, Random and Never."
         )
     return out
+
+
+def _density_tuning(path: str | Path | None = None) -> str:
+    """How Density's parameters were chosen, and whether on the model that computed these numbers."""
+    from lmslam.policy.density import TUNED_FILE, tuned_revision
+    from lmslam.results import NUMBERS_REVISION
+
+    revision = tuned_revision(path)
+    at = "" if revision is None else f" at numbers revision {revision}"
+    stale = (f"; **the numbers are at revision {NUMBERS_REVISION}**, so other values may be best now"
+             if revision != NUMBERS_REVISION else "")  # fmt: skip
+    return (
+        "**Density is tuned by grid search**, where the paper hand-tuned it per scenario: "
+        f"`experiments/tune_density.py` chose each scenario's parameters in data/{TUNED_FILE} by their mean "
+        f"E on tuning seeds no evaluation uses{at}{stale}."
+    )
 
 
 def _environments(res: Results) -> list[str]:
