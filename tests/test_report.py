@@ -829,7 +829,7 @@ def test_the_report_says_on_which_model_density_was_tuned(tmp_path: Path) -> Non
     make(tmp_path, "manhattan", fake_rows({"density": 3.0, "never": 3.5}, association="nn"), ["association"],
          {"environment": "manhattan", "approaches": ["density", "never"]})  # fmt: skip
     text = build_report(tmp_path)
-    assert f"tuning seeds no evaluation uses at numbers revision {NUMBERS_REVISION}." in text
+    assert f"tuning seeds no evaluation uses (tuned at numbers revision {NUMBERS_REVISION})." in text
     tuned = tmp_path / "tuned.toml"
     tuned.write_text(f"numbers_revision = {NUMBERS_REVISION - 1}\n")
     assert f"**the numbers are at revision {NUMBERS_REVISION}**" in _density_tuning(tuned)

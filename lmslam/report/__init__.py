@@ -227,7 +227,7 @@ def _density_tuning(path: str | Path | None = None) -> str:
     from lmslam.results import NUMBERS_REVISION
 
     revision = tuned_revision(path)
-    at = "" if revision is None else f" at numbers revision {revision}"
+    at = "" if revision is None else f" (tuned at numbers revision {revision})"
     stale = (f"; **the numbers are at revision {NUMBERS_REVISION}**, so other values may be best now"
              if revision != NUMBERS_REVISION else "")  # fmt: skip
     return (
