@@ -27,7 +27,14 @@ from lmslam.errors import ConfigError, LmslamError
 from lmslam.files import atomic_write_text
 from lmslam.learn.executors import make_executor
 from lmslam.paths import repo_data
-from lmslam.policy.density import REVISION_KEY, TUNED_FILE, DensityParams, DensityPolicy, tuned_revision
+from lmslam.policy.density import (
+    REVISION_KEY,
+    TUNED_FILE,
+    DensityParams,
+    DensityPolicy,
+    scenario_tables,
+    tuned_revision,
+)
 from lmslam.progress import progress
 from lmslam.results import NUMBERS_REVISION
 from lmslam.world.registry import environment_label
@@ -86,8 +93,8 @@ def tune(executor: Executor, scenarios: list[str], runs: int) -> dict[str, np.nd
 
 
 def kept_tables(out: Path, scenarios: list[str]) -> dict[str, object]:
-    """The tables of ``out`` that a tuning of only some scenarios keeps: the others', and ``[default]``
-    (which all of them chose). They must be of the current numbers revision, or every scenario is re-tuned."""
+    """The tables of ``out`` that a tuning of only some scenarios keeps: the other scenarios' and
+    ``[default]``. They must be of the current numbers revision, or every scenario is re-tuned."""
     if set(SCENARIOS) <= set(scenarios) or not out.is_file():
         return {}
     revision = tuned_revision(out)
@@ -98,7 +105,7 @@ def kept_tables(out: Path, scenarios: list[str]) -> dict[str, object]:
             " scenarios' values are stale, so tune them all (leave out --scenarios)",
         )
     tuned = {environment_label(s) for s in scenarios}
-    return {k: v for k, v in read_toml(out).items() if k != REVISION_KEY and k not in tuned}
+    return {k: v for k, v in scenario_tables(read_toml(out)).items() if k not in tuned}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -91,7 +91,7 @@ def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
     path = _tuned_file(path)
     if not path.is_file():
         return DensityParams()
-    tables = _tables(read_toml(path))
+    tables = scenario_tables(read_toml(path))
     table = tables.get(scenario, tables.get("default", {}))
     if not isinstance(table, dict):
         raise ConfigError(f"{path}:{scenario}", "expected a table of density parameters")
@@ -101,7 +101,7 @@ def load_tuned(scenario: str, path: str | Path | None = None) -> DensityParams:
 def is_tuned(scenario: str, path: str | Path | None = None) -> bool:
     """Whether ``data/density_tuned.toml`` has a table of its own for ``scenario`` (else: ``[default]``)."""
     path = _tuned_file(path)
-    return path.is_file() and scenario in _tables(read_toml(path))
+    return path.is_file() and scenario in scenario_tables(read_toml(path))
 
 
 def tuned_revision(path: str | Path | None = None) -> int | None:
@@ -116,8 +116,8 @@ def tuned_revision(path: str | Path | None = None) -> int | None:
     return revision
 
 
-def _tables(data: dict[str, object]) -> dict[str, object]:
-    """The scenario tables of a tuned file (its top-level keys are not scenarios)."""
+def scenario_tables(data: dict[str, object]) -> dict[str, object]:
+    """The scenario tables of a tuned file's contents (its top-level revision key is not a scenario)."""
     return {k: v for k, v in data.items() if k != REVISION_KEY}
 
 

@@ -89,8 +89,9 @@ def test_shipped_tuned_file_parses():
     if not tuned.is_file():
         pytest.skip("no tuned values shipped yet")
     from lmslam.config import read_toml
+    from lmslam.policy.density import scenario_tables
 
-    for scenario in read_toml(tuned):
+    for scenario in scenario_tables(read_toml(tuned)):
         assert isinstance(load_tuned(scenario, tuned), DensityParams)
 
 
