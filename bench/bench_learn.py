@@ -40,7 +40,7 @@ def timed_run(env: str, episodes: int, workers: int, threads: int, batch: int, p
     warnings.simplefilter("ignore", LmslamWarning)  # the threaded worker is measured on purpose
     config = LearnConfig(environments=(env,), episodes=episodes, min_count=10**9)
     with dask.config.set({"distributed.worker.profile.enabled": profiler}), LocalCluster(
-        n_workers=workers, threads_per_worker=threads, processes=True, dashboard_address=None
+        n_workers=workers, threads_per_worker=threads, processes=True, dashboard_address=":0"
     ) as cl:
         with Client(cl) as client:
             client.run(warm, env)

@@ -14,7 +14,7 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Generator, Iterable, Iterator
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, Future, InvalidStateError, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from typing import Any
 
@@ -147,9 +147,23 @@ class _Pool(ProcessPoolExecutor):
 
     def stop_workers(self) -> None:
         """End the workers now, with what they are running (the caller journals only finished runs)."""
+        threading.excepthook = _quiet_broken_pool(threading.excepthook)
         for process in list(getattr(self, "_processes", {}).values()):  # the pool's own, by CPython's name
             process.terminate()
         self.shutdown(wait=False, cancel_futures=True)
+
+
+def _quiet_broken_pool(hook: Callable[[Any], object]) -> Callable[[Any], object]:
+    """``hook`` without the error that the pool's manager thread raises on Python < 3.12 when it fails a
+    future already cancelled (CPython gh-107219, fixed upstream by ignoring it): the workers are gone on
+    purpose, so it would print a traceback after the one-line message of an interrupted run."""
+
+    def quiet(args: Any) -> object:
+        if issubclass(args.exc_type, InvalidStateError):
+            return None
+        return hook(args)
+
+    return quiet
 
 
 def _worker_start(parent: int) -> None:

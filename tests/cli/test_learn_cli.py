@@ -208,7 +208,7 @@ def test_learning_on_a_dask_scheduler_matches_one_worker_and_warns_of_threaded_w
     cfg = write_config(tmp_path)
     one, dask = tmp_path / "one", tmp_path / "dask"
     assert main(["learn", "--config", str(cfg), "--out", str(one), "--workers", "1", "--quiet"]) == 0
-    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=":0") as cluster:
         args = ["learn", "--config", str(cfg), "--out", str(dask), "--scheduler", cluster.scheduler_address]
         with pytest.warns(LmslamWarning, match=r"run 2 threads each.*--nthreads 1") as caught:
             assert main([*args, "--quiet"]) == 0

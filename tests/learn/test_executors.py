@@ -1,6 +1,10 @@
+import multiprocessing
 import os
+import threading
+import time
 import warnings
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import InvalidStateError, ThreadPoolExecutor
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -9,6 +13,7 @@ from lmslam.errors import ConfigError, LmslamWarning
 from lmslam.learn.actor_critic import ActorCritic
 from lmslam.learn.executors import (
     SerialExecutor,
+    _Pool,
     dask_executor,
     default_workers,
     episode_seed,
@@ -51,7 +56,7 @@ def test_one_worker_two_workers_and_dask_learn_the_same_policy(tmp_path):
         assert ex.submit(os.getenv, "OPENBLAS_NUM_THREADS").result() == expected  # no BLAS thread pools
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
         with warnings.catch_warnings():
             warnings.simplefilter("error", LmslamWarning)  # single-threaded workers: nothing to warn of
             with dask_executor(cluster) as ex:
@@ -62,7 +67,7 @@ def test_one_worker_two_workers_and_dask_learn_the_same_policy(tmp_path):
 def test_dask_workers_with_several_threads_are_warned_of():
     from dask.distributed import LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=3, processes=False, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=1, threads_per_worker=3, processes=False, dashboard_address=":0") as cluster:
         with pytest.warns(LmslamWarning, match=r"run 3 threads each.*--nthreads 1"):
             with dask_executor(cluster) as ex:
                 assert slots(ex) == 3
@@ -123,3 +128,18 @@ def test_as_finished_runs_a_serial_call_only_when_the_caller_asks_for_it():
     with make_executor(2) as pool:
         got = {i: f.result() for i, f in as_finished(pool, [(pow, (2, i)) for i in range(6)])}
     assert got == {i: 2**i for i in range(6)}
+
+
+
+def test_stopping_a_pool_silences_only_the_error_of_failing_a_cancelled_future(monkeypatch):
+    """Ctrl-C cancels the calls not started and ends the workers; on Python < 3.12 the pool's manager
+    thread may then fail a cancelled future and raise InvalidStateError, a traceback after the one-line
+    message (4 of 8 SIGTERMs of a 2-worker `lmslam simulate` printed one). Other thread errors still show."""
+    seen = []
+    monkeypatch.setattr(threading, "excepthook", lambda args: seen.append(args.exc_type))
+    pool = _Pool(2, multiprocessing.get_context("forkserver"))
+    pool.submit(time.sleep, 5.0)
+    pool.stop_workers()
+    for kind in (InvalidStateError, ValueError):
+        threading.excepthook(SimpleNamespace(exc_type=kind))
+    assert seen == [ValueError]
