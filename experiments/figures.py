@@ -370,12 +370,5 @@ def map_panels(panels: Sequence[MapPanel], out: str, title: str, occupancy: Any 
         fontsize=8,
     )
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
-    fig.savefig(out, dpi=150)
-    from pathlib import Path
-
-    fig.savefig(Path(out).with_suffix(".pdf"))
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
+    style.save(fig, out, pdf=True, bottom=0.07)
     return out

@@ -75,7 +75,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 *(["--quiet"] if args.quiet else []),
                 "--out",
                 str(args.out / cls.name),
-                *(["--workers", str(args.workers)] if args.workers else []),
+                *(["--workers", str(args.workers)] if args.workers is not None else []),
             ]
             experiments.append(cls(driver_args(cls.name, cls.title, argv_e)))
     except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in

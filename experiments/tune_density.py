@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lmslam.cli.outputs import output_file
 from lmslam.config import read_toml, to_dict
 from lmslam.errors import ConfigError, LmslamError
 from lmslam.files import atomic_write_text
@@ -85,6 +86,8 @@ def tune(executor: Executor, scenarios: list[str], runs: int) -> dict[str, np.nd
     out = {}
     for s in scenarios:
         e = np.array([[tasks[(s, i, seed)].result() for seed in seeds] for i in range(len(points))])
+        if np.isnan(e).all():
+            raise LmslamError(f"every tuning episode of {s} failed")
         out[s] = np.nanmean(e, axis=1)
         best = int(np.nanargmin(out[s]))
         worst = np.nanmax(out[s])
@@ -126,9 +129,13 @@ def tune_and_write(argv: list[str] | None) -> None:
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
     parser.add_argument("--runs", type=int, default=30, help="episodes per grid point and scenario")
     parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    parser.add_argument("--out", type=Path, default=repo_data() / TUNED_FILE)
+    parser.add_argument("--out", type=output_file, default=repo_data() / TUNED_FILE)
     args = parser.parse_args(argv)
+    if args.runs < 1:
+        raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
     scenarios = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    if not scenarios:
+        raise ConfigError("--scenarios", f"names no scenario (known: {', '.join(SCENARIOS)})")
     for scenario in scenarios:  # an unknown name fails here in one line, not in a worker
         load_environment(scenario)
     kept = kept_tables(args.out, scenarios)

@@ -74,6 +74,9 @@ def handler(args: argparse.Namespace) -> int:
     overrides = {k.removeprefix("slam."): v for k, v in map(cfg.parse_override, args.set)}
     overrides["association"] = args.association
     config = cfg.load(SlamConfig, args.config, overrides)
+    given = {**(cfg.read_toml(args.config) if args.config else {}), **overrides}
+    if args.calibrate_odometry and "odometry_noise_scale" in given:  # one would silently replace the other
+        raise ConfigError("--calibrate-odometry", "sets odometry_noise_scale, which is given too: drop one")
     data = load_dataset(args.source)
     if args.poses is not None:
         if not 1 <= args.poses <= data.n_poses:

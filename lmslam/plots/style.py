@@ -30,15 +30,24 @@ def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.5, nrows: i
     return fig, axes.ravel()
 
 
+#: What would make the files of identical runs differ: the creation date a PDF or SVG records (an EPS
+#: still records one), and, in SVG, ids drawn at random unless salted.
+_UNDATED = {".pdf": {"CreationDate": None}, ".svg": {"Date": None}}
+_SALTED = {"svg.hashsalt": "lmslam"}
+
+
 def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
     """Save the figure as PNG at ``path``; with ``pdf=True`` also a vector PDF beside it (for papers).
-    ``bottom``: the share of the height kept free below the axes (for a key set with ``fig.text``)."""
+    ``bottom``: the share of the height kept free below the axes (for a key set with ``fig.text``). The same
+    figure gives the same bytes, whenever it is drawn."""
     from pathlib import Path
 
-    fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
-    fig.savefig(path, dpi=150)
-    if pdf:
-        fig.savefig(Path(path).with_suffix(".pdf"))
+    import matplotlib
     import matplotlib.pyplot as plt
 
+    fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
+    with matplotlib.rc_context(_SALTED):
+        fig.savefig(path, dpi=150, metadata=_UNDATED.get(Path(path).suffix.lower()))
+        if pdf:
+            fig.savefig(Path(path).with_suffix(".pdf"), metadata=_UNDATED[".pdf"])
     plt.close(fig)

@@ -61,6 +61,11 @@ def test_overrides_reach_the_config(capsys: pytest.CaptureFixture[str]) -> None:
         (["replay", "{missing}"], "no such data file"),
         (["replay", "victoria-park", "--association", "magic"], "association"),
         (["replay", "victoria-park", "--set", "confidence=2"], "confidence"),
+        (  # the calibration would replace the scale given without a word
+            ["replay", "victoria-park", "--calibrate-odometry", "--set", "odometry_noise_scale=[1, 1, 9.7]"],
+            "option '--calibrate-odometry': sets odometry_noise_scale, which is given too",
+        ),
+        (["replay", "victoria-park", "--calibrate-odometry", "--config", "{scaled}"], "--calibrate-odometry"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(
@@ -68,7 +73,9 @@ def test_bad_input_is_one_line_and_exit_code_2(
 ) -> None:
     bad = tmp_path / "bad.txt"
     bad.write_text("ODOMETRY 0 1 0.1 0 0 1 0 0 1 0\n")  # one number short
-    subst = {"{bad}": str(bad), "{missing}": str(tmp_path / "nope.g2o")}
+    scaled = tmp_path / "scaled.toml"
+    scaled.write_text("odometry_noise_scale = [1.0, 1.0, 2.0]\n")
+    subst = {"{bad}": str(bad), "{missing}": str(tmp_path / "nope.g2o"), "{scaled}": str(scaled)}
     rc = main([subst.get(a, a) for a in args])
     err = capsys.readouterr().err
     assert rc == 2

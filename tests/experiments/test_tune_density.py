@@ -46,6 +46,24 @@ def test_a_file_tuned_on_another_model_is_not_merged(two_points: None, tmp_path:
     assert "no-such-map" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [(["--runs", "0"], "option '--runs': must be >= 1"), (["--scenarios", ""], "option '--scenarios'")],
+)
+def test_bad_options_fail_in_one_line_before_any_episode(option, message, tmp_path: Path, capsys) -> None:
+    out = tmp_path / "tuned.toml"
+    args = ["--scenarios", "manhattan-2", *option, "--workers", "1", "--out", str(out)]
+    assert tune_density.main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err and not out.exists()
+
+
+def test_an_out_that_cannot_be_written_fails_before_the_grid_search(tmp_path: Path, capsys) -> None:
+    with pytest.raises(SystemExit) as stop:  # argparse's usage error
+        tune_density.main(["--scenarios", "manhattan-2", "--out", str(tmp_path)])
+    assert stop.value.code == 2 and f"{tmp_path} is a folder" in capsys.readouterr().err
+
+
 def test_the_shipped_values_were_tuned_on_the_current_model() -> None:
     """A change that bumps NUMBERS_REVISION must re-tune Density (python -m experiments.tune_density), as
     the paper tuned it for the system it ran."""

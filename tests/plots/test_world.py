@@ -39,3 +39,14 @@ def test_plot_environment_draws_everything(tmp_path: Path) -> None:
     assert out.stat().st_size > 10_000
     ax = plot_environment(env, features=np.zeros((0, 2)), legend=False)
     assert all(len(c.get_offsets()) != 96 for c in ax.collections) and ax.get_legend() is None
+
+
+def test_the_same_figure_saves_the_same_bytes_at_another_time(tmp_path: Path, monkeypatch) -> None:
+    """Identical runs give identical files: no creation date in a PDF or SVG, no random SVG ids."""
+    env = load_environment("manhattan")
+    for name, date in (("a", "1000000000"), ("b", "2000000000")):
+        monkeypatch.setenv("SOURCE_DATE_EPOCH", date)  # the date matplotlib records unless told not to
+        style.save(plot_environment(env).figure, str(tmp_path / f"{name}.png"), pdf=True)
+        style.save(plot_environment(env).figure, str(tmp_path / f"{name}.svg"))
+    for suffix in (".png", ".pdf", ".svg"):
+        assert (tmp_path / f"a{suffix}").read_bytes() == (tmp_path / f"b{suffix}").read_bytes()
