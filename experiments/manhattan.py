@@ -32,6 +32,7 @@ from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import Learned, learn, learn_folder, learning_config, planned_policy
 from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate, place_shares
 from experiments.common.settings import (
+    PAIRED,
     Evaluation,
     PairedCritic,
     Replication,
@@ -67,10 +68,6 @@ class RuleRuns(NamedTuple):
     rules: dict[str, PlacePolicy]
     seeds: list[int]
     association: str
-
-
-#: The approach name of the policy learned with the paired critic (`PairedCritic`).
-PAIRED = "paired"
 
 
 def best_rule_label(rule: str) -> str:

@@ -17,6 +17,10 @@ from lmslam.policy.place import PlaceParams, PlacePolicy
 from lmslam.report.common import LABELS as APPROACH_LABELS
 from lmslam.world.types import Place
 
+#: The paired critic's policy: a column of the tables (`lmslam.report.common.LABELS`) that the Fig. 3 driver
+#: learns and evaluates by itself, not an approach a config can name.
+PAIRED = "paired"
+
 
 @dataclasses.dataclass(frozen=True)
 class Evaluation:
@@ -26,7 +30,7 @@ class Evaluation:
 
     runs: int = 100
     seed: Seed = 2013  # root of the evaluation seeds (the learners use other roots)
-    approaches: tuple[str, ...] = tuple(APPROACH_LABELS)
+    approaches: tuple[str, ...] = tuple(a for a in APPROACH_LABELS if a != PAIRED)
     associations: tuple[str, ...] = ("nn", "jcbb")
     variant_runs: int = 0
 
@@ -35,9 +39,14 @@ class Evaluation:
             raise ConfigError("evaluation.runs", f"must be >= 1, got {self.runs}")
         if self.variant_runs < 0:
             raise ConfigError("evaluation.variant_runs", f"must be >= 0, got {self.variant_runs}")
+        if PAIRED in self.approaches:
+            raise ConfigError(
+                "evaluation.approaches", f"'{PAIRED}' is not evaluated as an approach: the Fig. 3 driver"
+                " learns and evaluates the paired critic's policy by itself ([paired_critic])",
+            )
         unknown = [a for a in self.approaches if a not in APPROACH_LABELS and not is_spec(a)]
         if unknown:
-            known = ", ".join(APPROACH_LABELS)
+            known = ", ".join(a for a in APPROACH_LABELS if a != PAIRED)
             raise ConfigError(
                 "evaluation.approaches", f"unknown {unknown} (known: {known}, or package.module:attribute)"
             )

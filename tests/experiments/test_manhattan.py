@@ -62,3 +62,20 @@ def test_a_negative_seed_in_the_drivers_config_names_its_key(tmp_path, key) -> N
 
     with pytest.raises(ConfigError, match=f"'{key}': a seed must be an integer >= 0, got -1"):
         Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quick", "--set", f"{key}=-1"]))
+
+
+def test_a_config_without_approaches_evaluates_every_approach_and_paired_is_not_one(tmp_path) -> None:
+    """The paired critic's column is the Fig. 3 driver's own section: as a default approach it made a
+    config that leaves `approaches` out fail under a key the user never wrote ('policy')."""
+    from experiments.common.cli import parse_args
+    from experiments.common.settings import PAIRED, Evaluation
+    from experiments.manhattan import Manhattan
+    from lmslam.errors import ConfigError
+
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path / "out"), "--config", str(empty)]))
+    assert PAIRED not in exp.config.evaluation.approaches and "ours" in exp.config.evaluation.approaches
+    assert exp.plan().runs > 0
+    with pytest.raises(ConfigError, match="'evaluation.approaches': 'paired' is not evaluated"):
+        Evaluation(approaches=("ours", PAIRED))
