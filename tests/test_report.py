@@ -856,3 +856,9 @@ def test_a_sweep_whose_meta_predates_the_shared_section_says_how_to_rewrite_it(t
     make(tmp_path, "robust_backend", rows, ["environment", "robust_kernel", "association"], old_meta)
     text = build_report(tmp_path)
     assert "`python -m experiments.robust_backend` rewrites it from the journalled runs, running none" in text
+
+
+def test_one_worker_is_singular() -> None:
+    from lmslam.report.common import workers_text
+
+    assert (workers_text(1), workers_text(2), workers_text("?")) == ("1 worker", "2 workers", "? workers")

@@ -27,7 +27,7 @@ from lmslam.report import (
     sensor_range,
     victoria_park,
 )
-from lmslam.report.common import Results, as_float, learning_runs
+from lmslam.report.common import Results, as_float, learning_runs, workers_text
 from lmslam.report.paper import PAPER_LEARNING
 from lmslam.results import code_sessions
 from lmslam.world.registry import environment_label
@@ -93,7 +93,8 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
         end = "policy stable" if lr.get("converged") else "stopped: " + str(lr.get("stop_reason"))
         ours.append(f"{what}, {eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode; {end})")
     workers = next((r.meta.get("workers") for r in results.values() if r.ok), None)
-    return f"{paper} Ours, on {workers} worker processes on this machine: {'; '.join(ours)}.\n"
+    pool = workers_text(workers).replace("worker", "worker process")
+    return f"{paper} Ours, on {pool} on this machine: {'; '.join(ours)}.\n"
 
 
 def _versions(present: Mapping[str, Results]) -> str:
@@ -268,7 +269,7 @@ def build_report(root: str | Path) -> str:
             f" Wall time of all experiments: {as_float(timing.get('total_s')) / 60:.1f} min over every "
             "session "
             f"(the last `run_all`: {as_float(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
-            f"{timing.get('mode')}, {timing.get('workers')} workers)."
+            f"{timing.get('mode')}, {workers_text(timing.get('workers'))})."
         )
     out.append(run + _versions(present) + "\n")
     if "quick" in modes:
