@@ -40,7 +40,8 @@ EXPERIMENTS: tuple[type[Experiment], ...] = (
 
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m experiments.run_all", description=__doc__.split("\n")[0])
+    first = __doc__.split("\n\n")[0].replace("\n", " ")  # the docstring's first sentence, whole
+    p = argparse.ArgumentParser(prog="python -m experiments.run_all", description=first)
     p.add_argument("--quick", action="store_true", help="the reduced version of every experiment")
     p.add_argument("--force", action="store_true", help="recompute everything, learned policies included")
     p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
