@@ -33,7 +33,6 @@ def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.5, nrows: i
 #: What would make the files of identical runs differ: the creation date a PDF or SVG records (an EPS
 #: still records one), and, in SVG, ids drawn at random unless salted.
 _UNDATED = {".pdf": {"CreationDate": None}, ".svg": {"Date": None}}
-_SALTED = {"svg.hashsalt": "lmslam"}
 
 
 def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
@@ -46,7 +45,7 @@ def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
     import matplotlib.pyplot as plt
 
     fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
-    with matplotlib.rc_context(_SALTED):
+    with matplotlib.rc_context({"svg.hashsalt": "lmslam"}):
         fig.savefig(path, dpi=150, metadata=_UNDATED.get(Path(path).suffix.lower()))
         if pdf:
             fig.savefig(Path(path).with_suffix(".pdf"), metadata=_UNDATED[".pdf"])
