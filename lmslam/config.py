@@ -33,6 +33,26 @@ def check_seed(key: str, value: Any) -> int:
     return value
 
 
+def check_number(key: str, value: Any, *, above: float | None = None, at_least: float | None = None,
+                 at_most: float | None = None) -> float:
+    """``value`` if it is a finite number within the given bounds, else a ConfigError naming ``key``.
+
+    For the range checks of the config classes: a plain ``value <= 0`` lets NaN through (every comparison
+    with NaN is false) and inf then fails deep inside numpy or gtsam; here both are rejected up front."""
+    rules = [f"{op} {bound:g}" for op, bound in ((">", above), (">=", at_least), ("<=", at_most))
+             if bound is not None]
+    try:
+        ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    except OverflowError:  # an int too large for a float
+        ok = False
+    ok = ok and (above is None or value > above) and (at_least is None or value >= at_least)
+    ok = ok and (at_most is None or value <= at_most)
+    if not ok:
+        rule = f" {' and '.join(rules)}" if rules else ""
+        raise ConfigError(key, f"must be a finite number{rule}, got {value!r}")
+    return float(value)
+
+
 def _coerce(tp: Any, value: Any, key: str) -> Any:
     if tp == Seed:
         return check_seed(key, value)

@@ -66,3 +66,17 @@ def test_differences_of_nested_configs_by_dotted_key() -> None:
     assert differences(a, b) == [("new", None, 2), ("old", 1, None), ("sim.battery.capacity_m", 60.0, 150.0)]
     assert differences(a, b, common=True) == [("sim.battery.capacity_m", 60.0, 150.0)]
     assert differences(a, a) == []
+
+
+def test_check_number_rejects_nan_inf_and_out_of_range_naming_the_key() -> None:
+    from lmslam.config import check_number
+
+    assert check_number("a.b", 2, above=0.0) == 2.0 and check_number("a.b", 1.0, at_least=0, at_most=1) == 1.0
+    for value in (float("nan"), float("inf"), -float("inf"), 10**400, True, "1", None):
+        with pytest.raises(ConfigError, match="'a.b': must be a finite number, got") as info:
+            check_number("a.b", value)
+        assert info.value.key == "a.b"
+    with pytest.raises(ConfigError, match=r"must be a finite number > 0, got 0\.0"):
+        check_number("a.b", 0.0, above=0.0)
+    with pytest.raises(ConfigError, match=r"must be a finite number >= 0 and <= 1, got nan"):
+        check_number("a.b", float("nan"), at_least=0.0, at_most=1.0)

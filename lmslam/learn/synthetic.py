@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lmslam.config import check_number
+from lmslam.errors import ConfigError
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo, EpisodeResult, Policy
 from lmslam.world.types import Place
 
@@ -38,6 +40,19 @@ class SyntheticConfig:
     noise: float = 1.0  # standard deviation of the Gaussian part of E
     p_fail: float = 0.0  # probability that an episode "fails" (as a SLAM failure would)
     delay_s: float = 0.0  # sleep per episode, to stand in for real work in process tests
+
+    def __post_init__(self) -> None:
+        """Named as `LearnConfig` nests it, so that a bad ``--set synthetic.noise=-1`` is one line, not
+        numpy's traceback."""
+        for key, least in (("decisions", 1), ("markers", 0)):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ConfigError(f"synthetic.{key}", f"must be an integer >= {least}, got {value!r}")
+        check_number("synthetic.step_m", self.step_m, above=0.0)
+        for key in ("p_junction", "p_fail"):
+            check_number(f"synthetic.{key}", getattr(self, key), at_least=0.0, at_most=1.0)
+        for key in ("cover_m", "junction_cost", "waste_cost", "noise", "delay_s"):
+            check_number(f"synthetic.{key}", getattr(self, key), at_least=0.0)
 
 
 def _result(

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from lmslam.association import method
-from lmslam.config import NEUTRAL_DEFAULT
+from lmslam.config import NEUTRAL_DEFAULT, check_number
 from lmslam.errors import ConfigError
 from lmslam.plugins import is_spec
 
@@ -124,26 +124,21 @@ class SlamConfig:
             raise ConfigError("local_map_scans", f"must be >= 1, got {self.local_map_scans}")
         if not self.local_map_drift > 0.0:
             raise ConfigError("local_map_drift", f"must be > 0 (inf: off), got {self.local_map_drift}")
-        if self.local_map_scale <= 0.0:
-            raise ConfigError("local_map_scale", f"must be > 0, got {self.local_map_scale}")
-        if len(self.odometry_noise_scale) != 3 or not all(v > 0.0 for v in self.odometry_noise_scale):
-            raise ConfigError(
-                "odometry_noise_scale", f"must be 3 numbers > 0, got {self.odometry_noise_scale}"
-            )
-        if self.candidate_slack < 1.0:
-            raise ConfigError("candidate_slack", f"must be >= 1, got {self.candidate_slack}")
+        check_number("local_map_scale", self.local_map_scale, above=0.0)
+        scale = self.odometry_noise_scale
+        if len(scale) != 3 or not all(v > 0.0 and math.isfinite(v) for v in scale):
+            raise ConfigError("odometry_noise_scale", f"must be 3 finite numbers > 0, got {scale}")
+        check_number("candidate_slack", self.candidate_slack, at_least=1.0)
         if self.index_refresh_scans < 1:
             raise ConfigError("index_refresh_scans", f"must be >= 1, got {self.index_refresh_scans}")
-        if self.relinearize_threshold <= 0.0:
-            raise ConfigError("relinearize_threshold", f"must be > 0, got {self.relinearize_threshold}")
+        check_number("relinearize_threshold", self.relinearize_threshold, above=0.0)
         if self.relinearize_skip < 1:
             raise ConfigError("relinearize_skip", f"must be >= 1, got {self.relinearize_skip}")
         if self.optimizer not in ("dogleg", "gauss-newton"):
             raise ConfigError("optimizer", f"must be 'dogleg' or 'gauss-newton', got {self.optimizer!r}")
         if self.max_iterations < 0:
             raise ConfigError("max_iterations", f"must be >= 0, got {self.max_iterations}")
-        if self.wildfire_threshold < 0.0:
-            raise ConfigError("wildfire_threshold", f"must be >= 0, got {self.wildfire_threshold}")
+        check_number("wildfire_threshold", self.wildfire_threshold, at_least=0.0)
         if self.robust_kernel not in ("none", "huber", "cauchy"):
             raise ConfigError(
                 "robust_kernel", f"must be 'none', 'huber' or 'cauchy', got {self.robust_kernel!r}"

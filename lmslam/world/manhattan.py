@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError
 from lmslam.world.types import NO_PLACE, OccupancyMap, Place
 
@@ -32,8 +33,7 @@ class ManhattanConfig:
         if self.rows < 1:
             raise ConfigError("generator.rows", f"must be >= 1, got {self.rows}")
         for key in ("block_m", "street_m", "resolution", "wall_m"):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f"generator.{key}", f"must be > 0, got {getattr(self, key)}")
+            check_number(f"generator.{key}", getattr(self, key), above=0.0)
         for key in ("block_m", "street_m", "wall_m"):
             cells = getattr(self, key) / self.resolution
             if abs(cells - round(cells)) > 1e-6:

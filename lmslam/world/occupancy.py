@@ -14,6 +14,8 @@ yaw is read and kept but, as in most of ROS, not applied.
 
 from __future__ import annotations
 
+import math
+import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError, DataFormatError, LmslamWarning, MissingDataError
 from lmslam.world.types import OccupancyMap
 
@@ -30,6 +33,9 @@ MIN_RESOLUTION_M = 1e-3
 _REQUIRED = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 #: OccupancyGrid values, as ROS publishes them.
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1
+#: A decimal number as YAML 1.2 and map_server's yaml-cpp read it: PyYAML (YAML 1.1) reads one with an
+#: exponent but no dot (``5e-2``, ``1e3``) as a string.
+_DECIMAL = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 
 
 @dataclass(frozen=True)
@@ -76,9 +82,8 @@ class CleanupConfig:
     largest_component: bool = True
 
     def __post_init__(self) -> None:
-        for key in ("speck_area_m2", "crack_width_m", "open_radius_m"):
-            if getattr(self, key) < 0:
-                raise ConfigError(f"cleanup.{key}", f"must be >= 0, got {getattr(self, key)}")
+        for key in ("speck_area_m2", "crack_width_m", "open_radius_m"):  # 0 turns that step off
+            check_number(f"cleanup.{key}", getattr(self, key), at_least=0.0)
 
 
 def _yaml_keys(text: str) -> list[tuple[str, int]]:
@@ -95,11 +100,24 @@ def _yaml_keys(text: str) -> list[tuple[str, int]]:
     return [(k.value, k.start_mark.line + 1) for k, _ in node.value if isinstance(k, yaml.ScalarNode)]
 
 
+def _finite(value: Any) -> float | None:
+    """A YAML value as a finite float (a number, or a string map_server reads as one), else None."""
+    if isinstance(value, str) and _DECIMAL.fullmatch(value):
+        value = float(value)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond a float
+        return None
+    return number if math.isfinite(number) else None
+
+
 def _number(raw: dict[str, Any], key: str, path: Path, lines: dict[str, int]) -> float:
-    value = raw[key]
-    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
-        raise DataFormatError(path, lines.get(key), f"'{key}' must be a number, got {value!r}")
-    return float(value)
+    value = _finite(raw[key])
+    if value is None:
+        raise DataFormatError(path, lines.get(key), f"'{key}' must be a number, got {raw[key]!r}")
+    return value
 
 
 def read_map_yaml(path: str | Path) -> MapMeta:
@@ -142,10 +160,11 @@ def read_map_yaml(path: str | Path) -> MapMeta:
     if resolution < MIN_RESOLUTION_M:  # finer cells make the clean-up's disks thousands of cells wide
         raise DataFormatError(path, lines.get("resolution"),
                               f"'resolution' must be >= {MIN_RESOLUTION_M} m per cell, got {resolution}")
-    origin = raw["origin"]
-    if (not isinstance(origin, list) or len(origin) != 3
-            or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)):
-        raise DataFormatError(path, lines.get("origin"), f"'origin' must be [x, y, yaw], got {origin!r}")
+    given = raw["origin"]
+    origin = [v for v in map(_finite, given) if v is not None] if isinstance(given, list) else []
+    if len(origin) != 3 or len(given) != 3:  # NaN and inf too: they break the features' k-d tree
+        raise DataFormatError(path, lines.get("origin"),
+                              f"'origin' must be [x, y, yaw] of finite numbers, got {given!r}")
     negate = raw["negate"]
     if negate not in (0, 1) or isinstance(negate, float):
         raise DataFormatError(path, lines.get("negate"), f"'negate' must be 0 or 1, got {negate!r}")
@@ -301,8 +320,15 @@ def clean_free(grid: RosGrid, config: CleanupConfig = CleanupConfig(), factor: i
 
 
 def coarsen_factor(native: float, target: float | None, source: str) -> int:
-    """The integer block size that brings ``native`` m/cell to about ``target`` (never finer)."""
-    if target is None or target <= native * (1 + 1e-9):
+    """The integer block size that brings ``native`` m/cell to about ``target`` (never finer: a finer
+    ``target`` is an error, not the native resolution used silently)."""
+    if target is None:
+        return 1
+    check_number("resolution", target, above=0.0)
+    if target < native * (1 - 1e-9):
+        raise ConfigError("resolution", f"{target} m is finer than {source}'s own {native} m per cell (a map "
+                          "is only coarsened, by a whole factor)")
+    if target <= native * (1 + 1e-9):
         return 1
     factor = int(round(target / native))
     if abs(factor * native - target) > 0.01 * target:
@@ -315,8 +341,8 @@ def crop_grid(grid: RosGrid, crop_m: tuple[float, float, float, float] | None) -
     if crop_m is None:
         return grid
     x0, y0, x1, y1 = crop_m
-    if not (x1 > x0 and y1 > y0):
-        raise ConfigError("crop_m", f"need x_min < x_max and y_min < y_max, got {list(crop_m)}")
+    if not (x1 > x0 and y1 > y0) or not np.all(np.isfinite(crop_m)):
+        raise ConfigError("crop_m", f"need finite x_min < x_max and y_min < y_max, got {list(crop_m)}")
     res = grid.resolution
     h, w = grid.values.shape
     c0 = max(0, int(np.floor((x0 - grid.origin_xy[0]) / res + 1e-9)))

@@ -9,10 +9,12 @@ to check the general classifier of :mod:`lmslam.world.places`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError
 from lmslam.world.types import NO_PLACE, OccupancyMap, Place
 
@@ -38,15 +40,20 @@ class OfficeConfig:
         for key in ("length_m", "spines", "cross_corridors", "corridor_width_m", "room_depth_m",
                     "room_width_m", "door_width_m"):
             lo, hi = getattr(self, key)
-            if not 0 <= lo <= hi:
-                raise ConfigError(f"generator.{key}", f"need 0 <= low <= high, got {[lo, hi]}")
+            if not 0 <= lo <= hi < math.inf:  # NaN fails it too
+                raise ConfigError(f"generator.{key}", f"need 0 <= low <= high < inf, got {[lo, hi]}")
         if not 1 <= self.spines[0] <= self.spines[1] <= 2:
             raise ConfigError("generator.spines", f"1 or 2 main corridors are supported, got "
                               f"{list(self.spines)}")
         if self.room_width_m[0] <= 0 or self.room_depth_m[0] <= 0 or self.corridor_width_m[0] <= 0:
             raise ConfigError("generator.room_width_m", "room and corridor sizes must be > 0")
+        check_number("generator.resolution", self.resolution, above=0.0)
         if not (self.resolution > 0 and self.wall_m >= self.resolution):
             raise ConfigError("generator.wall_m", "need resolution > 0 and wall_m >= resolution")
+        check_number("generator.wall_m", self.wall_m, above=0.0)
+        for key in ("merge_prob", "link_prob"):  # probabilities per room
+            check_number(f"generator.{key}", getattr(self, key), at_least=0.0, at_most=1.0)
+        check_number("generator.door_zone_m", self.door_zone_m, above=0.0)
 
 
 @dataclass(frozen=True, eq=False)

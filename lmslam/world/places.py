@@ -47,6 +47,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError
 from lmslam.world.types import NO_PLACE, Place
 
@@ -77,12 +78,10 @@ class PlaceConfig:
     spur_min_m: float = 0.5
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not value > 0:
-                raise ConfigError(f"places.{f.name}", f"must be > 0, got {value}")
+        for f in fields(self):  # named as the environment table nests it: [NAME.classifier]
+            check_number(f"classifier.{f.name}", getattr(self, f.name), above=0.0)
         if self.door_width_min_m >= self.door_width_max_m:
-            raise ConfigError("places.door_width_min_m", f"must be < door_width_max_m "
+            raise ConfigError("classifier.door_width_min_m", f"must be < door_width_max_m "
                               f"({self.door_width_max_m}), got {self.door_width_min_m}")
 
 

@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from lmslam import paths
-from lmslam.config import from_dict, read_toml
+from lmslam.config import check_number, from_dict, read_toml
 from lmslam.errors import ConfigError, LmslamError, MissingDataError
 from lmslam.world.features import FeatureConfig, sample_features
 from lmslam.world.occupancy import CleanupConfig
@@ -63,6 +63,8 @@ def _parse_spec(name: str, table: Any) -> EnvironmentSpec:
     spec = from_dict(EnvironmentSpec, table, prefix=name)
     if spec.kind == "map" and not spec.map:
         raise ConfigError(f"{name}.map", "a 'map' environment needs the path of a ROS map YAML")
+    if spec.resolution is not None:  # here, before the map is read; finer than the map's: coarsen_factor
+        check_number(f"{name}.resolution", spec.resolution, above=0.0)
     if spec.places == "exact" and spec.kind == "map":
         raise ConfigError(f"{name}.places", "only generated worlds have exact place labels")
     known = {p.name.lower() for p in Place}

@@ -45,3 +45,27 @@ def test_a_new_option_at_its_neutral_default_keeps_old_fingerprints(monkeypatch)
     # results keyed by it stay valid after the upgrade (at the numbers' revision of then).
     monkeypatch.setattr(lmslam.results, "NUMBERS_REVISION", 1)
     assert fingerprint(identity(EpisodeConfig())) == "9a45ab4f0d32"
+
+
+@pytest.mark.parametrize("key", ["local_map_scale", "candidate_slack", "relinearize_threshold",
+                                 "wildfire_threshold"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_nan_and_inf_are_rejected_naming_the_key(key: str, value: float) -> None:
+    """NaN fails every comparison, so a ``value <= 0`` check let it through to the front and back end."""
+    with pytest.raises(ConfigError, match=key) as info:
+        from_dict(SlamConfig, {key: value})
+    assert info.value.key == key
+
+
+def test_an_infinite_odometry_noise_scale_is_rejected() -> None:
+    with pytest.raises(ConfigError, match="odometry_noise_scale"):
+        from_dict(SlamConfig, {"odometry_noise_scale": [1.0, float("inf"), 1.0]})
+
+
+def test_slam_overrides_from_the_command_line_reject_nan() -> None:
+    from lmslam.config import load, parse_override
+    from lmslam.sim.episode import EpisodeConfig
+
+    key, value = parse_override("slam.local_map_scale=nan")
+    with pytest.raises(ConfigError, match="slam.local_map_scale"):
+        load(EpisodeConfig, None, {key: value})

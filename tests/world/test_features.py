@@ -52,3 +52,57 @@ def test_count_or_density() -> None:
     assert FeatureConfig(density_per_m2=0.1).n_for(250.0) == 25
     with pytest.raises(ConfigError, match="features.count"):
         FeatureConfig(count=-1)
+
+
+@pytest.mark.parametrize("key", ["density_per_m2", "min_separation_m", "min_clearance_m"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_feature_values_must_be_finite(key: str, value: float) -> None:
+    """NaN passed ``value < 0``; a NaN or inf density then failed in int(round(...)) naming no key."""
+    with pytest.raises(ConfigError) as info:
+        FeatureConfig(**{key: value})
+    assert info.value.key == f"features.{key}"
+
+
+def test_zero_stays_valid_for_every_feature_value() -> None:
+    assert FeatureConfig(density_per_m2=0.0, min_separation_m=0.0, min_clearance_m=0.0).n_for(100.0) == 0
+
+
+@pytest.mark.parametrize("n", [20_000, 200_000, 10**8])
+def test_a_count_that_cannot_fit_fails_at_once(n: int) -> None:
+    """Discs of half the spacing about the features cannot overlap: more than fit is refused before any
+    candidate is drawn (200000 took minutes and 10 GB, 10^8 hung)."""
+    import time
+
+    occ, _ = manhattan_world()
+    start = time.perf_counter()
+    with pytest.raises(ConfigError, match="features.count") as info:
+        sample_features(occ, n, np.random.default_rng(0), min_separation_m=0.5)
+    assert time.perf_counter() - start < 2.0
+    msg = str(info.value)
+    assert f"cannot place {n} features 0.5 m apart on 868 m^2" in msg and "at most" in msg
+
+
+@pytest.mark.parametrize(("sep", "res"), [(0.5, 0.1), (0.3, 0.1), (1.0, 0.25), (0.12, 0.1), (3.0, 0.5)])
+def test_the_upfront_bound_is_never_below_what_can_be_placed(sep: float, res: float,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bound may only refuse what cannot be placed: neither the dart throwing without it (until it
+    stalls) nor the densest packing, a hexagonal lattice, puts more points on the floor."""
+    from lmslam.world import features
+    from lmslam.world.types import OccupancyMap
+
+    free = np.zeros((int(4 / res), int(6 / res)), dtype=bool)
+    free[1:-1, 1:-1] = True
+    free[: free.shape[0] // 2, free.shape[1] // 2] = False  # a wall
+    occ = OccupancyMap(free=free, resolution=res)
+    most = features._most_spaced(free, res, sep)
+    with pytest.raises(ConfigError, match=f"at most {most} fit"):
+        sample_features(occ, most + 1, np.random.default_rng(0), min_separation_m=sep)
+    monkeypatch.setattr(features, "_most_spaced", lambda *args: 10**9)
+    with pytest.raises(ConfigError, match="placed") as info:
+        sample_features(occ, 2 * most, np.random.default_rng(0), min_separation_m=sep)
+    assert int(str(info.value).rsplit("placed ", 1)[1].rstrip(")")) <= most
+    for dx, dy in [(0.0, 0.0), (0.3, 0.1), (0.7, 0.5)]:
+        row = np.arange(-1.0, 8.0, sep)
+        ys = np.arange(-1.0, 6.0, sep * np.sqrt(3) / 2)
+        hexes = np.array([(x + (k % 2 / 2 + dx) * sep, y + dy * sep) for k, y in enumerate(ys) for x in row])
+        assert occ.is_free(hexes).sum() <= most

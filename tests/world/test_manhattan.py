@@ -49,3 +49,12 @@ def test_bad_config(kwargs: dict, key: str) -> None:
     with pytest.raises(ConfigError) as info:
         ManhattanConfig(**kwargs)
     assert info.value.key == key
+
+
+@pytest.mark.parametrize("key", ["block_m", "street_m", "wall_m", "resolution"])
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_lengths_must_be_finite(key: str, value: float) -> None:
+    """inf passed ``> 0`` and ended in a bare OverflowError (round(inf)) naming no key."""
+    with pytest.raises(ConfigError) as info:
+        ManhattanConfig(**{key: value})
+    assert info.value.key == f"generator.{key}"

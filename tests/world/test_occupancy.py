@@ -265,3 +265,57 @@ def test_crop_and_coarsen_real_map_shape(tmp_path: Path) -> None:
         load_occupancy_map(path, crop_m=(10, 10, 20, 20))
     with pytest.raises(ConfigError, match="resolution"):
         load_occupancy_map(path, resolution=0.12)
+
+
+@pytest.mark.parametrize("origin", ["[.nan, 0.0, 0.0]", "[0.0, .inf, 0.0]", "[0.0, 0.0, -.inf]", "[0, 0, x]"])
+def test_an_origin_that_is_not_finite_names_file_and_line(tmp_path: Path, origin: str) -> None:
+    """NaN and inf passed the origin's type check and failed later in scipy's k-d tree."""
+    path = tmp_path / "bad.yaml"
+    path.write_text(good().replace("[0, 0, 0.0]", origin))
+    with pytest.raises(DataFormatError) as info:
+        read_map_yaml(path)
+    assert info.value.path == str(path) and info.value.line == 4
+    assert "'origin' must be [x, y, yaw]" in str(info.value)
+
+
+def test_numbers_in_exponent_form_are_read_as_map_server_reads_them(tmp_path: Path) -> None:
+    """PyYAML reads 5e-2 (an exponent, no dot) as a string; ROS map_server reads it as 0.05."""
+    path = tmp_path / "m.yaml"
+    text = good(res="5e-2").replace("[0, 0, 0.0]", "[1e3, -2E1, 0]").replace("0.65", "65e-2")
+    path.write_text(text.replace("0.196", "+1.96e-1"))
+    meta = read_map_yaml(path)
+    assert meta.resolution == 0.05 and meta.origin == (1000.0, -20.0, 0.0)
+    assert meta.occupied_thresh == 0.65 and meta.free_thresh == 0.196
+    for bad, line in ((good(res="5e-2x"), 3), (good(res="'nan'"), 3), (good(res="1e999"), 3),
+                      (good().replace("[0, 0, 0.0]", "[1e3, abc, 0]"), 4)):
+        path.write_text(bad)
+        with pytest.raises(DataFormatError, match="must be") as info:
+            read_map_yaml(path)
+        assert info.value.line == line
+
+
+def test_cleanup_values_must_be_finite() -> None:
+    """NaN passed ``value < 0``; inf then overflowed in int(area / cell area)."""
+    for key in ("speck_area_m2", "crack_width_m", "open_radius_m"):
+        for value in (float("nan"), float("inf"), -1.0):
+            with pytest.raises(ConfigError, match=rf"'cleanup\.{key}': must be a finite number >= 0"):
+                CleanupConfig(**{key: value})
+        assert getattr(CleanupConfig(**{key: 0.0}), key) == 0.0  # 0 turns the step off
+
+
+@pytest.mark.parametrize("resolution", [-0.1, 0.0, 0.01, 0.049, float("nan"), float("inf")])
+def test_a_resolution_finer_than_the_map_or_below_0_is_refused(tmp_path: Path, resolution: float) -> None:
+    """It was ignored: the map was used at its own 0.05 m."""
+    path = write_map(tmp_path, np.full((20, 20), 254, dtype=np.uint8))
+    with pytest.raises(ConfigError) as info:
+        load_occupancy_map(path, resolution=resolution)
+    assert info.value.key == "resolution"
+    assert load_occupancy_map(path, resolution=0.05).resolution == 0.05  # its own stays valid
+
+
+@pytest.mark.parametrize("crop", [(0.0, 0.0, float("inf"), 1.0), (float("-inf"), 0.0, 1.0, 1.0),
+                                  (0.0, float("nan"), 1.0, 1.0)])
+def test_a_crop_must_be_finite(tmp_path: Path, crop: tuple[float, float, float, float]) -> None:
+    path = write_map(tmp_path, np.full((20, 20), 254, dtype=np.uint8))
+    with pytest.raises(ConfigError, match="crop_m"):
+        load_occupancy_map(path, crop_m=crop)

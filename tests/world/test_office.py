@@ -54,3 +54,21 @@ def test_bad_config(kwargs: dict, key: str) -> None:
     with pytest.raises(ConfigError) as info:
         OfficeConfig(**kwargs)
     assert info.value.key == key
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("merge_prob", float("nan")), ("merge_prob", -1.0), ("merge_prob", 1e9), ("link_prob", float("nan")),
+     ("link_prob", 1.5), ("door_zone_m", float("nan")), ("door_zone_m", float("inf")), ("door_zone_m", -1.0),
+     ("wall_m", float("inf")), ("resolution", float("nan")), ("length_m", (24.0, float("inf"))),
+     ("room_width_m", (float("nan"), 5.5))],
+)
+def test_bad_values_name_their_key(key: str, value: object) -> None:
+    """merge_prob, link_prob and door_zone_m took any value, NaN included."""
+    with pytest.raises(ConfigError) as info:
+        OfficeConfig(**{key: value})
+    assert info.value.key == f"generator.{key}"
+
+
+def test_the_probabilities_may_be_zero_or_one() -> None:
+    assert OfficeConfig(merge_prob=0.0, link_prob=1.0).link_prob == 1.0

@@ -1,6 +1,7 @@
 """Place classes on maps with known answers: hand-made shapes, the generators' exact labels, and the
 hand-drawn room segmentation ground truth of Bormann et al. (ICRA 2016) when the data folder has it."""
 
+from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -242,10 +243,19 @@ def test_place_fractions_sum_to_one() -> None:
 
 
 def test_bad_config() -> None:
-    with pytest.raises(ConfigError, match="places.door_width_max_m"):
+    with pytest.raises(ConfigError, match="classifier.door_width_max_m"):
         PlaceConfig(door_width_max_m=0.0)
-    with pytest.raises(ConfigError, match="places.door_width_min_m"):
+    with pytest.raises(ConfigError, match="classifier.door_width_min_m"):
         PlaceConfig(door_width_min_m=1.5)
+
+
+@pytest.mark.parametrize("key", [f.name for f in fields(PlaceConfig)])
+@pytest.mark.parametrize("value", [float("nan"), float("inf")])
+def test_every_classifier_value_must_be_finite(key: str, value: float) -> None:
+    """inf passed ``value > 0`` and failed deep inside numpy (a laser range of inf, say)."""
+    with pytest.raises(ConfigError) as info:
+        PlaceConfig(**{key: value})
+    assert info.value.key == f"classifier.{key}"
 
 
 # --- Ground truth of room segmentation (Bormann et al. 2016), when the data folder has it -----------------

@@ -176,3 +176,60 @@ def test_environment_title_is_the_papers_name_where_the_registry_gives_one() -> 
     assert environment_title("/data/maps/mit_csail/csail.yaml") == "csail"
 
 
+
+
+@pytest.mark.parametrize(
+    ("table", "key"),
+    [
+        ('kind = "office"\n[mine.features]\ndensity_per_m2 = nan\n', "mine.features.density_per_m2"),
+        ('kind = "office"\n[mine.features]\nmin_separation_m = nan\n', "mine.features.min_separation_m"),
+        ('kind = "office"\n[mine.cleanup]\nspeck_area_m2 = nan\n', "mine.cleanup.speck_area_m2"),
+        ('kind = "office"\n[mine.classifier]\nlaser_range_m = inf\n', "mine.classifier.laser_range_m"),
+        ('kind = "map"\nmap = "x.yaml"\nresolution = -0.1\n', "mine.resolution"),
+        ('kind = "map"\nmap = "x.yaml"\nresolution = 0\n', "mine.resolution"),
+        ('kind = "map"\nmap = "x.yaml"\nresolution = nan\n', "mine.resolution"),
+    ],
+)
+def test_bad_values_of_an_own_table_name_their_key(tmp_path: Path, table: str, key: str) -> None:
+    """A table a user adds to environments.toml: NaN and inf are one error naming the key, not numpy's."""
+    path = tmp_path / "envs.toml"
+    path.write_text(f"[mine]\n{table}")
+    with pytest.raises(ConfigError) as info:
+        reg.registry(path)
+    assert info.value.key == key
+
+
+@pytest.mark.parametrize(
+    ("kind", "generator", "key"),
+    [("manhattan", {"block_m": float("inf")}, "mine.generator.block_m"),
+     ("manhattan", {"street_m": float("inf")}, "mine.generator.street_m"),
+     ("manhattan", {"wall_m": float("inf")}, "mine.generator.wall_m"),
+     ("office", {"merge_prob": float("nan")}, "mine.generator.merge_prob"),
+     ("office", {"link_prob": -1.0}, "mine.generator.link_prob"),
+     ("office", {"door_zone_m": float("nan")}, "mine.generator.door_zone_m")],
+)
+def test_bad_generator_values_name_their_key(kind: str, generator: dict, key: str) -> None:
+    spec = reg.EnvironmentSpec(kind=kind, generator=generator)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError) as info:
+        reg.build_environment("mine", spec)
+    assert info.value.key == key
+
+
+@pytest.mark.parametrize("resolution", [0.01, 0.049])
+def test_a_resolution_finer_than_the_maps_own_is_refused(tmp_path: Path, resolution: float) -> None:
+    """It was ignored: the map was used at its own 0.05 m (0.07, not a whole multiple, was refused)."""
+    Image.fromarray(np.full((40, 40), 254, dtype=np.uint8)).save(tmp_path / "m.pgm")
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    path = tmp_path / "envs.toml"
+    yaml = (tmp_path / "m.yaml").as_posix()
+    path.write_text(f"[mine]\nkind = 'map'\nmap = '{yaml}'\nresolution = {resolution}\n")
+    spec = reg.registry(path)["mine"]
+    with pytest.raises(ConfigError, match="finer than") as info:
+        reg.build_environment("mine", spec)
+    assert info.value.key == "mine.resolution"
+
+
+def test_every_shipped_table_stays_valid() -> None:
+    assert reg.registry() and all(reg.build_environment(name, reg.registry()[name]).features.size
+                                  for name in ("manhattan", "office"))
