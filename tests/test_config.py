@@ -80,3 +80,22 @@ def test_check_number_rejects_nan_inf_and_out_of_range_naming_the_key() -> None:
         check_number("a.b", 0.0, above=0.0)
     with pytest.raises(ConfigError, match=r"must be a finite number >= 0 and <= 1, got nan"):
         check_number("a.b", float("nan"), at_least=0.0, at_most=1.0)
+
+
+@pytest.mark.parametrize(
+    ("cls_path", "key", "shown"),
+    [
+        ("lmslam.learn.config:LearnConfig", "tolerance", "tolerance"),
+        ("lmslam.policy.density:DensityParams", "marker_bandwidth", "density.marker_bandwidth"),
+        ("lmslam.sim.episode:EvaluationConfig", "relation_distance_m", "evaluation.relation_distance_m"),
+        ("lmslam.sim.replay_deployment:ReplayDeploymentConfig", "decision_every_m",
+         "deployment.decision_every_m"),
+    ],
+)
+def test_an_infinite_length_or_tolerance_is_refused_by_its_key(cls_path: str, key: str, shown: str) -> None:
+    """Infinity passed their `> 0` checks: a tolerance that resolves every pair at once, a flat kernel, a
+    relation that spans no pose pair (NaN errors), a decision that never comes."""
+    from lmslam.plugins import load
+
+    with pytest.raises(ConfigError, match=f"'{shown}'"):
+        load(cls_path, "test")(**{key: float("inf")})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lmslam.association import method
@@ -106,7 +107,7 @@ class LearnConfig:
         checks = {
             "episodes": self.episodes >= 1,
             "alpha": 0.0 < self.alpha < 1.0,
-            "tolerance": self.tolerance > 0.0,
+            "tolerance": 0.0 < self.tolerance < math.inf,
             "min_count": self.min_count >= 2,
             "min_fraction": 0.0 <= self.min_fraction < 1.0,
             "max_generations": self.max_generations >= 1,
@@ -114,7 +115,7 @@ class LearnConfig:
             "n_features": self.n_features >= 0,
         }
         rules = {
-            "episodes": ">= 1", "alpha": "in (0, 1)", "tolerance": "> 0", "min_count": ">= 2",
+            "episodes": ">= 1", "alpha": "in (0, 1)", "tolerance": "finite and > 0", "min_count": ">= 2",
             "min_fraction": "in [0, 1)", "max_generations": ">= 1", "patience": ">= 1", "n_features": ">= 0",
         }  # fmt: skip
         for key, ok in checks.items():

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lmslam.config import from_dict, read_toml
+from lmslam.config import check_number, from_dict, read_toml
 from lmslam.errors import ConfigError
 from lmslam.paths import repo_data
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
@@ -53,8 +53,7 @@ class DensityParams:
 
     def __post_init__(self) -> None:
         for key in ("obstacle_bandwidth", "marker_bandwidth"):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f"density.{key}", f"must be > 0, got {getattr(self, key)}")
+            check_number(f"density.{key}", getattr(self, key), above=0.0)
         if not 0.0 <= self.obstacle_threshold <= 1.0:
             why = f"must be in [0, 1], got {self.obstacle_threshold}"
             raise ConfigError("density.obstacle_threshold", why)

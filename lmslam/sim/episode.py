@@ -59,6 +59,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError
 from lmslam.geometry import accumulate, inverse_transform_points
 from lmslam.metrics import (
@@ -91,10 +92,7 @@ class EvaluationConfig:
     def __post_init__(self) -> None:
         if self.relation_every < 1:
             raise ConfigError("evaluation.relation_every", f"must be >= 1, got {self.relation_every}")
-        if not self.relation_distance_m > 0:
-            raise ConfigError(
-                "evaluation.relation_distance_m", f"must be > 0, got {self.relation_distance_m}"
-            )
+        check_number("evaluation.relation_distance_m", self.relation_distance_m, above=0.0)
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from functools import cache
 
 import numpy as np
 
-from lmslam.config import replace
+from lmslam.config import check_number, replace
 from lmslam.datasets import LandmarkDataset, load_dataset
 from lmslam.errors import ConfigError
 from lmslam.geometry import inverse_transform_points, to_range_bearing
@@ -71,8 +71,7 @@ class ReplayDeploymentConfig:
         if self.poses < 0 or self.poses == 1:
             raise ConfigError("deployment.poses", f"must be 0 (all) or >= 2, got {self.poses}")
         for key in ("decision_every_m", "relation_distance_m"):
-            if not getattr(self, key) > 0:
-                raise ConfigError(f"deployment.{key}", f"must be > 0, got {getattr(self, key)}")
+            check_number(f"deployment.{key}", getattr(self, key), above=0.0)
         if not (self.radius_m >= 0 and math.isfinite(self.radius_m)):
             raise ConfigError("deployment.radius_m", f"must be a finite number >= 0, got {self.radius_m}")
         if not (self.min_range_m > 0 and math.isfinite(self.min_range_m)):
