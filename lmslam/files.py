@@ -8,12 +8,14 @@ A run holds the folder it writes into (`hold_folder`), so that two runs cannot w
 
 from __future__ import annotations
 
+import codecs
+import json
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
-from lmslam.errors import ConfigError
+from lmslam.errors import ConfigError, DataFormatError
 
 try:
     import fcntl
@@ -48,6 +50,51 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def decode_text(raw: bytes, path: str | Path, what: str = "file", remedy: str = "") -> str:
+    """``raw``, the bytes of ``path``, as UTF-8 text; bytes that are not (a damaged file, or another kind of
+    file) are a DataFormatError naming the file, the line of the first bad byte and ``remedy``, not a
+    UnicodeDecodeError from deep inside a reader."""
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise DataFormatError(path, line, _damaged(what, "not UTF-8 text", remedy)) from None
+
+
+def torn_tail(raw: bytes) -> int:
+    """Where the last complete line of ``raw`` ends: what follows is a line torn by a kill while it was
+    appended (a log or a journal grows a line at a time), which may end inside a UTF-8 character."""
+    return raw.rfind(b"\n") + 1 if raw and not raw.endswith(b"\n") else len(raw)
+
+
+def torn_text(tail: bytes) -> str | None:
+    """The text of a torn line ``tail`` (`torn_tail`), which may end inside a UTF-8 character; None when its
+    bytes are no UTF-8 text, so that no kill tore it: the file is damaged."""
+    try:
+        return codecs.getincrementaldecoder("utf-8")().decode(tail)
+    except UnicodeDecodeError:
+        return None
+
+
+def read_text(path: str | Path, what: str = "file", remedy: str = "") -> str:
+    """The text of ``path`` (UTF-8), or a DataFormatError naming it (`decode_text`)."""
+    return decode_text(Path(path).read_bytes(), path, what, remedy)
+
+
+def read_json(path: str | Path, what: str = "file", remedy: str = "") -> Any:
+    """The JSON data of ``path``, or a DataFormatError naming it and the line where it stops being JSON (a
+    damaged file: the toolkit writes its JSON files whole, so one of its own is never torn)."""
+    try:
+        return json.loads(read_text(path, what, remedy))
+    except json.JSONDecodeError as err:
+        why = _damaged(what, f"not valid JSON: {err.msg}", remedy)
+        raise DataFormatError(path, err.lineno, why) from None
+
+
+def _damaged(what: str, why: str, remedy: str) -> str:
+    return f"damaged {what}, {why}" + (f"; {remedy}" if remedy else "")
 
 
 #: The lock file in a folder a run writes into (`hold_folder`).

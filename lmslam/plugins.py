@@ -12,9 +12,11 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
-from lmslam.errors import ConfigError
+from lmslam.errors import ConfigError, LmslamError
 
 
 def is_spec(name: str) -> bool:
@@ -48,3 +50,42 @@ def _import_from_here() -> None:
     here = os.getcwd()
     if here not in sys.path and "" not in sys.path:
         sys.path.append(here)
+
+
+def is_user_code(obj: object) -> bool:
+    """Whether ``obj`` (a function, a class or an instance of one) is defined outside the toolkit."""
+    module = getattr(obj, "__module__", None) or ""
+    return module != "lmslam" and not module.startswith("lmslam.")
+
+
+@contextmanager
+def user_code(
+    key: str, what: str, code: object, passes: tuple[type[BaseException], ...] = ()
+) -> Iterator[None]:
+    """Within the block, an exception that ``code`` (a plugin: a policy, an association method) raises is
+    one ConfigError naming the config ``key`` and ``what`` raised it: a bug of the user's, to be told in one
+    line, not a traceback and not a failed episode. The toolkit's own errors, the exceptions of its own
+    code (its bugs, with their tracebacks) and those of the kinds ``passes`` names (a numerical breakdown
+    the caller counts as a failed episode, also where a plugin calls the toolkit) pass."""
+    passing: tuple[type[BaseException], ...] = (LmslamError, *passes)
+    try:
+        yield
+    except passing:
+        raise
+    except Exception as err:
+        if not is_user_code(code):
+            raise
+        raise ConfigError(key, f"{what} raised {type(err).__name__}: {err}") from err
+
+
+def brief(value: object, first: int = 6) -> str:
+    """``value``, a plugin's answer, in one short line for an error message: an array as its ``first``
+    entries, its shape and dtype (numpy would print all of it, over many lines)."""
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        flat = value.ravel()
+        shown = " ".join(str(v) for v in flat[:first].tolist()) + (" ..." if flat.size > first else "")
+        return f"[{shown}] (shape {value.shape}, {value.dtype})"
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 60 else f"{text[:57]}..."

@@ -40,7 +40,15 @@ from typing import Any
 
 from lmslam import stats
 from lmslam.errors import ConfigError, DataFormatError
-from lmslam.files import atomic_write_text, hold_folder, release_folder
+from lmslam.files import (
+    atomic_write_text,
+    decode_text,
+    hold_folder,
+    read_json,
+    release_folder,
+    torn_tail,
+    torn_text,
+)
 
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.csv"
@@ -53,6 +61,9 @@ TIMING_FILE = "timing.json"
 ENVIRONMENTS_FILE = "environments.json"
 #: Sub-folders a ``--force`` run clears besides the journal (learned policies and their checkpoints).
 DERIVED_DIRS = ("learn",)
+
+#: What to do about a journal that cannot be read.
+_ANEW = "rerun with --force to start it anew"
 
 #: Column types a journal can hold.
 ColumnType = type[str] | type[int] | type[float] | type[bool]
@@ -191,27 +202,32 @@ class RunsJournal:
         if not self.path.is_file():
             return
         raw = self.path.read_bytes()
-        if raw and not raw.endswith(b"\n"):  # the run being written when the process was killed
-            cut = raw.rfind(b"\n") + 1
+        cut = torn_tail(raw)
+        text = decode_text(raw[:cut], self.path, "journal", _ANEW)
+        if cut < len(raw):  # the run being written when the process was killed
+            self._check_torn(raw[cut:], text.count("\n") + 1)
             with self.path.open("r+b") as fh:
                 fh.truncate(cut)
                 fh.flush()
                 os.fsync(fh.fileno())
-            raw = raw[:cut]
-        if not raw:
+        if not text:
             return
-        reader = csv.reader(io.StringIO(raw.decode("utf-8")))
+        reader = csv.reader(io.StringIO(text))
         header = next(reader)
         if header != list(self.columns):
-            raise DataFormatError(
-                self.path,
-                1,
-                "the journal's columns differ from this version's "
-                f"({', '.join(header)}); rerun with --force to start it anew",
-            )
+            why = f"the journal's columns differ from this version's ({', '.join(header)}); {_ANEW}"
+            raise DataFormatError(self.path, 1, why)
         for line, fields in enumerate(reader, start=2):
             row = self._decode(fields, line)
             self._rows.setdefault(self.key_of(row), row)
+
+    def _check_torn(self, tail: bytes, line: int) -> None:
+        """Refuse to cut off a torn last line (line ``line``) that no kill left: bytes that are not the start
+        of UTF-8 text (nor, in a journal with no complete line yet, of its header) are a damaged file, and
+        cutting them off would drop the journal without a word."""
+        text = torn_text(tail)
+        if text is None or (line == 1 and not ",".join(self.columns).startswith(text)):
+            raise DataFormatError(self.path, line, f"damaged journal, its last line is no run's; {_ANEW}")
 
     def _decode(self, fields: Sequence[str], line: int) -> dict[str, Any]:
         if len(fields) != len(self.columns):
@@ -454,7 +470,9 @@ def check_recorded_environments(
     (`environment_digests`), or raise ConfigError for one that differs from its record (saying ``remedy``):
     the journal's keys name environments, not their contents, so a changed registry table, map file or
     data folder would otherwise have old runs reused as if made in the new environment."""
-    recorded = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    recorded = read_json(path, "record of the environments", remedy) if path.is_file() else {}
+    if not isinstance(recorded, dict):
+        raise DataFormatError(path, 1, f"damaged record of the environments, not a JSON object; {remedy}")
     changed = sorted(name for name, d in digests.items() if recorded.get(name, d) != d)
     if changed:
         raise ConfigError(
@@ -471,7 +489,7 @@ def read_sessions(path: Path) -> list[dict[str, Any]]:
     session whose start is unknown); none without the file."""
     if not path.is_file():
         return []
-    data = json.loads(path.read_text(encoding="utf-8"))
+    data = read_json(path, "record of the sessions", _ANEW)
     return list(data["sessions"]) if "sessions" in data else [{**data, "runs_at_start": None}]
 
 
@@ -479,8 +497,8 @@ def journal_length(path: Path) -> int:
     """Rows in the runs journal at ``path`` (0 without one)."""
     if not path.is_file():
         return 0
-    with path.open(encoding="utf-8") as fh:
-        return max(sum(1 for _ in fh) - 1, 0)
+    # bytes: a damaged journal is for the journal to tell, when it is opened
+    return max(len(path.read_bytes().splitlines()) - 1, 0)
 
 
 def code_sessions(folder: Path) -> list[tuple[dict[str, Any], int | None]]:
@@ -560,7 +578,7 @@ class ResultsFolder:
 
     def read_meta(self) -> dict[str, Any]:
         path = self.path / META_FILE
-        return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+        return read_json(path, "meta file", _ANEW) if path.is_file() else {}
 
     def clock(self) -> WallClock:
         """The wall clock of this experiment (``timing.json``), from zero when ``force``."""

@@ -48,5 +48,41 @@ def two_arguments(z, z_hat):
     return np.full(len(z), -1)
 
 
+def broken_factory():
+    """A policy factory with a bug."""
+    raise RuntimeError("boom")
+
+
+class RaisesInReset(DropAtStart):
+    """A policy with a bug in ``reset``."""
+
+    def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
+        raise KeyError("boom")
+
+
+class RaisesInAct(DropAtStart):
+    """A policy with a bug in ``act``."""
+
+    def act(self, state: DecisionState, rng: np.random.Generator) -> bool:
+        return 1 // 0 == 0
+
+
+def many_answers(z, z_hat, C, R, confidence=0.95):
+    """A method with a bug: far more answers than observations."""
+    return np.zeros(99, dtype=int)
+
+
+def raises_value_error(z, z_hat, C, R, confidence=0.95):
+    """A method with a bug that is no RuntimeError."""
+    raise ValueError("bad shapes")
+
+
+def breaks_down(z, z_hat, C, R, confidence=0.95):
+    """A method that meets a broken estimate, as one that calls the toolkit's gating may."""
+    from lmslam.association.gating import NotACovariance
+
+    raise NotACovariance("C must be positive semi-definite")
+
+
 calls = 0
 not_callable = 42

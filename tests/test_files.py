@@ -6,8 +6,16 @@ import sys
 
 import pytest
 
-from lmslam.errors import ConfigError
-from lmslam.files import LOCK_FILE, atomic_write_text, hold_folder, release_folder
+from lmslam.errors import ConfigError, DataFormatError
+from lmslam.files import (
+    LOCK_FILE,
+    atomic_write_text,
+    hold_folder,
+    read_json,
+    read_text,
+    release_folder,
+    torn_tail,
+)
 
 
 def test_atomic_write_replaces_and_leaves_no_temporary_file(tmp_path):
@@ -60,3 +68,16 @@ def test_a_folder_another_run_holds_is_refused_until_that_run_ends(tmp_path):
     finally:
         proc.kill()
         proc.wait()
+
+
+def test_text_and_json_that_do_not_read_name_the_file_and_line(tmp_path):
+    path = tmp_path / "state.json"
+    path.write_bytes(b'{"a":\n 1}')
+    assert read_json(path) == {"a": 1} and read_text(path) == '{"a":\n 1}'
+    path.write_bytes(b'{"a":\n \xff}')
+    with pytest.raises(DataFormatError, match=r"state.json:2: damaged record, not UTF-8 text; delete it$"):
+        read_json(path, "record", "delete it")
+    path.write_bytes(b'{"a":\n')
+    with pytest.raises(DataFormatError, match=r"state.json:2: damaged file, not valid JSON: Expecting val"):
+        read_json(path)
+    assert [torn_tail(b) for b in (b"", b"a\n", b"a\nb", b"ab")] == [0, 2, 2, 0]

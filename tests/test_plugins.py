@@ -62,6 +62,37 @@ def test_make_policy_by_import_spec():
         make_policy("nope")
 
 
+def test_a_policy_factory_that_raises_is_one_error_naming_it(capsys):
+    with pytest.raises(ConfigError, match=r"config key 'policy': policy 'tests.plugin_examples:broken_fa"
+                                          r"ctory' raised RuntimeError: boom$"):
+        make_policy("tests.plugin_examples:broken_factory")
+    from lmslam.cli import main
+
+    assert main(["simulate", "manhattan", "--runs", "1", "--quiet",
+                 "--policy", "tests.plugin_examples:broken_factory"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert "broken_factory' raised RuntimeError: boom" in err and "\n" not in err
+
+
+def test_user_code_turns_a_plugins_exception_into_one_error_and_lets_the_toolkits_pass():
+    from lmslam.errors import DataFormatError
+    from lmslam.plugins import brief, is_user_code, user_code
+
+    with pytest.raises(ConfigError, match=r"'k': f raised KeyError: 'x'$"):
+        with user_code("k", "f", plugin_examples.counting_nn):
+            raise KeyError("x")
+    with pytest.raises(KeyError):  # a bug of the toolkit's own keeps its traceback
+        with user_code("k", "f", nearest_neighbour):
+            raise KeyError("x")
+    with pytest.raises(DataFormatError):
+        with user_code("k", "f", plugin_examples.counting_nn):
+            raise DataFormatError("p", 1, "x")
+    assert is_user_code(plugin_examples.DropAtStart()) and not is_user_code(make_policy("never"))
+    assert brief(np.zeros(99, dtype=np.int64)) == "[0 0 0 0 0 0 ...] (shape (99,), int64)"
+    assert brief(np.arange(2)) == "[0 1] (shape (2,), int64)" and brief("no") == "'no'"
+    assert len(brief(list(range(100)))) == 60
+
+
 def test_association_method_by_name_or_import_spec():
     assert method("gt") is None
     assert method("nn") is nearest_neighbour
@@ -92,6 +123,42 @@ def test_an_association_method_that_answers_wrongly_is_one_error_naming_it():
     for name in ("gt", "mine:nn"):
         with pytest.raises(ValueError, match="other than 'gt'"):
             register(name, nearest_neighbour)
+
+
+@pytest.mark.parametrize(("association", "why"), [
+    ("many_answers", r"none twice; got \[0 0 0 0 0 0 \.\.\.\] \(shape \(99,\), int64\)$"),
+    ("raises_value_error", r"'tests.plugin_examples:raises_value_error' raised ValueError: bad shapes$"),
+])  # fmt: skip
+def test_an_association_methods_error_is_one_short_line(association, why):
+    config = replace(CONFIG, **{"slam.association": f"tests.plugin_examples:{association}"})
+    with pytest.raises(ConfigError, match=f"config key 'association': .*{why}") as err:
+        run_episode(ENV, make_policy("never"), config, 0)
+    assert "\n" not in str(err.value)
+
+
+def test_a_broken_estimate_met_in_a_method_of_ones_own_is_a_failed_episode_as_in_the_built_in_ones():
+    config = replace(CONFIG, **{"slam.association": "tests.plugin_examples:breaks_down"})
+    result = run_episode(ENV, make_policy("never"), config, 0)
+    assert result.failed and "positive semi-definite" in result.reason
+
+
+@pytest.mark.parametrize(("policy", "why"), [
+    ("RaisesInReset", "reset\\(\\) raised KeyError: 'boom'"),
+    ("RaisesInAct", "act\\(\\) raised ZeroDivisionError: integer division or modulo by zero"),
+])  # fmt: skip
+def test_a_policy_that_raises_is_one_error_naming_it_in_this_process_and_in_the_pool(policy, why, capsys):
+    """The user's bug, as an association method's is: not a failed episode, and no traceback."""
+    spec = f"tests.plugin_examples:{policy}"
+    with pytest.raises(ConfigError, match=f"config key 'policy': policy {spec} {why}$"):
+        run_episode(ENV, make_policy(spec), CONFIG, 0)
+    from lmslam.cli import main
+
+    for workers in ("1", "2"):
+        args = ["simulate", "manhattan", "--runs", "2", "--quiet", "--workers", workers, "--policy", spec]
+        assert main([*args, "--set", "sim.battery.capacity_m=20"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert f"policy {spec} " in err and ("boom" in err or "zero" in err)
+        assert "\n" not in err and "Traceback" not in err
 
 
 @pytest.mark.parametrize("seed", [-1, 1.0, "1", True])

@@ -80,6 +80,48 @@ def test_torn_last_line_is_cut_off(tmp_path: Path) -> None:
     assert len(RunsJournal(path, COLUMNS, KEY)) == 0
 
 
+@pytest.mark.parametrize(("damage", "where"), [
+    (b"approach,seed,E,failed,reason\nours,1,2.0,0,\n\xff\xfe\x00\x81\n", ":3: damaged journal, not UTF-8"),
+    (b"\x8f\x02\xc3(\xa0\xa1\x9e", ":1: damaged journal, its last line is no run's"),  # no newline at all
+    (b"\x00\x01binary, no newline", ":1: damaged journal, its last line is no run's"),
+    (b"approach,seed,E,failed,reason\nours,1,2.0,0,\n\xff\xfe", ":3: damaged journal, its last line is no"),
+])  # fmt: skip
+def test_a_damaged_journal_is_one_error_naming_it_and_is_left_as_it_is(tmp_path: Path, damage, where) -> None:
+    """Not cut back to nothing and recomputed without a word, as a torn line would be."""
+    path = tmp_path / "runs.csv"
+    path.write_bytes(damage)
+    with pytest.raises(DataFormatError, match="rerun with --force to start it anew") as err:
+        RunsJournal(path, COLUMNS, KEY)
+    assert f"{path}{where}" in str(err.value)
+    assert path.read_bytes() == damage
+    assert len(RunsJournal(path, COLUMNS, KEY, force=True)) == 0
+
+
+def test_a_torn_line_may_end_inside_a_character(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    RunsJournal(path, COLUMNS, KEY).append(row("ours", 1, 2.0, reason="\u00e9t\u00e9"))
+    with path.open("ab") as fh:
+        fh.write("never,2,1.0,1,\u00e9".encode()[:-1])  # killed inside the two bytes of "\u00e9"
+    assert [r["reason"] for r in RunsJournal(path, COLUMNS, KEY).rows()] == ["\u00e9t\u00e9"]
+
+
+def test_damaged_records_of_a_results_folder_name_the_file(tmp_path: Path) -> None:
+    from lmslam.results import check_recorded_environments, journal_length
+
+    record = tmp_path / "environments.json"
+    damages = ((b'{"x":', "not valid JSON"), (b"\xff\xfe\xfa", "not UTF-8 text"), (b"[1]", "not a JSON obj"))
+    for damage, why in damages:
+        record.write_bytes(damage)
+        with pytest.raises(DataFormatError, match=f"the environments, {why}.*; remedy") as err:
+            check_recorded_environments(record, {"x": "abc"}, "remedy")
+        assert str(record) in str(err.value)
+    (tmp_path / "runs.csv").write_bytes(b"a\n\xff\xfe\n")
+    assert journal_length(tmp_path / "runs.csv") == 1  # the journal itself says it is damaged, when opened
+    (tmp_path / "versions.json").write_text('{"sessions": [')
+    with pytest.raises(DataFormatError, match="versions.json:1: damaged record of the sessions, not valid"):
+        code_sessions(tmp_path)
+
+
 def test_force_starts_anew_and_bad_files_name_the_line(tmp_path: Path) -> None:
     path = tmp_path / "runs.csv"
     RunsJournal(path, COLUMNS, KEY).append(row("ours", 1, 2.0))

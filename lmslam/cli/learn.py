@@ -50,8 +50,16 @@ def register(subparsers: Any) -> None:
 
 def resolve_config(args: argparse.Namespace) -> Any:
     """The LearnConfig of the command line: defaults < --config < --env/--sensor-range < --set."""
-    from lmslam.config import load, parse_override
+    from lmslam.config import load
     from lmslam.learn.config import LearnConfig
+
+    return load(LearnConfig, args.config, _overrides(args))
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """What the command line changes, by dotted key: --env, --sensor-range, then --set; with --resume laid
+    over the checkpointed config too (`ActorCritic.resume` then says which differ from the run's)."""
+    from lmslam.config import parse_override
 
     overrides: dict[str, Any] = {}
     if args.env:
@@ -59,7 +67,7 @@ def resolve_config(args: argparse.Namespace) -> Any:
     if args.sensor_range is not None:
         overrides["episode.sim.detector.radius"] = args.sensor_range
     overrides.update(parse_override(s) for s in args.set)
-    return load(LearnConfig, args.config, overrides)
+    return overrides
 
 
 def handler(args: argparse.Namespace) -> int:
@@ -75,7 +83,7 @@ def _learn(args: argparse.Namespace) -> int:
     import json
     import time
 
-    from lmslam.config import from_dict, parse_override, set_dotted, to_dict, toml_dumps
+    from lmslam.config import from_dict, set_dotted, to_dict, toml_dumps
     from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text, hold_folder
     from lmslam.learn.actor_critic import ActorCritic, runner_for
@@ -95,9 +103,9 @@ def _learn(args: argparse.Namespace) -> int:
     ckpt = out / CHECKPOINT_FILE
     if args.batch is not None and args.batch < 1:
         raise ConfigError("--batch", f"must be >= 1, got {args.batch}")
-    if args.resume and ckpt.is_file() and not (args.env or args.config or args.sensor_range):
+    if args.resume and ckpt.is_file() and not (args.env or args.config):
         stored = load_checkpoint(ckpt)["config"]  # continue as configured, e.g. --set episodes=N to extend
-        for key, value in (parse_override(s) for s in args.set):
+        for key, value in _overrides(args).items():
             set_dotted(stored, key, value)
         config = from_dict(LearnConfig, stored)
     else:

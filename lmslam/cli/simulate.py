@@ -264,25 +264,41 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def _finished_runs(partial: Path, key: str, seeds: list[int]) -> dict[int, dict[str, Any]]:
-    """The rows a killed run of the same command journalled in ``partial`` (a torn last line is left
-    out); none, with a note, when they are of another policy, config or environment."""
+    """The rows a killed run of the same command journalled in ``partial``. A last line torn by the kill is
+    cut off; runs of another policy, config or environment, and lines that are no run (a damaged file), are
+    left out with a note: the partial file is the toolkit's own, not the user's input, and what it cannot
+    give is run again."""
     import json
+
+    from lmslam.files import torn_tail, torn_text
+    from lmslam.results import plural
 
     if not partial.is_file():
         return {}
-    rows, other = {}, 0
-    for line in partial.read_text(encoding="utf-8").splitlines():
+    raw = partial.read_bytes()
+    cut = torn_tail(raw)
+    if cut < len(raw):  # cut off, or the next run's first line would be appended to it
+        with partial.open("r+b") as fh:
+            fh.truncate(cut)
+    rows, other, damaged = {}, 0, int(torn_text(raw[cut:]) is None)  # bytes that no kill tore
+    lines = raw[:cut].split(b"\n")[:-1]
+    for line in lines:
         try:
-            entry = json.loads(line)
-        except json.JSONDecodeError:  # the line being written when the run was killed
+            entry = json.loads(line)  # bytes: JSON is UTF-8, and a byte that is not fails as JSON does
+            seed = int(entry["row"]["seed"]) if entry.get("key") == key else None
+        except (ValueError, TypeError, KeyError, AttributeError):
+            damaged += 1
             continue
-        if entry.get("key") != key:
+        if seed is None:
             other += 1
-        elif entry["row"]["seed"] in seeds:
-            rows[int(entry["row"]["seed"])] = entry["row"]
+        elif seed in seeds:
+            rows[seed] = entry["row"]
     if other:
         print(f"lmslam: note: {partial} holds runs of another policy, config or environment; they are not "
               "used", file=sys.stderr)  # fmt: skip
+    if damaged:
+        print(f"lmslam: note: {partial} has {plural(damaged, 'damaged line')}, not used; what they held is "
+              "run again", file=sys.stderr)  # fmt: skip
     if rows:
         print(f"lmslam: note: {len(rows)} of the {len(seeds)} runs resumed from {partial}", file=sys.stderr)
     return rows

@@ -121,8 +121,13 @@ def _parses(value: str, dtype: type) -> bool:
 
 
 def ids(path: Path, rec: Records, cols: slice) -> NDArray[np.int64]:
-    """Integer id columns of ``rec``."""
-    return _convert(path, rec, cols, np.int64, "an integer id")
+    """Integer id columns of ``rec``, each >= 0: refused at its own line, where a negative one would be
+    taken as the first pose and reported, wrongly, where the trajectory breaks."""
+    out = _convert(path, rec, cols, np.int64, "an integer id")
+    neg = out < 0
+    refuse_first(path, rec.lines, np.asarray(neg.any(axis=1)),
+                 lambda k: f"{rec.tag}: id {out[k][neg[k]][0]} is negative; ids must be >= 0")  # fmt: skip
+    return out
 
 
 def numbers(path: Path, rec: Records, cols: slice) -> NDArray[np.float64]:
@@ -324,10 +329,6 @@ def assemble(
     obs_cov: NDArray[np.float64],
 ) -> LandmarkDataset:
     """Map observation pose ids to pose indices, sort observations by pose, and build the data set."""
-    negative = obs_landmark < 0
-    if negative.any():
-        k = int(np.argmax(negative))
-        raise DataFormatError(path, int(obs.lines[k]), f"landmark id {obs_landmark[k]} is negative")
     index = lookup(path, obs.lines, graph.pose_ids, obs_pose_ids, "observation from unknown pose {id}")
     order = np.argsort(index, kind="stable")
     return LandmarkDataset(

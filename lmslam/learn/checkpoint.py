@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from lmslam.errors import DataFormatError
-from lmslam.files import atomic_write_text
+from lmslam.files import atomic_write_text, decode_text, read_json, torn_tail
 
 FORMAT = "lmslam.checkpoint"
 VERSION = 1
@@ -34,10 +34,7 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise DataFormatError(path, None, "checkpoint not found (nothing to resume)")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as err:
-        raise DataFormatError(path, err.lineno, f"damaged checkpoint, not valid JSON: {err.msg}") from None
+    data = read_json(path, "checkpoint")
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise DataFormatError(path, None, "not an lmslam learning checkpoint")
     if data.get("version") != VERSION:
@@ -72,10 +69,10 @@ def truncate_rows(path: Path, columns: tuple[str, ...], keep: int) -> list[list[
         return []
     if not path.is_file():
         raise DataFormatError(path, None, f"the learning log is missing ({keep} rows are checkpointed)")
-    with path.open(encoding="utf-8", newline="") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        rows = [row for _, row in zip(range(keep), reader, strict=False)]
+    raw = path.read_bytes()
+    reader = csv.reader(io.StringIO(decode_text(raw[: torn_tail(raw)], path, "learning log")))
+    header = next(reader, None)
+    rows = [row for _, row in zip(range(keep), reader, strict=False)]
     if header != list(columns):
         raise DataFormatError(path, 1, "not a learning log (unexpected header)")
     if len(rows) < keep or any(len(r) != len(columns) for r in rows):

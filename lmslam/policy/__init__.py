@@ -17,7 +17,7 @@ from typing import Any
 
 from lmslam.config import from_dict, set_dotted, to_dict
 from lmslam.errors import ConfigError
-from lmslam.plugins import is_spec, load
+from lmslam.plugins import is_spec, load, user_code
 from lmslam.sim.interfaces import Policy
 
 PolicyFactory = Callable[..., Policy] | str
@@ -73,8 +73,9 @@ def make_policy(name: str, **options: Any) -> Policy:
     if not callable(factory):
         raise ConfigError("policy", f"{name}: {factory!r} is not callable")
     try:
-        policy = factory(**options)
-    except TypeError as err:
+        with user_code("policy", f"policy {name!r}", factory):
+            policy = factory(**options)
+    except TypeError as err:  # the options do not fit a built-in factory (user code says so itself)
         raise ConfigError("policy", f"{name}: {err}") from None
     if not isinstance(policy, Policy):
         raise ConfigError("policy", f"{name}: {policy!r} has not the name, reset and act of a Policy")

@@ -69,6 +69,7 @@ from lmslam.metrics import (
     marker_returns,
     pose_errors,
 )
+from lmslam.plugins import user_code
 from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
@@ -480,7 +481,9 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
         raise ConfigError("policy", f"{policy!r} has not the name, reset and act of a Policy")
     plan = plan_episode(environment, config.sim, seed)
     rng = policy_rng(plan)
-    policy.reset(episode_info(plan, config), rng)
+    spec = f"{type(policy).__module__}:{type(policy).__qualname__}"  # what --policy names a class by
+    with user_code("policy", f"policy {spec} reset()", policy):  # a plugin's bug is no failed episode
+        policy.reset(episode_info(plan, config), rng)
     steps = episode_steps(
         environment,
         config,
@@ -493,7 +496,9 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     try:
         state = next(steps)
         while True:
-            state = steps.send(_decision(policy.act(state, rng), policy.name))
+            with user_code("policy", f"policy {spec} act()", policy):
+                action = policy.act(state, rng)
+            state = steps.send(_decision(action, policy.name))
     except StopIteration as stop:
         return stop.value
 

@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lmslam.association.gating import NotACovariance, chi2_threshold, innovations
 from lmslam.errors import ConfigError
+from lmslam.plugins import brief, user_code
 from lmslam.slam.backend import (
     Backend,
     SlamFailure,
@@ -159,7 +160,7 @@ def _checked_assignment(a: object, m: int, n: int, name: str) -> IntArray:
     pairs = out[out >= 0] if out.shape == (m,) and out.dtype.kind in "iu" else None
     if pairs is None or (out < -1).any() or (pairs >= n).any() or np.unique(pairs).size != pairs.size:
         raise ConfigError("association", f"method {name!r} must return {m} integers in -1..{n - 1} for {m} "
-                          f"observations and {n} candidates, none twice; got {np.array2string(out)[:80]}")
+                          f"observations and {n} candidates, none twice; got {brief(out)}")
     return out.astype(int, copy=False)
 
 
@@ -515,11 +516,9 @@ class LandmarkSLAM:
         C = local.innovation_cov(cands, Hl[cands])
         C = 0.5 * (C + C.T)
         t0 = perf_counter()
-        try:
+        numerical = (np.linalg.LinAlgError, NotACovariance)  # the estimate broke down: a failed episode
+        with user_code("association", f"method {self.config.association!r}", self._method, numerical):
             a = self._method(z, z_hat[cands], C, R, self.config.confidence)  # type: ignore[misc]
-        except RuntimeError as err:  # not gtsam's: not a failed episode, but a method of one's own in error
-            why = f"method {self.config.association!r} raised {type(err).__name__}: {err}"
-            raise ConfigError("association", why) from err
         self._timings["association"] += perf_counter() - t0
         if self._own_method:
             a = _checked_assignment(a, m, cands.size, self.config.association)

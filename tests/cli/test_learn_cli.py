@@ -285,3 +285,44 @@ def test_resuming_after_the_map_changed_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "hall.yaml (world seed 0, default features) changed since the runs in" in err
     assert "learn anew in another --out" in err and len(err.strip().splitlines()) == 1
+
+
+def test_resume_with_a_sensor_range_checks_it_against_the_checkpointed_run(tmp_path, capsys):
+    """As --env and --set do: another range differs from the run, its own resumes it."""
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "16", "--quiet"]
+    assert main([*args, "--config", str(write_config(tmp_path)), "--set", "episodes=16"]) == 0
+    capsys.readouterr()
+    assert main([*args, "--resume", "--sensor-range", "3"]) == 2
+    err = capsys.readouterr().err
+    assert "'episode.sim.detector.radius': differs from the checkpointed run in" in err and str(out) in err
+    assert main([*args, "--resume", "--sensor-range", "2", "--set", "episodes=32"]) == 0
+    assert SoftmaxPolicy.load(out / "policy.json").metadata["episodes"] == 32
+
+
+@pytest.mark.parametrize(("name", "damage", "why"), [
+    ("checkpoint", bytes(range(128, 256)) * 4, "checkpoint:1: damaged checkpoint, not UTF-8 text"),
+    ("log.csv", b"\xff\xfe" * 50 + b"\n", "log.csv:1: damaged learning log, not UTF-8 text"),
+])  # fmt: skip
+def test_resuming_a_binary_checkpoint_or_log_is_one_line_naming_it(tmp_path, capsys, name, damage, why):
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "16", "--quiet"]
+    assert main([*args, "--config", str(write_config(tmp_path)), "--set", "episodes=16"]) == 0
+    (out / name).write_bytes(damage)
+    capsys.readouterr()
+    assert main([*args, "--resume", "--set", "episodes=32"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert why in err and str(out / name) in err and "\n" not in err
+
+
+def test_resuming_with_a_damaged_record_of_the_environments_is_one_line_naming_it(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet"]
+    assert main([*args, "--env", "manhattan", "--set", "episodes=2",
+                 "--set", "episode.sim.battery.capacity_m=10"]) == 0  # fmt: skip
+    (out / "environments.json").write_text('{"manhattan": ')
+    capsys.readouterr()
+    assert main([*args, "--resume", "--set", "episodes=4"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"{out / 'environments.json'}:1: damaged record of the environments, not valid JSON" in err
+    assert "learn anew in another --out" in err and "\n" not in err

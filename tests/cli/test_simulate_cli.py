@@ -196,6 +196,34 @@ def test_a_killed_run_with_json_resumes_from_its_partial_file(tmp_path: Path, mo
     assert "resumed" not in err and without_wall(json.loads(out.read_text())) == without_wall(whole)
 
 
+def test_a_damaged_partial_file_is_left_out_with_a_note(tmp_path: Path, capsys) -> None:
+    """The partial file is the toolkit's, not the user's input: what it cannot give is run again."""
+    out = tmp_path / "run.json"
+    args = ["simulate", "manhattan", "--runs", "2", "--workers", "1", *SHORT, "--json", str(out)]
+    assert main(args) == 0
+    whole = json.loads(out.read_text())["runs"]
+    partial = Path(f"{out}.partial")
+    partial.write_bytes(bytes(range(128, 256)) + b"\n\xff\xfe\xfd")
+    capsys.readouterr()
+    assert main(args) == 0
+    err = capsys.readouterr().err.strip()
+    assert f"note: {partial} has 2 damaged lines, not used; what they held is run again" in err
+    assert "Traceback" not in err and "resumed" not in err and not partial.exists()
+    assert [r["E"] for r in json.loads(out.read_text())["runs"]] == [r["E"] for r in whole]
+
+
+def test_a_line_torn_twice_costs_only_its_own_run(tmp_path: Path, monkeypatch, capsys) -> None:
+    """A torn last line is cut off when the run resumes, so that the next run's line is not appended to it."""
+    from lmslam.cli.simulate import _finished_runs
+
+    partial = tmp_path / "x.json.partial"
+    partial.write_text(json.dumps({"key": "k", "row": {"seed": 1}}) + "\n" + '{"key": "k", "ro')
+    assert _finished_runs(partial, "k", [1, 2]) == {1: {"seed": 1}}
+    assert partial.read_text().endswith("}\n") and "damaged" not in capsys.readouterr().err
+    partial.write_bytes(b"\xff\xfe\x80 no newline: bytes no kill tore")
+    assert _finished_runs(partial, "k", [1]) == {} and "has 1 damaged line" in capsys.readouterr().err
+
+
 def test_simulate_and_evaluate_run_density_with_its_tuned_parameters(tmp_path: Path) -> None:
     """Both commands run the Density the experiments run: tuned for the environment."""
     from lmslam.cli.simulate import deployment_policy

@@ -136,6 +136,14 @@ BAD_CASES = [
         "pose 3 is not linked to pose 1",
     ),
     ("an edge to itself", V + E01 + f"EDGE_SE2 1 1 1 0 0 {INFO3}\n", 5, "1 -> 1 joins a pose to itself"),
+    (
+        "a negative pose id, without vertices",
+        E01 + f"EDGE_SE2 1 2 1 0 0 {INFO3}\nEDGE_SE2 -2 3 1 0 0 {INFO3}\n",
+        3,
+        "EDGE_SE2: id -2 is negative; ids must be >= 0",
+    ),
+    ("a negative vertex id", "VERTEX_SE2 0 0 0 0\nVERTEX_SE2 -1 0 0 0\n", 2, "VERTEX_SE2: id -1 is negative"),
+    ("a negative landmark id", E01 + f"EDGE_SE2_XY 1 -5 1 1 {INFO2}\n", 2, "EDGE_SE2_XY: id -5 is negative"),
     ("landmark with a pose id", E01 + f"EDGE_SE2_XY 1 0 1 1 {INFO2}\n", 2, "landmark 0 has a pose's id"),
     # matrices that pass as positive definite but give no usable covariance
     (

@@ -80,6 +80,7 @@ BAD_CASES = [
     ("negative range", V + E01 + "BR 1 4 0.1 -5 0.01 0.1\n", 4, "BR range -5 m: a range must be at least"),
     ("observation from unknown pose", V + E01 + "BR 3 4 0.1 5 0.01 0.1\n", 4, "unknown pose 3"),
     ("several poses, no odometry", V, 2, "several poses but no EDGE2"),
+    ("negative landmark id", V + E01 + "BR 1 -4 0.1 5 0.01 0.1\n", 4, "BR: id -4 is negative; ids must be"),
 ]
 
 

@@ -135,6 +135,7 @@ BAD_CASES = [
     ("self loop", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 1 1 0 0 {COV3}\n", 2, "joins a pose to itself"),
     ("zero range", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 3 0 0 0.4 0 0.4\n", 2, "range 0 m has no bearing"),
     ("negative landmark", f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 -3 2 1 0.4 0 0.4\n", 2, "negative"),
+    ("negative pose", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY -1 0 1 0 0 {COV3}\n", 2, "ODOMETRY: id -1 is"),
     # covariances that pass as positive definite but are unusable
     (
         "information overflows",

@@ -31,6 +31,21 @@ def test_damaged_checkpoints_name_the_file(tmp_path, text, why):
         load_checkpoint(tmp_path / "missing")
 
 
+def test_a_binary_checkpoint_or_log_names_the_file_and_line(tmp_path):
+    path = tmp_path / "checkpoint"
+    path.write_bytes(b"{\n\x8f\xff")
+    with pytest.raises(DataFormatError, match="checkpoint:2: damaged checkpoint, not UTF-8 text"):
+        load_checkpoint(path)
+    log = tmp_path / "log.csv"
+    append_rows(log, COLUMNS, [[0, 1.5, "\u00e9"]])
+    with log.open("ab") as fh:
+        fh.write("1,2.0,\u00e9".encode()[:-1])  # a row torn by a kill inside a character
+    assert truncate_rows(log, COLUMNS, 1) == [["0", "1.5", "\u00e9"]]
+    log.write_bytes(b"episode,E,reason\n\xff,1,x\n")
+    with pytest.raises(DataFormatError, match="log.csv:2: damaged learning log, not UTF-8 text"):
+        truncate_rows(log, COLUMNS, 1)
+
+
 def test_log_is_cut_back_to_the_checkpointed_rows(tmp_path):
     log = tmp_path / "log.csv"
     append_rows(log, COLUMNS, [[0, 1.5, ""], [1, 2.0, "x, y"]])
