@@ -180,11 +180,17 @@ class RunsJournal:
     """An append-only CSV of finished runs, one row each, keyed by the ``key`` columns.
 
     ``columns`` maps each column to its type (str, int, float or bool), in file order. Opening an existing
-    journal reads it back (cutting off a last line torn by a kill); with ``force`` it starts empty.
+    journal reads it back (cutting off a last line torn by a kill); with ``force`` it starts empty. A
+    ``read_only`` one (for an estimate) changes nothing on disk: a forced one is only read as empty.
     """
 
     def __init__(
-        self, path: str | Path, columns: Mapping[str, ColumnType], key: Sequence[str], force: bool = False
+        self,
+        path: str | Path,
+        columns: Mapping[str, ColumnType],
+        key: Sequence[str],
+        force: bool = False,
+        read_only: bool = False,
     ) -> None:
         self.path = Path(path)
         self.columns = dict(columns)
@@ -194,6 +200,9 @@ class RunsJournal:
             raise ValueError(f"key columns {missing} are not journal columns")
         self._rows: dict[tuple[Any, ...], dict[str, Any]] = {}
         self._used: dict[tuple[Any, ...], None] = {}  # keys `get` found, in order: what outputs rest on
+        self.read_only = read_only
+        if force and read_only:
+            return
         if force:
             self.path.unlink(missing_ok=True)
         self._load()
@@ -204,7 +213,7 @@ class RunsJournal:
         raw = self.path.read_bytes()
         cut = torn_tail(raw)
         text = decode_text(raw[:cut], self.path, "journal", _ANEW)
-        if cut < len(raw):  # the run being written when the process was killed
+        if cut < len(raw) and not self.read_only:  # the run being written when the process was killed
             self._check_torn(raw[cut:], text.count("\n") + 1)
             with self.path.open("r+b") as fh:
                 fh.truncate(cut)
@@ -521,12 +530,17 @@ class ResultsFolder:
 
     ``force`` clears the journal and the derived folders (learned policies) so that everything is
     recomputed; figures, tables and the manifest are rewritten by every run anyway. The folder is held
-    (`lmslam.files.hold_folder`) until `close`: another process cannot write into it meanwhile."""
+    (`lmslam.files.hold_folder`) until `close`: another process cannot write into it meanwhile. A
+    ``read_only`` folder (an estimate's) is neither held, nor made, nor cleared: ``force`` then only says
+    that everything would be recomputed."""
 
-    def __init__(self, path: str | Path, force: bool = False) -> None:
+    def __init__(self, path: str | Path, force: bool = False, read_only: bool = False) -> None:
         self.path = Path(path)
         self.force = force
+        self.read_only = read_only
         self._held = False
+        if read_only:
+            return
         hold_folder(self.path)
         self._held = True
         if force:
@@ -556,7 +570,7 @@ class ResultsFolder:
         atomic_write_text(self.path / VERSIONS_FILE, json.dumps({"sessions": sessions}, indent=2) + "\n")
 
     def journal(self, columns: Mapping[str, ColumnType], key: Sequence[str]) -> RunsJournal:
-        return RunsJournal(self.path / RUNS_FILE, columns, key, force=self.force)
+        return RunsJournal(self.path / RUNS_FILE, columns, key, force=self.force, read_only=self.read_only)
 
     def write_summary(self, rows: Sequence[Mapping[str, Any]]) -> Path:
         """``summary.csv`` from ``summarize_runs`` rows (floats at full precision)."""

@@ -97,7 +97,7 @@ class Experiment:
         self.args = args
         self.config = load_config(self.config_cls, args)
         self.workers = args.workers or default_workers()
-        self.folder = ResultsFolder(args.out, force=args.force)
+        self.folder = ResultsFolder(args.out, force=args.force, read_only=args.estimate)
         columns = journal_columns(self.groups, self.columns)
         self.journal = self.folder.journal(columns, journal_key(self.groups))
         self.mode = "quick" if args.quick else "full"
@@ -133,10 +133,13 @@ class Experiment:
         the paired critic's twins at the rate its checkpoint shows (unknown before the first)."""
         from lmslam.learn.checkpoint import load_checkpoint
 
-        if finished_run(folder / "policy.json", config):
+        if self.folder.force:  # what --force would clear (an estimate only says so)
+            state: dict[str, Any] = {}
+        elif finished_run(folder / "policy.json", config):
             return Plan()
-        ckpt = folder / "checkpoint"
-        state = load_checkpoint(ckpt)["state"] if ckpt.is_file() else {}
+        else:
+            ckpt = folder / "checkpoint"
+            state = load_checkpoint(ckpt)["state"] if ckpt.is_file() else {}
         done = int(state.get("episode", 0))
         simulated, notes = max(config.episodes - done, 0), []
         paired = getattr(config, "critic", "") == "paired"

@@ -306,18 +306,41 @@ def test_a_results_folder_another_run_writes_in_is_refused_in_one_line(tmp_path:
 
     from experiments.common.experiment import main
     from experiments.manhattan import Manhattan
+    from lmslam.results import ResultsFolder
     from tests.test_files import HOLDER
 
     proc = subprocess.Popen([sys.executable, "-c", HOLDER, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:
         assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
-        assert main(Manhattan, ["--out", str(tmp_path), "--estimate"]) == 2
+        assert main(Manhattan, ["--out", str(tmp_path), "--estimate"]) == 0  # reads only: how far is it?
+        assert "estimate" in capsys.readouterr().out
+        assert main(Manhattan, ["--out", str(tmp_path), "--quick"]) == 2  # refused before it runs anything
     finally:
         proc.kill()
         proc.wait()
     err = capsys.readouterr().err.strip()
     assert f"is being written by another lmslam run (pid {proc.pid})" in err and len(err.splitlines()) == 1
-    assert main(Manhattan, ["--out", str(tmp_path), "--estimate"]) == 0  # the killed run holds nothing
+    ResultsFolder(tmp_path).close()  # the killed run holds nothing
+
+
+def test_an_estimate_changes_nothing_on_disk_not_even_with_force(tmp_path: Path, capsys) -> None:
+    """`--force --estimate` cleared the journal and the learned policies it was only to count."""
+    from experiments.common.experiment import main
+    from experiments.manhattan import Manhattan
+
+    assert main(Manhattan, ["--out", str(tmp_path / "none"), "--estimate"]) == 0
+    assert not (tmp_path / "none").exists()
+    folder = tmp_path / "run"
+    (folder / "learn" / "manhattan-x").mkdir(parents=True)
+    journal, record = folder / "runs.csv", folder / "environments.json"
+    journal.write_text("approach,seed\nours,1\nours,2")  # a torn last line, which only a run may cut off
+    record.write_text("{}\n")
+    assert main(Manhattan, ["--out", str(folder), "--force", "--estimate"]) == 0
+    assert journal.read_text() == "approach,seed\nours,1\nours,2" and record.is_file()
+    assert (folder / "learn" / "manhattan-x").is_dir() and not (folder / ".lock").exists()
+    import re
+
+    assert re.search(r" (\d+) of \1 evaluation runs to do", capsys.readouterr().out)  # --force: all to do
 
 
 def test_a_driver_without_its_name_title_or_config_fails_where_it_is_defined() -> None:
