@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
 from pathlib import Path
 
@@ -36,15 +37,27 @@ def _first_tag(path: Path) -> str | None:
     return None
 
 
+def gtsam_example(name: str) -> Path | None:
+    """The example data file ``name`` that the gtsam wheel ships (``example.graph``, ``pose2example.txt``,
+    ``w10000.graph``, in its ``Data`` folder), found without importing gtsam; None if there is none."""
+    spec = importlib.util.find_spec("gtsam")
+    folders = (spec.submodule_search_locations or []) if spec is not None else []
+    return next((p for p in (Path(f) / "Data" / name for f in folders) if p.is_file()), None)
+
+
 def load_dataset(path: str | Path) -> LandmarkDataset:
     """Load a data set by file (``.txt`` = ISAM, or g2o when its first tag is one of g2o's; ``.g2o`` = g2o
-    2-D; ``.graph`` = gtsam's) or by a name in :data:`NAMED`."""
+    2-D; ``.graph`` = gtsam's), by a name in :data:`NAMED`, or by the file name of one of gtsam's examples
+    (`gtsam_example`) where no such file is in the current folder."""
     if isinstance(path, str) and path in NAMED:
         return NAMED[path]()
     path = Path(path)
+    if not path.is_file() and path.name == str(path):
+        path = gtsam_example(path.name) or path
     if not path.is_file():
         names = ", ".join(NAMED)
-        raise MissingDataError(f"{path}: no such data file (named data sets: {names})")
+        raise MissingDataError(f"{path}: no such data file (named data sets: {names}; or the file name of "
+                               "one of gtsam's examples, as example.graph)")  # fmt: skip
     reader = READERS.get(path.suffix.lower())
     if reader is read_isam and _first_tag(path) in G2O_TAGS:
         reader = read_g2o
@@ -58,6 +71,7 @@ __all__ = [
     "NAMED",
     "READERS",
     "LandmarkDataset",
+    "gtsam_example",
     "load_dataset",
     "read_g2o",
     "read_graph",

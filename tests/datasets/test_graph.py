@@ -90,3 +90,16 @@ def test_bad_input_names_file_and_line(tmp_path: Path, text: str, line: int | No
     with pytest.raises(DataFormatError, match=why) as info:
         read_graph(path)
     assert info.value.line == line
+
+
+def test_gtsams_examples_are_found_by_name_unless_this_folder_has_one(tmp_path: Path, monkeypatch) -> None:
+    """`lmslam replay example.graph` as gtsam's own examples name it: the wheel's Data folder is found
+    without importing gtsam (only lmslam.slam does); a file of that name here comes first."""
+    from lmslam.datasets import gtsam_example
+
+    monkeypatch.chdir(tmp_path)
+    assert gtsam_example("example.graph") == Path(gtsam.findExampleDataFile("example.graph"))
+    assert gtsam_example("no-such.graph") is None
+    assert load_dataset("example.graph").n_poses == read_graph(gtsam_example("example.graph")).n_poses
+    (tmp_path / "example.graph").write_text(V + E01)
+    assert load_dataset("example.graph").n_poses == 2
