@@ -35,6 +35,19 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary_one(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["file.txt"]
 
 
+def test_a_write_that_cannot_be_done_names_the_path_given_not_the_temporary_file(tmp_path):
+    folder = tmp_path / "a-folder"
+    folder.mkdir()
+    with pytest.raises(IsADirectoryError) as info:
+        atomic_write_text(folder, "x")
+    assert info.value.filename == str(folder) and ".tmp" not in str(info.value)
+    assert [p.name for p in tmp_path.iterdir()] == ["a-folder"] and not list(folder.iterdir())
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    with pytest.raises(FileExistsError, match=re.escape(str(blocked))):
+        atomic_write_text(blocked / "x.json", "x")  # its folder is a file: that is named
+
+
 def test_atomic_write_gives_the_permissions_a_plain_write_would(tmp_path):
     plain = tmp_path / "plain.txt"
     plain.write_text("x")
