@@ -74,6 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 *(["--quick"] if args.quick else []),
                 *(["--force"] if args.force else []),
                 *(["--quiet"] if args.quiet else []),
+                *(["--estimate"] if args.estimate else []),  # so that it reads its folder only
                 "--out",
                 str(args.out / cls.name),
                 *(["--workers", str(args.workers)] if args.workers is not None else []),
