@@ -140,7 +140,7 @@ def tune_and_write(argv: list[str] | None) -> None:
         load_environment(scenario)
     kept = kept_tables(args.out, scenarios)
     start = time.perf_counter()
-    with make_executor(args.workers) as ex:
+    with make_executor(args.workers, key="--workers") as ex:
         means = tune(ex, scenarios, args.runs)
     points = grid_points()
     relative = np.nanmean([m / np.nanmin(m) for m in means.values()], axis=0)

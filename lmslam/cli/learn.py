@@ -146,7 +146,7 @@ def _learn(args: argparse.Namespace) -> int:
         bar.set_postfix(gen=state.generation, converged=f"{state.last_fraction:.0%}",
                         E=f"{state.actor_mean_e:.2f}", failed=state.failures, refresh=False)  # fmt: skip
 
-    with make_executor(args.workers, args.scheduler) as executor:
+    with make_executor(args.workers, args.scheduler, key="--workers") as executor:
         # 4 per task the executor runs at once: a cluster's worker threads, not this machine's cores
         batch = args.batch if args.batch is not None else 4 * slots(executor)
         policy = learner.run(executor, batch, ckpt, on_batch, log)

@@ -213,7 +213,7 @@ def handler(args: argparse.Namespace) -> int:
     rows_by_seed = _finished_runs(partial, key, seeds) if partial else {}
     todo = [seed for seed in seeds if seed not in rows_by_seed]
     fresh: dict[int, Any] = {}
-    with make_executor(args.workers) as executor, progress(
+    with make_executor(args.workers, key="--workers") as executor, progress(
         total=len(seeds), initial=len(seeds) - len(todo), desc=f"{args.policy} @ {environment.name}",
         unit="ep", quiet=args.quiet,
     ) as bar:  # fmt: skip

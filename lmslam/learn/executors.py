@@ -74,18 +74,21 @@ def default_workers() -> int:
 
 
 @contextmanager
-def make_executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[Executor]:
+def make_executor(
+    workers: int | None = None, scheduler: str | None = None, key: str = "workers"
+) -> Iterator[Executor]:
     """An executor for ``workers`` local processes (default: one per core; 1 = in this process), or for
-    the Dask scheduler at ``scheduler`` (``tcp://HOST:PORT``; needs the ``cluster`` extra)."""
+    the Dask scheduler at ``scheduler`` (``tcp://HOST:PORT``; needs the ``cluster`` extra). A bad count is a
+    ConfigError naming ``key`` (a command line's ``--workers``)."""
     if scheduler is not None:
         if workers is not None:
-            raise ConfigError("workers", "give either a worker count or a scheduler address, not both")
+            raise ConfigError(key, "give either a worker count or a scheduler address, not both")
         with dask_executor(scheduler) as ex:
             yield ex
         return
     n = default_workers() if workers is None else workers
     if n < 1:
-        raise ConfigError("workers", f"must be >= 1, got {n}")
+        raise ConfigError(key, f"must be >= 1, got {n}")
     if n == 1:
         yield SerialExecutor()
         return

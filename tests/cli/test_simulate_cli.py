@@ -48,6 +48,7 @@ def test_simulate_writes_runs_and_summary(tmp_path: Path, capsys: pytest.Capture
         (["manhattan", "--association", "psychic"], "psychic"),
         (["manhattan", "--set", "sim.detector.colour=1"], "sim.detector.colour"),
         (["manhattan", "--runs", "0"], "--runs"),
+        (["manhattan", "--workers", "0"], "option '--workers': must be >= 1, got 0"),
         (["manhattan", "--config", "missing.toml"], "missing.toml: config file not found"),
         (["manhattan", "--policy", "doorway", "--set", "policy.bogus=1"], "'policy.bogus': unknown key"),
         (["manhattan", "--policy", "doorway", "--set", "policy.min_gap_m=-1"], "'policy.min_gap_m'"),
