@@ -54,6 +54,8 @@ def load_dataset(path: str | Path) -> LandmarkDataset:
     path = Path(path)
     if not path.is_file() and path.name == str(path):
         path = gtsam_example(path.name) or path
+    if path.is_dir():
+        raise MissingDataError(f"{path}: a folder, not a data file")
     if not path.is_file():
         names = ", ".join(NAMED)
         raise MissingDataError(f"{path}: no such data file (named data sets: {names}; or the file name of "

@@ -59,6 +59,7 @@ def test_overrides_reach_the_config(capsys: pytest.CaptureFixture[str]) -> None:
     [
         (["replay", "{bad}", "--association", "nn"], "bad.txt:1"),
         (["replay", "{missing}"], "no such data file"),
+        (["replay", "{folder}"], "a folder, not a data file"),
         (["replay", "victoria-park", "--association", "magic"], "association"),
         (["replay", "victoria-park", "--set", "confidence=2"], "confidence"),
         (  # the calibration would replace the scale given without a word
@@ -75,7 +76,8 @@ def test_bad_input_is_one_line_and_exit_code_2(
     bad.write_text("ODOMETRY 0 1 0.1 0 0 1 0 0 1 0\n")  # one number short
     scaled = tmp_path / "scaled.toml"
     scaled.write_text("odometry_noise_scale = [1.0, 1.0, 2.0]\n")
-    subst = {"{bad}": str(bad), "{missing}": str(tmp_path / "nope.g2o"), "{scaled}": str(scaled)}
+    subst = {"{bad}": str(bad), "{missing}": str(tmp_path / "nope.g2o"), "{scaled}": str(scaled),
+             "{folder}": str(tmp_path)}  # fmt: skip
     rc = main([subst.get(a, a) for a in args])
     err = capsys.readouterr().err
     assert rc == 2
