@@ -150,7 +150,8 @@ class _Pool(ProcessPoolExecutor):
 
     def stop_workers(self) -> None:
         """End the workers now, with what they are running (the caller journals only finished runs)."""
-        threading.excepthook = _quiet_broken_pool(threading.excepthook)
+        if not getattr(threading.excepthook, "quiets_broken_pools", False):  # once per process, not per stop
+            threading.excepthook = _quiet_broken_pool(threading.excepthook)
         for process in list(getattr(self, "_processes", {}).values()):  # the pool's own, by CPython's name
             process.terminate()
         self.shutdown(wait=False, cancel_futures=True)
@@ -166,6 +167,7 @@ def _quiet_broken_pool(hook: Callable[[Any], object]) -> Callable[[Any], object]
             return None
         return hook(args)
 
+    quiet.quiets_broken_pools = True  # type: ignore[attr-defined]
     return quiet
 
 

@@ -140,6 +140,9 @@ def test_stopping_a_pool_silences_only_the_error_of_failing_a_cancelled_future(m
     pool = _Pool(2, multiprocessing.get_context("forkserver"))
     pool.submit(time.sleep, 5.0)
     pool.stop_workers()
+    quiet = threading.excepthook
+    _Pool(2, multiprocessing.get_context("forkserver")).stop_workers()
+    assert threading.excepthook is quiet  # a second stop does not wrap the hook again
     for kind in (InvalidStateError, ValueError):
         threading.excepthook(SimpleNamespace(exc_type=kind))
     assert seen == [ValueError]
