@@ -238,6 +238,7 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     assert path.name == "REPORT.md"
     # a run_all resumed after a kill: all sessions, and the last one apart
     assert "Wall time of all experiments: 10.0 min over every session (the last `run_all`: 2.0 min;" in text
+    assert "Ours, on 2 worker processes on this machine: the Table I analog" in text
     assert "little power (the paper's ten real runs give no test or spread). How far 10 paired seeds" in text
     assert "differences of E between ours and Never have standard deviations of 0.00" in text
     h = half(10)

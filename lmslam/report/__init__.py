@@ -93,7 +93,7 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
         end = "policy stable" if lr.get("converged") else "stopped: " + str(lr.get("stop_reason"))
         ours.append(f"{what}, {eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode; {end})")
     workers = next((r.meta.get("workers") for r in results.values() if r.ok), None)
-    pool = workers_text(workers).replace("worker", "worker process")
+    pool = f"{workers} worker process{'' if workers == 1 else 'es'}"
     return f"{paper} Ours, on {pool} on this machine: {'; '.join(ours)}.\n"
 
 
