@@ -39,8 +39,6 @@ def check_number(key: str, value: Any, *, above: float | None = None, at_least: 
 
     For the range checks of the config classes: a plain ``value <= 0`` lets NaN through (every comparison
     with NaN is false) and inf then fails deep inside numpy or gtsam; here both are rejected up front."""
-    rules = [f"{op} {bound:g}" for op, bound in ((">", above), (">=", at_least), ("<=", at_most))
-             if bound is not None]
     try:
         ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
     except OverflowError:  # an int too large for a float
@@ -48,6 +46,8 @@ def check_number(key: str, value: Any, *, above: float | None = None, at_least: 
     ok = ok and (above is None or value > above) and (at_least is None or value >= at_least)
     ok = ok and (at_most is None or value <= at_most)
     if not ok:
+        rules = [f"{op} {bound:g}" for op, bound in ((">", above), (">=", at_least), ("<=", at_most))
+                 if bound is not None]
         rule = f" {' and '.join(rules)}" if rules else ""
         raise ConfigError(key, f"must be a finite number{rule}, got {value!r}")
     return float(value)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -76,6 +76,22 @@ def user_code(
         if not is_user_code(code):
             raise
         raise ConfigError(key, f"{what} raised {type(err).__name__}: {err}") from err
+
+
+def guarded(
+    fn: Callable[..., Any], key: str, what: str, code: object = None,
+    passes: tuple[type[BaseException], ...] = (),
+) -> Callable[..., Any]:
+    """``fn`` calling under `user_code` when ``code`` (default ``fn``) is a plugin, else ``fn`` itself: the
+    toolkit's own policies and methods, on the episode loop, pay nothing for it."""
+    if not is_user_code(fn if code is None else code):
+        return fn
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        with user_code(key, what, fn if code is None else code, passes):
+            return fn(*args, **kwargs)
+
+    return call
 
 
 def brief(value: object, first: int = 6) -> str:

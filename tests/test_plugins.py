@@ -88,6 +88,11 @@ def test_user_code_turns_a_plugins_exception_into_one_error_and_lets_the_toolkit
         with user_code("k", "f", plugin_examples.counting_nn):
             raise DataFormatError("p", 1, "x")
     assert is_user_code(plugin_examples.DropAtStart()) and not is_user_code(make_policy("never"))
+    from lmslam.plugins import guarded
+
+    assert guarded(nearest_neighbour, "k", "f") is nearest_neighbour  # the toolkit's own: called bare
+    with pytest.raises(ConfigError, match=r"'k': f raised ValueError: bad shapes$"):
+        guarded(plugin_examples.raises_value_error, "k", "f")(None, None, None, None)
     assert brief(np.zeros(99, dtype=np.int64)) == "[0 0 0 0 0 0 ...] (shape (99,), int64)"
     assert brief(np.arange(2)) == "[0 1] (shape (2,), int64)" and brief("no") == "'no'"
     assert len(brief(list(range(100)))) == 60

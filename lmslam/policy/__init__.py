@@ -17,7 +17,7 @@ from typing import Any
 
 from lmslam.config import from_dict, set_dotted, to_dict
 from lmslam.errors import ConfigError
-from lmslam.plugins import is_spec, load, user_code
+from lmslam.plugins import guarded, is_spec, load
 from lmslam.sim.interfaces import Policy
 
 PolicyFactory = Callable[..., Policy] | str
@@ -73,8 +73,7 @@ def make_policy(name: str, **options: Any) -> Policy:
     if not callable(factory):
         raise ConfigError("policy", f"{name}: {factory!r} is not callable")
     try:
-        with user_code("policy", f"policy {name!r}", factory):
-            policy = factory(**options)
+        policy = guarded(factory, "policy", f"policy {name!r}")(**options)
     except TypeError as err:  # the options do not fit a built-in factory (user code says so itself)
         raise ConfigError("policy", f"{name}: {err}") from None
     if not isinstance(policy, Policy):

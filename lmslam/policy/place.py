@@ -11,11 +11,11 @@ stay on board: an environment with few doorways gets few markers.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
 from lmslam.world.types import Place
@@ -31,8 +31,7 @@ class PlaceParams:
         unknown = [p for p in self.places if p not in known]
         if unknown or not self.places:
             raise ConfigError("place.places", f"must name place classes of {known}, got {list(self.places)}")
-        if not (self.min_gap_m >= 0 and math.isfinite(self.min_gap_m)):
-            raise ConfigError("place.min_gap_m", f"must be a finite number >= 0, got {self.min_gap_m}")
+        check_number("place.min_gap_m", self.min_gap_m, at_least=0.0)
 
 
 class PlacePolicy:

@@ -8,25 +8,14 @@ CLI override fails with one clear line.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
-from lmslam.config import NEUTRAL_DEFAULT
+from lmslam.config import NEUTRAL_DEFAULT, check_number
 from lmslam.errors import ConfigError
 
 #: The most motion steps (SLAM poses) an episode may take: far beyond any experiment's (300 by default), and
 #: still within memory and a day's compute, where a mistyped step length is not.
 MAX_STEPS = 1e6
-
-
-def _positive(key: str, value: float) -> None:
-    if not (value > 0 and math.isfinite(value)):
-        raise ConfigError(key, f"must be a finite number > 0, got {value!r}")
-
-
-def _non_negative(key: str, value: float) -> None:
-    if not (value >= 0 and math.isfinite(value)):
-        raise ConfigError(key, f"must be a finite number >= 0, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -53,9 +42,9 @@ class MotionNoise:
 
     def __post_init__(self) -> None:
         for name in ("along", "across", "along_per_rad", "rot_per_m", "rot_per_rad"):
-            _non_negative(f"motion.{name}", getattr(self, name))
-        _positive("motion.floor_xy", self.floor_xy)
-        _positive("motion.floor_theta", self.floor_theta)
+            check_number(f"motion.{name}", getattr(self, name), at_least=0.0)
+        check_number("motion.floor_xy", self.floor_xy, above=0.0)
+        check_number("motion.floor_theta", self.floor_theta, above=0.0)
 
 
 @dataclass(frozen=True)
@@ -72,10 +61,10 @@ class Detector:
     min_range: float = 0.05  # m
 
     def __post_init__(self) -> None:
-        _positive("detector.radius", self.radius)
-        _positive("detector.range_sigma", self.range_sigma)
-        _positive("detector.bearing_sigma", self.bearing_sigma)
-        _positive("detector.min_range", self.min_range)
+        check_number("detector.radius", self.radius, above=0.0)
+        check_number("detector.range_sigma", self.range_sigma, above=0.0)
+        check_number("detector.bearing_sigma", self.bearing_sigma, above=0.0)
+        check_number("detector.min_range", self.min_range, above=0.0)
         if self.min_range >= self.radius:
             raise ConfigError("detector.min_range", f"must be below detector.radius ({self.radius})")
 
@@ -95,7 +84,7 @@ class Laser:
             raise ConfigError("laser.beams", f"must be >= 1, got {self.beams}")
         if not 0 < self.fov_deg <= 360:
             raise ConfigError("laser.fov_deg", f"must lie in (0, 360], got {self.fov_deg}")
-        _positive("laser.max_range", self.max_range)
+        check_number("laser.max_range", self.max_range, above=0.0)
 
 
 @dataclass(frozen=True)
@@ -108,8 +97,8 @@ class Battery:
     turn_cost_m_per_rad: float = 0.1
 
     def __post_init__(self) -> None:
-        _positive("battery.capacity_m", self.capacity_m)
-        _non_negative("battery.turn_cost_m_per_rad", self.turn_cost_m_per_rad)
+        check_number("battery.capacity_m", self.capacity_m, above=0.0)
+        check_number("battery.turn_cost_m_per_rad", self.turn_cost_m_per_rad, at_least=0.0)
 
 
 @dataclass(frozen=True)
@@ -130,11 +119,11 @@ class Navigation:
     goal_radius_m: float = 25.0  # m of path cost
 
     def __post_init__(self) -> None:
-        _positive("navigation.plan_resolution", self.plan_resolution)
-        _positive("navigation.robot_radius", self.robot_radius)
-        _positive("navigation.preferred_clearance", self.preferred_clearance)
-        _non_negative("navigation.clearance_weight", self.clearance_weight)
-        _non_negative("navigation.min_goal_distance", self.min_goal_distance)
+        check_number("navigation.plan_resolution", self.plan_resolution, above=0.0)
+        check_number("navigation.robot_radius", self.robot_radius, above=0.0)
+        check_number("navigation.preferred_clearance", self.preferred_clearance, above=0.0)
+        check_number("navigation.clearance_weight", self.clearance_weight, at_least=0.0)
+        check_number("navigation.min_goal_distance", self.min_goal_distance, at_least=0.0)
         if not self.goal_radius_m > self.min_goal_distance:
             raise ConfigError("navigation.goal_radius_m", "must exceed navigation.min_goal_distance")
 
@@ -167,12 +156,12 @@ class LoopClosures:
         if self.false_probability > 0.0 and self.probability == 0.0:
             raise ConfigError("loop_closures.false_probability", "is place recognition's error: it needs "
                               "loop_closures.probability > 0")  # fmt: skip
-        _positive("loop_closures.radius_m", self.radius_m)
-        _positive("loop_closures.min_gap_m", self.min_gap_m)
+        check_number("loop_closures.radius_m", self.radius_m, above=0.0)
+        check_number("loop_closures.min_gap_m", self.min_gap_m, above=0.0)
         if len(self.sigma) != 3:
             raise ConfigError("loop_closures.sigma", f"must be 3 numbers (x, y, heading), got {self.sigma!r}")
         for value in self.sigma:
-            _positive("loop_closures.sigma", value)
+            check_number("loop_closures.sigma", value, above=0.0)
 
 
 @dataclass(frozen=True)
@@ -204,8 +193,8 @@ class SimConfig:
         draw = self.sensor_draw
         if isinstance(draw, bool) or not isinstance(draw, int) or draw < 0:
             raise ConfigError("sensor_draw", f"must be an integer >= 0, got {draw!r}")
-        _positive("step_length", self.step_length)
-        _positive("decision_every_m", self.decision_every_m)
+        check_number("step_length", self.step_length, above=0.0)
+        check_number("decision_every_m", self.decision_every_m, above=0.0)
         steps = self.battery.capacity_m / self.step_length
         if steps > MAX_STEPS:
             raise ConfigError("step_length", f"{self.step_length:g} m steps on a {self.battery.capacity_m:g} "

@@ -69,7 +69,7 @@ from lmslam.metrics import (
     marker_returns,
     pose_errors,
 )
-from lmslam.plugins import user_code
+from lmslam.plugins import guarded
 from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
@@ -482,8 +482,9 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     plan = plan_episode(environment, config.sim, seed)
     rng = policy_rng(plan)
     spec = f"{type(policy).__module__}:{type(policy).__qualname__}"  # what --policy names a class by
-    with user_code("policy", f"policy {spec} reset()", policy):  # a plugin's bug is no failed episode
-        policy.reset(episode_info(plan, config), rng)
+    # a plugin's bug is one error naming it, not a failed episode
+    guarded(policy.reset, "policy", f"policy {spec} reset()", policy)(episode_info(plan, config), rng)
+    act = guarded(policy.act, "policy", f"policy {spec} act()", policy)
     steps = episode_steps(
         environment,
         config,
@@ -496,9 +497,7 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     try:
         state = next(steps)
         while True:
-            with user_code("policy", f"policy {spec} act()", policy):
-                action = policy.act(state, rng)
-            state = steps.send(_decision(action, policy.name))
+            state = steps.send(_decision(act(state, rng), policy.name))
     except StopIteration as stop:
         return stop.value
 

@@ -143,5 +143,4 @@ class SlamConfig:
             raise ConfigError(
                 "robust_kernel", f"must be 'none', 'huber' or 'cauchy', got {self.robust_kernel!r}"
             )
-        if not (self.robust_scale > 0.0 and math.isfinite(self.robust_scale)):
-            raise ConfigError("robust_scale", f"must be a finite number > 0, got {self.robust_scale}")
+        check_number("robust_scale", self.robust_scale, above=0.0)

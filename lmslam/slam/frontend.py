@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from lmslam.association.gating import NotACovariance, chi2_threshold, innovations
 from lmslam.errors import ConfigError
-from lmslam.plugins import brief, user_code
+from lmslam.plugins import brief, guarded
 from lmslam.slam.backend import (
     Backend,
     SlamFailure,
@@ -183,6 +183,10 @@ class LandmarkSLAM:
         self._method: Callable[..., IntArray] | None = method(config.association)
         # the shipped methods are tested; only a method of one's own has its answers checked (per scan)
         self._own_method = self._method not in (None, nearest_neighbour, jcbb)
+        if self._method is not None:  # a broken estimate met in a method of one's own is a failed episode too
+            numerical = (np.linalg.LinAlgError, NotACovariance)
+            what = f"method {config.association!r}"
+            self._method = guarded(self._method, "association", what, passes=numerical)
         self._wide = chi2_threshold(2, config.new_feature_confidence)
         scale = np.sqrt(np.asarray(config.odometry_noise_scale, dtype=float))
         self._odometry_scale = None if np.all(scale == 1.0) else scale
@@ -516,9 +520,7 @@ class LandmarkSLAM:
         C = local.innovation_cov(cands, Hl[cands])
         C = 0.5 * (C + C.T)
         t0 = perf_counter()
-        numerical = (np.linalg.LinAlgError, NotACovariance)  # the estimate broke down: a failed episode
-        with user_code("association", f"method {self.config.association!r}", self._method, numerical):
-            a = self._method(z, z_hat[cands], C, R, self.config.confidence)  # type: ignore[misc]
+        a = self._method(z, z_hat[cands], C, R, self.config.confidence)  # type: ignore[misc]
         self._timings["association"] += perf_counter() - t0
         if self._own_method:
             a = _checked_assignment(a, m, cands.size, self.config.association)
