@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 FEATURE = {"color": "tab:blue", "marker": "o", "s": 14, "linewidths": 0, "zorder": 3}
@@ -30,23 +31,30 @@ def new_figure(ncols: int = 1, width: float = 5.0, height: float = 4.5, nrows: i
     return fig, axes.ravel()
 
 
-#: What would make the files of identical runs differ: the creation date a PDF or SVG records (an EPS
-#: still records one), and, in SVG, ids drawn at random unless salted.
+#: What would make the files of identical runs differ: the creation date a PDF or SVG records, and, in
+#: SVG, ids drawn at random unless salted. PostScript records its date whatever the metadata (``_undate``).
 _UNDATED = {".pdf": {"CreationDate": None}, ".svg": {"Date": None}}
+_POSTSCRIPT = (".eps", ".ps")
+
+
+def _undate(path: Path) -> None:
+    """Drop the ``%%CreationDate`` comment matplotlib writes into PostScript (an optional DSC comment)."""
+    lines = path.read_bytes().split(b"\n")
+    path.write_bytes(b"\n".join(line for line in lines if not line.startswith(b"%%CreationDate:")))
 
 
 def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
     """Save the figure as PNG at ``path``; with ``pdf=True`` also a vector PDF beside it (for papers).
     ``bottom``: the share of the height kept free below the axes (for a key set with ``fig.text``). The same
     figure gives the same bytes, whenever it is drawn."""
-    from pathlib import Path
-
     import matplotlib
     import matplotlib.pyplot as plt
 
     fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
     with matplotlib.rc_context({"svg.hashsalt": "lmslam"}):
         fig.savefig(path, dpi=150, metadata=_UNDATED.get(Path(path).suffix.lower()))
+        if Path(path).suffix.lower() in _POSTSCRIPT:
+            _undate(Path(path))
         if pdf:
             fig.savefig(Path(path).with_suffix(".pdf"), metadata=_UNDATED[".pdf"])
     plt.close(fig)

@@ -42,11 +42,12 @@ def test_plot_environment_draws_everything(tmp_path: Path) -> None:
 
 
 def test_the_same_figure_saves_the_same_bytes_at_another_time(tmp_path: Path, monkeypatch) -> None:
-    """Identical runs give identical files: no creation date in a PDF or SVG, no random SVG ids."""
+    """Identical runs give identical files: no creation date in a PDF, SVG or EPS, no random SVG ids."""
     env = load_environment("manhattan")
-    for name, date in (("a", "1000000000"), ("b", "2000000000")):
+    for run, date in (("a", "1000000000"), ("b", "2000000000")):
         monkeypatch.setenv("SOURCE_DATE_EPOCH", date)  # the date matplotlib records unless told not to
-        style.save(plot_environment(env).figure, str(tmp_path / f"{name}.png"), pdf=True)
-        style.save(plot_environment(env).figure, str(tmp_path / f"{name}.svg"))
-    for suffix in (".png", ".pdf", ".svg"):
-        assert (tmp_path / f"a{suffix}").read_bytes() == (tmp_path / f"b{suffix}").read_bytes()
+        (tmp_path / run).mkdir()
+        for suffix in (".png", ".svg", ".eps"):  # the same names: PostScript records its file's
+            style.save(plot_environment(env).figure, str(tmp_path / run / f"map{suffix}"), pdf=suffix == ".png")
+    for suffix in (".png", ".pdf", ".svg", ".eps"):
+        assert (tmp_path / "a" / f"map{suffix}").read_bytes() == (tmp_path / "b" / f"map{suffix}").read_bytes()
