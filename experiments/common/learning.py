@@ -41,13 +41,15 @@ class Learned:
         return learning_phrase(self.summary())
 
     def summary(self) -> dict[str, Any]:
+        """What meta.json records of the run; its folder relative to the experiment's (``learn/<tag>-...``),
+        so the file reads the same wherever the results were written."""
         resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
         twins = {"twin_episodes": self.twin_episodes} if self.twin_episodes else {}
         cut: dict[str, Any] = {"promoted_at_budget": True} if self.promoted else {}
         if self.open_critic is not None:
             cut["open_critic"] = dict(zip(("compared", "drop", "keep"), self.open_critic, strict=True))
         return resolution | twins | cut | {
-            "folder": str(self.folder),
+            "folder": Path(self.folder.parent.name, self.folder.name).as_posix(),
             "wall_s": round(self.wall_s, 1),
             "episodes": self.episodes,
             "generations": self.generations,

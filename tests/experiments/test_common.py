@@ -50,6 +50,7 @@ def test_a_larger_budget_continues_the_learning_run_and_a_smaller_one_is_refused
     assert folder != learn_folder(tmp_path, "t", small_config(tolerance=2.0))
     first = learn(folder, short, SerialExecutor(), 1, small_runner(), quiet=True)
     assert first.episodes == 30 and finished_run(folder / "policy.json", short)
+    assert first.summary()["folder"] == f"learn/{folder.name}"  # not where tmp_path happens to be
     assert not finished_run(folder / "policy.json", long)
     second = learn(folder, long, SerialExecutor(), 1, small_runner(), quiet=True)
     assert second.episodes == 60 and second.stop_reason == "episode budget used up"
