@@ -48,6 +48,8 @@ def test_the_same_figure_saves_the_same_bytes_at_another_time(tmp_path: Path, mo
         monkeypatch.setenv("SOURCE_DATE_EPOCH", date)  # the date matplotlib records unless told not to
         (tmp_path / run).mkdir()
         for suffix in (".png", ".svg", ".eps"):  # the same names: PostScript records its file's
-            style.save(plot_environment(env).figure, str(tmp_path / run / f"map{suffix}"), pdf=suffix == ".png")
+            path = str(tmp_path / run / f"map{suffix}")
+            style.save(plot_environment(env).figure, path, pdf=suffix == ".png")
     for suffix in (".png", ".pdf", ".svg", ".eps"):
-        assert (tmp_path / "a" / f"map{suffix}").read_bytes() == (tmp_path / "b" / f"map{suffix}").read_bytes()
+        first, second = (tmp_path / run / f"map{suffix}" for run in "ab")
+        assert first.read_bytes() == second.read_bytes()
