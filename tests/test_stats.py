@@ -147,3 +147,32 @@ def test_paired_runs_needed_for_tiny_differences() -> None:
     # just below the switch to it, the exact t-test count is within a few pairs of it
     effect = z / math.sqrt(0.9e7)
     assert 0 <= stats.paired_runs_needed(effect, 1.0) - 0.9e7 <= 5
+
+
+def test_degenerate_tests_report_their_degrees_of_freedom() -> None:
+    assert stats.welch_ttest([2.0, 2.0, 2.0], [2.0, 2.0]).df == 3.0  # na + nb - 2
+    assert stats.paired_ttest([1.0, 2.0, 3.0], [0.0, 1.0, 2.0]).df == 2.0  # n - 1
+
+
+def test_paired_drops_pairs_with_a_nan_on_the_second_side() -> None:
+    res = stats.paired_ttest([1.0, 2.0, 4.0, 7.0], [0.0, 1.0, math.nan, 5.0])
+    # differences 1, 1, 2: mean 4 / 3
+    assert res.n_a == res.n_b == 3 and res.mean_diff == pytest.approx(4.0 / 3.0)
+
+
+def test_tests_need_two_values_on_each_side() -> None:
+    one_b = stats.welch_ttest([1.0, 2.0, 3.0], [5.0])
+    assert math.isnan(one_b.mean_diff) and math.isnan(one_b.p_value) and one_b.n_b == 1
+    one_pair = stats.paired_ttest([1.0], [0.0])
+    assert math.isnan(one_pair.mean_diff) and math.isnan(one_pair.df) and one_pair.n_a == 1
+
+
+def test_negative_or_infinite_spreads_give_nan() -> None:
+    assert math.isnan(stats.paired_runs_needed(1.0, -1.0))
+    assert math.isnan(stats.paired_detectable(-1.0, 10))
+    assert math.isnan(stats.significance_threshold(1.0, math.inf, 5))
+    assert math.isnan(stats.ratio(math.inf, 2.0))
+
+
+def test_format_p_at_the_cut_points() -> None:
+    assert [stats.format_p(p) for p in (0.001, 0.1)] == ["0.001", "0.10"]

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from lmslam.association.gating import (
+    NotACovariance,
     candidate_blocks,
     check_inputs,
     chi2_threshold,
@@ -114,3 +115,18 @@ def test_bad_arguments_raise_value_error_naming_them(name: str, change) -> None:
 
 def gate_of(z, z_hat, C, R, confidence):
     return individual_compatibility(*check_inputs(z, z_hat, C, R, confidence))
+
+
+def test_negative_definite_R_is_rejected() -> None:
+    # -I has a positive determinant: only the sign of R[0, 0] tells it is not positive definite
+    z, z_hat = np.zeros((1, 2)), np.zeros((1, 2))
+    with pytest.raises(ValueError, match=r"^R must be positive definite"):
+        check_inputs(z, z_hat, np.eye(2), -np.eye(2), 0.95)
+
+
+def test_indefinite_block_with_positive_diagonal_is_not_a_covariance() -> None:
+    # C_00 + R = [[1.01, 2], [2, 1.01]]: positive diagonal, determinant 1.0201 - 4 < 0
+    C = np.array([[1.0, 2.0], [2.0, 1.0]])
+    args = check_inputs(np.zeros((1, 2)), np.zeros((1, 2)), C, 0.01 * np.eye(2), 0.95)
+    with pytest.raises(NotACovariance, match="^C"):
+        individual_compatibility(*args)

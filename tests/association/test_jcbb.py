@@ -10,6 +10,7 @@ import pytest
 from scipy.stats import chi2
 
 from lmslam.association import jcbb, nearest_neighbour
+from lmslam.association.gating import NotACovariance
 
 
 def random_instance(
@@ -198,4 +199,14 @@ def test_indefinite_C_is_reported() -> None:
     C = np.eye(4)
     C[0, 2] = C[2, 0] = C[1, 3] = C[3, 1] = 3.0
     with pytest.raises(ValueError, match="C"):
+        jcbb(z_hat.copy(), z_hat, C, 0.01 * np.eye(2))
+
+
+def test_indefinite_schur_complement_with_positive_diagonal_is_reported() -> None:
+    # blocks C_00, C_11 are fine and the ranges are uncorrelated, but the bearings' correlation 3 > 1 makes
+    # the Schur complement of the second pairing diag(1.01, 1.01 - 9 / 1.01): s00 > 0, det < 0
+    z_hat = np.array([[5.0, 0.0], [5.0, 1.0]])
+    C = np.eye(4)
+    C[1, 3] = C[3, 1] = 3.0
+    with pytest.raises(NotACovariance, match="^C"):
         jcbb(z_hat.copy(), z_hat, C, 0.01 * np.eye(2))

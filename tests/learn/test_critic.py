@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from lmslam.learn.critic import Critic, t_quantile
+from lmslam.learn.critic import Critic, DifferenceCritic, t_quantile
 
 
 def brute_force(episodes, n_states):
@@ -107,3 +107,56 @@ def test_preferences_count_the_states_whose_q_difference_is_significant() -> Non
     # a level loose enough to call 0.1 E over a standard error of 0.32 significant moves the third state
     z = 0.1 / np.sqrt(2 * np.var(noise, ddof=1) / 20)
     assert critic.preferences(2 * stats.norm.sf(z) * 1.01) == (3, 2, 1)
+
+
+def test_a_pair_with_exactly_min_count_visits_can_converge() -> None:
+    critic = Critic(1)
+    for r in (-4.0, -5.0, -6.0):  # S^2 = 1: half-width sqrt(1 / 3) t_{2, 0.975} = 2.48
+        critic.update(np.array([0]), np.array([0]), r)
+    assert critic.half_width(0.05)[0, 0] == pytest.approx(np.sqrt(1 / 3) * stats.t.ppf(0.975, 2))
+    assert critic.converged(0.05, 3.0, 3)[0, 0]
+    assert not critic.converged(0.05, 3.0, 4)[0, 0]
+
+
+def test_a_pair_visited_in_exactly_min_fraction_of_the_episodes_is_tested() -> None:
+    critic = Critic(2)
+    for r in (-4.0, -5.0, -6.0, -5.0):
+        critic.update(np.array([0]), np.array([0]), r)
+    critic.update(np.array([1]), np.array([1]), -5.0)  # 1 of 5 episodes: 0.2 of them
+    assert critic.test(0.05, 10.0, 2, min_fraction=0.2).tested == 2
+    assert critic.test(0.05, 10.0, 2, min_fraction=0.21).tested == 1
+
+
+def test_fraction_is_zero_when_nothing_was_tested() -> None:
+    assert Critic(2).test(0.05, 1.0, 2).fraction == 0.0
+
+
+def test_estimates_bound_the_difference_half_width_by_the_sum_of_the_actions() -> None:
+    critic = Critic(1)
+    for r in (-4.0, -6.0):  # action 0: S^2 = 2, n = 2: half-width t_{1, 0.975} = 12.71
+        critic.update(np.array([0]), np.array([0]), r)
+    for r in (-4.0, -5.0, -6.0):  # action 1: S^2 = 1, n = 3: half-width sqrt(1 / 3) t_{2, 0.975} = 2.48
+        critic.update(np.array([0]), np.array([1]), r)
+    expected = stats.t.ppf(0.975, 1) + np.sqrt(1 / 3) * stats.t.ppf(0.975, 2)
+    assert critic.estimates(0.05, 1.0, 2).difference_half_width[0] == pytest.approx(expected)
+
+
+def test_difference_critic_puts_the_difference_on_the_drop_action() -> None:
+    critic = DifferenceCritic(2)
+    for d in (2.0, 4.0):  # d-hat = 3, S^2 = 2, n = 2: standard error 1
+        critic.update(np.array([0]), np.array([0]), d)
+    est = critic.estimates(0.05, 1.0, 2)
+    np.testing.assert_allclose(est.q[0], [0.0, 3.0])
+    np.testing.assert_allclose(est.se[0], [0.0, 1.0])
+    assert np.isnan(est.q[1]).all() and est.counts.tolist() == [[2, 2], [0, 0]]
+
+
+def test_difference_critic_holds_one_column_only() -> None:
+    with pytest.raises(ValueError, match="one column"):
+        DifferenceCritic(3, 2)
+
+
+def test_checkpoint_without_a_kind_is_a_monte_carlo_critic() -> None:
+    data = {"episodes": 1, "count": [[1, 0]], "mean": [[-2.0, 0.0]], "m2": [[0.0, 0.0]]}
+    critic = Critic.from_json(data)
+    assert type(critic) is Critic and critic.shape == (1, 2) and critic.q_hat()[0, 0] == -2.0

@@ -163,3 +163,9 @@ def test_tally_follows_e_of_the_prefix_chunk_by_chunk() -> None:
         assert tally.E == _brute_e(true.tolist(), est.tolist())
     with pytest.raises(ValueError, match="equal length"):
         ErrorTally().add([1, 2], [1])
+
+
+def test_two_dimensional_ids_are_rejected() -> None:
+    # the ids of one observation sequence are 1-D; a (1, k) array is a caller's mistake, not k observations
+    with pytest.raises(ValueError, match="1-D"):
+        association_error([[1, 1, 2]], [[10, 11, 12]])

@@ -6,7 +6,16 @@ import pytest
 from scipy.optimize import minimize
 
 from lmslam.geometry import accumulate, compose
-from lmslam.metrics import align, ate, pose_errors, relation_errors, relations, relative_pose_error
+from lmslam.metrics import (
+    align,
+    ate,
+    nees_summary,
+    pose_errors,
+    pose_nees,
+    relation_errors,
+    relations,
+    relative_pose_error,
+)
 
 
 def _line(n: int) -> np.ndarray:
@@ -133,3 +142,32 @@ def test_pose_errors_bundle_the_relative_errors_and_the_ate() -> None:
     rel = relations(truth, 2, distance=5.0)
     rpe = relative_pose_error(truth, est, rel)
     assert pose_errors(truth, est, 2, 5.0) == (rpe.trans_mean, rpe.rot_mean, ate(truth, est))
+
+
+def test_distance_relations_reach_the_first_pose_at_least_that_far() -> None:
+    # 1 m steps, 2.0 m exactly: pose i + 2 is at distance 2, so it is the partner (not i + 3)
+    expected = [[0, 1], [0, 2], [1, 2], [1, 3], [2, 3], [2, 4], [3, 4]]
+    assert relations(_line(5), distance=2.0).tolist() == expected
+
+
+def test_zero_distance_is_rejected() -> None:
+    # a zero stretch would pair every anchor with itself
+    with pytest.raises(ValueError, match="distance"):
+        relations(_line(5), distance=0.0)
+
+
+def test_ate_of_empty_paths_is_an_error() -> None:
+    with pytest.raises(ValueError, match="non-empty"):
+        ate(np.zeros((0, 3)), np.zeros((0, 3)))
+
+
+def test_pose_nees_uses_the_error_in_the_estimate_body_frame() -> None:
+    # true = est o (1, 0, pi/2): e = (1, 0, pi/2), NEES 1 / 1 + 0 / 4 + (pi/2)^2; the inverse error
+    # (0, 1, -pi/2) would give 1 / 4 + (pi/2)^2 under this anisotropic covariance
+    nees = pose_nees([[1.0, 0.0, np.pi / 2]], [[0.0, 0.0, 0.0]], np.diag([1.0, 4.0, 1.0])[None])
+    assert nees[0] == pytest.approx(1.0 + np.pi**2 / 4)
+
+
+def test_nees_summary_counts_only_beyond_the_999_quantile() -> None:
+    # chi2_3: 0.99 quantile 11.34, 0.999 quantile 16.27; 12 lies between them
+    assert nees_summary([12.0, 1.0, 17.0, 2.0]) == {"beyond_999": 0.25, "median": 7.0, "poses": 4}

@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -59,3 +61,44 @@ def test_labels_cover_every_bin():
     labels = bins.labels()
     assert [len(v) for v in labels.values()] == list(bins.shape)
     assert labels["distance"][-1] == "none"
+
+
+def test_single_states_on_the_edges_fall_in_the_upper_bin() -> None:
+    bins = StateBins()  # shape (2, 2, 4, 5)
+    # battery 50 -> 1, markers 3 -> 1, distance 2 m -> 1, place 0 -> 1: ((1 * 2 + 1) * 4 + 1) * 5 + 1
+    assert bins.index(DecisionState(50.0, 3, 2.0, 0, 0)) == 66
+    assert bins.index(DecisionState(50.0, 3, 4.0, 0, 0)) == 71  # distance 4 m -> bin 2
+    f = bins.index_features(np.array([50.0, 50.0]), np.array([3, 3]), np.array([2.0, 4.0]), np.array([0, 0]))
+    assert f.tolist() == [66, 71]
+
+
+def test_repeated_or_non_finite_edges_are_rejected() -> None:
+    with pytest.raises(ConfigError, match="increase strictly"):
+        StateBins(distance_edges=(1.0, 1.0))
+    with pytest.raises(ConfigError, match="finite"):
+        StateBins(battery_edges=(math.inf,))
+
+
+def test_places_outside_the_place_values_are_rejected() -> None:
+    bins = StateBins()
+    one = (np.array([50.0]), np.array([1]), np.array([1.0]))
+    for place in (4, 0.5):  # one past the last Place value; not a whole number
+        with pytest.raises(ValueError, match="place"):
+            bins.features(*one, np.array([place]))
+    with pytest.raises(ValueError, match="place"):
+        bins.index(DecisionState(50.0, 1, 1.0, 4, 0))
+
+
+def test_nan_battery_or_markers_are_rejected() -> None:
+    bins = StateBins()
+    with pytest.raises(ValueError, match="NaN"):
+        bins.index(DecisionState(math.nan, 1, 1.0, 0, 0))
+    with pytest.raises(ValueError, match="NaN"):
+        bins.features(np.array([50.0]), np.array([np.nan]), np.array([1.0]), np.array([0]))
+
+
+def test_labels_by_hand() -> None:
+    labels = StateBins(battery_edges=(50.0,), markers_edges=(2.0, 4.0), distance_edges=(2.0, 4.0)).labels()
+    assert labels["battery"] == ["<50%", ">=50%"]
+    assert labels["markers"] == ["<2", "2-3", ">=4"]
+    assert labels["distance"] == ["<2 m", "2-4 m", ">=4 m", "none"]
