@@ -77,3 +77,36 @@ def test_range_bearing_round_trip_and_jacobian() -> None:
         step[axis] = h
         num = (g.to_range_bearing(pts + step) - g.to_range_bearing(pts - step)) / (2 * h)
         np.testing.assert_allclose(jac[:, :, axis], num, atol=1e-6)
+
+
+def test_wrap_angle_just_below_minus_pi_is_not_plus_pi() -> None:
+    a = np.nextafter(-np.pi, -4.0)  # a + pi is a tiny negative number, whose modulo rounds up to 2 pi
+    w = g.wrap_angle(a)
+    assert -np.pi <= w < np.pi and np.cos(w) == pytest.approx(-1.0)
+
+
+def test_adjoint_matches_gtsam_and_moves_a_perturbation_across() -> None:
+    rng = np.random.default_rng(6)
+    poses = _poses(rng, 10)
+    ad = g.adjoint(poses)
+    assert ad.shape == (10, 3, 3)
+    for k, p in enumerate(poses):
+        np.testing.assert_allclose(ad[k], gtsam.Pose2(*p).AdjointMap(), atol=1e-12)
+        # Exp(xi) T = T Exp(Ad(T^-1) xi)
+        xi = rng.normal(0, 1e-3, 3)
+        t = gtsam.Pose2(*p)
+        lhs = gtsam.Pose2.Expmap(xi).compose(t)
+        rhs = t.compose(gtsam.Pose2.Expmap(g.adjoint(g.inverse(p)) @ xi))
+        assert lhs.equals(rhs, 1e-9)
+
+
+def test_every_heading_comes_back_wrapped() -> None:
+    """Inputs beyond [-pi, pi) (dead-reckoned headings, a heading of exactly -pi) come back wrapped."""
+    a = np.array([[1.0, 2.0, 4.0], [0.0, 1.0, -np.pi], [3.0, -1.0, -5.0]])
+    b = np.array([[0.5, 0.0, 3.0], [1.0, 1.0, 0.0], [0.0, 2.0, 2.5]])
+    path = g.accumulate(np.array([[1.0, 0.0, 2.0], [1.0, 0.0, 2.0], [1.0, 0.0, 2.0]]))  # heading 6 at the end
+    for out in (g.inverse(a), g.between(a, b), g.compose(a, b), path):
+        assert np.all(out[..., 2] >= -np.pi) and np.all(out[..., 2] < np.pi)
+    np.testing.assert_allclose(g.inverse(a)[:, 2], g.wrap_angle(-a[:, 2]))
+    np.testing.assert_allclose(g.between(a, b)[:, 2], g.wrap_angle(b[:, 2] - a[:, 2]))
+    assert path[-1, 2] == pytest.approx(6.0 - 2 * np.pi)

@@ -104,3 +104,37 @@ def test_the_tuned_file_records_its_revision(tmp_path):
     path.write_text('numbers_revision = "3"\n')
     with pytest.raises(ConfigError, match="numbers_revision"):
         tuned_revision(path)
+
+
+def test_thresholds_are_inclusive():
+    ranges = corridor_scan(0.8, 1.0)
+    edge = min(obstacle_density(ranges, ANGLES, DensityParams()))
+    at_edge = DensityParams(obstacle_threshold=edge, marker_threshold=1.0)
+    rng = np.random.default_rng(0)
+    # one marker on the robot: a marker density of exactly 1.0
+    assert DensityPolicy(at_edge).act(state(ranges, np.zeros((1, 2))), rng)
+    assert not DensityPolicy(DensityParams(obstacle_threshold=edge + 1e-9)).act(state(ranges), rng)
+    below = DensityParams(obstacle_threshold=edge, marker_threshold=1.0 - 1e-9)
+    assert not DensityPolicy(below).act(state(ranges, np.zeros((1, 2))), rng)
+
+
+def test_beams_on_the_sector_edges_count_and_an_empty_side_is_zero():
+    p = DensityParams()  # sides at [30, 150] degrees and mirrored
+    angles = np.array([math.radians(d) for d in (30.0, 90.0, 150.0, -30.0, -90.0, -150.0)])
+    ranges = np.array([0.0, MAX_RANGE, 0.0, 0.0, MAX_RANGE, MAX_RANGE])
+    left, right = obstacle_density(ranges, angles, p)
+    assert left == pytest.approx(2 / 3, abs=1e-12) and right == pytest.approx(1 / 3, abs=1e-12)
+    assert obstacle_density(np.zeros(3), np.array([-0.1, 0.0, 0.1]), p) == (0.0, 0.0)  # no side beams
+
+
+def test_parameter_bounds():
+    DensityParams(obstacle_threshold=0.0, marker_threshold=0.0)  # both bounds are allowed
+    with pytest.raises(ConfigError, match="side_min_deg"):
+        DensityParams(side_min_deg=60.0, side_max_deg=60.0)
+
+
+def test_a_boolean_revision_is_no_revision(tmp_path):
+    path = tmp_path / "tuned.toml"
+    path.write_text("numbers_revision = true\n")
+    with pytest.raises(ConfigError, match="numbers_revision"):
+        tuned_revision(path)

@@ -35,3 +35,10 @@ def test_other_places_and_bad_parameters() -> None:
         PlaceParams(places=())
     with pytest.raises(ConfigError, match="place.min_gap_m"):
         PlaceParams(min_gap_m=-1.0)
+
+
+def test_every_place_class_can_be_named() -> None:
+    rng = np.random.default_rng(0)
+    for place in Place:
+        policy = PlacePolicy(PlaceParams(places=(place.name.lower(),)))
+        assert [policy.act(at(p), rng) for p in Place] == [p == place for p in Place]

@@ -9,7 +9,7 @@ from lmslam.learn.actor_critic import ActorCritic
 from lmslam.learn.executors import SerialExecutor
 from lmslam.policy.config import PolicyConfig
 from lmslam.policy.state import StateBins
-from lmslam.policy.tabular import SoftmaxPolicy, drop_probability
+from lmslam.policy.tabular import SoftmaxPolicy, choice_sign, drop_probability
 from lmslam.sim.interfaces import DecisionState
 
 from ..learn.helpers import small_config, small_runner
@@ -236,3 +236,41 @@ def test_make_policy_loads_a_policy_file(tmp_path):
     assert isinstance(loaded, SoftmaxPolicy) and np.array_equal(loaded.q, learned.q, equal_nan=True)
     with pytest.raises(DataFormatError, match="policy file not found"):
         by_name(str(tmp_path / "other.json"))
+
+
+def test_choice_sign_is_two_sided_and_signed():
+    # edges at alpha = 0.05: 1.96 * 0.5 = 0.98 (one-sided it would be 1.645 * 0.5 = 0.82)
+    q = np.array([[-2.0, -1.0], [-1.0, -2.0], [-2.0, -1.1], [-1.1, -2.0], [-1.0, -1.0]])
+    se = np.full(q.shape, np.sqrt(0.125))  # sqrt(0.125 + 0.125) = 0.5
+    assert choice_sign(q, se, 0.05).tolist() == [1, -1, 0, 0, 0]
+    bins = StateBins(battery_edges=(), markers_edges=(), distance_edges=())
+    full_q, full_se = np.full((bins.n_states, 2), np.nan), np.full((bins.n_states, 2), np.nan)
+    full_q[:5], full_se[:5] = q, se
+    pol = SoftmaxPolicy(bins, full_q, q_se=full_se)
+    assert pol.resolved(0.05)[:5].tolist() == [True, True, False, False, False]  # keep, significantly, too
+    assert pol.evidence(0.05) == (2, 5)
+
+
+def test_greedy_keeps_on_equal_q_hats():
+    bins = StateBins(battery_edges=(), markers_edges=(), distance_edges=())
+    q = np.full((bins.n_states, 2), np.nan)
+    q[:3] = [[-1.0, -1.0], [-2.0, -1.0], [-1.0, -2.0]]
+    assert SoftmaxPolicy(bins, q).greedy()[:4].tolist() == [0, 1, 0, -1]
+
+
+def test_drop_probability_of_a_certain_prior_and_of_undecided_states_is_the_prior_exactly():
+    q = np.array([[-3.0, -1.0], [np.nan, -1.0], [-1.0, np.nan]])
+    assert np.all(drop_probability(q, tau=2.0, prior_drop=1.0) == 1.0)
+    p = drop_probability(q, tau=2.0, prior_drop=0.035)  # the default prior, which the logistic does not
+    assert p[1] == 0.035 and p[2] == 0.035  # give back to the last bit
+
+
+def test_rows_call_a_state_converged_only_when_both_actions_are():
+    bins = StateBins(battery_edges=(), markers_edges=(), distance_edges=())
+    q = np.full((bins.n_states, 2), np.nan)
+    q[:2] = [[-1.0, -2.0], [-1.0, -2.0]]
+    converged = np.zeros(q.shape, dtype=bool)
+    converged[0] = [True, False]
+    converged[1] = [True, True]
+    rows = SoftmaxPolicy(bins, q, converged=converged).rows()
+    assert [r["converged"] for r in rows] == [False, True]

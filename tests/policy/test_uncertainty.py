@@ -44,3 +44,28 @@ def test_needs_the_pose_covariance():
         UncertaintyPolicy().act(DecisionState(50.0, 3, 1.0, 2, 0), np.random.default_rng(0))
     with pytest.raises(ConfigError, match="growth_m"):
         UncertaintyParams(growth_m=0.0)
+
+
+def test_growth_of_exactly_growth_m_drops():
+    policy = UncertaintyPolicy(UncertaintyParams(growth_m=0.125))
+    rng = np.random.default_rng(0)
+    policy.reset(EpisodeInfo(markers=5, expected_decisions=10), rng)
+    # sigmas 0.125 and 0.25 exactly (binary fractions): 0.25 - 0.125 == growth_m
+    covs = [np.diag([0.015625, 0.001, 0.01]), np.diag([0.0625, 0.001, 0.01])]
+    drops = [policy.act(DecisionState(50.0, 3, math.inf, 2, 0, pose_cov=c), rng) for c in covs]
+    assert drops == [False, True]
+
+
+def test_position_sigma_symmetrises_and_clips_rounding_below_zero():
+    asym = np.eye(3) * 0.01
+    asym[:2, :2] = [[0.04, 0.03], [0.0, 0.01]]  # as the symmetric part, off-diagonal 0.015
+    sym = asym.copy()
+    sym[:2, :2] = [[0.04, 0.015], [0.015, 0.01]]
+    assert position_sigma(asym) == pytest.approx(position_sigma(sym), rel=1e-12)
+    assert position_sigma(sym) == pytest.approx(math.sqrt(0.025 + math.sqrt(0.015**2 + 0.015**2)), rel=1e-12)
+    assert position_sigma(np.diag([-1e-18, -2e-18, 0.01])) == 0.0  # a covariance rounded below zero
+
+
+def test_growth_must_be_finite():
+    with pytest.raises(ConfigError, match="growth_m"):
+        UncertaintyParams(growth_m=math.inf)

@@ -105,3 +105,15 @@ def test_cast_rays_in_an_empty_square_room() -> None:
     diag = cast_rays(mask, 0.1, (0.0, 0.0), np.array([1.0, 1.0]), np.array([np.pi / 4]), 5.0)
     np.testing.assert_allclose(diag, [0.9 * np.sqrt(2)], atol=1e-9)
     assert cast_rays(mask, 0.1, (0.0, 0.0), np.array([1.0, 1.0]), np.array([0.0]), 0.5)[0] == 0.5
+
+
+def test_a_segment_through_a_grid_corner_does_not_enter_the_cell_it_only_touches() -> None:
+    # 1 m cells at the origin: (0.5, 1.5) -> (1.5, 0.5) passes exactly through the corner (1, 1), from cell
+    # (row 1, col 0) to (row 0, col 1); cell (row 1, col 1) only touches the segment at that point
+    mask = np.ones((3, 3), dtype=bool)
+    mask[1, 1] = False
+    a, b = np.array([[0.5, 1.5]]), np.array([[1.5, 0.5]])
+    assert line_of_sight(mask, 1.0, (0.0, 0.0), a, b)[0]
+    assert line_of_sight(mask, 1.0, (0.0, 0.0), b, a)[0]
+    mask[1, 1], mask[0, 1] = True, False  # the cell it does enter blocks it
+    assert not line_of_sight(mask, 1.0, (0.0, 0.0), a, b)[0]

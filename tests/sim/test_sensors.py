@@ -99,3 +99,26 @@ def test_laser_scan_in_a_room() -> None:
     np.testing.assert_allclose(ranges, [1.95, 1.95, 1.95], atol=1e-9)  # right, ahead (+y), left
     ranges, _ = laser_scan(occ, np.array([2.0, 2.0, 0.0]), Laser(beams=4, fov_deg=360, max_range=1.0))
     np.testing.assert_allclose(ranges, 1.0)
+
+
+def test_detector_limits_are_inclusive() -> None:
+    occ = OccupancyMap(box(10.0, 10.0), 0.05)
+    det = Detector(radius=2.0, min_range=0.25)
+    # distances of exactly min_range and radius (exact in binary)
+    seen = _see(occ, det, (5.0, 5.0, 0.0), [(5.25, 5.0), (5.0, 7.0), (5.0, 5.125)])
+    assert seen.tolist() == [True, True, False]
+    z, reported = measure(det, np.zeros((2, 3)), np.array([[0.25, 0.0], [0.125, 0.0]]), None)
+    assert z[0, 0] == 0.25 and reported.tolist() == [True, False]
+
+
+def test_laser_beams_turn_with_the_heading_and_a_full_circle_does_not_repeat() -> None:
+    occ = OccupancyMap(box(4.0, 4.0), 0.05)  # free interior [0.05, 3.95]^2
+    laser = Laser(beams=3, fov_deg=180, max_range=8)
+    ranges, _ = laser_scan(occ, np.array([1.0, 2.0, 0.0]), laser)
+    np.testing.assert_allclose(ranges, [1.95, 2.95, 1.95], atol=1e-9)  # right (-y), ahead (+x), left
+    ranges, _ = laser_scan(occ, np.array([1.0, 2.0, np.pi / 2]), laser)
+    np.testing.assert_allclose(ranges, [2.95, 1.95, 0.95], atol=1e-9)  # right (+x), ahead (+y), left (-x)
+    _, angles = laser_scan(occ, np.array([2.0, 2.0, 0.0]), Laser(beams=4, fov_deg=360, max_range=1.0))
+    np.testing.assert_allclose(angles, [-np.pi, -np.pi / 2, 0.0, np.pi / 2])
+    ranges, angles = laser_scan(occ, np.array([1.0, 2.0, 0.0]), Laser(beams=1, fov_deg=90, max_range=8))
+    assert angles.tolist() == [0.0] and ranges[0] == pytest.approx(2.95, abs=1e-9)  # one beam: ahead

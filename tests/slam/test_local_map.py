@@ -4,8 +4,9 @@ it stays honest where a world-frame EKF does not."""
 
 import gtsam
 import numpy as np
+import pytest
 
-from lmslam.slam.jacobians import adjoint_inverse, predict
+from lmslam.slam.jacobians import adjoint_inverse, invert, predict
 from lmslam.slam.local_map import LocalMap
 
 X = lambda i: gtsam.symbol("x", i)  # noqa: E731
@@ -151,3 +152,71 @@ def test_update_after_predict_all_gives_the_numbers_of_one_without_it() -> None:
     reused = run(True)
     assert np.array_equal(plain.P, reused.P) and np.array_equal(plain.xy, reused.xy)
     assert plain.pose == reused.pose
+
+
+def _two_landmark_map(start: tuple[float, float, float]) -> tuple[LocalMap, np.ndarray]:
+    landmarks = np.array([[3.0, 1.0], [2.0, -2.5]])
+    sigma = np.diag([0.04, 0.04, 0.01, 1e-3, 1e-3, 1e-3, 1e-3])
+    local = LocalMap(start, np.eye(3))
+    local.reset(start, sigma, [L(0), L(1)], landmarks.copy())
+    return local, landmarks
+
+
+def test_drift_sums_the_largest_pose_correction_of_each_update() -> None:
+    start = (0.2, -0.1, 0.3)
+    local, landmarks = _two_landmark_map(start)
+    z, _, _ = predict(np.array(start), landmarks)
+    corrections = []
+    for dz in ([0.1, -0.03], [-0.05, 0.04]):
+        before = local.pose
+        local.update(np.array([0, 1]), z + np.array(dz), np.stack([R, R]))
+        corrections.append(gtsam.Pose2(*before).localCoordinates(gtsam.Pose2(*local.pose)))
+    # the first correction's largest component is negative: the drift counts magnitudes
+    assert corrections[0][np.argmax(np.abs(corrections[0]))] < 0.0
+    expected = sum(float(np.abs(c).max()) for c in corrections)
+    assert local.drift == pytest.approx(expected, rel=1e-9)
+    assert local.drift > float(np.abs(corrections[1]).max())
+
+
+def test_update_without_observations_changes_nothing() -> None:
+    local, _ = _two_landmark_map((0.2, -0.1, 3.0))
+    u = (0.5, 0.1, 0.6)
+    local.move(u, adjoint_inverse(u), ODO_COV)  # heading 3.6, left unwrapped
+    pose, P, drift = local.pose, local.P.copy(), local.drift
+    local.update(np.array([], dtype=int), np.empty((0, 2)), np.empty((0, 2, 2)))
+    assert local.pose == pose and local.drift == drift
+    assert np.array_equal(local.P, P)
+
+
+def test_second_update_after_predict_all_predicts_afresh() -> None:
+    """`predict_all`'s rows serve one `update`: the next one sees the corrected landmarks."""
+    start = (0.2, -0.1, 0.3)
+    z, _, _ = predict(np.array(start), np.array([[3.0, 1.0], [2.0, -2.5]]))
+    z = z + np.array([0.1, -0.03])
+
+    def run(predict_first: bool) -> LocalMap:
+        local, _ = _two_landmark_map(start)
+        if predict_first:
+            local.predict_all()
+        for _ in range(2):
+            local.update(np.array([0, 1]), z, np.stack([R, R]))
+        return local
+
+    plain, reused = run(False), run(True)
+    assert np.array_equal(plain.P, reused.P) and np.array_equal(plain.xy, reused.xy)
+    assert plain.pose == reused.pose
+
+
+def test_augment_beyond_the_initial_capacity_keeps_every_landmark() -> None:
+    pose = (1.0, -0.5, 0.4)
+    local = LocalMap(pose, np.diag([0.01, 0.01, 0.001]))
+    zs = np.column_stack([np.linspace(1.0, 6.0, 12), np.linspace(-1.5, 1.5, 12)])  # 12 > the capacity of 8
+    for j, z in enumerate(zs):
+        local.augment(L(j), z, R)
+    points, _, _ = invert(np.array(pose), zs)
+    np.testing.assert_allclose(local.xy, points, atol=1e-12)
+    local_blocks = np.stack([local.P[3 + 2 * j : 5 + 2 * j, 3 + 2 * j : 5 + 2 * j] for j in range(12)])
+    _, _, Jz_body = invert(np.zeros(3), zs)
+    np.testing.assert_allclose(local_blocks, Jz_body @ R @ Jz_body.transpose(0, 2, 1), atol=1e-15)
+    assert local.keys == [L(j) for j in range(12)] and local.slot[L(11)] == 11
+    np.testing.assert_allclose(local.P[:3, :3], np.diag([0.01, 0.01, 0.001]))
