@@ -1,12 +1,13 @@
+import csv
 import json
 
 import numpy as np
 import pytest
 
 from lmslam.errors import ConfigError, LmslamError
-from lmslam.learn.actor_critic import NOTHING_TO_COMPARE, ActorCritic
+from lmslam.learn.actor_critic import NOTHING_TO_COMPARE, ActorCritic, run_task
 from lmslam.learn.critic import Critic
-from lmslam.learn.executors import SerialExecutor
+from lmslam.learn.executors import SerialExecutor, episode_seed
 from lmslam.learn.synthetic import SyntheticConfig, SyntheticRunner
 from lmslam.policy.config import PolicyConfig
 from lmslam.policy.tabular import SoftmaxPolicy
@@ -289,3 +290,123 @@ def test_a_run_cut_off_by_its_budget_can_return_what_its_open_critic_makes(tmp_p
     assert np.array_equal(again.run(SerialExecutor(), 4).q, promoted.q, equal_nan=True)
     with pytest.raises(ConfigError, match="at_budget"):
         small_config(at_budget="best")
+
+
+def test_an_episode_whose_e_is_not_finite_is_a_failure():
+    def nan_e(environment, policy, seed):  # noqa: ANN001 - an episode that "succeeds" without a finite E
+        result = small_runner()(environment, policy, seed)
+        result.E = float("nan")
+        return result
+
+    out = run_task(nan_e, "synthetic", SoftmaxPolicy.uniform(small_config().policy), 3)
+    assert out.failed and out.reason == "E is not finite"
+
+
+def test_a_run_whose_every_episode_fails_raises_even_when_its_budget_is_one_batch():
+    with pytest.raises(LmslamError, match="all of the first 8 episodes failed"):
+        learn(config=small_config(episodes=8), runner=Exploding(1), batch=8)
+
+
+def test_decisions_without_a_marker_left_are_not_learned():
+    def spent(environment, policy, seed):  # noqa: ANN001 - as if no marker were left at any decision
+        result = small_runner()(environment, policy, seed)
+        result.decisions[:, 1] = 0.0
+        return result
+
+    ac = ActorCritic(small_config(episodes=5), spent)
+    ac.learn_batch(SerialExecutor(), 5)
+    assert ac.state.episode == 5 and ac.state.failures == 0 and ac.state.critic.count_.sum() == 0
+
+
+def test_the_first_actor_has_nothing_to_compare_with_the_prior():
+    """The prior has no converged Q anywhere, so the first promotion can never count as stable."""
+    ac, _ = learn(config=small_config(max_generations=1))
+    assert ac.state.history[0]["updated"] > 0 and ac.state.history[0]["comparable"] == 0
+    assert ac.state.stable == 0
+
+
+def _actor_preferring(q_row0: tuple[float, float]) -> SoftmaxPolicy:
+    q0 = np.full((BINS.n_states, 2), np.nan)
+    q0[0] = q_row0
+    return SoftmaxPolicy(BINS, q0, 0.5, 0.5, np.full(q0.shape, 20), np.isfinite(q0))
+
+
+def test_patience_counts_consecutive_stable_generations_and_a_change_starts_it_again():
+    ac = ActorCritic(small_config(patience=2), small_runner())
+    ac.state.actor = _actor_preferring((-5.0, -3.0))  # drop in state 0
+    ac.state.stable = 1
+    keep_better = {(0, 0): -3.0, (0, 1): -5.0}  # far beyond the half-width of the difference
+    ac.state.critic = _converged_critic(keep_better)
+    ac._promote(tested=2)  # the greedy action of state 0 changes significantly: the count starts again
+    assert ac.state.history[-1]["changed"] == 1 and ac.state.stable == 0 and not ac.state.done
+    ac.state.critic = _converged_critic(keep_better)
+    ac._promote(tested=2)
+    assert ac.state.history[-1]["changed"] == 0 and ac.state.stable == 1 and not ac.state.done
+    ac.state.critic = _converged_critic(keep_better)
+    ac._promote(tested=2)
+    assert ac.state.stable == 2 and ac.state.done and ac.state.reason == "policy stable"
+
+
+def test_rows_the_critic_cannot_compare_keep_the_old_actors_counts_and_convergence():
+    ac = ActorCritic(small_config(), small_runner())
+    q0 = np.full((BINS.n_states, 2), np.nan)
+    q0[0], q0[1] = (-5.0, -3.0), (-4.0, -6.0)
+    ac.state.actor = SoftmaxPolicy(BINS, q0, 0.5, 0.5, np.full(q0.shape, 20), np.isfinite(q0))
+    ac.state.critic = _converged_critic({(0, 0): -4.0, (0, 1): -3.5, (1, 0): -9.0})  # state 1: one action
+    ac._promote(tested=3)
+    new = ac.state.actor
+    assert new.counts[0].tolist() == [12, 12] and new.converged[0].all()
+    assert new.counts[1].tolist() == [20, 20] and new.converged[1].all()  # the old actor's, as its q is
+
+
+def _log_without_times(path) -> list[list[str]]:
+    with path.open(newline="") as fh:
+        return [row[:-1] for row in csv.reader(fh)]  # wall_s differs from run to run
+
+
+def test_resume_with_a_log_cuts_it_back_to_the_checkpoint_and_continues_it(tmp_path):
+    config, runner = small_config(episodes=40), small_runner()
+    whole = ActorCritic(config, runner)
+    whole.run(SerialExecutor(), 16, tmp_path / "whole.ckpt", log=tmp_path / "whole.csv")
+    ckpt, log = tmp_path / "ckpt", tmp_path / "log.csv"
+    part = ActorCritic(config, runner)
+    part.learn_batch(SerialExecutor(), 16)
+    part.save(ckpt, log)
+    part.learn_batch(SerialExecutor(), 16)
+    part.save(tmp_path / "elsewhere", log)  # 16 rows more in the log, then killed before ckpt was rewritten
+    resumed = ActorCritic.resume(ckpt, config, runner, log)
+    assert len(resumed.state.rows) == resumed.state.episode == 16
+    assert [repr(r[:-1]) for r in resumed.state.rows] == [repr(r[:-1]) for r in whole.state.rows[:16]]
+    resumed.run(SerialExecutor(), 16, ckpt, log=log)
+    rows = _log_without_times(log)
+    assert [r[0] for r in rows[1:]] == [str(i) for i in range(40)]
+    assert rows == _log_without_times(tmp_path / "whole.csv")
+
+
+def test_episode_i_runs_with_its_own_seed_and_the_log_says_which():
+    seen = []
+
+    class Recording(SyntheticRunner):
+        def __call__(self, environment, policy, seed):
+            seen.append(seed)
+            return super().__call__(environment, policy, seed)
+
+    ac, _ = learn(small_config(episodes=7, seed=5), Recording(SyntheticConfig()), batch=3)
+    assert seen == [episode_seed(5, i) for i in range(7)] == [r[3] for r in ac.state.rows]
+
+
+def test_one_worker_runs_no_batch_ahead():
+    """A SerialExecutor runs a task at submission, so a new actor throws away only the rest of the batch in
+    which its critic converged, never a next batch put in flight ahead of it."""
+    ac, _ = learn(batch=32)
+    assert ac.state.generation >= 2 and 0 < ac.state.wasted <= 31 * ac.state.generation
+
+
+def test_a_run_not_at_its_budget_returns_its_actor_even_when_at_budget_promotes():
+    ac = ActorCritic(small_config(at_budget="promote"), small_runner())
+    for _ in range(3):
+        ac.learn_batch(SerialExecutor(), 16)
+    assert not ac.state.done and ac.state.critic.episodes_ > 0
+    policy = ac.final_policy()
+    assert "promoted_at_budget" not in policy.metadata
+    assert np.array_equal(policy.q, ac.state.actor.q, equal_nan=True)

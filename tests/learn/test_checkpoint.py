@@ -1,3 +1,6 @@
+import json
+import os
+
 import pytest
 
 from lmslam.errors import DataFormatError
@@ -63,3 +66,49 @@ def test_log_is_cut_back_to_the_checkpointed_rows(tmp_path):
     log.write_text("a,b\n")
     with pytest.raises(DataFormatError, match="header"):
         truncate_rows(log, COLUMNS, 0)
+
+
+def test_a_checkpoint_is_replaced_whole_so_a_reader_of_the_old_one_reads_it_whole(tmp_path):
+    """Written to a temporary file and renamed over the old one: never rewritten in place."""
+    path = tmp_path / "checkpoint"
+    save_checkpoint(path, {"config": {"seed": 1}, "state": {"x": list(range(100))}})
+    with path.open() as old:
+        save_checkpoint(path, {"config": {"seed": 2}, "state": {}})
+        assert json.loads(old.read())["state"]["x"] == list(range(100))
+    assert load_checkpoint(path)["config"] == {"seed": 2}
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint"]  # no temporary file left behind
+
+
+def test_cutting_the_log_back_replaces_it_whole(tmp_path):
+    log = tmp_path / "log.csv"
+    append_rows(log, COLUMNS, [[0, 1.5, ""], [1, 2.0, ""]])
+    with log.open() as old:
+        assert truncate_rows(log, COLUMNS, 1) == [["0", "1.5", ""]]
+        assert old.read().count("\n") == 3
+    assert log.read_text().count("\n") == 2
+
+
+def test_an_empty_log_file_gets_the_header(tmp_path):
+    log = tmp_path / "log.csv"
+    log.touch()  # made, then killed before the first rows were written
+    append_rows(log, COLUMNS, [[0, 1.5, ""]])
+    assert truncate_rows(log, COLUMNS, 1) == [["0", "1.5", ""]]
+
+
+def test_appended_rows_are_synced_before_append_rows_returns(tmp_path, monkeypatch):
+    synced = []
+    real = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: (synced.append(os.readlink(f"/proc/self/fd/{fd}")), real(fd)))
+    log = tmp_path / "log.csv"
+    append_rows(log, COLUMNS, [[0, 1.5, ""]])
+    assert synced == [os.path.realpath(log)]
+
+
+def test_the_log_is_cut_back_to_fewer_rows_than_it_holds_and_a_short_row_is_damage(tmp_path):
+    log = tmp_path / "log.csv"
+    append_rows(log, COLUMNS, [[0, 1.5, ""], [1, 2.0, ""], [2, 3.0, ""]])
+    assert truncate_rows(log, COLUMNS, 2) == [["0", "1.5", ""], ["1", "2.0", ""]]
+    assert log.read_text() == "episode,E,reason\n0,1.5,\n1,2.0,\n"
+    log.write_text("episode,E,reason\n0,1.5,\n1,2.0\n2,3.0,\n")  # a row lost a field
+    with pytest.raises(DataFormatError, match="fewer than the 3"):
+        truncate_rows(log, COLUMNS, 3)

@@ -28,3 +28,13 @@ from lmslam.learn.config import LearnConfig
 def test_bad_values_name_their_key(data, key):
     with pytest.raises(ConfigError, match=key):
         from_dict(LearnConfig, data)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("episodes", 0), ("alpha", 0.0), ("tolerance", float("inf")), ("min_fraction", -0.1),
+     ("max_generations", 0), ("patience", 0), ("n_features", -1), ("returns", "reward")],
+)
+def test_values_just_outside_a_range_name_their_key(key, value):
+    with pytest.raises(ConfigError, match=key):
+        LearnConfig(**{key: value})

@@ -1,5 +1,6 @@
 import multiprocessing
 import os
+import signal
 import threading
 import time
 import warnings
@@ -12,8 +13,11 @@ import pytest
 from lmslam.errors import ConfigError, LmslamWarning
 from lmslam.learn.actor_critic import ActorCritic
 from lmslam.learn.executors import (
+    ClusterExecutor,
     SerialExecutor,
     _Pool,
+    _single_threaded_children,
+    as_finished,
     dask_executor,
     default_workers,
     episode_seed,
@@ -146,3 +150,71 @@ def test_stopping_a_pool_silences_only_the_error_of_failing_a_cancelled_future(m
     for kind in (InvalidStateError, ValueError):
         threading.excepthook(SimpleNamespace(exc_type=kind))
     assert seen == [ValueError]
+
+
+def test_leaving_as_finished_early_cancels_the_calls_not_started():
+    ran: list[int] = []
+
+    def call(i: int) -> int:
+        time.sleep(0.1)  # long beside the main thread's two steps, on a loaded machine too
+        ran.append(i)
+        return i
+
+    with ThreadPoolExecutor(1) as pool:
+        finished = as_finished(pool, [(call, (i,)) for i in range(20)])
+        next(finished)
+        finished.close()
+    assert len(ran) <= 3  # the one finished, and the one or two started meanwhile
+
+
+def test_workers_get_one_blas_thread_unless_the_user_chose_a_number(monkeypatch):
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "3")
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.delenv("MKL_NUM_THREADS", raising=False)
+    with _single_threaded_children():
+        assert os.environ["OMP_NUM_THREADS"] == os.environ["MKL_NUM_THREADS"] == "1"
+        assert os.environ["OPENBLAS_NUM_THREADS"] == "3"
+    assert "OMP_NUM_THREADS" not in os.environ and "MKL_NUM_THREADS" not in os.environ
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "3"
+
+
+class FakeClient:
+    """What `dask_executor` and `ClusterExecutor` ask of a Dask client."""
+
+    def __init__(self, address=None, timeout=None, nthreads=None) -> None:
+        self._nthreads = {} if nthreads is None else nthreads
+        self.closed = False
+
+    def get_executor(self, pure):
+        return SerialExecutor()
+
+    def nthreads(self):
+        return self._nthreads
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_a_cluster_with_no_worker_yet_has_one_slot():
+    assert slots(ClusterExecutor(FakeClient())) == 1  # tasks wait for the workers that join later
+    assert slots(ClusterExecutor(FakeClient(nthreads={"a": 1, "b": 2}))) == 3
+
+
+def test_every_dask_worker_with_more_than_one_thread_is_warned_of_naming_three(monkeypatch):
+    distributed = pytest.importorskip("dask.distributed")
+    workers = {f"tcp://w{i}": 2 for i in range(5)} | {"tcp://single": 1}
+    monkeypatch.setattr(distributed, "Client", lambda address, timeout: FakeClient(nthreads=workers))
+    with pytest.warns(LmslamWarning, match=r"worker\(s\) tcp://w0, tcp://w1, tcp://w2, \.\.\. run 2 threads"):
+        with dask_executor("tcp://127.0.0.1:1") as ex:
+            assert slots(ex) == 11
+
+
+def test_pool_workers_leave_ctrl_c_to_the_parent_which_then_ends_them_without_waiting(monkeypatch):
+    monkeypatch.setattr(threading, "excepthook", threading.excepthook)  # stop_workers wraps it
+    start = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        with make_executor(2) as ex:
+            assert ex.submit(signal.getsignal, signal.SIGINT).result() == signal.SIG_IGN
+            ex.submit(time.sleep, 60.0)
+            raise KeyboardInterrupt
+    assert time.perf_counter() - start < 30.0  # the sleeping worker was ended, not waited for

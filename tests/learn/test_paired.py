@@ -1,6 +1,7 @@
 """The paired critic (``LearnConfig.critic = "paired"``): twins, their samples, and learning with them."""
 
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -167,3 +168,25 @@ def test_paired_differences_agree_with_the_monte_carlo_critics_on_the_same_polic
     assert np.all(np.abs(d_a - d_b) < 3.5 * np.hypot(se_a, se_b)), (d_a, d_b)
     assert np.any(np.abs(d_a) > 4 * se_a)  # some states do differ, so the agreement is not two zeros
     assert np.all(se_a**2 * simulated < 0.5 * se_b**2 * 3000), (simulated, se_a, se_b)
+
+
+def test_first_visits_are_in_visiting_order_and_skip_decisions_without_a_marker_left():
+    junction, corridor = float(Place.JUNCTION), float(Place.CORRIDOR)
+    decisions = np.array([
+        [100.0, 2.0, 10.0, junction, 0.0],
+        [90.0, 2.0, 1.0, corridor, 1.0],
+        [80.0, 2.0, 11.0, junction, 0.0],  # state 0's again
+        [70.0, 0.0, 1.0, junction, 0.0],  # no marker left: no choice
+    ])  # fmt: skip
+    s = BINS.index_rows(decisions)
+    assert s[1] < s[0] == s[2] and s[3] not in s[:3]  # visiting order is not the order of the indices
+    states, rows = first_visits(decisions, BINS)
+    assert states.tolist() == [s[0], s[1]] and rows.tolist() == [0, 1]
+
+
+def test_a_forced_policy_asks_for_what_the_policy_it_wraps_needs():
+    wanting = SimpleNamespace(name="scanner", needs_scan=True, needs_pose_cov=True)
+    forced = ForcedAt(wanting, 3, True)
+    assert forced.needs_scan and forced.needs_pose_cov and forced.name == "scanner"
+    plain = ForcedAt(RANDOM, 3, True)
+    assert not plain.needs_scan and not plain.needs_pose_cov
