@@ -233,13 +233,30 @@ def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any]
         raise ConfigError(err.key, f"{err.why} ({_where(Path(path), err.key)})") from None
 
 
+_HEADER = re.compile(r"^\s*\[+\s*([^\]]+?)\s*\]+")
+_ASSIGNED = re.compile(r"""^\s*((?:"[^"]*"|'[^']*'|[\w-]+)(?:\s*\.\s*(?:"[^"]*"|'[^']*'|[\w-]+))*)\s*=""")
+
+
+def _key_parts(key: str) -> list[str]:
+    return [part.strip().strip("\"'") for part in key.split(".")]
+
+
 def _where(path: Path, dotted: str) -> str:
-    """``path``, with the line that sets the key's last part (``key =`` or ``[...key]``) when exactly one
-    line does."""
-    last = re.escape(dotted.rsplit(".", 1)[-1])
-    pattern = re.compile(rf'^\s*(("?){last}\2\s*=|\[+[^\]]*\b{last}\s*\]+)')
-    text = path.read_text(encoding="utf-8").splitlines()
-    lines = [i for i, line in enumerate(text, 1) if pattern.match(line)]
+    """``path``, with the line that sets ``dotted`` (``key =`` under its table, or its ``[table]``), else the
+    one line that sets its last part, when exactly one line does."""
+    last = dotted.rsplit(".", 1)[-1]
+    table: list[str] = []
+    exact, by_name = [], []
+    for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if header := _HEADER.match(line):
+            key = table = _key_parts(header.group(1))
+        elif assigned := _ASSIGNED.match(line):
+            key = table + _key_parts(assigned.group(1))
+        else:
+            continue
+        exact += [i] if ".".join(key) == dotted else []
+        by_name += [i] if key[-1] == last else []
+    lines = exact or by_name
     return f"{path}:{lines[0]}" if len(lines) == 1 else str(path)
 
 

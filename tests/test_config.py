@@ -1,7 +1,34 @@
+import re
+from dataclasses import dataclass, field
+
 import pytest
 
-from lmslam.config import read_toml
+from lmslam.config import (
+    NEUTRAL_DEFAULT,
+    check_seed,
+    from_dict,
+    identity,
+    load,
+    parse_override,
+    qualified,
+    read_toml,
+    set_dotted,
+)
 from lmslam.errors import ConfigError, DataFormatError, MissingDataError
+
+
+@dataclass(frozen=True)
+class _Inner:
+    x: float = 0.0
+    pair: tuple[float, float] = (0.0, 0.0)
+    maybe: float | None = 1.0
+    later: float = field(default=2.0, metadata=NEUTRAL_DEFAULT)
+
+
+@dataclass(frozen=True)
+class _Outer:
+    a: _Inner = field(default_factory=_Inner)
+    b: _Inner = field(default_factory=_Inner)
 
 
 @pytest.mark.parametrize(
@@ -99,3 +126,48 @@ def test_an_infinite_length_or_tolerance_is_refused_by_its_key(cls_path: str, ke
 
     with pytest.raises(ConfigError, match=f"'{shown}'"):
         load(cls_path, "test")(**{key: float("inf")})
+
+
+def test_a_seed_may_be_zero_but_not_negative() -> None:
+    assert check_seed("seed", 0) == 0
+    with pytest.raises(ConfigError, match=r"'seed': a seed must be an integer >= 0, got -1"):
+        check_seed("seed", -1)
+
+
+def test_a_key_set_in_several_tables_names_the_line_of_its_own_table(tmp_path) -> None:
+    path = tmp_path / "c.toml"
+    path.write_text('[a]\nx = 1.0\n\n[b]\nx = "bad"\n')
+    line_5 = r"'b.x': expected a number, got 'bad' \(" + re.escape(f"{path}:5)")
+    with pytest.raises(ConfigError, match=line_5):
+        load(_Outer, path)
+    path.write_text('a.x = 1.0\n"b" . x = "bad"\n')  # dotted keys, one quoted
+    with pytest.raises(ConfigError, match=re.escape(f"({path}:2)")):
+        load(_Outer, path)
+
+
+def test_qualified_joins_on_the_longest_overlap() -> None:
+    assert qualified("episode.slam", "robust_scale") == "episode.slam.robust_scale"
+    assert qualified("episode.evaluation", "evaluation.runs") == "episode.evaluation.runs"
+    assert qualified("x.a.a", "a.a.y") == "x.a.a.y"
+
+
+def test_an_override_value_may_hold_an_equals_sign() -> None:
+    assert parse_override('a.name="x=y"') == ("a.name", "x=y")
+
+
+def test_an_override_below_a_value_that_is_not_a_table_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"'a.b': 'a' is not a table"):
+        set_dotted({"a": 1}, "a.b", 2)
+
+
+def test_typed_fields_refuse_wrong_lengths_and_booleans_and_take_none_where_optional() -> None:
+    with pytest.raises(ConfigError, match=r"'a.pair': expected 2 values, got 3"):
+        from_dict(_Outer, {"a": {"pair": [1.0, 2.0, 3.0]}})
+    with pytest.raises(ConfigError, match=r"'b.x': expected a number, got True"):
+        from_dict(_Outer, {"b": {"x": True}})
+    assert from_dict(_Outer, {"a": {"maybe": None}}).a.maybe is None
+
+
+def test_identity_leaves_out_a_neutral_option_only_at_its_default() -> None:
+    assert "later" not in identity(_Inner())
+    assert identity(_Inner(later=3.0))["later"] == 3.0
