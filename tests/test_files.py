@@ -94,3 +94,23 @@ def test_text_and_json_that_do_not_read_name_the_file_and_line(tmp_path):
     with pytest.raises(DataFormatError, match=r"state.json:2: damaged file, not valid JSON: Expecting val"):
         read_json(path)
     assert [torn_tail(b) for b in (b"", b"a\n", b"a\nb", b"ab")] == [0, 2, 2, 0]
+
+
+def test_a_folder_held_twice_stays_locked_until_the_last_release(tmp_path):
+    fcntl = pytest.importorskip("fcntl")  # no advisory locks on Windows
+
+    def locked() -> bool:  # another open file description, as another process would have
+        with open(tmp_path / LOCK_FILE, encoding="utf-8") as fh:
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+            return False
+
+    hold_folder(tmp_path)
+    hold_folder(tmp_path)
+    release_folder(tmp_path)
+    assert locked()
+    release_folder(tmp_path)
+    assert not locked()

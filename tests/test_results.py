@@ -14,13 +14,16 @@ import numpy as np
 import pytest
 
 from lmslam import stats
-from lmslam.errors import DataFormatError
+from lmslam.errors import ConfigError, DataFormatError
 from lmslam.results import (
+    ENVIRONMENTS_FILE,
     ResultsFolder,
     RunsJournal,
+    check_recorded_environments,
     code_sessions,
     fingerprint,
     markdown_table,
+    plural,
     read_summary,
     summarize_runs,
 )
@@ -228,6 +231,7 @@ def test_code_sessions_count_each_sessions_runs_and_forget_a_cleared_journals(tm
         return [(s["git_commit"], n) for s, n in code_sessions(tmp_path)]
 
     assert state([0, 10], 16) == [("c0", 10), ("c1", 6)]
+    assert state([0, 10, 10], 12) == [("c0", 10), ("c1", 0), ("c2", 2)]  # c1 added none: not a clearing
     assert state([0, 450, 0], 4) == [("c2", 4)]  # the journal was deleted before c2: c0's, c1's runs gone
     assert state([0, 450], 4) == []  # cleared (--force) and killed before the session's manifest: unknown
 
@@ -300,3 +304,75 @@ def test_the_wall_clock_adds_up_sessions_and_counts_a_killed_one(tmp_path: Path)
     path.write_text("{}")
     with pytest.raises(DataFormatError, match="timing.json:1: expected"):
         WallClock(path)
+
+
+def test_a_journal_reread_keeps_the_first_row_of_a_key(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    j = RunsJournal(path, COLUMNS, KEY)
+    j.append(row("ours", 5, 3.0))
+    j.append(row("ours", 5, 4.0))
+    assert [r["E"] for r in RunsJournal(path, COLUMNS, KEY).rows()] == [3.0]
+
+
+def test_a_journal_column_is_read_strictly_and_an_empty_number_is_nan(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    path.write_text("approach,seed,E,failed,reason\nours,1,,0,\n")
+    assert math.isnan(RunsJournal(path, COLUMNS, KEY).rows()[0]["E"])
+    path.write_text("approach,seed,E,failed,reason\nours,1,2.0,0,\nours,2,2.0,2,\n")
+    with pytest.raises(DataFormatError, match=r"runs.csv:3: column 'failed': '2' is not a bool"):
+        RunsJournal(path, COLUMNS, KEY)
+
+
+def test_a_read_only_journal_changes_nothing_on_disk(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    RunsJournal(path, COLUMNS, KEY).append(row("ours", 1, 2.0))
+    with path.open("ab") as fh:
+        fh.write(b"never,2,1.")  # torn
+    before = path.read_bytes()
+    assert len(RunsJournal(path, COLUMNS, KEY, read_only=True)) == 1
+    assert len(RunsJournal(path, COLUMNS, KEY, force=True, read_only=True)) == 0
+    assert path.read_bytes() == before
+
+
+def test_a_journal_emptied_by_a_torn_header_gets_its_header_again(tmp_path: Path) -> None:
+    path = tmp_path / "runs.csv"
+    path.write_bytes(b"approach,se")
+    j = RunsJournal(path, COLUMNS, KEY)
+    assert path.read_bytes() == b""
+    j.append(row("ours", 1, 2.0))
+    assert [r["seed"] for r in RunsJournal(path, COLUMNS, KEY).rows()] == [1]
+
+
+def test_recorded_environments_add_new_ones_and_refuse_a_changed_one(tmp_path: Path) -> None:
+    path = tmp_path / "environments.json"
+    check_recorded_environments(path, {"a": "1"})
+    check_recorded_environments(path, {"a": "1", "b": "2"})  # a new environment is recorded, not refused
+    assert json.loads(path.read_text()) == {"a": "1", "b": "2"}
+    with pytest.raises(ConfigError, match=r"'environment': b changed since the runs in .*; remedy"):
+        check_recorded_environments(path, {"b": "3"}, "remedy")
+
+
+def test_force_clears_the_environments_record_and_the_sessions(tmp_path: Path) -> None:
+    folder = ResultsFolder(tmp_path / "exp")
+    folder.write_manifest({}, {})
+    folder.write_manifest({}, {})
+    assert len(json.loads((folder.path / "versions.json").read_text())["sessions"]) == 2
+    (folder.path / ENVIRONMENTS_FILE).write_text("{}")
+    folder.close()
+    forced = ResultsFolder(tmp_path / "exp", force=True)
+    assert not (forced.path / ENVIRONMENTS_FILE).exists()
+    forced.write_manifest({}, {})
+    assert len(json.loads((forced.path / "versions.json").read_text())["sessions"]) == 1
+    forced.close()
+
+
+def test_summary_counts_read_back_as_integers(tmp_path: Path) -> None:
+    rows = summarize_runs([row("ours", s, float(s)) for s in range(3)], [], ["E"])
+    folder = ResultsFolder(tmp_path / "exp")
+    (back,) = read_summary(folder.write_summary(rows))
+    assert [type(back[k]) for k in ("n", "failed", "n_paired")] == [int, int, int]
+    folder.close()
+
+
+def test_plural() -> None:
+    assert (plural(1, "run"), plural(0, "run"), plural(3, "run")) == ("1 run", "0 runs", "3 runs")

@@ -117,10 +117,17 @@ BAD_CASES = [
         4,
         "information matrix is not positive",
     ),
+    (
+        "information singular",
+        V + "EDGE_SE2 0 1 1 0 0 1 0 0 1 0 0\n",
+        4,
+        "EDGE_SE2 information matrix is not positive definite",
+    ),
     ("observation from unknown pose", V + E01 + f"EDGE_SE2_XY 4 5 1 1 {INFO2}\n", 5, "unknown pose 4"),
     ("unknown landmark", V + E01 + f"EDGE_SE2_XY 1 7 1 1 {INFO2}\n", 5, "unknown landmark 7"),
     ("observation info not PD", V + E01 + "EDGE_SE2_XY 1 5 1 1 1 2 1\n", 5, "EDGE_SE2_XY information"),
     ("duplicate vertex", V + "VERTEX_XY 1 0 0\n", 4, "id 1 is already defined"),
+    ("duplicate pose vertex", V + "VERTEX_SE2 0 2 0 0\n", 4, "VERTEX_SE2 id 0 is already defined"),
     ("pose off the trajectory", V + "VERTEX_SE2 2 0 0 0\n" + E01, 4, "pose 2 is not linked to pose 1"),
     ("no odometry", V, 2, "several poses but no EDGE_SE2"),
     (

@@ -16,6 +16,12 @@ def test_dispatch(tmp_path: Path) -> None:
     assert load_dataset(str(g2o)).n_poses == 50
 
 
+def test_extensions_are_case_insensitive(tmp_path: Path) -> None:
+    upper = tmp_path / "SHORT.G2O"
+    upper.write_text("VERTEX_SE2 0 0 0 0\nVERTEX_SE2 1 1 0 0\nEDGE_SE2 0 1 1 0 0 1 0 0 1 0 1\n")
+    assert load_dataset(upper).n_poses == 2
+
+
 def test_unknown_extension_and_missing_file(tmp_path: Path) -> None:
     other = tmp_path / "data.csv"
     other.write_text("1,2\n")

@@ -90,6 +90,18 @@ def test_anisotropic_landmark_noise_is_propagated(tmp_path: Path) -> None:
     np.testing.assert_allclose(d.obs_cov[1], [[0.2, -0.1 / 2], [-0.1 / 2, 0.3 / 4]], atol=1e-15)
 
 
+def test_isotropic_rule_needs_no_correlation(tmp_path: Path) -> None:
+    # equal variances but c12 != 0: load2D would drop c12, so the x-y covariance is propagated instead
+    d = read_isam(_write(tmp_path, f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 7 5.0 0.0 0.4 0.1 0.4\n"))
+    np.testing.assert_allclose(d.obs_cov[0], [[0.4, 0.1 / 5], [0.1 / 5, 0.4 / 25]], atol=1e-15)
+
+
+def test_isotropic_tolerance_is_strict(tmp_path: Path) -> None:
+    # |c11 - c22| == 1e-4 exactly (2e-4 - 1e-4 is exact in binary) is not isotropic: load2D's test is "<"
+    d = read_isam(_write(tmp_path, f"ODOMETRY 0 1 1 0 0 {COV3}\nLANDMARK 1 7 5.0 0.0 2e-4 0 1e-4\n"))
+    np.testing.assert_allclose(d.obs_cov[0], np.diag([2e-4, 1e-4 / 25]), rtol=1e-12, atol=1e-20)
+
+
 PD_BAD = "0.04 0 0 0.09 0 -0.01"
 BAD_CASES = [
     ("short line", f"ODOMETRY 0 1 1 0 0 {COV3}\nODOMETRY 1 2 1 0 0 0.04 0 0 0.09 0\n", 2, "needs 11 fields"),

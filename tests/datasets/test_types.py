@@ -81,3 +81,22 @@ def test_rejects_bad_loop_closures(pairs: list[list[int]]) -> None:
     with pytest.raises(ValueError, match="loop_pose: must be pairs of different pose indices"):
         type(d)("x", None, d.odometry, d.odometry_cov, d.obs_pose, d.obs_landmark, d.obs_z, d.obs_cov,
                 d.pose_ids, loop_pose=pairs, loop_z=[[1.0, 0, 0]], loop_cov=[np.eye(3)])  # fmt: skip
+
+
+def test_rejects_pose_ids_that_do_not_increase() -> None:
+    d = _dataset()
+    with pytest.raises(ValueError, match="pose_ids: must increase"):
+        type(d)("x", None, d.odometry, d.odometry_cov, d.obs_pose, d.obs_landmark, d.obs_z, d.obs_cov,
+                [10, 11, 11, 14])  # fmt: skip
+
+
+def test_rejects_negative_landmark_ids() -> None:
+    d = _dataset()
+    with pytest.raises(ValueError, match="obs_landmark: ids must be >= 0"):
+        type(d)("x", None, d.odometry, d.odometry_cov, d.obs_pose, [0, -1, 2, 3], d.obs_z, d.obs_cov,
+                d.pose_ids)  # fmt: skip
+
+
+def test_slice_needs_at_least_one_pose() -> None:
+    with pytest.raises(ValueError, match=r"slice: n_poses must be in 1\.\.4, got 0"):
+        _dataset().slice(0)

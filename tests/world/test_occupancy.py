@@ -12,6 +12,7 @@ from lmslam.world.occupancy import (
     OCCUPIED,
     UNKNOWN,
     CleanupConfig,
+    RosGrid,
     clean_free,
     coarsen,
     fill_small_holes,
@@ -65,6 +66,32 @@ def test_threshold_edges_are_strict(tmp_path: Path) -> None:
     assert grid.values.tolist() == [[FREE, UNKNOWN, OCCUPIED, UNKNOWN]]
 
 
+def test_a_pixel_exactly_at_a_threshold_is_unknown(tmp_path: Path) -> None:
+    # (255 - 153) / 255 == 0.4 and (255 - 204) / 255 == 0.2 exactly in floating point
+    path = write_map(tmp_path, np.array([[152, 153, 204, 205]], dtype=np.uint8))
+    path.write_text(path.read_text().replace("0.65", "0.4").replace("0.196", "0.2"))
+    assert read_ros_map(path).values.tolist() == [[OCCUPIED, UNKNOWN, UNKNOWN, FREE]]
+
+
+def test_raw_mode_free_threshold_is_strict(tmp_path: Path) -> None:
+    path = write_map(tmp_path, np.array([[19, 20]], dtype=np.uint8), mode="raw")
+    path.write_text(path.read_text().replace("0.196", "0.2"))  # 20 / 100 == 0.2: not below it
+    assert read_ros_map(path).free.tolist() == [[True, False]]
+
+
+def test_equal_thresholds_are_accepted(tmp_path: Path) -> None:
+    path = tmp_path / "m.yaml"
+    path.write_text(good().replace("0.65", "0.5").replace("0.196", "0.5"))
+    meta = read_map_yaml(path)
+    assert meta.occupied_thresh == meta.free_thresh == 0.5
+
+
+def test_the_finest_resolution_is_accepted(tmp_path: Path) -> None:
+    path = tmp_path / "m.yaml"
+    path.write_text(good(res=0.001))
+    assert read_map_yaml(path).resolution == 0.001
+
+
 def test_negate_flips_colours_not_thresholds(tmp_path: Path) -> None:
     img = np.array([[0, 254, 128]], dtype=np.uint8)
     grid = read_ros_map(write_map(tmp_path, img, negate=1))
@@ -103,6 +130,37 @@ def test_colour_image_averages_channels(tmp_path: Path) -> None:
     assert grid.values.tolist() == [[FREE, OCCUPIED]]
 
 
+def test_alpha_is_not_averaged_with_the_grey_value(tmp_path: Path) -> None:
+    img = np.zeros((1, 2, 2), dtype=np.uint8)
+    img[0, 0] = (0, 255)  # black, opaque: the average of its colour (0), not of (0, 255)
+    img[0, 1] = (254, 255)
+    grid = read_ros_map(write_map(tmp_path, img))
+    assert grid.values.tolist() == [[OCCUPIED, FREE]]
+
+
+@pytest.mark.parametrize(
+    ("pixels", "make"),
+    [
+        (np.array([[False, True]]), lambda a: Image.fromarray(a)),  # mode "1"
+        (np.array([[0, 65535]], dtype=np.uint16), lambda a: Image.fromarray(a)),  # mode "I;16"
+        (np.array([[0, 254]], dtype=np.uint8), lambda a: Image.fromarray(a).convert("P")),  # palette
+    ],
+    ids=["1-bit", "16-bit", "palette"],
+)
+def test_other_image_modes_read_as_grey_values(tmp_path: Path, pixels: np.ndarray, make) -> None:
+    make(pixels).save(tmp_path / "m.png")
+    path = tmp_path / "m.yaml"
+    path.write_text(good())
+    assert read_ros_map(path).values.tolist() == [[OCCUPIED, FREE]]
+
+
+def test_a_16_bit_grey_is_scaled_to_8_bits(tmp_path: Path) -> None:
+    Image.fromarray(np.array([[128 * 257]], dtype=np.uint16)).save(tmp_path / "m.png")
+    path = tmp_path / "m.yaml"
+    path.write_text(good())
+    assert read_ros_map(path).values.tolist() == [[UNKNOWN]]  # 128 of 255: p = 0.5
+
+
 def test_pgm_and_absolute_image_path(tmp_path: Path) -> None:
     img = np.full((3, 4), 254, dtype=np.uint8)
     Image.fromarray(img).save(tmp_path / "a.pgm")
@@ -137,6 +195,7 @@ def test_origin_and_world_frame(tmp_path: Path) -> None:
         (good(res=0.0001), 3, "'resolution' must be >= 0.001 m per cell"),  # not an out-of-memory
         (good(res="abc"), 3, "must be a number"),
         (good(negate=2), 5, "'negate' must be 0 or 1"),
+        (good(negate="1.0"), 5, "'negate' must be 0 or 1, got 1.0"),
         (good().replace("[0, 0, 0.0]", "[0, 0]"), 4, "'origin' must be [x, y, yaw]"),
         ("image: m.png\nresolution: [0.05\n", 3, "invalid YAML"),
         ("- just\n- a list\n", None, "expected a mapping"),
@@ -233,14 +292,20 @@ def test_clean_free_removes_speckle_and_streaks_but_keeps_walls() -> None:
     vals[30, 92:130] = FREE  # streak
     vals[10:50, 70] = UNKNOWN  # crack (never observed, not occupied)
     vals[60:75, 110:130] = FREE  # island
-    from lmslam.world.occupancy import RosGrid
-
     grid = RosGrid(vals, vals == FREE, 0.05, (0.0, 0.0), 0.0, "test")
     free = clean_free(grid, CleanupConfig(speck_area_m2=0.02, crack_width_m=0.1, open_radius_m=0.1))
     assert free[30, 30] and free[20, 70]  # speck and crack gone
     assert not free[30, 100:130].any()  # streak gone
     assert not free[65, 120]  # island gone
     assert not free[15, 50:52].any() and free[30, 50:52].all()  # wall stays, door stays
+
+
+def test_a_crack_as_wide_as_the_crack_width_is_closed() -> None:
+    vals = np.full((10, 11), FREE, dtype=np.int16)
+    vals[:, 5] = UNKNOWN  # one cell: 0.05 m at 0.05 m, the crack width itself
+    grid = RosGrid(vals, vals == FREE, 0.05, (0.0, 0.0), 0.0, "test")
+    cleanup = CleanupConfig(speck_area_m2=0, crack_width_m=0.05, open_radius_m=0, largest_component=False)
+    assert clean_free(grid, cleanup)[2:8, 5].all()
 
 
 def test_coarsen_never_opens_a_wall() -> None:
@@ -265,6 +330,13 @@ def test_crop_and_coarsen_real_map_shape(tmp_path: Path) -> None:
         load_occupancy_map(path, crop_m=(10, 10, 20, 20))
     with pytest.raises(ConfigError, match="resolution"):
         load_occupancy_map(path, resolution=0.12)
+
+
+def test_a_crop_is_measured_from_the_maps_origin(tmp_path: Path) -> None:
+    path = write_map(tmp_path, np.full((40, 60), 254, dtype=np.uint8), origin=(-1.0, 2.0))  # 3 m x 2 m
+    off = CleanupConfig(speck_area_m2=0, open_radius_m=0, largest_component=False)
+    occ = load_occupancy_map(path, crop_m=(0.0, 2.5, 1.0, 3.5), cleanup=off)
+    assert occ.shape == (20, 20) and occ.origin_xy == pytest.approx((0.0, 2.5))
 
 
 @pytest.mark.parametrize("origin", ["[.nan, 0.0, 0.0]", "[0.0, .inf, 0.0]", "[0.0, 0.0, -.inf]", "[0, 0, x]"])

@@ -230,6 +230,23 @@ def test_a_resolution_finer_than_the_maps_own_is_refused(tmp_path: Path, resolut
     assert info.value.key == "mine.resolution"
 
 
+def test_an_own_map_table_applies_its_crop_and_cleanup_without_a_data_folder(no_data: Path,
+                                                                            tmp_path: Path) -> None:
+    """A table with an absolute map path needs no data folder; its crop_m and cleanup reach the map."""
+    img = np.full((40, 40), 254, dtype=np.uint8)
+    img[20, 20] = 0  # a 1-cell speck, which the default cleanup would fill
+    Image.fromarray(img).save(tmp_path / "m.pgm")
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    path = tmp_path / "envs.toml"
+    yaml = (tmp_path / "m.yaml").as_posix()
+    path.write_text(f"[mine]\nkind = 'map'\nmap = '{yaml}'\ncrop_m = [0.5, 0.5, 1.5, 1.5]\n"
+                    "[mine.cleanup]\nspeck_area_m2 = 0.0\nopen_radius_m = 0.0\n")
+    env = reg.build_environment("mine", reg.registry(path)["mine"])
+    assert env.map.shape == (20, 20) and env.map.origin_xy == pytest.approx((0.5, 0.5))
+    assert not env.map.is_free(np.array([20.5 * 0.05, 19.5 * 0.05]))  # image row 20 is map row 19
+
+
 def test_every_shipped_table_stays_valid() -> None:
     assert reg.registry() and all(reg.build_environment(name, reg.registry()[name]).features.size
                                   for name in ("manhattan", "office"))
