@@ -1,6 +1,7 @@
 import concurrent.futures
 import multiprocessing
 import pickle
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -362,3 +363,93 @@ def test_simulated_loop_closures_join_the_episode_and_change_nothing_else() -> N
     assert np.array_equal(aliased.loop_z[~aliased.loop_false], p_on.loop_z)
     with pytest.raises(ConfigError, match="loop_closures.probability"):
         replace(CONFIG, **{"sim.loop_closures.probability": 1.5})
+
+
+def test_decision_points_fall_on_every_whole_metre_despite_round_off(monkeypatch: pytest.MonkeyPatch) -> None:
+    # 0.1 m steps along a street: the metres driven add up to 0.9999999999999999 at pose 10, which is
+    # the first metre all the same
+    x = 0.5 + np.concatenate([[0.0], np.cumsum(np.full(60, 0.1))])
+    path = np.column_stack([x, np.full(61, 1.0), np.zeros(61)])
+    monkeypatch.setattr(episode_module, "_LAST_PLAN", [])
+    monkeypatch.setattr(episode_module.navigation, "follow", lambda *args: (path, x - 0.5))
+    plan = plan_episode(ENV, CONFIG.sim, 3)
+    assert plan.decision_poses.tolist() == [10, 20, 30, 40, 50, 60]
+    np.testing.assert_allclose(plan.battery, 100.0 * (1.0 - (x - 0.5) / 30.0))
+
+
+def test_the_state_shows_the_battery_at_the_decision_pose() -> None:
+    r = run_episode(ENV, NeverPolicy(), CONFIG, 5)
+    plan = plan_episode(ENV, CONFIG.sim, 5)
+    assert r.decisions[:, COL["battery"]].tolist() == plan.battery[plan.decision_poses].tolist()
+
+
+def test_the_decision_state_by_hand() -> None:
+    """Markers in the frame of the *estimated* pose, in id order; the place at the *true* pose."""
+
+    class Slam:
+        def current_pose(self) -> np.ndarray:
+            return np.array([1.0, 2.0, np.pi / 2])  # on a street (corridor), facing +y
+
+        def marker_estimates(self) -> dict:
+            return {1: np.array([1.0, 5.0]), 0: np.array([4.0, 2.0])}  # 3 m ahead, 3 m to the right
+
+    true_path = np.array([[0.0, 0.0, 0.0], [5.0, 1.0, 0.0]])
+    plan = SimpleNamespace(true_path=true_path, battery=np.array([100.0, 80.0]))
+    markers = [np.array([4.0, 2.0]), np.array([1.0, 5.0])]
+    state = episode_module._decision_state(ENV, CONFIG, plan, Slam(), 1, markers, 7, False, False)  # type: ignore[arg-type]
+    np.testing.assert_allclose(state.marker_offsets, [[0.0, -3.0], [3.0, 0.0]], atol=1e-12)
+    assert state.nearest_marker_m == pytest.approx(3.0)
+    assert state.place == Place.JUNCTION  # (5, 1) is a crossing of two streets, (1, 2) is not
+    assert (state.battery, state.markers_left, state.step) == (80.0, 3, 7)
+    assert state.scan_ranges is None and state.pose_cov is None
+
+
+@pytest.mark.parametrize("action", [2, -1, "yes", 0.5, None])
+def test_a_drop_decision_must_be_a_bool_or_0_or_1(action: object) -> None:
+    with pytest.raises(ConfigError, match="act\\(\\) must return True"):
+        episode_module._decision(action, "mine")
+    assert episode_module._decision(np.bool_(True), "m") is True and episode_module._decision(0, "m") is False
+
+
+def test_marker_returns_count_gaps_of_a_detector_diameter(monkeypatch: pytest.MonkeyPatch) -> None:
+    gaps = []
+    original = episode_module.marker_returns
+
+    def spy(pose_idx, marker_ids, travelled, min_gap_m):  # noqa: ANN001
+        gaps.append(min_gap_m)
+        return original(pose_idx, marker_ids, travelled, min_gap_m)
+
+    monkeypatch.setattr(episode_module, "marker_returns", spy)
+    run_episode(ENV, AlwaysPolicy(), CONFIG, 3)
+    assert gaps == [2 * CONFIG.sim.detector.radius]
+
+
+def test_e_to_go_counts_the_decision_steps_observations_as_made(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = []
+    original = episode_module.association_error_after
+
+    def spy(true_ids, est_ids, after):  # noqa: ANN001
+        seen.append(np.asarray(after).tolist())
+        return original(true_ids, est_ids, after)
+
+    monkeypatch.setattr(episode_module, "association_error_after", spy)
+    r = run_episode(ENV, EquidistantPolicy(), CONFIG, 2)
+    plan = plan_episode(ENV, CONFIG.sim, 2)
+    steps = plan.decision_poses[: len(r.decisions)]
+    assert seen == [plan.obs_start[steps + 1].tolist()]
+
+
+def test_a_negative_seed_is_one_error_naming_it() -> None:
+    for seed in (-1, True, 1.5):
+        with pytest.raises(ConfigError) as info:
+            plan_episode(ENV, CONFIG.sim, seed)  # type: ignore[arg-type]
+        assert info.value.key == "seed"
+
+
+def test_relation_every_equal_to_the_poses_is_refused() -> None:
+    config = replace(CONFIG, **{"sim.battery.capacity_m": 3.0})
+    n = len(plan_episode(ENV, config.sim, 1).true_path)
+    with pytest.raises(ConfigError) as info:
+        run_episode(ENV, NeverPolicy(), replace(config, **{"evaluation.relation_every": n}), 1)
+    assert info.value.key == "evaluation.relation_every"
+    run_episode(ENV, NeverPolicy(), replace(config, **{"evaluation.relation_every": n - 1}), 1)

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 from scipy.sparse import csgraph
 
+from lmslam.errors import ConfigError
 from lmslam.sim.config import Battery, Navigation
 from lmslam.sim.navigation import build_planner, follow, planner_for, random_route, resample
 from lmslam.sim.raycast import line_of_sight, segment_min
@@ -97,3 +98,55 @@ def test_planner_is_cached_per_map_and_config() -> None:
     occ = two_rooms()
     assert planner_for(occ, NAV) is planner_for(occ, NAV)
     assert planner_for(occ, Navigation(robot_radius=0.25)) is not planner_for(occ, NAV)
+
+
+def test_open_space_nodes_have_all_eight_neighbours() -> None:
+    planner = build_planner(OccupancyMap(box(6.0, 6.0), 0.05), NAV)
+    degree = planner.graph.getnnz(axis=1)
+    assert degree.max() == 8 and (degree == 8).sum() > planner.n_nodes // 2
+    assert (planner.graph != planner.graph.T).nnz == 0  # symmetric
+
+
+def test_a_passage_exactly_one_robot_radius_wide_each_side_is_planned() -> None:
+    # 7 free cells across (0.35 m): the middle cell is 4 cells = 0.2 m = robot_radius from the walls
+    free = np.zeros((9, 80), dtype=bool)
+    free[1:8, 1:79] = True
+    planner = build_planner(OccupancyMap(free, 0.05), Navigation(robot_radius=0.2, plan_resolution=0.25))
+    assert planner.n_nodes > 10 and np.allclose(planner.node_clearance, 0.2)
+
+
+def test_plan_resolution_of_the_whole_map_is_refused() -> None:
+    occ = OccupancyMap(box(1.0, 1.0), 0.05)  # 20 x 20 cells, plan cells of 20
+    with pytest.raises(ConfigError) as info:
+        build_planner(occ, Navigation(plan_resolution=1.0, robot_radius=0.1, min_goal_distance=0.1))
+    assert info.value.key == "sim.navigation.plan_resolution"
+
+
+def test_a_pose_whose_drain_equals_the_capacity_is_reached() -> None:
+    line = np.array([[0.0, 0.0], [4.0, 0.0]])
+    poses, drain = follow([line], 0.0, 0.5, Battery(capacity_m=2.0, turn_cost_m_per_rad=0.0))
+    assert drain.tolist() == [0.0, 0.5, 1.0, 1.5, 2.0]
+    np.testing.assert_allclose(poses[-1], [2.0, 0.0, 0.0])
+
+
+def test_a_zero_length_step_keeps_the_previous_heading() -> None:
+    # The second task moves 8e-10 m (one resampled point, below the 1e-9 m of a step with a direction):
+    # the robot keeps heading north, and the non-turn costs nothing.
+    north = np.array([[0.0, 0.0], [0.0, 1.0]])
+    nudge = np.array([[0.0, 1.0], [8e-10, 1.0]])
+    poses, drain = follow([north, nudge], np.pi / 2, 0.5, Battery(capacity_m=10.0, turn_cost_m_per_rad=1.0))
+    assert len(poses) == 4
+    np.testing.assert_allclose(poses[:, 2], np.pi / 2)
+    np.testing.assert_allclose(drain, [0.0, 0.5, 1.0, 1.0 + 8e-10], atol=1e-12)
+
+
+@pytest.mark.parametrize("min_goal", [0.0, 20.0], ids=["no_minimum", "minimum_beyond_the_map"])
+def test_a_task_never_ends_where_it_starts(min_goal: float) -> None:
+    # A goal at the start is a task that goes nowhere (a route of them never ends), also when no node is
+    # min_goal_distance away and any other reachable node will do
+    planner = build_planner(OccupancyMap(box(3.0, 2.0), 0.05), Navigation(min_goal_distance=min_goal))
+    rng = np.random.default_rng(0)
+    for start in range(planner.n_nodes):
+        for _ in range(10):
+            nodes = planner.task(start, rng)
+            assert nodes[0] == start and nodes[-1] != start

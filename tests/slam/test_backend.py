@@ -130,3 +130,46 @@ def test_a_diagonal_covariance_becomes_a_diagonal_model_with_its_sigmas() -> Non
     np.testing.assert_allclose(model.sigmas(), [0.2, 0.1, 0.05])
     full = _gaussian(np.array([[0.04, 0.01, 0.0], [0.01, 0.04, 0.0], [0.0, 0.0, 0.01]]))
     assert not isinstance(full, gtsam.noiseModel.Diagonal)
+
+
+def test_residual_variance_per_kind_at_hand_made_values() -> None:
+    """Whitened residuals at values chosen by hand: the odometry x0->x1 is 0.2 m (2 sigmas) long, x1->x2
+    exact, the closure x0->x2 0.2 m (2 sigmas) off, and the feature's range 0.1 m (1 sigma) short with its
+    bearing exact. Components come back in [range, bearing] order, the closure as a kind of its own."""
+    backend = _backend()
+    for _ in range(2):
+        backend.add_odometry((1.0, 0.0, 0.0), np.diag([0.01, 0.01, 0.01]))
+    backend.add_loop_closure(0, 2, (2.0, 0.0, 0.0), np.diag([0.01, 0.01, 0.01]))
+    backend.add_point(feature_key(0), np.array([1.0, 1.0]))
+    z = np.array([np.sqrt(2.0) + 0.1, np.pi / 4])
+    backend.add_range_bearing(0, feature_key(0), z, np.diag([0.1**2, 0.01**2]))
+    backend.flush()
+    values = gtsam.Values()
+    for i, x in enumerate((0.0, 1.2, 2.2)):
+        values.insert(pose_key(i), gtsam.Pose2(x, 0.0, 0.0))
+    values.insert(feature_key(0), np.array([1.0, 1.0]))
+    res = backend.residual_variance(values)
+    assert set(res) == {"odometry", "measurement", "loop_closure"}
+    np.testing.assert_allclose(res["odometry"], [2.0, 0.0, 0.0], atol=1e-9)  # (2^2 + 0) / 2
+    np.testing.assert_allclose(res["loop_closure"], [4.0, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(res["measurement"], [1.0, 0.0], atol=1e-9)
+
+
+def test_gauss_newton_takes_the_full_newton_step_and_dogleg_a_shorter_one() -> None:
+    """One update (no extra iterations) from a point started far from where one precise observation puts
+    it: Gauss-Newton lands where the linearised system says, dogleg stays inside its trust region."""
+    start, z = np.array([0.1, 3.0]), np.array([1.0, 0.0])  # seen straight ahead at 1 m
+    r = float(np.hypot(*start))
+    J = np.array([start / r, [-start[1] / r**2, start[0] / r**2]])  # d(range, bearing) / d(x, y)
+    newton = start + np.linalg.solve(J, z - [r, np.arctan2(start[1], start[0])])  # (4.65, 0.85)
+
+    def one_update(optimizer: str) -> np.ndarray:
+        backend = Backend(SlamConfig(optimizer=optimizer, max_iterations=0), (0.0, 0.0, 0.0), (1e-3,) * 3)
+        backend.add_point(marker_key(0), start)
+        backend.add_range_bearing(0, marker_key(0), z, np.diag([0.01**2, 0.01**2]))
+        backend.flush()
+        return backend.point(marker_key(0))
+
+    np.testing.assert_allclose(one_update("gauss-newton"), newton, atol=1e-3)
+    dogleg = one_update("dogleg")
+    assert np.linalg.norm(dogleg - start) < 0.8 * np.linalg.norm(newton - start)

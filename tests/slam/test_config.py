@@ -69,3 +69,31 @@ def test_slam_overrides_from_the_command_line_reject_nan() -> None:
     key, value = parse_override("slam.local_map_scale=nan")
     with pytest.raises(ConfigError, match="slam.local_map_scale"):
         load(EpisodeConfig, None, {key: value})
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("confidence", 0.0),
+        ("pairing_margin", float("nan")),
+        ("candidate_slack", 0.5),
+        ("index_refresh_scans", 0),
+        ("relinearize_skip", 0),
+    ],
+)
+def test_values_just_outside_their_range_name_their_key(key: str, value: object) -> None:
+    with pytest.raises(ConfigError, match=key):
+        from_dict(SlamConfig, {key: value})
+
+
+def test_the_odometry_noise_scale_has_three_components_when_built_directly() -> None:
+    # from_dict checks the tuple's length by its type; SlamConfig itself must too (Python callers)
+    for scale in ((1.0, 1.0), (1.0, 1.0, 1.0, 1.0)):
+        with pytest.raises(ConfigError, match="must be 3 finite numbers"):
+            SlamConfig(odometry_noise_scale=scale)  # type: ignore[arg-type]
+
+
+def test_the_documented_limits_are_allowed() -> None:
+    # 0 iterations: iSAM2's single step; wildfire 0: full back-substitution; equal confidences: one gate
+    cfg = SlamConfig(max_iterations=0, wildfire_threshold=0.0, new_feature_confidence=0.95, confidence=0.95,
+                     candidate_slack=1.0, relinearize_skip=1, index_refresh_scans=1, local_map_scans=1)
+    assert from_dict(SlamConfig, to_dict(cfg)) == cfg

@@ -9,6 +9,7 @@ from lmslam import association
 from lmslam.errors import ConfigError
 from lmslam.metrics import association_error
 from lmslam.slam import LandmarkSLAM, SlamConfig, SlamFailure
+from lmslam.slam.frontend import _checked_assignment, _largest_eig, _nis, _quad
 from lmslam.slam.jacobians import compose, predict
 
 R = np.diag([0.03, 0.01]) ** 2  # [range, bearing]
@@ -208,3 +209,106 @@ def test_a_numerically_broken_local_map_is_a_slam_failure(method: str) -> None:
     ids, z = scene.obs[-1]
     with pytest.raises(SlamFailure, match="front end at pose 20: C must be positive semi-definite"):
         slam.step(scene.odometry[-1], ODO, z, ids)
+
+
+def test_closed_form_2x2_helpers_equal_numpy() -> None:
+    rng = np.random.default_rng(5)
+    L = rng.normal(size=(20, 2, 2))
+    S = L @ L.transpose(0, 2, 1) + 0.1 * np.eye(2)  # correlated covariances
+    v = rng.normal(size=(20, 2))
+    np.testing.assert_allclose(_nis(v, S), [x @ np.linalg.solve(s, x) for x, s in zip(v, S, strict=True)])
+    np.testing.assert_allclose(_quad(v, S), [x @ s @ x for x, s in zip(v, S, strict=True)])
+    np.testing.assert_allclose(_largest_eig(S), np.linalg.eigvalsh(S)[:, 1])
+
+
+@pytest.mark.parametrize("answer", [[0, 0], [2, -1], [-2, 0], [0.0, 1.0]])
+def test_a_method_of_ones_own_must_pair_distinct_candidates_in_range(answer: list) -> None:
+    # 2 observations, 2 candidates: a candidate twice, index 2 (= n), below -1, or floats are refused
+    with pytest.raises(ConfigError, match="method 'mine' must return 2 integers in -1..1"):
+        _checked_assignment(np.array(answer), 2, 2, "mine")
+    assert _checked_assignment(np.array([1, -1]), 2, 2, "mine").tolist() == [1, -1]
+
+
+def test_rival_test_keeps_a_pairing_without_a_close_second() -> None:
+    # one feature, observed again within 1 sigma: nothing competes with the pairing, whatever the margin
+    assert _two_looks(1.0, pairing_margin=2.0) == ([0], 1)
+    assert _two_looks(1.0, pairing_margin=np.inf) == ([0], 1)
+
+
+def test_gt_observations_of_one_new_id_in_one_scan_make_one_feature() -> None:
+    slam = LandmarkSLAM(SlamConfig(association="gt"), R)
+    est = slam.observe(np.array([[2.0, 0.3], [2.01, 0.3]]), true_ids=np.array([5, 5]))
+    assert est.tolist() == [0, 0] and slam.n_features == 1
+    assert slam.finish().features.shape == (1, 2)
+
+
+def test_final_markers_are_matched_to_their_ids_whatever_the_order_first_seen() -> None:
+    slam = LandmarkSLAM(SlamConfig(), R)
+    none = np.empty((0, 2))
+    slam.observe(none, marker_z=np.array([[2.0, 0.0]]), marker_ids=np.array([9]))  # ahead, at (2, 0)
+    slam.step(np.zeros(3), ODO, none, marker_z=np.array([[2.0, np.pi / 2]]), marker_ids=np.array([3]))
+    markers = slam.finish().markers
+    assert set(markers) == {3, 9}
+    np.testing.assert_allclose(markers[9], [2.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(markers[3], [0.0, 2.0], atol=1e-6)
+
+
+def test_marker_id_zero_is_a_marker_and_negative_ids_are_refused() -> None:
+    slam = LandmarkSLAM(SlamConfig(), R)
+    slam.observe(np.empty((0, 2)), marker_z=np.array([[2.0, 0.0]]), marker_ids=np.array([0]))
+    np.testing.assert_allclose(slam.marker_estimates()[0], [2.0, 0.0], atol=1e-9)
+    with pytest.raises(ValueError, match="marker_ids"):
+        slam.observe(np.empty((0, 2)), marker_z=np.array([[2.0, 0.0]]), marker_ids=np.array([-1]))
+
+
+def test_pose_covariance_after_two_steps_by_hand() -> None:
+    # From a (nearly) exact prior, two 1 m steps straight ahead: the heading noise of the first step
+    # (0.005^2) becomes lateral noise 1 m later, on top of the two steps' own lateral noise.
+    slam = LandmarkSLAM(SlamConfig(), R, prior_sigmas=(1e-6, 1e-6, 1e-6))
+    for _ in range(2):
+        slam.step(np.array([1.0, 0.0, 0.0]), ODO, np.empty((0, 2)))
+    cov = slam.current_pose_cov()
+    np.testing.assert_allclose(np.diag(cov), [2e-4, 3 * 2.5e-5, 2 * 2.5e-5], rtol=1e-6)
+    np.testing.assert_allclose(abs(cov[1, 2]), 2.5e-5, rtol=1e-6)
+    assert cov[0, 1] == cov[0, 2] == 0.0
+
+
+def test_odometry_noise_scale_scales_each_variance() -> None:
+    # D cov D with D = diag(sqrt(scale)): variances times the scale, covariances times sqrt(s_i s_j)
+    odo = np.array([[1e-4, 2e-5, 0.0], [2e-5, 4e-5, 0.0], [0.0, 0.0, 1e-5]])
+    slam = LandmarkSLAM(SlamConfig(odometry_noise_scale=(4.0, 1.0, 9.0)), R, prior_sigmas=(1e-6,) * 3)
+    slam.step(np.array([1.0, 0.0, 0.0]), odo, np.empty((0, 2)))
+    expected = np.array([[4e-4, 4e-5, 0.0], [4e-5, 4e-5, 0.0], [0.0, 0.0, 9e-5]])
+    np.testing.assert_allclose(slam.current_pose_cov(), expected, rtol=1e-6, atol=1e-11)
+
+
+def test_the_association_gates_with_the_scans_own_noise() -> None:
+    # A second look 7 range sigmas off: a new feature under R (NIS ~ 25), but paired when the scan's z_cov
+    # says its noise is 100 R (NIS ~ 49 / 101).
+    for z_cov, expected in ((None, ([1], 2)), (100 * R[None], ([0], 1))):
+        slam = LandmarkSLAM(SlamConfig(), R)
+        slam.observe(np.array([[2.0, 0.3]]))
+        est = slam.step(np.zeros(3), ODO, np.array([[2.0 + 7 * np.sqrt(R[0, 0]), 0.3]]), z_cov=z_cov)
+        assert (est.tolist(), slam.n_features) == expected
+
+
+def test_index_refreshes_every_index_refresh_scans_resets(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A reset every scan (local_map_scans 1) and a refresh every scan (index_refresh_scans 1)
+    calls = {"reset": 0, "refresh": 0}
+    reset, refresh = LandmarkSLAM._reset, LandmarkSLAM._refresh_index
+
+    def spy_reset(self: LandmarkSLAM, *args: object) -> None:
+        calls["reset"] += 1
+        reset(self, *args)
+
+    def spy_refresh(self: LandmarkSLAM) -> None:
+        calls["refresh"] += 1
+        refresh(self)
+
+    monkeypatch.setattr(LandmarkSLAM, "_reset", spy_reset)
+    monkeypatch.setattr(LandmarkSLAM, "_refresh_index", spy_refresh)
+    slam = LandmarkSLAM(SlamConfig(local_map_scans=1, index_refresh_scans=1), R)
+    slam.observe(np.array([[2.0, 0.3]]))
+    for _ in range(6):
+        slam.step(np.zeros(3), ODO, np.array([[2.0, 0.3]]))
+    assert calls == {"reset": 6, "refresh": 6}

@@ -258,6 +258,121 @@ def test_every_classifier_value_must_be_finite(key: str, value: float) -> None:
     assert info.value.key == f"classifier.{key}"
 
 
+def test_equal_door_widths_are_refused() -> None:
+    with pytest.raises(ConfigError, match="classifier.door_width_min_m"):
+        PlaceConfig(door_width_min_m=1.0, door_width_max_m=1.0)
+
+
+def test_restrict_places_takes_the_first_discernible_fallback() -> None:
+    places = np.array([[0, 1, 2, 3, -1]], dtype=np.int8)
+    # a doorway falls back to corridor before room; a junction to corridor
+    assert restrict_places(places, (Place.ROOM, Place.CORRIDOR)).tolist() == [[0, 2, 2, 2, -1]]
+    # room before junction for a doorway, and a corridor becomes room
+    assert restrict_places(places, (Place.ROOM, Place.JUNCTION)).tolist() == [[0, 0, 0, 3, -1]]
+
+
+def passage(length: float) -> np.ndarray:
+    """Two 4 x 4 m rooms joined by a 1 m wide passage ``length`` long."""
+    free = grid(8.6 + length, 5.0)
+    box(free, 0.3, 0.5, 4.3, 4.5)
+    box(free, 4.3 + length, 0.5, 8.3 + length, 4.5)
+    box(free, 4.3, 2.0, 4.3 + length, 3.0)
+    return free
+
+
+def test_a_neck_deeper_than_door_depth_max_is_no_door() -> None:
+    # a neck 1 m deep is a (thick) door: its border lies within door_depth_max_m of the rooms' cores;
+    # 1.5 m deep it is a short hallway
+    assert len(classify_places(passage(1.0), RES).doors_) == 1
+    assert classify_places(passage(1.5), RES).doors_ == []
+
+
+def test_a_side_room_off_a_corridor_makes_no_junction() -> None:
+    # the axis branches into the room, but only two of the arms are corridor
+    free = grid(22.0, 9.0)
+    box(free, 1.0, 1.0, 21.0, 3.0)
+    box(free, 9.0, 3.0, 13.0, 8.0)  # a 4 x 5 m room open to the corridor over its whole width
+    fit = classify_places(free, RES)
+    assert fit.junctions_ == [] and at(fit, 11.0, 6.0) == Place.ROOM and at(fit, 4.0, 2.0) == Place.CORRIDOR
+
+
+def test_a_room_where_three_corridors_meet_is_no_junction() -> None:
+    # a 6 x 6 m room, clearance 3 m at its centre: wider than two crossing corridors
+    free = grid(30.0, 20.0)
+    box(free, 12.0, 7.0, 18.0, 13.0)
+    box(free, 1.0, 9.0, 12.0, 11.0)
+    box(free, 18.0, 9.0, 29.0, 11.0)
+    box(free, 14.0, 13.0, 16.0, 19.0)
+    fit = classify_places(free, RES)
+    assert fit.junctions_ == [] and at(fit, 15.0, 10.0) == Place.ROOM
+    assert at(fit, 5.0, 10.0) == at(fit, 25.0, 10.0) == at(fit, 15.0, 17.0) == Place.CORRIDOR
+
+
+def test_a_hall_that_hall_doors_doors_open_onto_is_corridor() -> None:
+    # a 4 m wide (wider than a corridor), 20 m long hall with exactly hall_doors = 4 rooms off it
+    free = grid(22.0, 11.0)
+    box(free, 1.0, 1.0, 21.0, 5.0)
+    for k in range(4):
+        x0 = 1.0 + k * 5.0
+        box(free, x0, 5.2, x0 + 4.8, 10.0)
+        box(free, x0 + 2.0, 5.0, x0 + 2.9, 5.2)
+    fit = classify_places(free, RES)
+    assert len(fit.doors_) == 4
+    assert all(at(fit, x, 3.0) == Place.CORRIDOR for x in (3.0, 8.0, 13.0, 18.0))
+
+
+def test_a_wide_space_shorter_than_twice_the_corridor_length_stays_room() -> None:
+    # a 12 x 5 m space that a corridor leaves without a door: too short for a long hall (16 m)
+    free = grid(30.0, 8.0)
+    box(free, 1.0, 1.0, 13.0, 6.0)
+    box(free, 13.0, 2.5, 29.0, 4.5)
+    fit = classify_places(free, RES)
+    assert all(at(fit, x, 3.5) == Place.ROOM for x in (3.0, 7.0, 11.0))
+    assert at(fit, 20.0, 3.5) == Place.CORRIDOR
+
+
+def test_junction_centre_is_the_centre_cells_world_position() -> None:
+    # 2.1 m wide corridors (21 cells, 100..120) cross at cell (110, 110), whose centre is 11.05 m from the
+    # grid's corner; the world origin is at (-3, 5)
+    free = grid(22.1, 22.1)
+    box(free, 10.0, 1.0, 12.1, 21.1)
+    box(free, 1.0, 10.0, 21.1, 12.1)
+    fit = classify_places(free, RES, origin_xy=(-3.0, 5.0))
+    assert len(fit.junctions_) == 1
+    assert fit.junctions_[0].xy == pytest.approx((8.05, 16.05), abs=1e-9)
+
+
+def test_an_elongated_table_stands_loose_too() -> None:
+    # 1.2 x 2.6 m: sides' ratio 2.2, under hall_elongation (3), so not a piece of wall
+    free = grid(8.0, 12.0)
+    box(free, 1.0, 1.0, 7.0, 11.0)
+    box(free, 3.4, 3.5, 4.6, 6.1, False)
+    fit = classify_places(free, RES)
+    assert fit.junctions_ == [] and place_fractions(fit.places_)["room"] == 1.0
+
+
+def test_wall_roughness_leaves_no_spurs_on_the_axis() -> None:
+    # 0.4 x 0.3 m notches every 1.5 m along one wall of a 2 x 20 m corridor: the axis stays one line
+    free = grid(22.0, 5.0)
+    box(free, 1.0, 1.0, 21.0, 3.0)
+    for x in np.arange(2.0, 20.0, 1.5):
+        box(free, x, 3.0, x + 0.4, 3.3)
+    fit = classify_places(free, RES)
+    assert fit.skeleton_.sum() <= 1.05 * 20.0 / RES  # a spur into every notch would add about 60 %
+    assert place_fractions(fit.places_)["corridor"] == 1.0
+
+
+def test_a_room_keeps_no_specks_of_the_corridor_that_leaves_it() -> None:
+    # a 6 x 6 m room and a 2 m wide, 12 m long corridor from its side: one corridor patch, nothing of it
+    # left inside the room (islands under min_patch_m2 join the class around them)
+    free = grid(20.0, 8.0)
+    box(free, 1.0, 1.0, 7.0, 7.0)
+    box(free, 7.0, 3.0, 19.0, 5.0)
+    fit = classify_places(free, RES)
+    assert ndi.label(fit.places_ == Place.CORRIDOR)[1] == 1
+    assert at(fit, 4.0, 4.0) == Place.ROOM and at(fit, 13.0, 4.0) == Place.CORRIDOR
+
+
 # --- Ground truth of room segmentation (Bormann et al. 2016), when the data folder has it -----------------
 
 def segmentation_agreement(data: Path, name: str) -> dict[str, float]:
