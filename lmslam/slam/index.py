@@ -52,7 +52,8 @@ class FeatureIndex:
         self._build()
 
     def query(self, points: FloatArray, radii: FloatArray) -> IntArray:
-        """Sorted ids of the features within ``radii[i]`` of some ``points[i]`` (m, 2)."""
+        """Sorted ids of every feature within ``radii[i]`` of some ``points[i]`` (m, 2), and perhaps of some
+        up to the drift farther (the tree's positions are stale by at most that): a superset, to be gated."""
         if len(self.xy) == 0 or len(points) == 0:
             return np.empty(0, dtype=int)
         if len(self.xy) - self._built > _UNBUILT_LIMIT or self._drift > 0.1 * float(radii.min()):
