@@ -137,16 +137,18 @@ def test_a_larger_budget_continues_a_run_that_used_up_its_own(tmp_path):
         ActorCritic.resume(tmp_path / "checkpoint", small_config(episodes=39), runner)
 
 
-def test_runner_sees_names_round_robin():
+def test_runner_sees_names_round_robin_and_episode_i_runs_with_its_own_seed():
     seen = []
 
     class Recording(SyntheticRunner):
         def __call__(self, environment, policy, seed):
-            seen.append(environment)
+            seen.append((environment, seed))
             return super().__call__(environment, policy, seed)
 
-    learn(small_config(environments=("a", "b", "c"), episodes=7), Recording(SyntheticConfig()), batch=3)
-    assert seen == ["a", "b", "c", "a", "b", "c", "a"]
+    config = small_config(environments=("a", "b", "c"), episodes=7, seed=5)
+    ac, _ = learn(config, Recording(SyntheticConfig()), batch=3)
+    assert [name for name, _ in seen] == ["a", "b", "c", "a", "b", "c", "a"]
+    assert [s for _, s in seen] == [episode_seed(5, i) for i in range(7)] == [r[3] for r in ac.state.rows]
 
 
 def test_a_critic_that_can_compare_no_state_ends_the_run_instead_of_repeating_the_actor():
@@ -381,18 +383,6 @@ def test_resume_with_a_log_cuts_it_back_to_the_checkpoint_and_continues_it(tmp_p
     rows = _log_without_times(log)
     assert [r[0] for r in rows[1:]] == [str(i) for i in range(40)]
     assert rows == _log_without_times(tmp_path / "whole.csv")
-
-
-def test_episode_i_runs_with_its_own_seed_and_the_log_says_which():
-    seen = []
-
-    class Recording(SyntheticRunner):
-        def __call__(self, environment, policy, seed):
-            seen.append(seed)
-            return super().__call__(environment, policy, seed)
-
-    ac, _ = learn(small_config(episodes=7, seed=5), Recording(SyntheticConfig()), batch=3)
-    assert seen == [episode_seed(5, i) for i in range(7)] == [r[3] for r in ac.state.rows]
 
 
 def test_one_worker_runs_no_batch_ahead():
