@@ -12,7 +12,9 @@ from lmslam.config import replace
 from lmslam.errors import ConfigError
 from lmslam.plugins import is_spec, load
 from lmslam.policy import make_policy
+from lmslam.policy.baselines import EquidistantPolicy
 from lmslam.sim.episode import EpisodeConfig, run_episode
+from lmslam.sim.interfaces import EpisodeInfo
 
 from . import plugin_examples
 from .sim.maps import manhattan
@@ -257,3 +259,54 @@ def test_a_policy_must_answer_true_or_false_and_have_the_protocol():
         run_episode(ENV, SaysNo(), CONFIG, 0)
     with pytest.raises(ConfigError, match="has not the name, reset and act of a Policy"):
         run_episode(ENV, object(), CONFIG, 0)  # type: ignore[arg-type]
+
+
+def test_only_the_lmslam_package_itself_is_the_toolkit():
+    from lmslam.plugins import is_user_code
+
+    def made_in(module):
+        return type("Thing", (), {"__module__": module})()
+
+    assert not is_user_code(made_in("lmslam")) and not is_user_code(made_in("lmslam.policy.baselines"))
+    assert is_user_code(made_in("lmslam_contrib.policies")) and is_user_code(made_in("mylmslam"))
+
+
+class FailingSchedule(EquidistantPolicy):
+    """A user's policy on the toolkit's reset: the schedule it plugs in has a bug."""
+
+    def _schedule(self, info, rng):
+        raise KeyError("boom")
+
+
+def test_a_plugin_calling_through_toolkit_code_is_still_the_plugins_error():
+    from lmslam.plugins import guarded
+
+    policy = FailingSchedule()  # its reset is lmslam's, the code that fails is the user's
+    reset = guarded(policy.reset, "policy", "policy mine reset()", policy)
+    with pytest.raises(ConfigError, match=r"'policy': policy mine reset\(\) raised KeyError: 'boom'$"):
+        reset(EpisodeInfo(markers=2, expected_decisions=10), np.random.default_rng(0))
+
+
+def test_a_spec_adds_no_folder_when_the_current_one_is_on_the_path(tmp_path, monkeypatch):
+    (tmp_path / "herepkg2").mkdir()
+    (tmp_path / "herepkg2" / "__init__.py").write_text("VALUE = 7\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", ["", *(p for p in sys.path if p not in ("", str(tmp_path)))])
+    before = list(sys.path)
+    assert load("herepkg2:VALUE", "policy") == 7
+    assert sys.path == before
+
+
+def test_brief_keeps_what_fits_and_puts_a_long_repr_on_one_line():
+    from lmslam.plugins import brief
+
+    assert brief(np.arange(6)) == "[0 1 2 3 4 5] (shape (6,), int64)"  # all six shown: no "..."
+    assert brief(np.arange(7)) == "[0 1 2 3 4 5 ...] (shape (7,), int64)"
+    assert brief("x" * 58) == "'" + "x" * 58 + "'"  # 60 characters: kept whole
+    assert brief("x" * 59) == "'" + "x" * 56 + "..."
+
+    class Lines:
+        def __repr__(self):
+            return "Lines(\n    a=1,\n    b=2)"
+
+    assert brief(Lines()) == "Lines( a=1, b=2)"

@@ -863,3 +863,116 @@ def test_one_worker_is_singular() -> None:
     from lmslam.report.common import workers_text
 
     assert (workers_text(1), workers_text(2), workers_text("?")) == ("1 worker", "2 workers", "? workers")
+
+
+def _results(tmp_path: Path, rows: list[dict]) -> Any:
+    """A results folder read back with hand-made summary rows."""
+    from lmslam.report.common import Results
+
+    return Results(tmp_path, "none").with_summary(rows)
+
+
+def test_numbers_an_interval_and_a_runs_cell_as_tables_write_them() -> None:
+    from lmslam.report.common import fixed, format_seeds, runs_cell, with_ci
+
+    assert (fixed(3.14159), fixed(0.1234, 3)) == ("3.14", "0.123")
+    assert fixed(float("inf")) == "–" and fixed(float("nan")) == "–"
+    assert with_ci({"mean": 2.0, "half": 0.5}) == "2.00 ± 0.50"
+    assert with_ci({"mean": 2.0, "half": float("nan")}) == "2.00"  # one run: no interval
+    assert with_ci({"mean": float("nan"), "half": 0.5}) == "–" and with_ci(None) == "–"
+    assert runs_cell({"n": 97, "failed": 3}) == "100 (3)" and runs_cell(None) == "–"
+    assert (format_seeds(12345.4), format_seeds(float("inf"))) == ("12,345", "∞")
+
+
+def test_significance_counts_only_a_lower_mean_with_p_below_alpha(tmp_path: Path) -> None:
+    from lmslam.report.common import significance
+
+    res = _results(tmp_path, [
+        {"metric": "E", "approach": "ours", "mean": 2.0},
+        {"metric": "E", "approach": "always", "mean": 3.0, "p_welch": 0.01},  # lower, significant
+        {"metric": "E", "approach": "random", "mean": 3.0, "p_welch": 0.05},  # p = alpha: not below it
+        {"metric": "E", "approach": "never", "mean": 2.0, "p_welch": 0.01},  # equal means: not lower
+    ])  # fmt: skip
+    better, tested, misses = significance(res, ["ours", "always", "random", "never"], ["E"])
+    assert (better, tested) == (1, 3)
+    assert misses == ["Random: E p = 0.050", "Never: E p = 0.010 (equal means)"]
+
+
+def test_the_best_baseline_is_neither_ours_nor_never() -> None:
+    from lmslam.report.common import best_baseline
+
+    assert best_baseline({"ours": 1.0, "never": 2.0, "always": 3.0, "random": float("nan")}) == "always"
+    assert best_baseline({"ours": 1.0, "never": 2.0}) is None
+
+
+def test_how_far_two_pairs_see(tmp_path: Path) -> None:
+    from lmslam.report.common import power_sentence
+
+    row = {"metric": "E", "approach": "never", "n_paired": 2, "sd_paired": 1.0, "diff_paired": 0.5}
+    assert power_sentence([row]).startswith("How far 2 paired seeds can see")
+    assert power_sentence([row | {"n_paired": 1}]) == ""
+
+
+def test_diagnostics_are_averaged_only_over_groups_that_all_have_them(tmp_path: Path) -> None:
+    from lmslam.report.common import mean_diagnostics
+
+    res = _results(tmp_path, [
+        {"metric": "E", "approach": "ours", "environment": "a", "mean": 2.0},
+        {"metric": "E", "approach": "ours", "environment": "b", "mean": 4.0},
+        {"metric": "marker_returns", "approach": "ours", "environment": "a", "mean": 1.0},
+    ])  # fmt: skip
+    assert mean_diagnostics(res, ["ours"], {"environment": "a"}, {"environment": "b"}) == {"ours": {"E": 3.0}}
+
+
+def test_the_failures_note_names_only_approaches_that_failed(tmp_path: Path) -> None:
+    from lmslam.report.common import failures_note
+
+    res = _results(tmp_path, [
+        {"metric": "E", "approach": "ours", "n": 7, "failed": 1},
+        {"metric": "E", "approach": "never", "n": 8, "failed": 0},
+    ])  # fmt: skip
+    assert "and tests: Our approach 1 of 8. Failures" in failures_note(res)
+    none_failed = _results(tmp_path, [{"metric": "E", "approach": "never", "n": 8, "failed": 0}])
+    assert failures_note(none_failed) == ""
+
+
+def test_a_share_below_or_above_nevers_rounds_to_the_nearest_percent() -> None:
+    from lmslam.report.real_robot import _versus
+
+    assert (_versus(0.096), _versus(-0.096), _versus(0.004)) == ("10% below", "10% above", "level with")
+
+
+def test_a_gain_is_written_with_its_sign() -> None:
+    from lmslam.report.marker_benefit import _gain
+
+    assert _gain({"mean": 0.5, "half": 0.25, "n": 3}) == "+0.50 ± 0.25 (3 runs)"
+    assert _gain({"mean": -0.96, "half": None, "n": 1}) == "-0.96 (1 run)"
+
+
+def test_a_learning_summary_holding_a_mapping_is_one_run() -> None:
+    from lmslam.report.common import learning_runs
+
+    one = LEARNING | {"open_critic": {"compared": 14, "drop": 6, "keep": 0}}
+    assert learning_runs({"learning": one}) == [one]
+    assert learning_runs({"learning": {"0.9": LEARNING, "2.0": LEARNING}}) == [LEARNING, LEARNING]
+    assert learning_runs({}) == []
+
+
+def test_paired_comparisons_at_p_equal_to_alpha_are_not_significant(tmp_path: Path) -> None:
+    from lmslam.report.crossval import _is_lowest, _paired_rows, _paired_wins
+    from lmslam.report.manhattan import _paired_above
+
+    rows = [{"p_paired": 0.05, "diff_paired": -1.0}, {"p_paired": 0.01, "diff_paired": -1.0},
+            {"p_paired": 0.05, "diff_paired": 1.0}]  # fmt: skip
+    assert _paired_wins(rows).startswith("ours is significantly lower in 1 and significantly higher in 0 of")
+    res = _results(tmp_path, [
+        {"metric": "E", "approach": "ours", "association": "nn", "environment": "a", "mean": 2.0},
+        {"metric": "E", "approach": "always", "association": "nn", "environment": "a", "mean": 3.0,
+         "p_paired": 0.05, "n_paired": 2, "sd_paired": 1.0},
+        {"metric": "E", "approach": "never", "association": "nn", "environment": "a", "mean": 2.0,
+         "p_paired": 0.01, "n_paired": 2, "sd_paired": 1.0},
+    ])  # fmt: skip
+    assert _paired_above(res, 2.5, ["always", "never"], "nn") == []  # always: above, but p = alpha
+    assert [r["approach"] for r in _paired_rows(res, ["ours", "always", "never"], ["a"], "nn")] == ["always",
+                                                                                                    "never"]
+    assert _is_lowest(res, "ours", ["ours", "always", "never"], association="nn", environment="a")  # a tie

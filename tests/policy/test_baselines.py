@@ -102,3 +102,12 @@ def test_registry() -> None:
     with pytest.raises(ValueError, match="factory must be callable"):
         register_policy("test-three", 3)  # type: ignore[arg-type]
     assert "test-three" not in POLICIES
+
+
+@pytest.mark.parametrize("cls", [RandomPolicy, EquidistantPolicy])
+def test_one_decision_point_gets_a_marker_and_none_gets_no_schedule(cls: type) -> None:
+    assert _drive(cls(), EpisodeInfo(markers=3, expected_decisions=1)) == [0]
+    assert _drive(cls(), EpisodeInfo(markers=1, expected_decisions=1)) == [0]
+    policy = cls()
+    policy.reset(EpisodeInfo(markers=3, expected_decisions=0), np.random.default_rng(0))
+    assert policy.schedule_ == frozenset()

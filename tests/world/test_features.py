@@ -106,3 +106,47 @@ def test_the_upfront_bound_is_never_below_what_can_be_placed(sep: float, res: fl
         ys = np.arange(-1.0, 6.0, sep * np.sqrt(3) / 2)
         hexes = np.array([(x + (k % 2 / 2 + dx) * sep, y + dy * sep) for k, y in enumerate(ys) for x in row])
         assert occ.is_free(hexes).sum() <= most
+
+
+def test_a_density_rounds_to_the_nearest_count() -> None:
+    assert FeatureConfig(density_per_m2=0.1).n_for(19.0) == 2  # 1.9 features: 2, not 1
+    assert FeatureConfig(density_per_m2=0.1).n_for(14.0) == 1  # 1.4: 1
+
+
+def test_a_count_of_zero_is_valid() -> None:
+    assert FeatureConfig(count=0).n_for(100.0) == 0
+
+
+def test_a_cell_exactly_at_the_clearance_is_allowed() -> None:
+    """A 3 x 3 free block walled in: only its centre cell is 2 cells (1.0 m) from an obstacle."""
+    from lmslam.world.types import OccupancyMap
+
+    free = np.zeros((5, 5), dtype=bool)
+    free[1:4, 1:4] = True
+    occ = OccupancyMap(free=free, resolution=0.5)
+    xy = sample_features(occ, 3, np.random.default_rng(0), min_separation_m=0.0, min_clearance_m=1.0)
+    assert (occ.to_cell(xy) == [2, 2]).all()
+
+
+@pytest.mark.parametrize("sep", [1.5, 10.0])
+def test_one_feature_fits_on_one_free_cell_at_any_spacing(sep: float) -> None:
+    """The up-front bound refuses only more than fit: one feature always fits (at most 5 for a spacing of
+    1.5 on a 1 m cell, its discs within the 3 x 3 cells about it; 1 for 10, 121 m^2 / (25 pi m^2))."""
+    from lmslam.world import features
+    from lmslam.world.types import OccupancyMap
+
+    occ = OccupancyMap(free=np.ones((1, 1), dtype=bool), resolution=1.0)
+    assert features._most_spaced(occ.free, 1.0, sep) == {1.5: 5, 10.0: 1}[sep]
+    xy = sample_features(occ, 1, np.random.default_rng(0), min_separation_m=sep)
+    assert xy.shape == (1, 2) and occ.is_free(xy).all()
+
+
+def test_spacing_keeps_candidates_in_draw_order() -> None:
+    """The earlier of two close candidates stays; one already dropped removes nothing."""
+    from lmslam.world.features import _spaced
+
+    chain = np.array([[0.0, 0.0], [0.4, 0.0], [0.8, 0.0], [3.0, 0.0]])
+    kept = _spaced(chain, np.zeros((0, 2)), 0.5)
+    assert kept.tolist() == [[0.0, 0.0], [0.8, 0.0], [3.0, 0.0]]
+    kept = _spaced(chain, np.array([[0.0, 0.3]]), 0.5)  # (0, 0) is too near an accepted point
+    assert kept.tolist() == [[0.4, 0.0], [3.0, 0.0]]

@@ -58,3 +58,9 @@ def test_lengths_must_be_finite(key: str, value: float) -> None:
     with pytest.raises(ConfigError) as info:
         ManhattanConfig(**{key: value})
     assert info.value.key == f"generator.{key}"
+
+
+def test_the_wall_must_be_a_whole_number_of_cells() -> None:
+    with pytest.raises(ConfigError) as info:
+        ManhattanConfig(wall_m=0.25)
+    assert info.value.key == "generator.wall_m"

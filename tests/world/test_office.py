@@ -72,3 +72,34 @@ def test_bad_values_name_their_key(key: str, value: object) -> None:
 
 def test_the_probabilities_may_be_zero_or_one() -> None:
     assert OfficeConfig(merge_prob=0.0, link_prob=1.0).link_prob == 1.0
+
+
+def test_zero_sizes_and_a_wall_of_one_cell() -> None:
+    for key in ("room_width_m", "room_depth_m", "corridor_width_m"):
+        with pytest.raises(ConfigError, match="must be > 0"):
+            OfficeConfig(**{key: (0.0, 5.5)})
+    assert OfficeConfig(wall_m=0.1, resolution=0.1).wall_m == 0.1  # one cell thick is enough
+
+
+@pytest.mark.parametrize("spines", [1, 2])
+def test_the_number_of_main_corridors_follows_config(spines: int) -> None:
+    b = office_building(3, OfficeConfig(spines=(spines, spines)))
+    assert len(set(b.junctions[:, 1].tolist())) == spines  # the junctions lie on that many spines
+
+
+def test_merging_joins_neighbouring_rooms() -> None:
+    """The merge draws do not change the layout, so with merge_prob 1 every row segment is one room."""
+    apart = office_building(4, OfficeConfig(merge_prob=0.0)).n_rooms
+    merged = office_building(4, OfficeConfig(merge_prob=1.0)).n_rooms
+    assert merged < apart
+
+
+def test_a_stretch_too_short_for_two_rooms_is_one() -> None:
+    from lmslam.world.office import _split
+
+    rng = np.random.default_rng(0)
+    assert _split(rng, 0.0, 2.0, (3.0, 5.5)) == [0.0, 2.0]  # shorter than a room: still one
+    assert _split(rng, 0.0, 5.0, (3.0, 5.5)) == [0.0, 5.0]  # fits one room: not cut
+    cuts = _split(rng, 0.0, 30.0, (3.0, 5.5))
+    assert cuts[0] == 0.0 and cuts[-1] == 30.0
+    assert all(3.0 <= b - a for a, b in zip(cuts[:-1], cuts[1:], strict=True))
