@@ -1,4 +1,5 @@
 from functools import partial
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
@@ -294,3 +295,71 @@ def test_a_deep_copy_continues_the_episode_from_the_same_decision():
     unstarted = copy.deepcopy(synthetic_env())
     with pytest.raises(RuntimeError, match="reset"):  # a copy before reset is as unstarted as the original
         unstarted.step(0)
+
+
+def _ends_at_once(E: float, failed: bool = False):  # noqa: ANN202, N803
+    """Steps whose episodes end before their first decision with E ``E``."""
+    result = SimpleNamespace(E=E, E_unrecognised=0.0, trans_err=0.1, rot_err=0.01, markers_dropped=0,
+                             failed=failed, reason="")  # fmt: skip
+
+    def steps(seed, **kwargs):  # noqa: ANN001, ANN003, ANN202
+        return result
+        yield  # a generator that returns at once
+
+    return steps
+
+
+def test_an_episode_without_an_e_is_truncated_and_failed():
+    env = LandmarkDeploymentEnv(bins=BINS, steps=_ends_at_once(float("nan")))
+    env.reset(seed=0)
+    _, reward, terminated, truncated, info = env.step(0)
+    assert truncated and not terminated and reward == 0.0 and info["failed"] is True
+    env = LandmarkDeploymentEnv(bins=BINS, steps=_ends_at_once(2.0))
+    env.reset(seed=0)
+    _, reward, terminated, truncated, info = env.step(0)
+    assert terminated and not truncated and reward == -2.0 and info["failed"] is False
+
+
+def test_a_step_after_the_end_needs_a_reset():
+    env = LandmarkDeploymentEnv(bins=BINS, steps=_ends_at_once(2.0))
+    env.reset(seed=0)
+    assert env.step(0)[2]
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(0)
+    env = synthetic_env()
+    play(env, 0, lambda n: 1)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(0)
+
+
+def test_episode_seeds_outside_int64_or_bools_are_refused():
+    env = synthetic_env()
+    for bad in (2**63, True, 1.0):
+        with pytest.raises(ValueError, match=r"'episode_seed'\] must be an integer in \[0, 2\*\*63\)"):
+            env.reset(options={"episode_seed": bad})
+    assert env.reset(options={"episode_seed": 2**63 - 1})[1]["episode_seed"] == 2**63 - 1
+
+
+def test_a_copy_of_a_copy_is_at_the_copys_decision():
+    import copy
+
+    env = synthetic_env(decisions=25, markers=3)
+    env.reset(seed=4)
+    for _ in range(3):
+        env.step(0)
+    twin = copy.deepcopy(env)
+    env.step(1)
+    env.step(0)  # the original moves on; the twin stays three decisions in
+    again = copy.deepcopy(twin)
+    drop_second = lambda n: n == 1  # noqa: E731
+    ours, theirs = _finish(again, drop_second), _finish(twin, drop_second)
+    assert ours[:2] == theirs[:2] and ours[2]["E"] == theirs[2]["E"]
+
+
+def test_a_copy_of_an_episode_that_ended_before_its_first_decision_ends_it_too():
+    import copy
+
+    env = LandmarkDeploymentEnv(bins=BINS, steps=_ends_at_once(3.0))
+    env.reset(seed=0)
+    twin = copy.deepcopy(env)
+    assert twin.step(1)[1:3] == (-3.0, True) and env.step(1)[1:3] == (-3.0, True)

@@ -36,3 +36,30 @@ def test_the_local_map_keeps_the_pose_covariance_consistent(rebuild: dict, tail:
     nees = np.concatenate([episode_pose_nees(env, config, seed) for seed in range(10)])
     assert np.mean(nees > stats.chi2.ppf(0.999, 3)) < tail
     assert 1.5 < np.median(nees) < 3.5
+
+
+def test_every_observation_of_the_plan_reaches_the_slam(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The scan at the start pose too: the features first seen there start the map."""
+    from lmslam.sim import consistency
+    from lmslam.sim.episode import plan_episode
+    from lmslam.slam import LandmarkSLAM
+
+    fed = []
+
+    class Recording(LandmarkSLAM):
+        def observe(self, z, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+            fed.append(np.asarray(z))
+            return super().observe(z, *args, **kwargs)
+
+        def step(self, odometry, odometry_cov, z, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+            fed.append(np.asarray(z))
+            return super().step(odometry, odometry_cov, z, *args, **kwargs)
+
+    monkeypatch.setattr(consistency, "LandmarkSLAM", Recording)
+    config = replace(EpisodeConfig(), **{"slam.association": "gt", "sim.battery.capacity_m": 20.0})
+    env = load_environment("manhattan")
+    plan = plan_episode(env, config.sim, 0)
+    assert plan.obs_start[1] > 0  # the start pose sees features
+    nees = episode_pose_nees(env, config, 0)
+    assert len(nees) == plan.steps and len(fed) == plan.steps + 1
+    np.testing.assert_array_equal(np.concatenate(fed), plan.obs_z)

@@ -68,3 +68,30 @@ def test_aliasing_takes_other_places_for_one_passed_before() -> None:
 def test_aliasing_needs_place_recognition() -> None:
     with pytest.raises(ConfigError, match="needs loop_closures.probability > 0"):
         LoopClosures(probability=0.0, false_probability=0.1)
+
+
+def test_the_matchers_noise_is_drawn_in_the_frame_of_the_earlier_pose() -> None:
+    """``z = between(earlier, later) (+) n``: seen from the true relative pose (a half turn here), z is the
+    generator's draw itself, not the draw with x and y turned."""
+    path, travelled = _out_and_back()
+    sigma = (0.1, 0.05, 0.02)
+    config = LoopClosures(probability=1.0, radius_m=0.3, min_gap_m=10.0, sigma=sigma)
+    pairs, z, _, _ = simulate(path, travelled, config, *rngs(3))
+    rng = np.random.default_rng(3)
+    rng.random(len(pairs))  # one draw per step within radius_m: every one is recognised
+    n = rng.normal(0.0, sigma, (len(pairs), 3))
+    np.testing.assert_allclose(between(between(path[pairs[:, 0]], path[pairs[:, 1]]), z), n, atol=1e-9)
+
+
+def test_a_false_match_is_uniform_in_the_disc_and_in_heading() -> None:
+    """A straight run never comes back, so every step 10 m on is aliased: its z spreads evenly over the disc
+    of radius_m (a quarter within half the radius, not a half) and over every heading."""
+    steps = np.tile([0.5, 0.0, 0.0], (400, 1))
+    path = accumulate(steps)
+    travelled = np.concatenate([[0.0], np.cumsum(steps[:, 0])])
+    config = LoopClosures(probability=0.5, radius_m=2.0, false_probability=1.0, sigma=(1e-6, 1e-6, 1e-6))
+    _, z, _, false = simulate(path, travelled, config, *rngs(4))
+    assert false.all() and len(z) == 381
+    r = np.hypot(z[:, 0], z[:, 1])
+    assert r.max() < 2.0 + 1e-4 and 0.18 < np.mean(r < 1.0) < 0.32  # 0.25; sd 0.02
+    assert np.abs(z[:, 2]).max() > 3.0 and np.std(z[:, 2]) > 1.5  # uniform in (-pi, pi): sd 1.81

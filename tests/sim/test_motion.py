@@ -50,3 +50,26 @@ def test_the_back_end_reads_the_noise_it_was_drawn_with_whatever_the_turn() -> N
     values.insert(1, gtsam.Pose2(*step))
     chi2 = [2 * gtsam.BetweenFactorPose2(0, 1, gtsam.Pose2(*u), model).error(values) for u in odo]
     assert abs(np.mean(chi2) - 3.0) < 0.25  # standard error about 0.05
+
+
+def test_translation_counts_the_sideways_part_and_each_floor_its_own_components() -> None:
+    """``d`` is the length of the step, sideways part included; floor_xy pads x and y, floor_theta the
+    heading."""
+    noise = MotionNoise(along=0.1, across=0.05, along_per_rad=0.0, rot_per_m=0.03, rot_per_rad=0.0,
+                        floor_xy=0.01, floor_theta=0.002)  # fmt: skip
+    steps = np.array([[0.3, 0.4, 0.0], [0.0, 0.0, 0.0]])
+    var = np.diagonal(odometry_covariance(steps, noise), axis1=1, axis2=2)
+    # d = 0.5 m: 0.01 * 0.5, 0.0025 * 0.5, 0.0009 * 0.5, plus the floors 1e-4, 1e-4, 4e-6
+    np.testing.assert_allclose(var[0], [0.005 + 1e-4, 0.00125 + 1e-4, 0.00045 + 4e-6], rtol=1e-12)
+    np.testing.assert_allclose(var[1], [1e-4, 1e-4, 4e-6], rtol=1e-12)
+
+
+def test_the_reading_inverted_onto_the_step_is_exactly_the_drawn_noise() -> None:
+    """``reading^-1 (+) step = n``, n the draws of the generator scaled by the sigmas (not ``n^-1``, which
+    has nearly the same distribution)."""
+    noise = MotionNoise(along=0.2, across=0.2, rot_per_m=0.3, rot_per_rad=0.3)
+    steps = np.array([[0.5, 0.1, 0.3], [1.0, 0.0, -1.2], [0.2, -0.3, 2.0]])
+    odo, cov = noisy_odometry(steps, noise, np.random.default_rng(11))
+    sigma = np.sqrt(np.diagonal(cov, axis1=1, axis2=2))
+    n = np.random.default_rng(11).standard_normal((3, 3)) * sigma
+    np.testing.assert_allclose(between(odo, steps), n, atol=1e-12)

@@ -10,10 +10,16 @@ import pytest
 
 from lmslam.datasets import LandmarkDataset, write_g2o
 from lmslam.errors import ConfigError
-from lmslam.geometry import between, inverse_transform_points, to_range_bearing
+from lmslam.geometry import between, from_range_bearing, inverse_transform_points, to_range_bearing
 from lmslam.policy.baselines import AlwaysPolicy, EquidistantPolicy, NeverPolicy
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
-from lmslam.sim.replay_deployment import ReplayDeployment, ReplayDeploymentConfig, view
+from lmslam.sim.replay_deployment import (
+    STREAMS,
+    ReplayDeployment,
+    ReplayDeploymentConfig,
+    detector_radius,
+    view,
+)
 from lmslam.slam import SlamConfig
 
 RADIUS, POSES = 10.0, 151  # two laps of a 10 m circle, ~0.84 m per step
@@ -203,3 +209,72 @@ def test_a_data_sets_loop_closures_reach_the_slam_and_are_counted(
     result = closed.run(NeverPolicy(), 3)
     assert not result.failed and result.loop_closures == closed.data.n_loop_closures == (POSES - 1) // 2
     assert not np.allclose(result.est_path, deployment.run(NeverPolicy(), 3).est_path)  # the same run without
+
+
+def test_more_bad_config_names_the_key() -> None:
+    with pytest.raises(ConfigError, match="deployment.fov_deg"):
+        ReplayDeploymentConfig(fov_deg=361.0)
+    with pytest.raises(ConfigError, match="deployment.markers"):
+        ReplayDeploymentConfig(markers=-1)
+    assert ReplayDeploymentConfig(fov_deg=360.0, markers=0).fov_deg == 360.0
+
+
+def test_the_default_detector_reaches_as_far_and_as_wide_as_the_data_set_observes(
+    deployment: ReplayDeployment,
+) -> None:
+    data = deployment.data
+    reach, wide = data.obs_z[:, 0].max(), np.abs(data.obs_z[:, 1]).max()
+    config = ReplayDeploymentConfig(min_range_m=0.5)  # radius_m = fov_deg = 0: the data set's own
+    assert detector_radius(data, config) == reach and detector_radius(data, deployment.config) == 4.0
+    pose = np.zeros((6, 3))
+    rb = np.array([[0.99 * reach, 0.0], [1.01 * reach, 0.0], [2.0, 0.99 * wide], [2.0, 1.01 * wide],
+                   [2.0, -0.99 * wide], [2.0, -1.01 * wide]])  # fmt: skip
+    _, seen = view(data, config, pose, from_range_bearing(rb))
+    assert seen.tolist() == [True, False, True, False, True, False]
+
+
+def test_battery_and_marker_offsets_at_each_decision(deployment: ReplayDeployment) -> None:
+    policy = Recorder({1, 3})
+    rows, drops = deployment.decide(policy, np.random.default_rng(1))
+    ref, poses = deployment.reference.path, deployment.decision_poses()
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(ref[:, :2], axis=0).T))])
+    np.testing.assert_allclose(rows[:, 0], 100.0 * (1.0 - travelled[poses[: len(rows)]] / travelled[-1]))
+    s = policy.states[5]  # two markers behind: their offsets in the robot's frame
+    np.testing.assert_allclose(s.marker_offsets, inverse_transform_points(ref[poses[5]], ref[drops, :2]))
+    assert not np.allclose(s.marker_offsets, ref[drops, :2] - ref[poses[5], :2], atol=0.1)
+
+
+def test_a_detection_probability_of_0_takes_the_data_sets_own_rate(deployment: ReplayDeployment) -> None:
+    config = dataclasses.replace(deployment.config, detection_probability=0.0)
+    own = dataclasses.replace(deployment, config=config)
+    rate = deployment.reference.detection_rate
+    assert own.detection_probability == rate < 1.0 and deployment.detection_probability == 1.0
+    drops = deployment.decision_poses()[[2, 6]]
+    every = deployment.marker_observations(drops, np.random.default_rng(5))
+    some = own.marker_observations(drops, np.random.default_rng(5))
+    assert 0.5 * rate * len(every.z) < len(some.z) < len(every.z)
+
+
+def test_the_streams_are_spawned_in_their_documented_order(deployment: ReplayDeployment) -> None:
+    class Seen(Recorder):
+        def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
+            self.state = rng.bit_generator.state
+
+    policy = Seen(set())
+    deployment.run(policy, 9)
+    streams = dict(zip(STREAMS, np.random.SeedSequence(9).spawn(2), strict=True))
+    assert policy.state == np.random.default_rng(streams["policy"]).bit_generator.state
+
+
+def test_bearings_stay_wrapped_with_a_view_all_round(
+    deployment: ReplayDeployment, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # markers behind the robot (bearing near pi) with a bearing noise of 0.5 rad: some cross pi
+    data = deployment.data
+    cov = np.repeat(np.diag([0.05**2, 0.5**2])[None], data.n_observations, 0)
+    noisy = dataclasses.replace(data, obs_cov=cov)
+    monkeypatch.setattr(ReplayDeployment, "data", property(lambda self: noisy))
+    wide = dataclasses.replace(deployment, config=dataclasses.replace(deployment.config, fov_deg=360.0))
+    obs = wide.marker_observations(deployment.decision_poses()[[2, 6]], np.random.default_rng(2))
+    assert len(obs.z) > 20 and np.abs(obs.z[:, 1]).max() <= np.pi
+    assert np.abs(obs.z[:, 1]).max() > 2.5  # some from behind

@@ -18,7 +18,7 @@ from lmslam.geometry import (
 )
 from lmslam.slam import LandmarkSLAM, MarkerObservations, SlamConfig, SlamFailure, replay
 from lmslam.slam.jacobians import predict
-from lmslam.slam.replay import calibrate_odometry
+from lmslam.slam.replay import _weak_step, calibrate_odometry
 
 POSES = 1500
 
@@ -232,3 +232,70 @@ def test_a_bad_loop_closure_in_a_step_changes_nothing(
     with pytest.raises(ValueError, match=why):
         slam.step([1.0, 0.0, 0.0], np.eye(3) * 1e-4, np.zeros((0, 2)), loop_closures=loops)  # type: ignore[arg-type]
     assert slam.n_poses == 1  # checked before the pose was added
+
+
+def test_observation_covariances_that_vary_reach_the_estimate() -> None:
+    """Half the observations four times as uncertain in range and bearing: the replay ends at the batch
+    optimum weighted by each observation's own covariance (measured: 3e-5; 0.2 m with the first one for
+    all)."""
+    data = _square_with_a_loop_closure(False)
+    k = np.where(np.arange(data.n_observations) % 2, 1.0, 25.0)[:, None, None]
+    varying = dataclasses.replace(data, obs_cov=data.obs_cov * k)
+    path = replay(varying, SlamConfig(association="gt", relinearize_threshold=1e-3)).path
+    np.testing.assert_allclose(between(path, _batch_optimum(varying)), 0.0, atol=2e-4)
+
+
+def test_a_marker_seen_only_from_the_first_pose_enters_the_estimate() -> None:
+    data = _square_with_a_loop_closure(False)
+    assert data.obs_offsets[1] == 0  # the data set itself sees nothing from pose 0
+    z = to_range_bearing(np.array([[3.0, 1.0]]))
+    markers = MarkerObservations(np.array([0]), np.array([7]), z)
+    r = replay(data, SlamConfig(association="gt"), marker_observations=markers)
+    assert set(r.estimate.markers) == {7}
+    assert np.linalg.norm(r.estimate.markers[7] - [3.0, 1.0]) < 0.05
+
+
+def test_landmarks_created_counts_the_features_made_not_the_true_landmarks() -> None:
+    """The true landmarks at (3, 1.5) and (9, 1.2) share an id here: nearest neighbour makes three
+    features of what the data set calls two landmarks."""
+    data = _line_of_poses(np.full(11, 0.01))
+    shared = dataclasses.replace(data, obs_landmark=np.where(data.obs_landmark == 2, 0, data.obs_landmark))
+    r = replay(shared, SlamConfig(association="nn"))
+    assert (r.landmarks_created, r.landmarks_true) == (3, 2) == (len(r.estimate.feature_ids), 2)
+
+
+def test_marker_observations_of_unequal_lengths_are_refused() -> None:
+    with pytest.raises(ValueError, match="lengths of pose, ids, z differ: 2, 2, 3"):
+        MarkerObservations(np.array([0, 1]), np.array([0, 0]), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="lengths of pose, ids, z differ: 2, 1, 2"):
+        MarkerObservations(np.array([0, 1]), np.array([0]), np.zeros((2, 2)))
+
+
+def test_only_the_steps_up_to_the_breakdown_are_named() -> None:
+    sigma = np.full(11, 0.01)
+    sigma[8] = 1e6
+    data = _line_of_poses(sigma)
+    assert _weak_step(data, 5) == ""  # the weak step comes later
+    assert "step from pose 8 to 9" in _weak_step(data, 9)
+    no_sideways = dataclasses.replace(data, odometry_cov=data.odometry_cov * np.c_[[1.0, 0.0, 1.0]])
+    assert _weak_step(no_sideways, 9) == ""  # a median of 0 leaves nothing to compare with
+
+
+def _with_more_heading_noise(seed: int) -> LandmarkDataset:
+    """The square with heading noise 3 times what its odometry covariance states."""
+    data = _square_with_a_loop_closure(False)
+    noise = np.random.default_rng(seed).normal(0, [0.0, 0.0, 0.06], data.odometry.shape)
+    return dataclasses.replace(data, odometry=data.odometry + noise)
+
+
+def test_the_calibration_starts_from_the_stated_noise_and_never_scales_down() -> None:
+    understated = _with_more_heading_noise(0)
+    scale = calibrate_odometry(understated)  # measured: 5.3
+    assert scale[:2] == (1.0, 1.0) and scale[2] > 3.0
+    assert calibrate_odometry(understated, SlamConfig(odometry_noise_scale=(1.0, 1.0, 4.0))) == scale
+    data = _square_with_a_loop_closure(False)
+    overstated = dataclasses.replace(data, odometry_cov=data.odometry_cov * np.c_[[1.0, 1.0, 100.0]])
+    assert calibrate_odometry(overstated) == (1.0, 1.0, 1.0)  # never down
+    # the heading competes with the bearing, not the range: an overstated range changes nothing (measured 1.1)
+    loose_range = dataclasses.replace(data, obs_cov=data.obs_cov * np.c_[[100.0, 1.0]])
+    assert calibrate_odometry(loose_range)[2] < 2.0
