@@ -326,3 +326,12 @@ def test_resuming_with_a_damaged_record_of_the_environments_is_one_line_naming_i
     err = capsys.readouterr().err.strip()
     assert f"{out / 'environments.json'}:1: damaged record of the environments, not valid JSON" in err
     assert "learn anew in another --out" in err and "\n" not in err
+
+
+def test_env_names_are_trimmed_and_empty_ones_dropped() -> None:
+    import argparse
+
+    from lmslam.cli.learn import _overrides
+
+    args = argparse.Namespace(env=" manhattan,,fr101, ", sensor_range=None, set=[])
+    assert _overrides(args) == {"environments": ["manhattan", "fr101"]}

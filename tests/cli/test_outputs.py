@@ -61,3 +61,8 @@ def test_a_closed_pipe_ends_the_command_quietly():
     proc.stdout.close()  # like `| head -0`
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=60) == 1 and "Traceback" not in err
+
+
+def test_a_figure_suffix_is_taken_in_any_case(tmp_path):
+    assert figure_file(str(tmp_path / "fig.PNG")) == str(tmp_path / "fig.PNG")
+    assert figure_file(str(tmp_path / "fig.Pdf")) == str(tmp_path / "fig.Pdf")

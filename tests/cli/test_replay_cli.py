@@ -106,3 +106,19 @@ def test_loop_closures_are_counted_and_can_be_left_out(
     for extra, closures in (([], 1), (["--no-loop-closures"], 0)):
         assert main(["replay", str(data), *extra, "--plot", str(tmp_path / "loop.png")]) == 0
         assert json.loads(capsys.readouterr().out)["loop_closures"] == closures
+
+
+def test_poses_takes_one_up_to_all_of_the_data_set(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lmslam.datasets import load_dataset
+
+    data = tmp_path / "odometry.g2o"
+    data.write_text("".join(f"EDGE_SE2 {i} {i + 1} 1 0 0.1 100 0 0 100 0 100\n" for i in range(5)))
+    n = load_dataset(str(data)).n_poses
+    for poses in (1, n):
+        assert main(["replay", str(data), "--poses", str(poses)]) == 0
+        assert json.loads(capsys.readouterr().out)["poses"] == poses
+    for poses in (0, n + 1):
+        assert main(["replay", str(data), "--poses", str(poses)]) == 2
+        assert f"'--poses': must be in 1..{n}, got {poses}" in capsys.readouterr().err

@@ -253,3 +253,43 @@ def test_a_learned_policy_run_in_other_episodes_than_its_own_gets_a_note(capsys)
     _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), learned)
     _note_learned_elsewhere(SimpleNamespace(), here)  # a heuristic: nothing learned
     assert capsys.readouterr().err == ""
+
+
+def test_simulate_runs_ten_episodes_and_evaluate_a_hundred_from_root_seed_zero_by_default() -> None:
+    from lmslam.cli import build_parser
+
+    args = build_parser().parse_args(["simulate", "manhattan"])
+    assert args.runs == 10 and args.seed == 0 and args.policy == "never" and args.workers is None
+    args = build_parser().parse_args(["evaluate", "--env", "manhattan", "--policy", "never"])
+    assert args.runs == 100 and args.seed == 0 and args.workers is None
+
+
+def test_the_json_names_the_root_seed_and_the_episode_seeds(tmp_path: Path) -> None:
+    from lmslam.sim.episode import run_seeds
+
+    out = tmp_path / "sim.json"
+    assert main(["simulate", "manhattan", "--runs", "2", "--seed", "4", "--workers", "1", "--json", str(out),
+                 *SHORT]) == 0  # fmt: skip
+    doc = json.loads(out.read_text())
+    assert set(doc) == {"environment", "policy", "seed", "seeds", "config", "runs", "summary"}
+    assert doc["seed"] == 4 and doc["seeds"] == run_seeds(4, 2) == [r["seed"] for r in doc["runs"]]
+
+
+def test_the_summary_averages_metrics_over_the_runs_that_did_not_fail_and_failed_over_all() -> None:
+    from lmslam.cli.simulate import summarize
+
+    good = {c: 1.0 for c in COLUMNS} | {"failed": False}
+    bad = {c: 100.0 for c in COLUMNS} | {"failed": True}
+    summary = summarize([good, bad])
+    assert summary["E"]["mean"] == 1.0 and summary["E"]["n"] == 1
+    assert summary["failed"]["mean"] == 0.5 and summary["failed"]["n"] == 2
+
+
+def test_a_partial_file_resumes_only_the_seeds_of_this_run(tmp_path: Path, capsys) -> None:
+    """A partial file of the same config with another --seed or --runs gives only the seeds asked for."""
+    from lmslam.cli.simulate import _finished_runs
+
+    partial = tmp_path / "x.json.partial"
+    partial.write_text("".join(json.dumps({"key": "k", "row": {"seed": s}}) + "\n" for s in (1, 9)))
+    assert _finished_runs(partial, "k", [1, 2]) == {1: {"seed": 1}}
+    assert "1 of the 2 runs resumed from" in capsys.readouterr().err

@@ -361,3 +361,96 @@ def test_a_driver_keeping_an_unknown_journal_column_fails_where_it_is_defined() 
         class Typo(Experiment):
             name, title, config_cls = "typo", "Typo", object
             columns = ("loop_closure",)
+
+
+def test_workers_below_one_are_refused() -> None:
+    with pytest.raises(ConfigError, match="--workers"):
+        parse_args("manhattan", "t", ["--workers", "0"])
+    assert parse_args("manhattan", "t", ["--workers", "1"]).workers == 1
+
+
+def test_the_quick_table_merges_into_the_tables_it_names_instead_of_replacing_them() -> None:
+    from experiments.common.cli import deep_merge
+
+    base = {"evaluation": {"runs": 100, "seed": 2013}, "episode": {"sim": {"markers": 5, "range": 2.0}}}
+    over = {"evaluation": {"runs": 12}, "episode": {"sim": {"range": 1.0}}, "new": 1}
+    assert deep_merge(base, over) == {
+        "evaluation": {"runs": 12, "seed": 2013}, "episode": {"sim": {"markers": 5, "range": 1.0}}, "new": 1
+    }
+    assert base["evaluation"] == {"runs": 100, "seed": 2013}  # the base is not changed
+
+
+def test_a_bad_set_value_over_the_quick_table_is_named_by_its_own_key(tmp_path: Path) -> None:
+    """The --set value is at fault, not the quick table it replaced: the error names the key as given."""
+    from experiments.common.cli import CONFIG_DIR, load_config
+    from experiments.manhattan import ManhattanConfig
+
+    text = (CONFIG_DIR / "manhattan.toml").read_text()
+    swap = ("[quick.evaluation]\nruns = 12", "[quick.evaluation]\nruns = -2")
+    assert text.count(swap[0]) == 1
+    path = tmp_path / "m.toml"
+    path.write_text(text.replace(*swap))
+    argv = ["--quick", "--config", str(path), "--set", "evaluation.runs=-3"]
+    with pytest.raises(ConfigError) as err:
+        load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
+    assert err.value.key == "evaluation.runs"
+
+
+def test_the_estimate_charges_the_variant_factor_to_the_other_associations_only(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from experiments.manhattan import Manhattan
+
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quiet", "--workers", "2"]))
+    key = {"approach": "never", "environment": "manhattan", "seed": 1, "fingerprint": "f"}
+    nn, jcbb = ({**key, "association": a} for a in ("nn", "jcbb"))
+    tasks = [SimpleNamespace(key=nn), SimpleNamespace(key=jcbb)]
+    plan = exp.estimate_tasks(tasks, 2.0, variant_factor=3.0)  # type: ignore[arg-type]
+    assert plan.runs == 2 and plan.done == 0 and plan.seconds == pytest.approx((2.0 + 6.0) / 2)
+    exp.journal.append({**nn, "wall_s": 1.0})
+    plan = exp.estimate_tasks(tasks, 2.0, variant_factor=3.0)  # type: ignore[arg-type]
+    assert plan.done == 1 and plan.seconds == pytest.approx(6.0 / 2)
+
+
+def test_a_runs_fingerprint_names_its_world_seed_and_feature_layout() -> None:
+    """Runs of another feature layout or world seed are other runs, never resumed from the journal."""
+    from experiments.common.evaluation import seed_tasks
+    from lmslam.policy import make_policy
+    from lmslam.sim.episode import EpisodeConfig
+
+    def fp(world_seed: int, n_features: int) -> str:
+        task = seed_tasks({}, "manhattan", world_seed, n_features, "never", make_policy("never"),
+                          EpisodeConfig(), [1])[0]  # fmt: skip
+        return task.key["fingerprint"]
+
+    assert fp(0, 0) == fp(0, 0)
+    assert len({fp(0, 0), fp(0, 12), fp(1, 0)}) == 3
+
+
+def test_the_place_shares_count_the_runs_that_did_not_fail() -> None:
+    from experiments.common.runs import PLACE_KEYS, place_shares
+
+    def row(failed: bool, place: str, drops: int, decisions: int) -> dict:
+        r = {f"drops_{p}": 0 for p in PLACE_KEYS} | {f"decisions_{p}": 0 for p in PLACE_KEYS}
+        return r | {f"drops_{place}": drops, f"decisions_{place}": decisions, "failed": failed}
+
+    a, b = PLACE_KEYS[0], PLACE_KEYS[1]
+    drops, decisions, n = place_shares([row(False, a, 1, 4), row(True, b, 5, 4)])
+    assert n == 1 and drops[a] == 1.0 and drops[b] == 0.0 and decisions[a] == 1.0
+    drops, decisions, n = place_shares([row(True, a, 1, 1)])
+    assert n == 0 and all(v != v for v in (*drops.values(), *decisions.values()))  # nan: nothing to share
+
+
+def test_the_estimate_of_a_checkpoint_past_a_smaller_budget_counts_no_episodes(tmp_path: Path) -> None:
+    from experiments.manhattan import Manhattan
+    from lmslam.learn import ActorCritic
+
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path / "exp"), "--quiet"]))
+    part = ActorCritic(small_config(episodes=40), small_runner())
+    part.learn_batch(SerialExecutor(), 10)
+    folder = tmp_path / "run"
+    folder.mkdir()
+    part.save(folder / "checkpoint", folder / "log.csv")
+    assert exp.estimate_learning(folder, small_config(episodes=40), 1.0).learn_episodes == 30
+    smaller = exp.estimate_learning(folder, small_config(episodes=5), 1.0)
+    assert smaller.learn_episodes == 0 and smaller.seconds == 0
