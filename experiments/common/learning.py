@@ -42,7 +42,7 @@ class Learned:
 
     def summary(self) -> dict[str, Any]:
         """What meta.json records of the run; its folder relative to the experiment's (``learn/<tag>-...``),
-        so the file reads the same wherever the results were written."""
+        so it does not depend on where the results were written."""
         resolution = {} if self.resolved is None else {"resolved": self.resolved, "alpha": self.alpha}
         twins = {"twin_episodes": self.twin_episodes} if self.twin_episodes else {}
         cut: dict[str, Any] = {"promoted_at_budget": True} if self.promoted else {}
