@@ -3,6 +3,7 @@
 import io
 
 import pytest
+from tqdm import tqdm
 
 import lmslam.progress as progress_module
 from lmslam.progress import progress
@@ -67,3 +68,27 @@ def test_a_terminal_gets_tqdm_s_bar_and_quiet_gets_nothing():
     for _ in progress(range(3), desc="replay", file=quiet, quiet=True):
         pass
     assert quiet.getvalue() == ""
+
+
+def test_the_last_line_shows_the_overall_rate(monkeypatch: pytest.MonkeyPatch):
+    """Not tqdm's moving average over the intervals: on a clock of its own, 1 ep in the first 100 s (a line),
+    3 more in the next 3 s (no line); the last line says 103 s / 4 ep, not the 100 s/ep of that interval."""
+    monkeypatch.setattr(tqdm, "monitor_interval", 0)  # no monitor thread that reads the real clock
+    clock = [0.0]
+    out = io.StringIO()
+    bar = progress(total=4, desc="learn", unit="ep", file=out)
+    bar._time = lambda: clock[0]
+    bar.start_t = bar.last_print_t = 0.0
+    clock[0] = 100.0
+    bar.update(1)
+    clock[0] = 103.0
+    bar.update(3)
+    bar.close()
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 3 and "100.00s/ep" in lines[1]
+    assert "4/4" in lines[-1] and "25.75s/ep" in lines[-1]
+
+
+def test_a_caller_s_intervals_give_way_to_the_log_s_but_a_longer_maxinterval_is_kept():
+    with progress(total=3, mininterval=0.1, maxinterval=120.0, file=io.StringIO()) as bar:
+        assert bar.mininterval == progress_module.LOG_INTERVAL_S and bar.maxinterval == 120.0

@@ -6,6 +6,7 @@ import pytest
 
 from lmslam.datasets import victoria_park
 from lmslam.datasets.victoria_park import victoria_park_path
+from lmslam.errors import MissingDataError
 from lmslam.geometry import wrap_angle
 
 
@@ -73,3 +74,13 @@ def test_dead_reckoning_matches_load2d_initial_values(load2d: tuple) -> None:
     path = d.dead_reckoning()
     np.testing.assert_allclose(path[:, :2], ref[:, :2], atol=1e-9)
     np.testing.assert_allclose(wrap_angle(path[:, 2] - ref[:, 2]), 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("error", [RuntimeError, ValueError])
+def test_a_gtsam_without_the_file_is_missing_data(error: type, monkeypatch: pytest.MonkeyPatch) -> None:
+    def not_there(name: str) -> str:
+        raise error(f"{name} not found")
+
+    monkeypatch.setattr(gtsam, "findExampleDataFile", not_there)
+    with pytest.raises(MissingDataError, match="victoria_park.txt"):
+        victoria_park_path()

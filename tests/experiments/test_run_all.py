@@ -2,9 +2,15 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 
 from experiments import run_all
+from experiments.common.cli import QUICK_RESULTS_DIR, RESULTS_DIR
+from lmslam import report
+from lmslam.errors import Terminated
 
 
 @pytest.mark.parametrize("extra", [[], ["--estimate"]])
@@ -26,3 +32,60 @@ def test_an_estimate_of_all_changes_nothing_on_disk_not_even_with_force(tmp_path
     assert journal.read_text() == "approach,seed\n"
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["real_robot", "runs.csv"]
     assert "[all] estimate" in capsys.readouterr().out
+
+
+def test_the_results_root_defaults_by_mode() -> None:
+    assert run_all.parse_args([]).out == RESULTS_DIR
+    assert run_all.parse_args(["--quick"]).out == QUICK_RESULTS_DIR
+    assert run_all.parse_args(["--quick", "--out", "elsewhere"]).out == Path("elsewhere")
+
+
+@pytest.mark.parametrize("only", ["real_robot2", "real", ","])
+def test_only_takes_whole_names(only: str, tmp_path, capsys) -> None:
+    assert run_all.main(["--only", only, "--estimate", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--only names none of manhattan, real_robot" in err
+
+
+@pytest.fixture
+def no_report(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
+    """``write_report`` recording the roots it was called for, writing nothing."""
+    roots: list[Path] = []
+    def write_report(root) -> Path:
+        roots.append(Path(root))
+        return Path(root) / "REPORT.md"
+
+    monkeypatch.setattr(report, "write_report", write_report)
+    return roots
+
+
+def test_experiments_run_in_their_order_and_only_all_of_them_record_the_timing(
+    no_report: list[Path], tmp_path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    ran: list = []
+
+    def run(experiments, workers, estimate_only=False) -> int:
+        ran.append([(e.name, e.mode) for e in experiments])
+        return 0
+
+    monkeypatch.setattr(run_all, "run_experiments", run)
+    assert run_all.main(["--quick", "--only", "real_robot,manhattan", "--out", str(tmp_path)]) == 0
+    assert ran == [[("manhattan", "quick"), ("real_robot", "quick")]]  # not in the order of --only
+    assert no_report == [tmp_path] and not (tmp_path / "timing.json").exists()
+    assert run_all.main(["--quick", "--workers", "1", "--out", str(tmp_path / "all")]) == 0
+    assert [name for name, _ in ran[1]] == [e.name for e in run_all.EXPERIMENTS]
+    timing = json.loads((tmp_path / "all" / "timing.json").read_text())
+    assert (timing["mode"], timing["workers"]) == ("quick", 1)
+    assert "[all]" in capsys.readouterr().out
+
+
+def test_a_session_ended_by_sigterm_writes_no_report(
+    no_report: list[Path], tmp_path, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    def terminated(experiments, workers, estimate_only=False) -> int:
+        raise Terminated()
+
+    monkeypatch.setattr(run_all, "run_experiments", terminated)
+    assert run_all.main(["--quick", "--only", "real_robot", "--out", str(tmp_path)]) == 143
+    assert no_report == [] and not (tmp_path / "timing.json").exists()
+    assert "terminated" in capsys.readouterr().err

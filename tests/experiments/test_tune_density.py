@@ -3,12 +3,16 @@ tuning some scenarios keeps the file's other tables, but only from a file tuned 
 
 from __future__ import annotations
 
+from concurrent.futures import Executor, Future
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from experiments import tune_density
-from lmslam.config import read_toml
+from lmslam.config import read_toml, to_dict
+from lmslam.errors import LmslamError
 from lmslam.policy.density import DensityParams, load_tuned, tuned_revision
 from lmslam.results import NUMBERS_REVISION
 
@@ -70,3 +74,61 @@ def test_the_shipped_values_were_tuned_on_the_current_model() -> None:
     from lmslam.paths import repo_data
 
     assert tuned_revision(repo_data() / "density_tuned.toml") == NUMBERS_REVISION
+
+
+def test_the_grid_is_every_combination_in_order() -> None:
+    points = tune_density.grid_points()
+    assert len(points) == 4 * 3 * 2 == len({tuple(to_dict(p).items()) for p in points})
+    first = DensityParams(obstacle_threshold=0.1, marker_bandwidth=2.0, marker_threshold=0.2)
+    assert points[0] == replace(DensityParams(), **to_dict(first))
+    def values(p: DensityParams) -> tuple[float, float, float]:
+        return p.obstacle_threshold, p.marker_bandwidth, p.marker_threshold
+
+    assert values(points[1]) == (0.1, 2.0, 0.6) and values(points[-1]) == (0.45, 8.0, 0.6)
+
+
+def test_each_scenario_gets_its_lowest_mean_e_and_default_the_best_relative_one(
+    two_points: None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Relative to each scenario's best, 0.1 is best on average (1.09 vs 2); in absolute E, 0.45 would."""
+    means = {"manhattan": np.array([1.0, 3.0]), "manhattan-2": np.array([20.0, 17.0])}
+    monkeypatch.setattr(tune_density, "tune", lambda executor, names, runs: {s: means[s] for s in names})
+    out = tmp_path / "tuned.toml"
+    args = ["--scenarios", "manhattan,manhattan-2", "--runs", "1", "--workers", "1", "--out", str(out)]
+    assert tune_density.main(args) == 0
+    assert load_tuned("manhattan", out).obstacle_threshold == 0.1
+    assert load_tuned("manhattan-2", out).obstacle_threshold == 0.45
+    assert load_tuned("elsewhere", out).obstacle_threshold == 0.1  # [default]
+
+
+def test_tuning_every_scenario_needs_no_current_file(tmp_path: Path) -> None:
+    out = tmp_path / "tuned.toml"
+    out.write_text(OTHER)  # of no revision: nothing of it is kept, and that is no error
+    assert tune_density.kept_tables(out, [*tune_density.SCENARIOS, "office"]) == {}
+    assert tune_density.kept_tables(out, list(tune_density.SCENARIOS)) == {}
+
+
+class Inline(Executor):
+    def submit(self, fn, /, *args, **kwargs) -> Future:  # type: ignore[override]
+        done: Future = Future()
+        done.set_result(fn(*args, **kwargs))
+        return done
+
+
+def test_tune_averages_each_point_over_the_seeds_it_did_not_fail(
+    two_points: None, monkeypatch: pytest.MonkeyPatch, capsys
+) -> None:
+    from lmslam.sim.episode import run_seeds
+
+    seeds = list(run_seeds(tune_density.TUNING_SEED, 3))
+    e = {0.1: [1.0, 2.0, 3.0], 0.45: [np.nan, 4.0, 6.0]}
+
+    def episode_e(scenario: str, params: DensityParams, seed: int) -> float:
+        return np.nan if scenario == "failing" else e[params.obstacle_threshold][seeds.index(seed)]
+
+    monkeypatch.setattr(tune_density, "episode_e", episode_e)
+    means = tune_density.tune(Inline(), ["manhattan"], 3)
+    np.testing.assert_allclose(means["manhattan"], [2.0, 5.0])
+    assert "manhattan    best E   2.00" in capsys.readouterr().out
+    with pytest.raises(LmslamError, match="every tuning episode of failing failed"):
+        tune_density.tune(Inline(), ["manhattan", "failing"], 3)

@@ -8,7 +8,7 @@ import pytest
 from PIL import Image
 
 from lmslam.errors import ConfigError, LmslamError, MissingDataError
-from lmslam.paths import data_dir
+from lmslam.paths import data_candidates, data_dir
 from lmslam.world import registry as reg
 from lmslam.world.places import place_fractions
 from lmslam.world.registry import (
@@ -250,3 +250,24 @@ def test_an_own_map_table_applies_its_crop_and_cleanup_without_a_data_folder(no_
 def test_every_shipped_table_stays_valid() -> None:
     assert reg.registry() and all(reg.build_environment(name, reg.registry()[name]).features.size
                                   for name in ("manhattan", "office"))
+
+
+def test_the_default_data_folder_is_shared_data_beside_the_working_directory(no_data: Path) -> None:
+    shared = no_data.parent / "shared" / "data"
+    shared.mkdir(parents=True)
+    assert data_dir() is not None and data_dir().resolve() == shared.resolve()  # type: ignore[union-attr]
+    assert data_dir(no_data) == no_data  # an explicit folder first
+
+
+def test_an_empty_lmslam_data_counts_as_unset(no_data: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("LMSLAM_DATA", "")
+    assert [where for _, where in data_candidates()] == ["the default"]
+    assert data_dir() is None
+
+
+def test_a_file_named_by_lmslam_data_is_no_data_folder(no_data: Path,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    file = no_data / "data.txt"
+    file.write_text("")
+    monkeypatch.setenv("LMSLAM_DATA", str(file))
+    assert data_dir() is None
