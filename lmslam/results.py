@@ -603,9 +603,10 @@ class ResultsFolder:
         return self.path / f"{name}.png"
 
 
-def plural(n: object, noun: str) -> str:
-    """``n`` and ``noun``, in the plural unless ``n`` is 1: "1 critic generation", "3 critic generations"."""
-    return f"{n} {noun}{'' if n == 1 else 's'}"
+def plural(n: object, noun: str, nouns: str = "") -> str:
+    """``n`` and ``noun``, in the plural (``nouns``, by default ``noun`` + "s") unless ``n`` is 1: "1 critic
+    generation", "3 critic generations", "2 worker processes"."""
+    return f"{n} {noun if n == 1 else nouns or noun + 's'}"
 
 
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]], align: str | None = None) -> str:

@@ -860,9 +860,10 @@ def test_a_sweep_whose_meta_predates_the_shared_section_says_how_to_rewrite_it(t
 
 
 def test_one_worker_is_singular() -> None:
-    from lmslam.report.common import workers_text
+    from lmslam.results import plural
 
-    assert (workers_text(1), workers_text(2), workers_text("?")) == ("1 worker", "2 workers", "? workers")
+    texts = (plural(1, "worker"), plural(2, "worker"), plural("?", "worker"))
+    assert texts == ("1 worker", "2 workers", "? workers")
 
 
 def _results(tmp_path: Path, rows: list[dict]) -> Any:

@@ -376,3 +376,4 @@ def test_summary_counts_read_back_as_integers(tmp_path: Path) -> None:
 
 def test_plural() -> None:
     assert (plural(1, "run"), plural(0, "run"), plural(3, "run")) == ("1 run", "0 runs", "3 runs")
+    assert [plural(n, "process", "processes") for n in (1, 2)] == ["1 process", "2 processes"]

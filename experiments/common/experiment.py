@@ -22,8 +22,7 @@ from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task
 from experiments.common.settings import episode_seeds
 from lmslam.config import to_dict
 from lmslam.errors import LmslamError, interrupted, sigterm_as_interrupt
-from lmslam.report.common import workers_text
-from lmslam.results import ResultsFolder, RunsJournal, summarize_runs
+from lmslam.results import ResultsFolder, RunsJournal, plural, summarize_runs
 
 
 @dataclasses.dataclass
@@ -244,7 +243,7 @@ def run_experiments(
             continue
         planned.append(exp)
         total += plan
-        pool = workers_text(exp.workers)
+        pool = plural(exp.workers, 'worker')
         print(f"[{exp.name}] {exp.mode} run, {pool}: estimate {plan.text()}", flush=True)
         for note in plan.notes:
             print(f"[{exp.name}]   {note}", flush=True)

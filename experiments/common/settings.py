@@ -20,6 +20,8 @@ from lmslam.world.types import Place
 #: The paired critic's policy: a column of the tables (`lmslam.report.common.LABELS`) that the Fig. 3 driver
 #: learns and evaluates by itself, not an approach a config can name.
 PAIRED = "paired"
+#: The approaches an evaluation may name by label: every column of the tables but the paired critic's.
+APPROACHES = tuple(a for a in APPROACH_LABELS if a != PAIRED)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,7 +32,7 @@ class Evaluation:
 
     runs: int = 100
     seed: Seed = 2013  # root of the evaluation seeds (the learners use other roots)
-    approaches: tuple[str, ...] = tuple(a for a in APPROACH_LABELS if a != PAIRED)
+    approaches: tuple[str, ...] = APPROACHES
     associations: tuple[str, ...] = ("nn", "jcbb")
     variant_runs: int = 0
 
@@ -46,7 +48,7 @@ class Evaluation:
             )
         unknown = [a for a in self.approaches if a not in APPROACH_LABELS and not is_spec(a)]
         if unknown:
-            known = ", ".join(a for a in APPROACH_LABELS if a != PAIRED)
+            known = ", ".join(APPROACHES)
             raise ConfigError(
                 "evaluation.approaches", f"unknown {unknown} (known: {known}, or package.module:attribute)"
             )

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lmslam.config import check_number
 from lmslam.errors import ConfigError
 from lmslam.sim.interfaces import DecisionState, EpisodeInfo
 
@@ -25,8 +26,7 @@ class UncertaintyParams:
     growth_m: float = 0.15  # metres of position standard deviation gained since the last marker
 
     def __post_init__(self) -> None:
-        if not (self.growth_m > 0 and math.isfinite(self.growth_m)):
-            raise ConfigError("uncertainty.growth_m", f"must be a finite number > 0, got {self.growth_m}")
+        check_number("uncertainty.growth_m", self.growth_m, above=0.0)
 
 
 def position_sigma(pose_cov: np.ndarray) -> float:

@@ -27,9 +27,9 @@ from lmslam.report import (
     sensor_range,
     victoria_park,
 )
-from lmslam.report.common import Results, as_float, learning_runs, workers_text
+from lmslam.report.common import Results, as_float, learning_runs
 from lmslam.report.paper import PAPER_LEARNING
-from lmslam.results import code_sessions
+from lmslam.results import code_sessions, plural
 from lmslam.world.registry import environment_label
 
 __all__ = ["REPORT_FILE", "build_report", "write_report"]
@@ -93,7 +93,7 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
         end = "policy stable" if lr.get("converged") else "stopped: " + str(lr.get("stop_reason"))
         ours.append(f"{what}, {eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode; {end})")
     workers = next((r.meta.get("workers") for r in results.values() if r.ok), None)
-    pool = f"{workers} worker process{'' if workers == 1 else 'es'}"
+    pool = plural(workers, "worker process", "worker processes")
     return f"{paper} Ours, on {pool} on this machine: {'; '.join(ours)}.\n"
 
 
@@ -269,7 +269,7 @@ def build_report(root: str | Path) -> str:
             f" Wall time of all experiments: {as_float(timing.get('total_s')) / 60:.1f} min over every "
             "session "
             f"(the last `run_all`: {as_float(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
-            f"{timing.get('mode')}, {workers_text(timing.get('workers'))})."
+            f"{timing.get('mode')}, {plural(timing.get('workers'), 'worker')})."
         )
     out.append(run + _versions(present) + "\n")
     if "quick" in modes:

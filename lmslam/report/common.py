@@ -195,15 +195,10 @@ def figure(res: Results, name: str, caption: str) -> str:
     return f"![{caption}]({res.name}/{name})\n" if path.is_file() else f"*({name} missing)*\n"
 
 
-def workers_text(n: Any) -> str:
-    """``n`` workers, in the singular for one."""
-    return f"{n} worker{'' if n == 1 else 's'}"
-
-
 def mode_line(res: Results) -> str:
     m = res.meta
     wall = f", {m['wall_s'] / 60:.1f} min wall time over its sessions" if "wall_s" in m else ""
-    return f"*{m.get('mode', '?')} run, {workers_text(m.get('workers', '?'))}{wall}.*\n"
+    return f"*{m.get('mode', '?')} run, {plural(m.get('workers', '?'), 'worker')}{wall}.*\n"
 
 
 def learning_line(learning: Mapping[str, Any]) -> str:

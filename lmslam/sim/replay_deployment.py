@@ -72,10 +72,8 @@ class ReplayDeploymentConfig:
             raise ConfigError("deployment.poses", f"must be 0 (all) or >= 2, got {self.poses}")
         for key in ("decision_every_m", "relation_distance_m"):
             check_number(f"deployment.{key}", getattr(self, key), above=0.0)
-        if not (self.radius_m >= 0 and math.isfinite(self.radius_m)):
-            raise ConfigError("deployment.radius_m", f"must be a finite number >= 0, got {self.radius_m}")
-        if not (self.min_range_m > 0 and math.isfinite(self.min_range_m)):
-            raise ConfigError("deployment.min_range_m", f"must be finite and > 0, got {self.min_range_m}")
+        check_number("deployment.radius_m", self.radius_m, at_least=0.0)  # 0: the data set's own reach
+        check_number("deployment.min_range_m", self.min_range_m, above=0.0)
         if not 0 <= self.detection_probability <= 1:
             raise ConfigError(
                 "deployment.detection_probability", f"must lie in [0, 1], got {self.detection_probability}"

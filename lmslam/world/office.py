@@ -48,9 +48,7 @@ class OfficeConfig:
         if self.room_width_m[0] <= 0 or self.room_depth_m[0] <= 0 or self.corridor_width_m[0] <= 0:
             raise ConfigError("generator.room_width_m", "room and corridor sizes must be > 0")
         check_number("generator.resolution", self.resolution, above=0.0)
-        if not (self.resolution > 0 and self.wall_m >= self.resolution):
-            raise ConfigError("generator.wall_m", "need resolution > 0 and wall_m >= resolution")
-        check_number("generator.wall_m", self.wall_m, above=0.0)
+        check_number("generator.wall_m", self.wall_m, at_least=self.resolution)  # a wall of a cell at least
         for key in ("merge_prob", "link_prob"):  # probabilities per room
             check_number(f"generator.{key}", getattr(self, key), at_least=0.0, at_most=1.0)
         check_number("generator.door_zone_m", self.door_zone_m, above=0.0)
