@@ -10,6 +10,7 @@ import numpy as np
 
 from lmslam.errors import DataFormatError
 from lmslam.plots.style import new_figure, save
+from lmslam.results import plural
 
 
 def read_log(path: str | Path) -> dict[str, np.ndarray]:
@@ -44,7 +45,7 @@ def plot_learning_curve(log: dict[str, np.ndarray], out: str | Path) -> Path:
         for i, x in enumerate(switches):
             ax.axvline(x, color="0.3", lw=0.6, ls="--", label="critic becomes actor" if i == 0 else None)
         if (~ok).any():
-            ax.plot([], [], " ", label=f"{int((~ok).sum())} failed episodes (not shown)")
+            ax.plot([], [], " ", label=f"{plural(int((~ok).sum()), 'failed episode')} (not shown)")
         if ok.any():  # a few outliers should not flatten the curve
             top = max(float(np.percentile(e[ok], 99)), float(np.nanmax(log["actor_mean_E"])))
             ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)  # every E zero: a flat line at the bottom

@@ -54,3 +54,86 @@ def test_a_cell_is_resolved_when_one_of_its_states_is():
     grid = resolved_grid(SoftmaxPolicy(BINS, q, q_se=se))
     assert grid[0, Place.CORRIDOR + 1] and grid.sum() == 1
     assert not resolved_grid(SoftmaxPolicy(BINS, q)).any()  # a file without standard errors: none
+
+
+def test_a_cell_is_resolved_at_the_alpha_of_the_learning_run():
+    q, se = np.full((BINS.n_states, 2), np.nan), np.full((BINS.n_states, 2), np.nan)
+    c = idx(80, 4, np.inf, Place.JUNCTION)
+    q[c], se[c] = [0.0, 1.0], [0.5, 0.5]  # 1 > 0.67 * 0.71: resolved at alpha 0.5, not at 0.05
+    loose = SoftmaxPolicy(BINS, q, q_se=se, metadata={"config": {"alpha": 0.5}})
+    assert resolved_grid(loose)[2, Place.JUNCTION + 1] and resolved_grid(loose).sum() == 1
+    assert not resolved_grid(SoftmaxPolicy(BINS, q, q_se=se)).any()
+
+
+def learned(state: int, q_row: list[float], q_se: bool = True) -> SoftmaxPolicy:
+    """A policy whose only converged state is ``state`` (with standard errors of 0.5 when ``q_se``)."""
+    q, counts = np.full((BINS.n_states, 2), np.nan), np.zeros((BINS.n_states, 2), dtype=int)
+    converged = np.zeros((BINS.n_states, 2), dtype=bool)
+    q[state], counts[state], converged[state] = q_row, [10, 10], True
+    se = np.where(np.isfinite(q), 0.5, np.nan) if q_se else None
+    return SoftmaxPolicy(BINS, q, counts=counts, converged=converged, q_se=se)
+
+
+@pytest.fixture
+def drawn(monkeypatch):
+    """The figures plot_policies saves, still drawable after it closed them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    import lmslam.plots.policy as module
+
+    figures, save = [], module.save
+
+    def keep(fig, path, **kwargs):
+        save(fig, path, **kwargs)
+        FigureCanvasAgg(fig).draw()
+        figures.append(fig)
+
+    monkeypatch.setattr(module, "save", keep)
+    return figures
+
+
+def test_fig4_shows_the_places_learned_cell_by_cell_hatched_where_none_converged(tmp_path, drawn):
+    near_corridor = learned(idx(80, 4, 1.0, Place.CORRIDOR), [0.0, 3.0])  # drop: resolved
+    none_junction = learned(idx(80, 4, np.inf, Place.JUNCTION), [0.0, -3.0], q_se=False)
+    plot_policies([near_corridor, none_junction], tmp_path / "fig4.png", ["2 m", "1 m"], suptitle="ranges")
+    (fig,) = drawn
+    first, second, colorbar = fig.axes
+    for ax, title, cell in ((first, "2 m", (0, 0)), (second, "1 m", (2, 1))):
+        assert ax.get_title() == title
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["corridor", "junction"]
+        assert [t.get_text() for t in ax.get_yticklabels()] == ["<2 m", ">=2 m", "none"]
+        (image,) = ax.images
+        assert image.get_clim() == (0.0, 1.0) and image.origin == "lower"
+        shown = np.asarray(image.get_array())
+        assert shown.shape == (3, 2) and np.count_nonzero(shown != 0.5) == 1  # the prior elsewhere
+        assert (shown[cell] > 0.9) == (ax is first) and (shown[cell] < 0.1) == (ax is second)
+        hatched = {(x + 0.5, y + 0.5) for x, y in (p.get_xy() for p in ax.patches)}  # (column, row)
+        assert hatched == {(j, i) for i in range(3) for j in range(2)} - {(cell[1], cell[0])}
+        assert all(p.get_hatch() == "///" and not p.get_fill() for p in ax.patches)  # the colour shows
+    assert [ln.get_xydata().tolist() for ln in first.get_lines()] == [[[0.0, 0.0]]]  # the resolved cell's dot
+    assert not second.get_lines()
+    assert first.get_ylabel() == "distance to nearest marker" and second.get_ylabel() == ""
+    assert colorbar.get_ylabel() == "p(drop | s)"
+    assert fig.get_suptitle() == "ranges"
+    assert "dot: a choice there rests on a significant Q difference" in fig.texts[0].get_text()
+
+
+def test_fig4_without_standard_errors_has_no_dot_in_its_key_and_shows_every_place_when_none_learned(
+    tmp_path, drawn
+):
+    plot_policies([SoftmaxPolicy(BINS)], tmp_path / "fig4.png")
+    (fig,) = drawn
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["none", "room", "doorway", "corridor", "junction"]
+    assert len(ax.patches) == 15 and ax.get_title() == "" and fig.get_suptitle() == ""
+    assert fig.texts[0].get_text() == "hatched: no converged state, the prior's p(drop)"
+
+
+def test_fig4s_key_wraps_to_the_figure_below_the_axes(tmp_path, drawn):
+    plot_policies([learned(idx(80, 4, 1.0, Place.CORRIDOR), [0.0, 3.0])], tmp_path / "fig4.png")
+    (fig,) = drawn
+    (key,) = fig.texts
+    renderer = fig.canvas.get_renderer()
+    box = key.get_window_extent(renderer)
+    assert "\n" in key.get_text() and box.x1 <= fig.bbox.x1  # a one-column figure is narrow
+    assert box.y1 <= min(ax.get_tightbbox(renderer).y0 for ax in fig.axes)  # the labels clear it

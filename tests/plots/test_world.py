@@ -1,14 +1,17 @@
 """The Fig. 2-style environment picture: class colours where the classes are, walls black."""
 
+import dataclasses
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import to_rgb
 
 from lmslam.plots import style
 from lmslam.plots.world import place_image, plot_environment
 from lmslam.world import load_environment
-from lmslam.world.types import Place
+from lmslam.world.types import NO_PLACE, Place
+from tests.sim.maps import manhattan
 
 
 def test_place_image_colours() -> None:
@@ -53,3 +56,38 @@ def test_the_same_figure_saves_the_same_bytes_at_another_time(tmp_path: Path, mo
     for suffix in (".png", ".pdf", ".svg", ".eps"):
         first, second = (tmp_path / run / f"map{suffix}" for run in "ab")
         assert first.read_bytes() == second.read_bytes()
+
+
+def test_place_image_greys_free_cells_without_a_place() -> None:
+    env = manhattan(rows=2)
+    places = env.places.copy()
+    places[:, :20] = NO_PLACE  # the free cells of 20 columns lose their class
+    unplaced = env.map.free & (places == NO_PLACE)
+    img = place_image(dataclasses.replace(env, places=places))
+    assert unplaced.any() and np.allclose(img[unplaced], 0.85)
+    corridor = places == Place.CORRIDOR
+    assert corridor.any() and np.allclose(img[corridor], to_rgb(style.PLACE_COLORS[Place.CORRIDOR]))
+
+
+def test_plot_environment_lays_the_map_out_in_metres_from_its_origin_and_names_its_classes() -> None:
+    env = load_environment("office-1")  # 39.1 x 24.9 m from (-0.5, -0.5): not square
+    ax = plot_environment(env, path=np.zeros((0, 3)), markers=np.zeros((0, 2)))
+    (image,) = ax.images
+    assert image.origin == "lower"  # row 0 of the map at the bottom
+    np.testing.assert_allclose(image.get_extent(), (-0.5, 38.6, -0.5, 24.4))
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["room", "doorway", "corridor", "junction"]
+    assert not ax.lines and len(ax.collections) == 1  # no path, no markers: only the features
+    assert ax.get_title() == "office-1"
+
+
+def test_plot_environment_titles_the_map_by_its_label_unless_told() -> None:
+    env = load_environment("manhattan")
+    assert plot_environment(env, legend=False).get_title() == "Manhattan"
+    assert plot_environment(env, legend=False, title="streets").get_title() == "streets"
+
+
+def test_plot_environment_draws_on_the_axes_given_in_equal_aspect() -> None:
+    fig, ax = plt.subplots()
+    assert plot_environment(manhattan(rows=2), ax=ax, legend=False) is ax
+    assert ax.get_aspect() == 1.0 and fig.axes == [ax]
+    plt.close(fig)
