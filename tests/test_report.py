@@ -339,6 +339,8 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
          {"per_episode": {"loop closures": {"manhattan": [0.0, 29.8]}},
           "figures": {"curves-manhattan.png": "Place recognition, Manhattan"}},
          ["| Loop closures per episode | 0.0 | 29.8 |", "![Place recognition, Manhattan]"]),
+        ("aliasing", "aliasing", ["false 0, cauchy", "false 0.5, cauchy"],
+         ["false 0, cauchy", "false 0.5, cauchy"], {}, []),
     ],
 )  # fmt: skip
 def test_report_says_what_a_variant_changes(
@@ -977,3 +979,448 @@ def test_paired_comparisons_at_p_equal_to_alpha_are_not_significant(tmp_path: Pa
     assert [r["approach"] for r in _paired_rows(res, ["ours", "always", "never"], ["a"], "nn")] == ["always",
                                                                                                     "never"]
     assert _is_lowest(res, "ours", ["ours", "always", "never"], association="nn", environment="a")  # a tie
+
+
+def test_the_learning_time_says_whether_each_learning_run_ended_stable(tmp_path: Path) -> None:
+    for name, learning in (("manhattan", LEARNING),
+                           ("real_robot", LEARNING | {"converged": False, "stop_reason": "episode budget"})):
+        make(tmp_path, name, fake_rows({"ours": 2.0, "never": 3.0}, association="nn"), ["association"],
+             {"environment": "office-8", "associations": ["nn"], "approaches": ["ours", "never"],
+              "learning": learning})  # fmt: skip
+    text = build_report(tmp_path)
+    assert "Manhattan, 1,400 episodes in 9.00 min (0.39 s per episode; policy stable)." in text
+    assert "counterpart, 1,400 episodes in 9.00 min (0.39 s per episode; stopped: episode budget);" in text
+
+
+def test_the_substitutions_name_the_association_variants_only_beyond_the_first(tmp_path: Path) -> None:
+    means = {"ours": 41.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0}
+    rows = [r for x in ("nn", "jcbb") for r in fake_rows(means, association=x)]
+    meta = {"dataset": "victoria-park", "runs": 8, "approaches": list(means)}
+    make(tmp_path, "victoria_park", rows, ["association"], {**meta, "associations": ["nn", "jcbb"]})
+    assert "**Association variants (beyond the paper)** in victoria_park (JCBB): evaluations" in build_report(
+        tmp_path
+    )
+    make(tmp_path, "victoria_park", rows, ["association"], {**meta, "associations": ["nn"]})
+    assert "Association variants" not in build_report(tmp_path)
+
+
+def test_fr101_stands_in_for_fr106_in_fig_4_too(tmp_path: Path) -> None:
+    """sensor_range names one ``environment``, not a list of them."""
+    rows = fake_rows({"ours": 3.0, "never": 6.0}, association="nn", sensor_range=1.0)
+    meta = {"environment": "fr101", "real_maps": True, "ranges": [1.0], "runs": 8,
+            "learning": {"1": LEARNING}}  # fmt: skip
+    make(tmp_path, "sensor_range", rows, ["association", "sensor_range"], meta)
+    assert "FR101 (another Freiburg office building) takes its place in Fig. 4." in build_report(tmp_path)
+
+
+def test_a_quick_run_is_said_to_check_the_pipeline_not_the_claims(tmp_path: Path) -> None:
+    rows = fake_rows({"ours": 2.0, "never": 3.0}, association="nn")
+    meta = {"environment": "manhattan", "associations": ["nn"], "approaches": ["ours", "never"]}
+    make(tmp_path, "manhattan", rows, ["association"], meta)
+    assert "**This is a quick run**" not in build_report(tmp_path)
+    make(tmp_path, "manhattan", rows, ["association"], {**meta, "mode": "quick"})
+    text = build_report(tmp_path)
+    assert "Mode: quick." in text and "**This is a quick run**: few runs" in text
+
+
+def test_a_report_whose_checked_claims_all_hold_says_so(tmp_path: Path) -> None:
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0, "random": 9.0, "never": 16.0}, association="nn"),
+         ["association"], {"environment": "manhattan", "runs": 8, "associations": ["nn"],
+                           "approaches": ["ours", "random", "never"], "learning": LEARNING})  # fmt: skip
+    text = build_report(tmp_path)
+    assert "## Where the paper's claims do not hold here\n\n- Every claim checked below holds in these " \
+        "results.\n" in text  # fmt: skip
+
+
+def test_a_folder_with_a_meta_but_no_summary_is_not_run(tmp_path: Path) -> None:
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0, "never": 16.0}, association="nn"), ["association"],
+         {"environment": "manhattan", "associations": ["nn"], "approaches": ["ours", "never"]})  # fmt: skip
+    (tmp_path / "manhattan" / "summary.csv").unlink()
+    text = build_report(tmp_path)
+    assert "## Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B)\n\nNot run here" in text
+    assert "Mode: nothing run." in text
+
+
+def test_a_sections_mode_line_gives_its_wall_time_in_minutes(tmp_path: Path) -> None:
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0, "never": 16.0}, association="nn"), ["association"],
+         {"environment": "manhattan", "associations": ["nn"], "approaches": ["ours", "never"]})  # fmt: skip
+    assert "*full run, 2 workers, 10.0 min wall time over its sessions.*" in build_report(tmp_path)
+
+
+def test_the_learning_line_gives_the_default_alpha_and_a_promoted_open_critic() -> None:
+    from lmslam.report.common import learning_line
+
+    known = LEARNING | {"resolved": 3, "decided": 14}
+    assert "its choice resolved in 3 of the 14 states it decides (sign of Q(drop) - Q(keep) significant at " \
+        "0.05;" in learning_line(known)  # fmt: skip
+    cut = known | {"open_critic": {"compared": 14, "drop": 6, "keep": 0}}
+    promoted = "(its converged rows make the policy: at_budget = promote)"
+    assert f"the critic the budget cut off {promoted} found dropping" in learning_line(
+        cut | {"promoted_at_budget": True}
+    )
+    assert promoted not in learning_line(cut) and promoted not in learning_line(
+        cut | {"promoted_at_budget": False}
+    )
+
+
+def test_why_not_names_only_the_learning_runs_that_stopped_at_their_budget() -> None:
+    from lmslam.report.common import why_not
+
+    means = {"ours": 3.0, "always": 2.0, "never": 4.0}
+    cut = LEARNING | {"converged": False, "episodes": 900}
+    text = why_not(means, [LEARNING, cut], 0.2, "Table II")
+    assert "1 of 2 learning runs stopped at their budget before the policy was stable (900 episodes)" in text
+    assert "stopped at their budget" not in why_not(means, [LEARNING], 0.2, "Table II")
+
+
+def test_a_place_preference_needs_more_drops_than_the_share_of_the_decision_points() -> None:
+    from lmslam.report.manhattan import _place_preference
+
+    level = {"drops": {"corridor": 0.8, "junction": 0.2}, "decisions": {"corridor": 0.8, "junction": 0.2}}
+    assert _place_preference(level, {}) == ""  # drops exactly where the decisions are: no preference
+
+
+def test_the_manhattan_verdict_counts_the_paired_wins_apart_from_welchs(tmp_path: Path) -> None:
+    # the same offsets on every seed: paired, Uncertainty's 0.2 above ours is significant, by Welch it is not
+    rows = fake_rows({"ours": 3.0, "uncertainty": 3.2, "never": 16.0}, association="nn")
+    make(tmp_path, "manhattan", rows, ["association"],
+         {"environment": "manhattan", "runs": 8, "associations": ["nn"],
+          "approaches": ["ours", "uncertainty", "never"], "learning": LEARNING})  # fmt: skip
+    text = build_report(tmp_path)
+    assert ("- Manhattan: ours is significantly better in 3 of 6 approach/error pairs by Welch's test (6 "
+            "paired by seed), not in all; against the paper's own baselines in 3 of 3.") in text  # fmt: skip
+
+
+def test_the_paired_critics_policy_names_who_lies_below_and_who_above_it(tmp_path: Path) -> None:
+    from lmslam.report.common import Results
+    from lmslam.report.manhattan import _paired_critic
+
+    both = summarize_runs(fake_rows({"paired": 3.0, "ours": 4.0, "never": 2.0}, runs=16, association="nn"),
+                          ["association"], ("E",), ours="paired")  # fmt: skip
+    pc = {"association": "nn", "phrase": "2 generations", "states": 0, "both": both}
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
+         {"paired_critic": pc})  # fmt: skip
+    (text,) = _paired_critic(Results(tmp_path, "manhattan"), ["ours", "never"])
+    assert "in 2 generations: it estimated no difference. Over the evaluation's and the replication's " \
+        "seeds (16 runs) its policy has E 3.00 against ours 4.00 (paired p <0.001)" in text  # fmt: skip
+    assert text.endswith("significantly below it, paired: Never; significantly above it: Our approach.\n")
+
+
+def test_a_rule_significantly_above_an_approach_is_not_counted_below_it(tmp_path: Path) -> None:
+    from lmslam.report.common import Results
+    from lmslam.report.manhattan import _rule_search
+
+    name = "Best rule (a)"
+    held = summarize_runs(fake_rows({name: 5.0, "ours": 3.0, "equidistant": 8.0, "never": 9.0},
+                                    association="nn"), ["association"], METRICS, ours=name)  # fmt: skip
+    training = summarize_runs(fake_rows({"a": 2.0, "equidistant": 3.0}), [], ("E",), ours="equidistant")
+    rule = {"runs": 8, "seed": 7, "rules": 2, "best": "a", "best_name": name, "association": "nn",
+            "training": training, "held_out": held, "both": []}  # fmt: skip
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
+         {"rule_search": rule})  # fmt: skip
+    (text,) = _rule_search(Results(tmp_path, "manhattan"), ["ours", "equidistant", "never"])
+    assert "is significantly below 2 of the 3 approaches in E" in text  # Equidistant and Never, not ours
+    assert "the learner misses it" not in text
+
+
+def test_table_two_shows_every_paper_number_beside_ours_on_the_real_maps(tmp_path: Path) -> None:
+    approaches = ["ours", "density", "always", "equidistant", "random", "never"]
+    rows = []
+    for env in ENVS:
+        rows += fake_rows(dict(zip(approaches, (2.0, 3.0, 4.0, 5.0, 6.0, 10.0), strict=True)),
+                          association="nn", environment=env)  # fmt: skip
+    meta = {"environments": ENVS, "real_maps": True, "runs": 8, "associations": ["nn"],
+            "approaches": approaches, "folds": {e: LEARNING for e in ENVS}}  # fmt: skip
+    make(tmp_path, "crossval", rows, ["association", "environment"], meta)
+    text = build_report(tmp_path)
+    assert ("| Approach | Intel A paper | Intel A ours | Intel B paper | Intel B ours | FR079 A paper | "
+            "FR079 A ours | FR079 B paper | FR079 B ours | FR106 paper | FR101 (for FR106) ours | Average "
+            "paper | Average ours | ÷ Never paper | ÷ Never ours |") in text  # fmt: skip
+    # Table II of the paper, row by row (Intel A, Intel B, FR079 A, FR079 B, FR106, average)
+    paper = {
+        "Our approach": "4.30 0.45 2.62 2.39 5.29 3.01", "Density": "4.95 0.53 3.03 2.74 7.99 3.85",
+        "Always": "6.18 1.36 5.75 4.87 10.30 5.69", "Equidistant": "7.09 1.80 7.12 5.84 10.59 6.49",
+        "Random": "6.65 4.93 7.68 7.34 13.07 7.93", "Never": "14.32 10.24 15.58 14.64 26.67 16.29",
+    }  # fmt: skip
+    for label, numbers in paper.items():
+        cells = next(x for x in text.splitlines() if x.startswith(f"| {label} |")).split(" | ")
+        assert " ".join(cells[1:11:2]) + " " + cells[11] == numbers
+
+
+def test_table_two_on_other_real_maps_has_no_paper_columns_per_environment(tmp_path: Path) -> None:
+    envs = ["intel-a", "intel-b"]
+    rows = [r for e in envs for r in fake_rows({"ours": 2.0, "never": 10.0}, association="nn", environment=e)]
+    make(tmp_path, "crossval", rows, ["association", "environment"],
+         {"environments": envs, "real_maps": True, "runs": 8, "associations": ["nn"],
+          "approaches": ["ours", "never"], "folds": {e: LEARNING for e in envs}})  # fmt: skip
+    text = build_report(tmp_path)
+    header = "| Approach | Intel A | Intel B | Average paper | Average ours | ÷ Never paper | ÷ Never ours |"
+    assert header in text
+    h = half(8)
+    assert f"| Our approach | 2.00 ± {h:.2f} | 2.00 ± {h:.2f} | 3.01 | 2.00 | 0.18 | 0.20 |" in text
+
+
+@pytest.mark.parametrize(("never", "said"), [(5.0, True), (12.0, False)])
+def test_table_two_explains_a_never_far_below_the_papers(tmp_path: Path, never: float, said: bool) -> None:
+    envs = ["intel-a", "intel-b"]
+    rows = [r for e in envs
+            for r in fake_rows({"ours": 2.0, "never": never}, association="nn", environment=e)]  # fmt: skip
+    make(tmp_path, "crossval", rows, ["association", "environment"],
+         {"environments": envs, "real_maps": True, "runs": 8, "associations": ["nn"],
+          "approaches": ["ours", "never"], "folds": {e: LEARNING for e in envs}})  # fmt: skip
+    text = build_report(tmp_path)
+    assert (f"Our Never averages E = {never:.2f} against the paper's 16.29." in text) == said
+
+
+def test_ours_is_lowest_where_another_approach_has_no_mean(tmp_path: Path) -> None:
+    from lmslam.report.crossval import _lowest_in
+
+    res = _results(tmp_path, [
+        {"metric": "E", "approach": "ours", "association": "nn", "environment": "a", "mean": 2.0},
+        {"metric": "E", "approach": "always", "association": "nn", "environment": "a", "mean": 3.0},
+        {"metric": "E", "approach": "ours", "association": "nn", "environment": "b", "mean": 2.0},
+        {"metric": "E", "approach": "always", "association": "nn", "environment": "b", "mean": float("nan")},
+    ])  # fmt: skip
+    assert _lowest_in(res, ["ours", "always", "never"], ["a", "b"], "nn") == ["a", "b"]
+
+
+
+def test_an_approach_without_an_average_does_not_keep_ours_from_the_lowest(tmp_path: Path) -> None:
+    """Every Always run failed in intel-b: it has no average, and ours, lowest wherever it was compared,
+    holds Table II's claim."""
+    envs, rows = ["intel-a", "intel-b"], []
+    for e in envs:
+        rows += fake_rows({"ours": 2.0, "always": 3.0, "never": 10.0}, association="nn", environment=e)
+    for r in rows:
+        r["failed"] = r["failed"] or (r["approach"] == "always" and r["environment"] == "intel-b")
+    make(tmp_path, "crossval", rows, ["association", "environment"],
+         {"environments": envs, "real_maps": True, "runs": 8, "associations": ["nn"],
+          "approaches": ["ours", "always", "never"], "folds": {e: LEARNING for e in envs}})  # fmt: skip
+    text = build_report(tmp_path)
+    assert "**Here:** holds (lowest mean E in every held-out environment and on average)." in text
+    assert "Table II: ours is not the lowest everywhere." not in text
+
+def marker_benefit_meta(**extra: object) -> dict:
+    """A marker_benefit meta.json: the pose-consistency check, the gain by returns and two headrooms (one on
+    a single seed, too few to show) at x1."""
+    from lmslam.report.marker_benefit import OWN_ASSOCIATIONS
+
+    room = {
+        "seeds": 3, "schedules": 5, "select_draws": 1, "correlation": 0.3, "p_welch_vs_equidistant": 0.01,
+        "place_sd": 0.4, "needed_runs": 40, "needed_vs_equidistant": 2.5,
+        "first": {"best": 2.0, "best_first": 2.0},
+        "test": {"best": 3.2, "best_first": 3.3, "mean": 3.5, "equidistant": 3.0, "never": 4.0},
+        "drop_shares": {"chosen": {"doorway": 0.33, "room": 0.60, "corridor": 0.07},
+                        "all": {"doorway": 0.30, "room": 0.62, "corridor": 0.08}},
+    }  # fmt: skip
+    return {
+        "environment": "manhattan", "runs": 8, "noise_scales": [0.5, 1.0],
+        "approaches": ["always", "equidistant", "never"],
+        "pose_consistency": {"as configured": {"1": {"beyond_999": 0.05, "median": 4.0}},
+                             "rebuilt every scan": {"1": {"beyond_999": 0.002, "median": 2.4}},
+                             OWN_ASSOCIATIONS: {"1": {"beyond_999": 0.03, "median": 3.1}}},
+        "gain_by_returns": {"1": {"0": {"mean": 0.0, "half": 0.1, "n": 10},
+                                  "2": {"mean": -0.5, "half": 0.2, "n": 8},
+                                  "10": {"mean": -1.2, "half": 0.3, "n": 5}}},
+        "headroom": {"manhattan": room, "office-6": room | {"seeds": 1}},
+        **extra,
+    }  # fmt: skip
+
+
+def test_report_says_how_much_markers_can_gain_at_all(tmp_path: Path) -> None:
+    # the best deployment: Always at x0.5 (0.90 of Never's E), Equidistant at x1 (0.80)
+    rows = fake_rows({"always": 3.6, "equidistant": 3.8, "never": 4.0}, noise_scale=0.5)
+    rows += fake_rows({"always": 7.2, "equidistant": 6.4, "never": 8.0}, noise_scale=1.0)
+    make(tmp_path, "marker_benefit", rows, ["noise_scale"], marker_benefit_meta())
+    text = build_report(tmp_path)
+    assert ("keeps at least 0.80 of Never's E at every noise scale from x0.5 to x1 (lowest: Equidistant at "
+            "x1); in the paper, Always alone keeps 0.35 and the learned policy 0.18.") in text  # fmt: skip
+    sd = float(np.linspace(-1.5, 1.5, 8).std(ddof=1))
+    assert ("so a policy has less to win: at x1 the best deployment removes 1.60 E on average, against a "
+            f"run-to-run standard deviation of Never's E of {sd:.2f}.") in text  # fmt: skip
+    assert "- Markers gain less in `manhattan` than in the paper's Table II: the best baseline or " \
+        "heuristic keeps >= 0.80 of Never's E at every odometry noise from x0.5 to x1" in text  # fmt: skip
+    assert ("at x1, 5.0% of the poses lie beyond chi2_3(0.999) (0.1 % if consistent; median NEES 4.00 "
+            "against 2.37): over-confident, and every association gate, computed from it, with it. Rebuilt "
+            "every scan (`slam.local_map_scans = 1`) it is 0.2% (2.40). With the associations NN makes "
+            "itself, rebuilt every scan, it is 3.0% (3.10): over-confident, with the association's own "
+            "errors the only change.") in text  # fmt: skip
+    # the returns' counts are numbers: 10 is the most, not "2"
+    assert ("is +0.00 ± 0.10 (10 runs) in runs whose markers came back 0 times and -1.20 ± 0.30 (5 runs) in "
+            "runs with 10 or more returns") in text  # fmt: skip
+    # the headroom: on one seed it is not shown
+    assert "Does it matter where the markers go? In Manhattan, of 5 random schedules per seed (3 seeds" in (
+        text
+    )
+    assert "In office-6" not in text and "headroom-office-6" not in text
+    assert "correlates between the first and the test draw at 0.30: most of a lucky schedule's lead is the " \
+        "sensor noise's" in text  # fmt: skip
+    # lowest on the test draw among the random schedules, but above Equidistant: not below it, whatever p says
+    assert "The clairvoyant choice is not significantly below Equidistant on the test draw (p = 0.010" in text
+    assert ("The clairvoyant choices' drops fall on the place classes as all schedules' do (the largest "
+            "difference: doorway 33% of their drops against 30%)") in text  # fmt: skip
+    # where a deployment keeps less of Never's E than the paper's Always, nothing is said to be missing
+    rows = [{**r, "E": r["E"] - 4.4} if r["approach"] == "equidistant" and r["noise_scale"] == 1.0 else r
+            for r in rows]  # fmt: skip
+    make(tmp_path, "marker_benefit", rows, ["noise_scale"], marker_benefit_meta())
+    text = build_report(tmp_path)
+    assert "(lowest: Equidistant at x1)" in text and "Markers gain less" not in text
+
+
+def test_the_plain_rule_at_a_single_noise_scale_says_nothing_of_the_drift(tmp_path: Path) -> None:
+    from lmslam.report.common import Results
+    from lmslam.report.marker_benefit import _plain_rule
+
+    rows = fake_rows({"always": 9.0, "never": 10.0}, noise_scale=1.0)
+    for r in rows:
+        r["E_unrecognised"] = r["E"] / 2
+    summary = summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), ours="never")
+    rule = {"runs": 8, "new_feature_confidence": 0.95, "summary": summary}
+    make(tmp_path, "marker_benefit", fake_rows({"always": 3.0, "never": 4.0}, noise_scale=1.0),
+         ["noise_scale"], {"plain_rule": rule})  # fmt: skip
+    (text,) = _plain_rule(Results(tmp_path, "marker_benefit"), ["always"], [1.0], 1.0)
+    assert "(the paper's Never: 16.29 on average in Table II); 0.50 of it are features seen again" in text
+
+
+def test_report_notes_where_fig_4s_claims_do_not_show(tmp_path: Path) -> None:
+    rows = [r for s in (2.0, 0.5) for r in fake_rows({"ours": 3.0, "never": 6.0}, association="nn",
+                                                     sensor_range=s)]  # fmt: skip
+    # at 0.5 m more drops in doorways than at 2 m, but fewer than the doorways' share of the decision points
+    shares = {"2": {"drops": {"doorway": 0.05}, "decisions": {"doorway": 0.2}, "n": 50},
+              "0.5": {"drops": {"doorway": 0.1}, "decisions": {"doorway": 0.2}, "n": 50}}  # fmt: skip
+    spread = {"2": {"distance": 0.1, "place": 0.9}, "0.5": {"distance": 0.2, "place": 0.1}}
+    make(tmp_path, "sensor_range", rows, ["association", "sensor_range"],
+         {"environment": "fr101", "real_maps": True, "ranges": [2.0, 0.5], "runs": 8,
+          "learning": {"2": LEARNING, "0.5": LEARNING}, "place_shares": shares, "policy_spread": spread})
+    text = build_report(tmp_path)
+    assert "at 0.5 m 10% of the drops are in doorways (doorways are 20% of the decision points), at 2 m " \
+        "5%: the doorway preference does not show." in text  # fmt: skip
+    assert "0.5 m 0.20 / 0.10, 2 m 0.10 / 0.90: distance mattering more and place less with the larger " \
+        "range does not show." in text  # fmt: skip
+    assert "- Fig. 4: the small-range policy does not prefer doorways more than the large-range one." in text
+    assert "- Fig. 4: the larger range does not shift the policy from place to distance." in text
+
+
+def test_a_doorway_heuristic_lower_but_not_significantly_is_not_said_to_lower_e(tmp_path: Path) -> None:
+    dropped = {"ours": 5, "never": 0, "doorway": 2}
+    returns = {"ours": 1.0, "never": 0.0, "doorway": 1.6}
+    rows = fake_rows({"ours": 3.0, "never": 3.1, "doorway": 2.9}, association="nn", sensor_range=0.5)
+    for r in rows:  # Doorway 0.1 below ours on average, +-1 around it seed by seed: no paired significance
+        r.update(markers_dropped=dropped[r["approach"]], marker_returns=returns[r["approach"]])
+        if r["approach"] == "doorway":
+            r["E"] += 1.0 if r["seed"] % 2 else -1.0
+    metrics = (*METRICS, "markers_dropped", "marker_returns")
+    folder = ResultsFolder(tmp_path / "sensor_range")
+    folder.write_summary(summarize_runs(rows, ["association", "sensor_range"], metrics))
+    folder.write_meta(
+        {"experiment": "sensor_range", "mode": "full", "workers": 2, "wall_s": 60.0, "environment": "fr101",
+         "real_maps": True, "ranges": [0.5], "runs": 8, "learning": {"0.5": LEARNING},
+         "place_shares": {"0.5": {"drops": {"doorway": 0.0}, "decisions": {"doorway": 0.02}, "n": 40}}}
+    )  # fmt: skip
+    text = build_report(tmp_path)
+    assert "at 0.5 m: E 2.90 against ours 3.00 (paired p 0." in text
+    assert "lower E here" not in text and "a preference for doorways shows no gain in E here." in text
+
+
+def test_a_tie_breaks_victoria_parks_strict_ordering(tmp_path: Path) -> None:
+    means = {"ours": 20.0, "equidistant": 20.0, "always": 26.0, "random": 78.0, "never": 130.0}
+    make(tmp_path, "victoria_park", fake_rows(means, association="nn"), ["association"],
+         {"dataset": "victoria-park", "runs": 8, "approaches": list(means), "associations": ["nn"],
+          "learning": LEARNING})  # fmt: skip
+    text = build_report(tmp_path)
+    assert "**Here:** the ordering does not hold: Our approach (20.0) ≥ Equidistant (20.0), p = " in text
+
+
+def table1(learning: dict = LEARNING, associations: tuple[str, ...] = ("nn",)) -> dict:
+    """The meta.json of a Table I analog run."""
+    return {"environment": "office-8", "real_maps": False, "runs": 10, "approaches": ["ours", "never"],
+            "associations": list(associations), "n_features": 70, "learning": learning,
+            "detector": {"radius": 0.9, "range_sigma": 0.3, "bearing_sigma": 0.05}}  # fmt: skip
+
+
+def test_table1_notes_a_large_fall_of_the_pose_errors_that_is_not_significant(tmp_path: Path) -> None:
+    rows = []  # two runs each: ours 60 % below Never in every error, at a spread no test resolves
+    for approach, values in (("ours", (1.0, 19.0)), ("never", (24.0, 26.0))):
+        for seed, e in enumerate(values):
+            rows.append({"association": "nn", "approach": approach, "seed": seed, "E": e, "trans_err": e / 10,
+                         "rot_err": e / 100, "ate": e / 5, "failed": False})  # fmt: skip
+    unstable = LEARNING | {"converged": False, "stop_reason": "episode budget"}
+    make(tmp_path, "real_robot", rows, ["association"], table1(unstable))
+    text = build_report(tmp_path)
+    size = ("its translational error is 60% below Never's and its rotational error 60% below, against the "
+            "paper's 76% and 62% below")  # fmt: skip
+    assert f"- Table I analog: {size}; significantly in 0 of 3 errors." in text
+    # lower in every error: no explanation of why ours does not win, though its learning was cut off
+    assert "Why, as far as we can tell" not in text
+
+
+def test_table1_says_when_every_front_end_gives_the_same_numbers(tmp_path: Path) -> None:
+    rows = [r for x in ("nn", "jcbb")
+            for r in fake_rows({"ours": 18.0, "never": 25.0}, runs=10, association=x)]  # fmt: skip
+    make(tmp_path, "real_robot", rows, ["association"], table1(associations=("nn", "jcbb")))
+    said = "Every front end gives the same means and intervals here"
+    assert said in build_report(tmp_path)
+    rows = [{**r, "E": r["E"] + 1.0} if r["association"] == "jcbb" else r for r in rows]
+    make(tmp_path, "real_robot", rows, ["association"], table1(associations=("nn", "jcbb")))
+    text = build_report(tmp_path)
+    assert "| Approach | E (NN) | E (JCBB) |" in text and said not in text
+
+
+def test_a_variant_counts_only_deployments_below_nevers_e(tmp_path: Path) -> None:
+    column = "robust_kernel"
+    rows = []  # Random is significantly above Never's E under both kernels: not below it
+    for v in ("none", "cauchy"):
+        rows += fake_rows({"always": 3.0, "random": 5.0, "never": 4.0}, association="nn",
+                          environment="manhattan", **{column: v})  # fmt: skip
+    make(tmp_path, "robust_backend", rows, ["environment", column, "association"],
+         {"environments": ["manhattan"], "variant_column": column, "variants": ["none", "cauchy"],
+          "variant_labels": ["none", "cauchy"], "runs": 8, "approaches": ["always", "random", "never"]},
+         ours="never")  # fmt: skip
+    assert "| Significantly below Never's E | 1 of 2 | 1 of 2 |" in build_report(tmp_path)
+
+
+def test_the_robust_back_end_names_no_approach_it_did_not_run(tmp_path: Path) -> None:
+    from lmslam.report.common import Results, robust_variant
+
+    first = fake_rows({"ours": 3.0, "uncertainty": 2.5, "never": 3.5}, association="nn")
+    robust = fake_rows({"ours": 1.0, "never": 4.0}, association="nn")  # Uncertainty not run robustly
+    rb = {"kernel": "cauchy", "scale": 1.0, "runs": 8, "association": "nn",
+          "summary": summarize_runs(robust, ["association"], METRICS),
+          "gaussian": summarize_runs(first, ["association"], METRICS)}  # fmt: skip
+    make(tmp_path, "manhattan", first, ["association"], {"robust_backend": rb})
+    (text,) = robust_variant(Results(tmp_path, "manhattan"), ["ours", "uncertainty", "never"], "nn")
+    assert ("Ours is significantly lower there in 3 of 3 approach/error pairs by Welch's test (in all three "
+            "errors against Never), and in 3 of 3 approach/error pairs paired by seed (in all three errors "
+            "against Never).") in text  # fmt: skip
+
+
+def test_victoria_parks_order_with_the_robust_back_end_runs_from_the_lowest_e(tmp_path: Path) -> None:
+    gaussian = {"ours": 41.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0}
+    group = ["association"]
+    for robust, order, holds in (
+        ({"ours": 9.0, "equidistant": 12.0, "always": 20.0, "random": 50.0, "never": 70.0},
+         "Our approach (9.0) < Equidistant (12.0) < Always (20.0) < Random (50.0) < Never (70.0)", "holds"),
+        ({"ours": 15.0, "equidistant": 12.0, "always": 20.0, "random": 50.0, "never": 70.0},
+         "Equidistant (12.0) < Our approach (15.0) < Always (20.0) < Random (50.0) < Never (70.0)",
+         "does not hold"),
+    ):  # fmt: skip
+        rb = {"kernel": "cauchy", "scale": 1.0, "runs": 8, "association": "nn",
+              "summary": summarize_runs(fake_rows(robust, association="nn"), group, METRICS),
+              "gaussian": summarize_runs(fake_rows(gaussian, association="nn"), group, METRICS)}  # fmt: skip
+        make(tmp_path, "victoria_park", fake_rows(gaussian, association="nn"), group,
+             {"dataset": "victoria-park", "runs": 8, "approaches": list(gaussian), "associations": ["nn"],
+              "learning": LEARNING, "robust_backend": rb})  # fmt: skip
+        text = build_report(tmp_path)
+        assert f"With the robust back end: {order}: the paper's ordering {holds} there.\n" in text
+
+
+def test_fig_4_says_nothing_of_the_evidence_unless_every_range_records_it(tmp_path: Path) -> None:
+    rows = [r for s in (2.0, 0.5) for r in fake_rows({"ours": 3.0, "never": 6.0}, association="nn",
+                                                     sensor_range=s)]  # fmt: skip
+    known = LEARNING | {"decided": 14, "resolved": 3, "alpha": 0.05}
+    make(tmp_path, "sensor_range", rows, ["association", "sensor_range"],
+         {"environment": "fr101", "real_maps": True, "ranges": [2.0, 0.5], "runs": 8,
+          "learning": {"2": known, "0.5": LEARNING}})  # fmt: skip
+    text = build_report(tmp_path)
+    assert "## Fig. 4: adaptation to the sensor range (Sec. V-D)" in text
+    assert "How much of the panels is evidence" not in text

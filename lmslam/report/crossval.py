@@ -79,7 +79,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     notes = []
     lowest = _lowest_in(res, approaches, envs, nn)
     claim = "**Paper:** ours has the lowest E on average and in every single environment."
-    avg_low = all(averages["ours"] <= v for v in averages.values()) if "ours" in averages else False
+    avg_low = _lowest_average(averages)
     if len(lowest) == len(envs) and avg_low:
         verdict = "**Here:** holds (lowest mean E in every held-out environment and on average)."
     else:
@@ -200,7 +200,7 @@ def _crossval_replication(
     if again.summary:
         lowest_again = len(_lowest_in(again, approaches, envs, nn))
         average = {a: _average_e(again, a, envs, nn) for a in approaches}
-        lowest_average = all(average["ours"] <= v for v in average.values())
+        lowest_average = _lowest_average(average)
         lines.append(
             f"**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds per "
             f"environment (root {rep.get('seed')}). Ours has the lowest mean E in {lowest_again} of "
@@ -289,6 +289,13 @@ def _average_e(res: Results, approach: str, envs: Sequence[str], nn: str) -> flo
     if not envs:
         return math.nan
     return sum(res.mean(approach, "E", association=nn, environment=e) for e in envs) / len(envs)
+
+
+def _lowest_average(averages: dict[str, float]) -> bool:
+    """Whether ours has the lowest average; an approach without one (no mean in some environment) is left
+    out, as `_is_lowest` leaves out one without a mean."""
+    ours = averages.get("ours", math.nan)
+    return math.isfinite(ours) and all(not math.isfinite(v) or ours <= v for v in averages.values())
 
 
 def _lowest_in(
