@@ -81,6 +81,49 @@ def test_episode_result_contents() -> None:
     assert r.timings["total"] == r.wall_s and r.timings["plan"] > 0
 
 
+def test_e_unrecognised_is_the_part_of_e_from_features_taken_for_new(monkeypatch: pytest.MonkeyPatch) -> None:
+    from lmslam.metrics import association_error_parts
+
+    estimates = []
+    original = episode_module.LandmarkSLAM.finish
+
+    def spy(self):  # noqa: ANN001
+        estimates.append(original(self))
+        return estimates[-1]
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "finish", spy)
+    r = run_episode(ENV, NeverPolicy(), CONFIG, 7)
+    unrecognised, mismatched = association_error_parts(estimates[0].true_ids, estimates[0].est_ids)
+    assert (r.E, r.E_unrecognised) == (unrecognised + mismatched, unrecognised)
+    assert unrecognised != mismatched > 0  # seed 7 makes errors of both kinds, in other numbers
+
+
+def test_the_pose_errors_use_the_configured_relations() -> None:
+    from lmslam.metrics import pose_errors
+
+    config = replace(CONFIG, **{"evaluation.relation_every": 2, "evaluation.relation_distance_m": 4.0})
+    r = run_episode(ENV, NeverPolicy(), config, 4)
+    expected = pose_errors(r.true_path, r.est_path, 2, 4.0)  # pairs chosen along the true path
+    assert (r.trans_err, r.rot_err, r.ate) == pytest.approx(expected, rel=1e-9)
+    default = run_episode(ENV, NeverPolicy(), CONFIG, 4)
+    by_default = pose_errors(default.true_path, default.est_path, 1, 10.0)
+    assert (default.trans_err, default.rot_err, default.ate) == pytest.approx(by_default, rel=1e-9)
+    assert default.trans_err != pytest.approx(r.trans_err, rel=1e-3)
+
+
+def test_the_distance_and_observations_are_the_whole_episodes() -> None:
+    r = run_episode(ENV, NeverPolicy(), CONFIG, 3)
+    plan = plan_episode(ENV, CONFIG.sim, 3)
+    assert r.distance_m == pytest.approx(np.hypot(*np.diff(r.true_path[:, :2], axis=0).T).sum())
+    assert plan.obs_start[1] > 0  # the start pose sees features too, and they count
+    assert r.observations == len(plan.obs_ids) == plan.obs_start[-1]
+
+
+def test_with_true_associations_every_observation_is_used() -> None:
+    r = run_episode(ENV, NeverPolicy(), replace(CONFIG, **{"slam.association": "gt"}), 3)
+    assert r.observations > 0 and r.observations_used == r.observations and r.E == 0
+
+
 def test_decision_cadence_and_battery() -> None:
     plan = plan_episode(ENV, CONFIG.sim, 5)
     gaps = np.diff(plan.travelled[plan.decision_poses])
@@ -91,6 +134,12 @@ def test_decision_cadence_and_battery() -> None:
     battery = r.decisions[:, COL["battery"]]
     assert np.all(np.diff(battery) < 0) and 0 <= battery.min() and battery.max() < 100
     assert plan.battery[-1] < 100 * (CONFIG.sim.step_length + 0.5) / 30  # empty up to the last step
+
+
+def test_the_start_heading_is_drawn_from_the_whole_circle() -> None:
+    headings = np.array([plan_episode(ENV, CONFIG.sim, seed).true_path[0, 2] for seed in range(20)])
+    quadrant = np.floor((headings + np.pi) / (np.pi / 2)).astype(int)
+    assert set(quadrant.tolist()) == {0, 1, 2, 3}
 
 
 def test_markers_are_observed_with_identity_after_the_drop(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -116,6 +165,28 @@ def test_markers_are_observed_with_identity_after_the_drop(monkeypatch: pytest.M
     assert sorted({int(i) for c in seen for i in c[0]}) == list(range(r.markers_dropped))
 
 
+def test_readings_whose_noisy_range_falls_below_min_range_are_not_reported(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The features' and the markers' alike: a marker is seen one step (0.5 m) after its drop, at the
+    edge of this min range, so half of those readings fall below it."""
+    config = replace(CONFIG, **{"sim.detector.range_sigma": 0.5, "sim.detector.min_range": 0.5})
+    marker_ranges: list[np.ndarray] = []
+    original = episode_module.LandmarkSLAM.step
+
+    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None, **kw):  # noqa: ANN001, ANN003
+        if marker_z is not None:
+            marker_ranges.append(marker_z[:, 0])
+        return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids, **kw)
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
+    r = run_episode(ENV, AlwaysPolicy(), config, 9)
+    plan = plan_episode(ENV, config.sim, 9)
+    assert len(plan.obs_z) > 50 and plan.obs_z[:, 0].min() >= 0.5
+    assert r.markers_dropped == 5 and len(marker_ranges) > 0
+    assert np.concatenate(marker_ranges).min() >= 0.5
+
+
 def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -139,6 +210,29 @@ def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
     assert r.marker_returns == expected > 0
 
 
+def test_marker_returns_are_counted_from_the_poses_the_markers_were_seen_at(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    got: list[tuple[int, int]] = []  # (pose, marker id) of every marker observation the SLAM got
+    original_step = episode_module.LandmarkSLAM.step
+
+    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None, **kw):  # noqa: ANN001, ANN003
+        got.extend((self.n_poses, int(i)) for i in ([] if marker_ids is None else marker_ids))
+        return original_step(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids, **kw)
+
+    counted: list[list[tuple[int, int]]] = []
+    original_returns = episode_module.marker_returns
+
+    def count(pose_idx, marker_ids, travelled, min_gap_m):  # noqa: ANN001
+        counted.append(list(zip(pose_idx, marker_ids, strict=True)))
+        return original_returns(pose_idx, marker_ids, travelled, min_gap_m)
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
+    monkeypatch.setattr(episode_module, "marker_returns", count)
+    run_episode(ENV, AlwaysPolicy(), CONFIG, 3)
+    assert len(got) > 0 and counted == [got]
+
+
 def test_generator_form_matches_run_episode() -> None:
     plan = plan_episode(ENV, CONFIG.sim, 8)
     steps = episode_steps(ENV, CONFIG, 8, policy_name="equidistant")
@@ -158,6 +252,39 @@ def test_generator_form_matches_run_episode() -> None:
     assert all(s.scan_ranges is None and s.pose_cov is None for s in states)
 
 
+def test_the_policy_is_told_the_markers_and_the_decision_points_of_its_episode() -> None:
+    class Recorder:
+        name = "recorder"
+
+        def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
+            self.info = info
+
+        def act(self, state: DecisionState, rng: np.random.Generator) -> bool:
+            return False
+
+    policy = Recorder()
+    config = replace(CONFIG, **{"sim.markers": 3})
+    r = run_episode(ENV, policy, config, 5)
+    assert policy.info == EpisodeInfo(markers=3, expected_decisions=len(r.decisions))
+
+
+def test_the_policy_draws_from_one_stream_through_reset_and_act() -> None:
+    class Draws:
+        name = "draws"
+
+        def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
+            self.drawn = [rng.random()]
+
+        def act(self, state: DecisionState, rng: np.random.Generator) -> bool:
+            self.drawn.append(rng.random())
+            return False
+
+    policy = Draws()
+    r = run_episode(ENV, policy, CONFIG, 5)
+    expected = episode_module.policy_rng(plan_episode(ENV, CONFIG.sim, 5)).random(len(r.decisions) + 1)
+    assert policy.drawn == expected.tolist()
+
+
 def test_scan_and_pose_cov_only_on_request() -> None:
     steps = episode_steps(ENV, CONFIG, 2, needs_scan=True, needs_pose_cov=True)
     state = next(steps)
@@ -166,6 +293,27 @@ def test_scan_and_pose_cov_only_on_request() -> None:
     assert np.all(np.linalg.eigvalsh(state.pose_cov) > 0)
     assert state.scan_ranges.min() > 0 and state.scan_ranges.max() <= CONFIG.sim.laser.max_range
     steps.close()
+
+
+@pytest.mark.parametrize("needs", ["needs_scan", "needs_pose_cov"])
+def test_a_policy_gets_the_scan_or_the_pose_covariance_it_asks_for(needs: str) -> None:
+    class Asks:
+        name = "asks"
+
+        def reset(self, info: EpisodeInfo, rng: np.random.Generator) -> None:
+            self.states: list[DecisionState] = []
+
+        def act(self, state: DecisionState, rng: np.random.Generator) -> bool:
+            self.states.append(state)
+            return False
+
+    policy = Asks()
+    setattr(policy, needs, True)
+    run_episode(ENV, policy, CONFIG, 5)
+    n, scan = len(policy.states), needs == "needs_scan"
+    assert n > 0
+    assert [s.scan_ranges is not None for s in policy.states] == [scan] * n
+    assert [s.pose_cov is not None for s in policy.states] == [not scan] * n
 
 
 def test_place_is_hidden_where_the_environment_does_not_distinguish_it() -> None:
@@ -204,6 +352,17 @@ def test_a_sensor_draw_redraws_the_measurements_alone() -> None:
         replace(CONFIG, **{"sim.sensor_draw": -1})
 
 
+def test_a_sensor_draw_is_none_of_the_seeds_streams_nor_their_children() -> None:
+    """Its spawn keys are of a length of their own, so also a policy that spawns from its stream gets no
+    measurement noise of a redraw."""
+    own = list(episode_module.episode_streams(6).values())
+    taken = {tuple(ss.generate_state(4)) for s in own for ss in [s, *s.spawn(8)]}
+    for draw in range(1, 8):
+        streams = episode_module.episode_streams(6, draw)
+        redrawn = {tuple(streams[name].generate_state(4)) for name in episode_module.SENSOR_STREAMS}
+        assert len(redrawn) == 4 and not redrawn & taken, draw
+
+
 def test_failed_slam_is_returned_not_raised(monkeypatch: pytest.MonkeyPatch) -> None:
     original = episode_module.LandmarkSLAM.step
     count = {"n": 0}
@@ -220,6 +379,36 @@ def test_failed_slam_is_returned_not_raised(monkeypatch: pytest.MonkeyPatch) -> 
     assert np.isnan(r.E) and np.isnan(r.trans_err) and r.est_path.shape == (0, 3)
     assert r.true_path.shape[0] == r.steps + 1 and r.markers_dropped == 5
     pickle.dumps(r)
+
+
+def test_a_runtime_error_of_gtsam_is_a_failed_episode(monkeypatch: pytest.MonkeyPatch) -> None:
+    original = episode_module.LandmarkSLAM.step
+    count = {"n": 0}
+
+    def failing(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003
+        count["n"] += 1
+        if count["n"] == 10:
+            raise RuntimeError("Attempting to retrieve value with key 'x9', which does not exist")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", failing)
+    r = run_episode(ENV, NeverPolicy(), CONFIG, 1)
+    assert r.failed and r.reason.startswith("RuntimeError: Attempting to retrieve")
+    assert np.isnan(r.E) and r.E_to_go is None
+
+
+def test_the_timings_include_the_slam_phases_also_when_it_failed(monkeypatch: pytest.MonkeyPatch) -> None:
+    phases = {"slam.step", "slam.association", "slam.update", "slam.estimate"}
+    r = run_episode(ENV, NeverPolicy(), CONFIG, 1)
+    assert phases <= r.timings.keys() and r.timings["slam.step"] > 0
+    assert r.timings["slam.step"] <= r.timings["total"]
+
+    def failing(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003
+        raise SlamFailure("IndeterminantLinearSystem near variable x0")
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", failing)
+    failed = run_episode(ENV, NeverPolicy(), CONFIG, 1)
+    assert failed.failed and phases <= failed.timings.keys()
 
 
 def test_run_seeds_are_prefix_stable() -> None:
@@ -317,6 +506,19 @@ def test_the_last_plan_is_reused_only_for_the_same_environment_config_and_seed()
     _assert_same(run_episode(ENV, AlwaysPolicy(), CONFIG, 21), run_episode(ENV, AlwaysPolicy(), CONFIG, 21))
 
 
+def test_the_wall_time_counts_a_plan_made_before_the_episode() -> None:
+    plan = replace(plan_episode(ENV, CONFIG.sim, 5), wall_s=1000.0)
+    steps = episode_steps(ENV, CONFIG, 5, plan=plan)
+    try:
+        next(steps)
+        while True:
+            steps.send(False)
+    except StopIteration as stop:
+        r = stop.value
+    assert r.timings["plan"] == 1000.0
+    assert 1000.0 < r.wall_s == r.timings["total"] < 1000.0 + 600.0
+
+
 @pytest.mark.parametrize(
     ("changes", "key"),
     [
@@ -365,6 +567,33 @@ def test_simulated_loop_closures_join_the_episode_and_change_nothing_else() -> N
         replace(CONFIG, **{"sim.loop_closures.probability": 1.5})
 
 
+def test_each_loop_closure_reaches_the_slam_at_its_later_pose(monkeypatch: pytest.MonkeyPatch) -> None:
+    given: list[tuple[int, int, int]] = []  # (pose added, earlier, later) of every loop closure
+    original = episode_module.LandmarkSLAM.step
+
+    def spy(self, *args, loop_closures=(), **kw):  # noqa: ANN001, ANN002, ANN003
+        given.extend((self.n_poses, int(i), int(j)) for i, j, *_ in loop_closures)
+        return original(self, *args, loop_closures=loop_closures, **kw)
+
+    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
+    config = replace(CONFIG, **{"sim.battery.capacity_m": 60.0, "sim.loop_closures.probability": 1.0})
+    r = run_episode(ENV, NeverPolicy(), config, 3)
+    assert len(given) == r.loop_closures > 0
+    assert [(j, i, j) for i, j in r.loop_pose.tolist()] == given
+
+
+def test_the_result_marks_the_loop_closures_of_perceptual_aliasing() -> None:
+    config = replace(
+        CONFIG,
+        **{"sim.battery.capacity_m": 40.0, "sim.loop_closures.probability": 1.0,
+           "sim.loop_closures.false_probability": 0.5},
+    )  # fmt: skip
+    plan = plan_episode(ENV, config.sim, 3)
+    r = run_episode(ENV, NeverPolicy(), config, 3)
+    assert np.array_equal(r.loop_pose, plan.loop_pose) and np.array_equal(r.loop_false, plan.loop_false)
+    assert 0 < r.false_loop_closures < r.loop_closures
+
+
 def test_decision_points_fall_on_every_whole_metre_despite_round_off(monkeypatch: pytest.MonkeyPatch) -> None:
     # 0.1 m steps along a street: the metres driven add up to 0.9999999999999999 at pose 10, which is
     # the first metre all the same
@@ -381,6 +610,17 @@ def test_the_state_shows_the_battery_at_the_decision_pose() -> None:
     r = run_episode(ENV, NeverPolicy(), CONFIG, 5)
     plan = plan_episode(ENV, CONFIG.sim, 5)
     assert r.decisions[:, COL["battery"]].tolist() == plan.battery[plan.decision_poses].tolist()
+
+
+def test_the_drop_column_records_the_decisions() -> None:
+    never = run_episode(ENV, NeverPolicy(), CONFIG, 5)
+    assert len(never.decisions) > 0 and not never.decisions[:, COL["drop"]].any()
+    r = run_episode(ENV, EquidistantPolicy(), CONFIG, 5)
+    drop = r.decisions[:, COL["drop"]]
+    assert set(drop.tolist()) == {0.0, 1.0} and drop.sum() == r.markers_dropped
+    # markers_left falls by one after each drop
+    left = r.decisions[:, COL["markers_left"]]
+    np.testing.assert_array_equal(left, CONFIG.sim.markers - np.r_[0.0, np.cumsum(drop)[:-1]])
 
 
 def test_the_decision_state_by_hand() -> None:
@@ -439,6 +679,22 @@ def test_e_to_go_counts_the_decision_steps_observations_as_made(monkeypatch: pyt
     assert seen == [plan.obs_start[steps + 1].tolist()]
 
 
+def test_each_decision_is_told_the_e_made_through_its_step() -> None:
+    """``on_decision``'s E (the Gymnasium reward's) is the E that ``E_to_go`` leaves to the rest."""
+    for seed in (4, 7):  # 7 re-maps, before its last decision, a feature first seen from the start pose
+        told: list[float] = []
+        steps = episode_steps(ENV, CONFIG, seed, on_decision=told.append)
+        try:
+            next(steps)
+            while True:
+                steps.send(False)
+        except StopIteration as stop:
+            r = stop.value
+        assert len(told) == len(r.decisions)
+        np.testing.assert_array_equal(told, r.E - r.E_to_go)
+        assert told[-1] > 0
+
+
 def test_a_negative_seed_is_one_error_naming_it() -> None:
     for seed in (-1, True, 1.5):
         with pytest.raises(ConfigError) as info:
@@ -453,3 +709,12 @@ def test_relation_every_equal_to_the_poses_is_refused() -> None:
         run_episode(ENV, NeverPolicy(), replace(config, **{"evaluation.relation_every": n}), 1)
     assert info.value.key == "evaluation.relation_every"
     run_episode(ENV, NeverPolicy(), replace(config, **{"evaluation.relation_every": n - 1}), 1)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"), [("evaluation.relation_every", 0), ("evaluation.relation_distance_m", 0.0)]
+)
+def test_an_evaluation_that_relates_no_poses_is_refused(key: str, value: float) -> None:
+    with pytest.raises(ConfigError) as info:
+        replace(CONFIG, **{key: value})
+    assert info.value.key == key
