@@ -26,9 +26,8 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument(
         "--association",
-        default="nn",
         help="gt (true ids), nn (the default), jcbb, a registered lmslam.association method or "
-        "package.module:function",
+        "package.module:function; it overrides --config's association, --set overrides it",
     )
     parser.add_argument("--config", metavar="TOML", help="SlamConfig keys from a TOML file")
     parser.add_argument(
@@ -69,11 +68,12 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.slam import SlamConfig, replay
     from lmslam.slam.replay import calibrate_odometry
 
-    method(args.association)  # an unknown name fails here, before the data set is read
     # the replay's config is a SlamConfig: `slam.KEY`, as simulate spells it, is the same key here
     overrides = {k.removeprefix("slam."): v for k, v in map(cfg.parse_override, args.set)}
-    overrides["association"] = args.association
+    if args.association is not None:
+        overrides = {"association": args.association, **overrides}
     config = cfg.load(SlamConfig, args.config, overrides)
+    method(config.association, "association")  # an unknown name fails here, before the data set is read
     given = {**(cfg.read_toml(args.config) if args.config else {}), **overrides}
     if args.calibrate_odometry and "odometry_noise_scale" in given:  # one would silently replace the other
         raise ConfigError("--calibrate-odometry", "sets odometry_noise_scale, which is given too: drop one")

@@ -122,3 +122,24 @@ def test_poses_takes_one_up_to_all_of_the_data_set(
     for poses in (0, n + 1):
         assert main(["replay", str(data), "--poses", str(poses)]) == 2
         assert f"'--poses': must be in 1..{n}, got {poses}" in capsys.readouterr().err
+
+
+def test_the_association_comes_from_the_config_unless_an_option_gives_it(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """defaults < --config < --association < --set, as simulate orders them."""
+    config = tmp_path / "slam.toml"
+    config.write_text('association = "jcbb"\n')
+    data = tmp_path / "odometry.g2o"
+    data.write_text("".join(f"EDGE_SE2 {i} {i + 1} 1 0 0.1 100 0 0 100 0 100\n" for i in range(3)))
+    for extra, used in (
+        ([], "nn"),
+        (["--config", str(config)], "jcbb"),
+        (["--config", str(config), "--association", "gt"], "gt"),
+        (["--association", "gt", "--set", "association=jcbb"], "jcbb"),
+        (["--set", "slam.association=gt"], "gt"),
+    ):
+        assert main(["replay", str(data), *extra]) == 0
+        assert json.loads(capsys.readouterr().out)["association"] == used, extra
+    assert main(["replay", str(data), "--config", str(config), "--set", "association=magic"]) == 2
+    assert "config key 'association': unknown method 'magic'" in capsys.readouterr().err
