@@ -49,11 +49,14 @@ def register(subparsers: Any) -> None:
 
 
 def resolve_config(args: argparse.Namespace) -> Any:
-    """The LearnConfig of the command line: defaults < --config < --env/--sensor-range < --set."""
-    from lmslam.config import load
+    """The LearnConfig of the command line: defaults < --config < --env/--sensor-range < --set; a map YAML's
+    path made absolute, so that --resume finds it from any folder."""
+    from lmslam.config import load, replace
     from lmslam.learn.config import LearnConfig
+    from lmslam.world.registry import canonical_name
 
-    return load(LearnConfig, args.config, _overrides(args))
+    config = load(LearnConfig, args.config, _overrides(args))
+    return replace(config, environments=tuple(canonical_name(e) for e in config.environments))
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:

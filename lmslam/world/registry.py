@@ -95,6 +95,12 @@ def _is_yaml_path(name: str) -> bool:
     return name.lower().endswith((".yaml", ".yml"))
 
 
+def canonical_name(name: str) -> str:
+    """``name``, a map YAML's path made absolute: what a run records, so that it finds the map again when it
+    is resumed or evaluated from another folder."""
+    return str(Path(name).resolve()) if _is_yaml_path(name) else name
+
+
 def environment_label(name: str) -> str:
     """How tables, titles and journals name an environment: a map YAML by its file name without extension
     (a full path would crowd them), a registry name as it is."""
@@ -265,9 +271,7 @@ def load_environment(name_or_yaml_path: str, seed: int = 0, n_features: int | No
     """The environment called ``name_or_yaml_path`` with features drawn from ``seed``; ``n_features``
     overrides the registry's count. Cached per process on (name, seed, n_features, data folder): the
     arrays of the returned Environment are read-only and shared."""
-    name = str(name_or_yaml_path)
-    if _is_yaml_path(name):
-        name = str(Path(name).resolve())
+    name = canonical_name(str(name_or_yaml_path))
     spec, _ = resolve(name)  # unknown names fail here, before anything is cached
     root = paths.data_dir(data_dir) if spec.kind == "map" and not _is_yaml_path(name) else None
     return _cached(name, int(seed), n_features, str(root) if root is not None else None,

@@ -267,12 +267,8 @@ def test_policy_show_says_which_episodes_the_history_leaves_out(tmp_path, capsys
 
 
 def test_resuming_after_the_map_changed_is_refused(tmp_path, capsys):
-    img = np.full((60, 120), 254, dtype=np.uint8)
-    img[[0, -1], :] = img[:, [0, -1]] = 0
-    Image.fromarray(img).save(tmp_path / "hall.pgm")
-    yaml = tmp_path / "hall.yaml"
-    yaml.write_text("image: hall.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
-                    "occupied_thresh: 0.65\nfree_thresh: 0.196\n")  # fmt: skip
+    yaml = hall(tmp_path)
+    img = np.asarray(Image.open(tmp_path / "hall.pgm")).copy()
     out = tmp_path / "run"
     args = ["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet"]
     assert main([*args, "--env", str(yaml), "--set", "episodes=2",
@@ -285,6 +281,32 @@ def test_resuming_after_the_map_changed_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "hall.yaml (world seed 0, default features) changed since the runs in" in err
     assert "learn anew in another --out" in err and len(err.strip().splitlines()) == 1
+
+
+def hall(folder: Path) -> Path:
+    """A 12 x 6 m hall as a map_server YAML and PGM in ``folder``."""
+    img = np.full((60, 120), 254, dtype=np.uint8)
+    img[[0, -1], :] = img[:, [0, -1]] = 0
+    Image.fromarray(img).save(folder / "hall.pgm")
+    yaml = folder / "hall.yaml"
+    yaml.write_text("image: hall.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                    "occupied_thresh: 0.65\nfree_thresh: 0.196\n")  # fmt: skip
+    return yaml
+
+
+def test_a_run_on_a_map_given_by_a_relative_path_resumes_from_another_folder(tmp_path, monkeypatch):
+    hall(tmp_path)
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet"]
+    monkeypatch.chdir(tmp_path)
+    assert main([*args, "--env", "hall.yaml", "--set", "episodes=2",
+                 "--set", "episode.sim.battery.capacity_m=10"]) == 0  # fmt: skip
+    assert load(LearnConfig, out / "config.toml").environments == (str(tmp_path.resolve() / "hall.yaml"),)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main([*args, "--resume", "--set", "episodes=4"]) == 0
+    assert json.loads((out / "policy.json").read_text())["metadata"]["episodes"] == 4
 
 
 def test_resume_with_a_sensor_range_checks_it_against_the_checkpointed_run(tmp_path, capsys):
