@@ -209,6 +209,8 @@ def handler(args: argparse.Namespace) -> int:
     runner = SimRunner(config)  # episode by seed: workers load the environment by name, once each
     # with --json, each finished run goes to FILE.partial first, so that a killed run resumes there
     partial = Path(f"{args.json}.partial") if args.json else None
+    if partial:
+        partial.parent.mkdir(parents=True, exist_ok=True)  # the folders --json names, before any episode
     key = fingerprint(policy_identity(policy), to_dict(config), environment.digest())
     rows_by_seed = _finished_runs(partial, key, seeds) if partial else {}
     todo = [seed for seed in seeds if seed not in rows_by_seed]

@@ -51,6 +51,7 @@ def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
     import matplotlib.pyplot as plt
 
     fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
     with matplotlib.rc_context({"svg.hashsalt": "lmslam"}):
         fig.savefig(path, dpi=150, metadata=_UNDATED.get(Path(path).suffix.lower()))
         if Path(path).suffix.lower() in _POSTSCRIPT:

@@ -293,3 +293,10 @@ def test_a_partial_file_resumes_only_the_seeds_of_this_run(tmp_path: Path, capsy
     partial.write_text("".join(json.dumps({"key": "k", "row": {"seed": s}}) + "\n" for s in (1, 9)))
     assert _finished_runs(partial, "k", [1, 2]) == {1: {"seed": 1}}
     assert "1 of the 2 runs resumed from" in capsys.readouterr().err
+
+
+def test_the_json_and_the_figure_go_into_folders_made_for_them(tmp_path: Path) -> None:
+    out, png = tmp_path / "a" / "b" / "runs.json", tmp_path / "c" / "d" / "episode.png"
+    argv = ["simulate", "manhattan", "--runs", "1", "--json", str(out), "--plot", str(png), *SHORT]
+    assert main(argv) == 0
+    assert json.loads(out.read_text())["seeds"] and png.read_bytes().startswith(b"\x89PNG")
