@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -75,7 +76,22 @@ def user_code(
     except Exception as err:
         if not is_user_code(code):
             raise
-        raise ConfigError(key, f"{what} raised {type(err).__name__}: {err}") from err
+        raise ConfigError(key, f"{what} raised {type(err).__name__}: {err}{_raised_at(err, code)}") from err
+
+
+def _raised_at(err: BaseException, code: object) -> str:
+    """`` (at FILE:LINE)``: the last line of ``code``'s own module that ``err`` passed through, so that the
+    one-line error, which shows no traceback, names where to look in the plugin; else nothing."""
+    module = sys.modules.get(getattr(code, "__module__", None) or "")
+    source = getattr(module, "__file__", None)
+    if source is None:
+        return ""
+    source = os.path.realpath(source)
+    lines = [f for f in traceback.extract_tb(err.__traceback__) if os.path.realpath(f.filename) == source]
+    if not lines:
+        return ""
+    shown = os.path.relpath(source) if source.startswith(os.getcwd() + os.sep) else source
+    return f" (at {shown}:{lines[-1].lineno})"
 
 
 def guarded(

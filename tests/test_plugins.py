@@ -21,6 +21,7 @@ from .sim.maps import manhattan
 
 ENV = manhattan(rows=3, n_features=40, seed=1)
 CONFIG = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 30.0})
+AT = r" \(at tests/plugin_examples\.py:\d+\)$"  # where in the plugin it raised
 
 
 def test_load_resolves_module_and_dotted_attribute():
@@ -66,7 +67,7 @@ def test_make_policy_by_import_spec():
 
 def test_a_policy_factory_that_raises_is_one_error_naming_it(capsys):
     with pytest.raises(ConfigError, match=r"config key 'policy': policy 'tests.plugin_examples:broken_fa"
-                                          r"ctory' raised RuntimeError: boom$"):
+                                          r"ctory' raised RuntimeError: boom" + AT):
         make_policy("tests.plugin_examples:broken_factory")
     from lmslam.cli import main
 
@@ -93,7 +94,7 @@ def test_user_code_turns_a_plugins_exception_into_one_error_and_lets_the_toolkit
     from lmslam.plugins import guarded
 
     assert guarded(nearest_neighbour, "k", "f") is nearest_neighbour  # the toolkit's own: called bare
-    with pytest.raises(ConfigError, match=r"'k': f raised ValueError: bad shapes$"):
+    with pytest.raises(ConfigError, match=r"'k': f raised ValueError: bad shapes" + AT):
         guarded(plugin_examples.raises_value_error, "k", "f")(None, None, None, None)
     assert brief(np.zeros(99, dtype=np.int64)) == "[0 0 0 0 0 0 ...] (shape (99,), int64)"
     assert brief(np.arange(2)) == "[0 1] (shape (2,), int64)" and brief("no") == "'no'"
@@ -134,7 +135,7 @@ def test_an_association_method_that_answers_wrongly_is_one_error_naming_it():
 
 @pytest.mark.parametrize(("association", "why"), [
     ("many_answers", r"none twice; got \[0 0 0 0 0 0 \.\.\.\] \(shape \(99,\), int64\)$"),
-    ("raises_value_error", r"'tests.plugin_examples:raises_value_error' raised ValueError: bad shapes$"),
+    ("raises_value_error", r"'tests.plugin_examples:raises_value_error' raised ValueError: bad shapes" + AT),
 ])  # fmt: skip
 def test_an_association_methods_error_is_one_short_line(association, why):
     config = replace(CONFIG, **{"slam.association": f"tests.plugin_examples:{association}"})
@@ -156,7 +157,7 @@ def test_a_broken_estimate_met_in_a_method_of_ones_own_is_a_failed_episode_as_in
 def test_a_policy_that_raises_is_one_error_naming_it_in_this_process_and_in_the_pool(policy, why, capsys):
     """The user's bug, as an association method's is: not a failed episode, and no traceback."""
     spec = f"tests.plugin_examples:{policy}"
-    with pytest.raises(ConfigError, match=f"config key 'policy': policy {spec} {why}$"):
+    with pytest.raises(ConfigError, match=f"config key 'policy': policy {spec} {why}{AT}"):
         run_episode(ENV, make_policy(spec), CONFIG, 0)
     from lmslam.cli import main
 
@@ -283,7 +284,8 @@ def test_a_plugin_calling_through_toolkit_code_is_still_the_plugins_error():
 
     policy = FailingSchedule()  # its reset is lmslam's, the code that fails is the user's
     reset = guarded(policy.reset, "policy", "policy mine reset()", policy)
-    with pytest.raises(ConfigError, match=r"'policy': policy mine reset\(\) raised KeyError: 'boom'$"):
+    with pytest.raises(ConfigError, match=r"'policy': policy mine reset\(\) raised KeyError: 'boom' \(at "
+                                          r"tests/test_plugins\.py:\d+\)$"):
         reset(EpisodeInfo(markers=2, expected_decisions=10), np.random.default_rng(0))
 
 
@@ -310,3 +312,21 @@ def test_brief_keeps_what_fits_and_puts_a_long_repr_on_one_line():
             return "Lines(\n    a=1,\n    b=2)"
 
     assert brief(Lines()) == "Lines( a=1, b=2)"
+
+
+def test_a_plugins_error_names_the_line_of_the_plugin_it_was_raised_at(tmp_path, monkeypatch):
+    """The deepest line of the plugin's own module, though it raised deeper, in numpy; its path as given
+    from the current folder, else in full."""
+    from lmslam.plugins import user_code
+
+    module = tmp_path / "deep_plugin.py"
+    module.write_text("import numpy as np\n\n\ndef method(z):\n    return np.linalg.inv(z)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    fn = load("deep_plugin:method", "k")
+    with pytest.raises(ConfigError, match=f"raised LinAlgError: Singular matrix \\(at {module}:5\\)$"):
+        with user_code("k", "f", fn):
+            fn(np.zeros((2, 2)))
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ConfigError, match=r"Singular matrix \(at deep_plugin\.py:5\)$"):
+        with user_code("k", "f", fn):
+            fn(np.zeros((2, 2)))
