@@ -59,7 +59,7 @@ def test_make_policy_by_import_spec():
     assert isinstance(policy, plugin_examples.DropAtStart)
     with pytest.raises(ConfigError, match="not callable"):
         make_policy("tests.plugin_examples:not_callable")
-    with pytest.raises(ConfigError, match="name, reset and act"):
+    with pytest.raises(ConfigError, match="policy 'builtins:dict' made a builtins:dict, which is not a"):
         make_policy("builtins:dict")  # a callable, but what it makes is no policy
     with pytest.raises(ConfigError, match="unknown policy 'nope'.*package.module:attribute"):
         make_policy("nope")
@@ -258,7 +258,8 @@ class SaysNo:
 def test_a_policy_must_answer_true_or_false_and_have_the_protocol():
     with pytest.raises(ConfigError, match=r"says-no: act\(\) must return True \(drop\) or False \(keep\)"):
         run_episode(ENV, SaysNo(), CONFIG, 0)
-    with pytest.raises(ConfigError, match="has not the name, reset and act of a Policy"):
+    with pytest.raises(ConfigError, match=r"'policy': builtins:object is not a policy: it needs a name and "
+                                          r"the methods reset\(info, rng\) and act\(state, rng\)$"):
         run_episode(ENV, object(), CONFIG, 0)  # type: ignore[arg-type]
 
 

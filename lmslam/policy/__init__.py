@@ -18,7 +18,7 @@ from typing import Any
 from lmslam.config import from_dict, set_dotted, to_dict
 from lmslam.errors import ConfigError
 from lmslam.plugins import guarded, is_spec, load
-from lmslam.sim.interfaces import Policy
+from lmslam.sim.interfaces import Policy, check_policy
 
 PolicyFactory = Callable[..., Policy] | str
 
@@ -76,8 +76,7 @@ def make_policy(name: str, **options: Any) -> Policy:
         policy = guarded(factory, "policy", f"policy {name!r}")(**options)
     except TypeError as err:  # the options do not fit a built-in factory (user code says so itself)
         raise ConfigError("policy", f"{name}: {err}") from None
-    if not isinstance(policy, Policy):
-        raise ConfigError("policy", f"{name}: {policy!r} has not the name, reset and act of a Policy")
+    check_policy(policy, f"policy {name!r}")
     return policy
 
 

@@ -72,7 +72,14 @@ from lmslam.metrics import (
 from lmslam.plugins import guarded
 from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
-from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState, EpisodeInfo, EpisodeResult, Policy
+from lmslam.sim.interfaces import (
+    DECISION_COLUMNS,
+    DecisionState,
+    EpisodeInfo,
+    EpisodeResult,
+    Policy,
+    check_policy,
+)
 from lmslam.slam import LandmarkSLAM, SlamEstimate, SlamFailure, loop_closures_by_pose
 from lmslam.slam.config import SlamConfig
 from lmslam.world.types import NO_PLACE, Environment
@@ -477,8 +484,7 @@ def _result(
 def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig, seed: int) -> EpisodeResult:
     """Run episode ``seed`` with ``policy`` deciding at every decision point (see the module docstring).
     SLAM failures come back as ``EpisodeResult(failed=True, reason=...)``, never as exceptions."""
-    if not isinstance(policy, Policy):
-        raise ConfigError("policy", f"{policy!r} has not the name, reset and act of a Policy")
+    check_policy(policy)
     plan = plan_episode(environment, config.sim, seed)
     rng = policy_rng(plan)
     spec = f"{type(policy).__module__}:{type(policy).__qualname__}"  # what --policy names a class by

@@ -13,6 +13,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from lmslam.errors import ConfigError
+
 
 @dataclass(frozen=True)
 class DecisionState:
@@ -49,6 +51,16 @@ class Policy(Protocol):
     def act(self, state: DecisionState, rng: np.random.Generator) -> bool:
         """True to drop a marker here (only asked while ``state.markers_left > 0``)."""
         ...
+
+
+def check_policy(obj: object, made_by: str = "") -> None:
+    """A ConfigError naming ``policy`` unless ``obj`` has what the episode loop calls (``made_by``: the
+    policy name or spec it was made from)."""
+    if not isinstance(obj, Policy):
+        kind = f"{type(obj).__module__}:{type(obj).__qualname__}"
+        what = f"{made_by} made a {kind}, which" if made_by else kind
+        raise ConfigError("policy", f"{what} is not a policy: it needs a name and the methods "
+                          "reset(info, rng) and act(state, rng)")  # fmt: skip
 
 
 #: Columns of ``EpisodeResult.decisions``.
