@@ -157,6 +157,14 @@ def test_a_crossval_replication_on_the_evaluation_seeds_is_refused(
     assert not (tmp_path / "x" / "learn").exists()  # refused before learning
 
 
+def test_a_crossval_rule_search_on_the_replication_seeds_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run(tmp_path, "y", "--estimate", "--set", "rule_search.seed=6") == 2  # the replication's root
+    err = capsys.readouterr().err
+    assert "'rule_search.seed'" in err and "share 2 with" in err and "Traceback" not in err
+
+
 @pytest.mark.parametrize(
     ("key", "names"),
     [
@@ -172,3 +180,165 @@ def test_a_fold_needs_other_environments_to_learn_on(key: str, names: list[str])
 
     with pytest.raises(ConfigError, match=f"'{key}': name two or more different environments"):
         from_dict(CrossvalConfig, {key: names})
+
+
+def e_row(env: str, approach: str, mean: float, p_welch: float = np.nan, p_paired: float = np.nan) -> dict:
+    return {"association": "nn", "environment": env, "approach": approach, "metric": "E", "mean": mean,
+            "half": 0.5, "n": 3, "std": 0.4, "p_welch": p_welch, "p_paired": p_paired}  # fmt: skip
+
+
+def test_table_ii_averages_over_every_environment_or_gives_none() -> None:
+    """An approach missing in one environment has no average: the mean of the rest would not compare."""
+    from experiments.common.tables import lookup
+    from experiments.crossval import average_row, cv_table
+
+    summary = [e_row("office-1", "ours", 2.0), e_row("office-2", "ours", 3.0),
+               e_row("office-1", "never", 5.0)]  # fmt: skip
+    lines = cv_table(summary, ["ours", "never"], ["office-1", "office-2"], "nn").splitlines()
+    assert lines[2] == "| Our approach | 2.00 ± 0.50 | 3.00 ± 0.50 | 2.50 |"
+    assert lines[3] == "| Never | 5.00 ± 0.50 | – | – |"
+    assert np.isnan(average_row(lookup(summary, "association", "environment"), "nn", "never",
+                                ["office-1", "office-2"]))  # fmt: skip
+
+
+def test_power_and_paired_cells() -> None:
+    """Too few pairs to say what they find: no number of seeds either."""
+    from experiments.crossval import paired_cell
+
+    assert power_cell({"sd_paired": 1.0, "n_paired": 1, "diff_paired": 0.5}) == "–"
+    row = {"sd_paired": 1.0, "n_paired": 20, "diff_paired": 0.5, "p_paired": 0.012, "p_welch": 0.3}
+    found, needed = paired_detectable(1.0, 20), paired_runs_needed(0.5, 1.0)
+    assert paired_cell(row) == f"0.012; {needed:,.0f} ({found:.2f})"
+
+
+def test_the_rule_search_section_names_each_folds_rule_and_its_p_values() -> None:
+    from experiments.crossval import FOLD_RULE, rule_search_section
+
+    envs = ["office-1", "office-2"]
+    search = {
+        "association": "nn", "runs": 2, "seed": 777, "rules": 5,
+        "best": {"office-1": "corridor, gap 3 m", "office-2": "room, gap 3 m"},
+        "training": {"office-1": {"rule": 1.25, "equidistant": 2.75},
+                     "office-2": {"rule": 3.5, "equidistant": 4.5}},
+        "held_out": [e_row("office-1", FOLD_RULE, 2.0), e_row("office-1", "ours", 3.0, 0.011, 0.022),
+                     e_row("office-2", FOLD_RULE, 4.0), e_row("office-2", "ours", 1.0, 0.033, 0.044)],
+        "both": [e_row("office-1", FOLD_RULE, 2.5), e_row("office-1", "ours", 3.5, 0.055, 0.066)],
+    }  # fmt: skip
+    text = "\n".join(rule_search_section(search, ["ours"], envs))
+    assert "| office-1 | corridor, gap 3 m | 1.25 | 2.75 |" in text
+    assert "| office-2 | room, gap 3 m | 3.50 | 4.50 |" in text
+    welch, paired = text.split("Two-sided p-values (Welch)")[1].split("paired by seed:")
+    assert "| Our approach | 0.011 | 0.033 |" in welch  # on the evaluation's seeds: Welch
+    assert "| Our approach | 0.066 | – |" in paired  # over both seed sets: paired by seed
+    assert rule_search_section({}, ["ours"], envs) == []
+
+
+CV_SEARCH = """
+environments_real = ["office-1", "office-2", "office-3"]
+environments_procedural = ["office-1", "office-2", "office-3"]
+[evaluation]
+runs = 3
+seed = 5
+approaches = ["ours", "always", "never"]
+associations = ["nn", "jcbb"]
+[rule_search]
+runs = 2
+gaps = [3.0]
+"""
+
+
+def crossval(tmp_path: Path, *changes: str) -> Crossval:
+    from experiments.common.cli import parse_args
+
+    cfg = tmp_path / "search.toml"
+    cfg.write_text(CV_SEARCH)
+    sets = [x for change in changes for x in ("--set", change)]
+    args = ["--out", str(tmp_path / "out"), "--config", str(cfg), *sets]
+    return Crossval(parse_args("crossval", "t", args))
+
+
+def test_the_estimate_counts_every_run_of_every_fold(tmp_path: Path) -> None:
+    # per environment: 3 approaches x 3 seeds x 2 associations and 2 replication seeds; every rule (5) and
+    # Equidistant on 2 training seeds; the fold's rule on the evaluation's and the replication's seeds
+    runs = crossval(tmp_path, "replication.runs=2").plan().runs
+    assert runs == 3 * (3 * (3 * 2 + 2) + 6 * 2 + (3 + 2))
+
+
+def test_each_fold_learns_in_the_other_environments_only(tmp_path: Path) -> None:
+    exp = crossval(tmp_path)
+    assert exp._fold("office-2").environments == ("office-1", "office-3")
+
+
+#: (mean E of the runs that did not fail, failed runs of the 2) per training environment and rule: each
+#: fold's rule has the fewest failed runs in its two training environments, then the lowest mean there.
+#: Office-1 held out: corridor fails both its runs in office-3 (no mean: infinite), room (mean 3) and
+#: junction (3.5) one each; office-2 held out: all three fail twice, junction has the lowest mean; office-3
+#: held out: corridor alone never fails. Every other rule fails every run.
+TRAINING = {
+    "office-1": {"corridor": (4, 0), "room": (4, 1), "junction": (1, 1)},
+    "office-2": {"corridor": (4, 0), "room": (2, 0), "junction": (3, 0)},
+    "office-3": {"corridor": (4, 2), "room": (4, 1), "junction": (4, 1)},
+}
+
+
+def test_each_fold_chooses_the_rule_with_the_fewest_failed_runs_then_the_lowest_mean_where_it_learned(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import experiments.crossval as cv
+    from experiments.common.settings import episode_seeds
+
+    exp = crossval(tmp_path)
+    training_seeds = episode_seeds(exp.config.rule_search.seed, 2)
+
+    def evaluate(tasks, *_, **__):
+        rows = []
+        for t in tasks:
+            e, failed = 5.0, False  # Equidistant; and every held-out run
+            if t.key["approach"] == "rule" and t.seed in training_seeds:
+                places = t.policy.params.places  # one class, or all of them ("any place")
+                by_class = TRAINING[t.key["environment"]] if len(places) == 1 else {}
+                mean, fails = by_class.get(places[0], (9, 2))
+                e, failed = mean, training_seeds.index(t.seed) < fails
+            rows.append({**t.key, "failed": failed, **dict.fromkeys(("E", "trans_err", "rot_err", "ate"), e)})
+        return rows
+
+    monkeypatch.setattr(cv, "evaluate", evaluate)
+    first = [{"association": assoc, "environment": env, "approach": a, "seed": s, "failed": False,
+              **dict.fromkeys(("E", "trans_err", "rot_err", "ate"), e)}
+             for assoc, e in (("nn", 3.0), ("jcbb", 7.0)) for env in TRAINING for a in ("ours", "never")
+             for s in (1, 2, 3)]  # fmt: skip
+    got = exp.rule_search(None, first, [])
+    assert got["best"] == {"office-1": "room, gap 3 m", "office-2": "junction, gap 3 m",
+                           "office-3": "corridor, gap 3 m"}  # fmt: skip
+    assert got["training"]["office-1"] == {"rule": 3.0, "equidistant": 5.0}  # room: (2 + 4) / 2
+    held = {(r["association"], r["environment"], r["approach"]): (r["n"], r["mean"])
+            for r in got["held_out"] if r["metric"] == "E"}  # fmt: skip
+    assert held == {("nn", env, a): (3, e) for env in TRAINING
+                    for a, e in (("Best rule of the fold", 5.0), ("ours", 3.0), ("never", 3.0))}  # fmt: skip
+
+
+def test_the_tables_give_each_further_front_end_once_and_both_seed_sets_their_count(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import experiments.figures
+    from experiments.common.learning import Learned
+
+    monkeypatch.setattr(experiments.figures, "grouped_bars", lambda *_, **__: None)  # slow to draw
+    exp = crossval(tmp_path, "replication.runs=2")
+    envs = exp.environments
+
+    def runs(association: str, seeds: range) -> list[dict]:
+        columns = ("E", "trans_err", "rot_err", "ate", "E_unrecognised", "marker_returns", "markers_dropped")
+        return [{"association": association, "environment": env, "approach": a, "seed": s, "failed": False,
+                 **dict.fromkeys(columns, e + s % 2)}
+                for env in envs for a, e in (("ours", 2.0), ("always", 3.0), ("never", 5.0))
+                for s in seeds]  # fmt: skip
+
+    learned = Learned(None, tmp_path / "learn" / "fold", 1.0, 4, 1, 0, "budget", False, "replace")
+    folds = {env: learned.summary() for env in envs}
+    exp.summarize(runs("nn", range(3)) + runs("jcbb", range(3)), folds, runs("nn", range(10, 12)), [], {})
+    table = (tmp_path / "out" / "table.md").read_text()
+    headings = [line for line in table.splitlines() if line.startswith("## E, association")]
+    assert headings == ["## E, association NN (the paper's Table II)",
+                        "## E, association JCBB (beyond the paper; 3 runs, the same policies)"]  # fmt: skip
+    assert "Both sets together (5 seeds per approach and environment), mean E:" in table

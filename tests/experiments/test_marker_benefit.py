@@ -66,6 +66,8 @@ def test_a_noise_scale_multiplies_every_motion_sigma_and_nothing_else() -> None:
     [
         ({"noise_scales": (1.0, -2.0)}, "noise_scales"),
         ({"noise_scales": ()}, "noise_scales"),
+        ({"noise_scales": (0.0, 1.0)}, "noise_scales"),  # no odometry noise: nothing for markers to fix
+        ({"consistency_runs": -1}, "consistency_runs"),
     ],
 )
 def test_bad_noise_scales_are_one_clear_error(changes: dict, key: str) -> None:
@@ -171,6 +173,8 @@ def test_the_plain_rule_turns_the_ambiguity_gate_off() -> None:
     assert MarkerBenefitConfig(plain_rule_runs=80).plain_runs == 50  # at most the evaluation's seeds
     with pytest.raises(ConfigError, match="plain_rule_runs"):
         MarkerBenefitConfig(plain_rule_runs=-1)
+    none = MarkerBenefitConfig(plain_rule_runs=0, consistency_runs=0)  # 0: neither
+    assert none.plain_runs == 0 and none.consistency_runs == 0
 
 
 def test_marker_benefit_reuses_its_consistency_check(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -277,6 +281,17 @@ def test_schedule_passes_after_the_drops_are_the_runs_marker_returns() -> None:
     assert sum(map(sum, returns)) > 0 and all(passes[s].shape == (3, 2) for s in seeds)
 
 
+def test_a_marker_out_of_view_for_less_than_a_detector_diameter_has_not_come_back() -> None:
+    """Root 1's first seed: schedule 1's drop place leaves the view and comes back within a drive of at
+    least the detector's radius but less than its diameter, which the episode counts as no return."""
+    c = MarkerBenefitConfig(episode=replace(EpisodeConfig(), **{"sim.battery.capacity_m": 40.0}),
+                            headroom=Headroom(runs=1, schedules=2))  # fmt: skip
+    (seed,) = run_seeds(1, 1)
+    passes = schedule_passes(c, "manhattan", [seed])
+    episode = run_episode(load_environment("manhattan"), RandomPolicy(draw=1), c.episode, seed)
+    assert passes[seed][1, 1] == episode.marker_returns == 0
+
+
 def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:
     def run(approach: str, seed: int, e: float, returns: int = 0, scale: float = 1.0, failed: bool = False):
         return {"approach": approach, "seed": seed, "E": e, "marker_returns": returns, "noise_scale": scale,
@@ -296,3 +311,166 @@ def test_gain_by_returns_pairs_each_run_with_never_on_its_seed() -> None:
     assert gains[1.0][6].n == 2 and gains[1.0][6].mean == pytest.approx(-3.5)  # -4 and -3
     single = gain_by_returns(rows[:2] + rows[3:4], [1.0])[1.0]  # one pair: a mean, no interval
     assert "| 0 | -1.00 (1) |" in gain_table({1.0: single})
+
+
+def one_draw_case() -> tuple[list[dict], dict, Headroom]:
+    """Two seeds, two schedules, one selection draw (0) and the test draw (1), no drops. Seed 1's schedules
+    swap order between the draws (r = -1); seed 2's are equal on the test draw (no correlation)."""
+    h = Headroom(runs=2, schedules=2, select_draws=1)
+    draws = {0: {1: [1, 3], 2: [2, 4]}, 1: {1: [3, 1], 2: [5, 5]}}
+    fixed = {("never", 0): [6, 7], ("never", 1): [8, 9], ("equidistant", 0): [2, 3],
+             ("equidistant", 1): [4, 7]}  # fmt: skip
+    what, rows = {}, []
+    no_drops = {f"drops_{p}": 0 for p in PLACE_KEYS}
+
+    def add(label: object, draw: int, values: dict[int, float]) -> None:
+        what[f"fp-{label}-{draw}"] = (label, draw)
+        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False, **no_drops}
+                    for seed, e in values.items())  # fmt: skip
+
+    for draw, by_seed in draws.items():
+        for k in range(2):
+            add(k, draw, {seed: v[k] for seed, v in by_seed.items()})
+    for (label, draw), values in fixed.items():
+        add(label, draw, dict(zip((1, 2), values, strict=True)))
+    return rows, what, h
+
+
+def test_headroom_stats_with_a_negative_correlation_a_flat_seed_and_no_drops() -> None:
+    from lmslam.stats import paired_ttest, significance_threshold, welch_ttest
+
+    got = headroom_stats(*one_draw_case())
+    # the flat seed has no correlation; a negative one leaves no spread to the schedules' own effects
+    assert got["correlation"] == pytest.approx(-1.0) and got["correlated_seeds"] == 1
+    assert got["within_seed_sd"] == pytest.approx(np.sqrt(2.0)) and got["place_sd"] == 0.0
+    assert got["drop_shares"]["chosen"] == dict.fromkeys(PLACE_KEYS, 0.0)  # no drops: no share, not NaN
+    # the choice (schedule 0 on both seeds) on the test draw, against Equidistant there
+    chosen, equidistant = [3.0, 5.0], [4.0, 7.0]
+    assert got["p_paired_vs_equidistant"] == pytest.approx(paired_ttest(chosen, equidistant).p_value)
+    assert got["p_welch_vs_equidistant"] == pytest.approx(welch_ttest(chosen, equidistant).p_value)
+    assert got["p_paired_vs_equidistant"] != pytest.approx(got["p_welch_vs_equidistant"])
+    spread = float(np.std(equidistant, ddof=1))  # the sample's
+    assert got["needed_vs_equidistant"] == pytest.approx(significance_threshold(5.5, spread, 100))
+    # one seed left: no spread over seeds, no numbers (and no section, no figure)
+    rows, what, h = one_draw_case()
+    rows[0] = {**rows[0], "failed": True}
+    assert headroom_stats(rows, what, h) == {"seeds": 1}
+
+
+def test_the_headroom_text_with_one_selection_draw() -> None:
+    """With one selection draw the clairvoyant choice is the first draw's best: one row, not two."""
+    from experiments.marker_benefit import headroom_text
+
+    rows, what, h = one_draw_case()
+    stats = headroom_stats(rows, what, h, {1: np.array([[1, 4], [1, 3]]), 2: np.array([[8, 4], [6, 6]])})
+    text = "\n".join(headroom_text({"manhattan": stats}))
+    assert "The schedule best on the first draw is a clairvoyant choice" in text
+    assert "| best on the first draw (clairvoyant) | 1.50 | 4.00 |" in text and "first draw alone" not in text
+    assert "most of that spread is luck (the sensor noise)" in text
+    assert "a schedule's E (the mean of its 2 draws) correlates at r = +1.00" in text
+    lucky = "\n".join(headroom_text({"manhattan": {**stats, "correlation": 0.6}}))
+    assert "most of that spread comes with where the markers went" in lucky
+    # without a seed where the returns vary there is nothing to say about them
+    flat = {**stats, "passes": {**stats["passes"], "after": {**stats["passes"]["after"], "n": 0}}}
+    assert "Within a seed, a schedule's E" not in "\n".join(headroom_text({"manhattan": flat}))
+
+
+def test_drop_shares_name_each_class_that_some_schedule_dropped_at() -> None:
+    from experiments.marker_benefit import drop_shares
+
+    none = dict.fromkeys(PLACE_KEYS, 0.0)
+    shares = {"chosen": {**none, "corridor": 1.0}, "all": {**none, "corridor": 0.5, "junction": 0.5}}
+    assert drop_shares(shares) == "corridor 100% (50%), junction 0% (50%)"
+
+
+def test_the_ratio_and_cause_tables_give_never_its_e_alone() -> None:
+    """Never is the reference: no ratio to itself, and it drops no markers to come back to. A deployment
+    without E has no share of it."""
+    from experiments.marker_benefit import cause_table, ratio_table
+    from lmslam.results import summarize_runs
+
+    def run(approach: str, seed: int, e: float, new: float, returns: int) -> dict:
+        return {"noise_scale": 1.0, "association": "nn", "approach": approach, "seed": seed, "E": e,
+                "E_unrecognised": new, "marker_returns": returns, "failed": False}  # fmt: skip
+
+    rows = [run("never", s, 4.0 + s, 2.0, 0) for s in range(3)]
+    rows += [run("always", s, 0.0, 0.0, 2) for s in range(3)]
+    summary = summarize_runs(rows, ["noise_scale", "association"], PLAIN_METRICS, ours="never")
+    ratios = ratio_table(summary, ["always", "never"], [1.0]).splitlines()
+    assert ratios[2].startswith("| Always | 0.00 ± 0.00 (0.00, p ") and ratios[3] == "| Never | 5.00 ± 2.48 |"
+    causes = cause_table(summary, ["always", "never"], [1.0]).splitlines()
+    assert causes[2:] == ["| Always | nan; 2.0 |", "| Never | 0.40 |"]
+
+
+def test_the_gain_table_marks_the_last_bin_as_that_many_and_more() -> None:
+    from lmslam.stats import mean_ci
+
+    gains = {1.0: {0: mean_ci([1.0, -1.0]), 6: mean_ci([-4.0, -3.0])}}
+    lines = gain_table(gains, cap=6).splitlines()
+    assert lines[2].startswith("| 0 | +0.00 ± ") and lines[3].startswith("| >= 6 | -3.50 ± ")
+
+
+def test_the_consistency_table_finds_each_scale_as_meta_json_names_it() -> None:
+    from experiments.marker_benefit import consistency_table
+
+    cells = {"0.5": {"beyond_999": 0.002, "median": 2.5}, "2": {"beyond_999": 0.25, "median": 9.0}}
+    lines = consistency_table({"as configured": cells}, [0.5, 2.0]).splitlines()
+    assert lines[2] == "| local map as configured | 0.2% (2.50) | 25.0% (9.00) |"
+
+
+def test_force_redoes_the_consistency_check_its_meta_json_holds(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import experiments.marker_benefit as mb
+    from experiments.common.cli import parse_args
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    monkeypatch.setattr(mb, "pose_consistency", lambda *_: {"as configured": {"0.5": "new"}})
+
+    def driver(*extra: str) -> MarkerBenefit:
+        args = ["--out", str(tmp_path / "mb"), "--config", str(cfg), *extra]
+        return MarkerBenefit(parse_args("marker_benefit", "t", args))
+
+    exp = driver()
+    key, _ = exp._consistency(None)
+    old = {"as configured": {"0.5": "old"}}
+    exp.folder.write_meta({"pose_consistency_key": key, "pose_consistency": old})
+    exp.folder.close()
+    assert driver()._consistency(None) == (key, old)  # unchanged: reused
+    assert driver("--force")._consistency(None) == (key, {"as configured": {"0.5": "new"}})
+
+
+def test_the_estimate_counts_each_run_once(tmp_path: Path) -> None:
+    """The headroom's first-draw Never runs at noise x1 are the evaluation's own; no plain-rule runs: none."""
+    from experiments.common.cli import parse_args
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+
+    def runs(*changes: str) -> int:
+        sets = [x for change in changes for x in ("--set", change)]
+        args = ["--out", str(tmp_path / "mb"), "--config", str(cfg), "--estimate", *sets]
+        return MarkerBenefit(parse_args("marker_benefit", "t", args)).plan().runs
+
+    # 2 scales x 2 approaches x 2 seeds, as many under the plain rule, and in each of the headroom's 2
+    # environments 2 seeds x (2 schedules x 3 draws + Never and Equidistant x 2 draws)
+    assert runs() == 8 + 8 + 2 * 2 * (2 * 3 + 2 * 2)
+    assert runs("noise_scales=[1.0, 2.0]") == 8 + 8 + 40 - 2  # the 2 first-draw Never runs in manhattan
+    assert runs("noise_scales=[1.0, 2.0]", "plain_rule_runs=0") == 8 + 40 - 2
+
+
+def test_a_headroom_of_one_seed_and_the_plain_rule_configured_add_no_sections(tmp_path: Path) -> None:
+    """One seed leaves no spread over seeds to show; a configured plain rule has nothing to compare."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = tmp_path / "mb"
+    changes = ["noise_scales=[2.0]", "consistency_runs=0", "headroom.runs=1", "headroom.environments_real=[]",
+               "headroom.environments_procedural=[]", "episode.slam.new_feature_confidence=0.95"]
+    args = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
+    args += [x for change in changes for x in ("--set", change)]
+    assert main(MarkerBenefit, args) == 0
+    meta, table = json.loads((out / "meta.json").read_text()), (out / "table.md").read_text()
+    assert meta["headroom"] == {} and "headroom" not in table and not list(out.glob("headroom-*.png"))
+    assert meta["plain_rule"]["runs"] == 0 and meta["plain_rule"]["summary"] == []
+    assert "plain nearest-neighbour rule" not in table

@@ -5,9 +5,12 @@ import csv
 import json
 from pathlib import Path
 
+from experiments.common.environments import real_maps_available
 from experiments.common.experiment import main
 from experiments.real_robot import RealRobot
+from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.report import build_report
+from lmslam.sim.config import Detector
 
 TINY = """
 n_features = 70
@@ -42,6 +45,22 @@ def test_real_robot_with_a_robust_back_end(tmp_path: Path) -> None:
     assert rb["runs"] == 2 and {r["approach"] for r in rb["summary"]} == {"ours", "never"}
     with (out / "summary.csv").open() as fh:  # the Gaussian runs' only
         assert {int(r["n"]) for r in csv.DictReader(fh) if r["metric"] == "E"} == {2}
-    assert "## With a robust back end" in (out / "table.md").read_text()
+    table = (out / "table.md").read_text()
+    assert "## With a robust back end" in table
+    # what the simulated RFID reader was, and the map it ran in, as meta.json and the table say
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["detector"] == {"radius": 0.9, "range_sigma": 0.3, "bearing_sigma": Detector().bearing_sigma}
+    assert meta["n_features"] == 70 and meta["real_maps"] == real_maps_available()
+    assert ("procedural office building" in table) == (not real_maps_available())
+    # the policy was learned with the evaluation's 70 features, not the map's default
+    learned = SoftmaxPolicy.load(next((out / "learn").glob("*/policy.json")))
+    assert learned.metadata["config"]["n_features"] == 70
     table1 = build_report(tmp_path).split("## Table I analog")[1]
     assert "**Robust back end** (beyond the paper): the same policies on the same 2 seeds" in table1
+
+
+def test_the_estimate_notes_the_procedural_stand_in_only_without_the_real_maps(tmp_path: Path) -> None:
+    from experiments.common.cli import parse_args
+
+    plan = RealRobot(parse_args("real_robot", "t", ["--out", str(tmp_path / "rr"), "--estimate"])).plan()
+    assert any("real maps not found" in note for note in plan.notes) == (not real_maps_available())

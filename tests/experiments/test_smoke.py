@@ -206,3 +206,13 @@ def test_a_replication_on_the_evaluation_seeds_is_refused(
     err = capsys.readouterr().err
     assert "'replication.seed'" in err and "share 2 with evaluation.seed's" in err and "Traceback" not in err
     assert not (tmp_path / "d" / "learn").exists()  # refused before learning
+
+
+def test_a_rule_search_on_the_replication_seeds_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The rule's held-out runs are compared with the replication's, seed by seed: a training seed among
+    them would be one run counted in both."""
+    assert run(tmp_path, "e", "--estimate", "--set", "rule_search.seed=6") == 2  # the replication's root
+    err = capsys.readouterr().err
+    assert "'rule_search.seed'" in err and "share 2 with" in err and "Traceback" not in err

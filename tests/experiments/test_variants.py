@@ -58,7 +58,7 @@ associations = ["nn"]
 def test_bad_settings_are_one_clear_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], driver: type, change: str, key: str, why: str
 ) -> None:
-    code = main(driver, ["--out", str(tmp_path / "x"), "--set", change])
+    code = main(driver, ["--out", str(tmp_path / "x"), "--estimate", "--set", change])  # missed: no run
     err = capsys.readouterr().err
     assert code == 2 and key in err and why in err and "Traceback" not in err
 
@@ -115,7 +115,8 @@ def test_place_recognition_end_to_end(tmp_path: Path) -> None:
 
 
 def test_aliasing_needs_two_variants(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["--out", str(tmp_path / "x"), "--set", "false_probabilities=[0.0]", "--set", 'kernels=["none"]']
+    argv = ["--out", str(tmp_path / "x"), "--estimate", "--set", "false_probabilities=[0.0]",
+            "--set", 'kernels=["none"]']  # fmt: skip
     assert main(Aliasing, argv) == 2
     assert "'false_probabilities': with the kernels, name at least two variants" in capsys.readouterr().err
 
@@ -130,3 +131,15 @@ def test_aliasing_end_to_end(tmp_path: Path) -> None:
     assert "False loop closures per episode: false 0, cauchy: 0.0;" in table
     assert "## Beyond the paper: what markers gain when place recognition aliases" in report
     assert "![Aliasing, office-6](aliasing/bars-office-6.png)" in report
+
+
+@pytest.mark.parametrize("driver", [RobustBackend, Aliasing])
+def test_every_variant_runs_its_kernel_at_the_configured_scale(tmp_path: Path, driver: type) -> None:
+    from experiments.common.cli import parse_args
+
+    args = ["--out", str(tmp_path / "x"), "--estimate", "--set", "robust_scale=2.5"]
+    exp = driver(parse_args(driver.name, "t", args))
+    scales = [overrides["slam.robust_scale"] for _, overrides in exp.variants().values()]
+    assert len(scales) >= 2 and set(scales) == {2.5}
+    if driver is RobustBackend:  # meta.json says at which scale
+        assert exp.extra_meta([]) == {"kernels": list(exp.config.kernels), "robust_scale": 2.5}

@@ -76,3 +76,59 @@ def test_more_robust_runs_than_evaluation_runs_is_one_clear_error(
     code = main(VictoriaPark, ["--out", str(tmp_path / "x"), "--set", "robust_backend.runs=11", "--estimate"])
     err = capsys.readouterr().err
     assert code == 2 and "robust_backend.runs" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("approach", ["density", "uncertainty"])
+def test_the_heuristics_that_need_a_map_are_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], approach: str
+) -> None:
+    change = f"evaluation.approaches=['never', '{approach}']"
+    args = ["--out", str(tmp_path / "x"), "--estimate", "--set", change]
+    assert main(VictoriaPark, args) == 2
+    err = capsys.readouterr().err
+    assert f"'evaluation.approaches': ['{approach}'] need a map" in err and "Traceback" not in err
+
+
+def driver(tmp_path: Path, *changes: str) -> VictoriaPark:
+    from experiments.common.cli import parse_args
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    sets = [x for change in changes for x in ("--set", change)]
+    return VictoriaPark(parse_args("victoria_park", "t", ["--out", str(tmp_path / "vp"), "--config", str(cfg),
+                                                          "--estimate", *sets]))  # fmt: skip
+
+
+def test_the_odometry_is_calibrated_once_per_kernel_under_that_kernel(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A robust kernel down-weights what a heading model too tight disagrees with: its runs need the heading
+    noise a replay under that kernel shows, not the Gaussian one's."""
+    import importlib
+
+    import lmslam.sim.replay_deployment
+
+    replay = importlib.import_module("lmslam.slam.replay")  # lmslam.slam.replay is also a function's name
+    calls = []
+
+    def calibrate(data: object, model: object) -> tuple[float, float, float]:
+        calls.append((model.robust_kernel, model.robust_scale))
+        return (1.0, 1.0, 9.0 if model.robust_kernel == "none" else 14.0)
+
+    monkeypatch.setattr(replay, "calibrate_odometry", calibrate)
+    monkeypatch.setattr(lmslam.sim.replay_deployment, "dataset_slice", lambda name, poses: None)
+    exp = driver(tmp_path)
+    assert exp._slam("nn").odometry_noise_scale == (1.0, 1.0, 9.0)
+    robust = exp._slam("jcbb", robust=True)
+    assert robust.odometry_noise_scale == (1.0, 1.0, 14.0) and robust.robust_kernel == "cauchy"
+    assert robust.association == "jcbb" and exp._slam("nn").association == "nn"
+    assert calls == [("none", 1.0), ("cauchy", 1.0)]  # each once
+    plain = driver(tmp_path, "calibrate_odometry=false")._slam("nn", robust=True)
+    assert plain.odometry_noise_scale == (1.0, 1.0, 1.0) and len(calls) == 2  # as the data set states it
+
+
+def test_the_other_front_ends_run_their_own_seeds_and_never_runs_once(tmp_path: Path) -> None:
+    exp = driver(tmp_path, "calibrate_odometry=false", 'evaluation.associations=["nn", "jcbb"]',
+                 "evaluation.variant_runs=1")  # fmt: skip
+    # NN: ours and Equidistant 2 seeds, Never 1; JCBB: 1 seed each; the robust back end: as NN
+    assert exp.plan().runs == (2 + 2 + 1) + (1 + 1 + 1) + (2 + 2 + 1)

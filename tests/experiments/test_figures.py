@@ -1,0 +1,72 @@
+"""experiments.figures: what each figure shows (its panels, bars, ticks and keys), caught where it is
+saved."""
+
+import numpy as np
+import pytest
+
+from experiments import figures
+from lmslam.plots import style
+from lmslam.stats import mean_ci
+
+
+@pytest.fixture
+def drawn(monkeypatch: pytest.MonkeyPatch) -> list:
+    """The figures the functions would save, not saved."""
+    figs: list = []
+    monkeypatch.setattr(style, "save", lambda fig, out, **_: figs.append(fig))
+    yield figs
+    import matplotlib.pyplot as plt
+
+    for fig in figs:
+        plt.close(fig)
+
+
+def ticks(ax) -> list[str]:
+    return [t.get_text() for t in ax.get_xticklabels()]
+
+
+def summary_row(approach: str, metric: str, mean: float, half: float = 0.5) -> dict:
+    return {"association": "nn", "approach": approach, "metric": metric, "mean": mean, "half": half}
+
+
+def test_no_ratio_to_a_reference_that_is_not_positive() -> None:
+    assert np.isnan(figures._over([1.0, 2.0], 0.0)).all()
+    assert figures._over([1.0, 2.0], 2.0).tolist() == [0.5, 1.0]
+
+
+def test_error_bars_show_the_approaches_with_runs_and_no_ratios_without_the_reference(drawn: list) -> None:
+    summary = [summary_row(a, m, e) for a, e in (("ours", 2.0), ("always", 3.0)) for m in ("E", "trans_err")]
+    paper = {"ours": {"E": 1.0}, "never": {"E": 2.0}}
+    figures.error_bars(summary, ["ours", "density", "always"], ["E", "trans_err"], "x.png", "t", paper=paper)
+    (fig,) = drawn
+    assert len(fig.axes) == 2  # one row: Never did not run, so nothing to be relative to
+    assert ticks(fig.axes[0]) == ["Our approach", "Always"]  # Density has no runs: no bar
+
+
+def test_grouped_bars_without_the_reference_have_no_relative_panel(drawn: list) -> None:
+    cells = {("A", "ours"): (2.0, 0.5), ("B", "ours"): (3.0, np.nan)}
+    figures.grouped_bars(cells, ["A", "B"], ["ours", "always"], "x.png", "t", paper={("A", "ours"): 1.0})
+    (fig,) = drawn
+    assert len(fig.axes) == 1 and ticks(fig.axes[0]) == ["A", "B"]
+
+
+def test_gain_curves_mark_the_last_bin_as_that_many_and_more(drawn: list) -> None:
+    gains = {1.0: {0: mean_ci([1.0, -1.0]), 6: mean_ci([-4.0, -3.0])}}
+    figures.gain_curves(gains, "x.png", "t", cap=6)
+    (fig,) = drawn
+    assert ticks(fig.axes[0]) == ["0", ">=6"]
+
+
+@pytest.mark.parametrize(
+    ("select_draws", "keys"),
+    [(1, ["a schedule", "first draw's best"]), (3, ["a schedule", "best on 3 draws", "first draw's best"])],
+)
+def test_the_headroom_scatter_shows_the_choice_on_several_draws_only_when_there_are_several(
+    drawn: list, select_draws: int, keys: list[str]
+) -> None:
+    first, test = [[1.0, 3.0], [2.0, 4.0]], [[3.0, 1.0], [5.0, 5.0]]
+    picks = {"best": [0, 0], "best_first": [0, 0], "worst": [1, 1]}
+    fixed = {"equidistant": [[2.0, 3.0], [4.0, 7.0]], "never": [[6.0, 7.0], [8.0, 9.0]]}
+    figures.headroom_scatter(first, test, picks, fixed, select_draws, "x.png", "t")
+    (fig,) = drawn
+    assert fig.axes[0].get_legend_handles_labels()[1] == keys
