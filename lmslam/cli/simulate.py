@@ -229,8 +229,9 @@ def handler(args: argparse.Namespace) -> int:
     rows = [rows_by_seed[seed] for seed in seeds]
     summary = summarize(rows)
 
-    print(f"{environment.name}  policy={args.policy}  runs={len(rows)}  seed={args.seed}  "
-          f"(mean +- half-width of its 95 % confidence interval)")  # fmt: skip
+    print(f"{environment.name}  policy={args.policy}  association={config.slam.association}  "
+          f"runs={len(rows)}  seed={args.seed}  "
+          "(mean +- half-width of its 95 % confidence interval)")  # fmt: skip
     width = max(map(len, COLUMNS))
     for col in COLUMNS:
         s = summary[col]

@@ -29,7 +29,7 @@ def test_simulate_writes_runs_and_summary(tmp_path: Path, capsys: pytest.Capture
         assert s["n"] == 3 and s["ci95"][0] <= s["mean"] <= s["ci95"][1]
     assert doc["summary"]["markers_dropped"]["mean"] == 5.0
     assert png.stat().st_size > 10_000
-    assert "policy=always" in capsys.readouterr().out
+    assert "policy=always  association=nn  runs=3  seed=1" in capsys.readouterr().out
     # Same seed, same numbers.
     again = tmp_path / "again.json"
     main(["simulate", "manhattan", "--policy", "always", "--runs", "3", "--seed", "1",
