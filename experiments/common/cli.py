@@ -78,7 +78,8 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
         return from_dict(cls, data)
     except ConfigError as err:
         if args.quick and err.key in _dotted_keys(quick) - {key for key, _ in overrides}:
-            raise ConfigError(f"quick.{err.key}", err.why) from None
+            why = f"{err.why} (the [quick] table's value; --set {err.key}=... replaces it)"
+            raise ConfigError(f"quick.{err.key}", why) from None
         raise
 
 

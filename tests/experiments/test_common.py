@@ -454,3 +454,19 @@ def test_the_estimate_of_a_checkpoint_past_a_smaller_budget_counts_no_episodes(t
     assert exp.estimate_learning(folder, small_config(episodes=40), 1.0).learn_episodes == 30
     smaller = exp.estimate_learning(folder, small_config(episodes=5), 1.0)
     assert smaller.learn_episodes == 0 and smaller.seconds == 0
+
+
+def test_a_quick_value_a_set_value_breaks_is_named_with_the_key_that_replaces_it() -> None:
+    """--quick --set evaluation.runs=4 leaves the quick table's robust_backend.runs (12) above it: the error
+    names the quick value and the key that fixes it, which --set takes."""
+    from experiments.common.cli import load_config
+    from experiments.manhattan import ManhattanConfig
+
+    argv = ["--quick", "--set", "evaluation.runs=4"]
+    with pytest.raises(ConfigError) as err:
+        load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
+    assert err.value.key == "quick.robust_backend.runs"
+    assert "(the [quick] table's value; --set robust_backend.runs=... replaces it)" in str(err.value)
+    argv += ["--set", "robust_backend.runs=4"]
+    fixed = load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
+    assert fixed.evaluation.runs == fixed.robust_backend.runs == 4
