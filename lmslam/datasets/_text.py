@@ -262,8 +262,9 @@ def pose_graph(
         if len(rec) == 0 and len(v_ids) > 1:
             raise DataFormatError(path, int(v_lines[1]), f"several poses but no {rec.tag} odometry")
         if len(v_ids):  # without vertices the edges themselves name the poses
+            why = f"{rec.tag} to unknown pose {{id}} (with {v_rec.tag} lines, every pose needs one; or"
             for col in (src, dst):
-                lookup(path, rec.lines, v_ids, col, f"{rec.tag} to unknown pose {{id}}")
+                lookup(path, rec.lines, v_ids, col, why + " leave them all out)")
     refuse_first(path, rec.lines, src == dst,
                  lambda k: f"{rec.tag} {src[k]} -> {dst[k]} joins a pose to itself")  # fmt: skip
     ids = np.unique(np.concatenate([v_ids, src, dst]))

@@ -110,7 +110,8 @@ BAD_CASES = [
     ("unknown tag", V + "EDGE_SE3:QUAT 0 1\n", 4, "unknown tag .*a 3-D data set"),
     ("ISAM text", "ODOMETRY 0 1 1 0 0 1 0 0 1 0 1\n", 1, "ISAM text, which the .txt reader takes"),
     ("LANDMARK2", E01 + "LANDMARK2 1 5 1 1 10 0 10\n", 2, "gtsam's readers skip .*square-root information"),
-    ("edge to unknown pose", V + f"EDGE_SE2 0 9 1 0 0 {INFO3}\n", 4, "EDGE_SE2 to unknown pose 9"),
+    ("edge to unknown pose", V + f"EDGE_SE2 0 9 1 0 0 {INFO3}\n", 4,
+     r"EDGE_SE2 to unknown pose 9 \(with VERTEX_SE2 lines, every pose needs one; or leave them all out\)$"),
     (
         "information not PD",
         V + "EDGE_SE2 0 1 1 0 0 100 10 0 200 0 -1\n",
