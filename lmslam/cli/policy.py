@@ -100,11 +100,15 @@ def show_handler(args: argparse.Namespace) -> int:
         keys = ("generation", "episodes", "mean_E", "tested", "updated", "changed", "resolved")
         print()
         print(markdown_table(keys, [[_cell(h.get(k)) for k in keys] for h in history]))
-        ended, total = history[-1].get("ended_at"), policy.metadata.get("episodes")
-        if isinstance(ended, int) and isinstance(total, int) and total > ended:
-            why = policy.metadata.get("stop_reason", "unknown")
-            print(f"Episodes {ended + 1} to {total} went to a critic that had not converged when learning "
-                  f"stopped ({why}); the policy is the actor before it.")  # fmt: skip
+    ended, total = history[-1].get("ended_at") if history else 0, policy.metadata.get("episodes")
+    if isinstance(ended, int) and isinstance(total, int) and total > ended:
+        why = policy.metadata.get("stop_reason", "unknown")
+        if policy.metadata.get("promoted_at_budget"):
+            made = "what that critic's converged rows make (at_budget = promote)"
+        else:
+            made = "the actor before it" if history else "the prior (no critic converged)"
+        print(f"Episodes {ended + 1} to {total} went to a critic that had not converged when learning "
+              f"stopped ({why}); the policy is {made}.")  # fmt: skip
     if args.json is not None:
         from lmslam.results import strict_dumps
 

@@ -264,6 +264,18 @@ def test_policy_show_says_which_episodes_the_history_leaves_out(tmp_path, capsys
     assert main(["policy", "show", str(out / "policy.json")]) == 0
     text = capsys.readouterr().out
     assert f"Episodes {ended + 1} to 300 went to a critic that had not converged" in text
+    assert text.rstrip().endswith("the policy is the actor before it.")
+    for extra, made in ((["--set", "episodes=20"], "the prior (no critic converged)"),
+                        (["--set", "episodes=20", "--set", "at_budget=promote"],
+                         "what that critic's converged rows make (at_budget = promote)")):  # fmt: skip
+        folder = tmp_path / made.split()[-1].strip(")")
+        assert main(["learn", "--config", str(write_config(tmp_path)), "--out", str(folder), *extra,
+                     "--workers", "1", "--quiet"]) == 0  # fmt: skip
+        capsys.readouterr()
+        assert main(["policy", "show", str(folder / "policy.json")]) == 0
+        text = capsys.readouterr().out
+        assert f"Episodes 1 to 20 went to a critic that had not converged when learning stopped (episode " \
+            f"budget used up); the policy is {made}." in text  # fmt: skip
 
 
 def test_resuming_after_the_map_changed_is_refused(tmp_path, capsys):
