@@ -427,9 +427,8 @@ def drop_shares(shares: Mapping[str, Mapping[str, float]]) -> str:
     """'corridor 76 % (77 %), junction 24 % (23 %)': the chosen schedules' share of the drops per place
     class and, in brackets, all schedules', for the classes that have drops."""
     chosen, every = shares["chosen"], shares["all"]
-    return ", ".join(
-        f"{p} {chosen[p]:.0%} ({every[p]:.0%})" for p in PLACE_KEYS if chosen[p] > 0 or every[p] > 0
-    )
+    listed = [f"{p} {chosen[p]:.0%} ({every[p]:.0%})" for p in PLACE_KEYS if chosen[p] > 0 or every[p] > 0]
+    return ", ".join(listed) or "nowhere (no schedule dropped a marker)"
 
 
 def ratio_table(

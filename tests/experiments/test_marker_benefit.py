@@ -381,6 +381,7 @@ def test_drop_shares_name_each_class_that_some_schedule_dropped_at() -> None:
     none = dict.fromkeys(PLACE_KEYS, 0.0)
     shares = {"chosen": {**none, "corridor": 1.0}, "all": {**none, "corridor": 0.5, "junction": 0.5}}
     assert drop_shares(shares) == "corridor 100% (50%), junction 0% (50%)"
+    assert drop_shares({"chosen": none, "all": none}) == "nowhere (no schedule dropped a marker)"
 
 
 def test_the_ratio_and_cause_tables_give_never_its_e_alone() -> None:
