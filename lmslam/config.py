@@ -230,7 +230,12 @@ def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any]
         overridden = any(err.key == k or err.key.startswith(f"{k}.") for k in overrides or {})
         if path is None or overridden:
             raise
-        raise ConfigError(err.key, f"{err.why} ({_where(Path(path), err.key)})") from None
+        raise in_file(err, path) from None
+
+
+def in_file(err: ConfigError, path: str | Path) -> ConfigError:
+    """``err``, a bad value of TOML file ``path``, naming the file and the line that sets its key."""
+    return ConfigError(err.key, f"{err.why} ({_where(Path(path), err.key)})")
 
 
 _HEADER = re.compile(r"^\s*\[+\s*([^\]]+?)\s*\]+")

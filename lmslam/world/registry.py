@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from lmslam import paths
-from lmslam.config import check_number, from_dict, read_toml
+from lmslam.config import check_number, from_dict, in_file, read_toml
 from lmslam.errors import ConfigError, LmslamError, MissingDataError
 from lmslam.world.features import FeatureConfig, sample_features
 from lmslam.world.occupancy import CleanupConfig
@@ -77,7 +77,10 @@ def _parse_spec(name: str, table: Any) -> EnvironmentSpec:
 @functools.lru_cache(maxsize=4)
 def _registry(path: str) -> dict[str, EnvironmentSpec]:
     data = read_toml(path)
-    return {name: _parse_spec(name, table) for name, table in data.items()}
+    try:
+        return {name: _parse_spec(name, table) for name, table in data.items()}
+    except ConfigError as err:  # the registry is a file of its own, which a user may have edited
+        raise in_file(err, path) from None
 
 
 def registry(path: str | Path | None = None) -> dict[str, EnvironmentSpec]:

@@ -1,6 +1,7 @@
 """Named environments: the registry, the data folder, caching, and the errors a user can run into."""
 
 import pickle
+import re
 from pathlib import Path
 
 import numpy as np
@@ -145,10 +146,10 @@ def test_bad_registry_tables(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="x.map"):
         reg.registry(bad)
     bad.write_text('[y]\nkind = "manhattan"\ncolour = "red"\n')
-    with pytest.raises(ConfigError, match="y.colour"):
-        reg.registry(bad)
+    with pytest.raises(ConfigError, match=f"y.colour.*unknown key.*\\({re.escape(str(bad))}:3\\)$"):
+        reg.registry(bad)  # the file and line: a user edits the registry to add a map
     bad.write_text('[z]\nkind = "office"\nplace_classes = ["kitchen"]\n')
-    with pytest.raises(ConfigError, match="z.place_classes"):
+    with pytest.raises(ConfigError, match=f"z.place_classes.*\\({re.escape(str(bad))}:3\\)$"):
         reg.registry(bad)
 
 
