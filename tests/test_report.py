@@ -303,21 +303,36 @@ def test_report_sensor_range_verdicts(tmp_path: Path) -> None:
         assert ("the critics' noise" in text) == few
 
 
-def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path) -> None:
+DOORWAY_METRICS = (*METRICS, "markers_dropped", "marker_returns")
+
+
+def doorway_rows(doorway_e: float) -> list[dict]:
+    """Fig. 4's 0.5 m runs of ours, Never and the doorway heuristic, whose 2 markers per run come back into
+    view 0.8 times each, ours 0.2."""
     dropped = {"ours": 5, "never": 0, "doorway": 2}
-    returns = {"ours": 1.0, "never": 0.0, "doorway": 1.6}  # per run: 0.2 per marker against 0.8
-    rows = fake_rows({"ours": 3.0, "never": 3.1, "doorway": 3.2}, association="nn", sensor_range=0.5)
+    returns = {"ours": 1.0, "never": 0.0, "doorway": 1.6}
+    rows = fake_rows({"ours": 3.0, "never": 3.1, "doorway": doorway_e}, association="nn", sensor_range=0.5)
     for r in rows:
         r.update(markers_dropped=dropped[r["approach"]], marker_returns=returns[r["approach"]])
+    return rows
+
+
+def doorway_folder(tmp_path: Path, rows: list[dict]) -> ResultsFolder:
+    """A sensor_range results folder of ``rows`` at 0.5 m in FR101."""
     folder = ResultsFolder(tmp_path / "sensor_range")
-    metrics = (*METRICS, "markers_dropped", "marker_returns")
-    folder.write_summary(summarize_runs(rows, ["association", "sensor_range"], metrics))
+    folder.write_summary(summarize_runs(rows, ["association", "sensor_range"], DOORWAY_METRICS))
     folder.write_meta(
         {"experiment": "sensor_range", "mode": "full", "workers": 2, "wall_s": 60.0, "environment": "fr101",
          "real_maps": True, "ranges": [0.5], "runs": 8, "learning": {"0.5": LEARNING},
          "place_shares": {"0.5": {"drops": {"doorway": 0.0}, "decisions": {"doorway": 0.02}, "n": 40}}}
     )  # fmt: skip
     folder.write_table("# sensor_range table\n")
+    return folder
+
+
+def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path) -> None:
+    rows = doorway_rows(3.2)
+    folder = doorway_folder(tmp_path, rows)
     text = build_report(tmp_path)
     assert (
         "at 0.5 m: E 3.20 against ours 3.00 (paired p <0.001) and Never 3.10; its 2.0 markers per run came "
@@ -325,7 +340,7 @@ def test_report_compares_the_doorway_heuristic_at_the_small_range(tmp_path: Path
         "E is not significantly lower with them" in text
     )
     lower = [{**r, "E": r["E"] - 0.4} if r["approach"] == "doorway" else r for r in rows]  # 2.80 < 3.00
-    folder.write_summary(summarize_runs(lower, ["association", "sensor_range"], metrics))
+    folder.write_summary(summarize_runs(lower, ["association", "sensor_range"], DOORWAY_METRICS))
     assert "markers in doorways lower E here, a preference the learned policy did not find" in build_report(
         tmp_path
     )
@@ -1302,21 +1317,11 @@ def test_report_notes_where_fig_4s_claims_do_not_show(tmp_path: Path) -> None:
 
 
 def test_a_doorway_heuristic_lower_but_not_significantly_is_not_said_to_lower_e(tmp_path: Path) -> None:
-    dropped = {"ours": 5, "never": 0, "doorway": 2}
-    returns = {"ours": 1.0, "never": 0.0, "doorway": 1.6}
-    rows = fake_rows({"ours": 3.0, "never": 3.1, "doorway": 2.9}, association="nn", sensor_range=0.5)
+    rows = doorway_rows(2.9)
     for r in rows:  # Doorway 0.1 below ours on average, +-1 around it seed by seed: no paired significance
-        r.update(markers_dropped=dropped[r["approach"]], marker_returns=returns[r["approach"]])
         if r["approach"] == "doorway":
             r["E"] += 1.0 if r["seed"] % 2 else -1.0
-    metrics = (*METRICS, "markers_dropped", "marker_returns")
-    folder = ResultsFolder(tmp_path / "sensor_range")
-    folder.write_summary(summarize_runs(rows, ["association", "sensor_range"], metrics))
-    folder.write_meta(
-        {"experiment": "sensor_range", "mode": "full", "workers": 2, "wall_s": 60.0, "environment": "fr101",
-         "real_maps": True, "ranges": [0.5], "runs": 8, "learning": {"0.5": LEARNING},
-         "place_shares": {"0.5": {"drops": {"doorway": 0.0}, "decisions": {"doorway": 0.02}, "n": 40}}}
-    )  # fmt: skip
+    doorway_folder(tmp_path, rows)
     text = build_report(tmp_path)
     assert "at 0.5 m: E 2.90 against ours 3.00 (paired p 0." in text
     assert "lower E here" not in text and "a preference for doorways shows no gain in E here." in text

@@ -204,6 +204,32 @@ def test_bad_headroom_is_one_clear_error(tmp_path: Path, capsys: pytest.CaptureF
     assert code == 2 and f"headroom.{key}" in err and "Traceback" not in err
 
 
+def headroom_rows(
+    draws: dict[int, dict[int, list[float]]],
+    fixed: dict[tuple[str, int], list[float]],
+    junction_drops: bool = False,
+) -> tuple[list[dict], dict]:
+    """The runs of a headroom study and what each fingerprint stands for, (label, draw): ``draws[draw][seed]``
+    the E of each schedule, ``fixed[(label, draw)]`` Never's or Equidistant's E on seeds 1 and 2. Schedule k
+    drops one marker in a corridor and k * k at junctions with ``junction_drops``, else none."""
+    what, rows = {}, []
+
+    def add(label: object, draw: int, values: dict[int, float]) -> None:
+        what[f"fp-{label}-{draw}"] = (label, draw)
+        places = {f"drops_{p}": 0 for p in PLACE_KEYS}
+        if junction_drops and isinstance(label, int):
+            places.update(drops_corridor=1, drops_junction=label * label)
+        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False, **places}
+                    for seed, e in values.items())  # fmt: skip
+
+    for draw, by_seed in draws.items():
+        for k in range(len(next(iter(by_seed.values())))):
+            add(k, draw, {seed: v[k] for seed, v in by_seed.items()})
+    for (label, draw), values in fixed.items():
+        add(label, draw, dict(zip((1, 2), values, strict=True)))
+    return rows, what
+
+
 def test_headroom_stats_on_a_hand_made_case() -> None:
     """Two seeds, three schedules, two selection draws (0, 1) and a test draw (2). Both seeds' schedule 1 is
     best on the mean of the selection draws; on the first draw alone seed 1's schedule 0 and seed 2's
@@ -216,22 +242,7 @@ def test_headroom_stats_on_a_hand_made_case() -> None:
     }
     fixed = {("never", 0): [6, 7], ("never", 2): [8, 9], ("equidistant", 0): [2, 3],
              ("equidistant", 2): [4, 5]}  # fmt: skip
-    what, rows = {}, []
-
-    def add(label: object, draw: int, values: dict[int, float]) -> None:
-        what[f"fp-{label}-{draw}"] = (label, draw)
-        # schedule k drops one marker in a corridor and k * k at junctions
-        places = {f"drops_{p}": 0 for p in PLACE_KEYS}
-        if isinstance(label, int):
-            places.update(drops_corridor=1, drops_junction=label * label)
-        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False, **places}
-                    for seed, e in values.items())  # fmt: skip
-
-    for draw, by_seed in draws.items():
-        for k in range(3):
-            add(k, draw, {seed: v[k] for seed, v in by_seed.items()})
-    for (label, draw), values in fixed.items():
-        add(label, draw, dict(zip((1, 2), values, strict=True)))
+    rows, what = headroom_rows(draws, fixed, junction_drops=True)
     got = headroom_stats(rows, what, h)
     assert got["seeds"] == 2 and got["select_draws"] == 2
     assert got["first"] == {"best": 3.5, "best_first": 0.5, "worst": 4.5, "mean": 2.5, "never": 6.5,
@@ -320,20 +331,7 @@ def one_draw_case() -> tuple[list[dict], dict, Headroom]:
     draws = {0: {1: [1, 3], 2: [2, 4]}, 1: {1: [3, 1], 2: [5, 5]}}
     fixed = {("never", 0): [6, 7], ("never", 1): [8, 9], ("equidistant", 0): [2, 3],
              ("equidistant", 1): [4, 7]}  # fmt: skip
-    what, rows = {}, []
-    no_drops = {f"drops_{p}": 0 for p in PLACE_KEYS}
-
-    def add(label: object, draw: int, values: dict[int, float]) -> None:
-        what[f"fp-{label}-{draw}"] = (label, draw)
-        rows.extend({"fingerprint": f"fp-{label}-{draw}", "seed": seed, "E": e, "failed": False, **no_drops}
-                    for seed, e in values.items())  # fmt: skip
-
-    for draw, by_seed in draws.items():
-        for k in range(2):
-            add(k, draw, {seed: v[k] for seed, v in by_seed.items()})
-    for (label, draw), values in fixed.items():
-        add(label, draw, dict(zip((1, 2), values, strict=True)))
-    return rows, what, h
+    return (*headroom_rows(draws, fixed), h)
 
 
 def test_headroom_stats_with_a_negative_correlation_a_flat_seed_and_no_drops() -> None:

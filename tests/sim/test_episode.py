@@ -81,9 +81,8 @@ def test_episode_result_contents() -> None:
     assert r.timings["total"] == r.wall_s and r.timings["plan"] > 0
 
 
-def test_e_unrecognised_is_the_part_of_e_from_features_taken_for_new(monkeypatch: pytest.MonkeyPatch) -> None:
-    from lmslam.metrics import association_error_parts
-
+def final_estimates(monkeypatch: pytest.MonkeyPatch) -> list:
+    """The SLAM estimates the episodes run from here on end with, in order."""
     estimates = []
     original = episode_module.LandmarkSLAM.finish
 
@@ -92,6 +91,23 @@ def test_e_unrecognised_is_the_part_of_e_from_features_taken_for_new(monkeypatch
         return estimates[-1]
 
     monkeypatch.setattr(episode_module.LandmarkSLAM, "finish", spy)
+    return estimates
+
+
+def keeping_to_the_end(steps):  # noqa: ANN001, ANN201
+    """The result of an ``episode_steps`` generator told to keep at every decision."""
+    try:
+        next(steps)
+        while True:
+            steps.send(False)
+    except StopIteration as stop:
+        return stop.value
+
+
+def test_e_unrecognised_is_the_part_of_e_from_features_taken_for_new(monkeypatch: pytest.MonkeyPatch) -> None:
+    from lmslam.metrics import association_error_parts
+
+    estimates = final_estimates(monkeypatch)
     r = run_episode(ENV, NeverPolicy(), CONFIG, 7)
     unrecognised, mismatched = association_error_parts(estimates[0].true_ids, estimates[0].est_ids)
     assert (r.E, r.E_unrecognised) == (unrecognised + mismatched, unrecognised)
@@ -363,17 +379,22 @@ def test_a_sensor_draw_is_none_of_the_seeds_streams_nor_their_children() -> None
         assert len(redrawn) == 4 and not redrawn & taken, draw
 
 
-def test_failed_slam_is_returned_not_raised(monkeypatch: pytest.MonkeyPatch) -> None:
+def fail_at_step(monkeypatch: pytest.MonkeyPatch, at: int, error: Exception) -> None:
+    """The SLAM's ``at``-th step raises ``error``."""
     original = episode_module.LandmarkSLAM.step
     count = {"n": 0}
 
     def failing(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003
         count["n"] += 1
-        if count["n"] == 20:
-            raise SlamFailure("IndeterminantLinearSystem near variable x19")
+        if count["n"] == at:
+            raise error
         return original(self, *args, **kwargs)
 
     monkeypatch.setattr(episode_module.LandmarkSLAM, "step", failing)
+
+
+def test_failed_slam_is_returned_not_raised(monkeypatch: pytest.MonkeyPatch) -> None:
+    fail_at_step(monkeypatch, 20, SlamFailure("IndeterminantLinearSystem near variable x19"))
     r = run_episode(ENV, AlwaysPolicy(), CONFIG, 1)
     assert r.failed and "IndeterminantLinearSystem" in r.reason and "SlamFailure" in r.reason
     assert np.isnan(r.E) and np.isnan(r.trans_err) and r.est_path.shape == (0, 3)
@@ -382,16 +403,7 @@ def test_failed_slam_is_returned_not_raised(monkeypatch: pytest.MonkeyPatch) -> 
 
 
 def test_a_runtime_error_of_gtsam_is_a_failed_episode(monkeypatch: pytest.MonkeyPatch) -> None:
-    original = episode_module.LandmarkSLAM.step
-    count = {"n": 0}
-
-    def failing(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003
-        count["n"] += 1
-        if count["n"] == 10:
-            raise RuntimeError("Attempting to retrieve value with key 'x9', which does not exist")
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", failing)
+    fail_at_step(monkeypatch, 10, RuntimeError("Attempting to retrieve value with key 'x9', which is absent"))
     r = run_episode(ENV, NeverPolicy(), CONFIG, 1)
     assert r.failed and r.reason.startswith("RuntimeError: Attempting to retrieve")
     assert np.isnan(r.E) and r.E_to_go is None
@@ -402,11 +414,7 @@ def test_the_timings_include_the_slam_phases_also_when_it_failed(monkeypatch: py
     r = run_episode(ENV, NeverPolicy(), CONFIG, 1)
     assert phases <= r.timings.keys() and r.timings["slam.step"] > 0
     assert r.timings["slam.step"] <= r.timings["total"]
-
-    def failing(self, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003
-        raise SlamFailure("IndeterminantLinearSystem near variable x0")
-
-    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", failing)
+    fail_at_step(monkeypatch, 1, SlamFailure("IndeterminantLinearSystem near variable x0"))
     failed = run_episode(ENV, NeverPolicy(), CONFIG, 1)
     assert failed.failed and phases <= failed.timings.keys()
 
@@ -469,14 +477,7 @@ def test_smoothing_with_true_associations_beats_dead_reckoning(fixed: bool) -> N
 def test_e_to_go_is_the_part_of_e_made_after_each_decision(monkeypatch: pytest.MonkeyPatch) -> None:
     from lmslam.metrics import association_error
 
-    estimates = []
-    original = episode_module.LandmarkSLAM.finish
-
-    def spy(self):  # noqa: ANN001
-        estimates.append(original(self))
-        return estimates[-1]
-
-    monkeypatch.setattr(episode_module.LandmarkSLAM, "finish", spy)
+    estimates = final_estimates(monkeypatch)
     checked = 0
     for seed in range(4):
         r = run_episode(ENV, EquidistantPolicy(), CONFIG, seed)
@@ -508,13 +509,7 @@ def test_the_last_plan_is_reused_only_for_the_same_environment_config_and_seed()
 
 def test_the_wall_time_counts_a_plan_made_before_the_episode() -> None:
     plan = replace(plan_episode(ENV, CONFIG.sim, 5), wall_s=1000.0)
-    steps = episode_steps(ENV, CONFIG, 5, plan=plan)
-    try:
-        next(steps)
-        while True:
-            steps.send(False)
-    except StopIteration as stop:
-        r = stop.value
+    r = keeping_to_the_end(episode_steps(ENV, CONFIG, 5, plan=plan))
     assert r.timings["plan"] == 1000.0
     assert 1000.0 < r.wall_s == r.timings["total"] < 1000.0 + 600.0
 
@@ -683,13 +678,7 @@ def test_each_decision_is_told_the_e_made_through_its_step() -> None:
     """``on_decision``'s E (the Gymnasium reward's) is the E that ``E_to_go`` leaves to the rest."""
     for seed in (4, 7):  # 7 re-maps, before its last decision, a feature first seen from the start pose
         told: list[float] = []
-        steps = episode_steps(ENV, CONFIG, seed, on_decision=told.append)
-        try:
-            next(steps)
-            while True:
-                steps.send(False)
-        except StopIteration as stop:
-            r = stop.value
+        r = keeping_to_the_end(episode_steps(ENV, CONFIG, seed, on_decision=told.append))
         assert len(told) == len(r.decisions)
         np.testing.assert_array_equal(told, r.E - r.E_to_go)
         assert told[-1] > 0
