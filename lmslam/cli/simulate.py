@@ -137,9 +137,10 @@ def deployment_policy(name: str, env: str) -> Any:
     return make_policy("density", scenario=scenario)
 
 
-def _note_learned_elsewhere(policy: Any, config: dict[str, Any]) -> None:
+def _note_learned_elsewhere(policy: Any, config: dict[str, Any], environment: Any) -> None:
     """A note when a learned policy runs in episodes other than those it learned in (its policy.json keeps
-    the learning config): a policy learned on a 60 m battery, say, decides badly on a 150 m one."""
+    the learning config): a policy learned on a 60 m battery, say, decides badly on a 150 m one; and one
+    when the environment has place classes it never decided at (learned in rooms, say, run in streets)."""
     from lmslam.config import differences
 
     learned = getattr(policy, "metadata", {}).get("config", {}).get("episode")
@@ -149,6 +150,15 @@ def _note_learned_elsewhere(policy: Any, config: dict[str, Any]) -> None:
     if differ:
         shown = "; ".join(differ[:4]) + (f"; and {len(differ) - 4} more" if len(differ) > 4 else "")
         print(f"lmslam: note: the policy was learned in episodes unlike these (learned -> here): {shown}",
+              file=sys.stderr)  # fmt: skip
+    counts = getattr(policy, "counts", None)
+    if counts is None or not counts.any():
+        return
+    by_place = counts.sum(axis=1).reshape(policy.bins.shape).sum(axis=(0, 1, 2))  # place bin = class + 1
+    never = [p.name.lower() for p in environment.place_classes if by_place[int(p) + 1] == 0]
+    if never:
+        print(f"lmslam: note: the policy never decided at {', '.join(never)} while it learned; "
+              f"{environment.name} has them, and there it drops at its prior's rate",
               file=sys.stderr)  # fmt: skip
 
 
@@ -198,7 +208,7 @@ def handler(args: argparse.Namespace) -> int:
     policy = with_params(deployment_policy(args.policy, args.env), policy_changes(args))
     if len(environment.features) == 0:
         print(f"lmslam: note: {environment.name} has no features, so E is 0 by construction", file=sys.stderr)
-    _note_learned_elsewhere(policy, to_dict(config))
+    _note_learned_elsewhere(policy, to_dict(config), environment)
     places = getattr(getattr(policy, "params", None), "places", None)  # a policy that drops at place classes
     discerned = [p.name.lower() for p in environment.place_classes]
     if places and not set(places) & set(discerned):

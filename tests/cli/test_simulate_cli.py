@@ -1,10 +1,13 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lmslam.cli import main
 from lmslam.cli.simulate import COLUMNS
+from lmslam.policy.tabular import SoftmaxPolicy
+from lmslam.world import load_environment
 
 SHORT = ["--set", "sim.battery.capacity_m=20", "--quiet"]
 
@@ -248,10 +251,34 @@ def test_a_learned_policy_run_in_other_episodes_than_its_own_gets_a_note(capsys)
     learned = {"sim": {"battery": {"capacity_m": 60.0}, "markers": 5}, "slam": {"association": "nn"}}
     here = {"sim": {"battery": {"capacity_m": 150.0}, "markers": 5, "added_since": 1},
             "slam": {"association": "nn"}}  # fmt: skip
-    _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), here)
+    streets = load_environment("manhattan")  # corridors and junctions
+    _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), here, streets)
     assert capsys.readouterr().err.strip().endswith("(learned -> here): sim.battery.capacity_m 60.0 -> 150.0")
-    _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), learned)
-    _note_learned_elsewhere(SimpleNamespace(), here)  # a heuristic: nothing learned
+    _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), learned, streets)
+    _note_learned_elsewhere(SimpleNamespace(), here, streets)  # a heuristic: nothing learned
+    assert capsys.readouterr().err == ""
+
+
+def test_a_learned_policy_run_where_it_never_decided_at_a_place_class_gets_a_note(capsys) -> None:
+    from lmslam.cli.simulate import _note_learned_elsewhere
+    from lmslam.policy.state import StateBins
+    from lmslam.world.types import Place
+
+    bins = StateBins()
+    counts = np.zeros((bins.n_states, 2), dtype=int)
+    corridor = bins.index_features(np.array([90.0]), np.array([5.0]), np.array([np.inf]),
+                                   np.array([int(Place.CORRIDOR)]))  # fmt: skip
+    counts[corridor] = [30, 10]
+    learned = {"sim": {"markers": 5}}
+    policy = SoftmaxPolicy(bins, counts=counts, metadata={"config": {"episode": learned}})
+    _note_learned_elsewhere(policy, learned, load_environment("manhattan"))
+    assert capsys.readouterr().err == (
+        "lmslam: note: the policy never decided at junction while it learned; manhattan has them, and there "
+        "it drops at its prior's rate\n"
+    )
+    counts[corridor + int(Place.JUNCTION) - int(Place.CORRIDOR)] = [1, 0]  # the next place bin: a junction
+    policy = SoftmaxPolicy(bins, counts=counts, metadata={"config": {"episode": learned}})
+    _note_learned_elsewhere(policy, learned, load_environment("manhattan"))
     assert capsys.readouterr().err == ""
 
 
