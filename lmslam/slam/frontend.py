@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from lmslam.association.gating import NotACovariance, chi2_threshold, innovations
 from lmslam.errors import ConfigError
 from lmslam.plugins import brief, guarded
+from lmslam.results import plural
 from lmslam.slam.backend import (
     Backend,
     SlamFailure,
@@ -159,8 +160,9 @@ def _checked_assignment(a: object, m: int, n: int, name: str) -> IntArray:
     out = np.asarray(a)
     pairs = out[out >= 0] if out.shape == (m,) and out.dtype.kind in "iu" else None
     if pairs is None or (out < -1).any() or (pairs >= n).any() or np.unique(pairs).size != pairs.size:
-        raise ConfigError("association", f"method {name!r} must return {m} integers in -1..{n - 1} for {m} "
-                          f"observations and {n} candidates, none twice; got {brief(out)}")
+        raise ConfigError("association", f"method {name!r} must return {plural(m, 'integer')} in -1..{n - 1} "
+                          f"for {plural(m, 'observation')} and {plural(n, 'candidate')}, none twice; got "
+                          f"{brief(out)}")  # fmt: skip
     return out.astype(int, copy=False)
 
 

@@ -227,6 +227,8 @@ def test_a_method_of_ones_own_must_pair_distinct_candidates_in_range(answer: lis
     with pytest.raises(ConfigError, match="method 'mine' must return 2 integers in -1..1"):
         _checked_assignment(np.array(answer), 2, 2, "mine")
     assert _checked_assignment(np.array([1, -1]), 2, 2, "mine").tolist() == [1, -1]
+    with pytest.raises(ConfigError, match=r"return 1 integer in -1\.\.0 for 1 observation and 1 candidate,"):
+        _checked_assignment(np.array([1]), 1, 1, "mine")
 
 
 def test_rival_test_keeps_a_pairing_without_a_close_second() -> None:
