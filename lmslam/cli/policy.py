@@ -18,7 +18,9 @@ def register(subparsers: Any) -> None:
         description="Draw p(drop | s) over place class x distance bin, averaged over battery and markers "
         "left weighted by the critic's visit counts; red = 1, white = 0; hatched cells did not converge "
         "(they show the prior); a dot marks a cell where some state's choice rests on a significant Q "
-        "difference (files with standard errors). Several policies give panels side by side.",
+        "difference (files with standard errors). Several policies give panels side by side. The columns "
+        "are the place classes where any of the policies has a converged state; all five (none, room, "
+        "doorway, corridor, junction; 'none': places unknown, as in Victoria Park) when none has one.",
     )
     plot.add_argument("policies", nargs="+", type=Path, metavar="PATH/policy.json")
     plot.add_argument("--out", type=figure_file, required=True, help="picture to write (.png, .pdf, .svg)")
