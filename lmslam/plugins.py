@@ -53,6 +53,11 @@ def _import_from_here() -> None:
         sys.path.append(here)
 
 
+def class_spec(obj: object) -> str:
+    """The import spec of ``obj``'s class, ``package.module:Class``: what ``--policy`` names it by."""
+    return f"{type(obj).__module__}:{type(obj).__qualname__}"
+
+
 def is_user_code(obj: object) -> bool:
     """Whether ``obj`` (a function, a class or an instance of one) is defined outside the toolkit."""
     module = getattr(obj, "__module__", None) or ""

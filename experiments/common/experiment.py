@@ -243,7 +243,7 @@ def run_experiments(
             continue
         planned.append(exp)
         total += plan
-        pool = plural(exp.workers, 'worker')
+        pool = plural(exp.workers, "worker")
         print(f"[{exp.name}] {exp.mode} run, {pool}: estimate {plan.text()}", flush=True)
         for note in plan.notes:
             print(f"[{exp.name}]   {note}", flush=True)

@@ -69,7 +69,7 @@ from lmslam.metrics import (
     marker_returns,
     pose_errors,
 )
-from lmslam.plugins import guarded
+from lmslam.plugins import class_spec, guarded
 from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import (
@@ -487,7 +487,7 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     check_policy(policy)
     plan = plan_episode(environment, config.sim, seed)
     rng = policy_rng(plan)
-    spec = f"{type(policy).__module__}:{type(policy).__qualname__}"  # what --policy names a class by
+    spec = class_spec(policy)
     # a plugin's bug is one error naming it, not a failed episode
     guarded(policy.reset, "policy", f"policy {spec} reset()", policy)(episode_info(plan, config), rng)
     act = guarded(policy.act, "policy", f"policy {spec} act()", policy)

@@ -14,6 +14,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from lmslam.errors import ConfigError
+from lmslam.plugins import class_spec
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,7 @@ def check_policy(obj: object, made_by: str = "") -> None:
     """A ConfigError naming ``policy`` unless ``obj`` has what the episode loop calls (``made_by``: the
     policy name or spec it was made from)."""
     if not isinstance(obj, Policy):
-        kind = f"{type(obj).__module__}:{type(obj).__qualname__}"
-        what = f"{made_by} made a {kind}, which" if made_by else kind
+        what = f"{made_by} made a {class_spec(obj)}, which" if made_by else class_spec(obj)
         raise ConfigError("policy", f"{what} is not a policy: it needs a name and the methods "
                           "reset(info, rng) and act(state, rng)")  # fmt: skip
 
