@@ -29,7 +29,12 @@ def register(subparsers: Any) -> None:
         help="gt (true ids), nn (the default), jcbb, a registered lmslam.association method or "
         "package.module:function; it overrides --config's association, --set overrides it",
     )
-    parser.add_argument("--config", metavar="TOML", help="SlamConfig keys from a TOML file")
+    parser.add_argument(
+        "--config",
+        metavar="TOML",
+        help="SlamConfig keys from a TOML file, or its [slam] table where it has one (an episode config, as "
+        "simulate takes; the replay uses only that table)",
+    )
     parser.add_argument(
         "--set",
         action="append",
@@ -65,16 +70,15 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text
     from lmslam.results import strict_dumps
-    from lmslam.slam import SlamConfig, replay
+    from lmslam.slam import replay
     from lmslam.slam.replay import calibrate_odometry
 
     # the replay's config is a SlamConfig: `slam.KEY`, as simulate spells it, is the same key here
     overrides = {k.removeprefix("slam."): v for k, v in map(cfg.parse_override, args.set)}
     if args.association is not None:
         overrides = {"association": args.association, **overrides}
-    config = cfg.load(SlamConfig, args.config, overrides)
+    config, given = _slam_config(args.config, overrides)
     method(config.association, "association")  # an unknown name fails here, before the data set is read
-    given = {**(cfg.read_toml(args.config) if args.config else {}), **overrides}
     if args.calibrate_odometry and "odometry_noise_scale" in given:  # one would silently replace the other
         raise ConfigError("--calibrate-odometry", "sets odometry_noise_scale, which is given too: drop one")
     data = load_dataset(args.source)
@@ -106,3 +110,19 @@ def handler(args: argparse.Namespace) -> int:
         plot_estimate(ax, result.path, result.features, markers, title=title, loops=data.loop_pose)
         save(fig, args.plot)
     return 0
+
+
+def _slam_config(path: str | None, overrides: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The SlamConfig of ``--config`` and ``overrides``, and the keys either gives. A file with a ``[slam]``
+    table is an episode config (what simulate and the drivers' episodes read): it is read whole, so that its
+    errors name their lines, and its other tables are checked but not used."""
+    from lmslam import config as cfg
+    from lmslam.slam import SlamConfig
+
+    data = cfg.read_toml(path) if path is not None else {}
+    if not isinstance(data.get("slam"), dict):
+        return cfg.load(SlamConfig, path, overrides), {**data, **overrides}
+    from lmslam.sim.episode import EpisodeConfig
+
+    episode = cfg.load(EpisodeConfig, path, {f"slam.{k}": v for k, v in overrides.items()})
+    return episode.slam, {**data["slam"], **overrides}

@@ -143,3 +143,24 @@ def test_the_association_comes_from_the_config_unless_an_option_gives_it(
         assert json.loads(capsys.readouterr().out)["association"] == used, extra
     assert main(["replay", str(data), "--config", str(config), "--set", "association=magic"]) == 2
     assert "config key 'association': unknown method 'magic'" in capsys.readouterr().err
+
+
+def test_an_episode_config_gives_its_slam_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A simulate config file (``[sim]``, ``[slam]``) is read for its ``[slam]`` table; its errors name
+    their line, and ``--set`` and ``--calibrate-odometry`` see the table's keys."""
+    data = tmp_path / "odometry.g2o"
+    data.write_text("".join(f"EDGE_SE2 {i} {i + 1} 1 0 0.1 100 0 0 100 0 100\n" for i in range(3)))
+    config = tmp_path / "episode.toml"
+    slam = 'association = "jcbb"\nrobust_kernel = "huber"\n'
+    config.write_text(f"[sim.battery]\ncapacity_m = 80\n[slam]\n{slam}")
+    assert main(["replay", str(data), "--config", str(config), "--set", "slam.robust_scale=2"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed["association"] == "jcbb" and printed["config"]["robust_kernel"] == "huber"
+    assert printed["config"]["robust_scale"] == 2
+    config.write_text('[slam]\nodometry_noise_scale = [1, 1, 2]\nrobust_kernel = "hubr"\n')
+    assert main(["replay", str(data), "--config", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert "config key 'slam.robust_kernel': must be one of" in err and f"({config}:3)" in err
+    config.write_text("[slam]\nodometry_noise_scale = [1, 1, 2]\n")
+    assert main(["replay", str(data), "--config", str(config), "--calibrate-odometry"]) == 2
+    assert "sets odometry_noise_scale, which is given too" in capsys.readouterr().err
