@@ -241,9 +241,28 @@ def read_ros_map(yaml_path: str | Path) -> RosGrid:
         values[occ > meta.occupied_thresh] = OCCUPIED
         values[occ < meta.free_thresh] = FREE
         free = values == FREE
+    _check_colours(meta, values, free)
     return RosGrid(values=values[::-1].copy(), free=free[::-1].copy(), resolution=meta.resolution,
                    origin_xy=(meta.origin[0], meta.origin[1]), origin_yaw=meta.origin[2],
                    source=str(meta.yaml_path))
+
+
+#: Below this share of free cells among the known ones a map is most likely read with inverted colours: the
+#: maps of a SLAM run are mostly floor where they are known (81 to 97 % in the data folder's maps), their
+#: walls a thin line; inverted, 0.1 to 19 %.
+MIN_FREE_OF_KNOWN = 0.5
+
+
+def _check_colours(meta: MapMeta, values: np.ndarray, free: np.ndarray) -> None:
+    """Warn when few known cells are free: a wrong ``negate`` (or thresholds) makes the walls the floor, and
+    the clean-up then leaves a few square metres, which would run without a word."""
+    known = int((values != UNKNOWN).sum())
+    share = float(free.sum()) / known if known else 1.0
+    if share < MIN_FREE_OF_KNOWN:
+        warnings.warn(f"{meta.yaml_path}: only {100 * share:.1f} % of the map's known cells are free, where "
+                      f"a SLAM map is mostly floor: are its colours inverted? (negate: {int(meta.negate)}, "
+                      f"free_thresh: {meta.free_thresh}, occupied_thresh: {meta.occupied_thresh})",
+                      LmslamWarning, stacklevel=3)
 
 
 def _disk(radius_cells: float) -> np.ndarray:

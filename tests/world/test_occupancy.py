@@ -1,5 +1,6 @@
 """ROS map_server semantics, clean-up, coarsening, cropping, and every kind of bad map file."""
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -99,20 +100,21 @@ def test_negate_flips_colours_not_thresholds(tmp_path: Path) -> None:
 
 
 def test_scale_mode_interpolates_between_thresholds(tmp_path: Path) -> None:
-    img = np.array([[254, 0, 128]], dtype=np.uint8)
+    img = np.array([[254, 0, 128, 254]], dtype=np.uint8)  # mostly free: see test_inverted_colours_warn
     grid = read_ros_map(write_map(tmp_path, img, mode="scale"))
     occ = (255 - 128) / 255
     expected = round(1 + 98 * (occ - 0.196) / (0.65 - 0.196))
-    assert grid.values.tolist() == [[FREE, OCCUPIED, expected]]
-    assert grid.free.tolist() == [[True, False, False]]
+    assert grid.values.tolist() == [[FREE, OCCUPIED, expected, FREE]]
+    assert grid.free.tolist() == [[True, False, False, True]]
 
 
 def test_scale_mode_transparent_is_unknown(tmp_path: Path) -> None:
-    img = np.zeros((1, 2, 2), dtype=np.uint8)
+    img = np.zeros((1, 3, 2), dtype=np.uint8)
     img[0, 0] = (128, 255)
     img[0, 1] = (128, 100)
+    img[0, 2] = (254, 255)
     grid = read_ros_map(write_map(tmp_path, img, mode="scale"))
-    assert grid.values[0, 1] == UNKNOWN and grid.values[0, 0] > 0
+    assert grid.values[0, 1] == UNKNOWN and grid.values[0, 0] > 0 and grid.values[0, 2] == FREE
 
 
 def test_raw_mode_reads_values(tmp_path: Path) -> None:
@@ -263,8 +265,29 @@ def test_yaml_that_is_not_text(tmp_path: Path) -> None:
 
 def test_map_without_free_floor(tmp_path: Path) -> None:
     path = write_map(tmp_path, np.zeros((5, 5), dtype=np.uint8))
-    with pytest.raises(DataFormatError, match="no free cells"):
+    with pytest.raises(DataFormatError, match="no free cells"), pytest.warns(LmslamWarning, match="inverted"):
         load_occupancy_map(path)
+
+
+@pytest.mark.parametrize("negate", [0, 1])
+def test_inverted_colours_warn(tmp_path: Path, negate: int) -> None:
+    """A room of white floor (100 cells) in a black wall one cell thick (44), unknown grey around: read with
+    negate 1 the wall is the floor and the grey occupied, 44 of 256 known cells free, and the map warns;
+    read as meant, 100 of 144 are free, and it does not."""
+    img = np.full((16, 16), 205, dtype=np.uint8)
+    img[2:14, 2:14] = 0
+    img[3:13, 3:13] = 254
+    path = write_map(tmp_path, img, negate=negate)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        grid = read_ros_map(path)
+    said = [str(w.message) for w in caught if issubclass(w.category, LmslamWarning)]
+    assert int(grid.free.sum()) == (44 if negate else 100)
+    if negate:
+        assert len(said) == 1 and said[0].startswith(f"{path}: only 17.2 % of the map's known cells are free")
+        assert "are its colours inverted? (negate: 1, " in said[0]
+    else:
+        assert said == []
 
 
 def test_fill_small_holes_keeps_outside_and_big_blobs() -> None:
