@@ -8,6 +8,10 @@ from pathlib import Path
 #: Environment variable naming the data folder (the one holding ``maps/``); the Makefile sets it to
 #: ``../shared/data`` when that exists.
 DATA_ENV = "LMSLAM_DATA"
+#: Environment variable naming TOML files of one's own environment tables (separated by ``os.pathsep``),
+#: read after the shipped ``data/environments.toml``: a map of one's own gets a name without editing the
+#: repository.
+ENVIRONMENTS_ENV = "LMSLAM_ENVIRONMENTS"
 
 
 def data_candidates() -> list[tuple[Path, str]]:
@@ -27,3 +31,9 @@ def data_dir(override: str | Path | None = None) -> Path | None:
 def repo_data() -> Path:
     """The ``data/`` folder shipped with the package source (environment registry, tuned parameters)."""
     return Path(__file__).resolve().parent.parent / "data"
+
+
+def own_registries() -> tuple[Path, ...]:
+    """The files ``$LMSLAM_ENVIRONMENTS`` names, in its order (none when it is unset or empty)."""
+    value = os.environ.get(ENVIRONMENTS_ENV, "")
+    return tuple(Path(part) for part in value.split(os.pathsep) if part)

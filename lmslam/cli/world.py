@@ -31,7 +31,8 @@ def register(subparsers: Any) -> None:
     describe.add_argument("--data-dir", default=None, metavar="DIR",
                           help="data folder holding maps/ (default $LMSLAM_DATA, else ../shared/data)")
     describe.set_defaults(func=_describe)
-    listing = sub.add_parser("list", help="the names in data/environments.toml")
+    listing = sub.add_parser("list", help="the names in data/environments.toml and in the files "
+                             "$LMSLAM_ENVIRONMENTS names")
     listing.set_defaults(func=_list)
 
 
@@ -97,7 +98,7 @@ def _list(args: argparse.Namespace) -> int:
     from lmslam.world.registry import registry
 
     for name, spec in registry().items():
-        print(f"{name:12s} {spec.kind:10s} {spec.description}")
+        print(f"{name:12s} {spec.kind:10s} {spec.description or spec.map or ''}")
     return 0
 
 

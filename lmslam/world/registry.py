@@ -1,4 +1,5 @@
-"""Named environments (``data/environments.toml``) and how each is built, cached per process.
+"""Named environments (``data/environments.toml``, and one's own files named by ``$LMSLAM_ENVIRONMENTS``)
+and how each is built, cached per process.
 
 A name is one of the registry's tables (``manhattan``, ``intel-a``, ...), a family member
 (``office-<seed>``: procedural building number ``seed``; ``manhattan-<rows>``: a ``rows`` x ``rows``
@@ -8,6 +9,7 @@ read from the data folder (:func:`lmslam.paths.data_dir`); they are never part o
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 import time
@@ -83,9 +85,34 @@ def _registry(path: str) -> dict[str, EnvironmentSpec]:
         raise in_file(err, path) from None
 
 
+def _own_registry(path: Path) -> dict[str, EnvironmentSpec]:
+    """The tables of one's own registry file, a relative ``map`` made absolute from the file's folder (it
+    lives beside one's maps, not in the data folder)."""
+    if not path.is_file():
+        raise MissingDataError(f"${paths.ENVIRONMENTS_ENV} names {path}, which is not a file")
+    folder = path.resolve().parent
+    return {name: dataclasses.replace(spec, map=str(folder / spec.map)) if spec.map else spec
+            for name, spec in _registry(str(path)).items()}  # fmt: skip
+
+
+@functools.lru_cache(maxsize=4)
+def _merged(shipped: str, own: tuple[Path, ...]) -> dict[str, EnvironmentSpec]:
+    merged, origin = dict(_registry(shipped)), dict.fromkeys(_registry(shipped), shipped)
+    for path in own:
+        for name, spec in _own_registry(path).items():
+            if name in merged:  # runs record environments by name: one name, one environment
+                why = f"{origin[name]} has an environment of that name already: give yours another name"
+                raise in_file(ConfigError(name, why), path)
+            merged[name], origin[name] = spec, str(path)
+    return merged
+
+
 def registry(path: str | Path | None = None) -> dict[str, EnvironmentSpec]:
-    """All environment tables of ``data/environments.toml`` (or of ``path``), validated."""
-    return _registry(str(Path(path) if path is not None else paths.repo_data() / REGISTRY_FILE))
+    """All environment tables of ``data/environments.toml`` and of the files ``$LMSLAM_ENVIRONMENTS`` names
+    (or of ``path`` alone), validated."""
+    if path is not None:
+        return _registry(str(Path(path)))
+    return _merged(str(paths.repo_data() / REGISTRY_FILE), paths.own_registries())
 
 
 def list_environments() -> list[str]:
@@ -137,8 +164,10 @@ def resolve(name: str) -> tuple[EnvironmentSpec, dict[str, Any]]:
             return spec, {"rows": n}
     families = [f"{k}-<seed>" for k, s in reg.items() if s.kind == "office"]
     families += [f"{k}-<rows>" for k, s in reg.items() if s.kind == "manhattan"]
+    own = f" (tables of your own: a TOML file ${paths.ENVIRONMENTS_ENV} names)"
+    own = "" if paths.own_registries() else own
     raise LmslamError(f"unknown environment '{name}'; known: {', '.join(list(reg) + families)}, "
-                      "or the path of a ROS map YAML")
+                      f"or the path of a ROS map YAML{own}")
 
 
 def _map_path(name: str, spec: EnvironmentSpec, data_dir: str | Path | None) -> Path:
@@ -263,8 +292,9 @@ def build_environment(name: str, spec: EnvironmentSpec, seed: int = 0, n_feature
 
 @functools.lru_cache(maxsize=32)
 def _cached(name: str, seed: int, n_features: int | None, root: str | None,
-            data_dir: str | None) -> Environment:
-    """Keyed on the data folder actually used (``root``); ``data_dir`` is what the caller passed."""
+            data_dir: str | None, own: tuple[Path, ...]) -> Environment:
+    """Keyed on the data folder actually used (``root``) and one's own registry files (``own``, where the
+    name may be defined); ``data_dir`` is what the caller passed."""
     spec, family = resolve(name)
     return build_environment(name, spec, seed, n_features, data_dir, family)
 
@@ -278,4 +308,4 @@ def load_environment(name_or_yaml_path: str, seed: int = 0, n_features: int | No
     spec, _ = resolve(name)  # unknown names fail here, before anything is cached
     root = paths.data_dir(data_dir) if spec.kind == "map" and not _is_yaml_path(name) else None
     return _cached(name, int(seed), n_features, str(root) if root is not None else None,
-                   str(data_dir) if data_dir is not None else None)
+                   str(data_dir) if data_dir is not None else None, paths.own_registries())

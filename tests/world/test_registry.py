@@ -1,5 +1,6 @@
 """Named environments: the registry, the data folder, caching, and the errors a user can run into."""
 
+import os
 import pickle
 import re
 from pathlib import Path
@@ -117,14 +118,20 @@ def test_cached_metadata_is_read_only_and_pickles() -> None:
     assert np.array_equal(back.meta["regions"], meta["regions"]) and back.digest() == office.digest()
 
 
-def test_yaml_path_environment(tmp_path: Path) -> None:
+def two_rooms(folder: Path) -> Path:
+    """A ROS map of two 5 x 5 m rooms, a 1 m door in the 0.2 m wall between them; its YAML."""
     img = np.full((100, 200), 254, dtype=np.uint8)
     img[:, 98:102] = 0
-    img[40:60, 98:102] = 254  # a 1 m door in a 0.2 m wall
-    Image.fromarray(img).save(tmp_path / "two.pgm")
-    yaml = tmp_path / "two.yaml"
+    img[40:60, 98:102] = 254
+    Image.fromarray(img).save(folder / "two.pgm")
+    yaml = folder / "two.yaml"
     yaml.write_text("image: two.pgm\nresolution: 0.05\norigin: [-1.0, 2.0, 0.0]\nnegate: 0\n"
                     "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return yaml
+
+
+def test_yaml_path_environment(tmp_path: Path) -> None:
+    yaml = two_rooms(tmp_path)
     env = load_environment(str(yaml))
     assert env.map.origin_xy == (-1.0, 2.0) and env.map.resolution == 0.05
     assert len(env.meta["doors"]) == 1
@@ -272,3 +279,35 @@ def test_a_file_named_by_lmslam_data_is_no_data_folder(no_data: Path,
     file.write_text("")
     monkeypatch.setenv("LMSLAM_DATA", str(file))
     assert data_dir() is None
+
+
+def test_own_registry_files_name_ones_own_maps(no_data: Path, tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """$LMSLAM_ENVIRONMENTS adds tables without editing the shipped file: a relative map is found from the
+    file's folder, whatever the working folder; a name the shipped file has, or a file that is not there,
+    is one clear error."""
+    maps = tmp_path / "mine" / "maps"
+    maps.mkdir(parents=True)
+    two_rooms(maps)
+    own = tmp_path / "mine" / "envs.toml"
+    own.write_text('[two-rooms]\nkind = "map"\nlabel = "Two rooms"\nmap = "maps/two.yaml"\n'
+                   'place_classes = ["room", "doorway"]\n')
+    with pytest.raises(LmslamError, match=r"unknown environment 'two-rooms'.*\$LMSLAM_ENVIRONMENTS names\)$"):
+        load_environment("two-rooms")
+    monkeypatch.setenv("LMSLAM_ENVIRONMENTS", str(own))
+    assert list_environments()[-1] == "two-rooms" and "manhattan" in list_environments()
+    env = load_environment("two-rooms")  # from no_data's working folder, not the file's
+    assert env.meta["source"] == str(maps / "two.yaml") and env.meta["label"] == "Two rooms"
+    assert env.place_classes == (Place.ROOM, Place.DOORWAY) and len(env.meta["doors"]) == 1
+    clash = tmp_path / "clash.toml"
+    clash.write_text('[other]\nkind = "office"\n\n[manhattan]\nkind = "manhattan"\n')
+    monkeypatch.setenv("LMSLAM_ENVIRONMENTS", os.pathsep.join([str(own), str(clash)]))
+    said = r"'manhattan': .*environments.toml has an environment of that name already: give yours another"
+    with pytest.raises(ConfigError, match=rf"{said} name \({re.escape(str(clash))}:4\)$"):
+        load_environment("two-rooms")
+    monkeypatch.setenv("LMSLAM_ENVIRONMENTS", str(tmp_path / "typo.toml"))
+    with pytest.raises(MissingDataError, match=r"\$LMSLAM_ENVIRONMENTS names .*typo.toml, which is not a "):
+        load_environment("manhattan")
+    monkeypatch.delenv("LMSLAM_ENVIRONMENTS")
+    with pytest.raises(LmslamError, match="unknown environment 'two-rooms'"):
+        load_environment("two-rooms")  # not kept from the cache of the run that had it
