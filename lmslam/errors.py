@@ -6,12 +6,27 @@ worker's) reaches the caller as itself instead of breaking the pool.
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
+import traceback
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+#: Set (to anything but 0) to follow a one-line error with its traceback, for a bug in a policy or method of
+#: one's own: the line names where the plugin raised, the traceback how it got there.
+TRACEBACK_ENV = "LMSLAM_TRACEBACK"
+
+
+def print_error(err: BaseException, prefix: str = "lmslam: error") -> None:
+    """``err`` as the one line a command ends with (on stderr), and its traceback where $LMSLAM_TRACEBACK
+    asks for it (one from a worker process included: the pool chains it as the cause)."""
+    if os.environ.get(TRACEBACK_ENV, "0") not in ("", "0"):
+        traceback.print_exception(err, file=sys.stderr)
+    print(f"{prefix}: {err}", file=sys.stderr)
 
 
 class LmslamError(Exception):

@@ -154,8 +154,11 @@ def test_a_broken_estimate_met_in_a_method_of_ones_own_is_a_failed_episode_as_in
     ("RaisesInReset", "reset\\(\\) raised KeyError: 'boom'"),
     ("RaisesInAct", "act\\(\\) raised ZeroDivisionError: integer division or modulo by zero"),
 ])  # fmt: skip
-def test_a_policy_that_raises_is_one_error_naming_it_in_this_process_and_in_the_pool(policy, why, capsys):
-    """The user's bug, as an association method's is: not a failed episode, and no traceback."""
+def test_a_policy_that_raises_is_one_error_naming_it_in_this_process_and_in_the_pool(
+    policy, why, capsys, monkeypatch
+):
+    """The user's bug, as an association method's is: not a failed episode, and no traceback, unless
+    $LMSLAM_TRACEBACK asks for one: then it shows the plugin's line, from a worker process too."""
     spec = f"tests.plugin_examples:{policy}"
     with pytest.raises(ConfigError, match=f"config key 'policy': policy {spec} {why}{AT}"):
         run_episode(ENV, make_policy(spec), CONFIG, 0)
@@ -167,6 +170,13 @@ def test_a_policy_that_raises_is_one_error_naming_it_in_this_process_and_in_the_
         err = capsys.readouterr().err.strip()
         assert f"policy {spec} " in err and ("boom" in err or "zero" in err)
         assert "\n" not in err and "Traceback" not in err
+        monkeypatch.setenv("LMSLAM_TRACEBACK", "1")
+        assert main([*args, "--set", "sim.battery.capacity_m=20"]) == 2
+        *trace, last = capsys.readouterr().err.strip().splitlines()
+        assert last == err and "Traceback (most recent call last):" in trace
+        line = 60 if policy == "RaisesInReset" else 67
+        assert f'tests/plugin_examples.py", line {line}, in ' in "\n".join(trace)
+        monkeypatch.delenv("LMSLAM_TRACEBACK")
 
 
 @pytest.mark.parametrize("seed", [-1, 1.0, "1", True])

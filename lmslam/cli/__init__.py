@@ -9,7 +9,7 @@ import os
 import sys
 import warnings
 
-from lmslam.errors import LmslamError, LmslamWarning, interrupted, sigterm_as_interrupt
+from lmslam.errors import LmslamError, LmslamWarning, interrupted, print_error, sigterm_as_interrupt
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS = ("replay", "world", "simulate", "consistency", "learn", "evaluate", "policy")
@@ -19,6 +19,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="lmslam",
         description="Landmark SLAM with unknown data association, and learned marker deployment.",
+        epilog="environment variables: LMSLAM_DATA, the data folder (the one holding maps/); "
+        "LMSLAM_ENVIRONMENTS, TOML files of environment tables of your own (docs/usage.md); "
+        "LMSLAM_TRACEBACK=1, a traceback before the one-line error (for a bug in your own policy or method)",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
@@ -43,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         with sigterm_as_interrupt():
             return int(args.func(args) or 0)
     except LmslamError as err:
-        print(f"lmslam: error: {err}", file=sys.stderr)
+        print_error(err)
         return 2
     except MemoryError as err:  # e.g. manhattan-1000: an environment too large to build, not a bug
         what = f" ({err})" if str(err) else ""
@@ -58,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
         return 1
     except OSError as err:  # a file the command could not write or read (the message names it)
-        print(f"lmslam: error: {err}", file=sys.stderr)
+        print_error(err)
         return 2
 
 
