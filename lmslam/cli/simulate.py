@@ -10,6 +10,7 @@ a killed run, run again with the same arguments, resumes from there.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 from typing import Any
@@ -118,18 +119,21 @@ def policy_changes(args: argparse.Namespace) -> dict[str, Any]:
 def deployment_policy(name: str, env: str) -> Any:
     """``make_policy(name)``, but ``density`` with the parameters tuned for ``env``, as the experiments run
     it, and a note where ``data/density_tuned.toml`` has none for it or was tuned on another model."""
+    from lmslam.paths import repo_data
     from lmslam.policy import make_policy
     from lmslam.policy.density import TUNED_FILE, is_tuned, tuned_revision
     from lmslam.results import NUMBERS_REVISION
     from lmslam.world import environment_label
+    from lmslam.world.registry import canonical_name
 
     if name != "density":
         return make_policy(name)
     scenario = environment_label(env)
     if not is_tuned(scenario):
+        tune = f"python -m experiments.tune_density --scenarios {shlex.quote(canonical_name(env))}"
         print(f"lmslam: note: density has no parameters tuned for {scenario} in data/{TUNED_FILE}, so it "
-              "runs with the [default] ones (python -m experiments.tune_density --scenarios NAME tunes "
-              "them)", file=sys.stderr)  # fmt: skip
+              f"runs with the [default] ones ({tune}, run in {repo_data().parent}, tunes them)",
+              file=sys.stderr)  # fmt: skip
     elif (revision := tuned_revision()) != NUMBERS_REVISION:
         print(f"lmslam: note: data/{TUNED_FILE} was tuned at numbers revision {revision}, and the model is "
               f"at {NUMBERS_REVISION}: other values may be best now (python -m experiments.tune_density "

@@ -157,7 +157,9 @@ def test_density_says_when_it_runs_untuned(capsys: pytest.CaptureFixture[str], m
     import lmslam.policy.density
 
     assert main(["evaluate", "--env", "manhattan-2", "--policy", "density", "--runs", "1", *SHORT]) == 0
-    assert "density has no parameters tuned for manhattan-2" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "density has no parameters tuned for manhattan-2" in err
+    assert "(python -m experiments.tune_density --scenarios manhattan-2, run in " in err  # what to type
     assert main(["evaluate", "--env", "manhattan", "--policy", "density", "--runs", "1", *SHORT]) == 0
     err = capsys.readouterr().err
     assert "no parameters tuned" not in err and "revision" not in err  # the shipped file has [manhattan]
