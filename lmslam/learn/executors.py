@@ -174,8 +174,11 @@ def _quiet_broken_pool(hook: Callable[[Any], object]) -> Callable[[Any], object]
 def _worker_start(parent: int) -> None:
     """A pool worker leaves Ctrl-C to its parent, which reaches the whole process group: the parent shuts
     the pool down, instead of every worker printing a traceback. And it ends itself once ``parent`` is
-    gone: a parent killed outright (SIGKILL, which no handler sees) would otherwise leave it idling."""
+    gone: a parent killed outright (SIGKILL, which no handler sees) would otherwise leave it idling. The
+    toolkit's warnings are about its inputs (a map, a config), which the parent read and warned about
+    already: a worker that reads them again stays quiet, instead of repeating each in Python's format."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    warnings.simplefilter("ignore", LmslamWarning)
 
     def watch() -> None:
         while True:

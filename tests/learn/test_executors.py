@@ -178,6 +178,21 @@ def test_workers_get_one_blas_thread_unless_the_user_chose_a_number(monkeypatch)
     assert os.environ["OPENBLAS_NUM_THREADS"] == "3"
 
 
+def _warnings_shown(category):
+    """How many warnings of ``category`` raised here are shown (in a pool worker: by its filter)."""
+    with warnings.catch_warnings(record=True) as shown:
+        warnings.warn("about an input", category, stacklevel=1)
+    return len(shown)
+
+
+def test_pool_workers_leave_the_toolkits_warnings_to_the_parent():
+    """The parent read the inputs first and warned; a worker reading them again must not repeat it."""
+    with make_executor(2) as pool:
+        assert isinstance(pool, _Pool)
+        assert pool.submit(_warnings_shown, LmslamWarning).result() == 0
+        assert pool.submit(_warnings_shown, UserWarning).result() == 1  # another library's: shown
+
+
 class FakeClient:
     """What `dask_executor` and `ClusterExecutor` ask of a Dask client."""
 
