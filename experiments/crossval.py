@@ -44,7 +44,15 @@ from experiments.common.settings import (
     episode_seeds,
     fresh_seeds,
 )
-from experiments.common.tables import approach_label, association_label, cell, lookup, robust_intro
+from experiments.common.tables import (
+    approach_label,
+    association_label,
+    cell,
+    lookup,
+    nothing_learned,
+    reference_name,
+    robust_intro,
+)
 from lmslam.config import Seed
 from lmslam.errors import ConfigError
 from lmslam.learn.config import LearnConfig
@@ -123,19 +131,22 @@ def ours_vs_table(
     association: str,
     cell_of: Callable[[Mapping[str, Any]], str],
     metric: str = "E",
+    ours: str = "ours",
 ) -> str:
-    """Ours against each approach per held-out environment, each cell ``cell_of`` its summary row."""
+    """``ours`` (the evaluation's reference, the summary's) against each approach per held-out environment,
+    each cell ``cell_of`` its summary row."""
     by = lookup(summary, "association", "environment")
     rows = []
     for a in approaches:
-        if a == "ours":
+        if a == ours:
             continue
         cells = []
         for e in environments:
             r = by.get((association, e, a, metric))
             cells.append("–" if r is None else cell_of(r))
         rows.append([approach_label(a), *cells])
-    return markdown_table(["Ours vs.", *(environment_title(e) for e in environments)], rows)
+    return markdown_table([f"{reference_name(ours, start=True)} vs.", *map(environment_title, environments)],
+                          rows)  # fmt: skip
 
 
 def p_cell(r: Mapping[str, Any]) -> str:
@@ -162,15 +173,17 @@ def robust_section(
     environments: Sequence[str],
     association: str,
     robust: RobustVariant,
+    ours: str = "ours",
 ) -> list[str]:
-    """Table II with the robust back end, ours against each there, and the table of the Gaussian runs of
-    the same seeds beside it."""
+    """Table II with the robust back end, ``ours`` (the evaluation's reference) against each there, and the
+    table of the Gaussian runs of the same seeds beside it."""
     return [
         "",
         *robust_intro(robust, association, " per environment"),
         cv_table(kernel, approaches, environments, association),
-        "\nTwo-sided p-values of ours against each approach there (Welch / paired by seed):\n",
-        ours_vs_table(kernel, approaches, environments, association, p_cell),
+        f"\nTwo-sided p-values of {reference_name(ours)} against each approach there (Welch / paired by "
+        "seed):\n",
+        ours_vs_table(kernel, approaches, environments, association, p_cell, ours=ours),
         "\nThe Gaussian back end's E on the same seeds:\n",
         cv_table(gaussian, approaches, environments, association),
     ]
@@ -306,7 +319,7 @@ class Crossval(Experiment):
             lc = self._fold(env)
             folder = learn_folder(self.folder.path, f"fold-{env}", lc)
             ep_s = self.episode_seconds(c.timing.episode_s, env)
-            plan += self.estimate_learning(folder, lc, ep_s)
+            plan += self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
             tasks, robust = self._tasks(env, planned_policy(folder, lc))
             nn = c.evaluation.associations[0]
             plan += self.estimate_tasks(tasks + robust, ep_s, c.timing.variant_factor, nn)
@@ -339,17 +352,19 @@ class Crossval(Experiment):
         robust_rows: list[dict[str, Any]] = []
         folds = {}
         for env in self.environments:
-            lc = self._fold(env)
-            learned = learn(
-                learn_folder(self.folder.path, f"fold-{env}", lc),
-                lc,
-                executor,
-                self.workers,
-                desc=f"[{self.name}] learn without {env}",
-                quiet=self.args.quiet,
-            )
-            folds[env] = learned.summary() | {"train": list(lc.environments)}
-            tasks, robust = self._tasks(env, learned.policy)
+            policy = None
+            if ev.learns:
+                lc = self._fold(env)
+                learned = learn(
+                    learn_folder(self.folder.path, f"fold-{env}", lc),
+                    lc,
+                    executor,
+                    self.workers,
+                    desc=f"[{self.name}] learn without {env}",
+                    quiet=self.args.quiet,
+                )
+                folds[env], policy = learned.summary() | {"train": list(lc.environments)}, learned.policy
+            tasks, robust = self._tasks(env, policy)
             done = evaluate(
                 tasks + robust, self.journal, executor, f"[{self.name}] evaluate {env}", self.args.quiet
             )
@@ -430,24 +445,30 @@ class Crossval(Experiment):
         c, ev = self.config, self.config.evaluation
         envs = self.environments
         group_by = ["association", "environment"]
-        summary = summarize_runs(rows, group_by, METRICS)
+        ref, name = ev.reference, reference_name(ev.reference)
+        summary = summarize_runs(rows, group_by, METRICS, ours=ref)
         nn = ev.associations[0]
-        repeated, pooled = replication_summaries(rows, replication, group_by, nn)
-        kernel, gaussian = variant_summaries(rows, robust, group_by)
+        repeated, pooled = replication_summaries(rows, replication, group_by, nn, ref)
+        kernel, gaussian = variant_summaries(rows, robust, group_by, ref)
         where = "the real maps" if self.real else "procedural office buildings (the real maps were not found)"
+        columns = (
+            "Each column: the policy learned in the other four environments:\n\n"
+            + "".join(f"- {environment_title(e)} held out: {learning_phrase(folds[e])}\n" for e in envs)
+            if ev.learns
+            else f"{nothing_learned(ev)}\n"
+        )
         text = [
             f"# {self.title}\n",
             f"Environments: {', '.join(envs)} ({where}); {ev.runs} runs per approach and environment "
-            f"({self.mode} run). Each column: the policy learned in the other four environments:\n",
-            "".join(f"- {environment_title(e)} held out: {learning_phrase(folds[e])}\n" for e in envs),
+            f"({self.mode} run). {columns}",
             f"## E, association {association_label(nn)} (the paper's Table II)\n",
             cv_table(summary, ev.approaches, envs, nn),
-            "\nTwo-sided p-values of ours against each approach (Welch / paired by seed):\n",
-            ours_vs_table(summary, ev.approaches, envs, nn, p_cell),
+            f"\nTwo-sided p-values of {name} against each approach (Welch / paired by seed):\n",
+            ours_vs_table(summary, ev.approaches, envs, nn, p_cell, ours=ref),
             "\nHow far these runs can see: the seeds a true difference as large as the measured one would "
             f"need for the paired test ({ALPHA:g}, {100 * POWER:g} % power), and in brackets the smallest "
             f"difference in E {ev.runs} paired seeds find that reliably:\n",
-            ours_vs_table(summary, ev.approaches, envs, nn, power_cell),
+            ours_vs_table(summary, ev.approaches, envs, nn, power_cell, ours=ref),
         ]
         for assoc in ev.associations[1:]:
             text += [
@@ -462,17 +483,17 @@ class Crossval(Experiment):
                 f"{rep.seed}, {association_label(nn)})\n",
                 "Beyond the paper: whether the differences above hold on fresh episodes.\n",
                 cv_table(repeated, ev.approaches, envs, nn),
-                "\nTwo-sided p-values of ours against each approach there (Welch / paired by seed):\n",
-                ours_vs_table(repeated, ev.approaches, envs, nn, p_cell),
+                f"\nTwo-sided p-values of {name} against each approach there (Welch / paired by seed):\n",
+                ours_vs_table(repeated, ev.approaches, envs, nn, p_cell, ours=ref),
                 f"\nBoth sets together ({ev.runs + rep.runs} seeds per approach and environment), mean E:\n",
                 cv_table(pooled, ev.approaches, envs, nn),
-                "\nOurs against each, paired by seed over both sets: the two-sided p-value; the seeds a true "
-                "difference as large as the measured one would need, and in brackets the smallest difference "
-                "these pairs find reliably:\n",
-                ours_vs_table(pooled, ev.approaches, envs, nn, paired_cell),
+                f"\n{reference_name(ref, start=True)} against each, paired by seed over both sets: the "
+                "two-sided p-value; the seeds a true difference as large as the measured one would need, and "
+                "in brackets the smallest difference these pairs find reliably:\n",
+                ours_vs_table(pooled, ev.approaches, envs, nn, paired_cell, ours=ref),
             ]
         if robust:
-            text += robust_section(kernel, gaussian, ev.approaches, envs, nn, c.robust_backend)
+            text += robust_section(kernel, gaussian, ev.approaches, envs, nn, c.robust_backend, ref)
         text += rule_search_section(search, ev.approaches, envs)
         self.write_outputs(
             rows,
@@ -489,7 +510,9 @@ class Crossval(Experiment):
                 "robust_backend": c.robust_backend.meta(nn, kernel, gaussian),
                 "rule_search": dict(search),
                 "figures": ["table2.png"],
+                **ev.unlearned_meta(),
             },
+            ours=ref,
         )
         by = lookup(summary, "association", "environment")
         cells = {(environment_title(e), a): (by[(nn, e, a, "E")]["mean"], by[(nn, e, a, "E")]["half"])

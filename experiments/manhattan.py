@@ -47,6 +47,8 @@ from experiments.common.tables import (
     association_label,
     cell,
     lookup,
+    nothing_learned,
+    reference_name,
     results_sections,
     robust_intro,
     significance_table,
@@ -161,9 +163,10 @@ class Manhattan(Experiment):
                           seeds)[0]  # fmt: skip
 
     def _paired(self) -> tuple[LearnConfig, Any] | None:
-        """The paired critic's learning config and folder (`PairedCritic`); None without a budget."""
+        """The paired critic's learning config and folder (`PairedCritic`); None without a budget, or
+        without ours (it examines the learner)."""
         lc = self.config.paired_critic.learn_config(self._learn_config())
-        if lc is None:
+        if lc is None or not self.config.evaluation.learns:
             return None
         return lc, learn_folder(self.folder.path, f"{self.config.environment}-paired", lc)
 
@@ -179,7 +182,7 @@ class Manhattan(Experiment):
         lc = self._learn_config()
         folder = learn_folder(self.folder.path, c.environment, lc)
         ep_s = self.episode_seconds(c.timing.episode_s)
-        plan = self.estimate_learning(folder, lc, ep_s)
+        plan = self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
         paired: list[EpisodeTask] = []
         if (pair := self._paired()) is not None:
             plan += self.estimate_learning(pair[1], pair[0], ep_s)
@@ -209,15 +212,17 @@ class Manhattan(Experiment):
             },
             ev,
         )
-        learned = learn(
-            learn_folder(self.folder.path, c.environment, lc),
-            lc,
-            executor,
-            self.workers,
-            desc=f"[{self.name}] learn",
-            quiet=self.args.quiet,
-        )
-        tasks, robust = self._tasks(learned.policy)
+        learned = None
+        if ev.learns:
+            learned = learn(
+                learn_folder(self.folder.path, c.environment, lc),
+                lc,
+                executor,
+                self.workers,
+                desc=f"[{self.name}] learn",
+                quiet=self.args.quiet,
+            )
+        tasks, robust = self._tasks(learned.policy if learned else None)
         kept: dict[tuple[Any, ...], Any] = {}
         nn = self.config.evaluation.associations[0]
         rows = evaluate(
@@ -226,7 +231,7 @@ class Manhattan(Experiment):
             executor,
             f"[{self.name}] evaluate",
             self.args.quiet,
-            keep=lambda k: k["approach"] in ("ours", "never") and k["association"] == nn,
+            keep=lambda k: k["approach"] in (ev.reference, "never") and k["association"] == nn,
             kept=kept,
         )
         gaussian, kernel = split_variant(rows, robust)
@@ -300,7 +305,7 @@ class Manhattan(Experiment):
     def summarize(
         self,
         rows: list[dict[str, Any]],
-        learned: Learned,
+        learned: Learned | None,
         replication: Sequence[Mapping[str, Any]],
         robust: Sequence[Mapping[str, Any]],
         search: Mapping[str, Any],
@@ -309,14 +314,14 @@ class Manhattan(Experiment):
         """table.md, summary.csv and meta.json from the evaluation's ``rows``, the ``replication``'s, the
         ``robust`` back end's, the rule ``search`` (`rule_search`) and the ``paired`` critic's
         (`paired_critic`; their summaries go to meta.json, so that summary.csv holds one row per approach
-        and metric)."""
+        and metric); ``learned``: None where nothing was learned."""
         from lmslam.results import summarize_runs
 
         c, ev = self.config, self.config.evaluation
-        nn = ev.associations[0]
-        summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS))
-        repeated, pooled = replication_summaries(rows, replication, ["association"], nn)
-        kernel, gaussian_summary = variant_summaries(rows, robust, ["association"])
+        nn, ref = ev.associations[0], ev.reference
+        summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS), ours=ref)
+        repeated, pooled = replication_summaries(rows, replication, ["association"], nn, ref)
+        kernel, gaussian_summary = variant_summaries(rows, robust, ["association"], ref)
         shares = {
             a: place_shares([r for r in rows if r["approach"] == a and r["association"] == nn])
             for a in ev.approaches
@@ -324,8 +329,8 @@ class Manhattan(Experiment):
         }
         text = [
             f"# {self.title}\n",
-            f"Environment `{c.environment}`, {ev.runs} runs per approach "
-            f"({self.mode} run), policy learned in {learned.phrase()}.\n",
+            f"Environment `{c.environment}`, {ev.runs} runs per approach ({self.mode} run)"
+            + (f", policy learned in {learned.phrase()}.\n" if learned else f". {nothing_learned(ev)}\n"),
             *results_sections(summary, ev, rows),
             f"## Where the markers go ({association_label(nn)})\n",
             "Share of the drops per place class (in brackets: share of the decision points there, what "
@@ -333,8 +338,8 @@ class Manhattan(Experiment):
             "view after the robot had left it:\n",
             place_table(shares, summary, nn),
             "",
-            *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication),
-            *robust_section(kernel, gaussian_summary, ev.approaches, nn, c.robust_backend),
+            *replication_section(repeated, pooled, summary, ev.approaches, nn, c.replication, ref),
+            *robust_section(kernel, gaussian_summary, ev.approaches, nn, c.robust_backend, ref),
             *rule_search_section(search, ev.approaches),
             *paired_critic_section(paired, ev.approaches),
         ]
@@ -346,16 +351,18 @@ class Manhattan(Experiment):
                 "environment": c.environment,
                 "runs": ev.runs,
                 "associations": list(ev.associations),
-                "by_association": association_summary(rows, ev.associations),
+                "by_association": association_summary(rows, ev.associations, ref),
                 "approaches": list(ev.approaches),
-                "learning": learned.summary(),
+                "learning": learned.summary() if learned else {},
                 "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},
                 "replication": c.replication.meta(nn, repeated, pooled),
                 "robust_backend": c.robust_backend.meta(nn, kernel, gaussian_summary),
                 "rule_search": dict(search),
                 "paired_critic": dict(paired),
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
+                **ev.unlearned_meta(),
             },
+            ours=ref,
         )
         return summary
 
@@ -382,15 +389,16 @@ class Manhattan(Experiment):
         )
         # the paper's Fig. 1 illustrates what markers do; the median run of a weak effect shows nothing, so
         # take the run at the 90th percentile of the gain, and say so in the title
-        seed = representative_seed(rows, nn, quantile=0.9)
+        seed = representative_seed(rows, nn, quantile=0.9, reference=ev.reference)
         if seed is None:
             return
         pick = {t.key["approach"]: t for t in tasks if t.key["seed"] == seed and t.key["association"] == nn}
         world = load_environment(c.environment, seed=c.world_seed, n_features=c.n_features or None)
         panels = []
+        name = reference_name(ev.reference)
         for approach, label in (
             ("never", "without markers (Never)"),
-            ("ours", "with markers deployed by ours"),
+            (ev.reference, f"with markers deployed by {name}"),
         ):
             task = pick[approach]
             r = kept.get(self.journal.key_of(task.key)) or task()
@@ -408,7 +416,7 @@ class Manhattan(Experiment):
             panels,
             self.figure("fig1"),
             f"Fig. 1: estimated features and path, {c.environment}, seed {seed} "
-            "(the run at the 90th percentile of the gain of ours over Never)",
+            f"(the run at the 90th percentile of the gain of {name} over Never)",
             occupancy=world.map,
         )
 
@@ -420,10 +428,11 @@ def replication_section(
     approaches: Sequence[str],
     association: str,
     replication: Replication,
+    ours: str = "ours",
 ) -> list[str]:
     """The replication's significance table, the order of the approaches by E on each seed set, and the
-    paired tests over both sets together (``pooled``) and how far they can see; no lines without a
-    replication."""
+    paired tests of ``ours`` (the evaluation's reference) against each over both sets together
+    (``pooled``) and how far they can see; no lines without a replication."""
     if not repeated:
         return []
 
@@ -438,18 +447,19 @@ def replication_section(
     paired = ", ".join(
         f"{approach_label(a)} {format_p(by[(association, a, 'E')]['p_paired'])}"
         for a in approaches
-        if a != "ours" and (association, a, "E") in by
+        if a != ours and (association, a, "E") in by
     )
     return [
         f"## Replication: the same policies on {replication.runs} further seeds (root {replication.seed}, "
         f"{association_label(association)})\n",
         "Beyond the paper: whether the differences above hold on fresh episodes.\n",
-        significance_table(repeated, approaches, association),
+        significance_table(repeated, approaches, association, ours=ours),
         "",
         f"Order by mean E, first seeds: {order(summary)}.\n",
         f"Order by mean E, replication: {order(repeated)}.\n",
-        f"Both sets together, paired by seed: {order(pooled)}; p (paired) of ours against each: {paired}.\n",
-        *filter(None, [power_sentence(pooled_e)]),
+        f"Both sets together, paired by seed: {order(pooled)}; p (paired) of {reference_name(ours)} against "
+        f"each: {paired}.\n",
+        *filter(None, [power_sentence(pooled_e, reference_name(ours))]),
     ]
 
 
@@ -459,16 +469,18 @@ def robust_section(
     approaches: Sequence[str],
     association: str,
     robust: RobustVariant,
+    ours: str = "ours",
 ) -> list[str]:
-    """The significance table of the robust back end's runs and how the errors of ours and Never moved from
-    the Gaussian back end's on the same seeds (``gaussian``: their summary); no lines without such runs."""
+    """The significance table of the robust back end's runs (of ``ours``, the evaluation's reference,
+    against each) and how the errors of it and Never moved from the Gaussian back end's on the same seeds
+    (``gaussian``: their summary); no lines without such runs."""
     if not kernel:
         return []
-    moves = error_moves(gaussian, kernel, [a for a in ("ours", "never") if a in approaches])
+    moves = error_moves(gaussian, kernel, [a for a in dict.fromkeys((ours, "never")) if a in approaches])
     return [
         "",
         *robust_intro(robust, association),
-        significance_table(kernel, approaches, association),
+        significance_table(kernel, approaches, association, ours=ours),
         "",
         f"Gaussian -> {robust.kernel}, the same seeds: {moves}.\n",
     ]
@@ -539,15 +551,19 @@ def both_sets_line(both: Sequence[Mapping[str, Any]], name: str, approaches: Seq
 
 
 def representative_seed(
-    rows: Sequence[Mapping[str, Any]], association: str, quantile: float = 0.5
+    rows: Sequence[Mapping[str, Any]], association: str, quantile: float = 0.5, reference: str = "ours"
 ) -> int | None:
-    """The seed whose improvement of ours over Never is at ``quantile`` of all improvements (0.5: the
-    median one, neither a lucky nor an unlucky run), among seeds where both succeeded. A Never that ran
-    once (its episode cannot depend on the seed, as on a recorded run) stands for every seed."""
+    """The seed whose improvement of ``reference`` (ours, or the evaluation's reference without it) over
+    Never is at ``quantile`` of all improvements (0.5: the median one, neither a lucky nor an unlucky run),
+    among seeds where both succeeded; None where there is none, or the reference is Never itself (nothing
+    to contrast). A Never that ran once (its episode cannot depend on the seed, as on a recorded run)
+    stands for every seed."""
     import numpy as np
 
+    if reference == "never":
+        return None
     ok = [r for r in rows if r["association"] == association and not r["failed"]]
-    ours = {r["seed"]: r["E"] for r in ok if r["approach"] == "ours"}
+    ours = {r["seed"]: r["E"] for r in ok if r["approach"] == reference}
     never = {r["seed"]: r["E"] for r in ok if r["approach"] == "never"}
     if len(never) == 1:
         never = dict.fromkeys(ours, next(iter(never.values())))

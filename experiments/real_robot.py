@@ -18,7 +18,7 @@ from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
 from experiments.common.runs import METRICS, EpisodeTask, evaluate
 from experiments.common.settings import Evaluation, Replication, RobustVariant, Timing
-from experiments.common.tables import association_label, results_sections
+from experiments.common.tables import association_label, nothing_learned, results_sections
 from experiments.manhattan import robust_section
 from lmslam.config import Seed
 from lmslam.learn.config import LearnConfig
@@ -80,7 +80,7 @@ class RealRobot(Experiment):
         c = self.config
         lc = self._learn_config()
         ep_s = self.episode_seconds(c.timing.episode_s)
-        plan = self.estimate_learning(self._folder(), lc, ep_s)
+        plan = self.estimate_learning(self._folder(), lc, ep_s) if c.evaluation.learns else Plan()
         if not self.real:
             plan.notes.append(f"real maps not found: procedural office building {self.environment}")
         tasks, robust = self._tasks(planned_policy(self._folder(), lc))
@@ -99,14 +99,17 @@ class RealRobot(Experiment):
             },
             ev,
         )
-        learned = learn(
-            self._folder(), lc, executor, self.workers, desc=f"[{self.name}] learn", quiet=self.args.quiet
-        )
-        tasks, robust = self._tasks(learned.policy)
+        learned = None
+        if ev.learns:
+            learned = learn(
+                self._folder(), lc, executor, self.workers, desc=f"[{self.name}] learn", quiet=self.args.quiet
+            )
+        tasks, robust = self._tasks(learned.policy if learned else None)
         done = evaluate(tasks + robust, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
         rows, kernel = split_variant(done, robust)
-        summary = summarize_runs(rows, ["association"], METRICS)
-        kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"])
+        ref = ev.reference
+        summary = summarize_runs(rows, ["association"], METRICS, ours=ref)
+        kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"], ref)
         det = c.episode.sim.detector
         nn = ev.associations[0]
         where = "" if self.real else " (a procedural office building: the real maps were not found)"
@@ -114,10 +117,11 @@ class RealRobot(Experiment):
             f"# {self.title}\n",
             f"**Simulated**, not a real robot. Environment `{self.label}`{where}, {c.n_features} "
             f"features, detector radius {det.radius:g} m, range noise {det.range_sigma:g} m, bearing noise "
-            f"{det.bearing_sigma:g} rad; {ev.runs} runs ({self.mode} run); policy learned in simulation in "
-            f"{learned.phrase()}.\n",
+            f"{det.bearing_sigma:g} rad; {ev.runs} runs ({self.mode} run)"
+            + (f"; policy learned in simulation in {learned.phrase()}.\n" if learned
+               else f". {nothing_learned(ev)}\n"),  # fmt: skip
             *results_sections(summary, ev, rows),
-            *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
+            *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend, ref),
         ]
         self.write_outputs(
             rows,
@@ -135,10 +139,12 @@ class RealRobot(Experiment):
                     "bearing_sigma": det.bearing_sigma,
                 },
                 "n_features": c.n_features,
-                "learning": learned.summary(),
+                "learning": learned.summary() if learned else {},
                 "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary),
                 "figures": ["table1.png"],
+                **ev.unlearned_meta(),
             },
+            ours=ref,
         )
         from experiments.figures import error_bars
         from lmslam.report.paper import PAPER_TABLE1

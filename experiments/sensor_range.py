@@ -50,6 +50,11 @@ class SensorRangeConfig:
             raise ConfigError("ranges", f"must be detector radii > 0 in metres, got {list(self.ranges)}")
         if len(set(self.ranges)) != len(self.ranges):
             raise ConfigError("ranges", f"each radius once, got {list(self.ranges)}")
+        if not self.evaluation.learns:
+            raise ConfigError(
+                "evaluation.approaches", "must name 'ours': Fig. 4 is about the policies learned per "
+                "detector range (their p(drop | s), where they drop): without them it has nothing to show",
+            )
 
 
 def policy_spread(policy: Any) -> dict[str, float]:

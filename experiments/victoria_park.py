@@ -24,7 +24,7 @@ from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
 from experiments.common.runs import METRICS, evaluate
 from experiments.common.settings import Evaluation, RobustVariant, Timing, episode_seeds
-from experiments.common.tables import results_sections
+from experiments.common.tables import nothing_learned, reference_name, results_sections
 from experiments.manhattan import representative_seed, robust_section
 from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig
@@ -166,7 +166,7 @@ class VictoriaPark(Experiment):
         n = load_dataset(c.dataset).n_poses
         share = min(c.deployment.poses, n) / n if c.deployment.poses else 1.0  # cost ~ poses replayed
         ep_s = self.episode_seconds(c.timing.episode_s * share)
-        plan = self.estimate_learning(folder, lc, ep_s)
+        plan = self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
         tasks, robust = self._tasks(None, planned_policy(folder, lc))
         plan += self.estimate_tasks(tasks + robust, ep_s)
         plan.seconds += ep_s  # the reference replay
@@ -179,16 +179,18 @@ class VictoriaPark(Experiment):
         print(f"[{self.name}] reference run with the ground-truth associations ...", flush=True)
         nn = ev.associations[0]
         deployment = ReplayDeployment.prepare(c.dataset, c.deployment, self._slam(nn))
-        learned = learn(
-            learn_folder(self.folder.path, self._tag(), lc),
-            lc,
-            executor,
-            self.workers,
-            runner=deployment,
-            desc=f"[{self.name}] learn",
-            quiet=self.args.quiet,
-        )
-        tasks, robust = self._tasks(deployment, learned.policy)
+        learned = None
+        if ev.learns:
+            learned = learn(
+                learn_folder(self.folder.path, self._tag(), lc),
+                lc,
+                executor,
+                self.workers,
+                runner=deployment,
+                desc=f"[{self.name}] learn",
+                quiet=self.args.quiet,
+            )
+        tasks, robust = self._tasks(deployment, learned.policy if learned else None)
         figure5 = {t.key["fingerprint"] for t in tasks if t.key["association"] == nn}  # its runs, kept
         kept: dict[tuple[Any, ...], EpisodeResult] = {}
         rows, kernel = split_variant(evaluate(
@@ -197,11 +199,12 @@ class VictoriaPark(Experiment):
             executor,
             f"[{self.name}] evaluate",
             self.args.quiet,
-            keep=lambda key: key["approach"] in ("ours", "never") and key["fingerprint"] in figure5,
+            keep=lambda key: key["approach"] in (ev.reference, "never") and key["fingerprint"] in figure5,
             kept=kept,
         ), robust)  # fmt: skip
-        summary = summarize_runs(rows, ["association"], METRICS)
-        kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"])
+        ref = ev.reference
+        summary = summarize_runs(rows, ["association"], METRICS, ours=ref)
+        kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"], ref)
         text = [
             f"# {self.title}\n",
             f"Data set `{deployment.name}` ({deployment.data.n_poses} poses, "
@@ -212,9 +215,10 @@ class VictoriaPark(Experiment):
             f"ground-truth-association trajectory. Odometry heading variance scaled by "
             f"{self._slam(nn).odometry_noise_scale[2]:g} (calibrated from a ground-truth replay: "
             f"{'yes' if c.calibrate_odometry else 'no, as stated by the data set'}). "
-            f"Policy learned on the same run in {learned.phrase()}.\n",
+            + (f"Policy learned on the same run in {learned.phrase()}.\n" if learned
+               else f"{nothing_learned(ev)}\n"),  # fmt: skip
             *results_sections(summary, ev, rows),
-            *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend),
+            *robust_section(kernel_summary, gaussian_summary, ev.approaches, nn, c.robust_backend, ref),
             *([f"Their odometry heading variance is calibrated under the {c.robust_backend.kernel} kernel: "
                f"scaled by {self._slam(nn, robust=True).odometry_noise_scale[2]:g}.\n"]
               if kernel_summary and c.calibrate_odometry else []),
@@ -228,13 +232,15 @@ class VictoriaPark(Experiment):
                 "runs": ev.runs,
                 "approaches": list(ev.approaches),
                 "associations": list(ev.associations),
-                "learning": learned.summary(),
+                "learning": learned.summary() if learned else {},
                 "detection_probability": deployment.detection_probability,
                 "decision_points": int(deployment.decision_poses().size),
                 "length_m": float(deployment._travelled()[-1]),
                 "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary),
                 "figures": ["fig5.png"],
+                **ev.unlearned_meta(),
             },
+            ours=ref,
         )
         self.figure5(deployment, rows, tasks, kept)
 
@@ -245,23 +251,27 @@ class VictoriaPark(Experiment):
         tasks: Sequence[ReplayTask],
         kept: Mapping[tuple[Any, ...], EpisodeResult],
     ) -> None:
-        """Fig. 5: estimates without markers, with ours' markers (the median-gain seed), and with the
-        ground-truth associations. Runs finished in an earlier session are recomputed (same seed, same
-        numbers: checked against the journal)."""
+        """Fig. 5: estimates without markers, with the markers of ours (the evaluation's reference without
+        it; the median-gain seed), and with the ground-truth associations. Runs finished in an earlier
+        session are recomputed (same seed, same numbers: checked against the journal)."""
         from experiments.figures import MapPanel, map_panels
 
-        assoc = self.config.evaluation.associations[0]
-        seed = representative_seed(rows, assoc)
+        ev = self.config.evaluation
+        assoc = ev.associations[0]
+        seed = representative_seed(rows, assoc, reference=ev.reference)
         ref = deployment.reference
         panels = []
-        for approach, label in (("never", "without markers (Never)"), ("ours", "markers deployed by ours")):
+        # Never's first run (it runs once), the reference's at the seed (none without one: no gain to show)
+        shown = (("never", "without markers (Never)", True),
+                 (ev.reference, f"markers deployed by {reference_name(ev.reference)}", False))  # fmt: skip
+        for approach, label, any_seed in shown:
             task = next(
                 (
                     t
                     for t in tasks
                     if t.key["approach"] == approach
                     and t.key["association"] == assoc
-                    and (approach != "ours" or t.key["seed"] == seed)
+                    and (any_seed or t.key["seed"] == seed)
                 ),
                 None,
             )

@@ -22,6 +22,8 @@ from lmslam.world.types import Place
 PAIRED = "paired"
 #: The approaches an evaluation may name by label: every column of the tables but the paired critic's.
 APPROACHES = tuple(a for a in APPROACH_LABELS if a != PAIRED)
+#: Why a learning driver learned nothing (its table.md and meta.json say it).
+NOT_LEARNED = "'ours' is not among evaluation.approaches"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,6 +43,8 @@ class Evaluation:
             raise ConfigError("evaluation.runs", f"must be >= 1, got {self.runs}")
         if self.variant_runs < 0:
             raise ConfigError("evaluation.variant_runs", f"must be >= 0, got {self.variant_runs}")
+        if not self.approaches:
+            raise ConfigError("evaluation.approaches", "name at least one approach")
         if PAIRED in self.approaches:
             raise ConfigError(
                 "evaluation.approaches", f"'{PAIRED}' is not evaluated as an approach: the Fig. 3 driver"
@@ -58,6 +62,24 @@ class Evaluation:
             raise ConfigError("evaluation.associations", "name at least one association method")
         for name in self.associations:
             method(name, "evaluation.associations")
+
+    @property
+    def learns(self) -> bool:
+        """Whether a learning driver learns: its learner serves 'ours' alone, so a config without it (a
+        user's own policies, say) gets the driver's tables without waiting for one."""
+        return "ours" in self.approaches
+
+    @property
+    def reference(self) -> str:
+        """The approach every comparison is of (p-values, verdicts, Fig. 1's panel): ours, the paper's
+        subject, where it is evaluated; else the first approach listed, so that the others are still
+        compared with one the config chose."""
+        return "ours" if self.learns else self.approaches[0]
+
+    def unlearned_meta(self) -> dict[str, str]:
+        """What a learning driver's meta.json adds where it learned nothing, for the report: why, and the
+        reference; nothing where it learned."""
+        return {} if self.learns else {"not_learned": NOT_LEARNED, "reference": self.reference}
 
     def runs_for(self, association: str) -> int:
         if association == self.associations[0] or not self.variant_runs:

@@ -1,5 +1,6 @@
 """The Markdown tables of the drivers' table.md: the significance table (mean and 95 % CI, ratio to Never,
-Welch and paired t-tests of ours against each approach) and E per association method."""
+Welch and paired t-tests of ours, or the evaluation's reference without it, against each approach) and E per
+association method."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 
 from experiments.common.evaluation import association_summary
 from experiments.common.runs import METRICS
-from experiments.common.settings import Evaluation, RobustVariant
+from experiments.common.settings import NOT_LEARNED, Evaluation, RobustVariant
 from lmslam.plugins import is_spec
 from lmslam.report.common import LABELS as APPROACH_LABELS
 from lmslam.results import markdown_table
@@ -50,6 +51,20 @@ def cell(row: Mapping[str, Any] | None, digits: int = 2) -> str:
 
 def approach_label(name: str) -> str:
     return APPROACH_LABELS.get(name, name)
+
+
+def reference_name(approach: str, start: bool = False) -> str:
+    """How a sentence names the approach the comparisons are of (`Evaluation.reference`): "ours", as the
+    paper says, else as the tables label it ("Always"); ``start``: opening a sentence ("Ours")."""
+    name = "ours" if approach == "ours" else approach_label(approach)
+    return name[:1].upper() + name[1:] if start else name
+
+
+def nothing_learned(evaluation: Evaluation) -> str:
+    """A learning driver's sentence at the top of its table.md where it learned nothing: why, and what the
+    comparisons are of instead."""
+    return (f"Nothing learned: {NOT_LEARNED}, so every comparison is of "
+            f"{reference_name(evaluation.reference)} against each.")  # fmt: skip
 
 
 def association_label(name: str) -> str:
@@ -117,16 +132,16 @@ def association_table(
 def results_sections(
     summary: Sequence[Mapping[str, Any]], evaluation: Evaluation, rows: Sequence[Mapping[str, Any]]
 ) -> list[str]:
-    """The Markdown sections every driver's table.md shares: the significance table of the first (the
-    paper's) association method and, when more were run, E per association method on the seeds all of
-    them ran (from the evaluation's ``rows``)."""
+    """The Markdown sections every driver's table.md shares: the significance table (the evaluation's
+    reference against each) of the first (the paper's) association method and, when more were run, E per
+    association method on the seeds all of them ran (from the evaluation's ``rows``)."""
     nn = evaluation.associations[0]
     text = [
         f"## Association {association_label(nn)} (the paper's setting)\n",
-        significance_table(summary, evaluation.approaches, nn),
+        significance_table(summary, evaluation.approaches, nn, ours=evaluation.reference),
     ]
     if len(evaluation.associations) > 1:
-        same = association_summary(rows, evaluation.associations)
+        same = association_summary(rows, evaluation.associations, evaluation.reference)
         text += [
             f"## E with other association front ends (beyond the paper; the same policies, on the "
             f"{same['runs']} seeds every method ran)\n",

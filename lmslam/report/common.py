@@ -358,10 +358,11 @@ def format_seeds(n: float) -> str:
     return f"{n:,.0f}" if math.isfinite(n) else "∞"
 
 
-def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
-    """How far the paired comparisons of ours with the other approaches can see, from ``summarize_runs``
-    rows of one metric: the smallest true difference the paired test finds with ``POWER`` from these pairs,
-    and the pairs a true difference as large as each measured one would need. "" without pairs."""
+def power_sentence(rows: Sequence[Mapping[str, Any]], reference: str = "ours") -> str:
+    """How far the paired comparisons of ours (or the ``reference`` these rows are tested against, as a
+    sentence names it) with the other approaches can see, from ``summarize_runs`` rows of one metric: the
+    smallest true difference the paired test finds with ``POWER`` from these pairs, and the pairs a true
+    difference as large as each measured one would need. "" without pairs."""
     if len(metrics := {r["metric"] for r in rows}) > 1:
         raise ValueError(f"power_sentence takes the rows of one metric, got {sorted(metrics)}")
     rows = [r for r in rows if r.get("n_paired", 0) >= 2 and math.isfinite(r.get("sd_paired", math.nan))]
@@ -380,8 +381,8 @@ def power_sentence(rows: Sequence[Mapping[str, Any]]) -> str:
     others = "the others" if len(rows) > 1 else LABELS.get(rows[0]["approach"], rows[0]["approach"])
     return (
         f"How far {span([r['n_paired'] for r in rows], 0)} paired seeds can see (two-sided paired t-test "
-        f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between ours and "
-        f"{others} have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
+        f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between {reference} "
+        f"and {others} have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
         f"differences of {span(detectable, 2)} {metric} or more are found reliably; a true difference as "
         f"large as each measured one would take {seeds} seeds."
     )
