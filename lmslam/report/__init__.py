@@ -27,7 +27,7 @@ from lmslam.report import (
     sensor_range,
     victoria_park,
 )
-from lmslam.report.common import Results, as_float, learning_runs
+from lmslam.report.common import Results, as_float, learning_runs, unlearned_section
 from lmslam.report.paper import PAPER_LEARNING
 from lmslam.results import code_sessions, plural
 from lmslam.world.registry import environment_label
@@ -86,6 +86,9 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
         res = results.get(name)
         if res is None or not res.ok or "learning" not in res.meta:
             ours.append(f"{what}: not run")
+            continue
+        if "not_learned" in res.meta:
+            ours.append(f"{what}: nothing learned ({res.meta['not_learned']})")
             continue
         lr = res.meta["learning"]
         eps, wall = int(lr.get("episodes", 0)), as_float(lr.get("wall_s"))
@@ -185,7 +188,8 @@ def _described(name: str) -> str:
 def _method_changes(present: Mapping[str, Results]) -> list[str]:
     """Where the SLAM system and the learner depart from the paper's, read from the configs that ran."""
     slam = next((c for c in (r.setting("episode", "slam") for r in present.values()) if c), None)
-    learn = next((c for c in (r.setting("learn") for r in present.values()) if c), None)
+    learners = [r for r in present.values() if learning_runs(r.meta)]  # a driver may have learned nothing
+    learn = next((c for c in (r.setting("learn") for r in learners) if c), None)
     out = []
     if slam:
         out.append(
@@ -309,11 +313,13 @@ def build_report(root: str | Path) -> str:
             body.append(f"## {SECTIONS[name].TITLE}\n\nNot run here (no summary in {res.path}): "
                         f"`make {MAKE_TARGETS[name]}` runs it; {estimate} says how long it takes.\n")
             continue
-        text, n = SECTIONS[name].section(res)
+        text, n = (unlearned_section(res, SECTIONS[name].TITLE), []) if res.meta.get("not_learned") else (
+            SECTIONS[name].section(res))  # fmt: skip
         body.append(text)
         notes += n
     out.append("## Where the paper's claims do not hold here\n")
-    checked = [n for n in present if getattr(SECTIONS[n], "CHECKS_CLAIMS", True)]
+    checked = [n for n in present if getattr(SECTIONS[n], "CHECKS_CLAIMS", True) and "not_learned" not in
+               present[n].meta]  # fmt: skip
     if notes:
         out += [f"- {n}" for n in notes]
     elif checked:

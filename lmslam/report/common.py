@@ -13,8 +13,10 @@ from typing import Any
 
 from lmslam.results import (
     META_FILE,
+    SUMMARY_COLUMNS,
     SUMMARY_FILE,
     TABLE_FILE,
+    markdown_table,
     plural,
     read_summary,
 )
@@ -236,6 +238,31 @@ def resolution_note(learning: Mapping[str, Any]) -> str:
             f"and keeping in {cut['keep']} of the {cut['compared']} states it compared"
         )
     return note
+
+
+def unlearned_section(res: Results, title: str) -> str:
+    """The section of a learning driver that learned nothing (meta.json's ``not_learned`` says why): the
+    paper's claims are about ours, so none is checked; its first association's E of every approach against
+    the reference it compared with instead stands in (its table.md, at the end, has the rest)."""
+    m = res.meta
+    nn = m.get("associations", ["nn"])[0]
+    ref = LABELS.get(m["reference"], m["reference"])
+    rows = res.rows("E", association=nn)
+    groups = [k for k in (rows[0] if rows else {}) if k not in (*SUMMARY_COLUMNS, "association")]
+    table = [[*(str(r[g]) for g in groups), LABELS.get(r["approach"], r["approach"]), with_ci(r),
+              format_p(r["p_welch"]), format_p(r["p_paired"]), runs_cell(r)] for r in rows]  # fmt: skip
+    head = [*(g.replace("_", " ").capitalize() for g in groups), "Approach", "E", f"p (Welch) {ref} vs. it",
+            f"p (paired) {ref} vs. it", "runs (failed)"]  # fmt: skip
+    return "\n".join([
+        f"## {title}\n",
+        mode_line(res),
+        f"Nothing learned here: {m['not_learned']}, so no claim of the paper (all are about ours) is "
+        f"checked. Every comparison is of {ref} against each; E with {nn.upper()} ({res.name}/table.md below "
+        "has every section):\n",
+        markdown_table(head, table),
+        "",
+        failures_note(res, association=nn),
+    ])  # fmt: skip
 
 
 def learning_runs(meta: Mapping[str, Any]) -> list[Mapping[str, Any]]:
