@@ -470,3 +470,16 @@ def test_a_quick_value_a_set_value_breaks_is_named_with_the_key_that_replaces_it
     argv += ["--set", "robust_backend.runs=4"]
     fixed = load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
     assert fixed.evaluation.runs == fixed.robust_backend.runs == 4
+
+
+def test_the_reference_is_ours_where_it_is_evaluated_else_the_first_approach_listed() -> None:
+    from experiments.common.settings import Evaluation
+
+    learning = Evaluation(approaches=("never", "ours", "always"))
+    assert learning.learns and learning.reference == "ours" and learning.unlearned_meta() == {}
+    own = Evaluation(approaches=("always", "never"))
+    assert not own.learns and own.reference == "always"
+    assert own.unlearned_meta() == {"not_learned": "'ours' is not among evaluation.approaches",
+                                    "reference": "always"}  # fmt: skip
+    with pytest.raises(ConfigError, match="'evaluation.approaches': name at least one approach"):
+        Evaluation(approaches=())

@@ -269,3 +269,65 @@ def test_the_paired_critics_ranges_are_over_the_states_with_both_q_hats(tmp_path
     assert got["p_drop"] == pytest.approx(sorted(policy.p_drop_[:2]))
     held = {r["approach"]: r["n"] for r in got["held_out"] if r["metric"] == "E"}
     assert held == {"paired": 3, "ours": 3, "always": 3, "never": 3} and got["both"] == []
+
+
+WITHOUT_OURS = """
+[episode.sim.battery]
+capacity_m = 12.0
+[evaluation]
+runs = 3
+seed = 5
+approaches = ["always", "never"]
+associations = ["nn"]
+[replication]
+runs = 2
+seed = 6
+[robust_backend]
+runs = 2
+[rule_search]
+runs = 2
+seed = 7
+gaps = [3.0]
+[paired_critic]
+episodes = 2
+[learn]
+episodes = 4
+"""
+
+
+def test_without_ours_nothing_is_learned_and_the_first_approach_is_the_reference(
+    tmp_path, monkeypatch
+) -> None:
+    """A user's own approaches get the driver's tables without a learner: no learning episodes in the
+    estimate, no learner called, no learning folder, no paired critic (it examines the learner); the rule
+    search still runs, and every comparison is of the first approach listed, named as such."""
+    import json
+
+    import experiments.manhattan as mh
+    from experiments.common.cli import parse_args
+    from experiments.common.experiment import main
+    from experiments.common.settings import NOT_LEARNED
+    from lmslam.report import build_report
+
+    def no_learner(*_, **__):
+        raise AssertionError("learned although 'ours' is not evaluated")
+
+    monkeypatch.setattr(mh, "learn", no_learner)
+    cfg = tmp_path / "without.toml"
+    cfg.write_text(WITHOUT_OURS)
+    out = tmp_path / "manhattan"
+    argv = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
+    assert mh.Manhattan(parse_args("manhattan", "t", argv)).plan().learn_episodes == 0
+    assert main(mh.Manhattan, argv) == 0
+    assert not (out / "learn").exists()
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["reference"] == "always" and meta["not_learned"] == NOT_LEARNED
+    assert meta["learning"] == {} and meta["paired_critic"] == {} and meta["rule_search"]["best"]
+    table = (out / "table.md").read_text()
+    why = "Nothing learned: 'ours' is not among evaluation.approaches, so every comparison is of Always"
+    assert table.count(f"{why} against each.") == 1
+    assert "p (paired) of Always against each: Never " in table and "learned in" not in table
+    assert "ours" not in table.replace(why, "").lower()  # nor Fig. 1's panel: Always against Never
+    section = build_report(tmp_path).split("## Fig. 1 and Fig. 3")[1].split("\n## ")[0]
+    assert "Nothing learned here: 'ours' is not among evaluation.approaches" in section
+    assert "| Approach | E | p (Welch) Always vs. it |" in section and "Policy learned" not in section

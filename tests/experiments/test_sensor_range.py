@@ -86,3 +86,9 @@ def test_each_range_learns_in_a_folder_named_by_it(tmp_path) -> None:
     names = [exp._folder(r).name for r in (2.0, 0.5)]
     assert [n.split("-")[-2] for n in names] == ["r2", "r0.5"]
     assert names[0].startswith(f"{exp.environment}-r2-")
+
+
+def test_without_ours_there_is_no_fig_4_and_the_config_says_so() -> None:
+    """Fig. 4 is the policies learned per range: without ours one error names the key and says why."""
+    with pytest.raises(ConfigError, match=r"'evaluation.approaches': must name 'ours': Fig. 4 is about the "):
+        from_dict(SensorRangeConfig, {"evaluation": {"approaches": ["doorway", "never"]}})
