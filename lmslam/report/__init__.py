@@ -188,7 +188,7 @@ def _described(name: str) -> str:
 def _method_changes(present: Mapping[str, Results]) -> list[str]:
     """Where the SLAM system and the learner depart from the paper's, read from the configs that ran."""
     slam = next((c for c in (r.setting("episode", "slam") for r in present.values()) if c), None)
-    learners = [r for r in present.values() if learning_runs(r.meta)]  # a driver may have learned nothing
+    learners = [r for r in present.values() if "not_learned" not in r.meta]  # its [learn] table went unused
     learn = next((c for c in (r.setting("learn") for r in learners) if c), None)
     out = []
     if slam:
