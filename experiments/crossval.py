@@ -363,7 +363,8 @@ class Crossval(Experiment):
                     desc=f"[{self.name}] learn without {env}",
                     quiet=self.args.quiet,
                 )
-                folds[env], policy = learned.summary() | {"train": list(lc.environments)}, learned.policy
+                folds[env] = learned.summary() | {"train": list(lc.environments)}
+                policy = learned.policy
             tasks, robust = self._tasks(env, policy)
             done = evaluate(
                 tasks + robust, self.journal, executor, f"[{self.name}] evaluate {env}", self.args.quiet
