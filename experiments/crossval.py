@@ -52,6 +52,7 @@ from experiments.common.tables import (
     nothing_learned,
     reference_name,
     robust_intro,
+    rule_search_heading,
 )
 from lmslam.config import Seed
 from lmslam.errors import ConfigError
@@ -207,8 +208,7 @@ def rule_search_section(
         for a in approaches
     ]  # fmt: skip
     return [
-        f"\n## Is it the learner? A direct search over rules (beyond the paper, {search['runs']} training "
-        f"seeds per environment, root {search['seed']})\n",
+        f"\n{rule_search_heading(search, approaches, ' per environment')}",
         f"{search['rules']} rules on the place class and the distance to the nearest marker (drop at these "
         "place classes unless a marker lies within the gap: `lmslam.policy.place.PlacePolicy`), each on the "
         "same training seeds in every environment as Equidistant. Each fold chooses the rule with the lowest "

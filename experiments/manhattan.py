@@ -51,6 +51,7 @@ from experiments.common.tables import (
     reference_name,
     results_sections,
     robust_intro,
+    rule_search_heading,
     significance_table,
 )
 from lmslam.config import Seed
@@ -498,8 +499,7 @@ def rule_search_section(search: Mapping[str, Any], approaches: Sequence[str]) ->
     name = search["best_name"]
     return [
         "",
-        f"## Is it the learner? A direct search over rules (beyond the paper, {search['runs']} training "
-        f"seeds, root {search['seed']})\n",
+        rule_search_heading(search, approaches),
         f"{search['rules']} rules on the place class and the distance to the nearest marker (drop at these "
         "place classes unless a marker lies within the gap: `lmslam.policy.place.PlacePolicy`), each on the "
         "same training seeds as Equidistant; p: paired against Equidistant there.\n",

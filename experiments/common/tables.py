@@ -67,6 +67,14 @@ def nothing_learned(evaluation: Evaluation) -> str:
             f"{reference_name(evaluation.reference)} against each.")  # fmt: skip
 
 
+def rule_search_heading(search: Mapping[str, Any], approaches: Sequence[str], seeds: str = "") -> str:
+    """The rule search's heading: where ours is evaluated it asks whether the learner falls short; else it
+    is a comparison of its own. ``seeds``: how its training seeds are counted (" per environment")."""
+    question = "Is it the learner? " if "ours" in approaches else ""
+    return (f"## {question}A direct search over rules (beyond the paper, {search['runs']} training "
+            f"seeds{seeds}, root {search['seed']})\n")  # fmt: skip
+
+
 def association_label(name: str) -> str:
     """How tables name an association method: NN, JCBB; a user's import spec as written."""
     return name if is_spec(name) else name.upper()

@@ -328,6 +328,8 @@ def test_without_ours_nothing_is_learned_and_the_first_approach_is_the_reference
     assert table.count(f"{why} against each.") == 1
     assert "p (paired) of Always against each: Never " in table and "learned in" not in table
     assert "ours" not in table.replace(why, "").lower()  # nor Fig. 1's panel: Always against Never
+    assert "\n## A direct search over rules (beyond the paper, 2 training seeds, root 7)" in table
+    assert "learner" not in table  # the rule search's heading asks of the learner only where there is one
     report = build_report(tmp_path)
     assert "stop rule is ours" not in report and "Manhattan: nothing learned ('ours' is not among" in report
     section = report.split("## Fig. 1 and Fig. 3")[1].split("\n## ")[0]
