@@ -28,10 +28,11 @@ from experiments.real_robot import RealRobot
 from experiments.robust_backend import RobustBackend
 from experiments.sensor_range import SensorRange
 from experiments.victoria_park import VictoriaPark
-from lmslam.errors import LmslamError
+from lmslam.errors import LmslamError, print_error
 from lmslam.files import atomic_write_text
 from lmslam.results import TIMING_FILE, WallClock
 
+PROG = "python -m experiments.run_all"
 #: In the order they run: the cheap and central ones first.
 EXPERIMENTS: tuple[type[Experiment], ...] = (
     Manhattan, RealRobot, MarkerBenefit, RobustBackend, PlaceRecognition, Aliasing, SensorRange, Crossval,
@@ -41,7 +42,7 @@ EXPERIMENTS: tuple[type[Experiment], ...] = (
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     first = __doc__.split("\n\n")[0].replace("\n", " ")  # the docstring's first sentence, whole
-    p = argparse.ArgumentParser(prog="python -m experiments.run_all", description=first)
+    p = argparse.ArgumentParser(prog=PROG, description=first)
     p.add_argument("--quick", action="store_true", help="the reduced version of every experiment")
     p.add_argument("--force", action="store_true", help="recompute everything, learned policies included")
     p.add_argument("--workers", type=int, help="worker processes (default: one per core)")
@@ -64,7 +65,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     chosen = [e for e in EXPERIMENTS if args.only is None or e.name in args.only.split(",")]
     if not chosen:
-        print(f"error: --only names none of {', '.join(e.name for e in EXPERIMENTS)}", file=sys.stderr)
+        known = ", ".join(e.name for e in EXPERIMENTS)
+        print(f"{PROG}: error: --only names none of {known}", file=sys.stderr)
         return 2
     start = time.perf_counter()
     experiments = []
@@ -81,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             ]
             experiments.append(cls(driver_args(cls.name, cls.title, argv_e)))
     except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in
-        print(f"error: {err}", file=sys.stderr)
+        print_error(err, f"{PROG}: error")
         return 2
     code = interruptible(lambda: run_experiments(experiments, args.workers, estimate_only=args.estimate))
     if args.estimate or code in (130, 143):  # interrupted: no report of a half-run session

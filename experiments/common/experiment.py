@@ -21,7 +21,7 @@ from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task, journal_columns, journal_key
 from experiments.common.settings import episode_seeds
 from lmslam.config import to_dict
-from lmslam.errors import LmslamError, interrupted, sigterm_as_interrupt
+from lmslam.errors import LmslamError, interrupted, print_error, sigterm_as_interrupt
 from lmslam.results import ResultsFolder, RunsJournal, plural, summarize_runs
 
 
@@ -205,7 +205,7 @@ def main(cls: type[Experiment], argv: Sequence[str] | None = None) -> int:
         args = parse_args(cls.name, cls.title, argv)
         experiment = cls(args)
     except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in
-        print(f"error: {err}", file=sys.stderr)
+        print_error(err, f"python -m experiments.{cls.name}: error")  # as argparse names its own errors
         return 2
     return interruptible(lambda: run_experiments([experiment], args.workers, estimate_only=args.estimate))
 
@@ -239,7 +239,7 @@ def run_experiments(
             plan = exp.plan()
         except LmslamError as err:  # bad input found while planning: this one is not run, the others are
             codes.append(2)
-            print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
+            print_error(err, f"[{exp.name}] failed")
             continue
         planned.append(exp)
         total += plan
@@ -282,7 +282,7 @@ def _run_planned(
                     exp.run(executor)
             except (LmslamError, OSError) as err:  # bad input, or a folder it cannot write in: one line
                 codes.append(2)
-                print(f"[{exp.name}] failed: {err}", file=sys.stderr, flush=True)
+                print_error(err, f"[{exp.name}] failed")
             except Exception:  # noqa: BLE001 - one broken experiment must not lose the others' hours
                 codes.append(1)
                 print(f"[{exp.name}] failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)

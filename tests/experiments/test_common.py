@@ -153,7 +153,7 @@ def test_the_estimate_counts_the_chosen_rules_runs_once_it_is_known() -> None:
 
 
 def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The recipe for a new experiment in docs/usage.md: an Experiment subclass with a config dataclass,
     plan() and run() on the shared tasks, journal and tables, run through main() with its own TOML."""
@@ -219,6 +219,11 @@ def test_a_driver_of_ones_own_runs_resumes_and_writes_its_table(
     assert main(Mine, ["--config", str(bad), "--out", str(out), "--estimate"]) == 2
     err = capsys.readouterr().err
     assert "runz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert err.startswith(f"python -m experiments.{Mine.name}: error: ")  # as argparse names the driver
+    monkeypatch.setenv("LMSLAM_TRACEBACK", "1")
+    assert main(Mine, ["--config", str(bad), "--out", str(out), "--estimate"]) == 2
+    *trace, last = capsys.readouterr().err.strip().splitlines()
+    assert last == err.strip() and trace[0] == "Traceback (most recent call last):"
 
 
 def test_a_run_killed_with_one_worker_keeps_the_runs_it_finished(tmp_path: Path, monkeypatch) -> None:

@@ -20,6 +20,7 @@ def test_zero_workers_is_one_line_and_exit_code_2(extra: list[str], tmp_path, ca
     assert run_all.main(args) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "option '--workers': must be >= 1, got 0" in err
+    assert err.startswith("python -m experiments.run_all: error: ")  # as argparse names the command
 
 
 def test_an_estimate_of_all_changes_nothing_on_disk_not_even_with_force(tmp_path, capsys) -> None:
@@ -45,6 +46,7 @@ def test_only_takes_whole_names(only: str, tmp_path, capsys) -> None:
     assert run_all.main(["--only", only, "--estimate", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--only names none of manhattan, real_robot" in err
+    assert err.startswith("python -m experiments.run_all: error: ")
 
 
 @pytest.fixture
