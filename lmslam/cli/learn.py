@@ -1,8 +1,9 @@
 """``lmslam learn``: learn a deployment policy by actor-critic Monte Carlo (checkpointed, resumable).
 
 Writes into ``--out``: ``policy.json`` (the learned policy: the same bytes for the same config, whatever
-the workers or executor), ``checkpoint`` (after every batch; ``--resume`` continues from it, and
-``--resume --set episodes=N`` extends a run that used up its budget), ``log.csv``
+the workers or executor), ``checkpoint`` (after every batch; ``--resume`` continues from it, with its
+config, over which --config, --env and --set lay what they give; ``--resume --set episodes=N`` extends a
+run that used up its budget), ``log.csv``
 (one row per episode), ``learning_curve.png``, ``config.toml`` (the resolved config) and ``versions.json``.
 """
 
@@ -48,15 +49,42 @@ def register(subparsers: Any) -> None:
     p.set_defaults(func=handler)
 
 
-def resolve_config(args: argparse.Namespace) -> Any:
-    """The LearnConfig of the command line: defaults < --config < --env/--sensor-range < --set; a map YAML's
-    path made absolute, so that --resume finds it from any folder."""
-    from lmslam.config import load, replace
+def resolve_config(args: argparse.Namespace, checkpointed: dict[str, Any] | None = None) -> Any:
+    """The LearnConfig of the command line: defaults (or the ``checkpointed`` run's config, with --resume) <
+    --config < --env/--sensor-range < --set; a map YAML's path made absolute, so that --resume finds it
+    from any folder. Resuming with the run's own command line, or a part of it, changes nothing."""
+    from lmslam.config import from_dict, load, read_toml, replace, set_dotted
     from lmslam.learn.config import LearnConfig
     from lmslam.world.registry import canonical_name
 
-    config = load(LearnConfig, args.config, _overrides(args))
+    if checkpointed is None:
+        config = load(LearnConfig, args.config, _overrides(args))
+    else:
+        if args.config is not None:
+            load(LearnConfig, args.config)  # its own mistakes name its lines
+        data = _merged(checkpointed, read_toml(args.config) if args.config is not None else {})
+        for key, value in _overrides(args).items():
+            set_dotted(data, key, value)
+        config = from_dict(LearnConfig, data)
     return replace(config, environments=tuple(canonical_name(e) for e in config.environments))
+
+
+def _resumed(state: Any, budget: int, out: Path) -> str:
+    """Where a resumed run picks up, or that it had finished (and how to extend it)."""
+    where = f"episode {state.episode} of {budget}, critic generation {state.generation}"
+    if state.done:
+        return (f"the run in {out} had finished ({state.reason}) at {where}; a larger --set episodes=N "
+                "extends one that used up its budget")  # fmt: skip
+    return f"resuming the run in {out} at {where}"
+
+
+def _merged(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    """``base`` with the keys of ``top`` laid over it, table by table."""
+    out = dict(base)
+    for key, value in top.items():
+        both = isinstance(value, dict) and isinstance(out.get(key), dict)
+        out[key] = _merged(out[key], value) if both else value
+    return out
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:
@@ -86,12 +114,11 @@ def _learn(args: argparse.Namespace) -> int:
     import json
     import time
 
-    from lmslam.config import from_dict, set_dotted, to_dict, toml_dumps
+    from lmslam.config import to_dict, toml_dumps
     from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text, hold_folder
     from lmslam.learn.actor_critic import ActorCritic, runner_for
     from lmslam.learn.checkpoint import load_checkpoint
-    from lmslam.learn.config import LearnConfig
     from lmslam.learn.executors import make_executor, slots
     from lmslam.plots.learning import plot_learning_curve, read_log
     from lmslam.progress import progress
@@ -106,11 +133,8 @@ def _learn(args: argparse.Namespace) -> int:
     ckpt = out / CHECKPOINT_FILE
     if args.batch is not None and args.batch < 1:
         raise ConfigError("--batch", f"must be >= 1, got {args.batch}")
-    if args.resume and ckpt.is_file() and not (args.env or args.config):
-        stored = load_checkpoint(ckpt)["config"]  # continue as configured, e.g. --set episodes=N to extend
-        for key, value in _overrides(args).items():
-            set_dotted(stored, key, value)
-        config = from_dict(LearnConfig, stored)
+    if args.resume and ckpt.is_file():  # continue as configured, e.g. --set episodes=N to extend
+        config = resolve_config(args, load_checkpoint(ckpt)["config"])
     else:
         if not args.env and not args.config:
             if args.resume:
@@ -134,6 +158,7 @@ def _learn(args: argparse.Namespace) -> int:
     log = out / LOG_FILE
     if resuming:
         learner = ActorCritic.resume(ckpt, config, runner, log)
+        print(f"lmslam learn: {_resumed(learner.state, config.episodes, out)}", file=sys.stderr)
     else:
         log.unlink(missing_ok=True)  # a --resume of a run killed before its first checkpoint starts afresh
         learner = ActorCritic(config, runner)
@@ -141,7 +166,7 @@ def _learn(args: argparse.Namespace) -> int:
     atomic_write_text(out / VERSIONS_FILE, json.dumps(package_versions(), indent=2, sort_keys=True) + "\n")
 
     bar = progress(total=config.episodes, initial=learner.state.episode, desc="learn", unit="ep",
-                   quiet=args.quiet)  # fmt: skip
+                   quiet=args.quiet or learner.state.done)  # fmt: skip
     start = time.perf_counter()
 
     def on_batch(state: Any) -> None:

@@ -229,9 +229,11 @@ class ActorCritic:
             raise DataFormatError(path, None, f"the checkpointed config: {err}") from None
         wanted = to_dict(config)
         stored["episodes"], stored["at_budget"] = wanted["episodes"], wanted["at_budget"]
-        if stored != wanted:
-            diff = [key for key, _, _ in differences(stored, wanted)]
-            raise ConfigError(", ".join(diff) or "config", f"differs from the checkpointed run in {path}")
+        if stored != wanted:  # the first key that differs is named as the key, every one in the message
+            diff = differences(stored, wanted)
+            changes = "; ".join(f"{key} {was!r} -> {now!r}" for key, was, now in diff)
+            why = f"differs from the checkpointed run in {path}: {changes} (learn anew in another --out)"
+            raise ConfigError(diff[0][0] if diff else "config", why)
         try:
             state = LearnState.from_json(data["state"])
         except (KeyError, TypeError, ValueError) as err:

@@ -174,6 +174,28 @@ def test_resume_with_a_larger_budget_extends_a_run_to_the_uninterrupted_one(tmp_
     assert log_without_wall(short / "log.csv") == log_without_wall(whole / "log.csv")
 
 
+def test_resume_starts_from_the_checkpointed_config_and_says_where_it_picks_up(tmp_path, capsys):
+    """--env or --config given again with --resume change only what they really change (they were laid over
+    the defaults, so a run learned with a config file differed in every key the file set)."""
+    cfg = write_config(tmp_path)
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "16", "--quiet"]
+    assert main([*args, "--config", str(cfg), "--set", "episodes=32"]) == 0
+    capsys.readouterr()
+    assert main([*args, "--resume", "--env", "synthetic", "--set", "episodes=48"]) == 0
+    generation = json.loads((out / "checkpoint").read_text())["state"]["generation"]
+    err = capsys.readouterr().err
+    assert f"lmslam learn: resuming the run in {out} at episode 32 of 48, critic generation " in err
+    assert main([*args, "--resume", "--config", str(cfg), "--set", "episodes=48"]) == 0
+    assert f"the run in {out} had finished (episode budget used up) at episode 48 of 48, critic generation " \
+           f"{generation};" in capsys.readouterr().err  # fmt: skip
+    assert main([*args, "--resume", "--env", "manhattan", "--set", "tolerance=2.0"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"lmslam: error: config key 'environments': differs from the checkpointed run in "
+                   f"{out / 'checkpoint'}: environments ['synthetic'] -> ['manhattan']; tolerance 1.0 -> 2.0 "
+                   "(learn anew in another --out)")  # fmt: skip
+
+
 def test_resuming_a_damaged_checkpoint_is_one_line_naming_it(tmp_path, capsys):
     ckpt = tmp_path / "run" / "checkpoint"
     ckpt.parent.mkdir()
@@ -330,6 +352,7 @@ def test_resume_with_a_sensor_range_checks_it_against_the_checkpointed_run(tmp_p
     assert main([*args, "--resume", "--sensor-range", "3"]) == 2
     err = capsys.readouterr().err
     assert "'episode.sim.detector.radius': differs from the checkpointed run in" in err and str(out) in err
+    assert "episode.sim.detector.radius 2.0 -> 3.0 (learn anew" in err
     assert main([*args, "--resume", "--sensor-range", "2", "--set", "episodes=32"]) == 0
     assert SoftmaxPolicy.load(out / "policy.json").metadata["episodes"] == 32
 
