@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lmslam.cli.simulate import add_config_arguments
+from lmslam.cli.simulate import add_config_arguments, add_workers_argument
 
 
 def register(subparsers: Any) -> None:
@@ -23,6 +23,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
     add_config_arguments(p, runs=10, association_default="gt", policy=False)
+    add_workers_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 
@@ -32,24 +33,26 @@ def handler(args: argparse.Namespace) -> int:
 
     from lmslam.cli.simulate import resolve_config
     from lmslam.errors import ConfigError
+    from lmslam.learn.executors import as_finished, make_executor
     from lmslam.metrics import nees_summary
     from lmslam.progress import progress
-    from lmslam.sim.consistency import episode_pose_nees
     from lmslam.sim.episode import run_seeds
-    from lmslam.slam import SlamFailure
     from lmslam.world import load_environment
 
     if args.runs < 1:
         raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
     config = resolve_config(args)
     environment = load_environment(args.env)
-    nees, failed = [], []
     seeds = run_seeds(args.seed, args.runs)
-    for seed in progress(seeds, desc=environment.name, unit="ep", quiet=args.quiet):
-        try:
-            nees.append(episode_pose_nees(environment, config, seed))
-        except SlamFailure as err:
-            failed.append(f"seed {seed}: {err}")
+    done: dict[int, Any] = {}
+    with make_executor(args.workers, key="--workers") as executor, progress(
+        total=len(seeds), desc=environment.name, unit="ep", quiet=args.quiet
+    ) as bar:  # fmt: skip
+        for i, future in as_finished(executor, [(pose_nees, (args.env, config, seed)) for seed in seeds]):
+            done[i] = future.result()
+            bar.update(1)
+    nees = [done[i] for i in range(len(seeds)) if not isinstance(done[i], str)]  # in seed order
+    failed = [f"seed {seed}: {done[i]}" for i, seed in enumerate(seeds) if isinstance(done[i], str)]
     print(f"{environment.name}  association={config.slam.association}  runs={args.runs}  seed={args.seed}")
     if nees:
         summary = nees_summary(np.concatenate(nees))
@@ -59,3 +62,16 @@ def handler(args: argparse.Namespace) -> int:
     for line in failed:
         print(f"  failed {line}")
     return 0 if nees else 1
+
+
+def pose_nees(env: str, config: Any, seed: int) -> Any:
+    """The NEES of every pose of the episode of ``seed`` in environment ``env`` (loaded by name, once per
+    worker), or why its SLAM failed."""
+    from lmslam.sim.consistency import episode_pose_nees
+    from lmslam.slam import SlamFailure
+    from lmslam.world import load_environment
+
+    try:
+        return episode_pose_nees(load_environment(env), config, seed)
+    except SlamFailure as err:
+        return str(err)

@@ -110,6 +110,15 @@ def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.Captu
     assert "--runs" in capsys.readouterr().err
 
 
+def test_consistency_gives_the_same_numbers_on_any_number_of_workers(capsys) -> None:
+    printed = []
+    for workers in ("1", "2"):
+        assert main(["consistency", "manhattan", "--runs", "3", "--association", "nn", "--workers", workers,
+                     *SHORT]) == 0  # fmt: skip
+        printed.append(capsys.readouterr().out)
+    assert printed[0] == printed[1] and "median NEES" in printed[0]
+
+
 def test_set_policy_keys_change_the_policys_parameters(tmp_path: Path, capsys: pytest.CaptureFixture[str]
                                                         ) -> None:  # fmt: skip
     def dropped(*policy: str) -> list[int]:
