@@ -84,6 +84,21 @@ def test_a_seed_below_zero_is_a_usage_error(argv: list[str], capsys: pytest.Capt
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize(("argv", "command"), [
+    (["simulate", "manhattan", "--bogus"], "simulate"),
+    (["simulate", "--bogus", "1", "manhattan"], "simulate"),
+    (["policy", "show", "x.json", "--bogus"], "policy show"),
+    (["world", "list", "--bogus"], "world list"),
+])  # fmt: skip
+def test_an_unknown_option_is_told_with_its_commands_usage(argv, command, capsys) -> None:
+    """Not with the top-level `usage: lmslam [-h] COMMAND ...`, which does not show the options there are."""
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    usage, *_, error = capsys.readouterr().err.strip().splitlines()
+    assert stop.value.code == 2 and usage.startswith(f"usage: lmslam {command} [-h]")
+    assert error.startswith(f"lmslam {command}: error: unrecognized arguments: --bogus")
+
+
 def test_running_out_of_memory_is_one_line(monkeypatch, capsys: pytest.CaptureFixture[str]) -> None:
     """manhattan-1000 asks numpy for 27 GiB: a too-large environment is bad input, not a traceback."""
     import lmslam.world
