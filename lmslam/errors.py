@@ -16,8 +16,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-#: Set (to anything but 0) to follow a one-line error with its traceback, for a bug in a policy or method of
-#: one's own: the line names where the plugin raised, the traceback how it got there.
+#: Set (to anything but 0) to print a one-line error's traceback above it, for a bug in a policy or method
+#: of one's own: the line names where the plugin raised, the traceback how it got there.
 TRACEBACK_ENV = "LMSLAM_TRACEBACK"
 
 

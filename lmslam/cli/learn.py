@@ -69,15 +69,6 @@ def resolve_config(args: argparse.Namespace, checkpointed: dict[str, Any] | None
     return replace(config, environments=tuple(canonical_name(e) for e in config.environments))
 
 
-def _resumed(state: Any, budget: int, out: Path) -> str:
-    """Where a resumed run picks up, or that it had finished (and how to extend it)."""
-    where = f"episode {state.episode} of {budget}, critic generation {state.generation}"
-    if state.done:
-        return (f"the run in {out} had finished ({state.reason}) at {where}; a larger --set episodes=N "
-                "extends one that used up its budget")  # fmt: skip
-    return f"resuming the run in {out} at {where}"
-
-
 def _merged(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
     """``base`` with the keys of ``top`` laid over it, table by table."""
     out = dict(base)
@@ -99,6 +90,15 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         overrides["episode.sim.detector.radius"] = args.sensor_range
     overrides.update(parse_override(s) for s in args.set)
     return overrides
+
+
+def _resumed(state: Any, budget: int, out: Path) -> str:
+    """Where a resumed run picks up, or that it had finished (and how to extend it)."""
+    where = f"episode {state.episode} of {budget}, critic generation {state.generation}"
+    if state.done:
+        return (f"the run in {out} had finished ({state.reason}) at {where}; a larger --set episodes=N "
+                "extends one that used up its budget")  # fmt: skip
+    return f"resuming the run in {out} at {where}"
 
 
 def handler(args: argparse.Namespace) -> int:
