@@ -254,18 +254,27 @@ class LandmarkSLAM:
         ``z_cov`` (m, 2, 2), optional, replaces ``range_bearing_cov`` for this scan's feature factors (data
         sets whose noise varies); the association gets one R per scan, their mean.
         """
-        loops = [_loop_closure(*loop, self.n_poses + 1) for loop in loop_closures]  # checked before changes
-        i = self.move(odometry, odometry_cov)
+        t0 = perf_counter()
+        # every argument is checked before anything changes, so that a step refused changes nothing
+        loops = [_loop_closure(*loop, self.n_poses + 1) for loop in loop_closures]
+        scan = self._scan(z, true_ids, marker_z, marker_ids, z_cov)
+        i = self._move(odometry, odometry_cov)  # checks its own arguments before it adds the pose
         for loop in loops:
             self._add_loop_closure(*loop)
-        t0 = perf_counter()
-        est = self._observe(i, z, true_ids, marker_z, marker_ids, z_cov)
+        est = self._observe(i, *scan)
         self._timings["step"] += perf_counter() - t0
         return est
 
     def move(self, odometry: ArrayLike, odometry_cov: ArrayLike) -> int:
         """Add one pose reached by ``odometry`` (as in `step`) without observing there; returns its index."""
         t0 = perf_counter()
+        i = self._move(odometry, odometry_cov)
+        self._timings["step"] += perf_counter() - t0
+        return i
+
+    def _move(self, odometry: ArrayLike, odometry_cov: ArrayLike) -> int:
+        """`move` untimed: its arguments are checked before the pose is added (a covariance that is not
+        positive definite fails in the back end before it changes anything)."""
         u_arr = _matrix(odometry, (3,), "odometry")
         u: Pose = (float(u_arr[0]), float(u_arr[1]), float(u_arr[2]))
         cov = _matrix(odometry_cov, (3, 3), "odometry_cov")
@@ -276,7 +285,6 @@ class LandmarkSLAM:
         self._A = A @ self._A
         self._Q = A @ self._Q @ A.T + cov
         self._U = compose(self._U, u)
-        self._timings["step"] += perf_counter() - t0
         return i
 
     def close_loop(self, i: int, j: int, z: ArrayLike, cov: ArrayLike) -> None:
@@ -300,7 +308,7 @@ class LandmarkSLAM:
     ) -> IntArray:
         """Observations made at the newest pose without moving (e.g. at the prior pose); as in `step`."""
         t0 = perf_counter()
-        est = self._observe(self.n_poses - 1, z, true_ids, marker_z, marker_ids, z_cov)
+        est = self._observe(self.n_poses - 1, *self._scan(z, true_ids, marker_z, marker_ids, z_cov))
         self._timings["step"] += perf_counter() - t0
         return est
 
@@ -349,15 +357,16 @@ class LandmarkSLAM:
         return self._backend.residual_variance(self._final)
 
     # --- one scan -----------------------------------------------------------------------------------------
-    def _observe(
+    def _scan(
         self,
-        i: int,
         z: ArrayLike,
         true_ids: ArrayLike | None,
         marker_z: ArrayLike | None,
         marker_ids: ArrayLike | None,
         z_cov: ArrayLike | None,
-    ) -> IntArray:
+    ) -> tuple[FloatArray, IntArray | None, FloatArray, IntArray | None, FloatArray | None]:
+        """A scan's arguments checked, before anything changes (a ValueError, the state as it was):
+        observations, true ids, marker observations, marker ids and per-observation covariances."""
         zs = _observations(z, "z")
         m = len(zs)
         truth = _ids(true_ids, m, "true_ids")
@@ -367,7 +376,21 @@ class LandmarkSLAM:
             raise ValueError("marker_z needs marker_ids, integers >= 0")
         if self._method is None and m and truth is None:
             raise ValueError("association 'gt' needs true_ids")
-        covs = self._R_stack(m) if z_cov is None else _matrix(z_cov, (m, 2, 2), "z_cov")
+        covs = None if z_cov is None else _matrix(z_cov, (m, 2, 2), "z_cov")
+        return zs, truth, mz, mids, covs
+
+    def _observe(
+        self,
+        i: int,
+        zs: FloatArray,
+        truth: IntArray | None,
+        mz: FloatArray,
+        mids: IntArray | None,
+        z_cov: FloatArray | None,
+    ) -> IntArray:
+        """The scan at pose ``i``, its arguments checked by `_scan`."""
+        m = len(zs)
+        covs = self._R_stack(m) if z_cov is None else z_cov
         est = np.full(m, -1, dtype=int)
         if m or len(mz):
             R = self._R if z_cov is None or m == 0 else covs.mean(axis=0)

@@ -196,6 +196,60 @@ def test_bad_input() -> None:
         slam.step(np.zeros(3), np.diag([1e-4, -1e-4, 1e-4]), np.array([[1.0, 0.0]]))
 
 
+_SEEN = np.array([[2.0, 0.1]])
+_BAD_STEPS = {  # step(...) keyword arguments refused, each with what its error says
+    "z of shape (3,)": ({"z": [1.0, 2.0, 3.0]}, ValueError, "z must"),
+    "z with a NaN": ({"z": [[np.nan, 0.1]]}, ValueError, "z must"),
+    "true_ids of the wrong length": ({"true_ids": [1, 2]}, ValueError, "true_ids"),
+    "float true_ids": ({"true_ids": [0.5]}, ValueError, "true_ids"),
+    "marker_ids without marker_z": ({"marker_ids": [1]}, ValueError, "marker_ids"),
+    "marker_z without marker_ids": ({"marker_z": [[1.0, 0.0]]}, ValueError, "marker_ids"),
+    "a negative marker id": ({"marker_z": [[1.0, 0.0]], "marker_ids": [-1]}, ValueError, "marker_ids"),
+    "marker_z with a NaN": ({"marker_z": [[np.nan, 0.0]], "marker_ids": [0]}, ValueError, "marker_z"),
+    "z_cov of the wrong shape": ({"z_cov": np.eye(3)}, ValueError, "z_cov"),
+    "z_cov with an inf": ({"z_cov": np.full((1, 2, 2), np.inf)}, ValueError, "z_cov"),
+    "odometry of shape (2,)": ({"odometry": [1.0, 0.0]}, ValueError, "odometry"),
+    "odometry_cov of shape (2, 2)": ({"odometry_cov": np.eye(2)}, ValueError, "odometry_cov"),
+    "odometry_cov not positive definite": ({"odometry_cov": -ODO}, SlamFailure, "not positive definite"),
+    "a loop closure to no pose": ({"loop_closures": [(0, 5, np.zeros(3), ODO)]}, ValueError, "poses"),
+}
+
+
+@pytest.mark.parametrize("what", list(_BAD_STEPS))
+def test_a_step_refused_changes_nothing(what: str) -> None:
+    """A caller who catches a refused step and goes on gets the run without that call: no extra pose, no
+    observation recorded, the same final estimate."""
+    bad, error, match = _BAD_STEPS[what]
+
+    def run(with_bad_call: bool) -> tuple[list[int], object]:
+        slam = LandmarkSLAM(SlamConfig(association="nn"), R)
+        slam.step([1.0, 0.0, 0.0], ODO, _SEEN, true_ids=[0])
+        counts = [slam.n_poses]
+        if with_bad_call:
+            call = {"odometry": [1.0, 0.0, 0.0], "odometry_cov": ODO, "z": _SEEN, "true_ids": [0], **bad}
+            with pytest.raises(error, match=match):
+                slam.step(**call)
+        counts.append(slam.n_poses)
+        slam.step([1.0, 0.0, 0.0], ODO, np.array([[1.0, 0.1]]), true_ids=[0])
+        counts.append(slam.n_poses)
+        return counts, slam.finish()
+
+    (counts, est), (counts_ref, ref) = run(True), run(False)
+    assert counts == counts_ref == [2, 2, 3]
+    np.testing.assert_array_equal(est.path, ref.path)  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(est.true_ids, ref.true_ids)  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(est.est_ids, ref.est_ids)  # type: ignore[attr-defined]
+
+
+def test_a_gt_step_without_true_ids_changes_nothing() -> None:
+    slam = LandmarkSLAM(SlamConfig(association="gt"), R)
+    with pytest.raises(ValueError, match="needs true_ids"):
+        slam.step([1.0, 0.0, 0.0], ODO, _SEEN)
+    assert slam.n_poses == 1
+    slam.step([1.0, 0.0, 0.0], ODO, _SEEN, true_ids=[3])
+    assert slam.n_poses == 2 and slam.finish().path.shape == (2, 3)
+
+
 @pytest.mark.parametrize("method", ["nn", "jcbb"])
 def test_a_numerically_broken_local_map_is_a_slam_failure(method: str) -> None:
     """A covariance gone indefinite fails the run as SlamFailure (an episode counted as failed), not as a
