@@ -18,11 +18,18 @@ Incremental NIS. For a hypothesis H the node keeps Linv, the inverse of the Chol
 S_H = C_HH + blockdiag(R, ..., R), and y = Linv nu_H, so NIS(H) = |y|^2. Adding candidate j to observation
 i needs W = Linv C_Hj, the Schur complement S_jj + R - W^T W and the conditional innovation nu_ij - W^T y:
 one matrix product for all candidates of a node, and a 2-row update of Linv for each child.
+
+Budget. The search is exponential in the worst case: m observations all inside each other's gates have
+more than m! hypotheses, and the cuts above help little when every pairing is as plausible as every other (16
+such observations ran for minutes). ``max_nodes`` caps the hypotheses visited; a search that reaches it
+stops, returns the best hypothesis found so far (jointly compatible, but perhaps not the largest) and says so
+with an `LmslamWarning`. The simulated scans are far below the default `MAX_NODES` (see there).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -35,12 +42,27 @@ from lmslam.association.gating import (
     individual_compatibility,
     joint_thresholds,
 )
+from lmslam.errors import LmslamWarning
+
+#: The default node budget of `jcbb`: hypotheses visited before the search stops with the best so far (about
+#: a second at some 10 us a node). Default episodes with association "jcbb" visit at most 17 nodes in a scan
+#: on ``manhattan`` (never, always and equidistant, 20 seeds each: 9525 searches of up to 4 observations) and
+#: at most 18 on fr079-a, fr101, intel-a, office-7 and manhattan-24 (5 seeds each), so only a dense data set
+#: of one's own reaches it: 12 observations all inside each other's gates needed 316 871 nodes, 16 more than
+#: 2 minutes' worth.
+MAX_NODES = 100_000
+
+
+class _OutOfNodes(Exception):
+    """The search reached its node budget (caught in `_BranchAndBound.run`)."""
 
 
 class _BranchAndBound:
     """Depth-first search state of one scan; levels index observations in search order."""
 
-    def __init__(self, gate: Gate, C: FloatArray, order: IntArray, thresholds: tuple[float, ...]) -> None:
+    def __init__(
+        self, gate: Gate, C: FloatArray, order: IntArray, thresholds: tuple[float, ...], max_nodes: float
+    ) -> None:
         n = C.shape[0] // 2
         levels = len(order)
         self.C = C
@@ -58,9 +80,15 @@ class _BranchAndBound:
         self.best_pairs = [-1] * levels
         self.best_k = 0
         self.best_nis = 0.0
+        self.max_nodes = max_nodes
+        self.nodes = 0  # hypotheses visited
+        self.exhausted = False  # the search stopped at max_nodes
 
     def run(self) -> list[int]:
-        self._visit(0, 0, 0.0, (1 << self.C.shape[0] // 2) - 1)
+        try:
+            self._visit(0, 0, 0.0, (1 << self.C.shape[0] // 2) - 1)
+        except _OutOfNodes:
+            self.exhausted = True
         return self.best_pairs
 
     def _bound(self, level: int, free: int) -> int:
@@ -74,6 +102,9 @@ class _BranchAndBound:
         return min(count, union.bit_count())
 
     def _visit(self, level: int, k: int, nis: float, free: int) -> None:
+        self.nodes += 1
+        if self.nodes > self.max_nodes:
+            raise _OutOfNodes
         thresholds = self.thresholds
         if (k > self.best_k or (k == self.best_k and nis < self.best_nis)) and nis <= thresholds[k]:
             self.best_k, self.best_nis, self.best_pairs = k, nis, self.pairs.copy()
@@ -139,13 +170,31 @@ class _BranchAndBound:
         self.pairs[level] = -1
 
 
-def jcbb(z: object, z_hat: object, C: object, R: object, confidence: float = 0.95) -> IntArray:
+def jcbb(
+    z: object,
+    z_hat: object,
+    C: object,
+    R: object,
+    confidence: float = 0.95,
+    *,
+    max_nodes: int | None = MAX_NODES,
+) -> IntArray:
     """Largest jointly compatible one-to-one association; ties go to the smallest joint NIS.
 
     Arguments as `nearest_neighbour`. A hypothesis pairs k observations, each individually compatible, and
     is jointly compatible when nu_H^T (C_HH + blockdiag(R, ..., R))^-1 nu_H <= chi2_{2k}(confidence).
     Returns a (m,) int array: a[i] = candidate index or -1.
+
+    ``max_nodes`` (keyword only; None: no limit) caps the hypotheses the search visits, as JCBB is
+    exponential in the worst case (many observations inside each other's gates). A search that reaches it
+    returns the best hypothesis found so far, jointly compatible but perhaps not the largest, with one
+    `LmslamWarning` naming the budget; below it the answer is the exact one. For the SLAM front end, another
+    budget is a method of one's own: ``register("jcbb-big", functools.partial(jcbb, max_nodes=10**7))``.
     """
+    if max_nodes is not None and (
+        isinstance(max_nodes, bool) or not isinstance(max_nodes, int | np.integer) or max_nodes < 1
+    ):
+        raise ValueError(f"max_nodes must be an integer >= 1 or None, got {max_nodes!r}")
     z_arr, z_hat_arr, C_arr, R_arr, conf = check_inputs(z, z_hat, C, R, confidence)
     assignment = np.full(len(z_arr), -1, dtype=int)
     if assignment.size == 0 or len(z_hat_arr) == 0:
@@ -157,6 +206,12 @@ def jcbb(z: object, z_hat: object, C: object, R: object, confidence: float = 0.9
         return assignment
     best_nis = np.where(gate.compatible, gate.nis, np.inf).min(axis=1)
     observations = observations[np.lexsort((best_nis[observations], n_compatible[observations]))]
-    search = _BranchAndBound(gate, C_arr, observations, joint_thresholds(observations.size, conf))
+    budget = math.inf if max_nodes is None else int(max_nodes)
+    search = _BranchAndBound(gate, C_arr, observations, joint_thresholds(observations.size, conf), budget)
     assignment[observations] = search.run()
+    if search.exhausted:
+        warnings.warn(f"jcbb stopped at its node budget (max_nodes={max_nodes}) and returns the best "
+                      f"association found so far, which may pair fewer observations than the largest jointly "
+                      f"compatible one; pass a larger max_nodes, or None for no limit", LmslamWarning,
+                      stacklevel=2)  # fmt: skip
     return assignment

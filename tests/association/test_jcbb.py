@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
+import warnings
 
 import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from lmslam import association
 from lmslam.association import jcbb, nearest_neighbour
 from lmslam.association.gating import NotACovariance
+from lmslam.association.jcbb import MAX_NODES
+from lmslam.errors import LmslamWarning
 
 
 def random_instance(
@@ -210,3 +215,72 @@ def test_indefinite_schur_complement_with_positive_diagonal_is_reported() -> Non
     C[1, 3] = C[3, 1] = 3.0
     with pytest.raises(NotACovariance, match="^C"):
         jcbb(z_hat.copy(), z_hat, C, 0.01 * np.eye(2))
+
+
+def dense_instance(n: int, sizes: tuple[int, ...] = (8, 12, 16)) -> tuple[np.ndarray, ...]:
+    """n observations and n candidates, all inside each other's gates: JCBB's exponential worst case. The
+    instances of a user's trial: drawn one after the other for ``sizes``, the one of size n."""
+    rng = np.random.default_rng(1)
+    for size in sizes:
+        z_hat = np.column_stack([rng.uniform(3.0, 3.5, size), rng.uniform(-0.1, 0.1, size)])
+        z = np.column_stack([rng.uniform(3.0, 3.5, size), rng.uniform(-0.1, 0.1, size)])
+        if size == n:
+            break
+    return z, z_hat, 0.05 * np.eye(2 * n), np.diag([0.01, 1e-3])
+
+
+def test_the_default_node_budget_stops_a_dense_scan_with_the_best_hypothesis_so_far() -> None:
+    # these 12 mutually ambiguous observations need 316 871 nodes (3 s); 16 ran for minutes before the budget
+    z, z_hat, C, R = dense_instance(12)
+    with pytest.warns(LmslamWarning, match=f"node budget \\(max_nodes={MAX_NODES}\\)") as caught:
+        a = jcbb(z, z_hat, C, R)
+    assert len(caught) == 1  # said once, not once per node
+    k, _ = check_valid(a, z, z_hat, C, R, 0.95)
+    assert k == 12  # the best so far here is a full one
+    z, z_hat, C, R = dense_instance(16)
+    with pytest.warns(LmslamWarning, match="max_nodes=500"):
+        a = jcbb(z, z_hat, C, R, max_nodes=500)
+    check_valid(a, z, z_hat, C, R, 0.95)
+
+
+def test_more_nodes_never_give_a_worse_hypothesis() -> None:
+    z, z_hat, C, R = dense_instance(8)  # the whole search visits 4355 nodes
+    found = []
+    for budget in (1, 10, 100, 1000, 4354, 4355, None):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            a = jcbb(z, z_hat, C, R, max_nodes=budget)
+        k, nis = check_valid(a, z, z_hat, C, R, 0.95)
+        found.append((-k, nis))
+        assert bool(caught) == (budget is not None and budget < 4355), budget
+    assert found == sorted(found, reverse=True)
+
+
+def test_below_its_node_budget_jcbb_is_exact_and_silent() -> None:
+    """The budget changes nothing where the search stays below it: the same answer as without one."""
+    for seed in range(100):
+        rng = np.random.default_rng(seed)
+        z, z_hat, C, R = random_instance(rng)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", LmslamWarning)
+            a = jcbb(z, z_hat, C, R, max_nodes=MAX_NODES)
+        np.testing.assert_array_equal(a, jcbb(z, z_hat, C, R, max_nodes=None))
+        np.testing.assert_array_equal(a, jcbb(z, z_hat, C, R))
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True, "10"])
+def test_a_bad_node_budget_is_refused(bad: object) -> None:
+    z, z_hat, C, R = shifted_row(0.0)
+    with pytest.raises(ValueError, match="max_nodes must be an integer >= 1 or None"):
+        jcbb(z, z_hat, C, R, max_nodes=bad)  # type: ignore[arg-type]
+
+
+def test_another_budget_is_a_method_of_ones_own_with_the_same_contract() -> None:
+    method = functools.partial(jcbb, max_nodes=10**7)
+    association.register("jcbb-test-budget", method)
+    try:
+        assert association.method("jcbb-test-budget") is method
+        z, z_hat, C, R = shifted_row(0.12)
+        np.testing.assert_array_equal(method(z, z_hat, C, R, 0.95), jcbb(z, z_hat, C, R, 0.95))
+    finally:
+        del association.METHODS["jcbb-test-budget"]
