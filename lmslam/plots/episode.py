@@ -29,8 +29,9 @@ def episode_figure(environment: Any, result: Any | None = None) -> Any:
         _draw(ax, result)
         estimates = (result.est_path[:, :2], result.features_est, result.markers_est)
         shown += [np.asarray(p, dtype=float).reshape(-1, 2) for p in estimates if len(p)]
-        name = environment_title(result.environment)
-        ax.set_title(f"{name}, {result.policy}: E = {result.E:g}, seed {result.seed}")
+        # a policy's name when the result has one (an agent's episode in the Gymnasium env has none)
+        name = ", ".join(filter(None, (environment_title(result.environment), result.policy)))
+        ax.set_title(f"{name}: E = {result.E:g}, seed {result.seed}")
     else:
         ax.set_title(environment_title(environment.name))
     lo, hi = np.min([p.min(axis=0) for p in shown], axis=0), np.max([p.max(axis=0) for p in shown], axis=0)

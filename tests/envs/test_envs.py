@@ -251,6 +251,14 @@ def test_rgb_array_renders_the_map_and_then_the_last_episode():
         _, _, terminated, truncated, _ = env.step(1)
     after = env.render()
     assert after.shape == before.shape and not np.array_equal(after, before)  # the paths, features, markers
+    import matplotlib.pyplot as plt
+
+    from lmslam.plots.episode import episode_figure
+
+    fig = episode_figure(env.unwrapped.world, env.unwrapped._result)  # what render() drew
+    result = env.unwrapped._result
+    assert fig.axes[0].get_title() == f"Manhattan: E = {result.E:g}, seed {result.seed}"  # no agent's name
+    plt.close(fig)
     assert LandmarkDeploymentEnv(environment="manhattan", config=short).render() is None
     with pytest.raises(ValueError, match="render_mode"):
         LandmarkDeploymentEnv(environment="manhattan", config=short, render_mode="human")

@@ -70,6 +70,15 @@ def test_the_view_takes_in_estimates_that_drifted_beyond_the_map() -> None:
     plt.close(fig)
 
 
+def test_a_result_without_a_policy_name_is_titled_without_one() -> None:
+    """The Gymnasium env's episodes have no policy name (an agent decided): no ', :' in the title."""
+    result = run_episode(ENV, NeverPolicy(), replace(EpisodeConfig(), **{"sim.battery.capacity_m": 20.0}), 3)
+    result.policy = ""
+    fig = episode_figure(ENV, result)
+    assert fig.axes[0].get_title() == f"manhattan-test: E = {result.E:g}, seed 3"
+    plt.close(fig)
+
+
 def test_the_map_alone_is_free_space_light_walls_grey_at_its_place_and_titled_by_its_label() -> None:
     free = box(8.0, 4.0)  # a room of 8 x 4 m from (-1, 2): not square
     places = np.where(free, int(Place.ROOM), NO_PLACE).astype(np.int8)
