@@ -60,7 +60,13 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
     ``environment`` is a name or ROS map YAML for ``lmslam.world.load_environment`` (``world_seed`` and
     ``n_features`` pick its feature layout; 0 features = the environment's default), ``config`` an
     ``EpisodeConfig``. ``steps`` replaces the simulator with any episode generator of the same protocol
-    (seed -> generator), e.g. ``lmslam.learn.synthetic.synthetic_steps`` for quick experiments.
+    (seed -> generator). For quick experiments, the synthetic toy problem of ``lmslam.learn.synthetic``
+    (its ``synthetic_steps`` takes its config first, so it needs ``functools.partial``)::
+
+        from functools import partial
+        from lmslam.learn.synthetic import SyntheticConfig, synthetic_steps
+        steps = partial(synthetic_steps, SyntheticConfig(decisions=20))
+        env = gym.make("lmslam/LandmarkDeployment-v0", steps=steps)
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # a frame per episode, say

@@ -1,3 +1,4 @@
+import textwrap
 from functools import partial
 from types import SimpleNamespace
 
@@ -53,6 +54,23 @@ def dense_rewards_from(result) -> np.ndarray:
 @pytest.mark.parametrize("reward", ["terminal", "dense"])
 def test_passes_the_gymnasium_checker(reward):
     check_env(synthetic_env(reward), skip_render_check=True)
+
+
+def test_the_docstrings_steps_example_runs_as_written():
+    """The class docstring's ``steps=`` example (the ``::`` block), run as it stands: a synthetic episode."""
+    doc = LandmarkDeploymentEnv.__doc__
+    block = textwrap.dedent(doc.split("::\n", 1)[1]).strip()
+    assert "partial(synthetic_steps" in block
+    scope: dict = {"gym": gym}
+    exec(block, scope)  # our own docstring
+    env = scope["env"]
+    env.reset(seed=0)
+    done, rewards, info = False, [], {}
+    while not done:
+        _, reward, terminated, truncated, info = env.step(0)
+        rewards.append(reward)
+        done = terminated or truncated
+    assert len(rewards) == 20 and rewards == [0.0] * 19 + [-info["E"]]  # a decision per step, then -E
 
 
 def test_registered_id_makes_the_environment():
