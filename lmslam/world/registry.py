@@ -162,6 +162,11 @@ def resolve(name: str) -> tuple[EnvironmentSpec, dict[str, Any]]:
             if n < 1:
                 raise LmslamError(f"environment '{name}': a Manhattan world needs at least 1 row")
             return spec, {"rows": n}
+    if name == "synthetic":  # lmslam.learn.config.SYNTHETIC, which only `lmslam learn` runs
+        why = ("the toy problem that only 'lmslam learn' runs, a learning test with no map to simulate or "
+               "evaluate on: its log.csv and learning_curve.png show how its policy did, or evaluate the "
+               "policy.json in a map environment (e.g. manhattan)")  # fmt: skip
+        raise LmslamError(f"environment 'synthetic' is {why}")
     families = [f"{k}-<seed>" for k, s in reg.items() if s.kind == "office"]
     families += [f"{k}-<rows>" for k, s in reg.items() if s.kind == "manhattan"]
     own = f" (tables of your own: a TOML file ${paths.ENVIRONMENTS_ENV} names)"

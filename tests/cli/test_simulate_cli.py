@@ -112,6 +112,18 @@ def test_running_out_of_memory_is_one_line(monkeypatch, capsys: pytest.CaptureFi
     assert len(err) == 1 and "out of memory (Unable to allocate 26.8 GiB)" in err[0]
 
 
+@pytest.mark.parametrize("command", ["evaluate", "simulate", "consistency"])
+def test_synthetic_is_named_as_learns_toy_problem_with_what_to_do_instead(
+    command: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """'lmslam learn --env synthetic' works; its name elsewhere says in one line why not and what instead."""
+    where = ["--env", "synthetic", "--policy", "never"] if command == "evaluate" else ["synthetic"]
+    assert main([command, *where, "--runs", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "'synthetic' is the toy problem that only 'lmslam learn' runs" in err[0]
+    assert "evaluate the policy.json in a map environment" in err[0]
+
+
 def test_consistency_prints_the_nees_of_the_pose_covariance(capsys: pytest.CaptureFixture[str]) -> None:
     import re
 
