@@ -64,7 +64,7 @@ def figure_pixels(fig: Any) -> np.ndarray:
     """The figure drawn as an (H, W, 3) uint8 RGB array (Gymnasium's ``rgb_array``), then closed."""
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    style.layout(fig)
     fig.canvas.draw()
     rgb = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
     plt.close(fig)

@@ -43,6 +43,27 @@ def _undate(path: Path) -> None:
     path.write_bytes(b"\n".join(line for line in lines if not line.startswith(b"%%CreationDate:")))
 
 
+def overflow(fig: Any) -> float:
+    """How far (inches) the figure's drawn artists reach beyond its edges, the farthest side; 0 when
+    nothing is clipped."""
+    box = fig.get_tightbbox()
+    width, height = fig.get_size_inches()
+    return max(0.0, -box.x0, -box.y0, box.x1 - width, box.y1 - height)
+
+
+def layout(fig: Any, bottom: float = 0.0) -> None:
+    """``tight_layout``, again while something still sticks out of the figure (at most 3 times).
+
+    An equal-aspect axes fills its box in one direction only. ``tight_layout`` measures the labels and an
+    outside legend as they are drawn, inside the box, then widens the box to the figure's edge; the axes,
+    now filling it the other way, carries them past the edge (a tall map's "y [m]" and legend were cut
+    off). A second pass measures them where they now are. A figure that fits after one pass is unchanged."""
+    for _ in range(3):
+        fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
+        if overflow(fig) <= 0.0:
+            return
+
+
 def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
     """Save the figure as PNG at ``path``; with ``pdf=True`` also a vector PDF beside it (for papers).
     ``bottom``: the share of the height kept free below the axes (for a key set with ``fig.text``). The same
@@ -50,7 +71,7 @@ def save(fig: Any, path: str, pdf: bool = False, bottom: float = 0.0) -> None:
     import matplotlib
     import matplotlib.pyplot as plt
 
-    fig.tight_layout(rect=(0.0, bottom, 1.0, 1.0))
+    layout(fig, bottom)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     with matplotlib.rc_context({"svg.hashsalt": "lmslam"}):
         fig.savefig(path, dpi=150, metadata=_UNDATED.get(Path(path).suffix.lower()))

@@ -5,12 +5,13 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+import pytest
 from matplotlib.colors import to_rgb
 
 from lmslam.plots import style
 from lmslam.plots.world import place_image, plot_environment
 from lmslam.world import load_environment
-from lmslam.world.types import NO_PLACE, Place
+from lmslam.world.types import NO_PLACE, Environment, OccupancyMap, Place
 from tests.sim.maps import manhattan
 
 
@@ -91,3 +92,27 @@ def test_plot_environment_draws_on_the_axes_given_in_equal_aspect() -> None:
     assert plot_environment(manhattan(rows=2), ax=ax, legend=False) is ax
     assert ax.get_aspect() == 1.0 and fig.axes == [ax]
     plt.close(fig)
+
+
+def transposed(env: Environment) -> Environment:
+    """``env`` mirrored about its diagonal: a wide map becomes a tall one, like intel-a and fr101."""
+    occ = env.map
+    flipped = OccupancyMap(occ.free.T.copy(), occ.resolution, occ.origin_xy[::-1], occ.source)
+    return Environment(f"{env.name}-tall", flipped, env.places.T.copy(), env.features[:, ::-1].copy(),
+                       env.place_classes)  # fmt: skip
+
+
+@pytest.mark.parametrize("shape", ["wide", "square", "tall"])
+def test_nothing_is_cut_off_a_saved_map_whatever_its_shape(shape: str, tmp_path: Path) -> None:
+    """The y label, the tick labels, the title and the legend outside the axes all lie inside the saved
+    figure: a tall map's legend read "doorwa", "corrido" and its "y [m]" was clipped."""
+    office = load_environment("office-7")  # 37.6 x 20 m, every place class in its legend
+    env = {"wide": office, "square": load_environment("manhattan"), "tall": transposed(office)}[shape]
+    ax = plot_environment(env)
+    fig = ax.figure
+    style.save(fig, str(tmp_path / "map.png"))
+    assert style.overflow(fig) == 0.0
+    legend = ax.get_legend().get_window_extent()
+    label = ax.yaxis.label.get_window_extent()
+    width = fig.get_size_inches()[0] * fig.dpi
+    assert legend.x1 <= width and label.x0 >= 0.0
