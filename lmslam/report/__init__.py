@@ -177,10 +177,10 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
 def _described(name: str) -> str:
     """': what the registry says of it' for a registry environment, else nothing."""
     from lmslam.errors import LmslamError
-    from lmslam.world.registry import resolve
+    from lmslam.world.registry import description
 
     try:
-        return f": {resolve(name)[0].description.rstrip('.')}"
+        return f": {description(name).rstrip('.')}"
     except LmslamError:
         return ""
 

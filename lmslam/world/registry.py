@@ -175,6 +175,23 @@ def resolve(name: str) -> tuple[EnvironmentSpec, dict[str, Any]]:
                       f"or the path of a ROS map YAML{own}")
 
 
+def description(name: str) -> str:
+    """What the registry says of environment ``name``, right for a family member too: manhattan-3 is not
+    the 6 x 6 world its table describes, so it says what it is and then what the table says."""
+    spec, family = resolve(name)
+    return _description(name, spec, family)
+
+
+def _description(name: str, spec: EnvironmentSpec, family: dict[str, Any]) -> str:
+    rows = family.get("rows")
+    match = _FAMILY.match(name)
+    if spec.kind != "manhattan" or rows is None or match is None or rows == spec.generator.get("rows", 6):
+        return spec.description  # office-<seed> tables describe the whole family
+    base = match["base"]
+    resized = f"{base} resized to {rows} x {rows} blocks, its features in proportion"
+    return f"{resized}. {base} itself: {spec.description}" if spec.description else resized
+
+
 def _map_path(name: str, spec: EnvironmentSpec, data_dir: str | Path | None) -> Path:
     """Where the map YAML of ``spec`` is; MissingDataError says where it looked and why there."""
     assert spec.map is not None
@@ -292,7 +309,7 @@ def build_environment(name: str, spec: EnvironmentSpec, seed: int = 0, n_feature
                 junctions=junctions,
                 timings={"map_s": t_map, "places_s": t_places, "total_s": time.perf_counter() - t0})
     return Environment(name=name, map=occ, places=places, features=features, place_classes=classes,
-                       description=spec.description, meta=meta)
+                       description=_description(name, spec, family), meta=meta)
 
 
 @functools.lru_cache(maxsize=32)

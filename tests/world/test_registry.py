@@ -14,6 +14,7 @@ from lmslam.paths import data_candidates, data_dir
 from lmslam.world import registry as reg
 from lmslam.world.places import place_fractions
 from lmslam.world.registry import (
+    description,
     environment_label,
     environment_title,
     list_environments,
@@ -82,6 +83,19 @@ def test_unknown_name_lists_known_ones() -> None:
         assert name in msg
     with pytest.raises(LmslamError, match="unknown environment 'fr079-c'"):
         resolve("fr079-c")
+
+
+def test_a_resized_manhattan_says_what_it_is_before_what_its_table_says() -> None:
+    """manhattan-3 is not the 6 x 6 world with 96 features of its registry table: its description says so
+    first; the table's own environment, and an office-<seed>, whose table describes the family, as before."""
+    table = resolve("manhattan")[0].description
+    assert table.startswith("The paper's Manhattan-like world") and "6 x 6 blocks" in table
+    small = load_environment("manhattan-3")
+    assert small.description == description("manhattan-3")
+    resized = "manhattan resized to 3 x 3 blocks, its features in proportion"
+    assert small.description == f"{resized}. manhattan itself: {table}"
+    assert load_environment("manhattan").description == description("manhattan-6") == table
+    assert load_environment("office-3").description == resolve("office")[0].description
 
 
 def test_families() -> None:
