@@ -249,6 +249,7 @@ def _key_parts(key: str) -> list[str]:
 def _where(path: Path, dotted: str) -> str:
     """``path``, with the line that sets ``dotted`` (``key =`` under its table, or its ``[table]``), else the
     one line that sets its last part, when exactly one line does."""
+    dotted = re.sub(r"\[\d+\]", "", dotted)  # an element's error, 'evaluation.approaches[0]': its list's line
     last = dotted.rsplit(".", 1)[-1]
     table: list[str] = []
     exact, by_name = [], []

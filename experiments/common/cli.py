@@ -4,11 +4,11 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lmslam.config import from_dict, parse_override, read_toml, set_dotted
+from lmslam.config import from_dict, in_file, parse_override, read_toml, set_dotted
 from lmslam.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -62,25 +62,37 @@ def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
 
 def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
     """The experiment's config: the TOML file, its ``[quick]`` table merged in with ``--quick``, then the
-    ``--set`` overrides; unknown keys and bad values are ConfigErrors naming the key. A quick run checks the
-    file's full config too, so that a bad value the quick table happens to replace is found now, not hours
-    into the full run; an error in the quick table itself is named ``quick.KEY``."""
+    ``--set`` overrides; unknown keys and bad values are ConfigErrors naming the key, and a key the file
+    sets its file and line too, as `lmslam.config.load` does (the file is ``--config``'s or the shipped
+    default). A quick run checks the file's full config too, so that a bad value the quick table happens to
+    replace is found now, not hours into the full run; an error in the quick table itself is named
+    ``quick.KEY``."""
     path = args.config or CONFIG_DIR / f"{args.name}.toml"
     data = read_toml(path)
     quick = data.pop("quick", {})
     overrides = [parse_override(text) for text in args.set]
     if args.quick:
-        from_dict(cls, data)
+        try:
+            from_dict(cls, data)
+        except ConfigError as err:
+            raise in_file(err, path) from None
         data = deep_merge(data, quick)
     for key, value in overrides:
         set_dotted(data, key, value)
     try:
         return from_dict(cls, data)
     except ConfigError as err:
-        if args.quick and err.key in _dotted_keys(quick) - {key for key, _ in overrides}:
-            why = f"{err.why} (the [quick] table's value; --set {err.key}=... replaces it)"
+        if _set_by(err.key, [key for key, _ in overrides]):
+            raise
+        if args.quick and (quick_key := _set_by(err.key, _dotted_keys(quick))):
+            why = f"{err.why} (the [quick] table's value; --set {quick_key}=... replaces it)"
             raise ConfigError(f"quick.{err.key}", why) from None
-        raise
+        raise in_file(err, path) from None
+
+
+def _set_by(key: str, keys: Iterable[str]) -> str | None:
+    """The one of ``keys`` that config key ``key`` (``a.b``, ``a.b[0]``) is or lies below, else None."""
+    return next((k for k in keys if key == k or key.startswith((f"{k}.", f"{k}["))), None)
 
 
 def _dotted_keys(tables: Mapping[str, Any], prefix: str = "") -> set[str]:

@@ -488,3 +488,75 @@ def test_the_reference_is_ours_where_it_is_evaluated_else_the_first_approach_lis
                                     "reference": "always"}  # fmt: skip
     with pytest.raises(ConfigError, match="'evaluation.approaches': name at least one approach"):
         Evaluation(approaches=())
+
+
+@pytest.mark.parametrize(
+    ("swap", "line", "quick"),
+    [
+        (("runs = 100              # per approach", "runs = 'many' #"), 10, False),  # a bad value
+        (("runs = 100              # per approach", "runs = -4 #"), 10, True),  # the quick run's full check
+        (("seed = 2014 ", "sed = 2014 "), 18, False),  # an unknown key
+        (("seed = 2014 ", "sed = 2014 "), 18, True),
+        (('approaches = ["ours"', 'approaches = [1, "ours"'), 12, False),  # approaches[0]: its list
+    ],
+)
+def test_a_bad_key_of_the_config_file_names_the_file_and_line(tmp_path: Path, swap, line, quick) -> None:
+    """As lmslam's own commands do (lmslam.config.load): the error ends with (FILE:LINE)."""
+    from experiments.common.cli import CONFIG_DIR, load_config
+    from experiments.manhattan import ManhattanConfig
+
+    text = (CONFIG_DIR / "manhattan.toml").read_text()
+    assert text.count(swap[0]) == 1 and text.splitlines()[line - 1].startswith(swap[0])
+    path = tmp_path / "m.toml"
+    path.write_text(text.replace(*swap))
+    argv = ["--config", str(path), *(["--quick"] if quick else [])]
+    with pytest.raises(ConfigError) as err:
+        load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
+    assert str(err.value).endswith(f"({path}:{line})")
+
+
+def test_a_bad_key_of_the_shipped_config_names_that_file(tmp_path: Path, monkeypatch) -> None:
+    """Without --config the driver reads experiments/configs/NAME.toml: its errors name it."""
+    import experiments.common.cli as cli
+    from experiments.manhattan import ManhattanConfig
+
+    text = (cli.CONFIG_DIR / "manhattan.toml").read_text()
+    shipped = tmp_path / "manhattan.toml"
+    shipped.write_text(text.replace("runs = 100              # per approach", "runs = 0 #"))
+    monkeypatch.setattr(cli, "CONFIG_DIR", tmp_path)
+    with pytest.raises(ConfigError) as err:
+        cli.load_config(ManhattanConfig, parse_args("manhattan", "t", []))
+    assert err.value.key == "evaluation.runs" and str(err.value).endswith(f"({shipped}:10)")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--set", "evaluation.runs=-3"],  # the --set value is at fault
+        ["--set", "evaluation.approaches=[1]"],  # ... or one element of it: evaluation.approaches[0]
+        ["--quick", "--set", "evaluation.runs=-3"],
+        ["--quick", "--set", "evaluation.runs=4"],  # the [quick] table's robust runs (12) are then too many
+    ],
+)
+def test_a_key_the_set_or_quick_table_gives_is_not_blamed_on_the_file(argv) -> None:
+    from experiments.common.cli import CONFIG_DIR, load_config
+    from experiments.manhattan import ManhattanConfig
+
+    with pytest.raises(ConfigError) as err:
+        load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
+    assert str(CONFIG_DIR) not in str(err.value) and ".toml" not in str(err.value)
+
+
+def test_a_bad_element_of_the_quick_table_is_named_as_the_quick_tables(tmp_path: Path) -> None:
+    from experiments.common.cli import CONFIG_DIR, load_config
+    from experiments.manhattan import ManhattanConfig
+
+    text = (CONFIG_DIR / "manhattan.toml").read_text()
+    swap = ("[quick.evaluation]\nruns = 12", "[quick.evaluation]\nruns = 12\napproaches = [1]")
+    assert text.count(swap[0]) == 1
+    path = tmp_path / "m.toml"
+    path.write_text(text.replace(*swap))
+    with pytest.raises(ConfigError) as err:
+        load_config(ManhattanConfig, parse_args("manhattan", "t", ["--quick", "--config", str(path)]))
+    assert err.value.key == "quick.evaluation.approaches[0]"
+    assert str(err.value).endswith("(the [quick] table's value; --set evaluation.approaches=... replaces it)")
