@@ -88,7 +88,8 @@ def significance_table(
     ours: str = "ours",
 ) -> str:
     """Approach x (E, translational, rotational error): mean ± 95 % CI, ratio of E to Never, and the
-    two-sided Welch and paired t-tests of ``ours`` (the summary's reference) against the approach."""
+    two-sided Welch and paired t-tests of ``ours`` (the summary's reference) against the approach; the line
+    under it says what ± and the p columns are (`significance_legend`)."""
     by = lookup(summary, *(["association"] if not group else [*group]))
     head = [
         "Approach",
@@ -122,7 +123,18 @@ def significance_table(
                 f"{e['n'] + e['failed']} ({e['failed']})",
             ]
         )
-    return markdown_table(head, rows)
+    tested = ours if any(row[0] == approach_label(ours) for row in rows) else None
+    return f"{markdown_table(head, rows)}\n{significance_legend(tested)}\n"
+
+
+def significance_legend(ours: str | None) -> str:
+    """The line under a significance table: what ± is, and what the p columns test (``ours``: the blank row
+    they are of; None where the table has none, and its p columns are empty)."""
+    ci = "± is the half-width of the 95 % confidence interval of the mean"
+    if ours is None:
+        return f"{ci}."
+    return (f"{ci}; the p columns are two-sided t-tests (Welch; paired by seed) of {approach_label(ours)} "
+            "(the blank row) against each row, for E / translational / rotational error.")  # fmt: skip
 
 
 def association_table(

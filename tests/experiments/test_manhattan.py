@@ -39,6 +39,21 @@ def test_significance_table_rows() -> None:
         and lines[2].endswith("| 9 (0) |")
     )
     assert lines[3].startswith("| Never | 11.00 ± ") and "<0.001 / <0.001 / <0.001" in lines[3]
+    legend = ("± is the half-width of the 95 % confidence interval of the mean; the p columns are two-sided "
+              "t-tests (Welch; paired by seed) of Our approach (the blank row) against each row, for E / "
+              "translational / rotational error.")  # fmt: skip
+    assert lines[4:] == ["", legend]
+
+
+def test_the_significance_tables_line_names_the_approach_it_tests_against() -> None:
+    """The blank row's approach, by its row label; a table without that row says what ± is only."""
+    summary = summarize_runs([row(a, s, 1.0 + s) for a in ("ours", "never", "always") for s in range(4)],
+                             ["association"], ["E", "trans_err", "rot_err"])  # fmt: skip
+    text = significance_table(summary, ["always", "never"], "nn", ours="always")
+    assert text.endswith("of Always (the blank row) against each row, for E / translational / rotational "
+                         "error.\n")
+    text = significance_table(summary, ["always", "never"], "nn", ours="ours")
+    assert text.endswith("\n\n± is the half-width of the 95 % confidence interval of the mean.\n")
 
 
 def test_the_rule_search_tries_each_place_class_and_all_of_them_at_every_gap() -> None:
