@@ -58,6 +58,14 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     return args
 
 
+def report_options(args: argparse.Namespace) -> list[str]:
+    """The options besides ``--only`` that run an experiment into this session's results root, for the
+    report's hints: ``--quick`` and ``--out`` where they were given (an ``--out`` of the default root is
+    left out)."""
+    default = QUICK_RESULTS_DIR if args.quick else RESULTS_DIR
+    return [*(["--quick"] if args.quick else []), *(["--out", str(args.out)] if args.out != default else [])]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from experiments.common.cli import parse_args as driver_args
     from lmslam.report import write_report
@@ -106,7 +114,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             + "\n"
         )
-    report = write_report(args.out)
+    report = write_report(args.out, report_options(args))
     print(
         f"[all] {format_duration(session)} in all, {format_duration(total)} over every session of these "
         f"experiments; report -> {report}",

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable, Mapping
+import shlex
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -252,8 +253,10 @@ def _learners_where(present: Mapping[str, Results], test: Callable[[Mapping[str,
     return [n for n, v in present.items() if any(test(lr) for lr in learning_runs(v.meta))]
 
 
-def build_report(root: str | Path) -> str:
-    """The text of REPORT.md from the results under ``root``."""
+def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
+    """The text of REPORT.md from the results under ``root``. ``options``: what ``run_all`` needs besides
+    ``--only`` to run an experiment into ``root`` (``["--quick", "--out", "resall"]``), for the hints of
+    those not run; none, the defaults (full runs into results/), and the hints name the make targets."""
     root = Path(root)
     results = {name: Results(root, name) for name in SECTIONS}
     present = {k: v for k, v in results.items() if v.ok}
@@ -309,9 +312,10 @@ def build_report(root: str | Path) -> str:
     for name in SECTIONS:
         res = results[name]
         if not res.ok:
-            estimate = f"`.venv/bin/python -m experiments.run_all --only {name} --estimate`"
+            command = shlex.join([".venv/bin/python", "-m", "experiments.run_all", "--only", name, *options])
+            runs = f"`{command}`" if options else f"`make {MAKE_TARGETS[name]}`"
             body.append(f"## {SECTIONS[name].TITLE}\n\nNot run here (no summary in {res.path}): "
-                        f"`make {MAKE_TARGETS[name]}` runs it; {estimate} says how long it takes.\n")
+                        f"{runs} runs it; `{command} --estimate` says how long it takes.\n")
             continue
         text, n = (unlearned_section(res, SECTIONS[name].TITLE), []) if res.meta.get("not_learned") else (
             SECTIONS[name].section(res))  # fmt: skip
@@ -335,7 +339,7 @@ def build_report(root: str | Path) -> str:
     return "\n".join(out)
 
 
-def write_report(root: str | Path) -> Path:
-    """Write ``root/REPORT.md`` and return its path."""
+def write_report(root: str | Path, options: Sequence[str] = ()) -> Path:
+    """Write ``root/REPORT.md`` and return its path (``options``: as `build_report` takes them)."""
     root = Path(root)
-    return atomic_write_text(root / REPORT_FILE, build_report(root))
+    return atomic_write_text(root / REPORT_FILE, build_report(root, options))

@@ -53,7 +53,7 @@ def test_only_takes_whole_names(only: str, tmp_path, capsys) -> None:
 def no_report(monkeypatch: pytest.MonkeyPatch) -> list[Path]:
     """``write_report`` recording the roots it was called for, writing nothing."""
     roots: list[Path] = []
-    def write_report(root) -> Path:
+    def write_report(root, options=()) -> Path:
         roots.append(Path(root))
         return Path(root) / "REPORT.md"
 
@@ -91,3 +91,27 @@ def test_a_session_ended_by_sigterm_writes_no_report(
     assert run_all.main(["--quick", "--only", "real_robot", "--out", str(tmp_path)]) == 143
     assert no_report == [] and not (tmp_path / "timing.json").exists()
     assert "terminated" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "runs", "options"),
+    [
+        ([], "`make table-2` runs it", ""),
+        (["--quick"], "--only crossval --quick` runs it", " --quick"),
+        (["--out", "resall"], "--only crossval --out resall` runs it", " --out resall"),
+        (["--quick", "--out", "r a"], "--only crossval --quick --out 'r a'` runs it", " --quick --out 'r a'"),
+        (["--quick", "--out", "results/quick"], "--only crossval --quick` runs it", " --quick"),  # default
+    ],
+)
+def test_the_reports_hints_for_experiments_not_run_carry_the_results_root(
+    tmp_path, monkeypatch: pytest.MonkeyPatch, argv, runs, options
+) -> None:
+    """Without the --out given, the hints would run or estimate the experiment in results/ instead."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(run_all, "run_experiments", lambda experiments, workers, estimate_only=False: 0)
+    assert run_all.main(["--only", "real_robot", "--quiet", *argv]) == 0
+    root = run_all.parse_args(argv).out
+    hint = (root / "REPORT.md").read_text().split("## Table II")[1].split("\n## ")[0]
+    assert f"Not run here (no summary in {root / 'crossval'}): `" in hint
+    assert runs in hint
+    assert f"`.venv/bin/python -m experiments.run_all --only crossval{options} --estimate` says how" in hint
