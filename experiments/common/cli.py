@@ -86,7 +86,7 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
             raise
         if args.quick and (quick_key := _set_by(err.key, _dotted_keys(quick))):
             why = f"{err.why} (the [quick] table's value; --set {quick_key}=... replaces it)"
-            raise ConfigError(f"quick.{err.key}", why) from None
+            raise in_file(ConfigError(f"quick.{err.key}", why), path) from None
         raise in_file(err, path) from None
 
 

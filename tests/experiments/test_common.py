@@ -464,14 +464,17 @@ def test_the_estimate_of_a_checkpoint_past_a_smaller_budget_counts_no_episodes(t
 def test_a_quick_value_a_set_value_breaks_is_named_with_the_key_that_replaces_it() -> None:
     """--quick --set evaluation.runs=4 leaves the quick table's robust_backend.runs (12) above it: the error
     names the quick value and the key that fixes it, which --set takes."""
-    from experiments.common.cli import load_config
+    from experiments.common.cli import CONFIG_DIR, load_config
     from experiments.manhattan import ManhattanConfig
 
     argv = ["--quick", "--set", "evaluation.runs=4"]
     with pytest.raises(ConfigError) as err:
         load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
     assert err.value.key == "quick.robust_backend.runs"
-    assert "(the [quick] table's value; --set robust_backend.runs=... replaces it)" in str(err.value)
+    assert "(the [quick] table's value; --set robust_backend.runs=... replaces it) (" in str(err.value)
+    lines = (CONFIG_DIR / "manhattan.toml").read_text().splitlines()
+    line = lines.index("runs = 12", lines.index("[quick.robust_backend]")) + 1  # the quick value's line
+    assert str(err.value).endswith(f"manhattan.toml:{line})")
     argv += ["--set", "robust_backend.runs=4"]
     fixed = load_config(ManhattanConfig, parse_args("manhattan", "t", argv))
     assert fixed.evaluation.runs == fixed.robust_backend.runs == 4
@@ -535,10 +538,9 @@ def test_a_bad_key_of_the_shipped_config_names_that_file(tmp_path: Path, monkeyp
         ["--set", "evaluation.runs=-3"],  # the --set value is at fault
         ["--set", "evaluation.approaches=[1]"],  # ... or one element of it: evaluation.approaches[0]
         ["--quick", "--set", "evaluation.runs=-3"],
-        ["--quick", "--set", "evaluation.runs=4"],  # the [quick] table's robust runs (12) are then too many
     ],
 )
-def test_a_key_the_set_or_quick_table_gives_is_not_blamed_on_the_file(argv) -> None:
+def test_a_key_set_gives_is_not_blamed_on_the_file(argv) -> None:
     from experiments.common.cli import CONFIG_DIR, load_config
     from experiments.manhattan import ManhattanConfig
 
@@ -559,4 +561,6 @@ def test_a_bad_element_of_the_quick_table_is_named_as_the_quick_tables(tmp_path:
     with pytest.raises(ConfigError) as err:
         load_config(ManhattanConfig, parse_args("manhattan", "t", ["--quick", "--config", str(path)]))
     assert err.value.key == "quick.evaluation.approaches[0]"
-    assert str(err.value).endswith("(the [quick] table's value; --set evaluation.approaches=... replaces it)")
+    line = text.replace(*swap).splitlines().index("approaches = [1]") + 1
+    fix = "--set evaluation.approaches=... replaces it"
+    assert str(err.value).endswith(f"(the [quick] table's value; {fix}) ({path}:{line})")
