@@ -350,23 +350,13 @@ def test_without_ours_no_fold_learns_and_the_first_approach_is_the_reference(
     """No learner and no learning folder per fold, none of their episodes in the estimate; the tables test
     the first approach listed against each, and say once why nothing was learned."""
     import experiments.crossval as cv
-    from experiments.common.cli import parse_args
 
-    def no_learner(*_: object, **__: object) -> None:
-        raise AssertionError("learned although 'ours' is not evaluated")
+    from .helpers import run_learning_nothing
 
-    monkeypatch.setattr(cv, "learn", no_learner)
-    cfg = tmp_path / "without.toml"
     tiny = TINY.replace('["ours", "always", "never"]', '["always", "never"]').replace("runs = 3", "runs = 2")
-    cfg.write_text(tiny.replace("[rule_search]\nruns = 2", "[rule_search]\nruns = 0"))
-    out = tmp_path / "crossval"
-    argv = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
-    assert Crossval(parse_args("crossval", "t", argv)).plan().learn_episodes == 0
-    assert main(Crossval, argv) == 0
-    assert not (out / "learn").exists()
-    meta = json.loads((out / "meta.json").read_text())
+    tiny = tiny.replace("[rule_search]\nruns = 2", "[rule_search]\nruns = 0")
+    _, table, meta = run_learning_nothing(cv, Crossval, tiny, tmp_path, monkeypatch)
     assert meta["folds"] == {} and meta["reference"] == "always" and "not_learned" in meta
-    table = (out / "table.md").read_text()
     why = "Nothing learned: 'ours' is not among evaluation.approaches"
     assert table.count(why) == 1 and "ours" not in table.replace(why, "").lower() and "held out:" not in table
     assert "Two-sided p-values of Always against each approach (Welch / paired by seed)" in table

@@ -316,29 +316,15 @@ def test_without_ours_nothing_is_learned_and_the_first_approach_is_the_reference
     """A user's own approaches get the driver's tables without a learner: no learning episodes in the
     estimate, no learner called, no learning folder, no paired critic (it examines the learner); the rule
     search still runs, and every comparison is of the first approach listed, named as such."""
-    import json
-
     import experiments.manhattan as mh
-    from experiments.common.cli import parse_args
-    from experiments.common.experiment import main
     from experiments.common.settings import NOT_LEARNED
     from lmslam.report import build_report
 
-    def no_learner(*_, **__):
-        raise AssertionError("learned although 'ours' is not evaluated")
+    from .helpers import run_learning_nothing
 
-    monkeypatch.setattr(mh, "learn", no_learner)
-    cfg = tmp_path / "without.toml"
-    cfg.write_text(WITHOUT_OURS)
-    out = tmp_path / "manhattan"
-    argv = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
-    assert mh.Manhattan(parse_args("manhattan", "t", argv)).plan().learn_episodes == 0
-    assert main(mh.Manhattan, argv) == 0
-    assert not (out / "learn").exists()
-    meta = json.loads((out / "meta.json").read_text())
+    _, table, meta = run_learning_nothing(mh, mh.Manhattan, WITHOUT_OURS, tmp_path, monkeypatch)
     assert meta["reference"] == "always" and meta["not_learned"] == NOT_LEARNED
     assert meta["learning"] == {} and meta["paired_critic"] == {} and meta["rule_search"]["best"]
-    table = (out / "table.md").read_text()
     why = "Nothing learned: 'ours' is not among evaluation.approaches, so every comparison is of Always"
     assert table.count(f"{why} against each.") == 1
     assert "p (paired) of Always against each: Never " in table and "learned in" not in table

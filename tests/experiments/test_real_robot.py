@@ -5,7 +5,6 @@ import csv
 import json
 from pathlib import Path
 
-from experiments.common.cli import parse_args
 from experiments.common.environments import real_maps_available
 from experiments.common.experiment import main
 from experiments.real_robot import RealRobot
@@ -67,21 +66,18 @@ def test_the_estimate_notes_the_procedural_stand_in_only_without_the_real_maps(t
     assert any("real maps not found" in note for note in plan.notes) == (not real_maps_available())
 
 
-def test_without_ours_table_i_compares_the_first_approach_with_the_others(tmp_path: Path) -> None:
+def test_without_ours_table_i_compares_the_first_approach_with_the_others(tmp_path, monkeypatch) -> None:
     """Ours is all Table I is about, but the same runs of other approaches are natural to compare: nothing
     learned, the first approach listed the reference of every test."""
-    cfg = tmp_path / "tiny.toml"
-    cfg.write_text(TINY.replace('["ours", "never"]', '["always", "never"]'))
-    out = tmp_path / "real_robot"
-    argv = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
-    assert RealRobot(parse_args("real_robot", "t", argv)).plan().learn_episodes == 0
-    assert main(RealRobot, argv) == 0
-    assert not (out / "learn").exists()
-    table = (out / "table.md").read_text()
+    import experiments.real_robot as rr
+
+    from .helpers import run_learning_nothing
+
+    config = TINY.replace('["ours", "never"]', '["always", "never"]')
+    _, table, meta = run_learning_nothing(rr, RealRobot, config, tmp_path, monkeypatch)
     assert ("2 runs (full run). Nothing learned: 'ours' is not among evaluation.approaches, so every "
             "comparison is of Always against each.") in table  # fmt: skip
     assert "| Always | " in table and "Our approach" not in table and "learned in" not in table
-    meta = json.loads((out / "meta.json").read_text())
     assert meta["reference"] == "always" and meta["learning"] == {}
     assert {r["approach"] for r in meta["robust_backend"]["summary"]} == {"always", "never"}
     assert "Nothing learned here" in build_report(tmp_path).split("## Table I analog")[1]
