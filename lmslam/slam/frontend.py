@@ -349,6 +349,31 @@ class LandmarkSLAM:
             est_ids=np.concatenate(self._est) if self._est else np.empty(0, dtype=int),
         )
 
+    def covariance(
+        self, poses: Sequence[int] = (), features: Sequence[int] = (), markers: Sequence[int] = ()
+    ) -> FloatArray:
+        """The joint marginal covariance of the final estimate's ``poses`` (indices), ``features`` (estimated
+        ids, as `SlamEstimate.feature_ids`) and ``markers`` (ids), after `finish`: one square matrix, 3
+        rows per pose (x, y, theta in the pose's own frame, gtsam's convention), then 2 per feature and per
+        marker (x, y, world frame), in the order given. The map's uncertainty, for a figure or a test of
+        its own, without rebuilding the graph."""
+        if self._final is None:
+            raise RuntimeError("covariance() needs finish() first")
+        keys = []
+        for kind, ids, n, key in (("pose", poses, self.n_poses, pose_key),
+                                  ("feature", features, self.n_features, feature_key)):  # fmt: skip
+            bad = [int(i) for i in ids if not 0 <= int(i) < n]
+            if bad:
+                raise ValueError(f"{kind} {bad[0]} does not exist: there are {n} {kind}s, 0 to {n - 1}")
+            keys += [key(int(i)) for i in ids]
+        unseen = sorted(set(map(int, markers)) - set(self._markers))
+        if unseen:
+            raise ValueError(f"marker {unseen[0]} was never observed (observed: {sorted(self._markers)})")
+        keys += [marker_key(int(m)) for m in markers]
+        if len(set(keys)) != len(keys):
+            raise ValueError("each pose, feature and marker at most once")
+        return self._backend.joint_marginal(keys) if keys else np.zeros((0, 0))
+
     def residual_variance(self) -> dict[str, FloatArray]:
         """Mean squared whitened residuals of the final estimate per noise component (after `finish`), see
         `lmslam.slam.backend.Backend.residual_variance`."""

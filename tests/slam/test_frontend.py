@@ -329,6 +329,36 @@ def test_pose_covariance_after_two_steps_by_hand() -> None:
     assert cov[0, 1] == cov[0, 2] == 0.0
 
 
+def test_the_final_marginals_by_hand() -> None:
+    """As `test_pose_covariance_after_two_steps_by_hand`, now from the back end after finish: pose 2 in its
+    own frame; a feature seen once, 2 m straight ahead of the (nearly exact) prior, has the range variance
+    along x and (2 m x bearing sigma)^2 across; a marker seen so from pose 1 also carries pose 1's lateral
+    and heading noise; the blocks come in the order asked."""
+    slam = LandmarkSLAM(SlamConfig(association="gt"), R, prior_sigmas=(1e-6, 1e-6, 1e-6))
+    slam.observe(z=[[2.0, 0.0]], true_ids=[0])
+    slam.step(np.array([1.0, 0.0, 0.0]), ODO, np.empty((0, 2)), marker_z=[[2.0, 0.0]], marker_ids=[5])
+    slam.step(np.array([1.0, 0.0, 0.0]), ODO, np.empty((0, 2)))
+    with pytest.raises(RuntimeError, match="finish"):
+        slam.covariance(poses=[2])
+    slam.finish()
+    pose = slam.covariance(poses=[2])
+    np.testing.assert_allclose(np.diag(pose), [2e-4, 3 * 2.5e-5, 2 * 2.5e-5], rtol=1e-4)
+    np.testing.assert_allclose(np.diag(slam.covariance(features=[0])), [9e-4, 4e-4], rtol=1e-4)
+    marker = np.diag(slam.covariance(markers=[5]))  # pose 1: x 1e-4, y 2.5e-5, heading 2.5e-5 (x 2 m)
+    np.testing.assert_allclose(marker, [9e-4 + 1e-4, 4e-4 + 2.5e-5 + 4 * 2.5e-5], rtol=1e-4)
+    joint = slam.covariance(poses=[2, 0], features=[0], markers=[5])
+    assert joint.shape == (10, 10) and np.allclose(joint, joint.T) and np.all(np.linalg.eigvalsh(joint) > 0)
+    np.testing.assert_allclose(joint[:3, :3], pose, rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(np.diag(joint[3:6, 3:6]), [1e-12] * 3, rtol=1e-3)  # pose 0: the prior
+    assert slam.covariance().shape == (0, 0)
+    for bad, why in (({"poses": [3]}, "pose 3 does not exist: there are 3 poses, 0 to 2"),
+                     ({"features": [1]}, "feature 1 does not exist"),
+                     ({"markers": [4]}, r"marker 4 was never observed \(observed: \[5\]\)"),
+                     ({"poses": [1, 1]}, "at most once")):  # fmt: skip
+        with pytest.raises(ValueError, match=why):
+            slam.covariance(**bad)
+
+
 def test_odometry_noise_scale_scales_each_variance() -> None:
     # D cov D with D = diag(sqrt(scale)): variances times the scale, covariances times sqrt(s_i s_j)
     odo = np.array([[1e-4, 2e-5, 0.0], [2e-5, 4e-5, 0.0], [0.0, 0.0, 1e-5]])
