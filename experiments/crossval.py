@@ -508,7 +508,7 @@ class Crossval(Experiment):
                 "approaches": list(ev.approaches),
                 "folds": folds,
                 "replication": c.replication.meta(nn, repeated, pooled),
-                "robust_backend": c.robust_backend.meta(nn, kernel, gaussian),
+                "robust_backend": c.robust_backend.meta(nn, kernel, gaussian, robust),
                 "rule_search": dict(search),
                 "figures": ["table2.png"],
                 **ev.unlearned_meta(),

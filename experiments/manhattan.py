@@ -357,7 +357,7 @@ class Manhattan(Experiment):
                 "learning": learned.summary() if learned else {},
                 "place_shares": {a: {"drops": d, "decisions": n, "n": k} for a, (d, n, k) in shares.items()},
                 "replication": c.replication.meta(nn, repeated, pooled),
-                "robust_backend": c.robust_backend.meta(nn, kernel, gaussian_summary),
+                "robust_backend": c.robust_backend.meta(nn, kernel, gaussian_summary, robust),
                 "rule_search": dict(search),
                 "paired_critic": dict(paired),
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],

@@ -140,7 +140,7 @@ class RealRobot(Experiment):
                 },
                 "n_features": c.n_features,
                 "learning": learned.summary() if learned else {},
-                "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary),
+                "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary, kernel),
                 "figures": ["table1.png"],
                 **ev.unlearned_meta(),
             },

@@ -236,7 +236,7 @@ class VictoriaPark(Experiment):
                 "detection_probability": deployment.detection_probability,
                 "decision_points": int(deployment.decision_poses().size),
                 "length_m": float(deployment._travelled()[-1]),
-                "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary),
+                "robust_backend": c.robust_backend.meta(nn, kernel_summary, gaussian_summary, kernel),
                 "figures": ["fig5.png"],
                 **ev.unlearned_meta(),
             },

@@ -192,10 +192,15 @@ class RobustVariant:
         return dataclasses.replace(first, runs=self.runs, associations=first.associations[:1]), robust
 
     def meta(
-        self, association: str, summary: Sequence[Mapping[str, Any]], gaussian: Sequence[Mapping[str, Any]]
+        self,
+        association: str,
+        summary: Sequence[Mapping[str, Any]],
+        gaussian: Sequence[Mapping[str, Any]],
+        rows: Sequence[Mapping[str, Any]],
     ) -> dict[str, Any]:
-        """What meta.json keeps of the robust runs for the report: their summary, and the Gaussian runs' of
-        the same seeds."""
+        """What meta.json keeps of the robust runs (``rows``) for the report: their summary, the Gaussian
+        runs' of the same seeds, and their fingerprints, which alone tell their rows of runs.csv from the
+        evaluation's (the same approaches, association and seeds)."""
         return {
             "kernel": self.kernel,
             "scale": self.scale,
@@ -203,6 +208,7 @@ class RobustVariant:
             "association": association,
             "summary": summary,
             "gaussian": gaussian,
+            "fingerprints": sorted({str(r["fingerprint"]) for r in rows}),
         }
 
 

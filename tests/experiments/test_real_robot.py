@@ -43,6 +43,10 @@ def test_real_robot_with_a_robust_back_end(tmp_path: Path) -> None:
     assert len(runs) == 2 * 2 * 2 and len({r["fingerprint"] for r in runs}) == 4  # two back ends
     rb = json.loads((out / "meta.json").read_text())["robust_backend"]
     assert rb["runs"] == 2 and {r["approach"] for r in rb["summary"]} == {"ours", "never"}
+    assert len(rb["fingerprints"]) == 2 and set(rb["fingerprints"]) < {r["fingerprint"] for r in runs}
+    used = json.loads((out / "meta.json").read_text())["runs_used"]["fingerprints"]
+    gaussian = [r for r in runs if r["fingerprint"] not in rb["fingerprints"]]  # told apart by these alone
+    assert len(gaussian) == 4 and set(used) == {r["fingerprint"] for r in runs}
     with (out / "summary.csv").open() as fh:  # the Gaussian runs' only
         assert {int(r["n"]) for r in csv.DictReader(fh) if r["metric"] == "E"} == {2}
     table = (out / "table.md").read_text()
