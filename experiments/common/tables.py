@@ -133,7 +133,7 @@ def significance_legend(ours: str | None) -> str:
     ci = "± is the half-width of the 95 % confidence interval of the mean"
     if ours is None:
         return f"{ci}."
-    return (f"{ci}; the p columns are two-sided t-tests (Welch; paired by seed) of {approach_label(ours)} "
+    return (f"{ci}; the p columns are two-sided t-tests (Welch; paired by seed) of {reference_name(ours)} "
             "(the blank row) against each row, for E / translational / rotational error.")  # fmt: skip
 
 

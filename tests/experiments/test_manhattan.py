@@ -40,7 +40,7 @@ def test_significance_table_rows() -> None:
     )
     assert lines[3].startswith("| Never | 11.00 ± ") and "<0.001 / <0.001 / <0.001" in lines[3]
     legend = ("± is the half-width of the 95 % confidence interval of the mean; the p columns are two-sided "
-              "t-tests (Welch; paired by seed) of Our approach (the blank row) against each row, for E / "
+              "t-tests (Welch; paired by seed) of ours (the blank row) against each row, for E / "
               "translational / rotational error.")  # fmt: skip
     assert lines[4:] == ["", legend]
 
