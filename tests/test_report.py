@@ -873,7 +873,8 @@ def test_a_sweep_whose_meta_predates_the_shared_section_says_how_to_rewrite_it(t
     old_meta = {"environments": ["manhattan"], "kernels": ["none"], "runs": 8, "approaches": ["always"]}
     make(tmp_path, "robust_backend", rows, ["environment", "robust_kernel", "association"], old_meta)
     text = build_report(tmp_path)
-    assert "`python -m experiments.robust_backend` rewrites it from the journalled runs, running none" in text
+    command = f"python -m experiments.robust_backend --out {tmp_path / 'robust_backend'}"  # its own folder
+    assert f"`{command}` rewrites it from the journalled runs, running none" in text
 
 
 def test_one_worker_is_singular() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shlex
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -43,8 +44,10 @@ def section(res: Results, title: str) -> tuple[str, list[str]]:
     m = res.meta
     lines = [f"## {title}\n", mode_line(res)]
     if "variants" not in m:  # a meta.json written before the sweeps shared this section
-        lines.append(f"Its meta.json predates this report: `python -m experiments.{res.name}` rewrites it "
-                     "from the journalled runs, running none again.\n")  # fmt: skip
+        quick = " --quick" if m.get("mode") == "quick" else ""
+        command = f"python -m experiments.{res.name}{quick} --out {shlex.quote(str(res.path))}"
+        lines.append(f"Its meta.json predates this report: `{command}` rewrites it from the journalled runs, "
+                     "running none again.\n")  # fmt: skip
         return "\n".join(lines), []
     cells = _Cells(res, str(m.get("variant_column", "")))
     variants, labels = list(m["variants"]), list(m.get("variant_labels", []))
