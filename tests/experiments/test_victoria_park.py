@@ -132,3 +132,17 @@ def test_the_other_front_ends_run_their_own_seeds_and_never_runs_once(tmp_path: 
                  "evaluation.variant_runs=1")  # fmt: skip
     # NN: ours and Equidistant 2 seeds, Never 1; JCBB: 1 seed each; the robust back end: as NN
     assert exp.plan().runs == (2 + 2 + 1) + (1 + 1 + 1) + (2 + 2 + 1)
+
+
+def test_without_ours_fig_5_shows_the_first_approach_and_learns_nothing(tmp_path: Path, monkeypatch) -> None:
+    """Fig. 5's middle panel and every test are of the first approach listed; nothing learned."""
+    import experiments.victoria_park as vp
+
+    from .helpers import run_learning_nothing
+
+    config = TINY.replace('["ours", "equidistant", "never"]', '["equidistant", "never"]')
+    out, table, meta = run_learning_nothing(vp, VictoriaPark, config, tmp_path, monkeypatch)
+    assert meta["reference"] == "equidistant" and meta["learning"] == {} and (out / "fig5.png").is_file()
+    why = "Nothing learned: 'ours' is not among evaluation.approaches, so every comparison is of Equidistant"
+    assert table.count(why) == 1 and "Policy learned" not in table and "ours" not in table.replace(why, "")
+    assert {r["approach"] for r in meta["robust_backend"]["summary"]} == {"equidistant", "never"}
