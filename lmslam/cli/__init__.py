@@ -26,18 +26,18 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         importlib.import_module(f"lmslam.cli.{name}").register(sub)
-    _know_yourselves(parser)
+    _point_to_own_usage(parser)
     return parser
 
 
-def _know_yourselves(parser: argparse.ArgumentParser) -> None:
+def _point_to_own_usage(parser: argparse.ArgumentParser) -> None:
     """Each (sub)command's parser as the default ``usage_of`` of what it parses, the innermost's winning:
     an option it does not know is then told with its own usage line, not the top-level one."""
     parser.set_defaults(usage_of=parser)
     for action in parser._actions:  # argparse has no public way to the subcommands' parsers
         if isinstance(action, argparse._SubParsersAction):
             for sub in action.choices.values():
-                _know_yourselves(sub)
+                _point_to_own_usage(sub)
 
 
 def _format_warning(message, category, filename, lineno, line=None):  # type: ignore[no-untyped-def]
