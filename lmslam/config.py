@@ -14,6 +14,7 @@ import re
 import tomllib
 import types
 import typing
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -219,6 +220,23 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise DataFormatError(path, None, f"not a TOML file: not UTF-8 text (byte {err.start})") from None
 
 
+def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with the tables of ``over`` merged in recursively (``over`` wins)."""
+    out = dict(base)
+    for key, value in over.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def given_by(key: str, keys: Iterable[str]) -> str | None:
+    """The one of ``keys`` that config key ``key`` (``a.b``, or an element's ``a.b[0]``) is or lies below,
+    else None: which override a bad value came from, so that the file is not blamed for it."""
+    return next((k for k in keys if key == k or key.startswith((f"{k}.", f"{k}["))), None)
+
+
 def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> T:
     """Defaults of ``cls``, updated from a TOML file and then from dotted ``overrides``."""
     data: dict[str, Any] = read_toml(path) if path is not None else {}
@@ -227,8 +245,7 @@ def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any]
     try:
         return from_dict(cls, data)
     except ConfigError as err:
-        overridden = any(err.key == k or err.key.startswith(f"{k}.") for k in overrides or {})
-        if path is None or overridden:
+        if path is None or given_by(err.key, overrides or {}):
             raise
         raise in_file(err, path) from None
 

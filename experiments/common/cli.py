@@ -4,11 +4,11 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from lmslam.config import from_dict, in_file, parse_override, read_toml, set_dotted
+from lmslam.config import deep_merge, from_dict, given_by, in_file, parse_override, read_toml, set_dotted
 from lmslam.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -49,17 +49,6 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
     return args
 
 
-def deep_merge(base: dict[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with the tables of ``over`` merged in recursively (``over`` wins)."""
-    out = dict(base)
-    for key, value in over.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
-            out[key] = deep_merge(out[key], value)
-        else:
-            out[key] = value
-    return out
-
-
 def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
     """The experiment's config: the TOML file, its ``[quick]`` table merged in with ``--quick``, then the
     ``--set`` overrides; unknown keys and bad values are ConfigErrors naming the key, and a key the file
@@ -82,17 +71,12 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
     try:
         return from_dict(cls, data)
     except ConfigError as err:
-        if _set_by(err.key, [key for key, _ in overrides]):
+        if given_by(err.key, [key for key, _ in overrides]):
             raise
-        if args.quick and (quick_key := _set_by(err.key, _dotted_keys(quick))):
+        if args.quick and (quick_key := given_by(err.key, _dotted_keys(quick))):
             why = f"{err.why} (the [quick] table's value; --set {quick_key}=... replaces it)"
             raise in_file(ConfigError(f"quick.{err.key}", why), path) from None
         raise in_file(err, path) from None
-
-
-def _set_by(key: str, keys: Iterable[str]) -> str | None:
-    """The one of ``keys`` that config key ``key`` (``a.b``, ``a.b[0]``) is or lies below, else None."""
-    return next((k for k in keys if key == k or key.startswith((f"{k}.", f"{k}["))), None)
 
 
 def _dotted_keys(tables: Mapping[str, Any], prefix: str = "") -> set[str]:

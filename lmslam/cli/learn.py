@@ -53,7 +53,7 @@ def resolve_config(args: argparse.Namespace, checkpointed: dict[str, Any] | None
     """The LearnConfig of the command line: defaults (or the ``checkpointed`` run's config, with --resume) <
     --config < --env/--sensor-range < --set; a map YAML's path made absolute, so that --resume finds it
     from any folder. Resuming with the run's own command line, or a part of it, changes nothing."""
-    from lmslam.config import from_dict, load, read_toml, replace, set_dotted
+    from lmslam.config import deep_merge, from_dict, load, read_toml, replace, set_dotted
     from lmslam.learn.config import LearnConfig
     from lmslam.world.registry import canonical_name
 
@@ -62,20 +62,11 @@ def resolve_config(args: argparse.Namespace, checkpointed: dict[str, Any] | None
     else:
         if args.config is not None:
             load(LearnConfig, args.config)  # its own mistakes name its lines
-        data = _merged(checkpointed, read_toml(args.config) if args.config is not None else {})
+        data = deep_merge(checkpointed, read_toml(args.config) if args.config is not None else {})
         for key, value in _overrides(args).items():
             set_dotted(data, key, value)
         config = from_dict(LearnConfig, data)
     return replace(config, environments=tuple(canonical_name(e) for e in config.environments))
-
-
-def _merged(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
-    """``base`` with the keys of ``top`` laid over it, table by table."""
-    out = dict(base)
-    for key, value in top.items():
-        both = isinstance(value, dict) and isinstance(out.get(key), dict)
-        out[key] = _merged(out[key], value) if both else value
-    return out
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, Any]:

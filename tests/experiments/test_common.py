@@ -375,7 +375,7 @@ def test_workers_below_one_are_refused() -> None:
 
 
 def test_the_quick_table_merges_into_the_tables_it_names_instead_of_replacing_them() -> None:
-    from experiments.common.cli import deep_merge
+    from lmslam.config import deep_merge
 
     base = {"evaluation": {"runs": 100, "seed": 2013}, "episode": {"sim": {"markers": 5, "range": 2.0}}}
     over = {"evaluation": {"runs": 12}, "episode": {"sim": {"range": 1.0}}, "new": 1}

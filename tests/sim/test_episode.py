@@ -203,18 +203,23 @@ def test_readings_whose_noisy_range_falls_below_min_range_are_not_reported(
     assert np.concatenate(marker_ranges).min() >= 0.5
 
 
-def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    sighted: list[tuple[int, int]] = []  # (pose, marker id) of every marker observation the SLAM got
+def marker_sightings(monkeypatch: pytest.MonkeyPatch) -> list[tuple[int, int]]:
+    """(pose, marker id) of every marker observation the SLAM gets from here on (the pose a step adds)."""
+    sighted: list[tuple[int, int]] = []
     original = episode_module.LandmarkSLAM.step
 
     def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None, **kw):  # noqa: ANN001, ANN003
-        pose = self.n_poses  # the pose this step adds
-        sighted.extend((pose, int(i)) for i in ([] if marker_ids is None else marker_ids))
+        sighted.extend((self.n_poses, int(i)) for i in ([] if marker_ids is None else marker_ids))
         return original(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids, **kw)
 
     monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
+    return sighted
+
+
+def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    sighted = marker_sightings(monkeypatch)
     config = replace(CONFIG, **{"sim.battery.capacity_m": 120.0})
     r = run_episode(ENV, AlwaysPolicy(), config, 4)
     travelled = plan_episode(ENV, config.sim, 4).travelled
@@ -229,13 +234,7 @@ def test_marker_returns_are_the_sightings_after_a_detector_diameter_away(
 def test_marker_returns_are_counted_from_the_poses_the_markers_were_seen_at(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    got: list[tuple[int, int]] = []  # (pose, marker id) of every marker observation the SLAM got
-    original_step = episode_module.LandmarkSLAM.step
-
-    def spy(self, odometry, odometry_cov, z, true_ids=None, marker_z=None, marker_ids=None, **kw):  # noqa: ANN001, ANN003
-        got.extend((self.n_poses, int(i)) for i in ([] if marker_ids is None else marker_ids))
-        return original_step(self, odometry, odometry_cov, z, true_ids, marker_z, marker_ids, **kw)
-
+    got = marker_sightings(monkeypatch)
     counted: list[list[tuple[int, int]]] = []
     original_returns = episode_module.marker_returns
 
@@ -243,7 +242,6 @@ def test_marker_returns_are_counted_from_the_poses_the_markers_were_seen_at(
         counted.append(list(zip(pose_idx, marker_ids, strict=True)))
         return original_returns(pose_idx, marker_ids, travelled, min_gap_m)
 
-    monkeypatch.setattr(episode_module.LandmarkSLAM, "step", spy)
     monkeypatch.setattr(episode_module, "marker_returns", count)
     run_episode(ENV, AlwaysPolicy(), CONFIG, 3)
     assert len(got) > 0 and counted == [got]
