@@ -71,6 +71,12 @@ def test_a_bad_value_in_a_config_file_names_the_file_and_line_and_an_override_do
     with pytest.raises(ConfigError) as info:
         load(LearnConfig, path, {"policy.tau": "x"})
     assert str(path) not in str(info.value)  # the override, not the file, holds the bad value
+    from lmslam.sim.episode import EpisodeConfig
+
+    path.write_text('[slam]\nassociation = "nn"\n')
+    with pytest.raises(ConfigError) as info:  # one element of an overriding list: the override's too
+        load(EpisodeConfig, path, {"slam.odometry_noise_scale": ["a", 1, 1]})
+    assert info.value.key == "slam.odometry_noise_scale[0]" and str(path) not in str(info.value)
 
 
 def test_an_unknown_key_says_where_the_config_nests_it(tmp_path):
