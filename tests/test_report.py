@@ -248,12 +248,12 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     ) in text
     assert f"| Never | 23.10 | 25.00 ± {h:.2f} | 3.68 |" in text
     assert "procedural office buildings (office-<seed>)" in text  # no real maps: said plainly
-    assert "significant (p < 0.05) in 3 of 3" in text
+    assert "significantly (p < 0.05) lower in 3 and higher in 0 of 3 errors." in text
     # the paper's claim is the size of the pose errors' fall (76 % and 62 %), not its significance
     size = ("its translational error is 28% below Never's and its rotational error 28% below, against the "
             "paper's 76% and 62% below")
     assert f"In size, {size}." in text
-    assert f"- Table I analog: {size}; significantly in 3 of 3 errors." in text
+    assert f"- Table I analog: {size}; significantly lower in 3 and higher in 0 of 3 errors." in text
 
 
 def test_report_sensor_range_verdicts(tmp_path: Path) -> None:
@@ -415,7 +415,7 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     }  # fmt: skip
     make(tmp_path, "manhattan", first, ["association"], meta)
     text = build_report(tmp_path)
-    assert "the same policies on 8 further seeds (root 2014). Ours is significantly lower in 0 of 6" in text
+    assert "the same policies on 8 further seeds (root 2014). Ours is significantly lower in 0 and" in text
     # pooled, 16 paired seeds: ours (2.95) below never (3.45) by 0.5 on every seed, above uncertainty (2.85)
     assert "Over both seed sets, paired by seed, ours has a significantly lower E than Never.\n" in text
     line = f"| Uncertainty | 2.50 ± {half(8):.2f} | 3.20 ± {half(8):.2f} | "
@@ -438,7 +438,7 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     text = build_report(tmp_path)
     assert "## Fig. 1 and Fig. 3: the Manhattan world (Sec. V-B), run in FR079 A\n" in text
     assert "- FR079 A: the differences between the approaches do not replicate" in text
-    assert "- FR079 A: ours is significantly better in" in text and "- Manhattan:" not in text
+    assert "- FR079 A: ours is significantly lower in" in text and "- Manhattan:" not in text
 
     # where the order holds, nothing is claimed; without a replication, no paragraph
     meta["replication"]["summary"] = summarize_runs(first, ["association"], METRICS)
@@ -478,9 +478,9 @@ def test_report_gives_the_manhattan_comparison_with_a_robust_back_end(tmp_path: 
     )
     # Welch: only Never; paired by seed, the differences are the same on every seed, so Uncertainty too
     assert (
-        "Ours is significantly lower there in 3 of 6 approach/error pairs by Welch's test (in all three "
-        "errors against Never), and in 6 of 6 approach/error pairs paired by seed (in all three errors "
-        "against Uncertainty, Never)." in text
+        "Ours is significantly lower in 3 and higher in 0 of 6 approach/error pairs by Welch's test (lower "
+        "in all three errors than Never), and lower in 6 and higher in 0 of 6 approach/error pairs paired by "
+        "seed (lower in all three errors than Uncertainty, Never)." in text
     )
     assert (
         "Gaussian -> cauchy: Our approach E 3.00 -> 1.00, transl. [m] 0.300 -> 0.100, rot. [rad] 0.0300 -> "
@@ -787,7 +787,7 @@ def test_report_says_which_side_a_difference_that_is_not_significant_lies_on(
           "associations": ["nn"], "detector": {"radius": 0.9, "range_sigma": 0.3, "bearing_sigma": 0.05},
           "n_features": 70, "learning": LEARNING})  # fmt: skip
     text = build_report(tmp_path)
-    assert re.search(rf"\(not: Never: E p = [0-9.]+{re.escape(side)}, transl\.", text)
+    assert re.search(rf"errors \(Never: E p = [0-9.]+{re.escape(side)}, transl\.", text)
 
 
 def test_the_versions_line_names_the_commits_that_computed_the_runs(tmp_path: Path) -> None:
@@ -912,9 +912,21 @@ def test_significance_counts_only_a_lower_mean_with_p_below_alpha(tmp_path: Path
         {"metric": "E", "approach": "random", "mean": 3.0, "p_welch": 0.05},  # p = alpha: not below it
         {"metric": "E", "approach": "never", "mean": 2.0, "p_welch": 0.01},  # equal means: not lower
     ])  # fmt: skip
-    better, tested, misses = significance(res, ["ours", "always", "random", "never"], ["E"])
-    assert (better, tested) == (1, 3)
-    assert misses == ["Random: E p = 0.050", "Never: E p = 0.010 (equal means)"]
+    won = significance(res, ["ours", "always", "random", "never"], ["E"])
+    assert (won.lower, won.higher, won.tested) == (1, 0, 3)
+    assert won.misses == ["Random: E p = 0.050", "Never: E p = 0.010 (equal means)"]
+    # a significantly higher mean is counted, and said, apart from a higher one within the noise
+    res = _results(tmp_path, [
+        {"metric": "E", "approach": "ours", "mean": 2.0},
+        {"metric": "E", "approach": "always", "mean": 1.0, "p_welch": 0.01},
+        {"metric": "E", "approach": "random", "mean": 1.5, "p_welch": 0.30},
+    ])  # fmt: skip
+    won = significance(res, ["ours", "always", "random"], ["E"])
+    assert (won.lower, won.higher, won.tested) == (0, 1, 2)
+    assert won.misses == [
+        "Always: E p = 0.010 (ours significantly higher)", "Random: E p = 0.30 (ours higher)"
+    ]
+    assert won.counts() == "lower in 0 and higher in 1 of 2 approach/error pairs"
 
 
 def test_the_best_baseline_is_neither_ours_nor_never() -> None:
@@ -1103,8 +1115,9 @@ def test_the_manhattan_verdict_counts_the_paired_wins_apart_from_welchs(tmp_path
          {"environment": "manhattan", "runs": 8, "associations": ["nn"],
           "approaches": ["ours", "uncertainty", "never"], "learning": LEARNING})  # fmt: skip
     text = build_report(tmp_path)
-    assert ("- Manhattan: ours is significantly better in 3 of 6 approach/error pairs by Welch's test (6 "
-            "paired by seed), not in all; against the paper's own baselines in 3 of 3.") in text  # fmt: skip
+    assert ("- Manhattan: ours is significantly lower in 3 and higher in 0 of 6 approach/error pairs by Welch's "
+            "test (6 lower and 0 higher paired by seed); against the paper's own baselines, lower in 3 of "
+            "3.") in text  # fmt: skip
 
 
 def test_the_paired_critics_policy_names_who_lies_below_and_who_above_it(tmp_path: Path) -> None:
@@ -1355,7 +1368,7 @@ def test_table1_notes_a_large_fall_of_the_pose_errors_that_is_not_significant(tm
     text = build_report(tmp_path)
     size = ("its translational error is 60% below Never's and its rotational error 60% below, against the "
             "paper's 76% and 62% below")  # fmt: skip
-    assert f"- Table I analog: {size}; significantly in 0 of 3 errors." in text
+    assert f"- Table I analog: {size}; significantly lower in 0 and higher in 0 of 3 errors." in text
     # lower in every error: no explanation of why ours does not win, though its learning was cut off
     assert "Why, as far as we can tell" not in text
 
@@ -1395,9 +1408,9 @@ def test_the_robust_back_end_names_no_approach_it_did_not_run(tmp_path: Path) ->
           "gaussian": summarize_runs(first, ["association"], METRICS)}  # fmt: skip
     make(tmp_path, "manhattan", first, ["association"], {"robust_backend": rb})
     (text,) = robust_variant(Results(tmp_path, "manhattan"), ["ours", "uncertainty", "never"], "nn")
-    assert ("Ours is significantly lower there in 3 of 3 approach/error pairs by Welch's test (in all three "
-            "errors against Never), and in 3 of 3 approach/error pairs paired by seed (in all three errors "
-            "against Never).") in text  # fmt: skip
+    assert ("Ours is significantly lower in 3 and higher in 0 of 3 approach/error pairs by Welch's test (lower "
+            "in all three errors than Never), and lower in 3 and higher in 0 of 3 approach/error pairs paired "
+            "by seed (lower in all three errors than Never).") in text  # fmt: skip
 
 
 def test_victoria_parks_order_with_the_robust_back_end_runs_from_the_lowest_e(tmp_path: Path) -> None:

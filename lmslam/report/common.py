@@ -9,7 +9,7 @@ import math
 import tomllib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from lmslam.results import (
     META_FILE,
@@ -275,13 +275,27 @@ def learning_runs(meta: Mapping[str, Any]) -> list[Mapping[str, Any]]:
     return [learning] if learning else []
 
 
+class Significance(NamedTuple):
+    """How ours fares in pairwise tests: the pairs where it is significantly lower and higher, the pairs
+    tested, and one line per approach naming the errors where it is not lower."""
+
+    lower: int
+    higher: int
+    tested: int
+    misses: list[str]
+
+    def counts(self, what: str = "approach/error pairs") -> str:
+        """"lower in L and higher in H of T ``what``": a count of wins alone hides the losses."""
+        return f"lower in {self.lower} and higher in {self.higher} of {self.tested} {what}"
+
+
 def significance(
     res: Results, approaches: Sequence[str], metrics: Sequence[str], test: str = "p_welch", **where: Any
-) -> tuple[int, int, list[str]]:
-    """(approach/metric pairs where ours is significantly lower, pairs tested, one line per approach naming
-    the errors where it is not, with the p-values of ``test``: "p_welch" or "p_paired")."""
+) -> Significance:
+    """Ours against each approach in each of ``metrics``, by the p-values of ``test`` ("p_welch" or
+    "p_paired")."""
     short = {"E": "E", "trans_err": "transl.", "rot_err": "rot."}
-    better = tested = 0
+    lower = higher = tested = 0
     misses = []
     for a in approaches:
         if a == "ours":
@@ -292,15 +306,18 @@ def significance(
             if r is None or mine is None:
                 continue
             tested += 1
-            if mine["mean"] < r["mean"] and r[test] < ALPHA:
-                better += 1
-            else:
-                side = " (ours higher)" if mine["mean"] > r["mean"] else ""
-                side = " (equal means)" if mine["mean"] == r["mean"] else side
-                failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{side}")
+            significant = r[test] < ALPHA
+            if mine["mean"] < r["mean"] and significant:
+                lower += 1
+                continue
+            worse = mine["mean"] > r["mean"]
+            higher += worse and significant
+            side = (" (ours significantly higher)" if significant else " (ours higher)") if worse else ""
+            side = " (equal means)" if mine["mean"] == r["mean"] else side
+            failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{side}")
         if failed:
             misses.append(f"{LABELS.get(a, a)}: {', '.join(failed)}")
-    return better, tested, misses
+    return Significance(lower, higher, tested, misses)
 
 
 def why_not(
@@ -470,16 +487,15 @@ def robust_variant(res: Results, approaches: Sequence[str], nn: str, heuristics:
     errors = ("E", "trans_err", "rot_err")
 
     def wins(test: str, how: str) -> str:
-        better, tested, _ = significance(robust, approaches, errors, test, association=nn)
+        won = significance(robust, approaches, errors, test, association=nn)
         everywhere = [
             LABELS.get(a, a)
             for a in approaches
             if a != "ours"
-            and (won := significance(robust, [a], errors, test, association=nn))[0] == won[1] > 0
+            and (one := significance(robust, [a], errors, test, association=nn)).lower == one.tested > 0
         ]
-        against = f"in all three errors against {', '.join(everywhere)}" if everywhere else (
-            "against no approach in all three errors")  # fmt: skip
-        return f"{better} of {tested} approach/error pairs {how} ({against})"
+        against = f" (lower in all three errors than {', '.join(everywhere)})" if everywhere else ""
+        return f"{won.counts()} {how}{against}"
 
     welch, paired = wins("p_welch", "by Welch's test"), wins("p_paired", "paired by seed")
     shown = [a for a in ("ours", "never") if a in approaches]
@@ -488,6 +504,6 @@ def robust_variant(res: Results, approaches: Sequence[str], nn: str, heuristics:
         f"\n**Robust back end** (beyond the paper): the same policies on the same {rb.get('runs')} seeds "
         f"with {rb.get('kernel')} feature factors in iSAM2 (scale {rb.get('scale')}, markers Gaussian"
         f"{'; experiments/robust_backend.py has the heuristics on fresh seeds' if heuristics else ''}). Ours "
-        f"is significantly lower there in {welch}, and in {paired}. Gaussian -> {rb.get('kernel')}: "
+        f"is significantly {welch}, and {paired}. Gaussian -> {rb.get('kernel')}: "
         f"{moves}.\n"
     ]

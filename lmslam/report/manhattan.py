@@ -113,25 +113,25 @@ def section(res: Results) -> tuple[str, list[str]]:
             rows,
         )
     )
-    better, tested, misses = significance(res, approaches, ("E", "trans_err", "rot_err"), association=nn)
+    welch = significance(res, approaches, ("E", "trans_err", "rot_err"), association=nn)
     notes = []
     claim = (
         "**Paper:** ours significantly outperforms all other approaches in all three errors at the 95 % "
         "level (Fig. 3 gives bars, no numbers)."
     )
-    if misses:
+    if welch.misses:
         verdict = (
-            f"**Here:** it does not hold everywhere: ours is significantly lower in {better} of {tested} "
-            f"approach/error pairs; not against {'; '.join(misses)}."
+            f"**Here:** it does not hold everywhere: ours is significantly {welch.counts()}; not lower than "
+            f"{'; '.join(welch.misses)}."
         )
         errors = ("E", "trans_err", "rot_err")
-        paired, _, _ = significance(res, approaches, errors, "p_paired", association=nn)
+        paired = significance(res, approaches, errors, "p_paired", association=nn)
         own = [a for a in approaches if a in PAPER_BASELINES or a == "ours"]
-        b5, t5, _ = significance(res, own, errors, association=nn)
+        baselines = significance(res, own, errors, association=nn)
         notes.append(
-            f"{place}: ours is significantly better in {better} of {tested} approach/error pairs by "
-            f"Welch's test ({paired} paired by seed), not in all; against the paper's own baselines in {b5} "
-            f"of {t5}."
+            f"{place}: ours is significantly {welch.counts()} by Welch's test ({paired.lower} lower and "
+            f"{paired.higher} higher paired by seed); against the paper's own baselines, lower in "
+            f"{baselines.lower} of {baselines.tested}."
         )
         means = {a: res.mean(a, "E", association=nn) for a in approaches}
         verdict += "\n\n" + why_not(
@@ -143,7 +143,7 @@ def section(res: Results) -> tuple[str, list[str]]:
             mean_diagnostics(res, approaches, {"association": nn}),
         )
     else:
-        verdict = f"**Here:** holds: ours is significantly lower in all {tested} approach/error pairs."
+        verdict = f"**Here:** holds: ours is significantly lower in all {welch.tested} approach/error pairs."
     preference = _place_preference(m.get("place_shares", {}).get("ours", {}), m.get("learning", {}))
     lines += [f"\n{claim} {verdict}\n", preference]
     replication, note = _replication(res, approaches, nn)
@@ -304,8 +304,8 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
                 paired,
             ]
         )
-    better, tested, _ = significance(again, approaches, errors, association=nn)
-    better_paired, _, _ = significance(again, approaches, errors, "p_paired", association=nn)
+    by_welch = significance(again, approaches, errors, association=nn)
+    by_seed = significance(again, approaches, errors, "p_paired", association=nn)
     higher = []  # over both sets, paired: the errors where ours is significantly worse
     for a in approaches:
         worse = [METRIC_NAMES[k] for k in errors if a != "ours" and (r := both.row(a, k, association=nn))
@@ -319,8 +319,8 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     ]  # fmt: skip
     lines = [
         f"\n**Replication** (beyond the paper): the same policies on {rep.get('runs')} further seeds "
-        f"(root {rep.get('seed')}). Ours is significantly lower in {better} of {tested} approach/error "
-        f"pairs there by Welch's test, in {better_paired} paired by seed. Over both seed sets, paired by "
+        f"(root {rep.get('seed')}). Ours is significantly {by_welch.counts()} there by Welch's test, "
+        f"{by_seed.lower} lower and {by_seed.higher} higher paired by seed. Over both seed sets, paired by "
         f"seed, ours has a significantly lower E than {', '.join(below) if below else 'no other approach'}"
         + (f", and significantly higher errors than {'; '.join(higher)}" if higher else "")
         + ".\n",

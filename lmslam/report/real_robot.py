@@ -62,9 +62,7 @@ def section(res: Results) -> tuple[str, list[str]]:
             rows,
         )
     )
-    better, tested, misses = significance(
-        res, ["ours", "never"], ("E", "trans_err", "rot_err"), association=nn
-    )
+    tests = significance(res, ["ours", "never"], ("E", "trans_err", "rot_err"), association=nn)
     lower = [
         k
         for k in ("E", "trans_err", "rot_err")
@@ -77,9 +75,9 @@ def section(res: Results) -> tuple[str, list[str]]:
         "improvement of the pose errors."
     )
     verdict = (
-        f"**Here:** ours is lower than Never in {', '.join(METRIC_NAMES[k] for k in lower) or 'nothing'}; "
-        f"significant (p < {ALPHA}) in {better} of {tested}"
-        f"{' (not: ' + '; '.join(misses) + ')' if misses else ''}."
+        f"**Here:** ours is lower than Never in "
+        f"{', '.join(METRIC_NAMES[k] for k in lower) or 'none of the three errors'}; significantly (p < "
+        f"{ALPHA}) {tests.counts('errors')}{' (' + '; '.join(tests.misses) + ')' if tests.misses else ''}."
     )
     cut = {k: 1 - res.mean("ours", k, association=nn) / res.mean("never", k, association=nn)
            for k in ("trans_err", "rot_err")}  # fmt: skip
@@ -88,8 +86,8 @@ def section(res: Results) -> tuple[str, list[str]]:
             f"{_versus(cut['rot_err'])}, against the paper's {paper_cut['trans_err']:.0%} and "
             f"{paper_cut['rot_err']:.0%} below")  # fmt: skip
     verdict += f" In size, {size}."
-    if better < tested or min(cut.values()) < 0.5 * min(paper_cut.values()):
-        notes.append(f"Table I analog: {size}; significantly in {better} of {tested} errors.")
+    if tests.lower < tests.tested or min(cut.values()) < 0.5 * min(paper_cut.values()):
+        notes.append(f"Table I analog: {size}; significantly {tests.counts('errors')}.")
     if len(lower) < 3:
         means = {a: res.mean(a, "E", association=nn) for a in ("ours", "never")}
         causes = mean_diagnostics(res, ("ours", "never"), {"association": nn})
