@@ -1115,9 +1115,9 @@ def test_the_manhattan_verdict_counts_the_paired_wins_apart_from_welchs(tmp_path
          {"environment": "manhattan", "runs": 8, "associations": ["nn"],
           "approaches": ["ours", "uncertainty", "never"], "learning": LEARNING})  # fmt: skip
     text = build_report(tmp_path)
-    assert ("- Manhattan: ours is significantly lower in 3 and higher in 0 of 6 approach/error pairs by Welch's "
-            "test (6 lower and 0 higher paired by seed); against the paper's own baselines, lower in 3 of "
-            "3.") in text  # fmt: skip
+    assert ("- Manhattan: ours is significantly lower in 3 and higher in 0 of 6 approach/error pairs by "
+            "Welch's test (6 lower and 0 higher paired by seed); against the paper's own baselines, lower in "
+            "3 of 3.") in text  # fmt: skip
 
 
 def test_the_paired_critics_policy_names_who_lies_below_and_who_above_it(tmp_path: Path) -> None:
@@ -1408,9 +1408,9 @@ def test_the_robust_back_end_names_no_approach_it_did_not_run(tmp_path: Path) ->
           "gaussian": summarize_runs(first, ["association"], METRICS)}  # fmt: skip
     make(tmp_path, "manhattan", first, ["association"], {"robust_backend": rb})
     (text,) = robust_variant(Results(tmp_path, "manhattan"), ["ours", "uncertainty", "never"], "nn")
-    assert ("Ours is significantly lower in 3 and higher in 0 of 3 approach/error pairs by Welch's test (lower "
-            "in all three errors than Never), and lower in 3 and higher in 0 of 3 approach/error pairs paired "
-            "by seed (lower in all three errors than Never).") in text  # fmt: skip
+    assert ("Ours is significantly lower in 3 and higher in 0 of 3 approach/error pairs by Welch's test "
+            "(lower in all three errors than Never), and lower in 3 and higher in 0 of 3 approach/error "
+            "pairs paired by seed (lower in all three errors than Never).") in text  # fmt: skip
 
 
 def test_victoria_parks_order_with_the_robust_back_end_runs_from_the_lowest_e(tmp_path: Path) -> None:
