@@ -123,6 +123,26 @@ def paired_ttest(a: ArrayLike, b: ArrayLike) -> TTest:
     return TTest(t, float(n - 1), _two_sided(t, n - 1), mean, n, n)
 
 
+def share_above(k: int, n: int, p0: float) -> float:
+    """One-sided exact binomial p-value that ``k`` of ``n`` events exceed the share ``p0`` a blind
+    choice gives (e.g. a policy's drops in doorways against the doorways' share of its decision points):
+    a share of a handful of drops is noise, and a percentage alone hides how few they were."""
+    from scipy import stats
+
+    if n < 1 or not 0.0 <= p0 <= 1.0:
+        return math.nan
+    return float(stats.binomtest(k, n, p0, alternative="greater").pvalue)
+
+
+def share_larger(k1: int, n1: int, k2: int, n2: int) -> float:
+    """One-sided Fisher exact p-value that the share ``k1 / n1`` is larger than ``k2 / n2``."""
+    from scipy import stats
+
+    if n1 < 1 or n2 < 1:
+        return math.nan
+    return float(stats.fisher_exact([[k1, n1 - k1], [k2, n2 - k2]], alternative="greater").pvalue)
+
+
 def significance_threshold(mean: float, std: float, n: int, alpha: float = 0.05) -> float:
     """The highest mean a second sample of ``n`` runs with the same spread could have and still be
     significantly below this one (two-sided Welch test at ``alpha``): whether a comparison can be won at

@@ -285,10 +285,10 @@ def test_report_sensor_range_verdicts(tmp_path: Path) -> None:
     make(tmp_path, "sensor_range", rows, ["association", "sensor_range"], meta)
     text = build_report(tmp_path)
     assert (
-        "at 0.5 m 60% of the drops are in doorways (doorways are 5% of the decision points), at 2 m 10%"
-        in text
+        "at 0.5 m 30 of 50 drops (60%) are in doorways, which are 5% of the decision points (one-sided "
+        "binomial p = <0.001); at 2 m 5 of 50 (10%; one-sided Fisher p = <0.001 that the 0.5 m share is "
+        "larger): the doorway preference holds." in text
     )
-    assert "the doorway preference holds" in text
     assert "0.5 m 0.20 / 0.90, 2 m 0.80 / 0.10" in text and "the larger range holds" in text
     assert "Fig. 4:" not in text.split("## Where the paper's claims do not hold here")[1].split("##")[0]
     assert "How much of the panels is evidence" not in text  # the policies record no standard errors
@@ -1315,19 +1315,33 @@ def test_report_notes_where_fig_4s_claims_do_not_show(tmp_path: Path) -> None:
     rows = [r for s in (2.0, 0.5) for r in fake_rows({"ours": 3.0, "never": 6.0}, association="nn",
                                                      sensor_range=s)]  # fmt: skip
     # at 0.5 m more drops in doorways than at 2 m, but fewer than the doorways' share of the decision points
-    shares = {"2": {"drops": {"doorway": 0.05}, "decisions": {"doorway": 0.2}, "n": 50},
+    shares = {"2": {"drops": {"doorway": 0.04}, "decisions": {"doorway": 0.2}, "n": 50},
               "0.5": {"drops": {"doorway": 0.1}, "decisions": {"doorway": 0.2}, "n": 50}}  # fmt: skip
     spread = {"2": {"distance": 0.1, "place": 0.9}, "0.5": {"distance": 0.2, "place": 0.1}}
     make(tmp_path, "sensor_range", rows, ["association", "sensor_range"],
          {"environment": "fr101", "real_maps": True, "ranges": [2.0, 0.5], "runs": 8,
           "learning": {"2": LEARNING, "0.5": LEARNING}, "place_shares": shares, "policy_spread": spread})
     text = build_report(tmp_path)
-    assert "at 0.5 m 10% of the drops are in doorways (doorways are 20% of the decision points), at 2 m " \
-        "5%: the doorway preference does not show." in text  # fmt: skip
+    assert "at 0.5 m 5 of 50 drops (10%) are in doorways, which are 20% of the decision points (one-sided " \
+        "binomial p = 0.98); at 2 m 2 of 50 (4%; one-sided Fisher p = 0.22 that the 0.5 m share is " \
+        "larger): the doorway preference is not shown." in text  # fmt: skip
     assert "0.5 m 0.20 / 0.10, 2 m 0.10 / 0.90: distance mattering more and place less with the larger " \
         "range does not show." in text  # fmt: skip
     assert "- Fig. 4: the small-range policy does not prefer doorways more than the large-range one." in text
     assert "- Fig. 4: the larger range does not shift the policy from place to distance." in text
+
+
+def test_one_doorway_drop_more_by_share_is_no_doorway_preference() -> None:
+    from lmslam.report.sensor_range import _doorway_preference
+
+    # a quick run's counts: one doorway drop at each range, 1/24 against 1/27 and the doorways' 2 %
+    small = {"drops": {"doorway": 1 / 24}, "decisions": {"doorway": 0.017}, "n": 24}
+    large = {"drops": {"doorway": 1 / 27}, "decisions": {"doorway": 0.019}, "n": 27}
+    notes: list[str] = []
+    (line,) = _doorway_preference(small, large, 0.5, 2.0, notes)
+    assert "at 0.5 m 1 of 24 drops (4%) are in doorways" in line and "at 2 m 1 of 27 (4%;" in line
+    assert line.endswith("the doorway preference is not shown.\n") and len(notes) == 1
+    assert _doorway_preference(small, {}, 0.5, 2.0, notes) == []  # no shares at the large range: no verdict
 
 
 def test_a_doorway_heuristic_lower_but_not_significantly_is_not_said_to_lower_e(tmp_path: Path) -> None:

@@ -176,3 +176,13 @@ def test_negative_or_infinite_spreads_give_nan() -> None:
 
 def test_format_p_at_the_cut_points() -> None:
     assert [stats.format_p(p) for p in (0.001, 0.1)] == ["0.001", "0.10"]
+
+
+def test_shares_against_a_blind_share_and_against_each_other_by_hand() -> None:
+    from lmslam.stats import share_above, share_larger
+
+    # P(X >= k) for X ~ Binomial(n, p0): 2 of 2 at 0.5 is 1/4; 0 of n is certain
+    assert share_above(2, 2, 0.5) == pytest.approx(0.25) and share_above(0, 5, 0.3) == pytest.approx(1.0)
+    # Fisher: 3 of 3 against 0 of 3 has the hypergeometric tail 1 / C(6, 3) = 0.05
+    assert share_larger(3, 3, 0, 3) == pytest.approx(0.05) and share_larger(0, 3, 3, 3) == pytest.approx(1.0)
+    assert math.isnan(share_above(0, 0, 0.5)) and math.isnan(share_larger(1, 2, 0, 0))

@@ -18,7 +18,7 @@ from lmslam.report.common import (
     with_ci,
 )
 from lmslam.results import markdown_table
-from lmslam.stats import format_p
+from lmslam.stats import format_p, share_above, share_larger
 
 #: The section's heading in REPORT.md.
 TITLE = "Fig. 4: adaptation to the sensor range (Sec. V-D)"
@@ -77,27 +77,16 @@ def section(res: Results) -> tuple[str, list[str]]:
         "place-blind policy would give), and E:\n"
     )
     lines.append(markdown_table(["Range", "drops", *places, "E ours", "E never"], rows))
-    notes = []
+    notes: list[str] = []
     lines.append(
         "**Paper:** with 0.5 m the policy strongly prefers doorways; with a larger range the distance to "
         "the nearest marker matters more and the place class less."
     )
     if ranges:
         small, large = min(ranges), max(ranges)
-        d_small = as_float(shares.get(f"{small:g}", {}).get("drops", {}).get("doorway"))
-        c_small = as_float(shares.get(f"{small:g}", {}).get("decisions", {}).get("doorway"))
-        d_large = as_float(shares.get(f"{large:g}", {}).get("drops", {}).get("doorway"))
-        if math.isfinite(d_small) and math.isfinite(c_small) and math.isfinite(d_large):
-            holds = d_small > c_small and d_small > d_large
-            lines.append(
-                f"**Here:** at {small:g} m {d_small:.0%} of the drops are in doorways (doorways are "
-                f"{c_small:.0%} of the decision points), at {large:g} m {d_large:.0%}: the doorway "
-                f"preference {'holds' if holds else 'does not show'}.\n"
-            )
-            if not holds:
-                notes.append(
-                    "Fig. 4: the small-range policy does not prefer doorways more than the large-range one."
-                )
+        lines += _doorway_preference(
+            shares.get(f"{small:g}", {}), shares.get(f"{large:g}", {}), small, large, notes
+        )
         lines += _doorway_line(res, small)
         spread = m.get("policy_spread", {})
         sp = {r: spread.get(f"{r:g}", {}) for r in (small, large)}
@@ -122,6 +111,33 @@ def section(res: Results) -> tuple[str, list[str]]:
         figure(res, "fig4_places.png", "Fig. 4, drops per place"),
     ]
     return "\n".join(lines), notes
+
+
+def _doorway_preference(
+    small: Mapping[str, Any], large: Mapping[str, Any], r_small: float, r_large: float, notes: list[str]
+) -> list[str]:
+    """Whether the small-range policy prefers doorways as the paper's Fig. 4 says: its share of drops in
+    doorways significantly above the doorways' share of its decision points, and above the large-range
+    policy's share (one-sided exact tests, so that one drop more or fewer does not decide it); adds to
+    ``notes`` when not. No line without the shares."""
+    d_small, d_large = (as_float(x.get("drops", {}).get("doorway")) for x in (small, large))
+    c_small = as_float(small.get("decisions", {}).get("doorway"))
+    n_small, n_large = int(small.get("n", 0)), int(large.get("n", 0))
+    if not all(math.isfinite(x) for x in (d_small, c_small, d_large)) or not (n_small and n_large):
+        return []
+    k_small, k_large = round(d_small * n_small), round(d_large * n_large)
+    above_blind = share_above(k_small, n_small, c_small)
+    above_large = share_larger(k_small, n_small, k_large, n_large)
+    holds = above_blind < ALPHA and above_large < ALPHA
+    if not holds:
+        notes.append("Fig. 4: the small-range policy does not prefer doorways more than the large-range one.")
+    return [
+        f"**Here:** at {r_small:g} m {k_small} of {n_small} drops ({d_small:.0%}) are in doorways, which are "
+        f"{c_small:.0%} of the decision points (one-sided binomial p = {format_p(above_blind)}); at "
+        f"{r_large:g} m {k_large} of {n_large} ({d_large:.0%}; one-sided Fisher p = {format_p(above_large)} "
+        f"that the {r_small:g} m share is larger): the doorway preference "
+        f"{'holds' if holds else 'is not shown'}.\n"
+    ]
 
 
 def _doorway_line(res: Results, radius: float) -> list[str]:
