@@ -794,6 +794,7 @@ def test_the_versions_line_names_the_commits_that_computed_the_runs(tmp_path: Pa
     import json
 
     from lmslam.report import build_report
+    from lmslam.results import git_commit
 
     versions = {"python": "3.11.7", "gtsam": "4.3.0"}
     for name in ("manhattan", "real_robot"):
@@ -810,13 +811,17 @@ def test_the_versions_line_names_the_commits_that_computed_the_runs(tmp_path: Pa
     sessions("manhattan", ("a" * 40, 0), ("b" * 40 + "-dirty", 10), ("c" * 40, 16))
     sessions("real_robot", ("a" * 40, 0))
     text = build_report(tmp_path)
-    assert ("Versions: python 3.11.7, gtsam 4.3.0; the git commits each folder's sessions ran, with the "
-            "runs each added (-dirty: the working tree had changes not yet committed): manhattan aaaaaaa "
-            "(10 runs), bbbbbbb-dirty (6 runs); real_robot aaaaaaa (16 runs).") in text  # fmt: skip
+    assert ("Versions of the code that computed the runs: python 3.11.7, gtsam 4.3.0; the git commits each "
+            "folder's sessions ran, with the runs each added (-dirty: the working tree had changes not yet "
+            "committed): manhattan aaaaaaa (10 runs), bbbbbbb-dirty (6 runs); real_robot aaaaaaa (16 runs). "
+            f"This report was written by git_commit {git_commit()}.") in text  # fmt: skip
     assert ("the RFID reader (a circular field of view of radius 0.9 m, the paper's; range sigma 0.3 m and "
             "bearing sigma") in text and "70 tags" in text  # fmt: skip
     sessions("manhattan", ("a" * 40, 0), ("c" * 40, 16))
-    assert f"gtsam 4.3.0, git_commit {'a' * 40}." in build_report(tmp_path)  # c added nothing
+    assert f"gtsam 4.3.0, git_commit {'a' * 40}. This report was" in build_report(tmp_path)  # c added nothing
+    sessions("manhattan", (git_commit(), 0))
+    sessions("real_robot", (git_commit(), 0))
+    assert "This report was written" not in build_report(tmp_path)  # the runs' code wrote it
     (tmp_path / "real_robot" / "versions.json").write_text(json.dumps({**versions, "git_commit": "d" * 40}))
     assert "the last session that wrote the folder, not necessarily the code" in build_report(tmp_path)
 
@@ -1049,6 +1054,22 @@ def test_a_quick_run_is_said_to_check_the_pipeline_not_the_claims(tmp_path: Path
     make(tmp_path, "manhattan", rows, ["association"], {**meta, "mode": "quick"})
     text = build_report(tmp_path)
     assert "Mode: quick." in text and "**This is a quick run**: few runs" in text
+    assert "In a quick run, read these as checks of the pipeline" in text  # above its list of failed claims
+    assert "**Where ours is only the prior**" not in text  # no learning summary: nothing said of it
+
+
+def test_the_report_names_the_experiments_whose_learned_policy_is_the_prior(tmp_path: Path) -> None:
+    rows = fake_rows({"ours": 2.0, "never": 3.0}, association="nn")
+    meta = {"environment": "manhattan", "associations": ["nn"], "approaches": ["ours", "never"]}
+    make(tmp_path, "manhattan", rows, ["association"], {**meta, "learning": {**LEARNING, "decided": 4}})
+    rows = fake_rows({"ours": 3.0, "never": 6.0}, association="nn", sensor_range=1.0)
+    learning = {"0.5": {**LEARNING, "decided": 3}, "1": {**LEARNING, "decided": 0}}
+    make(tmp_path, "sensor_range", rows, ["association", "sensor_range"],
+         {"environment": "fr101", "real_maps": True, "ranges": [0.5, 1.0], "runs": 8, "learning": learning})
+    text = build_report(tmp_path)
+    assert "**Where ours is only the prior**: in sensor_range (1 of 2 policies), the learned" in text
+    make(tmp_path, "manhattan", rows, ["association"], {**meta, "learning": {**LEARNING, "decided": 0}})
+    assert "only the prior**: in manhattan, sensor_range (1 of 2 policies), the" in build_report(tmp_path)
 
 
 def test_a_report_whose_checked_claims_all_hold_says_so(tmp_path: Path) -> None:

@@ -30,7 +30,7 @@ from lmslam.report import (
 )
 from lmslam.report.common import Results, as_float, learning_runs, unlearned_section
 from lmslam.report.paper import PAPER_LEARNING
-from lmslam.results import code_sessions, plural
+from lmslam.results import code_sessions, git_commit, plural
 from lmslam.world.registry import environment_label
 
 __all__ = ["REPORT_FILE", "build_report", "write_report"]
@@ -65,9 +65,10 @@ GLOSSARY = (
     "is significant at 0.05 (`lmslam policy show`). A *marker return* is a deployed marker coming back into "
     "view after the robot had driven a detector diameter without seeing it: a loop closure the deployment "
     "offered. A *twin* (paired critic) is an episode on the same seed with one decision flipped; a *draw* "
-    "(headroom) is one sample of the sensor noise on an unchanged route. *Revision* 3 of the numbers "
-    "(`lmslam.results.NUMBERS_REVISION`) predicts with a robocentric local map, whose covariance is "
-    "honest (revision 2 drew the odometry noise in the frame where the back end reads it). Each folder's "
+    "(headroom) is one sample of the sensor noise on an unchanged route. The numbers have *revisions* "
+    "(`lmslam.results.NUMBERS_REVISION`): a change of the toolkit that gives other numbers for the same "
+    "seed and config bumps it, and every run's fingerprint with it, so numbers of two revisions do not "
+    "compare. Each folder's "
     "runs.csv journals every run ever made there, superseded configurations too; the rows behind its "
     "tables are those whose fingerprint its meta.json lists under `runs_used`."
 )
@@ -114,13 +115,15 @@ def _versions(present: Mapping[str, Results]) -> str:
             if k not in ("git_commit", "runs_at_start") and all(f.get(k) == v for f in found)]  # fmt: skip
     commits = {str(v.get("git_commit", "unknown")) for v in found}
     uncounted = any(n is None for s in worked.values() for _, n in s)
-    head = " Versions: "
+    head = " Versions of the code that computed the runs: "
     if uncounted:
         head = (" Versions (\"runs not counted\": a session from before the versions file counted runs; it "
                 "names the last session that wrote the folder, not necessarily the code that computed its "
                 "runs): ")  # fmt: skip
+    written = git_commit()
+    by = "" if commits == {written} else f" This report was written by git_commit {written}."
     if len(commits) == 1:
-        return f"{head}{', '.join(same)}, git_commit {commits.pop()}."
+        return f"{head}{', '.join(same)}, git_commit {commits.pop()}.{by}"
 
     def short(commit: str) -> str:
         return commit[:7] + ("-dirty" if commit.endswith("-dirty") else "")
@@ -133,7 +136,7 @@ def _versions(present: Mapping[str, Results]) -> str:
     dirty = " (-dirty: the working tree had changes not yet committed)" if any(
         c.endswith("-dirty") for c in commits) else ""  # fmt: skip
     return (f"{head}{', '.join(same)}; the git commits each folder's sessions ran, with the runs each "
-            f"added{dirty}: {'; '.join(per)}.")
+            f"added{dirty}: {'; '.join(per)}.{by}")
 
 
 def _substitutions(present: Mapping[str, Results]) -> list[str]:
@@ -253,6 +256,17 @@ def _learners_where(present: Mapping[str, Results], test: Callable[[Mapping[str,
     return [n for n, v in present.items() if any(test(lr) for lr in learning_runs(v.meta))]
 
 
+def _prior_only(present: Mapping[str, Results]) -> list[str]:
+    """The experiments whose learned policies (some or all) decide no state: "crossval (5 of 5 policies)"."""
+    out = []
+    for name, res in present.items():
+        runs = [lr for lr in learning_runs(res.meta) if "decided" in lr]
+        prior = sum(lr["decided"] == 0 for lr in runs)
+        if prior:
+            out.append(name if len(runs) == 1 else f"{name} ({prior} of {len(runs)} policies)")
+    return out
+
+
 def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
     """The text of REPORT.md from the results under ``root``. ``options``: what ``run_all`` needs besides
     ``--only`` to run an experiment into ``root`` (``["--quick", "--out", "resall"]``), for the hints of
@@ -282,7 +296,15 @@ def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
     if "quick" in modes:
         out.append(
             "**This is a quick run**: few runs and tiny learning budgets, so the policies are barely "
-            "learned and the confidence intervals wide; it checks the pipeline, not the paper's claims.\n"
+            "learned and the confidence intervals wide; it checks the pipeline, not the paper's claims. The "
+            "baselines' and heuristics' numbers are real measurements, on few seeds.\n"
+        )
+    if prior := _prior_only(present):
+        out.append(
+            f"**Where ours is only the prior**: in {', '.join(prior)}, the learned policy decides no state "
+            "(its critics converged on none within the budget), so ours there is the untrained prior, "
+            "which drops with the same probability at every decision. It compares with the baselines as a "
+            "second Random would, and says nothing about what the learner finds.\n"
         )
     out.append("## Substitutions\n")
     subs = _substitutions(present)
@@ -322,6 +344,8 @@ def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
         body.append(text)
         notes += n
     out.append("## Where the paper's claims do not hold here\n")
+    if "quick" in modes and notes:
+        out.append("In a quick run, read these as checks of the pipeline, not as evidence about the paper.\n")
     checked = [n for n in present if getattr(SECTIONS[n], "CHECKS_CLAIMS", True) and "not_learned" not in
                present[n].meta]  # fmt: skip
     if notes:
