@@ -237,7 +237,8 @@ def test_report_table1_and_procedural_maps(tmp_path: Path) -> None:
     text = path.read_text()
     assert path.name == "REPORT.md"
     # a run_all resumed after a kill: all sessions, and the last one apart
-    assert "Wall time of all experiments: 10.0 min over every session (the last `run_all`: 2.0 min;" in text
+    assert ("Wall time of all experiments: 10.0 min over every session (the last `run_all`, report included: "
+            "2.0 min;") in text
     assert "Ours, on 2 worker processes on this machine: the Table I analog" in text
     assert "little power (the paper's ten real runs give no test or spread). How far 10 paired seeds" in text
     assert "differences of E between ours and Never have standard deviations of 0.00" in text
@@ -756,9 +757,13 @@ def test_the_learning_line_says_what_the_critic_the_budget_cut_off_found() -> No
     cut = LEARNING | {"converged": False, "stop_reason": "budget", "resolved": 0, "decided": 0}
     line = learning_line(cut | {"open_critic": {"compared": 14, "drop": 6, "keep": 0}})
     assert line.endswith(
-        "the prior in every state (no critic converged); the critic the budget cut off found dropping "
-        "significantly better in 6 and keeping in 0 of the 14 states it compared"
+        "the prior in every state (no critic converged); in the critic the budget cut off, Q(drop) - "
+        "Q(keep) had a significant sign for dropping in 6 and for keeping in 0 of the 14 states it compared"
     )
+    # promoted, yet the prior: the significant signs had not passed the tolerance (the wording had said both)
+    line = learning_line(cut | {"open_critic": {"compared": 14, "drop": 6, "keep": 0},
+                                "promoted_at_budget": True})  # fmt: skip
+    assert line.endswith("states it compared (none of them yet within the convergence test's tolerance)")
     assert "cut off" not in learning_line(cut)  # a summary from before the open critic was kept
 
 
@@ -1103,8 +1108,8 @@ def test_the_learning_line_gives_the_default_alpha_and_a_promoted_open_critic() 
     assert "its choice resolved in 3 of the 14 states it decides (sign of Q(drop) - Q(keep) significant at " \
         "0.05;" in learning_line(known)  # fmt: skip
     cut = known | {"open_critic": {"compared": 14, "drop": 6, "keep": 0}}
-    promoted = "(its converged rows make the policy: at_budget = promote)"
-    assert f"the critic the budget cut off {promoted} found dropping" in learning_line(
+    promoted = "(its rows that passed the convergence test make the policy: at_budget = promote)"
+    assert f"the critic the budget cut off {promoted}, Q(drop) - Q(keep) had" in learning_line(
         cut | {"promoted_at_budget": True}
     )
     assert promoted not in learning_line(cut) and promoted not in learning_line(
@@ -1151,8 +1156,9 @@ def test_the_paired_critics_policy_names_who_lies_below_and_who_above_it(tmp_pat
     make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
          {"paired_critic": pc})  # fmt: skip
     (text,) = _paired_critic(Results(tmp_path, "manhattan"), ["ours", "never"])
-    assert "in 2 generations: it estimated no difference. Over the evaluation's and the replication's " \
-        "seeds (16 runs) its policy has E 3.00 against ours 4.00 (paired p <0.001)" in text  # fmt: skip
+    assert "in 2 generations: it measured no difference yet (none passed its convergence test), so its " \
+        "policy is the prior. Over the evaluation's and the replication's seeds (16 runs) its policy has " \
+        "E 3.00 against ours 4.00 (paired p <0.001)" in text  # fmt: skip
     assert text.endswith("significantly below it, paired: Never; significantly above it: Our approach.\n")
 
 
@@ -1289,7 +1295,8 @@ def test_report_says_how_much_markers_can_gain_at_all(tmp_path: Path) -> None:
     assert ("so a policy has less to win: at x1 the best deployment removes 1.60 E on average, against a "
             f"run-to-run standard deviation of Never's E of {sd:.2f}.") in text  # fmt: skip
     assert "- Markers gain less in `manhattan` than in the paper's Table II: the best baseline or " \
-        "heuristic keeps >= 0.80 of Never's E at every odometry noise from x0.5 to x1" in text  # fmt: skip
+        "heuristic keeps >= 0.80 of Never's E at every odometry noise from x0.5 to x1 (the paper's Always " \
+        f"0.35; 8 runs per approach and scale, Never's E at x1 8.00 ± {half(8):.2f})" in text  # fmt: skip
     assert ("at x1, 5.0% of the poses lie beyond chi2_3(0.999) (0.1 % if consistent; median NEES 4.00 "
             "against 2.37): over-confident, and every association gate, computed from it, with it. Rebuilt "
             "every scan (`slam.local_map_scans = 1`) it is 0.2% (2.40). With the associations NN makes "
@@ -1478,3 +1485,17 @@ def test_fig_4_says_nothing_of_the_evidence_unless_every_range_records_it(tmp_pa
     text = build_report(tmp_path)
     assert "## Fig. 4: adaptation to the sensor range (Sec. V-D)" in text
     assert "How much of the panels is evidence" not in text
+
+
+def test_the_noise_scales_where_the_configured_estimator_is_over_confident_are_named() -> None:
+    from lmslam.report.marker_benefit import _overconfident_elsewhere
+
+    shares = {"as configured": {"0.5": {"beyond_999": 0.0}, "1": {"beyond_999": 0.002},
+                                "2": {"beyond_999": 0.035}, "4": {"beyond_999": 0.2}}}  # fmt: skip
+    assert _overconfident_elsewhere(shares, 1.0) == (
+        " As configured it is over-confident at x2 (3.5%), x4 (20.0%): the gates there are too narrow."
+    )
+    at_x4 = _overconfident_elsewhere(shares, 4.0)
+    assert at_x4.startswith(" As configured it is over-confident at x2 (3.5%):")
+    assert _overconfident_elsewhere({}, 1.0) == ""
+    assert _overconfident_elsewhere({"as configured": {}}, 1.0) == ""

@@ -68,7 +68,8 @@ GLOSSARY = (
     "(headroom) is one sample of the sensor noise on an unchanged route. The numbers have *revisions* "
     "(`lmslam.results.NUMBERS_REVISION`): a change of the toolkit that gives other numbers for the same "
     "seed and config bumps it, and every run's fingerprint with it, so numbers of two revisions do not "
-    "compare. Each folder's "
+    "compare. The p-values are per comparison, not corrected for the many comparisons of a table: where "
+    "no true difference exists, about one comparison in twenty still shows p < 0.05. Each folder's "
     "runs.csv journals every run ever made there, superseded configurations too; the rows behind its "
     "tables are those whose fingerprint its meta.json lists under `runs_used`."
 )
@@ -289,7 +290,8 @@ def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
         run += (
             f" Wall time of all experiments: {as_float(timing.get('total_s')) / 60:.1f} min over every "
             "session "
-            f"(the last `run_all`: {as_float(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
+            f"(the last `run_all`, report included: "
+            f"{as_float(timing.get('session_s', timing.get('total_s'))) / 60:.1f} min; "
             f"{timing.get('mode')}, {plural(timing.get('workers'), 'worker')})."
         )
     out.append(run + _versions(present) + "\n")

@@ -232,11 +232,14 @@ def resolution_note(learning: Mapping[str, Any]) -> str:
     if cut := learning.get("open_critic"):
         promoted = ""
         if learning.get("promoted_at_budget"):
-            promoted = " (its converged rows make the policy: at_budget = promote)"
+            promoted = " (its rows that passed the convergence test make the policy: at_budget = promote)"
         note += (
-            f"; the critic the budget cut off{promoted} found dropping significantly better in {cut['drop']} "
-            f"and keeping in {cut['keep']} of the {cut['compared']} states it compared"
+            f"; in the critic the budget cut off{promoted}, Q(drop) - Q(keep) had a significant sign for "
+            f"dropping in {cut['drop']} and for keeping in {cut['keep']} of the {cut['compared']} states it "
+            "compared"
         )
+        if promoted and not learning.get("decided") and cut["drop"] + cut["keep"]:
+            note += " (none of them yet within the convergence test's tolerance)"
     return note
 
 
@@ -338,10 +341,11 @@ def why_not(
     never = means.get("never", math.nan)
     best = best_baseline(means)
     if best is not None and math.isfinite(never) and never > 0:
-        gain = means[best] / never
+        gain, ours = means[best] / never, means.get("ours", math.nan) / never
         parts.append(
-            f"the best baseline ({LABELS.get(best, best)}) reaches {gain:.2f} of Never's E here, while the "
-            f"paper's ours reaches {paper_gain:.2f} ({source})"
+            f"the best baseline ({LABELS.get(best, best)}) reaches {gain:.2f} of Never's E here"
+            f"{f' (ours {ours:.2f})' if math.isfinite(ours) else ''}, while the paper's best approach "
+            f"(its ours) reaches {paper_gain:.2f} ({source}): how much markers can gain at all"
         )
         std, n = (spread or {}).get(best, (math.nan, 0))
         edge = significance_threshold(means[best], std, n, ALPHA)

@@ -239,7 +239,7 @@ def paired_effects(pc: Mapping[str, Any]) -> str:
     """What the Manhattan driver's paired critic (its meta.json entry ``pc``) measured: the range of its Q
     differences, their standard errors and the policy's p(drop); the table and the report both say it."""
     if not pc.get("states"):
-        return "it estimated no difference"
+        return "it measured no difference yet (none passed its convergence test), so its policy is the prior"
     (lo, hi), (se_lo, se_hi), (p_lo, p_hi) = pc["diff"], pc["se"], pc["p_drop"]
     return (f"its {pc['states']} differences Q(drop) - Q(keep) lie between {lo:+.2f} and {hi:+.2f} E "
             f"(standard errors {se_lo:.2f} to {se_hi:.2f}), and p(drop) between {p_lo:.3f} and {p_hi:.3f}")

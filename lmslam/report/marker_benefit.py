@@ -80,8 +80,8 @@ def section(res: Results) -> tuple[str, list[str]]:
             notes.append(
                 f"Markers gain less in `{m.get('environment')}` than in the paper's Table II: the best "
                 f"baseline or heuristic keeps >= {low:.2f} of Never's E at every odometry noise from {span} "
-                "(the "
-                f"paper's Always {PAPER_RATIOS['always']:.2f}); see the marker_benefit section."
+                f"(the paper's Always {PAPER_RATIOS['always']:.2f}; {m.get('runs')} runs per approach and "
+                f"scale, Never's E at x{at:g} {with_ci(never)}); see the marker_benefit section."
             )
         lines.append(text + "\n")
     if scales:
@@ -104,7 +104,8 @@ def section(res: Results) -> tuple[str, list[str]]:
                 f"of the poses lie beyond chi2_3(0.999) (0.1 % if consistent; median NEES "
                 f"{as_float(mine.get('median')):.2f} against 2.37): {verdict}. Rebuilt every scan "
                 f"(`slam.local_map_scans = 1`) it is {as_float(every.get('beyond_999')):.1%} "
-                f"({as_float(every.get('median')):.2f}).{_own_associations(honest.get(OWN_ASSOCIATIONS))}\n"
+                f"({as_float(every.get('median')):.2f}).{_own_associations(honest.get(OWN_ASSOCIATIONS))}"
+                f"{_overconfident_elsewhere(m.get('pose_consistency') or {}, at)}\n"
             )
         gains = m.get("gain_by_returns", {}).get(f"{at:g}", {})
         if gains:
@@ -161,6 +162,17 @@ def _plain_rule(res: Results, approaches: Sequence[str], scales: Sequence[float]
         best, who = min(ratios)
         text += f" The best deployment keeps {best:.2f} of it ({LABELS.get(who, who)})."
     return [text + "\n"]
+
+
+def _overconfident_elsewhere(consistency: Mapping[str, Mapping[str, Any]], at: float) -> str:
+    """The other noise scales where the configured estimator is over-confident (over 1 % of the poses
+    beyond chi2_3(0.999), ten times a consistent one's tail): a ratio measured there comes from gates
+    that are too narrow."""
+    shares = {k: as_float(v.get("beyond_999")) for k, v in (consistency.get("as configured") or {}).items()}
+    over = [f"x{k} ({share:.1%})" for k, share in shares.items() if k != f"{at:g}" and share > 0.01]
+    if not over:
+        return ""
+    return f" As configured it is over-confident at {', '.join(over)}: the gates there are too narrow."
 
 
 #: marker_benefit's pose-consistency row with NN's own associations (its FRONT_ENDS label).
