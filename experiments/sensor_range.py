@@ -78,6 +78,18 @@ def range_label(r: float) -> str:
     return f"{r:g} m"
 
 
+def figure4_title(radius: float, learned: Any) -> str:
+    """A panel's title in Fig. 4: the range and, when its learning did not converge, why, and whether any
+    cell is learned at all (the figure is titled "learned"; a panel of the prior alone should say so)."""
+    from lmslam.plots.policy import policy_grid
+
+    title = f"sensor range {range_label(radius)}"
+    if learned.converged:
+        return title
+    prior = "" if policy_grid(learned.policy)[1].any() else "; every cell the prior"
+    return f"{title}\nnot converged ({learned.stop_reason}){prior}"
+
+
 class SensorRange(Experiment):
     name = "sensor_range"
     title = "Fig. 4: adaptation of the learned policy to the detector range (Sec. V-D)"
@@ -230,11 +242,11 @@ class SensorRange(Experiment):
             },
         )
         policies = [learned[r].policy for r in c.ranges]
-        titles = [f"sensor range {range_label(r)}" + ("" if learned[r].converged else
-                  f"\n(not converged: {learned[r].stop_reason})") for r in c.ranges]  # fmt: skip
-        for ext in ("png", "pdf"):
+        titles = [figure4_title(r, learned[r]) for r in c.ranges]
+        for ext in ("png", "pdf"):  # every class a decision point had: the doorway column is the claim's
             plot_policies(policies, self.folder.path / f"fig4.{ext}", titles,
-                          f"Fig. 4: learned p(drop | s), {self.environment}")  # fmt: skip
+                          f"Fig. 4: p(drop | s) of the policy learned per sensor range, {self.environment}",
+                          places=present)  # fmt: skip
         self.place_figure(shares, present)
 
     def place_figure(self, shares: Mapping[float, Any], present: Sequence[str]) -> None:

@@ -50,7 +50,9 @@ def test_the_tables_share_the_drops_of_ours_over_the_classes_with_decision_point
     cfg = tmp_path / "tiny.toml"
     cfg.write_text('ranges = [2.0, 1.0]\n[evaluation]\nruns = 3\napproaches = ["ours", "never"]\n')
     exp = SensorRange(parse_args("sensor_range", "t", ["--out", str(tmp_path / "out"), "--config", str(cfg)]))
-    monkeypatch.setattr(lmslam.plots.policy, "plot_policies", lambda *_: None)
+    drawn: list[dict] = []
+    monkeypatch.setattr(lmslam.plots.policy, "plot_policies",
+                        lambda *a, **kw: drawn.append({"args": a, **kw}))  # fmt: skip
     monkeypatch.setattr(exp, "place_figure", lambda *_: None)
     none = {**{f"drops_{p}": 0 for p in PLACE_KEYS}, **{f"decisions_{p}": 0 for p in PLACE_KEYS}}
     metrics = {"trans_err": 0.1, "rot_err": 0.01, "ate": 0.1, "E_unrecognised": 0.0, "marker_returns": 1,
@@ -76,6 +78,10 @@ def test_the_tables_share_the_drops_of_ours_over_the_classes_with_decision_point
     assert e_rows[1].startswith("| 2 m | Never | 6.00 ± ") and "| 0.021 | 0.0 | 1.0 |" in e_rows[1]
     meta = json.loads((tmp_path / "out" / "meta.json").read_text())
     assert meta["place_shares"]["1"]["n"] == 9 and meta["place_shares"]["1"]["drops"]["corridor"] == 1.0
+    # Fig. 4 has a column for every class a decision point had, learned or not (junction: never dropped at)
+    assert [d["places"] for d in drawn] == [["corridor", "junction"]] * 2  # PNG and PDF
+    titles = drawn[0]["args"][2]
+    assert titles[0] == "sensor range 2 m\nnot converged (budget); every cell the prior"
 
 
 def test_each_range_learns_in_a_folder_named_by_it(tmp_path) -> None:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lmslam.plots.policy import plot_policies, policy_grid, resolved_grid
+from lmslam.plots.policy import colour_ceiling, plot_policies, policy_grid, resolved_grid
 from lmslam.policy.state import StateBins
 from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.sim.interfaces import DecisionState
@@ -110,10 +110,10 @@ def test_fig4_shows_the_places_learned_cell_by_cell_hatched_where_none_converged
         hatched = {(x + 0.5, y + 0.5) for x, y in (p.get_xy() for p in ax.patches)}  # (column, row)
         assert hatched == {(j, i) for i in range(3) for j in range(2)} - {(cell[1], cell[0])}
         assert all(p.get_hatch() == "///" and not p.get_fill() for p in ax.patches)  # the colour shows
-    assert [ln.get_xydata().tolist() for ln in first.get_lines()] == [[[0.0, 0.0]]]  # the resolved cell's dot
+    assert [ln.get_xydata().tolist() for ln in first.get_lines()] == [[[0.0, 0.28]]]  # above its value
     assert not second.get_lines()
     assert first.get_ylabel() == "distance to nearest marker" and second.get_ylabel() == ""
-    assert colorbar.get_ylabel() == "p(drop | s)"
+    assert colorbar.get_ylabel() == "p(drop | s) (0-1)"  # a cell near 1: the paper's scale
     assert fig.get_suptitle() == "ranges"
     assert "dot: a choice there rests on a significant Q difference" in fig.texts[0].get_text()
 
@@ -137,3 +137,42 @@ def test_fig4s_key_wraps_to_the_figure_below_the_axes(tmp_path, drawn):
     box = key.get_window_extent(renderer)
     assert "\n" in key.get_text() and box.x1 <= fig.bbox.x1  # a one-column figure is narrow
     assert box.y1 <= min(ax.get_tightbbox(renderer).y0 for ax in fig.axes)  # the labels clear it
+
+
+def test_fig4_draws_every_place_asked_hatched_where_no_policy_learned_it(tmp_path, drawn):
+    """The doorway column the paper's claim is about is there even where nothing learned it."""
+    corridor = learned(idx(80, 4, 1.0, Place.CORRIDOR), [0.0, -1.0])
+    places = ["room", "doorway", "corridor"]
+    plot_policies([corridor, SoftmaxPolicy(BINS)], tmp_path / "fig4.png", places=places)
+    (fig,) = drawn
+    for ax in fig.axes[:2]:
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["room", "doorway", "corridor"]
+    hatched = {(x + 0.5, y + 0.5) for x, y in (p.get_xy() for p in fig.axes[0].patches)}
+    assert hatched == {(j, i) for i in range(3) for j in range(3)} - {(2, 0)}  # all but the learned cell
+    assert len(fig.axes[1].patches) == 9
+    with pytest.raises(ValueError, match="'hallway'"):
+        plot_policies([corridor], tmp_path / "x.png", places=["hallway"])
+
+
+def test_fig4s_colour_scale_fits_the_values_says_so_and_every_cell_prints_its_value(tmp_path, drawn):
+    """A policy near its prior (a few per cent everywhere) on a 0-1 scale looks white throughout."""
+    policy = SoftmaxPolicy(BINS, prior_drop=0.035)
+    plot_policies([policy], tmp_path / "fig4.png", ["2 m"], places=["corridor"])
+    (fig,) = drawn
+    ax, colorbar = fig.axes
+    (image,) = ax.images
+    assert image.get_clim() == (0.0, 0.05)
+    assert colorbar.get_ylabel() == "p(drop | s) (scale 0-0.05, not the paper's 0-1)"
+    assert sorted(t.get_text() for t in ax.texts) == ["0.035"] * 3
+    assert colour_ceiling([np.array([0.0, 0.011])]) == 0.02 and colour_ceiling([np.array([0.3, 0.95])]) == 1.0
+    assert colour_ceiling([np.array([0.02]), np.array([0.06])]) == 0.1  # one scale for all panels
+
+
+def test_fig4s_long_panel_titles_wrap_to_their_panel_and_do_not_overlap(tmp_path, drawn):
+    title = "sensor range 2 m\nnot converged (episode budget used up); every cell the prior"
+    plot_policies([SoftmaxPolicy(BINS)] * 3, tmp_path / "fig4.png", [title] * 3, places=["corridor"])
+    (fig,) = drawn
+    renderer = fig.canvas.get_renderer()
+    boxes = [ax.title.get_window_extent(renderer) for ax in fig.axes[:3]]
+    assert all(a.x1 < b.x0 for a, b in zip(boxes, boxes[1:], strict=False))
+    assert all(box.x0 >= 0 and box.x1 <= fig.bbox.x1 for box in boxes)
