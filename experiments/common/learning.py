@@ -147,10 +147,12 @@ def learn(
                 policy = learner.run(executor, max(4 * workers, 1), ckpt, on_batch, log)
         finally:
             bar.close()
-        plot_learning_curve(read_log(log), folder / cli.CURVE_FILE)
         policy.save(policy_file)
     policy = SoftmaxPolicy.load(policy_file)
     meta = policy.metadata
+    if (folder / cli.LOG_FILE).is_file():  # drawn on every call: a resume redraws it as the code draws it now
+        plot_learning_curve(read_log(folder / cli.LOG_FILE), folder / cli.CURVE_FILE, folder.name,
+                            str(meta.get("stop_reason", "")) or None)  # fmt: skip
     resolved, decided = policy.evidence(config.alpha)
     return Learned(
         policy,

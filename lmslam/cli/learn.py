@@ -172,8 +172,8 @@ def _learn(args: argparse.Namespace) -> int:
     bar.close()
     wall = time.perf_counter() - start
     policy.save(out / POLICY_FILE)
-    plot_learning_curve(read_log(log), out / CURVE_FILE)
     st = learner.state
+    plot_learning_curve(read_log(log), out / CURVE_FILE, out.name, st.reason)
     twins = f" and {st.twins} twins" if config.critic == "paired" else ""
     again = f"{st.wasted} run again under a new actor; how many depends on the batches, the policy does not"
     print(f"{st.reason}: {st.episode} episodes{twins} ({st.failures} failed, {again}), "

@@ -564,3 +564,22 @@ def test_a_bad_element_of_the_quick_table_is_named_as_the_quick_tables(tmp_path:
     line = text.replace(*swap).splitlines().index("approaches = [1]") + 1
     fix = "--set evaluation.approaches=... replaces it"
     assert str(err.value).endswith(f"(the [quick] table's value; {fix}) ({path}:{line})")
+
+
+def test_a_finished_learning_run_redraws_its_curve_titled_by_the_run_and_its_stop_reason(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A resume draws the curve as the code draws it now (an old results folder gets the new figure)."""
+    import lmslam.plots.learning
+
+    config = small_config(episodes=20)
+    folder = learn_folder(tmp_path, "t", config)
+    learn(folder, config, SerialExecutor(), 1, small_runner(), quiet=True)
+    (folder / "learning_curve.png").unlink()
+    calls: list[tuple] = []
+    draw = lmslam.plots.learning.plot_learning_curve
+    monkeypatch.setattr(lmslam.plots.learning, "plot_learning_curve", lambda *a: calls.append(a) or draw(*a))
+    learned = learn(folder, config, SerialExecutor(), 1, small_runner(), quiet=True)
+    ((_, out, run, reason),) = calls
+    assert out == folder / "learning_curve.png" and out.is_file()
+    assert run == folder.name and reason == learned.stop_reason != ""

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from lmslam.errors import DataFormatError
-from lmslam.plots.learning import plot_learning_curve, read_log
+from lmslam.plots.learning import learning_title, plot_learning_curve, read_log
 
 COLUMNS = ("episode", "generation", "environment", "failed", "E", "actor_mean_E")
 
@@ -85,7 +85,8 @@ def test_the_axis_reaches_the_99th_percentile_or_the_highest_mean_not_an_outlier
     e = [1.0] * 199 + [1000.0]  # one outlier among 200
     plot_learning_curve(curve(e, [0] * 200, [0] * 200, [np.nan] + [2.0] * 199), tmp_path / "curve.png")
     (ax,) = drawn
-    assert ax.get_ylim() == pytest.approx((0.0, 1.15 * 2.0))  # the mean of 2 (the first row's unknown)
+    top = 1.15 * 2.0  # the mean of 2 (the first row's unknown)
+    assert ax.get_ylim() == pytest.approx((-0.04 * top, top))
 
 
 def test_a_curve_of_zeros_or_of_failures_only_still_has_an_axis(tmp_path: Path, drawn) -> None:
@@ -93,7 +94,30 @@ def test_a_curve_of_zeros_or_of_failures_only_still_has_an_axis(tmp_path: Path, 
     plot_learning_curve(curve([0.0] * 3, [0] * 3, [1] * 3, [np.nan] * 3), tmp_path / "failed.png")
     plot_learning_curve(curve([2.0, 1.0], [0] * 2, [0, 1], [2.0] * 2), tmp_path / "one.png")
     zeros, failed, one = drawn
-    assert zeros.get_ylim() == (0.0, 1.0)  # a flat line at the bottom
+    assert zeros.get_ylim() == pytest.approx((-0.04, 1.0))  # a flat line near the bottom
     assert [t.get_text() for t in failed.get_legend().get_texts()][-1] == "3 failed episodes (not shown)"
     assert len(failed.collections[0].get_offsets()) == 0
     assert [t.get_text() for t in one.get_legend().get_texts()][-1] == "1 failed episode (not shown)"
+
+
+def test_episodes_with_e_0_lie_inside_the_axes_above_its_bottom_edge(tmp_path: Path, drawn) -> None:
+    """E = 0 on the bottom spine is hard to see: the axis starts a little below 0."""
+    log = curve([0.0, 3.0, 0.0, 5.0], [0] * 4, [0] * 4, [0.0, 1.5, 1.0, 2.0])
+    plot_learning_curve(log, tmp_path / "c.png")
+    (ax,) = drawn
+    bottom, top = ax.get_ylim()
+    assert bottom < 0.0 and -bottom >= 0.03 * top
+    (dots,) = ax.collections
+    assert (dots.get_offsets()[:, 1] == 0.0).sum() == 2
+
+
+def test_the_curve_is_titled_by_its_run_environments_episodes_and_stop_reason(tmp_path: Path, drawn) -> None:
+    log = curve([1.0, 2.0, 3.0], [0] * 3, [0] * 3, [1.0, 1.5, 2.0])
+    log["environment"] = np.array(["fr101", "manhattan", "fr101"])
+    plot_learning_curve(log, tmp_path / "c.png", "fold-fr101-7a56", "episode budget used up")
+    (ax,) = drawn
+    assert ax.get_title() == ("Learning curve: fold-fr101-7a56\n"
+                              "fr101, manhattan; 3 episodes; stopped: episode budget used up")  # fmt: skip
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "mean E of the actor (no critic became actor)" in labels  # no switch: the starting actor's
+    assert learning_title({}) == "Learning curve" and learning_title({}, "r") == "Learning curve: r"
