@@ -70,7 +70,8 @@ def error_bars(
             ax.legend(fontsize=7, frameon=False, loc="best")
         ax.axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)
     if relative:
-        title += (f"\nbelow: relative to {approach_label(reference)}'s mean (its CI over that mean); "
+        ref = approach_label(reference)
+        title += (f"\nbelow: relative to {ref}'s mean (bars: each approach's CI divided by that mean); "
                   "diamonds: the paper's, relative to its own")  # fmt: skip
     fig.suptitle(title, fontsize=10)
     style.save(fig, out, pdf=True)
@@ -122,8 +123,9 @@ def grouped_bars(
         _grouped(axes[1], scaled, groups, approaches, f"{ylabel} / {approach_label(reference)}'s",
                  {(g, a): v / paper.get((g, reference), np.nan) for (g, a), v in paper.items()})  # fmt: skip
         axes[1].axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)
-        axes[1].set_title(f"Relative to {approach_label(reference)} in the same environment (its CI over "
-                          "that mean); diamonds: the paper's", fontsize=9)  # fmt: skip
+        axes[1].set_title(f"Relative to {approach_label(reference)}'s mean in the same environment (bars: "
+                          "each approach's CI divided by that mean); diamonds: the paper's",
+                          fontsize=9)  # fmt: skip
     style.save(fig, out, pdf=True)
     return out
 
@@ -154,6 +156,10 @@ def _grouped(ax: Any, cells: Mapping[tuple[str, str], tuple[float, float]], grou
     ax.legend(fontsize=7, frameon=False, ncol=4)
 
 
+#: The key of the ratio panels' error bars (`sweep_curves`): what the interval is of, and what it leaves out.
+RATIO_BARS = "bars: 95 % CI of each approach's mean E, divided by Never's mean E (Never's own CI left out)"
+
+
 def sweep_curves(
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
@@ -163,19 +169,24 @@ def sweep_curves(
     title: str,
     xlabel: str,
     ticks: Sequence[str],
-    note: str = "bands: 95 % CI (over Never's mean)",
+    note: str = RATIO_BARS,
     paper_ratio: Mapping[str, float] | None = None,
     where: Mapping[str, Any] | None = None,
 ) -> str:
     """Two panels over one numeric setting swept (``column``'s ``values``, equally spaced, as ``ticks``):
-    E per approach with its 95 % CI, and E relative to Never's under the same value (``note`` heads it).
-    ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed lines in the approach's colour,
-    so the gap between the paper's regime and ours is one glance. ``where`` selects summary rows."""
+    E per approach with its 95 % CI, and E relative to Never's under the same value (``note`` heads it),
+    each approach's CI divided by Never's mean as error bars, side by side (shaded bands of six approaches
+    overlap into one block). ``paper_ratio`` (approach -> ratio) draws the paper's ratios as dashed lines in
+    the approach's colour, each named in the legend, so the gap between the paper's regime and ours is one
+    glance. The ratio axis reaches the highest bar and line: nothing is cut off. ``where`` selects summary
+    rows."""
     paper, where = paper_ratio or {}, where or {}
     rows = {(float(r[column]), r["approach"]): r for r in summary
             if r["metric"] == "E" and all(r.get(k) == v for k, v in where.items())}  # fmt: skip
     xs = np.arange(len(values), dtype=float)
-    fig, (left, right) = style.new_figure(ncols=2, width=4.2, height=3.6)
+    fig, (left, right) = style.new_figure(ncols=2, width=4.4, height=3.8)
+    tops = [1.0, *paper.values()]
+    shown = [a for a in approaches if a != "never"]
     for k, a in enumerate(approaches):
         cells = [rows.get((float(v), a)) for v in values]
         mean = np.array([c["mean"] if c else np.nan for c in cells])
@@ -185,30 +196,32 @@ def sweep_curves(
         dodge = xs + 0.06 * (k - (len(approaches) - 1) / 2)  # side by side, so the CIs stay readable
         left.errorbar(dodge, mean, yerr=np.nan_to_num(half), color=color, marker="o", ms=3, capsize=2, lw=1,
                       label=approach_label(a))  # fmt: skip
-        if a != "never":
-            right.plot(xs, ratio, color=color, marker="o", ms=3, lw=1)  # the left panel's legend names it
-            scale = np.divide(ratio, mean, out=np.full_like(ratio, np.nan), where=mean > 0)  # 1 / Never's E
-            band = ((mean - half) * scale, (mean + half) * scale)
-            right.fill_between(xs, *band, color=color, alpha=0.07, lw=0)
-            if a in paper:
-                right.axhline(paper[a], color=color, lw=0.8, ls="--")
-    for a in [a for a in paper if a not in approaches]:  # the paper's learned policy, say
-        right.axhline(paper[a], color=APPROACH_COLORS.get(a, "0.5"), lw=0.8, ls="--",
-                      label=f"paper: {approach_label(a)}")  # fmt: skip
+        if a == "never":
+            continue
+        scale = np.divide(ratio, mean, out=np.full_like(ratio, np.nan), where=mean > 0)  # 1 / Never's E
+        spread = np.nan_to_num(half * scale)
+        dodge = xs + 0.07 * (shown.index(a) - (len(shown) - 1) / 2)
+        right.errorbar(dodge, ratio, yerr=spread, color=color, marker="o", ms=3, capsize=2, lw=0.9,
+                       elinewidth=0.8)  # fmt: skip
+        tops += [float(t) for t in ratio + spread if np.isfinite(t)]
+    for a, value in paper.items():  # the paper's learned policy too, though it does not run here
+        right.axhline(value, color=APPROACH_COLORS.get(a, "0.5"), lw=0.8, ls="--", zorder=1,
+                      label=f"{approach_label(a)} {value:.2f}")  # fmt: skip
     for ax in (left, right):
         ax.set_aspect("auto")
         ax.set_xticks(xs, list(ticks))
-        ax.set_xlabel(xlabel)
+        ax.set_xlabel(textwrap.fill(xlabel, 44))  # two panels' labels side by side
         ax.grid(color="0.9", zorder=0)
     left.set_ylabel("E")
     left.set_ylim(bottom=0)
     left.legend(fontsize=7, frameon=False)
     right.axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8)
-    right.set_ylim(0, max(1.2, float(np.nanmax([r["ratio_to_reference"] for r in rows.values()] + [1.0]))))
+    right.set_ylim(0, 1.08 * max(1.2, max(tops)))
     right.set_ylabel("E / E of Never")
-    right.set_title(note, fontsize=7)
-    if right.get_legend_handles_labels()[0]:
-        right.legend(fontsize=6.5, frameon=False, loc="lower left")
+    right.set_title(textwrap.fill(note, 60), fontsize=7)
+    if paper:  # the left panel's legend names the approaches' colours
+        right.legend(fontsize=6.5, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                     title="dashed: the paper's\nE / E of Never", title_fontsize=6.5)  # fmt: skip
     fig.suptitle(title, fontsize=10)
     style.save(fig, out, pdf=True)
     return out

@@ -719,7 +719,7 @@ class MarkerBenefit(Experiment):
             },
             ours="never",
         )
-        from experiments.figures import gain_curves, headroom_scatter, sweep_curves
+        from experiments.figures import RATIO_BARS, gain_curves, headroom_scatter, sweep_curves
 
         sweep_curves(
             summary,
@@ -731,8 +731,7 @@ class MarkerBenefit(Experiment):
             f"({ev.runs} runs per point, 95 % CI)",
             "odometry noise (sigma scale)",
             [f"x{s:g}" for s in scales],
-            "bands: 95 % CI (over Never's mean); dashed: the paper's\n"
-            "Table II averages, over its own environments",
+            f"{RATIO_BARS}; dashed: the paper's Table II averages, over its own environments",
             paper_ratio=PAPER_RATIOS,
         )
         gain_curves(

@@ -70,3 +70,32 @@ def test_the_headroom_scatter_shows_the_choice_on_several_draws_only_when_there_
     figures.headroom_scatter(first, test, picks, fixed, select_draws, "x.png", "t")
     (fig,) = drawn
     assert fig.axes[0].get_legend_handles_labels()[1] == keys
+
+
+def sweep_row(scale: float, approach: str, mean: float, half: float, never: float) -> dict:
+    return {"noise_scale": scale, "approach": approach, "metric": "E", "mean": mean, "half": half,
+            "ratio_to_reference": mean / never}  # fmt: skip
+
+
+def test_the_ratio_panel_has_dodged_error_bars_nothing_cut_off_every_paper_line_named(drawn: list) -> None:
+    """Six shaded CI bands overlap into one block; a ratio above the old top (max of the ratios) lost its
+    bar; only the paper's line of an approach not run was named."""
+    from matplotlib.collections import PolyCollection
+
+    nevers = {1.0: 2.0, 2.0: 4.0}
+    summary = [sweep_row(s, a, m, h, nevers[s]) for s in nevers
+               for a, m, h in (("always", 1.0 * s, 0.5), ("random", 2.3 * s, 3.0), ("never", nevers[s], 1.0))]
+    paper = {"ours": 0.18, "always": 0.35, "random": 0.49}
+    figures.sweep_curves(summary, ["always", "random", "never"], "noise_scale", [1.0, 2.0], "x.png", "t",
+                         "noise", ["x1", "x2"], paper_ratio=paper)  # fmt: skip
+    (fig,) = drawn
+    right = fig.axes[1]
+    assert not [c for c in right.collections if isinstance(c, PolyCollection)]  # no bands
+    bars = right.containers
+    assert len(bars) == 2  # one error bar series per approach but Never
+    xs = [tuple(np.round(b.lines[0].get_xdata(), 3)) for b in bars]
+    assert xs[0] != xs[1] and all(abs(x - round(x)) < 0.1 for pair in xs for x in pair)  # side by side
+    assert right.get_ylim()[1] >= 2.3 / 2.0 + 3.0 / 2.0  # random's ratio at x1 and the top of its CI
+    labels = right.get_legend().get_texts()
+    assert [t.get_text() for t in labels] == ["Our approach 0.18", "Always 0.35", "Random 0.49"]
+    assert right.get_title().replace("\n", " ") == figures.RATIO_BARS
