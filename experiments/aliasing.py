@@ -52,6 +52,15 @@ class AliasingConfig(SweepConfig):
         super().__post_init__()
 
 
+def variant_tick(false_probability: float, kernel: str) -> str:
+    """A variant as the bar chart's axis names it, in words (the tables' "false 0.01, none" is short for
+    "false loop closures with probability 0.01 per step, a Gaussian back end")."""
+    aliasing = (f"false loops\n{false_probability:g} per step" if false_probability > 0
+                else "no false loops\n")  # fmt: skip
+    back_end = "Gaussian back end" if kernel == "none" else f"{kernel.capitalize()} kernel"
+    return f"{aliasing}\n{back_end}"
+
+
 class Aliasing(VariantSweep):
     name = "aliasing"
     title = "Beyond the paper: what markers gain when place recognition aliases"
@@ -84,7 +93,10 @@ class Aliasing(VariantSweep):
             c, where = self.config, environment_title(env)
             title = f"E in {where}, P = {c.probability:g} ({c.evaluation.runs} runs, 95 % CI)"
             out = self.figure(f"bars-{env}")
-            grouped_bars(cells, meta["variant_labels"], c.evaluation.approaches, out, title)
+            ticks = [variant_tick(o["sim.loop_closures.false_probability"], o["slam.robust_kernel"])
+                     for _, o in self.variants().values()]  # fmt: skip
+            grouped_bars(cells, meta["variant_labels"], c.evaluation.approaches, out, title, ticks=ticks,
+                         xlabel="false loop closures (place recognition aliasing), back end")  # fmt: skip
             drawn[f"bars-{env}.png"] = f"Aliasing, {where}"
         return drawn
 

@@ -105,16 +105,22 @@ def grouped_bars(
     ylabel: str = "E",
     paper: Mapping[tuple[str, str], float] | None = None,
     reference: str = "never",
+    ticks: Sequence[str] | None = None,
+    xlabel: str = "",
 ) -> str:
     """Bars per group (e.g. environment) and approach: ``cells[(group, approach)] = (mean, CI half-width)``
     (NaN half: no error bar). ``paper[(group, approach)]`` adds a second panel: each mean relative to
-    ``reference``'s in its group, with the paper's ratios as black diamonds (as in `error_bars`)."""
+    ``reference``'s in its group, with the paper's ratios as black diamonds (as in `error_bars`).
+    ``ticks``: the groups as the axis names them (the groups themselves without), ``xlabel`` under it."""
     relative = bool(paper) and reference in approaches
     fig, axes = style.new_figure(width=1.6 + 0.18 * len(groups) * len(approaches), height=3.8,
                                  nrows=2 if relative else 1)  # fmt: skip
     nan = (np.nan, np.nan)
     _grouped(axes[0], cells, groups, approaches, ylabel)
     axes[0].set_title(title, fontsize=9)
+    for ax in axes:
+        ax.set_xticks(range(len(groups)), list(ticks or groups), fontsize=8)
+        ax.set_xlabel(xlabel, fontsize=8)
     if relative:
         assert paper is not None
         ref = {g: cells.get((g, reference), nan)[0] for g in groups}

@@ -133,6 +133,25 @@ def test_aliasing_end_to_end(tmp_path: Path) -> None:
     assert "![Aliasing, office-6](aliasing/bars-office-6.png)" in report
 
 
+def test_the_aliasing_bars_name_each_variant_in_words(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """The tables' "false 0.01, none" is shorthand; the figure's axis says what it means."""
+    import experiments.figures
+    from experiments.aliasing import variant_tick
+    from experiments.common.cli import parse_args
+
+    assert variant_tick(0.01, "none") == "false loops\n0.01 per step\nGaussian back end"
+    assert variant_tick(0.0, "cauchy") == "no false loops\n\nCauchy kernel"  # the lines align across bars
+    calls: list[dict] = []
+    monkeypatch.setattr(experiments.figures, "grouped_bars", lambda *a, **kw: calls.append(kw))
+    exp = Aliasing(parse_args("aliasing", "t", ["--out", str(tmp_path / "x"), "--estimate"]))
+    labels = ["false 0, none", "false 0.01, none", "false 0, cauchy", "false 0.01, cauchy"]
+    exp.draw([], {"environments": ["manhattan"], "variant_labels": labels})
+    (kw,) = calls
+    assert kw["ticks"] == [variant_tick(0.0, "none"), variant_tick(0.01, "none"), variant_tick(0.0, "cauchy"),
+                           variant_tick(0.01, "cauchy")]  # fmt: skip
+    assert "back end" in kw["xlabel"]
+
+
 @pytest.mark.parametrize("driver", [RobustBackend, Aliasing])
 def test_every_variant_runs_its_kernel_at_the_configured_scale(tmp_path: Path, driver: type) -> None:
     from experiments.common.cli import parse_args
