@@ -7,6 +7,10 @@ the data set's own sensor model. There is no place class outdoors, so the policy
 left and the distance to the nearest marker; Density is not applicable (no obstacles to measure), as in
 the paper. The policy is learned and evaluated on the same run, as in the paper.
 
+The ground-truth replays (the odometry calibration, the reference run) and the runs Fig. 5 draws are kept in
+the results folder (`experiments.common.cache`, ``replays/``), keyed by the configs they depend on: a resume
+with nothing to do replays nothing.
+
     python -m experiments.victoria_park [--quick] [--force] [--workers N] [--out DIR]
 """
 
@@ -15,16 +19,18 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
+from functools import partial
 from typing import Any
 
 import numpy as np
 
+from experiments.common.cache import ReplayCache
 from experiments.common.evaluation import make_approach, split_variant, variant_summaries
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
 from experiments.common.runs import METRICS, evaluate
 from experiments.common.settings import Evaluation, RobustVariant, Timing, episode_seeds
-from experiments.common.tables import nothing_learned, reference_name, results_sections
+from experiments.common.tables import approach_label, nothing_learned, reference_name, results_sections
 from experiments.manhattan import representative_seed, robust_section
 from lmslam.config import identity, replace
 from lmslam.learn.config import LearnConfig
@@ -32,7 +38,7 @@ from lmslam.policy import policy_identity
 from lmslam.results import fingerprint, summarize_runs
 from lmslam.sim.episode import EpisodeConfig
 from lmslam.sim.interfaces import EpisodeResult, Policy
-from lmslam.sim.replay_deployment import ReplayDeployment, ReplayDeploymentConfig
+from lmslam.sim.replay_deployment import Reference, ReplayDeployment, ReplayDeploymentConfig, reference_run
 from lmslam.slam.config import SlamConfig
 
 
@@ -94,6 +100,7 @@ class VictoriaPark(Experiment):
             )
         self.deployment: ReplayDeployment | None = None
         self._odometry_scale: dict[tuple[str, float], tuple[float, float, float]] = {}  # per kernel
+        self.cache = ReplayCache(self.folder.path, force=self.folder.force, read_only=args.estimate)
 
     def _tag(self) -> str:
         c = self.config
@@ -119,14 +126,37 @@ class VictoriaPark(Experiment):
         if not c.calibrate_odometry:
             return slam
         kernel = (slam.robust_kernel, slam.robust_scale)
-        if kernel not in self._odometry_scale:  # one ground-truth replay per kernel, cached
-            from lmslam.sim.replay_deployment import dataset_slice
-            from lmslam.slam.replay import calibrate_odometry
-
-            data = dataset_slice(c.dataset, c.deployment.poses)
+        if kernel not in self._odometry_scale:  # one ground-truth replay per kernel, kept (`ReplayCache`)
             model = replace(c.slam, robust_kernel=kernel[0], robust_scale=kernel[1])
-            self._odometry_scale[kernel] = calibrate_odometry(data, model)
+
+            def calibrate() -> dict[str, Any]:
+                from lmslam.sim.replay_deployment import dataset_slice
+                from lmslam.slam.replay import calibrate_odometry
+
+                return {"scale": calibrate_odometry(dataset_slice(c.dataset, c.deployment.poses), model)}
+
+            kept = self.cache.get("odometry", (c.dataset, c.deployment.poses, identity(model)), calibrate)
+            scale = tuple(float(x) for x in kept["scale"])
+            self._odometry_scale[kernel] = (scale[0], scale[1], scale[2])
         return replace(slam, odometry_noise_scale=self._odometry_scale[kernel])
+
+    def _reference_parts(self, slam: SlamConfig) -> tuple[Any, ...]:
+        """What the reference run depends on, as its entry in the cache is keyed."""
+        c = self.config
+        return (c.dataset, identity(c.deployment), identity(slam))
+
+    def _deployment(self, slam: SlamConfig) -> ReplayDeployment:
+        """`ReplayDeployment.prepare`, its reference run (a ground-truth replay) kept in the cache."""
+        c = self.config
+
+        def compute() -> dict[str, Any]:
+            print(f"[{self.name}] reference run with the ground-truth associations ...", flush=True)
+            ref = reference_run(c.dataset, c.deployment, slam)
+            return {"path": ref.path, "features": ref.features, "detection_rate": ref.detection_rate}
+
+        kept = self.cache.get("reference", self._reference_parts(slam), compute)
+        reference = Reference(kept["path"], kept["features"], float(kept["detection_rate"]))
+        return ReplayDeployment(c.dataset, c.deployment, slam, reference)
 
     def _tasks(
         self, deployment: ReplayDeployment | None, learned: Any
@@ -169,16 +199,41 @@ class VictoriaPark(Experiment):
         plan = self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
         tasks, robust = self._tasks(None, planned_policy(folder, lc))
         plan += self.estimate_tasks(tasks + robust, ep_s)
-        plan.seconds += ep_s  # the reference replay
+        # the reference replay and Fig. 5's runs, unless kept (the runs still to do are kept as they run)
+        nn = c.evaluation.associations[0]
+        replays = 0 if self.cache.has("reference", *self._reference_parts(self._slam(nn))) else 1
+        if all(t.key in self.journal for t in tasks):
+            keys = {self.journal.key_of(t.key) for t in tasks}
+            rows = [r for r in self.journal.rows() if self.journal.key_of(r) in keys]
+            replays += sum(not self.cache.has("fig5", *self._run_parts(t)) for t in self._shown(tasks, rows))
+        plan.seconds += ep_s * replays
         return plan
+
+    def _run_parts(self, task: ReplayTask) -> tuple[Any, ...]:
+        """What a run depends on, as its entry in the cache is keyed: its journal key (the fingerprint in
+        it covers the policy, the data set, the deployment and the SLAM config)."""
+        return (list(self.journal.key_of(task.key)),)
+
+    def _shown(self, tasks: Sequence[ReplayTask], rows: Sequence[Mapping[str, Any]]) -> list[ReplayTask]:
+        """The runs Fig. 5 shows (`figure5`): Never's first run (it runs once) and the reference's at the
+        median-gain seed (none without one: no gain to show)."""
+        ev = self.config.evaluation
+        assoc = ev.associations[0]
+        seed = representative_seed(rows, assoc, reference=ev.reference)
+        shown = []
+        for approach, any_seed in (("never", True), (ev.reference, False)):
+            task = next((t for t in tasks if t.key["approach"] == approach and t.key["association"] == assoc
+                         and (any_seed or t.key["seed"] == seed)), None)  # fmt: skip
+            if task is not None:
+                shown.append(task)
+        return shown
 
     def run(self, executor: Executor) -> None:
         c, ev = self.config, self.config.evaluation
         lc = self._learn_config()
         self.write_manifest({"learning_root": lc.seed}, ev)
-        print(f"[{self.name}] reference run with the ground-truth associations ...", flush=True)
         nn = ev.associations[0]
-        deployment = ReplayDeployment.prepare(c.dataset, c.deployment, self._slam(nn))
+        deployment = self._deployment(self._slam(nn))
         learned = None
         if ev.learns:
             learned = learn(
@@ -252,8 +307,9 @@ class VictoriaPark(Experiment):
         kept: Mapping[tuple[Any, ...], EpisodeResult],
     ) -> None:
         """Fig. 5: estimates without markers, with the markers of ours (the evaluation's reference without
-        it; the median-gain seed), and with the ground-truth associations. Runs finished in an earlier
-        session are recomputed (same seed, same numbers: checked against the journal)."""
+        it; the median-gain seed, named in the title), and with the ground-truth associations. A run this
+        session did not keep is taken from the cache, or recomputed (same seed, same numbers: checked
+        against the journal) and cached."""
         from experiments.figures import MapPanel, map_panels
 
         ev = self.config.evaluation
@@ -261,35 +317,53 @@ class VictoriaPark(Experiment):
         seed = representative_seed(rows, assoc, reference=ev.reference)
         ref = deployment.reference
         panels = []
-        # Never's first run (it runs once), the reference's at the seed (none without one: no gain to show)
-        shown = (("never", "without markers (Never)", True),
-                 (ev.reference, f"markers deployed by {reference_name(ev.reference)}", False))  # fmt: skip
-        for approach, label, any_seed in shown:
-            task = next(
-                (
-                    t
-                    for t in tasks
-                    if t.key["approach"] == approach
-                    and t.key["association"] == assoc
-                    and (any_seed or t.key["seed"] == seed)
-                ),
-                None,
-            )
-            if task is None:
-                continue
-            r = kept.get(self.journal.key_of(task.key)) or task()
+        for task in self._shown(tasks, rows):
+            approach = task.key["approach"]
+            result = kept.get(self.journal.key_of(task.key))
+            if result is not None:
+                self.cache.store("fig5", panel_arrays(result), *self._run_parts(task))
+                arrays = panel_arrays(result)
+            else:
+                arrays = self.cache.get("fig5", self._run_parts(task), partial(_run_panel, task))
+            e = float(arrays["E"])
             recorded = self.journal.get(task.key)
-            if recorded is not None and recorded["E"] != r.E:
+            if recorded is not None and recorded["E"] != e:
                 print(
-                    f"[{self.name}] warning: {approach} seed {task.seed} gave E = {r.E:g} now, "
+                    f"[{self.name}] warning: {approach} seed {task.seed} gave E = {e:g} now, "
                     f"{recorded['E']:g} in the journal",
                     flush=True,
                 )
-            panels.append(MapPanel(f"{label}: E = {r.E:g}", r.est_path, r.features_est, r.markers_est))
+            label = ("without markers (Never)" if approach == "never"
+                     else f"markers deployed by {reference_name(ev.reference)}")  # fmt: skip
+            panels.append(MapPanel(f"{label}: E = {e:g}", arrays["est_path"], arrays["features_est"],
+                                   arrays["markers_est"]))  # fmt: skip
         panels.append(
             MapPanel("ground-truth associations (reference)", ref.path, ref.features, np.zeros((0, 2)))
         )
-        map_panels(panels, self.figure("fig5"), f"Fig. 5: estimated landmarks and path, {deployment.name}")
+        title = figure5_title(deployment.name, seed, ev.reference, rows, assoc)
+        map_panels(panels, self.figure("fig5"), title)
+
+
+def figure5_title(name: str, seed: int | None, reference: str, rows: Sequence[Mapping[str, Any]],
+                  association: str) -> str:  # fmt: skip
+    """Fig. 5's title: which seed the middle panel shows and why (as Fig. 1's does)."""
+    title = f"Fig. 5: estimated landmarks and path, {name}"
+    if seed is None:
+        return title
+    seeds = {r["seed"] for r in rows if r["approach"] == reference and r["association"] == association
+             and not r["failed"]}  # fmt: skip
+    return (f"{title}, seed {seed} (the run with the median gain of {approach_label(reference)} over Never, "
+            f"of {len(seeds)} seeds)")  # fmt: skip
+
+
+def _run_panel(task: ReplayTask) -> dict[str, Any]:
+    return panel_arrays(task())
+
+
+def panel_arrays(result: EpisodeResult) -> dict[str, Any]:
+    """What Fig. 5 draws of a run, as the cache keeps it."""
+    return {"E": result.E, "est_path": result.est_path, "features_est": result.features_est,
+            "markers_est": result.markers_est}  # fmt: skip
 
 
 if __name__ == "__main__":

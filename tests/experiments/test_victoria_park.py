@@ -146,3 +146,49 @@ def test_without_ours_fig_5_shows_the_first_approach_and_learns_nothing(tmp_path
     why = "Nothing learned: 'ours' is not among evaluation.approaches, so every comparison is of Equidistant"
     assert table.count(why) == 1 and "Policy learned" not in table and "ours" not in table.replace(why, "")
     assert {r["approach"] for r in meta["robust_backend"]["summary"]} == {"equidistant", "never"}
+
+
+def test_a_resume_with_nothing_to_do_replays_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The ground-truth replays (odometry calibration, reference run) and Fig. 5's runs are kept in the
+    results folder: a resume replays none of them, says so in its estimate, and draws the same Fig. 5."""
+    import importlib
+
+    import experiments.victoria_park as vp
+    import lmslam.sim.replay_deployment
+
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY.replace("[robust_backend]\nruns = 2", "[robust_backend]\nruns = 0"))
+    out = tmp_path / "victoria_park"
+    args = ["--config", str(cfg), "--out", str(out), "--quiet", "--workers", "1"]
+    assert main(VictoriaPark, args) == 0
+    first = {name: (out / name).read_bytes() for name in ("runs.csv", "summary.csv", "table.md", "fig5.png")}
+    capsys.readouterr()
+
+    def replayed(*_: object, **__: object) -> None:
+        raise AssertionError("replayed on a resume with nothing to do")
+
+    replay = importlib.import_module("lmslam.slam.replay")
+    monkeypatch.setattr(replay, "calibrate_odometry", replayed)
+    monkeypatch.setattr(lmslam.sim.replay_deployment, "reference_run", replayed)
+    monkeypatch.setattr(vp, "reference_run", replayed, raising=False)
+    monkeypatch.setattr(vp.ReplayTask, "__call__", replayed)
+    assert main(VictoriaPark, args) == 0
+    assert "estimate 0 s (0 of 5 evaluation runs to do)" in capsys.readouterr().out
+    assert {name: (out / name).read_bytes() for name in first} == first
+    (out / "fig5.png").unlink()
+    assert main(VictoriaPark, [*args, "--force", "--estimate"]) == 0  # an estimate clears nothing
+    assert (out / "replays").is_dir() and len(list((out / "replays").glob("*.npz"))) == 4
+
+
+def test_fig_5_says_which_seed_its_middle_panel_shows_and_why() -> None:
+    from experiments.victoria_park import figure5_title
+
+    rows = [{"approach": a, "association": "nn", "seed": s, "failed": False, "E": e}
+            for a, s, e in (("ours", 1, 5.0), ("ours", 2, 7.0), ("ours", 3, 9.0), ("never", 1, 10.0))]
+    assert figure5_title("victoria-park", 2, "ours", rows, "nn") == (
+        "Fig. 5: estimated landmarks and path, victoria-park, seed 2 (the run with the median gain of Our "
+        "approach over Never, of 3 seeds)")
+    assert figure5_title("victoria-park", None, "never", rows, "nn") == (
+        "Fig. 5: estimated landmarks and path, victoria-park")
