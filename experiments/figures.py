@@ -5,6 +5,7 @@ returns (marker_benefit), and estimated maps side by side (Fig. 1, Fig. 5), in t
 
 from __future__ import annotations
 
+import math
 import textwrap
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -73,9 +74,15 @@ def error_bars(
         ref = approach_label(reference)
         title += (f"\nbelow: relative to {ref}'s mean (bars: each approach's CI divided by that mean); "
                   "diamonds: the paper's, relative to its own")  # fmt: skip
-    fig.suptitle(title, fontsize=10)
+    fig.suptitle(_fit(title, fig.get_figwidth(), 10), fontsize=10)
     style.save(fig, out, pdf=True)
     return out
+
+
+def _fit(title: str, inches: float, points: float) -> str:
+    """``title``, each line wrapped to ``inches`` at ``points`` (a character about half a point size wide)."""
+    width = max(int(0.9 * inches * 72 / (0.55 * points)), 20)
+    return "\n".join(part for line in title.split("\n") for part in textwrap.wrap(line, width) or [""])
 
 
 def _over(value: Any, reference: float) -> Any:
@@ -113,11 +120,13 @@ def grouped_bars(
     ``reference``'s in its group, with the paper's ratios as black diamonds (as in `error_bars`).
     ``ticks``: the groups as the axis names them (the groups themselves without), ``xlabel`` under it."""
     relative = bool(paper) and reference in approaches
-    fig, axes = style.new_figure(width=1.6 + 0.18 * len(groups) * len(approaches), height=3.8,
+    # wide enough for the titles' words however few the bars
+    fig, axes = style.new_figure(width=max(4.0, 1.6 + 0.18 * len(groups) * len(approaches)), height=3.8,
                                  nrows=2 if relative else 1)  # fmt: skip
+    panel = fig.get_figwidth() - 0.7  # the axes' width
     nan = (np.nan, np.nan)
     _grouped(axes[0], cells, groups, approaches, ylabel)
-    axes[0].set_title(title, fontsize=9)
+    axes[0].set_title(_fit(title, panel, 9), fontsize=9)
     for ax in axes:
         ax.set_xticks(range(len(groups)), list(ticks or groups), fontsize=8)
         ax.set_xlabel(xlabel, fontsize=8)
@@ -129,9 +138,9 @@ def grouped_bars(
         _grouped(axes[1], scaled, groups, approaches, f"{ylabel} / {approach_label(reference)}'s",
                  {(g, a): v / paper.get((g, reference), np.nan) for (g, a), v in paper.items()})  # fmt: skip
         axes[1].axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)
-        axes[1].set_title(f"Relative to {approach_label(reference)}'s mean in the same environment (bars: "
-                          "each approach's CI divided by that mean); diamonds: the paper's",
-                          fontsize=9)  # fmt: skip
+        relative_title = (f"Relative to {approach_label(reference)}'s mean in the same environment (bars: "
+                          "each approach's CI divided by that mean); diamonds: the paper's")  # fmt: skip
+        axes[1].set_title(_fit(relative_title, panel, 9), fontsize=9)
     style.save(fig, out, pdf=True)
     return out
 
@@ -157,9 +166,13 @@ def _grouped(ax: Any, cells: Mapping[tuple[str, str], tuple[float, float]], grou
     ax.set_xticks(x, list(groups), fontsize=8)
     ax.set_ylabel(ylabel)
     tops = [m + (h if np.isfinite(h) else 0.0) for m, h in cells.values() if np.isfinite(m)]
-    ax.set_ylim(0, 1.2 * max(tops, default=0.0) or 1.0)  # room above the bars for the legend
+    tops += [v for v in (diamonds or {}).values() if np.isfinite(v)]
+    # as many legend columns as the panel's width holds (about 1.3 inches each), room above for its rows
+    entries = 1 if diamonds else len(approaches)
+    columns = max(1, min(4, entries, int((ax.get_figure().get_figwidth() - 0.7) / 1.3)))
+    ax.set_ylim(0, (1.0 + 0.1 * math.ceil(entries / columns)) * max(tops, default=0.0) or 1.0)
     ax.grid(axis="y", color="0.9", zorder=0)
-    ax.legend(fontsize=7, frameon=False, ncol=4)
+    ax.legend(fontsize=7, frameon=False, ncol=columns)
 
 
 #: The key of the ratio panels' error bars (`sweep_curves`): what the interval is of, and what it leaves out.

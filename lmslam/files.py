@@ -34,7 +34,12 @@ _UMASK = _umask()
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file and a rename; returns ``path``. The file gets the
+    """Write ``text`` to ``path`` as UTF-8 via `atomic_write_bytes`; returns ``path``."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and a rename; returns ``path``. The file gets the
     permissions ``open`` would give it (``mkstemp`` makes it private to the user). An OSError names
     ``path``, not the temporary file the user never gave."""
     path = Path(path)
@@ -43,8 +48,8 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         os.fchmod(fd, 0o666 & ~_UMASK)
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

@@ -9,6 +9,7 @@ import pytest
 from lmslam.errors import ConfigError, DataFormatError
 from lmslam.files import (
     LOCK_FILE,
+    atomic_write_bytes,
     atomic_write_text,
     hold_folder,
     read_json,
@@ -30,7 +31,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary_one(tmp_path):
     path = tmp_path / "file.txt"
     atomic_write_text(path, "old")
     with pytest.raises(TypeError):
-        atomic_write_text(path, None)  # type: ignore[arg-type]
+        atomic_write_bytes(path, None)  # type: ignore[arg-type]  # fails inside the write
     assert path.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["file.txt"]
 

@@ -7,15 +7,15 @@ results folder) reads the files but writes none."""
 
 from __future__ import annotations
 
-import os
+import io
 import shutil
-import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lmslam.files import atomic_write_bytes
 from lmslam.results import fingerprint
 
 #: The cache's folder in a results folder.
@@ -55,17 +55,10 @@ class ReplayCache:
         folder."""
         if self.read_only:
             return
-        self.path.mkdir(parents=True, exist_ok=True)
-        path = self.file(what, *parts)
-        fd, tmp = tempfile.mkstemp(dir=self.path, prefix=f".{path.stem}-", suffix=".npz")
-        try:
-            named: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **named)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        buffer = io.BytesIO()
+        named: dict[str, Any] = {k: np.asarray(v) for k, v in arrays.items()}
+        np.savez(buffer, **named)
+        atomic_write_bytes(self.file(what, *parts), buffer.getvalue())
 
     def get(self, what: str, parts: tuple[Any, ...], compute: Callable[[], Mapping[str, Any]]
             ) -> dict[str, np.ndarray]:  # fmt: skip

@@ -99,3 +99,36 @@ def test_the_ratio_panel_has_dodged_error_bars_nothing_cut_off_every_paper_line_
     labels = right.get_legend().get_texts()
     assert [t.get_text() for t in labels] == ["Our approach 0.18", "Always 0.35", "Random 0.49"]
     assert right.get_title().replace("\n", " ") == figures.RATIO_BARS
+
+
+def test_the_relative_panels_long_titles_are_wrapped_to_the_figure(tmp_path, monkeypatch) -> None:
+    """The bars' key ("each approach's CI divided by that mean") is long: wrapped, not cut off; a legend
+    as wide as the panel holds."""
+    figs: list = []
+    save = style.save
+
+    def keep(fig, out, **kwargs):
+        save(fig, out, **kwargs)
+        figs.append(fig)
+
+    monkeypatch.setattr(style, "save", keep)
+    summary = [summary_row(a, "E", e) for a, e in (("ours", 2.0), ("never", 3.0))]
+    figures.error_bars(summary, ["ours", "never"], ["E"], str(tmp_path / "a.png"), "t",
+                       paper={"ours": {"E": 1.0}, "never": {"E": 2.0}})  # fmt: skip
+    six = ["ours", "never", "always", "random", "equidistant", "density"]
+    cells = {("A", a): (2.0 + k, 0.5) for k, a in enumerate(six)}
+    figures.grouped_bars(cells, ["A"], six, str(tmp_path / "b.png"), "t",
+                         paper={("A", "ours"): 1.0, ("A", "never"): 2.0})  # fmt: skip
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    for fig in figs:
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        titles = [fig._suptitle] if fig._suptitle else [ax.title for ax in fig.axes]
+        for title in titles:
+            box = title.get_window_extent(renderer)
+            assert box.x0 >= 0 and box.x1 <= fig.bbox.x1, title.get_text()
+    for ax in figs[1].axes:  # one group of bars: the legend's columns fit the narrow panel
+        legend = ax.get_legend().get_window_extent(renderer)
+        assert ax.bbox.x0 <= legend.x0 and legend.x1 <= ax.bbox.x1
+    assert "divided by that mean" in figs[0].get_suptitle().replace("\n", " ")
+    assert "divided by that mean" in figs[1].axes[1].get_title().replace("\n", " ")
