@@ -1499,3 +1499,21 @@ def test_the_noise_scales_where_the_configured_estimator_is_over_confident_are_n
     assert at_x4.startswith(" As configured it is over-confident at x2 (3.5%):")
     assert _overconfident_elsewhere({}, 1.0) == ""
     assert _overconfident_elsewhere({"as configured": {}}, 1.0) == ""
+
+
+def test_fig_3_states_the_world_and_the_robot_it_ran_with(tmp_path: Path) -> None:
+    """From the config the run wrote: the paper states its set-up in prose, the report beside it."""
+    make(tmp_path, "manhattan", fake_rows({"ours": 3.0, "never": 4.0}, association="nn"), ["association"],
+         {"environment": "manhattan", "approaches": ["ours", "never"], "runs": 8})  # fmt: skip
+    assert "Set-up:" not in build_report(tmp_path)  # no config.toml: nothing made up
+    (tmp_path / "manhattan" / "config.toml").write_text(
+        'environment = "manhattan"\nn_features = 48\n[episode.sim]\nmarkers = 3\ndecision_every_m = 1.0\n'
+        "[episode.sim.detector]\nradius = 1.5\nrange_sigma = 0.05\nbearing_sigma = 0.02\n"
+        "[episode.sim.battery]\ncapacity_m = 300.0\n[episode.slam]\nconfidence = 0.99\n"
+    )
+    text = build_report(tmp_path)
+    assert "Set-up: `manhattan`: The paper's Manhattan-like world (Sec. V-B, Fig. 1): 6 x 6 blocks" in text
+    assert ("; 48 features instead. The robot carries 3 markers, drives 300.0 m on a battery, decides every "
+            "1.0 m and detects features within 1.5 m (range sigma 0.05 m, bearing sigma 0.02 rad; the "
+            "paper's: 5 markers, 2.0 m); the SLAM front end gates at 0.99 (`manhattan/config.toml` has the "
+            "rest).") in text  # fmt: skip

@@ -28,7 +28,7 @@ from lmslam.report import (
     sensor_range,
     victoria_park,
 )
-from lmslam.report.common import Results, as_float, learning_runs, unlearned_section
+from lmslam.report.common import Results, as_float, described, learning_runs, unlearned_section
 from lmslam.report.paper import PAPER_LEARNING
 from lmslam.results import code_sessions, git_commit, plural
 from lmslam.world.registry import environment_label
@@ -160,7 +160,7 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             f"and bearing sigma {detector.get('bearing_sigma')} rad, ours: the paper says only \"very "
             "noisy\") and "
             f"{meta.get('n_features')} tags are simulated in the "
-            f"{environment_label(table1 := str(meta.get('environment')))} map{_described(table1)}."
+            f"{environment_label(table1 := str(meta.get('environment')))} map{described(table1)}."
         )
     if "victoria_park" in present:
         subs.append(
@@ -177,17 +177,6 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
             "front end, with the policies learned with NN (each table says on how many seeds)."
         )
     return subs
-
-
-def _described(name: str) -> str:
-    """': what the registry says of it' for a registry environment, else nothing."""
-    from lmslam.errors import LmslamError
-    from lmslam.world.registry import description
-
-    try:
-        return f": {description(name).rstrip('.')}"
-    except LmslamError:
-        return ""
 
 
 def _method_changes(present: Mapping[str, Results]) -> list[str]:

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from lmslam.report.paper import PAPER_ROBOT
 from lmslam.results import (
     META_FILE,
     SUMMARY_COLUMNS,
@@ -201,6 +202,37 @@ def mode_line(res: Results) -> str:
     m = res.meta
     wall = f", {m['wall_s'] / 60:.1f} min wall time over its sessions" if "wall_s" in m else ""
     return f"*{m.get('mode', '?')} run, {plural(m.get('workers', '?'), 'worker')}{wall}.*\n"
+
+
+def described(name: str) -> str:
+    """': what the registry says of it' for a registry environment, else nothing."""
+    from lmslam.errors import LmslamError
+    from lmslam.world.registry import description
+
+    try:
+        return f": {description(name).rstrip('.')}"
+    except LmslamError:
+        return ""
+
+
+def setup_line(res: Results) -> str:
+    """The world and the robot an experiment ran with, from its config.toml: the paper states its set-up
+    in prose, so a reader compares it here without opening the config."""
+    env = str(res.meta.get("environment") or res.setting("environment"))
+    sim = res.setting("episode", "sim") or {}
+    if not sim:
+        return ""
+    det, battery = sim.get("detector", {}), sim.get("battery", {})
+    features = res.setting("n_features")
+    count = f"; {features} features instead" if features else ""
+    return (
+        f"Set-up: `{env}`{described(env)}{count}. The robot carries {sim.get('markers')} markers, drives "
+        f"{battery.get('capacity_m')} m on a battery, decides every {sim.get('decision_every_m')} m and "
+        f"detects features within {det.get('radius')} m (range sigma {det.get('range_sigma')} m, bearing "
+        f"sigma {det.get('bearing_sigma')} rad; the paper's: {PAPER_ROBOT['markers']} markers, "
+        f"{PAPER_ROBOT['radius']} m); the SLAM front end gates at "
+        f"{res.setting('episode', 'slam', 'confidence')} (`{res.name}/config.toml` has the rest).\n"
+    )
 
 
 def learning_line(learning: Mapping[str, Any]) -> str:

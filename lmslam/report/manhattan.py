@@ -26,6 +26,7 @@ from lmslam.report.common import (
     power_sentence,
     robust_variant,
     runs_cell,
+    setup_line,
     significance,
     spreads,
     why_not,
@@ -77,7 +78,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     approaches = m.get("approaches", [])
     place = _place_name(m)
     heading = TITLE if m.get("environment", "manhattan") == "manhattan" else f"{TITLE}, run in {place}"
-    lines = [f"## {heading}\n", mode_line(res)]
+    lines = [f"## {heading}\n", mode_line(res), setup_line(res)]
     lines.append(
         f"Policy learned in `{m.get('environment')}`: {learning_line(m.get('learning', {}))}. "
         f"Each approach evaluated over {m.get('runs')} held-out seeds (the same seeds for every "

@@ -26,3 +26,5 @@ PAPER_TABLE1 = {
 }
 #: Sec. V-A: learning took 2,800 episodes in 37.48 minutes (multi-threaded, Intel Core i7 2.8 GHz).
 PAPER_LEARNING = {"episodes": 2800, "minutes": 37.48}
+#: Sec. V and V-B: the simulated robot's markers and the radius of its circular landmark detector.
+PAPER_ROBOT = {"markers": 5, "radius": 2.0}
