@@ -321,8 +321,8 @@ class VictoriaPark(Experiment):
             approach = task.key["approach"]
             result = kept.get(self.journal.key_of(task.key))
             if result is not None:
-                self.cache.store("fig5", panel_arrays(result), *self._run_parts(task))
                 arrays = panel_arrays(result)
+                self.cache.store("fig5", arrays, *self._run_parts(task))
             else:
                 arrays = self.cache.get("fig5", self._run_parts(task), partial(_run_panel, task))
             e = float(arrays["E"])
