@@ -243,18 +243,7 @@ def handler(args: argparse.Namespace) -> int:
     rows = [rows_by_seed[seed] for seed in seeds]
     summary = summarize(rows)
 
-    print(f"{environment.name}  policy={args.policy}  association={config.slam.association}  "
-          f"runs={len(rows)}  seed={args.seed}  "
-          "(mean +- half-width of its 95 % confidence interval)")  # fmt: skip
-    width = max(map(len, COLUMNS))
-    for col in COLUMNS:
-        s = summary[col]
-        half = (s["ci95"][1] - s["ci95"][0]) / 2
-        spread = f" +- {half:.3g}" if s["n"] > 1 else ""  # one run has no interval
-        print(f"  {col:{width}s} {s['mean']:10.4g}{spread}   (n={s['n']})")
-    for r in rows:
-        if r["failed"]:
-            print(f"  seed {r['seed']} failed: {r['reason']}")
+    # the files first: a reader of stdout that goes away (`| head`) stops the command at its next print
     if args.json:
         doc = {
             "environment": environment.name,
@@ -277,6 +266,18 @@ def handler(args: argparse.Namespace) -> int:
             save(episode_figure(environment, fresh.get(good) or runner(args.env, policy, good)), args.plot)
         else:
             print("  no successful episode to plot", file=sys.stderr)
+    print(f"{environment.name}  policy={args.policy}  association={config.slam.association}  "
+          f"runs={len(rows)}  seed={args.seed}  "
+          "(mean +- half-width of its 95 % confidence interval)")  # fmt: skip
+    width = max(map(len, COLUMNS))
+    for col in COLUMNS:
+        s = summary[col]
+        half = (s["ci95"][1] - s["ci95"][0]) / 2
+        spread = f" +- {half:.3g}" if s["n"] > 1 else ""  # one run has no interval
+        print(f"  {col:{width}s} {s['mean']:10.4g}{spread}   (n={s['n']})")
+    for r in rows:
+        if r["failed"]:
+            print(f"  seed {r['seed']} failed: {r['reason']}")
     return 0
 
 
