@@ -12,13 +12,11 @@ from concurrent.futures import Executor
 from contextlib import closing
 from typing import Any, Protocol
 
-import numpy as np
-
 from experiments.common.environments import check_environments
 from lmslam.learn.executors import as_finished
-from lmslam.policy.state import PLACE_LABELS, PLACE_VALUES
+from lmslam.policy.state import PLACE_LABELS, place_counts
 from lmslam.results import ENVIRONMENTS_FILE, RunsJournal
-from lmslam.sim.interfaces import DECISION_COLUMNS, EpisodeResult, Policy
+from lmslam.sim.interfaces import EpisodeResult, Policy
 
 #: Per-run metrics of the journal that the summaries average.
 METRICS = ("E", "trans_err", "rot_err", "ate")
@@ -38,10 +36,6 @@ OPTIONAL_COLUMNS: dict[str, tuple[type, str]] = {
 
 #: Place classes of the per-run drop counts: the learned policy's place bins (none, room, doorway, ...).
 PLACE_KEYS = PLACE_LABELS
-
-_PLACE = DECISION_COLUMNS.index("place")
-
-_DROP = DECISION_COLUMNS.index("drop")
 
 
 class Task(Protocol):
@@ -111,8 +105,6 @@ def journal_key(groups: Mapping[str, type]) -> tuple[str, ...]:
 
 def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
     """The journal row of one finished run, with every optional column (a journal keeps those it has)."""
-    dec = np.asarray(r.decisions, dtype=float).reshape(-1, len(DECISION_COLUMNS))
-    place, drop = dec[:, _PLACE].astype(int), dec[:, _DROP] > 0
     row: dict[str, Any] = {**key}
     row.update({m: float(getattr(r, m)) for m in METRICS})
     row.update(
@@ -128,9 +120,7 @@ def result_row(key: Mapping[str, Any], r: EpisodeResult) -> dict[str, Any]:
             "wall_s": float(r.wall_s),
         }
     )
-    for value, label in zip(PLACE_VALUES, PLACE_KEYS, strict=True):
-        row[f"drops_{label}"] = int(np.sum(drop & (place == value)))
-        row[f"decisions_{label}"] = int(np.sum(place == value))
+    row.update(place_counts(r.decisions))
     row.update({c: kind(getattr(r, c)) for c, (kind, _) in OPTIONAL_COLUMNS.items()})
     return row
 

@@ -17,10 +17,12 @@ from typing import Any
 
 from lmslam.cli.outputs import figure_file, output_file
 
-#: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics).
+#: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics); a run
+#: also has ``seed``, ``reason`` where it failed, and its ``drops_<class>``, ``decisions_<class>``.
 COLUMNS = (
-    "E", "E_unrecognised", "trans_err", "rot_err", "markers_dropped", "marker_returns", "steps", "distance_m",
-    "observations", "observations_used", "loop_closures", "false_loop_closures", "wall_s", "failed",
+    "E", "E_unrecognised", "trans_err", "rot_err", "ate", "markers_dropped", "marker_returns", "steps",
+    "distance_m", "observations", "observations_used", "loop_closures", "false_loop_closures", "wall_s",
+    "failed",
 )  # fmt: skip
 
 
@@ -168,15 +170,17 @@ def _note_learned_elsewhere(policy: Any, config: dict[str, Any], environment: An
 
 def run_row(result: Any) -> dict[str, Any]:
     """The ``runs`` entry of one EpisodeResult."""
+    from lmslam.policy.state import place_counts
+
     row = {c: getattr(result, c) for c in COLUMNS}
     for key in ("markers_dropped", "marker_returns", "steps", "observations", "observations_used",
                 "loop_closures", "false_loop_closures"):  # fmt: skip
         row[key] = int(row[key])
     row["failed"] = bool(row["failed"])
     row["seed"] = int(result.seed)
-    row["ate"] = float(result.ate)
     if result.failed:
         row["reason"] = result.reason
+    row.update(place_counts(result.decisions))
     return row
 
 

@@ -29,6 +29,19 @@ PLACE_LABELS: tuple[str, ...] = ("none", *(p.name.lower() for p in Place))
 _COL = {name: i for i, name in enumerate(DECISION_COLUMNS)}
 
 
+def place_counts(decisions: np.ndarray) -> dict[str, int]:
+    """``drops_<class>`` and ``decisions_<class>`` of one episode's ``EpisodeResult.decisions``, for each
+    place label: where a policy put its markers, beside how often it was asked there (the drivers' runs.csv
+    and ``lmslam simulate --json`` give both, so that a place-class policy can be checked)."""
+    dec = np.asarray(decisions, dtype=float).reshape(-1, len(DECISION_COLUMNS))
+    place, drop = dec[:, _COL["place"]].astype(int), dec[:, _COL["drop"]] > 0
+    counts: dict[str, int] = {}
+    for value, label in zip(PLACE_VALUES, PLACE_LABELS, strict=True):
+        counts[f"drops_{label}"] = int(np.sum(drop & (place == value)))
+        counts[f"decisions_{label}"] = int(np.sum(place == value))
+    return counts
+
+
 def _check_edges(key: str, edges: tuple[float, ...]) -> None:
     arr = np.asarray(edges, dtype=float)
     if arr.ndim != 1 or not np.all(np.isfinite(arr)):

@@ -392,3 +392,15 @@ def test_the_json_is_written_before_a_reader_of_stdout_that_went_away_stops_the_
     assert rc == 1  # stopped quietly at the summary's first line
     assert len(json.loads(out.read_text())["runs"]) == 1 and not Path(f"{out}.partial").exists()
 
+
+def test_each_run_says_where_its_markers_went_and_the_summary_has_the_ate(tmp_path: Path) -> None:
+    out = tmp_path / "runs.json"
+    argv = ["simulate", "manhattan", "--policy", "doorway", "--set", 'policy.places=["junction"]',
+            "--runs", "2", "--workers", "1", "--json", str(out), *SHORT]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads(out.read_text())
+    for run in doc["runs"]:
+        drops = {k: v for k, v in run.items() if k.startswith("drops_")}
+        assert sum(drops.values()) == drops["drops_junction"] == run["markers_dropped"] > 0
+        assert run["decisions_junction"] >= run["drops_junction"] and run["decisions_corridor"] > 0
+    assert doc["summary"]["ate"]["n"] == 2 and doc["summary"]["ate"]["mean"] > 0

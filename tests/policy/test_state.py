@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lmslam.errors import ConfigError
-from lmslam.policy.state import PLACE_VALUES, StateBins
+from lmslam.policy.state import PLACE_VALUES, StateBins, place_counts
 from lmslam.sim.interfaces import DECISION_COLUMNS, DecisionState
 
 
@@ -102,3 +102,17 @@ def test_labels_by_hand() -> None:
     assert labels["battery"] == ["<50%", ">=50%"]
     assert labels["markers"] == ["<2", "2-3", ">=4"]
     assert labels["distance"] == ["<2 m", "2-4 m", ">=4 m", "none"]
+
+
+def test_place_counts_count_drops_and_decisions_per_place_class():
+    #                     battery markers nearest place drop
+    decisions = np.array([[90.0, 5, np.inf, 2, 1],    # corridor, dropped
+                          [80.0, 4, 1.0, 2, 0],        # corridor, kept
+                          [70.0, 4, 3.0, 3, 1],        # junction, dropped
+                          [60.0, 3, 2.0, -1, 0]])      # no place
+    counts = place_counts(decisions)
+    assert counts["drops_corridor"] == 1 and counts["decisions_corridor"] == 2
+    assert counts["drops_junction"] == counts["decisions_junction"] == 1
+    assert counts["decisions_none"] == 1 and counts["drops_none"] == 0
+    assert counts["drops_room"] == counts["decisions_room"] == counts["drops_doorway"] == 0
+    assert place_counts(np.zeros((0, len(DECISION_COLUMNS))))["decisions_corridor"] == 0
