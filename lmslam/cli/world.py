@@ -69,7 +69,8 @@ def _describe(args: argparse.Namespace) -> int:
     info = summary(env)
     fr = info["place_fractions"]
     out = sys.stderr if args.json == "-" else sys.stdout  # stdout holds the JSON alone then
-    print(f"{info['label']}: {info['description']}", file=out)
+    said = f": {info['description']}" if info["description"] else ""  # a table of one's own may say nothing
+    print(f"{info['label']}{said}", file=out)
     print(f"  source      {info['source']}", file=out)
     width, height = info["size_m"]
     print(f"  size        {width:.1f} x {height:.1f} m at {info['resolution']} m/cell, "

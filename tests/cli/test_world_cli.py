@@ -56,3 +56,16 @@ def test_errors_exit_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert cli.main(["world", "describe", "intel-a", "--data-dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert "maps/intel/intel.yaml" in err and "Traceback" not in err
+
+
+def test_describe_heads_a_table_without_a_description_with_its_name_alone(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.world.test_registry import two_rooms
+
+    two_rooms(tmp_path)
+    own = tmp_path / "envs.toml"
+    own.write_text('[two-rooms]\nkind = "map"\nmap = "two.yaml"\n')
+    monkeypatch.setenv("LMSLAM_ENVIRONMENTS", str(own))
+    assert cli.main(["world", "describe", "two-rooms"]) == 0
+    assert capsys.readouterr().out.splitlines()[0] == "two-rooms"
