@@ -100,3 +100,23 @@ def test_methods_registry() -> None:
             register("", nothing)
     finally:
         METHODS.pop("test-nothing", None)
+
+
+def test_the_usage_docs_method_with_a_gate_of_its_own_is_nn_at_that_confidence() -> None:
+    """docs/usage.md builds NN gated at 0.99 from the public parts; it runs as written and is NN at 0.99
+    whatever confidence the front end passes."""
+    import re
+    from pathlib import Path
+
+    usage = (Path(__file__).parents[2] / "docs" / "usage.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", usage, re.S) if "def nn_gate_99" in b)
+    scope: dict = {}
+    exec(block, scope)
+    rng = np.random.default_rng(7)
+    differs = 0
+    for _ in range(50):
+        z, z_hat, C, R = random_instance(rng)
+        mine = scope["nn_gate_99"](z, z_hat, C, R, confidence=0.5)
+        assert np.array_equal(mine, nearest_neighbour(z, z_hat, C, R, confidence=0.99))
+        differs += not np.array_equal(mine, nearest_neighbour(z, z_hat, C, R, confidence=0.5))
+    assert differs > 0  # the gate it was passed is not the one it used
