@@ -310,18 +310,32 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def replace(obj: T, **changes: Any) -> T:
-    """``dataclasses.replace`` for nested configs: ``replace(cfg, **{"sim.sensor.radius": 1.0})``."""
+    """``dataclasses.replace`` for nested configs: ``replace(cfg, **{"sim.detector.radius": 1.0})``, the
+    Python form of ``--set``. A key the config lacks, or a value its checks refuse, is a ConfigError naming
+    the whole dotted key."""
+    return _replace(obj, changes, "")
+
+
+def _replace(obj: T, changes: Mapping[str, Any], prefix: str) -> T:
+    if not dataclasses.is_dataclass(obj):
+        raise ConfigError(prefix, f"is a value ({obj!r}), not a table of keys")
+    names = {f.name for f in dataclasses.fields(obj)}  # type: ignore[arg-type]
     direct: dict[str, Any] = {}
     nested: dict[str, dict[str, Any]] = {}
     for key, value in changes.items():
         head, _, rest = key.partition(".")
+        if head not in names:
+            raise ConfigError(qualified(prefix, head), f"unknown key (known: {', '.join(sorted(names))})")
         if rest:
             nested.setdefault(head, {})[rest] = value
         else:
             direct[head] = value
     for head, sub in nested.items():
-        direct[head] = replace(getattr(obj, head), **sub)
-    return dataclasses.replace(obj, **direct)  # type: ignore[type-var]
+        direct[head] = _replace(getattr(obj, head), sub, qualified(prefix, head))
+    try:
+        return dataclasses.replace(obj, **direct)  # type: ignore[type-var]
+    except ConfigError as err:  # a config's own check knows only the last parts of its key
+        raise ConfigError(qualified(prefix, err.key), err.why) from None
 
 
 def toml_dumps(data: dict[str, Any]) -> str:

@@ -177,3 +177,23 @@ def test_typed_fields_refuse_wrong_lengths_and_booleans_and_take_none_where_opti
 def test_identity_leaves_out_a_neutral_option_only_at_its_default() -> None:
     assert "later" not in identity(_Inner())
     assert identity(_Inner(later=3.0))["later"] == 3.0
+
+
+def test_replace_changes_nested_keys_and_names_a_bad_one_in_full() -> None:
+    """``lmslam.config.replace`` is ``--set`` in Python: a typo or a refused value is one ConfigError naming
+    the dotted key, not an AttributeError or TypeError from dataclasses."""
+    from lmslam.config import replace
+    from lmslam.sim.episode import EpisodeConfig
+
+    config = replace(EpisodeConfig(), **{"sim.detector.radius": 1.0, "slam.confidence": 0.9})
+    assert config.sim.detector.radius == 1.0 and config.slam.confidence == 0.9
+    assert config.sim.battery == EpisodeConfig().sim.battery
+    known = r"\(known: battery, .*step_length\)$"
+    with pytest.raises(ConfigError, match=rf"^config key 'sim\.sensor': unknown key {known}"):
+        replace(EpisodeConfig(), **{"sim.sensor.radius": 1.0})
+    with pytest.raises(ConfigError, match=r"^config key 'sim\.battery\.capacity': unknown key"):
+        replace(EpisodeConfig(), **{"sim.battery.capacity": 30.0})
+    with pytest.raises(ConfigError, match=r"^config key 'sim\.battery\.capacity_m': must be a finite number"):
+        replace(EpisodeConfig(), **{"sim.battery.capacity_m": -3.0})
+    with pytest.raises(ConfigError, match=r"^config key 'sim\.step_length': is a value \(.*\), not a table"):
+        replace(EpisodeConfig(), **{"sim.step_length.x": 1.0})
