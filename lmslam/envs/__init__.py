@@ -38,7 +38,7 @@ from __future__ import annotations
 import copy
 import functools
 import inspect
-from collections.abc import Callable, Generator
+from collections.abc import Callable, Generator, Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -54,14 +54,31 @@ Steps = Callable[..., Generator[DecisionState, bool, EpisodeResult]]
 REWARDS = ("terminal", "dense")
 
 
+def episode_config(config: Any) -> Any:
+    """``config`` as an EpisodeConfig: one already, None (the defaults), or a mapping of its keys, nested
+    tables or dotted as ``--set`` takes them (``{"sim.battery.capacity_m": 40.0}``), the plain data that
+    ``gym.make``'s keyword arguments carry from a config file; a bad key is a ConfigError naming it."""
+    from lmslam.config import load
+    from lmslam.sim.episode import EpisodeConfig
+
+    if config is None:
+        return EpisodeConfig()
+    if isinstance(config, EpisodeConfig):
+        return config
+    if not isinstance(config, Mapping):
+        raise ValueError(f"config must be an EpisodeConfig or a mapping of its keys, got {config!r}")
+    return load(EpisodeConfig, None, dict(config))
+
+
 class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
     """One simulated episode per Gymnasium episode; the agent decides at every decision point.
 
     ``environment`` is a name or ROS map YAML for ``lmslam.world.load_environment`` (``world_seed`` and
     ``n_features`` pick its feature layout; 0 features = the environment's default), ``config`` an
-    ``EpisodeConfig``. ``steps`` replaces the simulator with any episode generator of the same protocol
-    (seed -> generator). For quick experiments, the synthetic toy problem of ``lmslam.learn.synthetic``
-    (its ``synthetic_steps`` takes its config first, so it needs ``functools.partial``)::
+    ``EpisodeConfig`` or a mapping of its keys (`episode_config`). ``steps`` replaces the simulator with any
+    episode generator of the same protocol (seed -> generator). For quick experiments, the synthetic toy
+    problem of ``lmslam.learn.synthetic`` (its ``synthetic_steps`` takes its config first, so it needs
+    ``functools.partial``)::
 
         from functools import partial
         from lmslam.learn.synthetic import SyntheticConfig, synthetic_steps
@@ -97,11 +114,12 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         self.action_space = spaces.Discrete(2)
         self.world = None
         if steps is None:
-            from lmslam.sim.episode import EpisodeConfig, episode_steps
+            from lmslam.sim.episode import episode_steps
             from lmslam.world import load_environment
 
+            episode = episode_config(config)  # a bad key fails before the world is built
             self.world = load_environment(environment, seed=world_seed, n_features=n_features or None)
-            steps = functools.partial(episode_steps, self.world, config or EpisodeConfig())  # picklable
+            steps = functools.partial(episode_steps, self.world, episode)  # picklable
         self._steps = steps
         self._result: EpisodeResult | None = None  # the last episode that ended, for render()
         self._episode: Generator[DecisionState, bool, EpisodeResult] | None = None
