@@ -7,6 +7,7 @@ import argparse
 import importlib
 import os
 import sys
+import typing
 import warnings
 
 from lmslam.errors import LmslamError, LmslamWarning, interrupted, print_error, sigterm_as_interrupt
@@ -50,7 +51,48 @@ def _format_warning(message, category, filename, lineno, line=None):  # type: ig
 _python_format_warning = warnings.formatwarning
 
 
+class _StdoutOutlivingItsReader:
+    """stdout while a command runs: once its reader has gone away (`| head`), the rest of what the command
+    prints goes to /dev/null and the command goes on to write its files (``--json``, ``--plot``), which it
+    lost when the broken pipe stopped it at the first print after; it then exits 1, its printout lost."""
+
+    def __init__(self, stream: typing.TextIO) -> None:
+        self._stream = stream
+        self.reader_gone = False
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._to_devnull()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._to_devnull()
+
+    def _to_devnull(self) -> None:
+        self.reader_gone = True
+        os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())  # and its buffer with it
+
+    def __getattr__(self, name: str) -> typing.Any:
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
+    stdout = sys.stdout
+    sys.stdout = wrapped = _StdoutOutlivingItsReader(stdout)  # type: ignore[assignment]
+    try:
+        code = _run(argv)
+        wrapped.flush()  # what is still buffered, before exit's flush would meet the broken pipe
+        return 1 if wrapped.reader_gone and code == 0 else code
+    finally:
+        sys.stdout = stdout
+
+
+def _run(argv: list[str] | None) -> int:
     args, unknown = build_parser().parse_known_args(argv)
     if unknown:
         args.usage_of.error(f"unrecognized arguments: {' '.join(unknown)}")
@@ -70,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         what, code = interrupted(err)
         print(f"lmslam: {what}", file=sys.stderr)
         return code
-    except BrokenPipeError:  # the reader of stdout went away (`| head`): stop quietly, as Unix tools do
+    except BrokenPipeError:  # a write to the reader that went away past the wrapper above: stop quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
         return 1
     except OSError as err:  # a file the command could not write or read (the message names it)

@@ -1,3 +1,4 @@
+import io
 import json
 from pathlib import Path
 
@@ -367,30 +368,32 @@ def test_the_json_and_the_figure_go_into_folders_made_for_them(tmp_path: Path) -
     assert json.loads(out.read_text())["seeds"] and png.read_bytes().startswith(b"\x89PNG")
 
 
-def test_the_json_is_written_before_a_reader_of_stdout_that_went_away_stops_the_summary(
-    tmp_path: Path, monkeypatch
+class ClosedPipe(io.StringIO):
+    """stdout after `| head` has exited: every write fails."""
+
+    def __init__(self, sink: io.BufferedWriter) -> None:
+        super().__init__()
+        self.sink = sink
+
+    def write(self, text: str) -> int:
+        raise BrokenPipeError
+
+    def fileno(self) -> int:
+        return self.sink.fileno()  # what the CLI points at /dev/null then
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "manhattan", "--runs", "1", "--workers", "1", *SHORT],
+    ["world", "describe", "manhattan-2"],
+])  # fmt: skip
+def test_a_reader_of_stdout_that_went_away_costs_the_printout_not_the_json(
+    command: list[str], tmp_path: Path, monkeypatch
 ) -> None:
-    import io
-
-    class ClosedPipe(io.StringIO):
-        """stdout after `| head` has exited: every write fails."""
-
-        def __init__(self, sink: io.BufferedWriter) -> None:
-            super().__init__()
-            self.sink = sink
-
-        def write(self, text: str) -> int:
-            raise BrokenPipeError
-
-        def fileno(self) -> int:
-            return self.sink.fileno()  # where the quiet exit points stdout at /dev/null
-
-    out = tmp_path / "runs.json"
+    out = tmp_path / "out.json"
     with (tmp_path / "stdout").open("wb") as sink:
         monkeypatch.setattr("sys.stdout", ClosedPipe(sink))
-        rc = main(["simulate", "manhattan", "--runs", "1", "--workers", "1", "--json", str(out), *SHORT])
-    assert rc == 1  # stopped quietly at the summary's first line
-    assert len(json.loads(out.read_text())["runs"]) == 1 and not Path(f"{out}.partial").exists()
+        assert main([*command, "--json", str(out)]) == 1  # as a command stopped by the broken pipe was
+    assert json.loads(out.read_text()) and not Path(f"{out}.partial").exists()
 
 
 def test_each_run_says_where_its_markers_went_and_the_summary_has_the_ate(tmp_path: Path) -> None:
