@@ -160,8 +160,12 @@ def _note_learned_elsewhere(policy: Any, config: dict[str, Any], environment: An
     counts = getattr(policy, "counts", None)
     if counts is None or not counts.any():
         return
+    from lmslam.world.places import place_fractions
+
     by_place = counts.sum(axis=1).reshape(policy.bins.shape).sum(axis=(0, 1, 2))  # place bin = class + 1
-    never = [p.name.lower() for p in environment.place_classes if by_place[int(p) + 1] == 0]
+    present = place_fractions(environment.places)  # a map of one's own may have no junction, say
+    never = [p.name.lower() for p in environment.place_classes
+             if by_place[int(p) + 1] == 0 and present[p.name.lower()] > 0]  # fmt: skip
     if never:
         print(f"lmslam: note: the policy never decided at {', '.join(never)} while it learned; "
               f"{environment.name} has them, and there it drops at its prior's rate",

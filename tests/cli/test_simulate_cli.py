@@ -9,6 +9,7 @@ from lmslam.cli import main
 from lmslam.cli.simulate import COLUMNS
 from lmslam.policy.tabular import SoftmaxPolicy
 from lmslam.world import load_environment
+from lmslam.world.types import Place
 
 SHORT = ["--set", "sim.battery.capacity_m=20", "--quiet"]
 
@@ -301,7 +302,6 @@ def test_a_learned_policy_run_in_other_episodes_than_its_own_gets_a_note(capsys)
 def test_a_learned_policy_run_where_it_never_decided_at_a_place_class_gets_a_note(capsys) -> None:
     from lmslam.cli.simulate import _note_learned_elsewhere
     from lmslam.policy.state import StateBins
-    from lmslam.world.types import Place
 
     bins = StateBins()
     counts = np.zeros((bins.n_states, 2), dtype=int)
@@ -319,6 +319,24 @@ def test_a_learned_policy_run_where_it_never_decided_at_a_place_class_gets_a_not
     policy = SoftmaxPolicy(bins, counts=counts, metadata={"config": {"episode": learned}})
     _note_learned_elsewhere(policy, learned, load_environment("manhattan"))
     assert capsys.readouterr().err == ""
+
+
+def test_the_note_of_place_classes_never_decided_names_only_those_the_map_has(tmp_path: Path, capsys) -> None:
+    """A map YAML discerns all four classes, but two rooms and a door have no corridor or junction."""
+    from lmslam.cli.simulate import _note_learned_elsewhere
+    from lmslam.policy.state import StateBins
+    from tests.world.test_registry import two_rooms
+
+    bins = StateBins()
+    counts = np.zeros((bins.n_states, 2), dtype=int)
+    counts[bins.index_features(np.array([90.0]), np.array([5.0]), np.array([np.inf]),
+                               np.array([int(Place.ROOM)]))] = [30, 10]  # fmt: skip
+    learned = {"sim": {"markers": 5}}
+    policy = SoftmaxPolicy(bins, counts=counts, metadata={"config": {"episode": learned}})
+    environment = load_environment(str(two_rooms(tmp_path)))
+    assert set(environment.place_classes) == set(Place)
+    _note_learned_elsewhere(policy, learned, environment)
+    assert "never decided at doorway while it learned; " in capsys.readouterr().err
 
 
 def test_simulate_runs_ten_episodes_and_evaluate_a_hundred_from_root_seed_zero_by_default() -> None:
