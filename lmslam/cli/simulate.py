@@ -148,6 +148,7 @@ def _note_learned_elsewhere(policy: Any, config: dict[str, Any], environment: An
     the learning config): a policy learned on a 60 m battery, say, decides badly on a 150 m one; and one
     when the environment has place classes it never decided at (learned in rooms, say, run in streets)."""
     from lmslam.config import differences
+    from lmslam.world.types import Place
 
     learned = getattr(policy, "metadata", {}).get("config", {}).get("episode")
     if not isinstance(learned, dict):
@@ -160,16 +161,21 @@ def _note_learned_elsewhere(policy: Any, config: dict[str, Any], environment: An
     counts = getattr(policy, "counts", None)
     if counts is None or not counts.any():
         return
-    from lmslam.world.places import place_fractions
-
     by_place = counts.sum(axis=1).reshape(policy.bins.shape).sum(axis=(0, 1, 2))  # place bin = class + 1
-    present = place_fractions(environment.places)  # a map of one's own may have no junction, say
-    never = [p.name.lower() for p in environment.place_classes
-             if by_place[int(p) + 1] == 0 and present[p.name.lower()] > 0]  # fmt: skip
+    never = [name for name in places_there(environment) if by_place[int(Place[name.upper()]) + 1] == 0]
     if never:
         print(f"lmslam: note: the policy never decided at {', '.join(never)} while it learned; "
               f"{environment.name} has them, and there it drops at its prior's rate",
               file=sys.stderr)  # fmt: skip
+
+
+def places_there(environment: Any) -> list[str]:
+    """The place classes the robot discerns in ``environment`` that it has floor of: a map YAML discerns all
+    four, yet a map of one's own may have no junction, say."""
+    from lmslam.world.places import place_fractions
+
+    present = place_fractions(environment.places)
+    return [p.name.lower() for p in environment.place_classes if present[p.name.lower()] > 0]
 
 
 def run_row(result: Any) -> dict[str, Any]:
@@ -222,7 +228,7 @@ def handler(args: argparse.Namespace) -> int:
         print(f"lmslam: note: {environment.name} has no features, so E is 0 by construction", file=sys.stderr)
     _note_learned_elsewhere(policy, to_dict(config), environment)
     places = getattr(getattr(policy, "params", None), "places", None)  # a policy that drops at place classes
-    discerned = [p.name.lower() for p in environment.place_classes]
+    discerned = places_there(environment)
     if places and not set(places) & set(discerned):
         print(f"lmslam: note: {environment.name} discerns only {', '.join(discerned)}, so a policy that "
               f"drops at {', '.join(places)} never drops (--set 'policy.places=[...]' picks others)",

@@ -321,8 +321,9 @@ def test_a_learned_policy_run_where_it_never_decided_at_a_place_class_gets_a_not
     assert capsys.readouterr().err == ""
 
 
-def test_the_note_of_place_classes_never_decided_names_only_those_the_map_has(tmp_path: Path, capsys) -> None:
-    """A map YAML discerns all four classes, but two rooms and a door have no corridor or junction."""
+def test_the_notes_of_place_classes_name_only_those_the_map_has(tmp_path: Path, capsys) -> None:
+    """A map YAML discerns all four classes, but two rooms and a door have no corridor or junction: a
+    learned policy never decided at doorways there, and a junction policy never drops."""
     from lmslam.cli.simulate import _note_learned_elsewhere
     from lmslam.policy.state import StateBins
     from tests.world.test_registry import two_rooms
@@ -337,6 +338,11 @@ def test_the_note_of_place_classes_never_decided_names_only_those_the_map_has(tm
     assert set(environment.place_classes) == set(Place)
     _note_learned_elsewhere(policy, learned, environment)
     assert "never decided at doorway while it learned; " in capsys.readouterr().err
+    assert main(["simulate", str(tmp_path / "two.yaml"), "--policy", "doorway", "--set",
+                 'policy.places=["junction"]', "--runs", "1", *SHORT]) == 0  # fmt: skip
+    assert "discerns only room, doorway, so a policy that drops at junction never drops" in (
+        capsys.readouterr().err
+    )
 
 
 def test_simulate_runs_ten_episodes_and_evaluate_a_hundred_from_root_seed_zero_by_default() -> None:
