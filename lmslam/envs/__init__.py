@@ -54,20 +54,24 @@ Steps = Callable[..., Generator[DecisionState, bool, EpisodeResult]]
 REWARDS = ("terminal", "dense")
 
 
-def episode_config(config: Any) -> Any:
-    """``config`` as an EpisodeConfig: one already, None (the defaults), or a mapping of its keys, nested
+def plain_config(cls: type, value: Any, prefix: str = "") -> Any:
+    """``value`` as a ``cls`` config: one already, None (the defaults), or a mapping of its keys, nested
     tables or dotted as ``--set`` takes them (``{"sim.battery.capacity_m": 40.0}``), the plain data that
-    ``gym.make``'s keyword arguments carry from a config file; a bad key is a ConfigError naming it."""
-    from lmslam.config import load
-    from lmslam.sim.episode import EpisodeConfig
+    ``gym.make``'s keyword arguments carry from a config file; a bad key is a ConfigError naming it (under
+    ``prefix``)."""
+    from lmslam.config import from_dict, set_dotted
 
-    if config is None:
-        return EpisodeConfig()
-    if isinstance(config, EpisodeConfig):
-        return config
-    if not isinstance(config, Mapping):
-        raise ValueError(f"config must be an EpisodeConfig or a mapping of its keys, got {config!r}")
-    return load(EpisodeConfig, None, dict(config))
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, Mapping):
+        what = prefix or "config"
+        raise ValueError(f"{what} must be a {cls.__name__} object or a mapping of its keys, got {value!r}")
+    data: dict[str, Any] = {}
+    for key, item in value.items():
+        set_dotted(data, str(key), item)
+    return from_dict(cls, data, prefix)
 
 
 class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
@@ -75,10 +79,10 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
 
     ``environment`` is a name or ROS map YAML for ``lmslam.world.load_environment`` (``world_seed`` and
     ``n_features`` pick its feature layout; 0 features = the environment's default), ``config`` an
-    ``EpisodeConfig`` or a mapping of its keys (`episode_config`). ``steps`` replaces the simulator with any
-    episode generator of the same protocol (seed -> generator). For quick experiments, the synthetic toy
-    problem of ``lmslam.learn.synthetic`` (its ``synthetic_steps`` takes its config first, so it needs
-    ``functools.partial``)::
+    ``EpisodeConfig`` or a mapping of its keys (`plain_config`), ``bins`` a ``StateBins`` or its keys.
+    ``steps`` replaces the simulator with any episode generator of the same protocol (seed -> generator). For
+    quick experiments, the synthetic toy problem of ``lmslam.learn.synthetic`` (its ``synthetic_steps`` takes
+    its config first, so it needs ``functools.partial``)::
 
         from functools import partial
         from lmslam.learn.synthetic import SyntheticConfig, synthetic_steps
@@ -92,7 +96,7 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         self,
         environment: str = "manhattan",
         config: Any = None,
-        bins: StateBins | None = None,
+        bins: StateBins | Mapping[str, Any] | None = None,
         world_seed: int = 0,
         n_features: int = 0,
         steps: Steps | None = None,
@@ -109,15 +113,15 @@ class LandmarkDeploymentEnv(gym.Env[np.int64, np.int64]):
         if reward == "dense" and not reports_errors:
             raise ValueError("reward='dense' needs steps that take on_decision= (see episode_steps)")
         self.reward = reward
-        self.bins = bins or StateBins()
+        self.bins: StateBins = plain_config(StateBins, bins, "bins")
         self.observation_space = spaces.Discrete(self.bins.n_states)
         self.action_space = spaces.Discrete(2)
         self.world = None
         if steps is None:
-            from lmslam.sim.episode import episode_steps
+            from lmslam.sim.episode import EpisodeConfig, episode_steps
             from lmslam.world import load_environment
 
-            episode = episode_config(config)  # a bad key fails before the world is built
+            episode = plain_config(EpisodeConfig, config)  # a bad key fails before the world is built
             self.world = load_environment(environment, seed=world_seed, n_features=n_features or None)
             steps = functools.partial(episode_steps, self.world, episode)  # picklable
         self._steps = steps

@@ -391,23 +391,29 @@ def test_a_copy_of_an_episode_that_ended_before_its_first_decision_ends_it_too()
     assert twin.step(1)[1:3] == (-3.0, True) and env.step(1)[1:3] == (-3.0, True)
 
 
-def test_config_may_be_the_plain_keys_gym_make_carries_and_a_bad_one_is_named() -> None:
+def test_config_and_bins_may_be_the_plain_keys_gym_make_carries_and_a_bad_one_is_named() -> None:
     """gym.make's keyword arguments come from config files as plain data: nested tables or dotted keys both
-    give the EpisodeConfig, and anything else is one clear error before the world is built."""
+    give the EpisodeConfig (and the StateBins), and anything else is one clear error before the world is
+    built."""
     from lmslam.config import replace
-    from lmslam.envs import episode_config
+    from lmslam.envs import plain_config
     from lmslam.errors import ConfigError
     from lmslam.sim.episode import EpisodeConfig
 
     short = replace(EpisodeConfig(), **{"sim.battery.capacity_m": 20.0})
-    assert episode_config({"sim.battery.capacity_m": 20.0}) == short
-    assert episode_config({"sim": {"battery": {"capacity_m": 20.0}}}) == short
-    assert episode_config(None) == EpisodeConfig() and episode_config(short) is short
+    assert plain_config(EpisodeConfig, {"sim.battery.capacity_m": 20.0}) == short
+    assert plain_config(EpisodeConfig, {"sim": {"battery": {"capacity_m": 20.0}}}) == short
+    assert plain_config(EpisodeConfig, None) == EpisodeConfig()
+    assert plain_config(EpisodeConfig, short) is short
     with pytest.raises(ConfigError, match=r"config key 'sim\.batery': unknown key"):
         gym.make(ENV_ID, config={"sim.batery.capacity_m": 20.0})
-    with pytest.raises(ValueError, match=r"config must be an EpisodeConfig or a mapping of its keys, got 20"):
+    with pytest.raises(ValueError, match=r"config must be a EpisodeConfig object or a mapping of its keys"):
         gym.make(ENV_ID, config=20)
-    env = gym.make(ENV_ID, environment="manhattan-2", config={"sim.battery.capacity_m": 20.0})
+    with pytest.raises(ConfigError, match=r"config key 'bins\.distance': unknown key"):
+        gym.make(ENV_ID, bins={"distance": [1.0]})
+    env = gym.make(ENV_ID, environment="manhattan-2", config={"sim.battery.capacity_m": 20.0},
+                   bins={"distance_edges": [1.0, 3.0, 6.0]})  # fmt: skip
+    assert env.unwrapped.bins == StateBins(distance_edges=(1.0, 3.0, 6.0)) and env.observation_space.n == 100
     _, info = env.reset(seed=0)
     while True:
         _, _, terminated, truncated, info = env.step(0)
