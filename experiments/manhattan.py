@@ -328,8 +328,9 @@ class Manhattan(Experiment):
             for a in ev.approaches
             if a != "never"
         }
+        elsewhere = "" if c.environment == "manhattan" else f", run in {environment_title(c.environment)}"
         text = [
-            f"# {self.title}\n",
+            f"# {self.title}{elsewhere}\n",
             f"Environment `{c.environment}`, {ev.runs} runs per approach ({self.mode} run)"
             + (f", policy learned in {learned.phrase()}.\n" if learned else f". {nothing_learned(ev)}\n"),
             *results_sections(summary, ev, rows),
