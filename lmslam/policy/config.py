@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from lmslam.errors import ConfigError
@@ -28,7 +29,9 @@ class PolicyConfig:
     prior_drop: float = 0.035
 
     def __post_init__(self) -> None:
-        if not self.tau > 0:
-            raise ConfigError("policy.tau", f"must be > 0, got {self.tau}")
+        # an infinite temperature ignores every Q (the prior alone acts) and writes Infinity, which is
+        # not JSON, into policy.json
+        if not 0 < self.tau < math.inf:
+            raise ConfigError("policy.tau", f"must be a finite number > 0, got {self.tau}")
         if not 0.0 <= self.prior_drop <= 1.0:
             raise ConfigError("policy.prior_drop", f"must lie in [0, 1], got {self.prior_drop}")

@@ -16,6 +16,7 @@ def test_the_defaults_are_the_documented_ones() -> None:
 @pytest.mark.parametrize(
     ("values", "key"),
     [({"tau": 0.0}, "policy.tau"), ({"tau": -1.0}, "policy.tau"), ({"tau": math.nan}, "policy.tau"),
+     ({"tau": math.inf}, "policy.tau"),
      ({"prior_drop": -0.01}, "policy.prior_drop"), ({"prior_drop": 1.01}, "policy.prior_drop"),
      ({"prior_drop": math.nan}, "policy.prior_drop")],  # fmt: skip
 )
