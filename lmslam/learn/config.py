@@ -132,3 +132,11 @@ class LearnConfig:
         if self.critic == "paired" and self.returns != "episode":
             raise ConfigError("returns", "the paired critic compares whole episodes: leave it at 'episode'")
         method(self.episode.slam.association, "episode.slam.association")  # here, not in every episode
+        # no marker on board is no decision point: the whole budget would run without a state to learn
+        markers_key, markers = (
+            ("synthetic.markers", self.synthetic.markers)
+            if SYNTHETIC in self.environments
+            else ("episode.sim.markers", self.episode.sim.markers)
+        )
+        if markers == 0:
+            raise ConfigError(markers_key, "must be >= 1 to learn where to drop them, got 0")

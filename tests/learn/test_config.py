@@ -23,6 +23,8 @@ from lmslam.learn.config import LearnConfig
         ({"seed": -1}, "'seed': a seed must be an integer >= 0"),
         ({"world_seed": -3}, "world_seed"),
         ({"seed": True}, "'seed'"),
+        ({"episode": {"sim": {"markers": 0}}}, "'episode.sim.markers': must be >= 1 to learn"),
+        ({"environments": ["synthetic"], "synthetic": {"markers": 0}}, "'synthetic.markers': must be >= 1"),
     ],
 )
 def test_bad_values_name_their_key(data, key):
