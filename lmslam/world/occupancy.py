@@ -202,7 +202,8 @@ def _read_image(meta: MapMeta) -> tuple[np.ndarray, np.ndarray]:
                 im = im.convert("RGBA" if "transparency" in im.info else "RGB")
             mode = im.mode
             arr = np.asarray(im)
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as err:
+    # a header claiming more pixels than PIL will decode (a damaged size field) is a DecompressionBombError
+    except (UnidentifiedImageError, Image.DecompressionBombError, OSError, ValueError, SyntaxError) as err:
         raise DataFormatError(path, None, f"not a readable map image: {err}") from None
     if arr.ndim not in (2, 3) or arr.shape[0] == 0 or arr.shape[1] == 0:
         raise DataFormatError(path, None, f"not a 2-D map image (shape {arr.shape})")

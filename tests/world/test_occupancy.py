@@ -246,7 +246,11 @@ def test_missing_yaml() -> None:
         read_map_yaml("/definitely/not/here/nope.yaml")
 
 
-@pytest.mark.parametrize("content", [b"this is not an image\n", b"", b"\x89PNG\r\n\x1a\n garbage"])
+@pytest.mark.parametrize(
+    "content",
+    [b"this is not an image\n", b"", b"\x89PNG\r\n\x1a\n garbage",
+     b"P5\n100000 100000\n255\n" + bytes(100)],  # a size beyond PIL's limit: DecompressionBombError
+)
 def test_image_that_is_not_a_map(tmp_path: Path, content: bytes) -> None:
     (tmp_path / "m.png").write_bytes(content)
     path = tmp_path / "m.yaml"
