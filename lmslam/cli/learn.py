@@ -73,10 +73,14 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
     """What the command line changes, by dotted key: --env, --sensor-range, then --set; with --resume laid
     over the checkpointed config too (`ActorCritic.resume` then says which differ from the run's)."""
     from lmslam.config import parse_override
+    from lmslam.errors import ConfigError
 
     overrides: dict[str, Any] = {}
-    if args.env:
-        overrides["environments"] = [e.strip() for e in args.env.split(",") if e.strip()]
+    if args.env is not None:
+        names = [e.strip() for e in args.env.split(",") if e.strip()]
+        if not names:  # e.g. --env "$UNSET": the config's environments would be learned without a word
+            raise ConfigError("--env", f"names no environment, got {args.env!r}")
+        overrides["environments"] = names
     if args.sensor_range is not None:
         overrides["episode.sim.detector.radius"] = args.sensor_range
     overrides.update(parse_override(s) for s in args.set)

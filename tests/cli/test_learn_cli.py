@@ -392,3 +392,13 @@ def test_env_names_are_trimmed_and_empty_ones_dropped() -> None:
 
     args = argparse.Namespace(env=" manhattan,,fr101, ", sensor_range=None, set=[])
     assert _overrides(args) == {"environments": ["manhattan", "fr101"]}
+
+
+@pytest.mark.parametrize("env", ["", " , "])
+def test_an_env_naming_nothing_is_refused_not_left_to_the_config(tmp_path, capsys, env) -> None:
+    config = tmp_path / "learn.toml"
+    config.write_text(CONFIG)
+    assert main(["learn", "--config", str(config), "--env", env, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"lmslam: error: option '--env': names no environment, got {env!r}"
+    assert not (tmp_path / "o").exists()
