@@ -151,6 +151,26 @@ def run_paired_task(runner: Runner, environment: str, policy: Policy, seed: int,
                                twins_failed=int((~keep).sum()))  # fmt: skip
 
 
+def _is_count(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int) and value >= 0
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float)
+
+
+#: LearnState's scalar and list fields in a checkpoint: what each must be, and that said in words.
+_STATE_FIELDS: dict[str, tuple[Callable[[Any], bool], str]] = {
+    **dict.fromkeys(("episode", "generation", "stable", "failures", "wasted", "twins"),
+                    (_is_count, "an integer >= 0")),
+    "e_sum": (_is_number, "a number"),
+    "last_fraction": (_is_number, "a number"),
+    "done": (lambda v: isinstance(v, bool), "true or false"),
+    "reason": (lambda v: isinstance(v, str), "a string"),
+    "history": (lambda v: isinstance(v, list) and all(isinstance(h, dict) for h in v), "a list of objects"),
+}  # fmt: skip
+
+
 @dataclass
 class LearnState:
     """Everything a learning run has found so far; what a checkpoint holds."""
@@ -187,13 +207,18 @@ class LearnState:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> LearnState:
+        """The state ``to_json`` wrote; a value of the wrong kind is a ValueError naming its key (from a
+        hand-edited checkpoint it failed later, in numpy's seeding or the loop, with a traceback)."""
+        fields = {k: data[k] for k in _STATE_FIELDS if k != "twins"}
+        fields["twins"] = data.get("twins", 0)  # absent from checkpoints of before the paired critic
+        for key, (valid, what) in _STATE_FIELDS.items():
+            if not valid(fields[key]):
+                raise ValueError(f"'{key}' must be {what}, got {fields[key]!r}")
         return cls(
             actor=SoftmaxPolicy.from_json(data["actor"], "checkpoint actor"),
             critic=Critic.from_json(data["critic"]),
-            twins=int(data.get("twins", 0)),  # absent from checkpoints of before the paired critic
-            **{k: data[k] for k in ("episode", "generation", "stable", "failures", "wasted", "e_sum", "done",
-                                     "reason", "last_fraction", "history")},
-        )  # fmt: skip
+            **fields,
+        )
 
 
 class ActorCritic:
@@ -236,7 +261,9 @@ class ActorCritic:
             raise ConfigError(diff[0][0] if diff else "config", why)
         try:
             state = LearnState.from_json(data["state"])
-        except (KeyError, TypeError, ValueError) as err:
+        except KeyError as err:
+            raise DataFormatError(path, None, f"damaged checkpoint: no key {err}") from None
+        except (TypeError, ValueError) as err:
             raise DataFormatError(path, None, f"damaged checkpoint: {err}") from None
         if extends(state.episode, state.reason, config.episodes, path):
             state.done, state.reason = False, ""

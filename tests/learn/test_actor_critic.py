@@ -4,7 +4,7 @@ import json
 import numpy as np
 import pytest
 
-from lmslam.errors import ConfigError, LmslamError
+from lmslam.errors import ConfigError, DataFormatError, LmslamError
 from lmslam.learn.actor_critic import NOTHING_TO_COMPARE, ActorCritic, run_task
 from lmslam.learn.critic import Critic
 from lmslam.learn.executors import SerialExecutor, episode_seed
@@ -214,6 +214,30 @@ def test_a_checkpoint_from_before_a_config_key_existed_resumes_with_its_default(
     assert ActorCritic.resume(ckpt, config, runner).state.episode == 16
     with pytest.raises(ConfigError, match="improvement"):
         ActorCritic.resume(ckpt, small_config(improvement="accumulate"), runner)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "why"),
+    [("episode", -5, "'episode' must be an integer >= 0, got -5"),  # was numpy's seeding traceback
+     ("episode", "x", "'episode' must be an integer >= 0, got 'x'"),  # was a TypeError from a comparison
+     ("done", 1, "'done' must be true or false, got 1"),
+     ("history", "x", "'history' must be a list of objects, got 'x'"),  # was an AttributeError from append
+     ("actor", None, "damaged checkpoint: no key 'actor'")],  # fmt: skip
+)
+def test_a_hand_damaged_checkpoint_state_is_one_error_naming_the_file_and_key(tmp_path, key, value, why):
+    config, runner = small_config(), small_runner()
+    part = ActorCritic(config, runner)
+    part.learn_batch(SerialExecutor(), 16)
+    ckpt = part.save(tmp_path / "checkpoint")
+    data = json.loads(ckpt.read_text())
+    if value is None:
+        del data["state"][key]
+    else:
+        data["state"][key] = value
+    ckpt.write_text(json.dumps(data))
+    with pytest.raises(DataFormatError) as info:
+        ActorCritic.resume(ckpt, config, runner)
+    assert str(info.value).startswith(f"{ckpt}: damaged checkpoint: ") and str(info.value).endswith(why)
 
 
 @pytest.mark.parametrize("improvement", ["replace", "accumulate"])
