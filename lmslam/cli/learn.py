@@ -112,7 +112,7 @@ def _learn(args: argparse.Namespace) -> int:
     from lmslam.config import to_dict, toml_dumps
     from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text, hold_folder
-    from lmslam.learn.actor_critic import ActorCritic, runner_for
+    from lmslam.learn.actor_critic import ActorCritic, checkpointed_config, runner_for
     from lmslam.learn.checkpoint import load_checkpoint
     from lmslam.learn.executors import make_executor, slots
     from lmslam.plots.learning import plot_learning_curve, read_log
@@ -129,7 +129,7 @@ def _learn(args: argparse.Namespace) -> int:
     if args.batch is not None and args.batch < 1:
         raise ConfigError("--batch", f"must be >= 1, got {args.batch}")
     if args.resume and ckpt.is_file():  # continue as configured, e.g. --set episodes=N to extend
-        config = resolve_config(args, load_checkpoint(ckpt)["config"])
+        config = resolve_config(args, checkpointed_config(ckpt, load_checkpoint(ckpt)))
     else:
         if not args.env and not args.config:
             if args.resume:

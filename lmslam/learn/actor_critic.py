@@ -221,6 +221,16 @@ class LearnState:
         )
 
 
+def checkpointed_config(path: Path, data: dict[str, Any]) -> dict[str, Any]:
+    """The config of the checkpoint ``data`` read from ``path``, through today's LearnConfig (a key added
+    since the checkpoint takes its default); a bad value in it is the checkpoint's error, not the
+    command line's, so it names the file."""
+    try:
+        return to_dict(from_dict(LearnConfig, dict(data["config"])))
+    except ConfigError as err:
+        raise DataFormatError(path, None, f"the checkpointed config: {err}") from None
+
+
 class ActorCritic:
     """The learning loop. ``run`` drives it to the end; ``learn_batch`` advances it by one batch."""
 
@@ -248,10 +258,7 @@ class ActorCritic:
         the start would (episode seeds depend on the index only); and ``at_budget``, which decides only
         what a run cut off there returns."""
         data = load_checkpoint(path)
-        try:  # read through today's LearnConfig: a key added since the checkpoint takes its default
-            stored = to_dict(from_dict(LearnConfig, dict(data.get("config") or {})))
-        except ConfigError as err:
-            raise DataFormatError(path, None, f"the checkpointed config: {err}") from None
+        stored = checkpointed_config(path, data)
         wanted = to_dict(config)
         stored["episodes"], stored["at_budget"] = wanted["episodes"], wanted["at_budget"]
         if stored != wanted:  # the first key that differs is named as the key, every one in the message

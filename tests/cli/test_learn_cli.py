@@ -372,6 +372,20 @@ def test_resuming_a_binary_checkpoint_or_log_is_one_line_naming_it(tmp_path, cap
     assert why in err and str(out / name) in err and "\n" not in err
 
 
+def test_a_bad_value_in_the_checkpointed_config_is_blamed_on_the_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "16", "--quiet"]
+    assert main([*args, "--config", str(write_config(tmp_path)), "--set", "episodes=16"]) == 0
+    data = json.loads((out / "checkpoint").read_text())
+    data["config"]["alpha"] = 7  # hand-edited: the command line sets no alpha
+    (out / "checkpoint").write_text(json.dumps(data))
+    capsys.readouterr()
+    assert main([*args, "--resume", "--set", "episodes=32"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"lmslam: error: {out / 'checkpoint'}: the checkpointed config: config key 'alpha': "
+                   "must be in (0, 1), got 7.0")  # fmt: skip
+
+
 def test_resuming_with_a_damaged_record_of_the_environments_is_one_line_naming_it(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet"]
