@@ -221,6 +221,20 @@ class LearnState:
         )
 
 
+def _log_row(log: Path, line: int, row: list[str]) -> list[Any]:
+    """A row of the learning log in the types the loop wrote; a value that does not parse (a hand-edited
+    log) is one error naming the file, line and column."""
+    values = []
+    for column, kind, text in zip(LOG_COLUMNS, _LOG_TYPES, row, strict=True):
+        try:
+            values.append(kind(text))
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            why = f"damaged learning log: {column} {text!r} is not {what}"
+            raise DataFormatError(log, line, why) from None
+    return values
+
+
 def checkpointed_config(path: Path, data: dict[str, Any]) -> dict[str, Any]:
     """The config of the checkpoint ``data`` read from ``path``, through today's LearnConfig (a key added
     since the checkpoint takes its default); a bad value in it is the checkpoint's error, not the
@@ -276,7 +290,7 @@ class ActorCritic:
             state.done, state.reason = False, ""
         if log is not None:
             rows = truncate_rows(log, LOG_COLUMNS, state.episode)
-            state.rows = [[t(v) for t, v in zip(_LOG_TYPES, row, strict=True)] for row in rows]
+            state.rows = [_log_row(log, line, row) for line, row in enumerate(rows, start=2)]
         return cls(config, runner, state)
 
     # -- the loop ------------------------------------------------------------------------------------

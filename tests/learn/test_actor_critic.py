@@ -409,6 +409,24 @@ def test_resume_with_a_log_cuts_it_back_to_the_checkpoint_and_continues_it(tmp_p
     assert rows == _log_without_times(tmp_path / "whole.csv")
 
 
+@pytest.mark.parametrize(("column", "value", "why"), [("episode", "xx", "episode 'xx' is not an integer"),
+                                                      ("E", "", "E '' is not a number")])
+def test_a_hand_edited_log_value_is_one_error_naming_its_line_and_column(tmp_path, column, value, why):
+    config, runner = small_config(), small_runner()
+    ckpt, log = tmp_path / "ckpt", tmp_path / "log.csv"
+    part = ActorCritic(config, runner)
+    part.learn_batch(SerialExecutor(), 16)
+    part.save(ckpt, log)
+    with log.open(newline="") as fh:
+        rows = list(csv.reader(fh))
+    rows[3][rows[0].index(column)] = value  # the third episode, line 4
+    with log.open("w", newline="") as fh:
+        csv.writer(fh, lineterminator="\n").writerows(rows)
+    with pytest.raises(DataFormatError) as info:  # was ValueError: invalid literal for int()
+        ActorCritic.resume(ckpt, config, runner, log)
+    assert str(info.value) == f"{log}:4: damaged learning log: {why}"
+
+
 def test_one_worker_runs_no_batch_ahead():
     """A SerialExecutor runs a task at submission, so a new actor throws away only the rest of the batch in
     which its critic converged, never a next batch put in flight ahead of it."""
