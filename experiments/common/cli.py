@@ -8,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from lmslam.cli.outputs import output_folder
 from lmslam.config import deep_merge, from_dict, given_by, in_file, parse_override, read_toml, set_dotted
 from lmslam.errors import ConfigError
 
@@ -44,6 +45,11 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
     args.name = name
     if args.out is None:
         args.out = (QUICK_RESULTS_DIR if args.quick else RESULTS_DIR) / name
+    if not args.estimate:  # an estimate writes nothing: its folder need not be writable
+        try:  # as lmslam's commands check theirs (a file here was "[Errno 17] File exists")
+            output_folder(str(args.out))
+        except argparse.ArgumentTypeError as err:
+            raise ConfigError("--out", str(err)) from None
     if args.workers is not None and args.workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {args.workers}")
     return args

@@ -21,6 +21,22 @@ def test_quick_runs_default_to_their_own_results_folder() -> None:
     assert run_all_args(["--quick"]).out == Path("results/quick")
 
 
+def test_an_out_that_is_a_file_is_one_line_naming_the_option(tmp_path, capsys) -> None:
+    from experiments.common.experiment import main
+    from experiments.manhattan import Manhattan
+    from experiments.run_all import main as run_all
+
+    file = tmp_path / "manhattan"
+    file.write_text("")
+    assert main(Manhattan, ["--out", str(file), "--quick"]) == 2  # was [Errno 17] File exists
+    err = capsys.readouterr().err.strip()
+    assert err == f"python -m experiments.manhattan: error: option '--out': {file} is a file"
+    assert run_all(["--out", str(tmp_path), "--quick", "--only", "manhattan"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"python -m experiments.run_all: error: option '--out': {file} is a file"
+    assert main(Manhattan, ["--out", str(file), "--estimate"]) == 0  # writes nothing
+
+
 @pytest.mark.parametrize(
     ("swap", "key"),
     [
