@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any, NamedTuple
 
+from experiments.common.environments import check_environment_names
 from experiments.common.evaluation import (
     association_summary,
     chosen_rule_summaries,
@@ -93,6 +94,7 @@ class ManhattanConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
+        check_environment_names(self, "environment")
         self.robust_backend.check(self.evaluation)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 
 def real_maps_available() -> bool:
@@ -24,6 +25,21 @@ def resolve_environment(name: str) -> str:
     if name.lower().endswith((".yaml", ".yml")) and not Path(name).is_absolute() and root is not None:
         return str(root / name)
     return name
+
+
+def check_environment_names(config: Any, *keys: str) -> None:
+    """A ConfigError naming the key of ``config`` (one name, or several) that names no environment. Why
+    here: the estimate said nothing of it, and a run stopped only once it loaded the world, naming no key."""
+    from lmslam.errors import ConfigError, LmslamError
+    from lmslam.world.registry import resolve
+
+    for key in keys:
+        value = getattr(config, key)
+        for name in [value] if isinstance(value, str) else value:
+            try:
+                resolve(name)
+            except LmslamError as err:
+                raise ConfigError(key, str(err)) from None
 
 
 def indoor_environments(real: Sequence[str], procedural: Sequence[str]) -> tuple[list[str], bool]:

@@ -21,6 +21,27 @@ def test_quick_runs_default_to_their_own_results_folder() -> None:
     assert run_all_args(["--quick"]).out == Path("results/quick")
 
 
+@pytest.mark.parametrize(
+    ("module", "setting"),
+    [("manhattan", "environment=nowhere"), ("marker_benefit", 'headroom.environments_real=["nowhere"]'),
+     ("sensor_range", "environment_procedural=nowhere"), ("real_robot", "environment_real=nowhere"),
+     ("crossval", 'environments_real=["fr101", "nowhere"]')],  # fmt: skip
+)
+def test_an_unknown_environment_is_refused_by_the_estimate_naming_its_key(tmp_path, capsys, module, setting):
+    """The estimate passed it and a run stopped only when it loaded the world, naming no key."""
+    import importlib
+
+    from experiments.common.experiment import main
+
+    driver = importlib.import_module(f"experiments.{module}")
+    cls = next(c for c in vars(driver).values() if getattr(c, "name", None) == module)
+    assert main(cls, ["--out", str(tmp_path), "--estimate", "--set", setting]) == 2
+    err = capsys.readouterr().err.strip()
+    key = setting.split("=")[0]
+    assert err.startswith(f"python -m experiments.{module}: error: config key '{key}': ")
+    assert "unknown environment 'nowhere'" in err and "\n" not in err
+
+
 def test_an_out_that_is_a_file_is_one_line_naming_the_option(tmp_path, capsys) -> None:
     from experiments.common.experiment import main
     from experiments.manhattan import Manhattan
