@@ -86,6 +86,7 @@ class CrossvalConfig:
                                        f"others and is tested on its own), got {list(names)}")  # fmt: skip
         check_environment_names(self, "environments_real", "environments_procedural")
         self.robust_backend.check(self.evaluation)
+        self.replication.seeds(self.evaluation)  # now, not once the run starts (the estimate passed it)
 
 
 #: How Table II's rule-search rows name the rule each fold chose (`RuleSearch`).

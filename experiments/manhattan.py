@@ -96,6 +96,7 @@ class ManhattanConfig:
     def __post_init__(self) -> None:
         check_environment_names(self, "environment")
         self.robust_backend.check(self.evaluation)
+        self.replication.seeds(self.evaluation)  # now, not once the run starts (the estimate passed it)
 
 
 def place_table(
