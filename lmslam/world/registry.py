@@ -63,6 +63,8 @@ def _parse_spec(name: str, table: Any) -> EnvironmentSpec:
     if not isinstance(table, dict):
         raise ConfigError(name, "an environment must be a TOML table")
     spec = from_dict(EnvironmentSpec, table, prefix=name)
+    if {"count", "density_per_m2"} <= set(table.get("features", {})):  # the count won, the density was unread
+        raise ConfigError(f"{name}.features.density_per_m2", "give count or density_per_m2, not both")
     if spec.kind == "map" and not spec.map:
         raise ConfigError(f"{name}.map", "a 'map' environment needs the path of a ROS map YAML")
     if spec.resolution is not None:  # here, before the map is read; finer than the map's: coarsen_factor

@@ -172,6 +172,10 @@ def test_bad_registry_tables(tmp_path: Path) -> None:
     bad.write_text('[z]\nkind = "office"\nplace_classes = ["kitchen"]\n')
     with pytest.raises(ConfigError, match=f"z.place_classes.*\\({re.escape(str(bad))}:3\\)$"):
         reg.registry(bad)
+    bad.write_text('[w]\nkind = "office"\n[w.features]\ncount = 5\ndensity_per_m2 = 0.3\n')  # which one?
+    both = f"w.features.density_per_m2.*not both \\({re.escape(str(bad))}:5\\)$"
+    with pytest.raises(ConfigError, match=both):
+        reg.registry(bad)
 
 
 @pytest.mark.skipif(not HAVE_MAPS, reason="no real maps in the data folder")
