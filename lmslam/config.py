@@ -210,9 +210,8 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise DataFormatError(path, None, "is a folder, not a config file")
     if not path.is_file():
         raise MissingDataError(f"{path}: config file not found")
-    try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
+    try:  # utf-8-sig: a byte-order mark (some Windows editors write one) was "Invalid statement" at 1:1
+        return tomllib.loads(path.read_bytes().decode("utf-8-sig"))
     except tomllib.TOMLDecodeError as err:
         line = getattr(err, "lineno", None)
         raise DataFormatError(path, line, f"invalid TOML: {err}") from None

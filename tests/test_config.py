@@ -31,6 +31,12 @@ class _Outer:
     b: _Inner = field(default_factory=_Inner)
 
 
+def test_a_config_with_a_byte_order_mark_reads(tmp_path):
+    path = tmp_path / "config.toml"
+    path.write_bytes(b"\xef\xbb\xbf[sim]\nmarkers = 1\n")  # as some Windows editors save UTF-8
+    assert read_toml(path) == {"sim": {"markers": 1}}
+
+
 @pytest.mark.parametrize(
     ("content", "why"),
     [(b"a = [1,\n", r"invalid TOML"), (b"\xff\xfe garbage\n", "not UTF-8 text"), (None, "is a folder")],
