@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 from pathlib import Path
 
 #: Environment variable naming the data folder (the one holding ``maps/``); the Makefile sets it to
@@ -25,7 +26,14 @@ def data_dir(override: str | Path | None = None) -> Path | None:
     the working directory; ``None`` when none exists (callers fall back to procedural worlds)."""
     if override is not None:
         return Path(override)
-    return next((path for path, _ in data_candidates() if path.is_dir()), None)
+    found = next(((path, where) for path, where in data_candidates() if path.is_dir()), None)
+    named = os.environ.get(DATA_ENV)
+    if found is not None and named and not Path(named).is_dir():  # a typo must not read other maps unsaid
+        from lmslam.errors import LmslamWarning
+
+        why = f"${DATA_ENV} names {named}, which is not a folder: reading {found[0]} ({found[1]}) instead"
+        warnings.warn(why, LmslamWarning, stacklevel=1)  # one place: said once per process
+    return found[0] if found is not None else None
 
 
 def repo_data() -> Path:

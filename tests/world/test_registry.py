@@ -3,13 +3,14 @@
 import os
 import pickle
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
 
-from lmslam.errors import ConfigError, LmslamError, MissingDataError
+from lmslam.errors import ConfigError, LmslamError, LmslamWarning, MissingDataError
 from lmslam.paths import data_candidates, data_dir
 from lmslam.world import registry as reg
 from lmslam.world.places import place_fractions
@@ -297,6 +298,21 @@ def test_a_file_named_by_lmslam_data_is_no_data_folder(no_data: Path,
     file.write_text("")
     monkeypatch.setenv("LMSLAM_DATA", str(file))
     assert data_dir() is None
+
+
+def test_a_missing_lmslam_data_folder_read_past_is_warned_of(no_data: Path, tmp_path: Path,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """A typo in $LMSLAM_DATA read the default folder's maps without a word."""
+    default = tmp_path / "a" / "shared" / "data"
+    default.mkdir(parents=True)
+    monkeypatch.setenv("LMSLAM_DATA", str(tmp_path / "typo"))
+    with pytest.warns(LmslamWarning, match=r"\$LMSLAM_DATA names .*typo, which is not a folder: reading .*"
+                                           r"shared/data \(the default\) instead"):
+        assert data_dir() == default
+    monkeypatch.setenv("LMSLAM_DATA", str(default))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert data_dir() == default  # a folder that is there: nothing to say
 
 
 def test_own_registry_files_name_ones_own_maps(no_data: Path, tmp_path: Path,
