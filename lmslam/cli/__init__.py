@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import signal
 import sys
 import typing
 import warnings
@@ -109,6 +110,10 @@ def _run(argv: list[str] | None) -> int:
         print(f"lmslam: error: out of memory{what}; try {hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM: a killed run resumes (learn --resume)
+        # The process's own command line ends now: a Ctrl-C pressed again while the pool's threads are
+        # joined at exit printed a traceback. (Called from Python, argv given, the caller's handler stays.)
+        if argv is None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
         what, code = interrupted(err)
         print(f"lmslam: {what}", file=sys.stderr)
         return code

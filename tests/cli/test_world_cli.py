@@ -69,3 +69,38 @@ def test_describe_heads_a_table_without_a_description_with_its_name_alone(
     monkeypatch.setenv("LMSLAM_ENVIRONMENTS", str(own))
     assert cli.main(["world", "describe", "two-rooms"]) == 0
     assert capsys.readouterr().out.splitlines()[0] == "two-rooms"
+
+
+INTERRUPTED_LIST = """
+import signal, sys
+import lmslam.cli.world as world
+
+def interrupted(args):
+    raise KeyboardInterrupt
+
+world._list = interrupted
+from lmslam.cli import main
+
+sys.argv = ["lmslam", "world", "list"]
+print(main(), signal.getsignal(signal.SIGINT) is signal.SIG_IGN)
+"""
+
+
+def test_an_interrupted_command_ignores_further_ctrl_c(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C pressed again while the pool's threads were joined at exit printed a traceback ('Exception
+    ignored in: <module 'threading'>'); main() called with an argv leaves the caller's handler."""
+    import signal
+    import subprocess
+    import sys
+
+    import lmslam.cli.world as world
+
+    run = subprocess.run([sys.executable, "-c", INTERRUPTED_LIST], capture_output=True, text=True, timeout=60)
+    assert run.stdout.split() == ["130", "True"] and run.stderr.strip() == "lmslam: interrupted"
+
+    def interrupted(args: object) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(world, "_list", interrupted)
+    handler = signal.getsignal(signal.SIGINT)
+    assert cli.main(["world", "list"]) == 130 and signal.getsignal(signal.SIGINT) is handler
