@@ -93,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in
         print_error(err, f"{PROG}: error")
         return 2
-    code = interruptible(lambda: run_experiments(experiments, args.workers, estimate_only=args.estimate))
+    code = interruptible(lambda: run_experiments(experiments, args.workers, estimate_only=args.estimate),
+                         own_command_line=argv is None)  # fmt: skip
     if args.estimate or code in (130, 143):  # interrupted: no report of a half-run session
         return code
     session = time.perf_counter() - start

@@ -93,6 +93,12 @@ def sigterm_as_interrupt() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def ignore_further_interrupts() -> None:
+    """For a process's own command line that was interrupted and ends now: a Ctrl-C pressed again while
+    the worker pool's threads are joined at exit printed a traceback ('Exception ignored in threading')."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def interrupted(err: KeyboardInterrupt) -> tuple[str, int]:
     """What to say and the exit code for an interrupt: Ctrl-C 130, SIGTERM 143 (128 + the signal)."""
     return ("terminated", 143) if isinstance(err, Terminated) else ("interrupted", 130)

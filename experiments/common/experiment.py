@@ -21,7 +21,13 @@ from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task, journal_columns, journal_key
 from experiments.common.settings import episode_seeds
 from lmslam.config import to_dict
-from lmslam.errors import LmslamError, interrupted, print_error, sigterm_as_interrupt
+from lmslam.errors import (
+    LmslamError,
+    ignore_further_interrupts,
+    interrupted,
+    print_error,
+    sigterm_as_interrupt,
+)
 from lmslam.results import ResultsFolder, RunsJournal, plural, summarize_runs
 
 
@@ -207,16 +213,20 @@ def main(cls: type[Experiment], argv: Sequence[str] | None = None) -> int:
     except (LmslamError, OSError) as err:  # OSError: an --out it cannot create or write in
         print_error(err, f"python -m experiments.{cls.name}: error")  # as argparse names its own errors
         return 2
-    return interruptible(lambda: run_experiments([experiment], args.workers, estimate_only=args.estimate))
+    return interruptible(lambda: run_experiments([experiment], args.workers, estimate_only=args.estimate),
+                         own_command_line=argv is None)  # fmt: skip
 
 
-def interruptible(run: Callable[[], int]) -> int:
+def interruptible(run: Callable[[], int], own_command_line: bool = False) -> int:
     """``run()``, with Ctrl-C or SIGTERM ending it in one line, not a traceback: the runs it finished
-    are journalled, and the same command resumes."""
+    are journalled, and the same command resumes. ``own_command_line``: the process's own, which ends
+    now (`ignore_further_interrupts`); called from Python, the caller's Ctrl-C handler stays."""
     try:
         with sigterm_as_interrupt():
             return run()
     except KeyboardInterrupt as err:
+        if own_command_line:
+            ignore_further_interrupts()
         what, code = interrupted(err)
         print(f"{what}: the finished runs are kept, and the same command resumes", file=sys.stderr)
         return code

@@ -6,12 +6,18 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
-import signal
 import sys
 import typing
 import warnings
 
-from lmslam.errors import LmslamError, LmslamWarning, interrupted, print_error, sigterm_as_interrupt
+from lmslam.errors import (
+    LmslamError,
+    LmslamWarning,
+    ignore_further_interrupts,
+    interrupted,
+    print_error,
+    sigterm_as_interrupt,
+)
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMANDS = ("replay", "world", "simulate", "consistency", "learn", "evaluate", "policy")
@@ -110,10 +116,8 @@ def _run(argv: list[str] | None) -> int:
         print(f"lmslam: error: out of memory{what}; try {hint}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM: a killed run resumes (learn --resume)
-        # The process's own command line ends now: a Ctrl-C pressed again while the pool's threads are
-        # joined at exit printed a traceback. (Called from Python, argv given, the caller's handler stays.)
-        if argv is None:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if argv is None:  # the process's own command line (called with an argv, the caller's handler stays)
+            ignore_further_interrupts()
         what, code = interrupted(err)
         print(f"lmslam: {what}", file=sys.stderr)
         return code

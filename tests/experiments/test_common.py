@@ -620,3 +620,18 @@ def test_a_finished_learning_run_redraws_its_curve_titled_by_the_run_and_its_sto
     ((_, out, run, reason),) = calls
     assert out == folder / "learning_curve.png" and out.is_file()
     assert run == folder.name and reason == learned.stop_reason != ""
+
+
+def test_an_interrupted_driver_ignores_further_ctrl_c_only_as_its_own_command(monkeypatch, capsys) -> None:
+    """As lmslam's commands (`lmslam.errors.ignore_further_interrupts`); called from Python, never."""
+    from experiments.common import experiment
+
+    ignored = []
+    monkeypatch.setattr(experiment, "ignore_further_interrupts", lambda: ignored.append(True))
+
+    def interrupted() -> int:
+        raise KeyboardInterrupt
+
+    assert experiment.interruptible(interrupted) == 130 and ignored == []
+    assert experiment.interruptible(interrupted, own_command_line=True) == 130 and ignored == [True]
+    assert capsys.readouterr().err.count("interrupted: the finished runs are kept") == 2
