@@ -295,9 +295,10 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
 
 def parse_override(text: str) -> tuple[str, Any]:
     """Parse ``key=value`` from the CLI; the value is read as TOML (numbers, booleans, lists, strings)."""
-    if "=" not in text:
-        raise ConfigError(text, "an override must look like key=value")
-    key, raw = text.split("=", 1)
+    key, equals, raw = text.partition("=")
+    # an empty name ("=3", ".a=1", "a..b=1") was an unknown key '' or 'a' blamed on the config file
+    if not equals or not all(part.strip() for part in key.split(".")):
+        raise ConfigError(text, "an override must look like key=value, the key a dotted name (sim.markers)")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:

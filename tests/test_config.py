@@ -64,6 +64,10 @@ def test_an_override_is_read_as_toml_and_a_broken_list_says_why():
     for raw in ("[ours, never]", "[ours"):
         with pytest.raises(ConfigError, match="need quotes"):
             parse_override(f"evaluation.approaches={raw}")
+    for text in ("=3", ".a=1", "a..b=1", "a.=1", "episodes"):  # an empty name was blamed on the file
+        with pytest.raises(ConfigError) as info:
+            parse_override(text)
+        assert str(info.value).startswith(f"config key '{text}': an override must look like key=value")
 
 
 def test_a_bad_value_in_a_config_file_names_the_file_and_line_and_an_override_does_not(tmp_path):
