@@ -209,7 +209,7 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 def handler(args: argparse.Namespace) -> int:
 
     from lmslam.config import to_dict
-    from lmslam.errors import ConfigError
+    from lmslam.errors import ConfigError, LmslamError
     from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import SimRunner
     from lmslam.learn.executors import as_finished, make_executor
@@ -292,6 +292,8 @@ def handler(args: argparse.Namespace) -> int:
     for r in rows:
         if r["failed"]:
             print(f"  seed {r['seed']} failed: {r['reason']}")
+    if all(r["failed"] for r in rows):  # exit 0 let a script read the summary's NaN as a result
+        raise LmslamError(f"all {len(rows)} runs failed (the first: {rows[0]['reason']})")
     return 0
 
 

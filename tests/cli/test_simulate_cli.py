@@ -431,3 +431,15 @@ def test_each_run_says_where_its_markers_went_and_the_summary_has_the_ate(tmp_pa
         assert sum(drops.values()) == drops["drops_junction"] == run["markers_dropped"] > 0
         assert run["decisions_junction"] >= run["drops_junction"] and run["decisions_corridor"] > 0
     assert doc["summary"]["ate"]["n"] == 2 and doc["summary"]["ate"]["mean"] > 0
+
+
+def test_runs_that_all_fail_end_with_an_error_after_their_json(tmp_path, capsys):
+    """Exit 0 let a script take the summary's NaN for a result."""
+    out = tmp_path / "runs.json"
+    args = ["evaluate", "--env", "manhattan", "--policy", "never", "--runs", "2", "--workers", "1",
+            "--association", "tests.plugin_examples:breaks_down", "--json", str(out), *SHORT]  # fmt: skip
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["lmslam: error: all 2 runs failed (the first: SlamFailure: front end at pose 1: C must be "
+                   "positive semi-definite)"]  # fmt: skip
+    assert [r["failed"] for r in json.loads(out.read_text())["runs"]] == [True, True]
