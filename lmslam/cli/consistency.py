@@ -32,7 +32,7 @@ def handler(args: argparse.Namespace) -> int:
     import numpy as np
 
     from lmslam.cli.simulate import resolve_config
-    from lmslam.errors import ConfigError
+    from lmslam.errors import ConfigError, LmslamError
     from lmslam.learn.executors import as_finished, make_executor
     from lmslam.metrics import nees_summary
     from lmslam.progress import progress
@@ -61,7 +61,9 @@ def handler(args: argparse.Namespace) -> int:
         print(f"  median NEES              {summary['median']:.2f}   (chi2_3: 2.37)")
     for line in failed:
         print(f"  failed {line}")
-    return 0 if nees else 1
+    if not nees:  # as simulate says it (this exited 1 without a word, the code of a bug in the drivers)
+        raise LmslamError(f"all {len(seeds)} runs failed (the first: {failed[0]})")
+    return 0
 
 
 def pose_nees(env: str, config: Any, seed: int) -> Any:

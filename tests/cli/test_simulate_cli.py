@@ -443,3 +443,10 @@ def test_runs_that_all_fail_end_with_an_error_after_their_json(tmp_path, capsys)
     assert err == ["lmslam: error: all 2 runs failed (the first: SlamFailure: front end at pose 1: C must be "
                    "positive semi-definite)"]  # fmt: skip
     assert [r["failed"] for r in json.loads(out.read_text())["runs"]] == [True, True]
+    capsys.readouterr()
+    consistency = ["consistency", "manhattan", "--runs", "2", "--workers", "1", "--association",
+                   "tests.plugin_examples:breaks_down", *SHORT]  # fmt: skip
+    assert main(consistency) == 2  # it was 1, with no error line
+    err = capsys.readouterr().err.strip()
+    assert err == ("lmslam: error: all 2 runs failed (the first: seed 2968811710: front end at pose 1: C "
+                   "must be positive semi-definite)")  # fmt: skip
