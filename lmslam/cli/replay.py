@@ -113,16 +113,18 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def _slam_config(path: str | None, overrides: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    """The SlamConfig of ``--config`` and ``overrides``, and the keys either gives. A file with a ``[slam]``
-    table is an episode config (what simulate and the drivers' episodes read): it is read whole, so that its
-    errors name their lines, and its other tables are checked but not used."""
+    """The SlamConfig of ``--config`` and ``overrides``, and the keys either gives. A file with a table of
+    an episode config (``[slam]``, ``[sim]``, ``[evaluation]``: what simulate and the drivers' episodes
+    read) is one: it is read whole, so that its errors name their lines, and its other tables are checked
+    but not used. (One with ``[sim]`` alone was "unknown key 'sim'" among SlamConfig's keys.)"""
+    import dataclasses
+
     from lmslam import config as cfg
+    from lmslam.sim.episode import EpisodeConfig
     from lmslam.slam import SlamConfig
 
     data = cfg.read_toml(path) if path is not None else {}
-    if not isinstance(data.get("slam"), dict):
+    if not any(isinstance(data.get(f.name), dict) for f in dataclasses.fields(EpisodeConfig)):
         return cfg.load(SlamConfig, path, overrides), {**data, **overrides}
-    from lmslam.sim.episode import EpisodeConfig
-
     episode = cfg.load(EpisodeConfig, path, {f"slam.{k}": v for k, v in overrides.items()})
-    return episode.slam, {**data["slam"], **overrides}
+    return episode.slam, {**data.get("slam", {}), **overrides}

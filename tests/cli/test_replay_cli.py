@@ -164,3 +164,9 @@ def test_an_episode_config_gives_its_slam_table(tmp_path: Path, capsys: pytest.C
     config.write_text("[slam]\nodometry_noise_scale = [1, 1, 2]\n")
     assert main(["replay", str(data), "--config", str(config), "--calibrate-odometry"]) == 2
     assert "sets odometry_noise_scale, which is given too" in capsys.readouterr().err
+    config.write_text("[sim.battery]\ncapacity_m = 80\n")  # no [slam]: the defaults (was unknown key 'sim')
+    assert main(["replay", str(data), "--config", str(config), "--set", "robust_kernel=huber"]) == 0
+    assert json.loads(capsys.readouterr().out)["config"]["robust_kernel"] == "huber"
+    config.write_text("[sim.battery]\ncapacity_m = -1\n")
+    assert main(["replay", str(data), "--config", str(config)]) == 2
+    assert "config key 'sim.battery.capacity_m'" in capsys.readouterr().err
