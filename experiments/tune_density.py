@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import sys
 import time
 from concurrent.futures import Executor, as_completed
 from dataclasses import replace
@@ -24,7 +23,7 @@ import numpy as np
 
 from lmslam.cli.outputs import output_file
 from lmslam.config import read_toml, to_dict
-from lmslam.errors import ConfigError, LmslamError
+from lmslam.errors import ConfigError, LmslamError, print_error
 from lmslam.files import atomic_write_text
 from lmslam.learn.executors import make_executor
 from lmslam.paths import repo_data
@@ -111,12 +110,17 @@ def kept_tables(out: Path, scenarios: list[str]) -> dict[str, object]:
     return {k: v for k, v in scenario_tables(read_toml(out)).items() if k not in tuned}
 
 
+#: As the drivers name themselves in their usage and errors (it said tune_density.py in one, tune_density in
+#: the other, and neither is how it is run).
+PROG = "python -m experiments.tune_density"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Tune, write the file; 2 with one line on stderr for bad input (an unknown scenario, a stale file)."""
     try:
         tune_and_write(argv)
     except LmslamError as err:
-        print(f"tune_density: error: {err}", file=sys.stderr)
+        print_error(err, f"{PROG}: error")
         return 2
     return 0
 
@@ -125,7 +129,7 @@ def tune_and_write(argv: list[str] | None) -> None:
     from lmslam.config import toml_dumps
     from lmslam.world import load_environment
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--scenarios", default=",".join(SCENARIOS))
     parser.add_argument("--runs", type=int, default=30, help="episodes per grid point and scenario")
     parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")

@@ -47,7 +47,8 @@ def test_a_file_tuned_on_another_model_is_not_merged(two_points: None, tmp_path:
     assert err.count("\n") == 1 and f"{out}:numbers_revision" in err and "leave out --scenarios" in err
     assert out.read_text() == OTHER  # untouched
     assert tune_density.main(["--scenarios", "no-such-map", "--out", str(out)]) == 2
-    assert "no-such-map" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("python -m experiments.tune_density: error: ") and "no-such-map" in err
 
 
 @pytest.mark.parametrize(
@@ -65,7 +66,9 @@ def test_bad_options_fail_in_one_line_before_any_episode(option, message, tmp_pa
 def test_an_out_that_cannot_be_written_fails_before_the_grid_search(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit) as stop:  # argparse's usage error
         tune_density.main(["--scenarios", "manhattan-2", "--out", str(tmp_path)])
-    assert stop.value.code == 2 and f"{tmp_path} is a folder" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    said = f"python -m experiments.tune_density: error: argument --out: {tmp_path} is a folder"
+    assert stop.value.code == 2 and said in err
 
 
 def test_the_shipped_values_were_tuned_on_the_current_model() -> None:
