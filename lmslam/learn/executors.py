@@ -89,6 +89,11 @@ def make_executor(
     n = default_workers() if workers is None else workers
     if n < 1:
         raise ConfigError(key, f"must be >= 1, got {n}")
+    cores = default_workers()
+    if n > 2 * cores:  # e.g. --workers 1000: as many processes, each loading gtsam and the environment
+        warnings.warn(f"{n} worker processes on {cores} cores: they only compete for them, each holding its "
+                      "own copy of the environment (the numbers do not depend on the count)",
+                      LmslamWarning, stacklevel=3)  # fmt: skip
     if n == 1:
         yield SerialExecutor()
         return

@@ -113,6 +113,20 @@ def test_workers_and_scheduler_exclude_each_other():
             pass
 
 
+def test_far_more_workers_than_cores_are_warned_of(monkeypatch):
+    """--workers 1000 started as many processes, each loading gtsam and the environment, without a word."""
+    from lmslam.learn import executors
+
+    monkeypatch.setattr(executors, "default_workers", lambda: 2)
+    with pytest.warns(LmslamWarning, match="^5 worker processes on 2 cores: they only compete"):
+        with make_executor(5):
+            pass
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with make_executor(4):  # twice the cores: some do that on purpose
+            pass
+
+
 def test_a_malformed_scheduler_address_is_a_config_error():
     pytest.importorskip("dask.distributed")
     with pytest.raises(ConfigError, match="'scheduler': not a scheduler address"):
