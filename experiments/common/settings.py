@@ -10,7 +10,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from lmslam.association import method
-from lmslam.config import Seed
+from lmslam.config import Seed, check_number
 from lmslam.errors import ConfigError
 from lmslam.plugins import is_spec, load
 from lmslam.policy.place import PlaceParams, PlacePolicy
@@ -219,6 +219,10 @@ class Timing:
 
     episode_s: float = 1.0
     variant_factor: float = 1.0  # the extra association methods cost this much more (JCBB: about the same)
+
+    def __post_init__(self) -> None:  # a negative time estimated "0 s", NaN "nan s"
+        for key in ("episode_s", "variant_factor"):
+            check_number(key, getattr(self, key), above=0.0)
 
 
 def fresh_seeds(key: str, root: int, runs: int, taken: Iterable[int]) -> list[int]:

@@ -42,6 +42,18 @@ def test_an_unknown_environment_is_refused_by_the_estimate_naming_its_key(tmp_pa
     assert "unknown environment 'nowhere'" in err and "\n" not in err
 
 
+@pytest.mark.parametrize(
+    "setting", ["timing.episode_s=-1", "timing.episode_s=nan", "timing.variant_factor=0"]
+)
+def test_a_timing_that_is_no_duration_names_its_key(tmp_path, setting) -> None:
+    """A negative episode time estimated '0 s'."""
+    from experiments.manhattan import Manhattan
+
+    key = setting.split("=")[0]
+    with pytest.raises(ConfigError, match=f"'{key}': must be a finite number > 0"):
+        Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--estimate", "--set", setting]))
+
+
 def test_an_out_that_is_a_file_is_one_line_naming_the_option(tmp_path, capsys) -> None:
     from experiments.common.experiment import main
     from experiments.manhattan import Manhattan
