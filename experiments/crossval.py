@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.common.environments import check_environment_names, indoor_environments
+from experiments.common.environments import check_world, indoor_environments
 from experiments.common.evaluation import (
     chosen_rule_summaries,
     chosen_rule_tasks,
@@ -84,7 +84,7 @@ class CrossvalConfig:
             if len(names) < 2 or len(set(names)) != len(names):
                 raise ConfigError(key, f"name two or more different environments (each fold learns on the "
                                        f"others and is tested on its own), got {list(names)}")  # fmt: skip
-        check_environment_names(self, "environments_real", "environments_procedural")
+        check_world(self, "environments_real", "environments_procedural")
         self.robust_backend.check(self.evaluation)
         self.replication.seeds(self.evaluation)  # now, not once the run starts (the estimate passed it)
 

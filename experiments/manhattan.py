@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any, NamedTuple
 
-from experiments.common.environments import check_environment_names
+from experiments.common.environments import check_world
 from experiments.common.evaluation import (
     association_summary,
     chosen_rule_summaries,
@@ -94,7 +94,7 @@ class ManhattanConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
-        check_environment_names(self, "environment")
+        check_world(self, "environment")
         self.robust_backend.check(self.evaluation)
         self.replication.seeds(self.evaluation)  # now, not once the run starts (the estimate passed it)
 

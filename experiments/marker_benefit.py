@@ -23,7 +23,7 @@ from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any
 
-from experiments.common.environments import check_environment_names, indoor_environments, resolve_environment
+from experiments.common.environments import check_world, indoor_environments, resolve_environment
 from experiments.common.evaluation import episode_tasks, make_approach
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.runs import DIAGNOSTICS, METRICS, PLACE_KEYS, EpisodeTask, evaluate
@@ -67,7 +67,7 @@ class Headroom:
     environments_procedural: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        check_environment_names(self, "environments_real", "environments_procedural")
+        check_world(self, "environments_real", "environments_procedural")
         if self.runs < 0:
             raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
         if self.schedules < 2:
@@ -99,7 +99,7 @@ class MarkerBenefitConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
-        check_environment_names(self, "environment")
+        check_world(self, "environment")
         if not self.noise_scales or not all(s > 0 and math.isfinite(s) for s in self.noise_scales):
             raise ConfigError("noise_scales", f"must be positive numbers, got {list(self.noise_scales)}")
         self.evaluation.check_baselines_only()

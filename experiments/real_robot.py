@@ -12,7 +12,7 @@ import dataclasses
 from concurrent.futures import Executor
 from typing import Any
 
-from experiments.common.environments import check_environment_names, indoor_environments, resolve_environment
+from experiments.common.environments import check_world, indoor_environments, resolve_environment
 from experiments.common.evaluation import evaluation_tasks, make_approach, split_variant, variant_summaries
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
@@ -46,7 +46,7 @@ class RealRobotConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
-        check_environment_names(self, "environment_real", "environment_procedural")
+        check_world(self, "environment_real", "environment_procedural")
         self.robust_backend.check(self.evaluation)
 
 

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from experiments.common.environments import check_environment_names, indoor_environments
+from experiments.common.environments import check_world, indoor_environments
 from experiments.common.evaluation import episode_tasks, make_approach
 from experiments.common.experiment import Experiment, Plan, main
 from experiments.common.learning import learn, learn_folder, learning_config, planned_policy
@@ -46,7 +46,7 @@ class SensorRangeConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
-        check_environment_names(self, "environment_real", "environment_procedural")
+        check_world(self, "environment_real", "environment_procedural")
         if not self.ranges or not all(math.isfinite(r) and r > 0 for r in self.ranges):
             raise ConfigError("ranges", f"must be detector radii > 0 in metres, got {list(self.ranges)}")
         if len(set(self.ranges)) != len(self.ranges):

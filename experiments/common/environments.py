@@ -27,19 +27,23 @@ def resolve_environment(name: str) -> str:
     return name
 
 
-def check_environment_names(config: Any, *keys: str) -> None:
-    """A ConfigError naming the key of ``config`` (one name, or several) that names no environment. Why
-    here: the estimate said nothing of it, and a run stopped only once it loaded the world, naming no key."""
+def check_world(config: Any, *environment_keys: str) -> None:
+    """A ConfigError naming the key of ``config`` that names no environment (one name, or several), or a
+    negative ``n_features``. Why here: the estimate said nothing of them, and a run stopped only once it
+    loaded the world, naming no key (or not at all)."""
     from lmslam.errors import ConfigError, LmslamError
     from lmslam.world.registry import resolve
 
-    for key in keys:
+    for key in environment_keys:
         value = getattr(config, key)
         for name in [value] if isinstance(value, str) else value:
             try:
                 resolve(name)
             except LmslamError as err:
                 raise ConfigError(key, str(err)) from None
+    n_features = getattr(config, "n_features", 0)
+    if n_features < 0:
+        raise ConfigError("n_features", f"must be >= 0 (0: the environment's default), got {n_features}")
 
 
 def indoor_environments(real: Sequence[str], procedural: Sequence[str]) -> tuple[list[str], bool]:

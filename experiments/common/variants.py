@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from experiments.common.environments import indoor_environments
+from experiments.common.environments import check_world, indoor_environments
 from experiments.common.evaluation import episode_tasks, make_approach
 from experiments.common.experiment import Experiment, Plan
 from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, EpisodeTask, evaluate
@@ -43,6 +43,7 @@ class SweepConfig:
     timing: Timing = dataclasses.field(default_factory=Timing)
 
     def __post_init__(self) -> None:
+        check_world(self, "environments", "environments_real", "environments_procedural")
         self.evaluation.check_baselines_only()
 
     @staticmethod

@@ -30,3 +30,15 @@ def run_learning_nothing(
     assert main(cls, argv) == 0
     assert not (out / "learn").exists()
     return out, (out / "table.md").read_text(), json.loads((out / "meta.json").read_text())
+
+
+def estimate_error(module: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], *settings: str) -> str:
+    """What ``python -m experiments.MODULE --estimate --set SETTING ...`` says on stderr, checking that it
+    exits 2 (bad input)."""
+    import importlib
+
+    driver = importlib.import_module(f"experiments.{module}")
+    cls = next(c for c in vars(driver).values() if getattr(c, "name", None) == module)
+    argv = ["--out", str(tmp_path), "--estimate", *(a for s in settings for a in ("--set", s))]
+    assert main(cls, argv) == 2
+    return capsys.readouterr().err.strip()

@@ -9,6 +9,7 @@ from experiments.common.learning import finished_run, learn, learn_folder
 from experiments.run_all import parse_args as run_all_args
 from lmslam.errors import ConfigError
 from lmslam.learn.executors import SerialExecutor
+from tests.experiments.helpers import estimate_error
 from tests.learn.helpers import small_config, small_runner
 
 
@@ -25,21 +26,23 @@ def test_quick_runs_default_to_their_own_results_folder() -> None:
     ("module", "setting"),
     [("manhattan", "environment=nowhere"), ("marker_benefit", 'headroom.environments_real=["nowhere"]'),
      ("sensor_range", "environment_procedural=nowhere"), ("real_robot", "environment_real=nowhere"),
-     ("crossval", 'environments_real=["fr101", "nowhere"]')],  # fmt: skip
+     ("crossval", 'environments_real=["fr101", "nowhere"]'),
+     ("aliasing", 'environments=["nowhere"]')],  # fmt: skip
 )
 def test_an_unknown_environment_is_refused_by_the_estimate_naming_its_key(tmp_path, capsys, module, setting):
     """The estimate passed it and a run stopped only when it loaded the world, naming no key."""
-    import importlib
-
-    from experiments.common.experiment import main
-
-    driver = importlib.import_module(f"experiments.{module}")
-    cls = next(c for c in vars(driver).values() if getattr(c, "name", None) == module)
-    assert main(cls, ["--out", str(tmp_path), "--estimate", "--set", setting]) == 2
-    err = capsys.readouterr().err.strip()
+    err = estimate_error(module, tmp_path, capsys, setting)
     key = setting.split("=")[0]
     assert err.startswith(f"python -m experiments.{module}: error: config key '{key}': ")
     assert "unknown environment 'nowhere'" in err and "\n" not in err
+
+
+@pytest.mark.parametrize("module", ["manhattan", "place_recognition", "real_robot"])
+def test_a_negative_feature_count_is_refused_by_the_estimate(tmp_path, capsys, module) -> None:
+    """The sweeps' estimates passed it; the others' named it only when planning the learning run."""
+    err = estimate_error(module, tmp_path, capsys, "n_features=-1")
+    assert err == (f"python -m experiments.{module}: error: config key 'n_features': must be >= 0 (0: the "
+                   "environment's default), got -1")  # fmt: skip
 
 
 @pytest.mark.parametrize(

@@ -86,15 +86,9 @@ def test_a_negative_seed_in_the_drivers_config_names_its_key(tmp_path, key) -> N
 @pytest.mark.parametrize("module", ["manhattan", "crossval"])
 def test_replication_seeds_shared_with_the_evaluation_are_refused_by_the_estimate(tmp_path, capsys, module):
     """The estimate passed them and the run stopped at its start."""
-    import importlib
+    from tests.experiments.helpers import estimate_error
 
-    from experiments.common.experiment import main
-
-    driver = importlib.import_module(f"experiments.{module}")
-    cls = next(c for c in vars(driver).values() if getattr(c, "name", None) == module)
-    args = ["--out", str(tmp_path), "--estimate", "--set", "evaluation.seed=9", "--set", "replication.seed=9"]
-    assert main(cls, args) == 2
-    err = capsys.readouterr().err.strip()
+    err = estimate_error(module, tmp_path, capsys, "evaluation.seed=9", "replication.seed=9")
     assert err == (f"python -m experiments.{module}: error: config key 'replication.seed': its seeds share "
                    "100 with evaluation.seed's; choose another root")  # fmt: skip
 
