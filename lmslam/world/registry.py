@@ -127,6 +127,10 @@ def _is_yaml_path(name: str) -> bool:
     return name.lower().endswith((".yaml", ".yml"))
 
 
+def _is_image(name: str) -> bool:
+    return name.lower().endswith((".pgm", ".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".gif"))
+
+
 def canonical_name(name: str) -> str:
     """``name``, a map YAML's path made absolute: what a run records, so that it finds the map again when it
     is resumed or evaluated from another folder."""
@@ -169,6 +173,10 @@ def resolve(name: str) -> tuple[EnvironmentSpec, dict[str, Any]]:
                "evaluate on: its log.csv and learning_curve.png show how its policy did, or evaluate the "
                "policy.json in a map environment (e.g. manhattan)")  # fmt: skip
         raise LmslamError(f"environment 'synthetic' is {why}")
+    if Path(name).is_file():  # a path, but not a map YAML's: say what it is rather than list the names
+        image = f"a map image: name the ROS map YAML whose image: is {Path(name).name}"
+        raise LmslamError(f"environment '{name}' is {image if _is_image(name) else 'not a ROS map YAML'} "
+                          "(.yaml or .yml)")  # fmt: skip
     families = [f"{k}-<seed>" for k, s in reg.items() if s.kind == "office"]
     families += [f"{k}-<rows>" for k, s in reg.items() if s.kind == "manhattan"]
     own = f" (tables of your own: a TOML file ${paths.ENVIRONMENTS_ENV} names)"

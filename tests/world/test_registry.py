@@ -86,6 +86,22 @@ def test_unknown_name_lists_known_ones() -> None:
         resolve("fr079-c")
 
 
+def test_a_file_that_is_no_map_yaml_is_said_to_be_so(tmp_path: Path) -> None:
+    """The map's image, or a YAML under another suffix, was 'unknown environment' and the list of names."""
+    image, text = tmp_path / "lab.pgm", tmp_path / "lab.txt"
+    image.write_bytes(b"P5\n1 1\n255\n\x00")
+    text.write_text("image: lab.pgm\n")
+    with pytest.raises(LmslamError) as info:
+        resolve(str(image))
+    assert str(info.value) == (f"environment '{image}' is a map image: name the ROS map YAML whose image: is "
+                               "lab.pgm (.yaml or .yml)")  # fmt: skip
+    with pytest.raises(LmslamError) as info:
+        resolve(str(text))
+    assert str(info.value) == f"environment '{text}' is not a ROS map YAML (.yaml or .yml)"
+    with pytest.raises(LmslamError, match="unknown environment"):  # a name, or a path that is not there
+        resolve(str(tmp_path / "gone.pgm"))
+
+
 def test_a_resized_manhattan_says_what_it_is_before_what_its_table_says() -> None:
     """manhattan-3 is not the 6 x 6 world with 96 features of its registry table: its description says so
     first; the table's own environment, and an office-<seed>, whose table describes the family, as before."""
