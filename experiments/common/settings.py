@@ -39,8 +39,10 @@ class Evaluation:
     variant_runs: int = 0
 
     def __post_init__(self) -> None:
-        if self.runs < 1:
-            raise ConfigError("evaluation.runs", f"must be >= 1, got {self.runs}")
+        from lmslam.sim.episode import MAX_RUNS
+
+        if not 1 <= self.runs <= MAX_RUNS:  # other tables' runs meet run_seeds' own limit, without their key
+            raise ConfigError("evaluation.runs", f"must be in 1..{MAX_RUNS}, got {self.runs}")
         if self.variant_runs < 0:
             raise ConfigError("evaluation.variant_runs", f"must be >= 0, got {self.variant_runs}")
         if not self.approaches:

@@ -36,11 +36,11 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.learn.executors import as_finished, make_executor
     from lmslam.metrics import nees_summary
     from lmslam.progress import progress
-    from lmslam.sim.episode import run_seeds
+    from lmslam.sim.episode import MAX_RUNS, run_seeds
     from lmslam.world import load_environment
 
-    if args.runs < 1:
-        raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
     config = resolve_config(args)
     environment = load_environment(args.env)
     seeds = run_seeds(args.seed, args.runs)

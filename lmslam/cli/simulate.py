@@ -216,11 +216,11 @@ def handler(args: argparse.Namespace) -> int:
     from lmslam.policy import policy_identity, with_params
     from lmslam.progress import progress
     from lmslam.results import fingerprint, strict_dumps
-    from lmslam.sim.episode import run_seeds
+    from lmslam.sim.episode import MAX_RUNS, run_seeds
     from lmslam.world import load_environment
 
-    if args.runs < 1:
-        raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
     config = resolve_config(args, policy_keys=True)
     environment = load_environment(args.env)  # an unknown one fails before the policy is built
     policy = with_params(deployment_policy(args.policy, args.env), policy_changes(args))

@@ -60,7 +60,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from lmslam.config import check_number
-from lmslam.errors import ConfigError
+from lmslam.errors import ConfigError, LmslamError
 from lmslam.geometry import accumulate, inverse_transform_points
 from lmslam.metrics import (
     ErrorTally,
@@ -168,9 +168,16 @@ def episode_streams(seed: int, sensor_draw: int = 0) -> dict[str, np.random.Seed
     return streams
 
 
+#: The most runs one root seed gives (days of episodes on one core): more was numpy's traceback (1e20), or
+#: gigabytes of seeds before the first episode.
+MAX_RUNS = 10**6
+
+
 def run_seeds(seed: int, n: int) -> list[int]:
     """Episode seeds of ``n`` runs derived from one root ``seed``: well spread, and the first ``m`` are the
     same for every ``n >= m`` (so adding runs keeps the earlier ones)."""
+    if n > MAX_RUNS:
+        raise LmslamError(f"{n} runs from one root seed: at most {MAX_RUNS}")
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(n, np.uint32)]
 
 

@@ -450,3 +450,11 @@ def test_runs_that_all_fail_end_with_an_error_after_their_json(tmp_path, capsys)
     err = capsys.readouterr().err.strip()
     assert err == ("lmslam: error: all 2 runs failed (the first: seed 2968811710: front end at pose 1: C "
                    "must be positive semi-definite)")  # fmt: skip
+
+
+@pytest.mark.parametrize("command", [["simulate", "manhattan"], ["consistency", "manhattan"]])
+def test_more_runs_than_one_root_seed_gives_are_one_error(capsys, command):
+    """--runs 1e20 was numpy's traceback (SeedSequence: maximum allowed dimension exceeded)."""
+    assert main([*command, "--runs", "99999999999999999999"]) == 2
+    assert capsys.readouterr().err.strip() == ("lmslam: error: option '--runs': must be in 1..1000000, got "
+                                               "99999999999999999999")  # fmt: skip

@@ -57,6 +57,16 @@ def test_a_timing_that_is_no_duration_names_its_key(tmp_path, setting) -> None:
         Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--estimate", "--set", setting]))
 
 
+@pytest.mark.parametrize(("setting", "said"), [
+    ("evaluation.runs=99999999999999999999", "config key 'evaluation.runs': must be in 1..1000000, got "),
+    ("replication.runs=99999999999999999999", ""),  # run_seeds' own limit
+])  # fmt: skip
+def test_more_runs_than_one_root_seed_gives_are_one_error(tmp_path, capsys, setting, said) -> None:
+    err = estimate_error("manhattan", tmp_path, capsys, setting)  # was numpy's traceback
+    assert err.startswith(f"python -m experiments.manhattan: error: {said}") and "\n" not in err
+    assert "99999999999999999999" in err and "1000000" in err
+
+
 def test_an_out_that_is_a_file_is_one_line_naming_the_option(tmp_path, capsys) -> None:
     from experiments.common.experiment import main
     from experiments.manhattan import Manhattan
