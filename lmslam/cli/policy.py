@@ -57,17 +57,13 @@ def plot_handler(args: argparse.Namespace) -> int:
 
 def show_handler(args: argparse.Namespace) -> int:
 
-    from lmslam.errors import ConfigError, DataFormatError
+    from lmslam.errors import ConfigError
     from lmslam.files import atomic_write_text
     from lmslam.policy.tabular import SoftmaxPolicy
     from lmslam.results import markdown_table
 
-    policy = SoftmaxPolicy.load(args.policy)
+    policy = SoftmaxPolicy.load(args.policy)  # its metadata's config and history are tables
     config, history = policy.metadata.get("config", {}), policy.metadata.get("history", [])
-    tables = isinstance(history, list) and all(isinstance(h, dict) for h in history)
-    if not (isinstance(config, dict) and tables):
-        why = "metadata: 'config' must be a table, 'history' a list of tables"
-        raise DataFormatError(args.policy, None, why)
     alpha = args.alpha if args.alpha is not None else config.get("alpha", 0.05)
     if isinstance(alpha, bool) or not isinstance(alpha, int | float) or not 0.0 < alpha < 1.0:
         raise ConfigError("--alpha", f"must lie in (0, 1), got {alpha!r}")

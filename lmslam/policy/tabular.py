@@ -234,6 +234,11 @@ class SoftmaxPolicy:
         metadata = data.get("metadata", {})
         if not isinstance(metadata, dict):
             raise fail("'metadata' must be a JSON object")
+        # what policy show and evaluate's notes read of it (evaluate met a string config with a traceback)
+        config, history = metadata.get("config", {}), metadata.get("history", [])
+        if not (isinstance(config, dict) and isinstance(history, list)
+                and all(isinstance(h, dict) for h in history)):  # fmt: skip
+            raise fail("metadata: 'config' must be a table, 'history' a list of tables")
         try:
             bins = from_dict(StateBins, data["bins"], prefix="bins")
             tau, prior = data["tau"], data["prior_drop"]

@@ -40,18 +40,24 @@ def test_a_file_that_cannot_be_written_is_one_line(tmp_path, monkeypatch, capsys
     assert err.startswith("lmslam: error: [Errno 13] Permission denied") and err.count("\n") == 1
 
 
-def test_damaged_metadata_in_policy_show_names_the_file(tmp_path, capsys):
+@pytest.mark.parametrize("metadata", [{"history": "x"}, {"config": "x"}])
+@pytest.mark.parametrize(
+    "command",
+    [["policy", "show", "POLICY"], ["evaluate", "--env", "manhattan", "--policy", "POLICY", "--quiet"]],
+)
+def test_damaged_metadata_in_a_policy_names_the_file(tmp_path, capsys, metadata, command):
+    """evaluate met a string config (its note on where the policy learned) with a traceback."""
     from lmslam.policy.config import PolicyConfig
     from lmslam.policy.tabular import SoftmaxPolicy
 
     path = tmp_path / "policy.json"
     SoftmaxPolicy.uniform(PolicyConfig()).save(path)
     doc = json.loads(path.read_text())
-    doc["metadata"] = {"history": "x"}
+    doc["metadata"] = metadata
     path.write_text(json.dumps(doc))
-    assert main(["policy", "show", str(path)]) == 2
-    err = capsys.readouterr().err
-    assert str(path) in err and "'history' a list of tables" in err
+    assert main([str(path) if arg == "POLICY" else arg for arg in command]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"lmslam: error: {path}: metadata: 'config' must be a table, 'history' a list of tables"
 
 
 def test_a_closed_pipe_ends_the_command_quietly():
