@@ -54,7 +54,8 @@ def resolve_config(args: argparse.Namespace, checkpointed: dict[str, Any] | None
     --config < --env/--sensor-range < --set; a map YAML's path made absolute, so that --resume finds it
     from any folder. Resuming with the run's own command line, or a part of it, changes nothing."""
     from lmslam.config import deep_merge, from_dict, load, read_toml, replace, set_dotted
-    from lmslam.learn.config import LearnConfig
+    from lmslam.errors import ConfigError
+    from lmslam.learn.config import SYNTHETIC, LearnConfig
     from lmslam.world.registry import canonical_name
 
     if checkpointed is None:
@@ -66,6 +67,8 @@ def resolve_config(args: argparse.Namespace, checkpointed: dict[str, Any] | None
         for key, value in _overrides(args).items():
             set_dotted(data, key, value)
         config = from_dict(LearnConfig, data)
+    if args.sensor_range is not None and SYNTHETIC in config.environments:  # it was ignored without a word
+        raise ConfigError("--sensor-range", f"'{SYNTHETIC}' has no sensor (its settings are [synthetic])")
     return replace(config, environments=tuple(canonical_name(e) for e in config.environments))
 
 

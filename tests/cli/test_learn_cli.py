@@ -344,17 +344,29 @@ def test_a_run_on_a_map_given_by_a_relative_path_resumes_from_another_folder(tmp
 
 
 def test_resume_with_a_sensor_range_checks_it_against_the_checkpointed_run(tmp_path, capsys):
-    """As --env and --set do: another range differs from the run, its own resumes it."""
+    """As --env and --set do: another range differs from the run, its own resumes it. (In manhattan: the
+    synthetic problem has no sensor, and refuses a range.)"""
     out = tmp_path / "run"
-    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "16", "--quiet"]
-    assert main([*args, "--config", str(write_config(tmp_path)), "--set", "episodes=16"]) == 0
+    args = ["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet"]
+    assert main([*args, "--env", "manhattan", "--set", "episodes=2",
+                 "--set", "episode.sim.battery.capacity_m=10"]) == 0  # fmt: skip
     capsys.readouterr()
     assert main([*args, "--resume", "--sensor-range", "3"]) == 2
     err = capsys.readouterr().err
     assert "'episode.sim.detector.radius': differs from the checkpointed run in" in err and str(out) in err
     assert "episode.sim.detector.radius 2.0 -> 3.0 (learn anew" in err
-    assert main([*args, "--resume", "--sensor-range", "2", "--set", "episodes=32"]) == 0
-    assert SoftmaxPolicy.load(out / "policy.json").metadata["episodes"] == 32
+    assert main([*args, "--resume", "--sensor-range", "2", "--set", "episodes=4"]) == 0
+    assert SoftmaxPolicy.load(out / "policy.json").metadata["episodes"] == 4
+
+
+def test_a_sensor_range_for_the_synthetic_problem_is_refused(tmp_path, capsys):
+    """It has no sensor: the range was ignored without a word."""
+    out, config = tmp_path / "run", str(write_config(tmp_path))
+    assert main(["learn", "--config", config, "--out", str(out), "--sensor-range", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == ("lmslam: error: option '--sensor-range': 'synthetic' has no sensor (its settings are "
+                   "[synthetic])")  # fmt: skip
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize(("name", "damage", "why"), [
