@@ -148,9 +148,15 @@ def _note_learned_elsewhere(policy: Any, config: dict[str, Any], environment: An
     the learning config): a policy learned on a 60 m battery, say, decides badly on a 150 m one; and one
     when the environment has place classes it never decided at (learned in rooms, say, run in streets)."""
     from lmslam.config import differences
+    from lmslam.learn.config import SYNTHETIC
     from lmslam.world.types import Place
 
-    learned = getattr(policy, "metadata", {}).get("config", {}).get("episode")
+    metadata = getattr(policy, "metadata", {})
+    if metadata.get("environments") == [SYNTHETIC]:  # its episode config is a default it never ran
+        print(f"lmslam: note: the policy was learned on the '{SYNTHETIC}' toy problem, not in a simulated "
+              "environment", file=sys.stderr)  # fmt: skip
+        return
+    learned = metadata.get("config", {}).get("episode")
     if not isinstance(learned, dict):
         return
     differ = [f"{key} {was!r} -> {now!r}" for key, was, now in differences(learned, config, common=True)]

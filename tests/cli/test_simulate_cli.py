@@ -297,6 +297,10 @@ def test_a_learned_policy_run_in_other_episodes_than_its_own_gets_a_note(capsys)
     _note_learned_elsewhere(SimpleNamespace(metadata={"config": {"episode": learned}}), learned, streets)
     _note_learned_elsewhere(SimpleNamespace(), here, streets)  # a heuristic: nothing learned
     assert capsys.readouterr().err == ""
+    toy = {"environments": ["synthetic"], "config": {"episode": learned}}  # its episode config: unused
+    _note_learned_elsewhere(SimpleNamespace(metadata=toy), here, streets)  # it said nothing of that
+    note = "the policy was learned on the 'synthetic' toy problem, not in a simulated environment"
+    assert capsys.readouterr().err == f"lmslam: note: {note}\n"
 
 
 def test_a_learned_policy_run_where_it_never_decided_at_a_place_class_gets_a_note(capsys) -> None:
