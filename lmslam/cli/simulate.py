@@ -263,7 +263,7 @@ def handler(args: argparse.Namespace) -> int:
     rows = [rows_by_seed[seed] for seed in seeds]
     summary = summarize(rows)
 
-    # the files first: a reader of stdout that goes away (`| head`) stops the command at its next print
+    # the files first, the printout after: a command stopped at a print (a kill, a closed pipe) keeps them
     if args.json:
         doc = {
             "environment": environment.name,
