@@ -74,15 +74,9 @@ def error_bars(
         ref = approach_label(reference)
         title += (f"\nbelow: relative to {ref}'s mean (bars: each approach's CI divided by that mean); "
                   "diamonds: the paper's, relative to its own")  # fmt: skip
-    fig.suptitle(_fit(title, fig.get_figwidth(), 10), fontsize=10)
+    fig.suptitle(style.wrap_title(title, fig.get_figwidth(), 10), fontsize=10)
     style.save(fig, out, pdf=True)
     return out
-
-
-def _fit(title: str, inches: float, points: float) -> str:
-    """``title``, each line wrapped to ``inches`` at ``points`` (a character about half a point size wide)."""
-    width = max(int(0.9 * inches * 72 / (0.55 * points)), 20)
-    return "\n".join(part for line in title.split("\n") for part in textwrap.wrap(line, width) or [""])
 
 
 def _over(value: Any, reference: float) -> Any:
@@ -126,7 +120,7 @@ def grouped_bars(
     panel = fig.get_figwidth() - 0.7  # the axes' width
     nan = (np.nan, np.nan)
     _grouped(axes[0], cells, groups, approaches, ylabel)
-    axes[0].set_title(_fit(title, panel, 9), fontsize=9)
+    axes[0].set_title(style.wrap_title(title, panel, 9), fontsize=9)
     for ax in axes:
         ax.set_xticks(range(len(groups)), list(ticks or groups), fontsize=8)
         ax.set_xlabel(xlabel, fontsize=8)
@@ -140,7 +134,7 @@ def grouped_bars(
         axes[1].axhline(1.0, color=APPROACH_COLORS["never"], lw=0.8, zorder=1)
         relative_title = (f"Relative to {approach_label(reference)}'s mean in the same environment (bars: "
                           "each approach's CI divided by that mean); diamonds: the paper's")  # fmt: skip
-        axes[1].set_title(_fit(relative_title, panel, 9), fontsize=9)
+        axes[1].set_title(style.wrap_title(relative_title, panel, 9), fontsize=9)
     style.save(fig, out, pdf=True)
     return out
 

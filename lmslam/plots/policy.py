@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lmslam.plots.style import new_figure, save
+from lmslam.plots.style import new_figure, save, wrap_title
 from lmslam.policy.state import PLACE_LABELS
 from lmslam.policy.tabular import SoftmaxPolicy
 
@@ -102,7 +102,7 @@ def plot_policies(
         if k == 0:
             ax.set_ylabel("distance to nearest marker")
         if titles is not None:
-            ax.set_title(_wrapped(titles[k], panel, 9), fontsize=9)
+            ax.set_title(wrap_title(titles[k], panel, 9), fontsize=9)
     from mpl_toolkits.axes_grid1 import make_axes_locatable
 
     cax = make_axes_locatable(axes[-1]).append_axes("right", size="6%", pad=0.12)
@@ -115,17 +115,10 @@ def plot_policies(
     lines = textwrap.wrap("; ".join(key), width=int(17 * fig.get_figwidth()))
     fig.text(0.01, 0.01, "\n".join(lines), fontsize=7, va="bottom")
     if suptitle:
-        fig.suptitle(_wrapped(suptitle, fig.get_figwidth(), 10), fontsize=10)
+        fig.suptitle(wrap_title(suptitle, fig.get_figwidth(), 10), fontsize=10)
     out = Path(out)
     save(fig, str(out), bottom=(len(lines) * 9.5 + 4) / 72 / fig.get_figheight())
     return out
-
-
-def _wrapped(title: str, inches: float, points: float) -> str:
-    """``title``, each of its lines wrapped to ``inches`` at ``points`` (a character is about half a point
-    size wide; 0.9 of the width, for the panel's margins)."""
-    width = max(int(0.9 * inches * 72 / (0.55 * points)), 10)
-    return "\n".join(part for line in title.split("\n") for part in textwrap.wrap(line, width) or [""])
 
 
 def _value(p: float, top: float) -> str:

@@ -43,6 +43,15 @@ def _undate(path: Path) -> None:
     path.write_bytes(b"\n".join(line for line in lines if not line.startswith(b"%%CreationDate:")))
 
 
+def wrap_title(title: str, inches: float, points: float) -> str:
+    """``title``, each of its lines wrapped to ``inches`` at ``points`` (a character is about half a point
+    size wide; 0.9 of the width, for the panel's margins): matplotlib cuts a long title off at the edge."""
+    import textwrap
+
+    width = max(int(0.9 * inches * 72 / (0.55 * points)), 10)
+    return "\n".join(part for line in title.split("\n") for part in textwrap.wrap(line, width) or [""])
+
+
 def overflow(fig: Any) -> float:
     """How far (inches) the figure's drawn artists reach beyond its edges, the farthest side; 0 when
     nothing is clipped."""
