@@ -25,6 +25,12 @@ def is_spec(name: str) -> bool:
     return ":" in name
 
 
+def short_name(spec: str) -> str:
+    """The last name of a spec's attribute (``FarPolicy`` of ``"mypkg.policies:FarPolicy"``): what tables
+    call user code, as short as the toolkit's own names; the journal keeps the whole spec."""
+    return spec.partition(":")[2].rpartition(".")[2]
+
+
 def load(spec: str, key: str) -> Any:
     """The object ``spec`` names (``"package.module:attribute"``, the attribute may be dotted); a spec that
     does not import is a ConfigError naming the config key ``key``."""

@@ -10,7 +10,7 @@ import pytest
 from lmslam.association import METHODS, method, nearest_neighbour, register
 from lmslam.config import replace
 from lmslam.errors import ConfigError
-from lmslam.plugins import is_spec, load
+from lmslam.plugins import is_spec, load, short_name
 from lmslam.policy import make_policy
 from lmslam.policy.baselines import EquidistantPolicy
 from lmslam.sim.episode import EpisodeConfig, run_episode
@@ -28,6 +28,7 @@ def test_load_resolves_module_and_dotted_attribute():
     assert load("math:sqrt", "k") is math.sqrt
     assert load("os:path.join", "k") is os.path.join
     assert is_spec("math:sqrt") and not is_spec("nn")
+    assert short_name("os:path.join") == "join" and short_name("mypkg.policies:Far") == "Far"
 
 
 @pytest.mark.parametrize(
@@ -232,7 +233,8 @@ def test_an_experiment_evaluates_user_code_named_by_import_spec(tmp_path):
     assert {r["approach"] for r in runs} == {mine, "never"} and {r["association"] for r in runs} == {assoc}
     assert all(r["failed"] == "0" for r in runs)
     assert {int(r["markers_dropped"]) for r in runs if r["approach"] == mine} == {5}  # drops them all at once
-    assert f"| {mine} |" in (tmp_path / "mb" / "table.md").read_text()
+    table = (tmp_path / "mb" / "table.md").read_text()
+    assert "| DropAtStart |" in table and "counting_nn" in table and mine not in table  # short names
 
 
 def test_an_experiment_names_the_key_of_a_spec_that_does_not_import(tmp_path, capsys):

@@ -11,8 +11,8 @@ from typing import Any
 from experiments.common.evaluation import association_summary
 from experiments.common.runs import METRICS
 from experiments.common.settings import NOT_LEARNED, Evaluation, RobustVariant
-from lmslam.plugins import is_spec
-from lmslam.report.common import LABELS as APPROACH_LABELS
+from lmslam.plugins import is_spec, short_name
+from lmslam.report.common import approach_label
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
@@ -49,10 +49,6 @@ def cell(row: Mapping[str, Any] | None, digits: int = 2) -> str:
     return format_ci(MeanCI(row["mean"], row["half"], int(row["n"]), row["std"]), digits)
 
 
-def approach_label(name: str) -> str:
-    return APPROACH_LABELS.get(name, name)
-
-
 def reference_name(approach: str, start: bool = False) -> str:
     """How a sentence names the approach the comparisons are of (`Evaluation.reference`): "ours", as the
     paper says, else as the tables label it ("Always"); ``start``: opening a sentence ("Ours")."""
@@ -76,8 +72,8 @@ def rule_search_heading(search: Mapping[str, Any], approaches: Sequence[str], se
 
 
 def association_label(name: str) -> str:
-    """How tables name an association method: NN, JCBB; a user's import spec as written."""
-    return name if is_spec(name) else name.upper()
+    """How tables name an association method: NN, JCBB; a user's by its import spec's `short_name`."""
+    return short_name(name) if is_spec(name) else name.upper()
 
 
 def significance_table(

@@ -11,6 +11,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
+from lmslam.plugins import is_spec, short_name
 from lmslam.report.paper import PAPER_ROBOT
 from lmslam.results import (
     META_FILE,
@@ -42,6 +43,14 @@ LABELS = {
 METRIC_NAMES = {"E": "E", "trans_err": "translational error", "rot_err": "rotational error"}
 #: The baselines of the paper's Sec. V-B (Uncertainty, Doorway and the paired critic are ours).
 PAPER_BASELINES = ("density", "always", "equidistant", "random", "never")
+
+
+def approach_label(approach: str) -> str:
+    """How tables and figures name an approach: the paper's name, or a policy of one's own (an import spec)
+    by its `short_name`."""
+    if approach in LABELS:
+        return LABELS[approach]
+    return short_name(approach) if is_spec(approach) else approach
 
 
 class Results:
@@ -120,7 +129,7 @@ def error_moves(
         return fixed(as_float(r["mean"]) if r is not None else math.nan, DIGITS[metric])
 
     return "; ".join(
-        f"{LABELS.get(a, a)} "
+        f"{approach_label(a)} "
         + ", ".join(f"{name} {mean(before, a, m)} -> {mean(after, a, m)}" for m, name in UNITS.items())
         for a in approaches
     )
@@ -185,7 +194,7 @@ def failures_note(res: Results, **where: Any) -> str:
             total[r["approach"]] = total.get(r["approach"], 0) + int(r["n"]) + int(r["failed"])
     if not any(failed.values()):
         return ""
-    parts = [f"{LABELS.get(a, a)} {failed[a]} of {total[a]}" for a in failed if failed[a]]
+    parts = [f"{approach_label(a)} {failed[a]} of {total[a]}" for a in failed if failed[a]]
     return (
         "Runs in which SLAM failed (a gtsam error, returned as a failed episode) are left out of the means "
         f"and tests: {', '.join(parts)}. Failures that concentrate in the approaches that deploy markers "
@@ -281,10 +290,10 @@ def unlearned_section(res: Results, title: str) -> str:
     the reference it compared with instead stands in (its table.md, at the end, has the rest)."""
     m = res.meta
     nn = m.get("associations", ["nn"])[0]
-    ref = LABELS.get(m["reference"], m["reference"])
+    ref = approach_label(m["reference"])
     rows = res.rows("E", association=nn)
     groups = [k for k in (rows[0] if rows else {}) if k not in (*SUMMARY_COLUMNS, "association")]
-    table = [[*(str(r[g]) for g in groups), LABELS.get(r["approach"], r["approach"]), with_ci(r),
+    table = [[*(str(r[g]) for g in groups), approach_label(r["approach"]), with_ci(r),
               format_p(r["p_welch"]), format_p(r["p_paired"]), runs_cell(r)] for r in rows]  # fmt: skip
     head = [*(g.replace("_", " ").capitalize() for g in groups), "Approach", "E", f"p (Welch) {ref} vs. it",
             f"p (paired) {ref} vs. it", "runs (failed)"]  # fmt: skip
@@ -351,7 +360,7 @@ def significance(
             side = " (equal means)" if mine["mean"] == r["mean"] else side
             failed.append(f"{short.get(m, m)} p = {format_p(r[test])}{side}")
         if failed:
-            misses.append(f"{LABELS.get(a, a)}: {', '.join(failed)}")
+            misses.append(f"{approach_label(a)}: {', '.join(failed)}")
     return Significance(lower, higher, tested, misses)
 
 
@@ -375,7 +384,7 @@ def why_not(
     if best is not None and math.isfinite(never) and never > 0:
         gain, ours = means[best] / never, means.get("ours", math.nan) / never
         parts.append(
-            f"the best baseline ({LABELS.get(best, best)}) reaches {gain:.2f} of Never's E here"
+            f"the best baseline ({approach_label(best)}) reaches {gain:.2f} of Never's E here"
             f"{f' (ours {ours:.2f})' if math.isfinite(ours) else ''}, while the paper's best approach "
             f"(its ours) reaches {paper_gain:.2f} ({source}): how much markers can gain at all"
         )
@@ -454,11 +463,11 @@ def power_sentence(rows: Sequence[Mapping[str, Any]], reference: str = "ours") -
         lo, hi = (f"{f(values):.{digits}f}" for f in (min, max))
         return lo if lo == hi else f"{lo} to {hi}"
 
-    label = [LABELS.get(r["approach"], r["approach"]) for r in rows]
+    label = [approach_label(r["approach"]) for r in rows]
     seeds = ", ".join(f"{a} {format_seeds(n)}" for a, n in zip(label, needed, strict=True))
 
     metric = rows[0]["metric"]
-    others = "the others" if len(rows) > 1 else LABELS.get(rows[0]["approach"], rows[0]["approach"])
+    others = "the others" if len(rows) > 1 else approach_label(rows[0]["approach"])
     return (
         f"How far {span([r['n_paired'] for r in rows], 0)} paired seeds can see (two-sided paired t-test "
         f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between {reference} "
@@ -525,7 +534,7 @@ def robust_variant(res: Results, approaches: Sequence[str], nn: str, heuristics:
     def wins(test: str, how: str) -> str:
         won = significance(robust, approaches, errors, test, association=nn)
         everywhere = [
-            LABELS.get(a, a)
+            approach_label(a)
             for a in approaches
             if a != "ours"
             and (one := significance(robust, [a], errors, test, association=nn)).lower == one.tested > 0

@@ -9,9 +9,9 @@ from typing import Any
 
 from lmslam.report.common import (
     ALPHA,
-    LABELS,
     POWER,
     Results,
+    approach_label,
     as_float,
     failures_note,
     figure,
@@ -65,7 +65,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         for k, e in enumerate(envs):
             r = res.row(a, "E", association=nn, environment=e)
             cells += [fixed(paper[k]) if paper else "–", with_ci(r)] if comparable else [with_ci(r)]
-        rows.append([LABELS.get(a, a), *cells])
+        rows.append([approach_label(a), *cells])
     never_avg = averages.get("never", math.nan)
     for row, a in zip(rows, approaches, strict=True):
         paper = PAPER_TABLE2.get(a)
@@ -270,7 +270,8 @@ def _crossval_robust(res: Results, approaches: Sequence[str], envs: Sequence[str
         return []
 
     moves = "; ".join(
-        f"{LABELS.get(a, a)} {_average_e(gaussian, a, envs, nn):.2f} -> {_average_e(robust, a, envs, nn):.2f}"
+        f"{approach_label(a)} {_average_e(gaussian, a, envs, nn):.2f} -> "
+        f"{_average_e(robust, a, envs, nn):.2f}"
         for a in approaches
     )
     return [

@@ -9,10 +9,10 @@ from typing import Any
 
 from lmslam.report.common import (
     ALPHA,
-    LABELS,
     METRIC_NAMES,
     PAPER_BASELINES,
     Results,
+    approach_label,
     as_float,
     best_baseline,
     failures_note,
@@ -91,7 +91,7 @@ def section(res: Results) -> tuple[str, list[str]]:
             continue
         rows.append(
             [
-                LABELS.get(a, a),
+                approach_label(a),
                 with_ci(r[0]),
                 fixed(r[0]["ratio_to_reference"]),
                 with_ci(r[1], 3),
@@ -156,7 +156,8 @@ def section(res: Results) -> tuple[str, list[str]]:
     same = res.kept("by_association")
     if len(assoc) > 1 and same.summary:
         rows = [
-            [LABELS.get(a, a), *(with_ci(same.row(a, "E", association=x)) for x in assoc)] for a in approaches
+            [approach_label(a), *(with_ci(same.row(a, "E", association=x)) for x in assoc)]
+            for a in approaches
         ]
         lines += [
             "\nBeyond the paper, E with other association front ends (the NN-learned policies, on the "
@@ -190,7 +191,7 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
     others = {a: r for a in approaches if (r := held.row(a, association=nn)) is not None}
     below = [a for a, r in others.items() if mine["mean"] < r["mean"] and r["p_welch"] < ALPHA]
     vs = "; ".join(
-        f"{LABELS.get(a, a)} {others[a]['mean']:.2f}, p {format_p(others[a]['p_welch'])}"
+        f"{approach_label(a)} {others[a]['mean']:.2f}, p {format_p(others[a]['p_welch'])}"
         for a in ("ours", "equidistant")
         if a in others
     )
@@ -224,7 +225,7 @@ def _rule_search(res: Results, approaches: Sequence[str]) -> list[str]:
         )
     pooled = res.kept("replication", "pooled")
     ours_below = _paired_above(pooled, pooled.mean("ours", "E", association=nn), approaches, nn)
-    only_rule = [LABELS.get(a, a) for a in rule_below if a not in ours_below]
+    only_rule = [approach_label(a) for a in rule_below if a not in ours_below]
     if only_rule:
         text += (
             f"; paired over both seed sets it is significantly below {', '.join(only_rule)}, where ours is "
@@ -255,8 +256,8 @@ def _paired_critic(res: Results, approaches: Sequence[str]) -> list[str]:
     mine, ours = both.row("paired", association=nn), both.row("ours", association=nn)
     if mine is None or ours is None:
         return []
-    above = [LABELS.get(a, a) for a in _paired_above(both, mine["mean"], approaches, nn)]
-    below = [LABELS.get(a, a) for a in _paired_above(both, mine["mean"], approaches, nn, below=True)]
+    above = [approach_label(a) for a in _paired_above(both, mine["mean"], approaches, nn)]
+    below = [approach_label(a) for a in _paired_above(both, mine["mean"], approaches, nn, below=True)]
     return [
         f"\n**Is it the critic's noise?** (beyond the paper) The learner again with the paired critic (each "
         "episode with a twin per visited state, the same seed and the other action there), in "
@@ -297,7 +298,7 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
         paired = "" if a == "ours" or pooled is None else format_p(pooled["p_paired"])
         rows.append(
             [
-                LABELS.get(a, a),
+                approach_label(a),
                 with_ci(res.row(a, "E", association=nn)),
                 with_ci(ps[0]),
                 welch,
@@ -311,9 +312,9 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     for a in approaches:
         worse = [METRIC_NAMES[k] for k in errors if a != "ours" and (r := both.row(a, k, association=nn))
                  and r["p_paired"] < ALPHA and both.mean("ours", k, association=nn) > r["mean"]]  # fmt: skip
-        higher += [f"{LABELS.get(a, a)} ({', '.join(worse)})"] if worse else []
+        higher += [f"{approach_label(a)} ({', '.join(worse)})"] if worse else []
     ours_both = both.mean("ours", "E", association=nn)
-    below = [LABELS.get(a, a) for a in _paired_above(both, ours_both, approaches, nn)]
+    below = [approach_label(a) for a in _paired_above(both, ours_both, approaches, nn)]
     head = [
         "Approach", "E, first seeds", "E, replication", "p (Welch) ours vs. it, replication: E / tr / rot",
         "E, both sets", "p (paired) ours vs. it, both sets",
@@ -332,7 +333,7 @@ def _replication(res: Results, approaches: Sequence[str], nn: str) -> tuple[list
     best = best_baseline({a: res.mean(a, "E", association=nn) for a in approaches})
     if best is None:
         return lines, []
-    name = LABELS.get(best, best)
+    name = approach_label(best)
     ours = (res.mean("ours", "E", association=nn), again.mean("ours", "E", association=nn))
     theirs = (res.mean(best, "E", association=nn), again.mean(best, "E", association=nn))
     if not all(map(math.isfinite, (*ours, *theirs))):

@@ -9,8 +9,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from lmslam.report.common import (
-    LABELS,
     Results,
+    approach_label,
     as_float,
     cause_parts,
     figure,
@@ -47,7 +47,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         "Never's at the same scale, against the paper's Table II averages:\n"
     )
     rows = [
-        [LABELS.get(a, a), *(fixed(ratio(a, s)) for s in scales), fixed(PAPER_RATIOS.get(a, math.nan))]
+        [approach_label(a), *(fixed(ratio(a, s)) for s in scales), fixed(PAPER_RATIOS.get(a, math.nan))]
         for a in approaches
     ]
     never_paper = f"1 ({PAPER_TABLE2['never'][-1]:.2f})"
@@ -65,7 +65,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         text = (
             f"\nThe best of these deployments (the baselines and heuristics; no learned policy runs here) "
             f"keeps at least {low:.2f} of Never's E at every noise scale from {span} "
-            f"(lowest: {LABELS.get(who, who)} at x{at:g}); in the paper, Always alone keeps "
+            f"(lowest: {approach_label(who)} at x{at:g}); in the paper, Always alone keeps "
             f"{PAPER_RATIOS['always']:.2f} and the learned policy {PAPER_RATIOS['ours']:.2f}."
         )
         if low > PAPER_RATIOS["always"]:
@@ -160,7 +160,7 @@ def _plain_rule(res: Results, approaches: Sequence[str], scales: Sequence[float]
     )
     if ratios:
         best, who = min(ratios)
-        text += f" The best deployment keeps {best:.2f} of it ({LABELS.get(who, who)})."
+        text += f" The best deployment keeps {best:.2f} of it ({approach_label(who)})."
     return [text + "\n"]
 
 

@@ -6,9 +6,9 @@ from typing import Any
 
 from lmslam.report.common import (
     ALPHA,
-    LABELS,
     METRIC_NAMES,
     Results,
+    approach_label,
     failures_note,
     figure,
     fixed,
@@ -47,7 +47,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         cells = []
         for k, d in (("E", 2), ("trans_err", 2), ("rot_err", 3)):
             cells += [fixed(PAPER_TABLE1[a][k], 2), with_ci(res.row(a, k, association=nn), d)]
-        rows.append([LABELS[a], *cells])
+        rows.append([approach_label(a), *cells])
     lines.append(
         markdown_table(
             [
@@ -105,7 +105,8 @@ def section(res: Results) -> tuple[str, list[str]]:
     )
     if len(assoc) > 1:
         rows = [
-            [LABELS[a], *(with_ci(res.row(a, "E", association=x)) for x in assoc)] for a in ("ours", "never")
+            [approach_label(a), *(with_ci(res.row(a, "E", association=x)) for x in assoc)]
+            for a in ("ours", "never")
         ]
         def shown(a: str, x: str) -> list[Any]:
             rows = [res.row(a, k, association=x) or {} for k in METRIC_NAMES]

@@ -9,7 +9,7 @@ import shlex
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from lmslam.report.common import ALPHA, LABELS, Results, as_float, figure, fixed, mode_line
+from lmslam.report.common import ALPHA, Results, approach_label, as_float, figure, fixed, mode_line
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 from lmslam.world.registry import environment_title
@@ -60,7 +60,7 @@ def section(res: Results, title: str) -> tuple[str, list[str]]:
         f"have an E significantly below Never's (paired t-test, p < {ALPHA:g}):\n"
     )
     rows = [
-        [LABELS.get(a, a), *(f"{fixed(cells.value(a, 'E', e, v))} / {cells.value(a, 'trans_err', e, v):.3f}"
+        [approach_label(a), *(f"{fixed(cells.value(a, 'E', e, v))} / {cells.value(a, 'trans_err', e, v):.3f}"
                              for e in envs for v in variants)]
         for a in [*approaches, "never"]
     ]  # fmt: skip
@@ -94,7 +94,7 @@ def _change(
             return []
         tied = [a for a in approaches if by[a] == low]
         p = ", ".join(format_p(as_float(cells.row(a, "E", env, v).get("p_paired"))) for a in tied)
-        best[v] = (low, " and ".join(LABELS.get(a, a) for a in tied), p)
+        best[v] = (low, " and ".join(approach_label(a) for a in tied), p)
         tr[v] = [cells.value(a, "trans_err", env, v) for a in approaches]
     if not all(math.isfinite(x) for x in (*tr[ref], *tr[alt])):
         return []

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 from lmslam.report.common import (
-    LABELS,
     Results,
+    approach_label,
     as_float,
     ascending,
     failures_note,
@@ -52,7 +52,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         paper = PAPER_VICTORIA_PARK[a]
         rows.append(
             [
-                LABELS[a],
+                approach_label(a),
                 fixed(paper, 0),
                 with_ci(r, 1),
                 fixed(paper / PAPER_VICTORIA_PARK["never"]),
@@ -84,7 +84,8 @@ def section(res: Results) -> tuple[str, list[str]]:
         return f", p = {format_p(r['p_welch'])} (Welch)" if r and math.isfinite(r["p_welch"]) else ""
 
     broken = [
-        f"{LABELS[a]} ({means[a]:.1f}) ≥ {LABELS[b]} ({means[b]:.1f}){p_vs_ours(b) if a == 'ours' else ''}"
+        f"{approach_label(a)} ({means[a]:.1f}) ≥ {approach_label(b)} ({means[b]:.1f})"
+        f"{p_vs_ours(b) if a == 'ours' else ''}"
         for a, b in zip(approaches, approaches[1:], strict=False)
         if not means[a] < means[b]
     ]
@@ -121,7 +122,7 @@ def section(res: Results) -> tuple[str, list[str]]:
     kernel = {a: robust.mean(a, "E", association=nn) for a in approaches}
     if robust.summary and all(math.isfinite(e) for e in kernel.values()):
         order = sorted(approaches, key=lambda a: kernel[a])  # ``approaches`` are in the paper's order
-        ranked = ascending({LABELS[a]: kernel[a] for a in order}, digits=1, show="{name} ({value})")
+        ranked = ascending({approach_label(a): kernel[a] for a in order}, digits=1, show="{name} ({value})")
         holds = "holds" if order == list(approaches) else "does not hold"
         lines.append(f"With the robust back end: {ranked}: the paper's ordering {holds} there.\n")
     return "\n".join(lines + [failures_note(res), "\n", figure(res, "fig5.png", "Fig. 5")]), notes
@@ -139,7 +140,7 @@ def _other_associations(res: Results, approaches: list[str], others: list[str]) 
         for x in shown:
             r = res.row(a, "E", association=x)
             cells += [with_ci(r, 1), fixed(r["ratio_to_reference"]) if r else "–"]
-        rows.append([LABELS[a], *cells])
+        rows.append([approach_label(a), *cells])
     header = [h for x in shown for h in (f"E ({x.upper()})", f"÷ Never ({x.upper()})")]
     return [
         "Beyond the paper, the same policies and seeds with other association front ends (each ratio to "
