@@ -14,7 +14,8 @@ import re
 import tomllib
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
 
@@ -252,6 +253,63 @@ def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any]
 def in_file(err: ConfigError, path: str | Path) -> ConfigError:
     """``err``, a bad value of TOML file ``path``, naming the file and the line that sets its key."""
     return ConfigError(err.key, f"{err.why} ({_where(Path(path), err.key)})")
+
+
+def config_key(cls: type, key: str, tables: Sequence[str] = ("",)) -> str | None:
+    """The full key of config ``cls`` that ``key`` is, raised by a check that knows only its part of the
+    config (``sim.navigation.robot_radius`` of the EpisodeConfig at ``episode`` in a learning config): the
+    first of ``tables`` under which it is one of ``cls``'s keys, else None (a plugin's, an option's)."""
+    for table in tables:
+        full = qualified(table, key)
+        node: Any = cls
+        for part in re.sub(r"\[\d+\]", "", full).split("."):
+            if not (dataclasses.is_dataclass(node) and part in {f.name for f in dataclasses.fields(node)}):
+                break
+            node = typing.get_type_hints(node)[part]
+        else:
+            return full
+    return None
+
+
+def sets(data: Mapping[str, Any], key: str) -> bool:
+    """Whether nested ``data`` (a TOML file's) gives config key ``key`` (of an element, ``a.b[0]``: its
+    list)."""
+    node: Any = data
+    for part in re.sub(r"\[\d+\]", "", key).split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return False
+        node = node[part]
+    return True
+
+
+def located(err: ConfigError, cls: type, path: str | Path | None, overrides: Iterable[str] = (),
+            tables: Sequence[str] = ("",)) -> ConfigError:
+    """``err``, raised by a check made after config ``cls`` loaded from TOML file ``path`` (while its world
+    was built or its episodes planned), named by its full key (`config_key`), with the file and line that
+    set its value; a value of ``overrides`` (--set) or a default is named by its key alone, as at load.
+    ``err`` itself where its key is none of ``cls``'s."""
+    key = config_key(cls, err.key, tables)
+    if key is None:
+        return err
+    if path is None or given_by(key, overrides) or not sets(read_toml(path), key):
+        return ConfigError(key, err.why)
+    return in_file(ConfigError(key, err.why), path)
+
+
+@contextmanager
+def locating(cls: type, path: str | Path | None, overrides: Iterable[str] = (),
+             tables: Sequence[str] = ("",)) -> Iterator[None]:
+    """Within the block, a ConfigError of config ``cls`` is `located`: what a command that loaded ``cls``
+    from ``path`` wraps the building of its world and its episodes in (not the loading, which locates its
+    own errors)."""
+    keys = list(overrides)
+    try:
+        yield
+    except ConfigError as err:
+        named = located(err, cls, path, keys, tables)
+        if named is err:
+            raise
+        raise named from None
 
 
 _HEADER = re.compile(r"^\s*\[+\s*([^\]]+?)\s*\]+")

@@ -9,6 +9,7 @@ from lmslam.config import (
     from_dict,
     identity,
     load,
+    locating,
     parse_override,
     qualified,
     read_toml,
@@ -159,6 +160,33 @@ def test_a_key_set_in_several_tables_names_the_line_of_its_own_table(tmp_path) -
     path.write_text('a.x = 1.0\n"b" . x = "bad"\n')  # dotted keys, one quoted
     with pytest.raises(ConfigError, match=re.escape(f"({path}:2)")):
         load(_Outer, path)
+
+
+@dataclass(frozen=True)
+class _Run:
+    episode: _Outer = field(default_factory=_Outer)
+    runs: int = 1
+
+
+def test_a_check_after_loading_names_the_file_and_line_that_set_the_value_it_refuses(tmp_path) -> None:
+    """A check made once the world is built knows only its part of the config ('a.x' of the episode):
+    the error names the full key, and the file's line where the file set it, else the key alone."""
+    path = tmp_path / "run.toml"
+    path.write_text("runs = 3\n\n[episode.a]\nx = 9.0\n")
+
+    def refused(key: str, overrides: tuple[str, ...] = ()) -> ConfigError:
+        with pytest.raises(ConfigError) as info, locating(_Run, path, overrides, tables=("", "episode")):
+            raise ConfigError(key, "the map refuses it")
+        return info.value
+
+    assert str(refused("a.x")) == f"config key 'episode.a.x': the map refuses it ({path}:4)"
+    assert str(refused("runs")) == f"config key 'runs': the map refuses it ({path}:1)"
+    assert str(refused("b.x")) == "config key 'episode.b.x': the map refuses it"  # a default: not the file's
+    assert str(refused("a.x", ("episode.a.x",))) == "config key 'episode.a.x': the map refuses it"  # --set
+    assert str(refused("policy")) == "config key 'policy': the map refuses it"  # not a key of the config
+    with pytest.raises(ConfigError, match=r"^config key 'episode.a.x': the map refuses it$"), \
+            locating(_Run, None, tables=("", "episode")):
+        raise ConfigError("a.x", "the map refuses it")  # no file: the defaults and overrides alone
 
 
 def test_qualified_joins_on_the_longest_overlap() -> None:

@@ -31,7 +31,7 @@ def register(subparsers: Any) -> None:
 def handler(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from lmslam.cli.simulate import resolve_config
+    from lmslam.cli.simulate import config_located, resolve_config
     from lmslam.errors import ConfigError, LmslamError
     from lmslam.learn.executors import as_finished, make_executor
     from lmslam.metrics import nees_summary
@@ -42,15 +42,16 @@ def handler(args: argparse.Namespace) -> int:
     if not 1 <= args.runs <= MAX_RUNS:
         raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
     config = resolve_config(args)
-    environment = load_environment(args.env)
-    seeds = run_seeds(args.seed, args.runs)
-    done: dict[int, Any] = {}
-    with make_executor(args.workers, key="--workers") as executor, progress(
-        total=len(seeds), desc=environment.name, unit="ep", quiet=args.quiet
-    ) as bar:  # fmt: skip
-        for i, future in as_finished(executor, [(pose_nees, (args.env, config, seed)) for seed in seeds]):
-            done[i] = future.result()
-            bar.update(1)
+    with config_located(args):  # the episode settings the world or a route refuses: their file and line
+        environment = load_environment(args.env)
+        seeds = run_seeds(args.seed, args.runs)
+        done: dict[int, Any] = {}
+        with make_executor(args.workers, key="--workers") as executor, progress(
+            total=len(seeds), desc=environment.name, unit="ep", quiet=args.quiet
+        ) as bar:  # fmt: skip
+            for i, future in as_finished(executor, [(pose_nees, (args.env, config, seed)) for seed in seeds]):
+                done[i] = future.result()
+                bar.update(1)
     nees = [done[i] for i in range(len(seeds)) if not isinstance(done[i], str)]  # in seed order
     failed = [f"seed {seed}: {done[i]}" for i, seed in enumerate(seeds) if isinstance(done[i], str)]
     print(f"{environment.name}  association={config.slam.association}  runs={args.runs}  seed={args.seed}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import shlex
 import sys
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
@@ -89,8 +90,19 @@ def resolve_config(args: argparse.Namespace, policy_keys: bool = False) -> Any:
     """The EpisodeConfig of the command line: defaults < --config < --sensor-range/--association < --set.
     ``policy_keys``: the command has a --policy, whose ``--set policy.KEY=VALUE`` are left to
     `policy_changes`."""
-    from lmslam.config import load, parse_override
+    from lmslam.association import method
+    from lmslam.config import load
     from lmslam.sim.episode import EpisodeConfig
+
+    config = load(EpisodeConfig, args.config, episode_overrides(args, policy_keys))
+    with config_located(args):
+        method(config.slam.association, "slam.association")  # fail before any episode runs
+    return config
+
+
+def episode_overrides(args: argparse.Namespace, policy_keys: bool = False) -> dict[str, Any]:
+    """What the command line lays over ``--config``, by dotted key (`resolve_config`)."""
+    from lmslam.config import parse_override
 
     overrides: dict[str, Any] = {}
     if args.sensor_range is not None:
@@ -99,11 +111,16 @@ def resolve_config(args: argparse.Namespace, policy_keys: bool = False) -> Any:
         overrides["slam.association"] = args.association
     sets = map(parse_override, args.set)
     overrides.update((k, v) for k, v in sets if not (policy_keys and k.startswith(POLICY_PREFIX)))
-    config = load(EpisodeConfig, args.config, overrides)
-    from lmslam.association import method
+    return overrides
 
-    method(config.slam.association, "slam.association")  # fail before any episode runs
-    return config
+
+def config_located(args: argparse.Namespace) -> AbstractContextManager[None]:
+    """A block whose errors in the episode settings (found when the world is built or an episode planned,
+    after ``--config`` loaded) name the file and line that set the value (`lmslam.config.locating`)."""
+    from lmslam.config import locating
+    from lmslam.sim.episode import EpisodeConfig
+
+    return locating(EpisodeConfig, args.config, episode_overrides(args))
 
 
 #: ``--set`` keys under this prefix change the policy's parameters, not the episode's.
@@ -213,21 +230,28 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
 
 
 def handler(args: argparse.Namespace) -> int:
+    from lmslam.errors import ConfigError
+    from lmslam.sim.episode import MAX_RUNS
 
+    if not 1 <= args.runs <= MAX_RUNS:
+        raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
+    config = resolve_config(args, policy_keys=True)
+    with config_located(args):
+        return _simulate(args, config)
+
+
+def _simulate(args: argparse.Namespace, config: Any) -> int:
     from lmslam.config import to_dict
-    from lmslam.errors import ConfigError, LmslamError
+    from lmslam.errors import LmslamError
     from lmslam.files import atomic_write_text
     from lmslam.learn.actor_critic import SimRunner
     from lmslam.learn.executors import as_finished, make_executor
     from lmslam.policy import policy_identity, with_params
     from lmslam.progress import progress
     from lmslam.results import fingerprint, strict_dumps
-    from lmslam.sim.episode import MAX_RUNS, run_seeds
+    from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
-    if not 1 <= args.runs <= MAX_RUNS:
-        raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
-    config = resolve_config(args, policy_keys=True)
     environment = load_environment(args.env)  # an unknown one fails before the policy is built
     policy = with_params(deployment_policy(args.policy, args.env), policy_changes(args))
     if len(environment.features) == 0:

@@ -140,7 +140,7 @@ def build_planner(occupancy: OccupancyMap, config: Navigation) -> Planner:
     weight = np.linalg.norm(xy[s] - xy[d], axis=1) * 0.5 * (cost[s] + cost[d])
     n = rc.size
     if n == 0:
-        raise ConfigError("navigation.robot_radius", f"{occupancy.source or 'the map'} has no free space "
+        raise ConfigError("sim.navigation.robot_radius", f"{occupancy.source or 'the map'} has no free space "
                           f"{config.robot_radius} m from walls")  # fmt: skip
     graph = sparse.coo_matrix((weight, (s, d)), shape=(n, n)).tocsr()
     graph = (graph + graph.T).tocsr()

@@ -69,6 +69,36 @@ def test_bad_input_is_one_line_exit_2(
 
 
 @pytest.mark.parametrize(
+    ("command", "table", "key", "line"),
+    [
+        ("simulate", "[sim.navigation]\nrobot_radius = 3.0", "sim.navigation.robot_radius", 3),
+        ("simulate", "[sim.navigation]\nplan_resolution = 100.0", "sim.navigation.plan_resolution", 3),
+        ("evaluate", "[sim.battery]\ncapacity_m = 0.1", "sim.battery", 2),
+        ("simulate", "[sim.battery]\ncapacity_m = 5.0\n[evaluation]\nrelation_every = 100",
+         "evaluation.relation_every", 5),
+        ("consistency", "[sim.navigation]\nrobot_radius = 3.0", "sim.navigation.robot_radius", 3),
+    ],
+)
+def test_a_config_value_the_world_or_a_route_refuses_names_its_file_and_line(
+    tmp_path: Path, command: str, table: str, key: str, line: int, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Checks made only when the route is planned or the episode runs, after --config loaded, named the
+    key alone: which file set it was left to guess."""
+    path = tmp_path / "episode.toml"
+    path.write_text(f"# episode settings\n{table}\n")
+    where = ["manhattan"] if command != "evaluate" else ["--env", "manhattan", "--policy", "never"]
+    assert main([command, *where, "--config", str(path), "--runs", "1", "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"lmslam: error: config key '{key}': ")
+    assert err[0].endswith(f" ({path}:{line})")
+    path.write_text("[sim]\nmarkers = 3\n")
+    radius = ["--set", "sim.navigation.robot_radius=3"]  # not the file's: the key alone, as at load
+    assert main(["simulate", "manhattan", "--config", str(path), *radius, "--runs", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "'sim.navigation.robot_radius': " in err and str(path) not in err
+
+
+@pytest.mark.parametrize(
     "argv",
     [
         ["simulate", "manhattan", "--seed", "-1"],
