@@ -250,9 +250,10 @@ def load(cls: type[T], path: str | Path | None = None, overrides: dict[str, Any]
         raise in_file(err, path) from None
 
 
-def in_file(err: ConfigError, path: str | Path) -> ConfigError:
-    """``err``, a bad value of TOML file ``path``, naming the file and the line that sets its key."""
-    return ConfigError(err.key, f"{err.why} ({_where(Path(path), err.key)})")
+def in_file(err: ConfigError, path: str | Path, at: str | None = None) -> ConfigError:
+    """``err``, a bad value of TOML file ``path``, naming the file and the line that sets its key (or key
+    ``at``: a table of it, where the file leaves the key itself to a default)."""
+    return ConfigError(err.key, f"{err.why} ({_where(Path(path), at or err.key)})")
 
 
 def config_key(cls: type, key: str, tables: Sequence[str] = ("",)) -> str | None:

@@ -62,10 +62,16 @@ def summary(env: Any) -> dict[str, Any]:
 
 
 def _describe(args: argparse.Namespace) -> int:
+    from lmslam.errors import ConfigError
     from lmslam.results import strict_dumps
     from lmslam.world import load_environment
 
-    env = load_environment(args.env, seed=args.seed, n_features=args.features, data_dir=args.data_dir)
+    try:
+        env = load_environment(args.env, seed=args.seed, n_features=args.features, data_dir=args.data_dir)
+    except ConfigError as err:
+        if err.key != "n_features":
+            raise
+        raise ConfigError("--features", err.why) from None  # the count given here
     info = summary(env)
     fr = info["place_fractions"]
     out = sys.stderr if args.json == "-" else sys.stdout  # stdout holds the JSON alone then

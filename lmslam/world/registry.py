@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 
 from lmslam import paths
-from lmslam.config import check_number, from_dict, in_file, read_toml
+from lmslam.config import check_number, from_dict, in_file, qualified, read_toml, sets
 from lmslam.errors import ConfigError, LmslamError, MissingDataError
 from lmslam.world.features import FeatureConfig, sample_features
 from lmslam.world.occupancy import CleanupConfig
@@ -98,7 +98,8 @@ def _own_registry(path: Path) -> dict[str, EnvironmentSpec]:
 
 
 @functools.lru_cache(maxsize=4)
-def _merged(shipped: str, own: tuple[Path, ...]) -> dict[str, EnvironmentSpec]:
+def _merged(shipped: str, own: tuple[Path, ...]) -> tuple[dict[str, EnvironmentSpec], dict[str, str]]:
+    """The tables of all registry files, and the file of each."""
     merged, origin = dict(_registry(shipped)), dict.fromkeys(_registry(shipped), shipped)
     for path in own:
         for name, spec in _own_registry(path).items():
@@ -106,7 +107,7 @@ def _merged(shipped: str, own: tuple[Path, ...]) -> dict[str, EnvironmentSpec]:
                 why = f"{origin[name]} has an environment of that name already: give yours another name"
                 raise in_file(ConfigError(name, why), path)
             merged[name], origin[name] = spec, str(path)
-    return merged
+    return merged, origin
 
 
 def registry(path: str | Path | None = None) -> dict[str, EnvironmentSpec]:
@@ -114,7 +115,16 @@ def registry(path: str | Path | None = None) -> dict[str, EnvironmentSpec]:
     (or of ``path`` alone), validated."""
     if path is not None:
         return _registry(str(Path(path)))
-    return _merged(str(paths.repo_data() / REGISTRY_FILE), paths.own_registries())
+    return _merged(str(paths.repo_data() / REGISTRY_FILE), paths.own_registries())[0]
+
+
+def defining_table(name: str) -> tuple[str, str] | None:
+    """The registry table that defines environment ``name`` (its family's: ``office`` for office-3) and the
+    file that holds it; None for a map YAML."""
+    specs, origin = _merged(str(paths.repo_data() / REGISTRY_FILE), paths.own_registries())
+    match = _FAMILY.match(name)
+    table = name if name in specs else match["base"] if match and match["base"] in specs else None
+    return (table, origin[table]) if table is not None else None
 
 
 def list_environments() -> list[str]:
@@ -235,23 +245,33 @@ def _build_map(name: str, spec: EnvironmentSpec, family: dict[str, Any], data_di
         gen = dict(spec.generator)
         if "rows" in family:
             gen["rows"] = family["rows"]
-        cfg = from_dict(ManhattanConfig, gen, prefix=f"{name}.generator")
+        cfg = from_dict(ManhattanConfig, gen, prefix="generator")
         occ, exact = manhattan_world(cfg)
         return occ, exact, {"rows": cfg.rows}
     if spec.kind == "office":
         from lmslam.world.office import OfficeConfig, office_building
 
-        building = office_building(family.get("seed", 0), from_dict(OfficeConfig, spec.generator,
-                                                                    prefix=f"{name}.generator"))
+        generator = from_dict(OfficeConfig, spec.generator, prefix="generator")
+        building = office_building(family.get("seed", 0), generator)
         return building.map, building.places, {"rooms": building.n_rooms, "building": family.get("seed", 0)}
     from lmslam.world.occupancy import load_occupancy_map
 
     path = _map_path(name, spec, data_dir)
-    try:
-        occ = load_occupancy_map(path, crop_m=spec.crop_m, resolution=spec.resolution, cleanup=spec.cleanup)
-    except ConfigError as err:
-        raise ConfigError(f"{name}.{err.key}", err.why) from None
+    occ = load_occupancy_map(path, crop_m=spec.crop_m, resolution=spec.resolution, cleanup=spec.cleanup)
     return occ, None, {}
+
+
+def _table_error(err: ConfigError, table: str, source: str | None) -> ConfigError:
+    """``err``, of a check of environment table ``table`` made when it was built, by its full key, and with
+    the line of registry file ``source`` that sets it (or the innermost table of it the file has: the
+    count of a density, say) where the table is one of a file's."""
+    key = qualified(table, err.key)
+    if source is None:
+        return ConfigError(key, err.why)
+    data, parts = read_toml(source), key.split(".")
+    given = next((".".join(parts[:i]) for i in range(len(parts), 0, -1) if sets(data, ".".join(parts[:i]))),
+                 table)  # fmt: skip
+    return in_file(ConfigError(key, err.why), source, at=given)
 
 
 def _centres(occ: OccupancyMap, mask: np.ndarray) -> np.ndarray:
@@ -274,17 +294,28 @@ def _feature_count(spec: EnvironmentSpec, family: dict[str, Any], free_area: flo
 
 
 def build_environment(name: str, spec: EnvironmentSpec, seed: int = 0, n_features: int | None = None,
-                      data_dir: str | Path | None = None,
-                      family: dict[str, Any] | None = None) -> Environment:
+                      data_dir: str | Path | None = None, family: dict[str, Any] | None = None,
+                      table: tuple[str, str] | None = None) -> Environment:
     """Build an environment from a spec (uncached; :func:`load_environment` caches).
 
     ``meta`` holds: ``label``, ``source``, ``seed`` (of the features), ``doors`` and ``junctions``
     (world xy, (k, 2)), ``timings`` (seconds: ``map_s``, ``places_s``, ``total_s``), and where they
     apply ``regions`` (the classifier's region ids), ``exact_places`` (a generator's own labels),
-    ``rows`` (Manhattan), ``rooms`` and ``building`` (office)."""
+    ``rows`` (Manhattan), ``rooms`` and ``building`` (office). ``table``: the registry table that
+    defines it and its file (`defining_table`), whose key and line a value the build refuses is named by
+    (else ``name``'s key alone)."""
+    try:
+        return _build(name, spec, seed, n_features, data_dir, family or {})
+    except ConfigError as err:
+        if err.key == "n_features":  # the caller's count, not the table's
+            raise
+        raise _table_error(err, *(table or (name, None))) from None
+
+
+def _build(name: str, spec: EnvironmentSpec, seed: int, n_features: int | None, data_dir: str | Path | None,
+           family: dict[str, Any]) -> Environment:
     from lmslam.world.places import classify_places
 
-    family = family or {}
     t0 = time.perf_counter()
     occ, exact, meta = _build_map(name, spec, family, data_dir)
     t_map = time.perf_counter() - t0
@@ -312,7 +343,12 @@ def build_environment(name: str, spec: EnvironmentSpec, seed: int = 0, n_feature
     # name, not its full path: the same map gives the same features wherever the data folder lives.
     stream = zlib.crc32(environment_label(name).encode())
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), stream]))
-    features = sample_features(occ, n, rng, spec.features.min_separation_m, spec.features.min_clearance_m)
+    try:
+        features = sample_features(occ, n, rng, spec.features.min_separation_m, spec.features.min_clearance_m)
+    except ConfigError as err:
+        if n_features is None or err.key != "features.count":
+            raise
+        raise ConfigError("n_features", err.why) from None
     for arr in (occ.free, places, features):
         arr.flags.writeable = False
     meta.update(label=environment_title(name), source=occ.source, seed=int(seed), doors=doors,
@@ -328,7 +364,7 @@ def _cached(name: str, seed: int, n_features: int | None, root: str | None,
     """Keyed on the data folder actually used (``root``) and one's own registry files (``own``, where the
     name may be defined); ``data_dir`` is what the caller passed."""
     spec, family = resolve(name)
-    return build_environment(name, spec, seed, n_features, data_dir, family)
+    return build_environment(name, spec, seed, n_features, data_dir, family, defining_table(name))
 
 
 def load_environment(name_or_yaml_path: str, seed: int = 0, n_features: int | None = None,

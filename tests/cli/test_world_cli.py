@@ -58,6 +58,16 @@ def test_errors_exit_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "maps/intel/intel.yaml" in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("count", ["-1", "5000"])
+def test_a_feature_count_refused_is_named_by_its_option(count: str, capsys: pytest.CaptureFixture[str]
+                                                        ) -> None:
+    """It was 'n_features' (load_environment's argument), or 'features.count' (the registry's) for more
+    features than the map holds, neither of which the command line has."""
+    assert cli.main(["world", "describe", "manhattan-2", "--features", count]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("lmslam: error: option '--features': ")
+
+
 def test_describe_heads_a_table_without_a_description_with_its_name_alone(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

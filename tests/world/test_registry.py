@@ -331,6 +331,39 @@ def test_a_missing_lmslam_data_folder_read_past_is_warned_of(no_data: Path, tmp_
         assert data_dir() == default  # a folder that is there: nothing to say
 
 
+@pytest.mark.parametrize(
+    ("table", "name", "key", "line"),
+    [
+        ('kind = "manhattan"\n[mine.generator]\nrows = 0\n', "mine", "mine.generator.rows", 5),
+        ('kind = "office"\n[mine.generator]\ncolour = 3\n', "mine-4", "mine.generator.colour", 5),
+        ('kind = "manhattan"\n[mine.features]\ncount = 5000\n', "mine-2", "mine.features.count", 5),
+        ('kind = "map"\nmap = "maps/two.yaml"\n[mine.features]\ndensity_per_m2 = 40.0\n', "mine",
+         "mine.features.count", 5),  # the count of a density: its table's line
+        ('kind = "manhattan"\n[mine.features]\nmin_clearance_m = 5.0\n', "mine",
+         "mine.features.min_clearance_m", 5),
+        ('kind = "map"\nmap = "maps/two.yaml"\ncrop_m = [50.0, 50.0, 60, 60]\n', "mine", "mine.crop_m", 5),
+        ('kind = "map"\nmap = "maps/two.yaml"\nresolution = 0.01\n', "mine", "mine.resolution", 5),
+    ],
+)
+def test_what_an_own_table_is_refused_when_built_names_its_file_and_line(
+        no_data: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, table: str, name: str, key: str,
+        line: int) -> None:
+    """Values the table's own checks pass but its building refuses (a generator's, a crop off the map, more
+    features than fit) named the key alone: the file was left to guess among one's registry files."""
+    (tmp_path / "maps").mkdir()
+    two_rooms(tmp_path / "maps")
+    own = tmp_path / "envs.toml"
+    own.write_text(f"# my floors\n[mine]\n{table}")
+    monkeypatch.setenv("LMSLAM_ENVIRONMENTS", str(own))
+    with pytest.raises(ConfigError) as info:
+        load_environment(name)
+    assert info.value.key == key and str(info.value).endswith(f" ({own}:{line})")
+    if "count" in key:  # a count the caller gives is the caller's, not the table's
+        with pytest.raises(ConfigError) as info:
+            load_environment(name, n_features=5000)
+        assert info.value.key == "n_features" and str(own) not in str(info.value)
+
+
 def test_own_registry_files_name_ones_own_maps(no_data: Path, tmp_path: Path,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     """$LMSLAM_ENVIRONMENTS adds tables without editing the shipped file: a relative map is found from the
