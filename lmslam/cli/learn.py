@@ -109,23 +109,11 @@ def handler(args: argparse.Namespace) -> int:
 
 
 def _learn(args: argparse.Namespace) -> int:
-    import json
-    import time
-
-    from lmslam.config import to_dict, toml_dumps
+    from lmslam.config import locating
     from lmslam.errors import ConfigError
-    from lmslam.files import atomic_write_text, hold_folder
-    from lmslam.learn.actor_critic import ActorCritic, checkpointed_config, runner_for
+    from lmslam.learn.actor_critic import checkpointed_config
     from lmslam.learn.checkpoint import load_checkpoint
-    from lmslam.learn.executors import make_executor, slots
-    from lmslam.plots.learning import plot_learning_curve, read_log
-    from lmslam.progress import progress
-    from lmslam.results import (
-        ENVIRONMENTS_FILE,
-        check_recorded_environments,
-        environment_digests,
-        package_versions,
-    )
+    from lmslam.learn.config import LearnConfig
 
     out: Path = args.out
     ckpt = out / CHECKPOINT_FILE
@@ -141,6 +129,32 @@ def _learn(args: argparse.Namespace) -> int:
         if args.resume and not ckpt.is_file():
             print(f"lmslam learn: no checkpoint in {out}, starting a new run", file=sys.stderr)
         config = resolve_config(args)
+    # what the world or a route refuses of the config, found after it loaded: the file and line that set it
+    with locating(LearnConfig, args.config, _overrides(args), tables=("", "episode")):
+        return _run(args, config)
+
+
+def _run(args: argparse.Namespace, config: Any) -> int:
+    """Learn with the resolved ``config``, into ``args.out``."""
+    import json
+    import time
+
+    from lmslam.config import to_dict, toml_dumps
+    from lmslam.errors import ConfigError
+    from lmslam.files import atomic_write_text, hold_folder
+    from lmslam.learn.actor_critic import ActorCritic, runner_for
+    from lmslam.learn.executors import make_executor, slots
+    from lmslam.plots.learning import plot_learning_curve, read_log
+    from lmslam.progress import progress
+    from lmslam.results import (
+        ENVIRONMENTS_FILE,
+        check_recorded_environments,
+        environment_digests,
+        package_versions,
+    )
+
+    out: Path = args.out
+    ckpt = out / CHECKPOINT_FILE
     hold_folder(out)  # the folder is ours from here on: a second `learn` into it would interleave the log
     if ckpt.is_file() and not args.resume:
         raise ConfigError("--out", f"{out} already holds a learning run; pass --resume or choose another")

@@ -115,6 +115,9 @@ class Outcome:
     pair_states: np.ndarray | None = None
     pair_diffs: np.ndarray | None = None
     twins_failed: int = 0
+    #: Why it failed where the config was at fault (a route the map refuses, say): raised as itself when every
+    #: episode fails so, naming its key, rather than as a failure's reason
+    config_error: ConfigError | None = None
 
 
 def run_task(runner: Runner, environment: str, policy: Policy, seed: int) -> Outcome:
@@ -125,7 +128,8 @@ def run_task(runner: Runner, environment: str, policy: Policy, seed: int) -> Out
         r = runner(environment, policy, seed)
     except Exception as err:  # noqa: BLE001 - logged as the failure's reason
         return Outcome(True, f"{type(err).__name__}: {err}", float("nan"), float("nan"), float("nan"), 0,
-                       time.perf_counter() - start, np.zeros((0, len(DECISION_COLUMNS))))  # fmt: skip
+                       time.perf_counter() - start, np.zeros((0, len(DECISION_COLUMNS))),
+                       config_error=err if isinstance(err, ConfigError) else None)  # fmt: skip
     failed = bool(r.failed) or not np.isfinite(r.E)
     reason = r.reason or ("E is not finite" if failed else "")
     return Outcome(failed, reason, float(r.E), float(r.trans_err), float(r.rot_err), int(r.markers_dropped),
@@ -254,6 +258,7 @@ class ActorCritic:
         self.state = state or LearnState(SoftmaxPolicy.uniform(config.policy), self._new_critic())
         self._logged = len(self.state.rows)  # rows already in the log file
         self._pending: dict[int, Future[Outcome]] = {}  # episodes in flight by index (`learn_batch`)
+        self._first: Outcome | None = None  # episode 0's, this session: why, when every one fails
 
     # -- checkpoints ---------------------------------------------------------------------------------
     def save(self, path: Path, log: Path | None = None) -> Path:
@@ -325,13 +330,20 @@ class ActorCritic:
         end = min(st.episode + size, cfg.episodes)
         self._submit(executor, end + ahead)
         while st.episode < end:
-            if self._fold(st.episode, self._pending.pop(st.episode).result()):
+            out = self._pending.pop(st.episode).result()
+            if st.episode == 0:
+                self._first = out
+            if self._fold(st.episode, out):
                 self._discard()
                 break
         if st.failures == st.episode and st.episode >= size:
             self._discard()
+            all_failed = f"all of the first {st.episode} episodes failed"
+            if self._first is not None and self._first.config_error is not None:
+                err = self._first.config_error  # as itself, for the command line to say where it was set
+                raise ConfigError(err.key, f"{all_failed}: {err.why}")
             first_reason = st.rows[0][LOG_COLUMNS.index("reason")]
-            raise LmslamError(f"all of the first {st.episode} episodes failed; the first: {first_reason}")
+            raise LmslamError(f"{all_failed}; the first: {first_reason}")
         if st.episode >= cfg.episodes and not st.done:
             st.done, st.reason = True, BUDGET_USED_UP
         if st.done:

@@ -428,3 +428,25 @@ def test_an_env_naming_nothing_is_refused_not_left_to_the_config(tmp_path, capsy
     err = capsys.readouterr().err.strip()
     assert err == f"lmslam: error: option '--env': names no environment, got {env!r}"
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    ("setting", "key", "line"),
+    [
+        ("[episode.sim.navigation]\nrobot_radius = 3.0\n", "episode.sim.navigation.robot_radius", 4),
+        ('environments = ["manhattan-2"]\nn_features = 5000\n', "n_features", 4),
+    ],
+)
+def test_a_setting_the_world_or_a_route_refuses_names_its_file_and_line(tmp_path, capsys, setting, key,
+                                                                         line) -> None:
+    """Found when the world is built or the first episodes planned, after the config loaded: a route the map
+    refuses failed every episode and was told as 'all of the first 4 episodes failed; the first:
+    ConfigError: ...' naming neither the key in full nor the file; a feature count the world cannot hold was
+    'features.count', no key of the learning config."""
+    config = tmp_path / "learn.toml"
+    config.write_text(f"# a tiny run\nepisodes = 8\n{setting}")
+    assert main(["learn", "--config", str(config), "--out", str(tmp_path / "o"), "--workers", "1",
+                 "--quiet"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"lmslam: error: config key '{key}': ")
+    assert err[0].endswith(f" ({config}:{line})")
