@@ -9,7 +9,18 @@ from pathlib import Path
 from typing import Any
 
 from lmslam.cli.outputs import output_folder
-from lmslam.config import deep_merge, from_dict, given_by, in_file, parse_override, read_toml, set_dotted
+from lmslam.config import (
+    config_key,
+    deep_merge,
+    from_dict,
+    given_by,
+    in_file,
+    located,
+    parse_override,
+    read_toml,
+    set_dotted,
+    sets,
+)
 from lmslam.errors import ConfigError
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
@@ -62,7 +73,7 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
     default). A quick run checks the file's full config too, so that a bad value the quick table happens to
     replace is found now, not hours into the full run; an error in the quick table itself is named
     ``quick.KEY``."""
-    path = args.config or CONFIG_DIR / f"{args.name}.toml"
+    path = config_path(args)
     data = read_toml(path)
     quick = data.pop("quick", {})
     overrides = [parse_override(text) for text in args.set]
@@ -80,9 +91,39 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
         if given_by(err.key, [key for key, _ in overrides]):
             raise
         if args.quick and (quick_key := given_by(err.key, _dotted_keys(quick))):
-            why = f"{err.why} (the [quick] table's value; --set {quick_key}=... replaces it)"
-            raise in_file(ConfigError(f"quick.{err.key}", why), path) from None
+            raise _in_quick_table(err, path, quick_key) from None
         raise in_file(err, path) from None
+
+
+def config_path(args: argparse.Namespace) -> Path:
+    """The driver's TOML file: ``--config``'s, or the shipped default."""
+    return Path(args.config or CONFIG_DIR / f"{args.name}.toml")
+
+
+def _in_quick_table(err: ConfigError, path: Path, quick_key: str) -> ConfigError:
+    """``err``, of a value that the ``[quick]`` table of ``path`` gives (``quick_key``) in a quick run."""
+    why = f"{err.why} (the [quick] table's value; --set {quick_key}=... replaces it)"
+    return in_file(ConfigError(f"quick.{err.key}", why), path)
+
+
+#: The tables of a driver's config that the checks made after it loaded name their keys from: its own and
+#: its episode's (``sim.navigation.robot_radius`` is ``episode.sim.navigation.robot_radius``).
+CHECKED_TABLES = ("", "episode")
+
+
+def located_error(err: Exception, cls: type[Any], args: argparse.Namespace) -> Exception:
+    """``err``, raised after the driver's config loaded (while its world was built or its episodes planned),
+    naming the file and line that set the value it refuses, as `load_config` names those its loading
+    refuses (`lmslam.config.located`); the ``[quick]`` table's line where a quick run took the value there."""
+    if not isinstance(err, ConfigError):
+        return err
+    path = config_path(args)
+    overrides = [key for key, _ in map(parse_override, args.set)]
+    key = config_key(cls, err.key, CHECKED_TABLES)
+    quick = read_toml(path).get("quick", {}) if args.quick else {}
+    if key is not None and not given_by(key, overrides) and sets(quick, key):
+        return _in_quick_table(ConfigError(key, err.why), path, key)
+    return located(err, cls, path, overrides, CHECKED_TABLES)
 
 
 def _dotted_keys(tables: Mapping[str, Any], prefix: str = "") -> set[str]:

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from experiments.common.cli import load_config, parse_args
+from experiments.common.cli import load_config, located_error, parse_args
 from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task, journal_columns, journal_key
 from experiments.common.settings import episode_seeds
@@ -249,7 +249,7 @@ def run_experiments(
             plan = exp.plan()
         except LmslamError as err:  # bad input found while planning: this one is not run, the others are
             codes.append(2)
-            print_error(err, f"[{exp.name}] failed")
+            print_error(located_error(err, exp.config_cls, exp.args), f"[{exp.name}] failed")
             continue
         planned.append(exp)
         total += plan
@@ -292,7 +292,7 @@ def _run_planned(
                     exp.run(executor)
             except (LmslamError, OSError) as err:  # bad input, or a folder it cannot write in: one line
                 codes.append(2)
-                print_error(err, f"[{exp.name}] failed")
+                print_error(located_error(err, exp.config_cls, exp.args), f"[{exp.name}] failed")
             except Exception:  # noqa: BLE001 - one broken experiment must not lose the others' hours
                 codes.append(1)
                 print(f"[{exp.name}] failed:\n{traceback.format_exc()}", file=sys.stderr, flush=True)

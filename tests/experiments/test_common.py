@@ -660,3 +660,47 @@ def test_an_interrupted_driver_ignores_further_ctrl_c_only_as_its_own_command(mo
     assert experiment.interruptible(interrupted) == 130 and ignored == []
     assert experiment.interruptible(interrupted, own_command_line=True) == 130 and ignored == [True]
     assert capsys.readouterr().err.count("interrupted: the finished runs are kept") == 2
+
+
+@pytest.mark.parametrize(
+    ("table", "key"),
+    [
+        ("[episode.sim.navigation]", "episode.sim.navigation.robot_radius"),
+        ("[quick.episode.sim.navigation]", "quick.episode.sim.navigation.robot_radius"),
+    ],
+)
+def test_a_setting_the_world_or_a_route_refuses_names_its_file_and_line(tmp_path: Path, capsys, table: str,
+                                                                         key: str) -> None:
+    """Found once the world is built or an episode planned, after the config loaded: it named the key
+    alone ('navigation.robot_radius', not even in full), and the file was left to guess."""
+    from experiments.common.cli import CONFIG_DIR
+    from experiments.common.experiment import main
+    from experiments.manhattan import Manhattan
+
+    text = (CONFIG_DIR / "manhattan.toml").read_text()
+    path = tmp_path / "m.toml"
+    path.write_text(f"{text}\n{table}\nrobot_radius = 3.0\n")
+    line = len(text.splitlines()) + 3
+    sets = ['evaluation.approaches=["never"]', "evaluation.runs=1", 'evaluation.associations=["nn"]',
+            "replication.runs=0", "robust_backend.runs=0"]  # one run, to the first route
+    argv = ["--quick", "--config", str(path), "--out", str(tmp_path / "o"), "--workers", "1", "--quiet"]
+    assert main(Manhattan, [*argv, *(a for s in sets for a in ("--set", s))]) == 2
+    err = capsys.readouterr().err
+    assert f"[manhattan] failed: config key '{key}': " in err and f" ({path}:{line})\n" in err
+
+
+def test_a_feature_count_the_world_cannot_hold_names_the_drivers_key_and_line(tmp_path: Path, capsys) -> None:
+    """It was 'features.count', the registry's key, which the driver's config does not have."""
+    from experiments.common.cli import CONFIG_DIR
+    from experiments.common.experiment import main
+    from experiments.manhattan import Manhattan
+
+    text = (CONFIG_DIR / "manhattan.toml").read_text()
+    assert text.count("\nn_features = 0 ") == 1
+    path = tmp_path / "m.toml"
+    path.write_text(text.replace("\nn_features = 0 ", "\nn_features = 5000 "))
+    line = text.splitlines().index(next(t for t in text.splitlines() if t.startswith("n_features"))) + 1
+    assert main(Manhattan, ["--config", str(path), "--out", str(tmp_path / "o"), "--estimate"]) == 2
+    err = capsys.readouterr().err
+    assert "[manhattan] failed: config key 'n_features': cannot place 5000 features" in err
+    assert err.strip().endswith(f" ({path}:{line})")
