@@ -16,7 +16,9 @@ def register(subparsers: Any) -> None:
         "plot",
         help="p(drop | s) over place class x distance to the nearest marker",
         description="Draw p(drop | s) over place class x distance bin, averaged over battery and markers "
-        "left weighted by the critic's visit counts; red = 1, white = 0; hatched cells did not converge "
+        "left weighted by the critic's visit counts, each cell's value printed in it; white = 0, red = the "
+        "colour bar's top: the smallest of 0.01, 0.02, 0.05, 0.1, 0.2, 0.5 and 1 (the paper's) at or above "
+        "every cell, shared by the panels; hatched cells did not converge "
         "(they show the prior); a dot marks a cell where some state's choice rests on a significant Q "
         "difference (files with standard errors). Several policies give panels side by side. The columns "
         "are the place classes where any of the policies has a converged state; all five (none, room, "

@@ -176,3 +176,19 @@ def test_fig4s_long_panel_titles_wrap_to_their_panel_and_do_not_overlap(tmp_path
     boxes = [ax.title.get_window_extent(renderer) for ax in fig.axes[:3]]
     assert all(a.x1 < b.x0 for a, b in zip(boxes, boxes[1:], strict=False))
     assert all(box.x0 >= 0 and box.x1 <= fig.bbox.x1 for box in boxes)
+
+
+def test_policy_plots_help_names_the_colour_scales_tops_the_plot_uses():
+    import argparse
+    import re
+
+    from lmslam.cli import build_parser
+    from lmslam.plots.policy import CEILINGS
+
+    def sub(parser: argparse.ArgumentParser, name: str) -> argparse.ArgumentParser:
+        return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[name]
+
+    plot = sub(sub(build_parser(), "policy"), "plot")
+    listed = re.search(r"smallest of ([\d., and]+) \(the paper's\)", plot.description)
+    assert listed is not None, plot.description
+    assert tuple(float(x) for x in re.findall(r"[\d.]+\d|\d", listed.group(1))) == CEILINGS
