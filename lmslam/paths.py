@@ -7,7 +7,7 @@ import warnings
 from pathlib import Path
 
 #: Environment variable naming the data folder (the one holding ``maps/``); the Makefile sets it to
-#: ``../shared/data`` when that exists.
+#: ``../shared/data`` unless it is set already.
 DATA_ENV = "LMSLAM_DATA"
 #: Environment variable naming TOML files of one's own environment tables (separated by ``os.pathsep``),
 #: read after the shipped ``data/environments.toml``: a map of one's own gets a name without editing the

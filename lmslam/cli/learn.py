@@ -4,7 +4,8 @@ Writes into ``--out``: ``policy.json`` (the learned policy: the same bytes for t
 the workers or executor), ``checkpoint`` (after every batch; ``--resume`` continues from it, with its
 config, over which --config, --env and --set lay what they give; ``--resume --set episodes=N`` extends a
 run that used up its budget), ``log.csv``
-(one row per episode), ``learning_curve.png``, ``config.toml`` (the resolved config) and ``versions.json``.
+(one row per episode), ``learning_curve.png``, ``config.toml`` (the resolved config), ``versions.json`` and,
+for simulated environments, ``environments.json`` (a digest of each, which ``--resume`` checks).
 """
 
 from __future__ import annotations

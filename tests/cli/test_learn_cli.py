@@ -450,3 +450,17 @@ def test_a_setting_the_world_or_a_route_refuses_names_its_file_and_line(tmp_path
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"lmslam: error: config key '{key}': ")
     assert err[0].endswith(f" ({config}:{line})")
+
+
+def test_the_files_learn_writes_are_those_its_module_docstring_lists(tmp_path):
+    """The docstring is what a reader of ``lmslam learn`` has for the layout of ``--out``."""
+    import re
+
+    import lmslam.cli.learn as cli
+
+    out = tmp_path / "run"
+    short = ["--env", "manhattan", "--set", "episodes=2", "--set", "episode.sim.battery.capacity_m=10"]
+    assert main(["learn", "--out", str(out), "--workers", "1", "--batch", "2", "--quiet", *short]) == 0
+    listed = set(re.findall(r"``([\w.]+)``", cli.__doc__ or "")) - {"--out", "--resume"}
+    written = {p.name for p in out.iterdir() if not p.name.startswith(".")}  # .lock: a run's, not an output
+    assert written == listed
