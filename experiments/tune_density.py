@@ -130,10 +130,14 @@ def tune_and_write(argv: list[str] | None) -> None:
     from lmslam.world import load_environment
 
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("--scenarios", default=",".join(SCENARIOS))
-    parser.add_argument("--runs", type=int, default=30, help="episodes per grid point and scenario")
+    names = ",".join(SCENARIOS)
+    parser.add_argument("--scenarios", default=names, help=f"comma-separated environment names or map YAML "
+                        f"paths (default {names}); the file's other tables are kept")  # fmt: skip
+    parser.add_argument("--runs", type=int, default=30,
+                        help="episodes per grid point and scenario (default 30)")  # fmt: skip
     parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
-    parser.add_argument("--out", type=output_file, default=repo_data() / TUNED_FILE)
+    parser.add_argument("--out", type=output_file, default=repo_data() / TUNED_FILE,
+                        help=f"the file to write (default data/{TUNED_FILE}, the drivers' own)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.runs < 1:
         raise ConfigError("--runs", f"must be >= 1, got {args.runs}")

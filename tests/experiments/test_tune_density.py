@@ -135,3 +135,16 @@ def test_tune_averages_each_point_over_the_seeds_it_did_not_fail(
     assert "manhattan    best E   2.00" in capsys.readouterr().out
     with pytest.raises(LmslamError, match="every tuning episode of failing failed"):
         tune_density.tune(Inline(), ["manhattan", "failing"], 3)
+
+
+def test_every_option_says_what_it_takes_and_its_default(capsys) -> None:
+    """--help is the reference for the options usage.md names (--scenarios, --runs, --out)."""
+    import re
+
+    with pytest.raises(SystemExit):
+        tune_density.main(["--help"])
+    options = " ".join(capsys.readouterr().out.split("options:")[1].split())
+    helps = dict(re.findall(r"(--\w+) [A-Z]+ (.*?)(?= --\w+ [A-Z]+ |$)", options))
+    for option, default in (("--scenarios", ",".join(tune_density.SCENARIOS)), ("--runs", "30"),
+                            ("--out", f"data/{tune_density.TUNED_FILE}")):  # fmt: skip
+        assert f"(default {default}" in helps[option], (option, helps)
