@@ -192,3 +192,14 @@ def test_fig_5_says_which_seed_its_middle_panel_shows_and_why() -> None:
         "approach over Never, of 3 seeds)")
     assert figure5_title("victoria-park", None, "never", rows, "nn") == (
         "Fig. 5: estimated landmarks and path, victoria-park")
+
+
+def test_the_shipped_configs_temperature_is_half_its_tolerance_as_the_defaults_are():
+    """What its comment says of ``[learn.policy] tau``: the rule every learner here follows (PolicyConfig)."""
+    from experiments.common.cli import CONFIG_DIR
+    from lmslam.config import from_dict, read_toml
+    from lmslam.learn.config import LearnConfig
+
+    shipped = from_dict(LearnConfig, read_toml(CONFIG_DIR / "victoria_park.toml")["learn"])
+    assert shipped.policy.tau == shipped.tolerance / 2
+    assert LearnConfig().policy.tau == LearnConfig().tolerance / 2
