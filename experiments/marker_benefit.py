@@ -87,7 +87,8 @@ class MarkerBenefitConfig:
     world_seed: Seed = 0
     n_features: int = 0  # 0 = the environment's default
     noise_scales: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0)
-    #: Episodes per noise scale and front end of the pose-covariance check (true associations, no markers).
+    #: Episodes per noise scale and front end (`FRONT_ENDS`: true associations, and NN's own) of the
+    #: pose-covariance check, without markers.
     consistency_runs: int = 10
     #: Runs per approach and noise scale again under the paper's plain nearest-neighbour rule (`plain_rule`),
     #: on the evaluation's first seeds (`plain_runs`). Why: Never's E here is a fraction of the paper's; this

@@ -473,3 +473,12 @@ def test_a_headroom_of_one_seed_and_the_plain_rule_configured_add_no_sections(tm
     assert meta["headroom"] == {} and "headroom" not in table and not list(out.glob("headroom-*.png"))
     assert meta["plain_rule"]["runs"] == 0 and meta["plain_rule"]["summary"] == []
     assert "plain nearest-neighbour rule" not in table
+
+
+def test_the_nees_checks_front_ends_are_the_true_associations_and_nns_own_on_the_every_scan_map() -> None:
+    """What ``consistency_runs``' comments (the config's and the dataclass's) say the check runs."""
+    from experiments.marker_benefit import FRONT_ENDS
+
+    assert sorted({fe["slam.association"] for fe in FRONT_ENDS.values()}) == ["gt", "nn"]
+    own = [fe for fe in FRONT_ENDS.values() if fe["slam.association"] != "gt"]
+    assert [fe.get("slam.local_map_scans") for fe in own] == [1]
