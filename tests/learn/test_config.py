@@ -40,3 +40,16 @@ def test_bad_values_name_their_key(data, key):
 def test_values_just_outside_a_range_name_their_key(key, value):
     with pytest.raises(ConfigError, match=key):
         LearnConfig(**{key: value})
+
+
+def test_the_shipped_smoke_config_loads_as_a_small_run_of_what_its_comment_says():
+    """experiments/configs/learn-smoke.toml, which usage.md times runs with: a bad key there would fail only
+    when someone ran it by hand."""
+    from pathlib import Path
+
+    from lmslam.config import load
+
+    path = Path(__file__).resolve().parents[2] / "experiments" / "configs" / "learn-smoke.toml"
+    config, default = load(LearnConfig, path), LearnConfig()
+    assert config.episodes < default.episodes and config.tolerance > default.tolerance  # tiny, loose
+    assert config.policy.bins.n_states < default.policy.bins.n_states  # coarse bins
