@@ -191,3 +191,11 @@ def test_the_check_finds_what_is_wrong() -> None:
     assert reference_problems("make fig-9")
     assert reference_problems("--set local_map_scanz=1") and reference_problems("sim.battery.capacity")
     assert not reference_problems("lmslam simulate manhattan --policy doorway --set policy.min_gap_m=3")
+
+
+def test_every_environment_argument_says_that_names_of_ones_own_registry_files_go_too() -> None:
+    """$LMSLAM_ENVIRONMENTS' names work wherever an environment goes (usage.md): each help says so."""
+    parsers = subparsers(build_parser())
+    for name in ("lmslam simulate", "lmslam consistency", "lmslam evaluate", "lmslam world describe"):
+        env = next(a for a in parsers[name]._actions if a.dest == "env")
+        assert "$LMSLAM_ENVIRONMENTS" in (env.help or "") and "ROS map YAML" in (env.help or ""), name

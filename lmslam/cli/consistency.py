@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lmslam.cli.simulate import add_config_arguments, add_workers_argument
+from lmslam.cli.simulate import ENV_HELP, add_config_arguments, add_workers_argument
 
 
 def register(subparsers: Any) -> None:
@@ -21,7 +21,7 @@ def register(subparsers: Any) -> None:
         "the truth after every step: the normalised estimation error squared (NEES) of a consistent "
         "estimator follows chi2_3.",
     )
-    p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
+    p.add_argument("env", metavar="ENV", help=ENV_HELP)
     add_config_arguments(p, runs=10, association_default="gt", policy=False)
     add_workers_argument(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")

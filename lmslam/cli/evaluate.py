@@ -10,7 +10,7 @@ import argparse
 from typing import Any
 
 from lmslam.cli.outputs import figure_file, output_file
-from lmslam.cli.simulate import add_config_arguments, add_workers_argument
+from lmslam.cli.simulate import ENV_HELP, add_config_arguments, add_workers_argument
 
 
 def register(subparsers: Any) -> None:
@@ -22,7 +22,7 @@ def register(subparsers: Any) -> None:
         "environment, see data/density_tuned.toml), uncertainty, another registered name, your own "
         "policy's factory as package.module:attribute, or PATH/policy.json written by 'lmslam learn'.",
     )
-    p.add_argument("--env", required=True, help="environment name or ROS map YAML")
+    p.add_argument("--env", required=True, help=ENV_HELP)
     p.add_argument(
         "--policy", required=True, metavar="POLICY", help="name, package.module:attribute or PATH/policy.json"
     )

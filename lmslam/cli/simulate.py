@@ -18,6 +18,10 @@ from typing import Any
 
 from lmslam.cli.outputs import figure_file, output_file
 
+#: The help of an environment argument: names of one's own registry files ($LMSLAM_ENVIRONMENTS) go too.
+ENV_HELP = ("environment name (lmslam world list: data/environments.toml, $LMSLAM_ENVIRONMENTS' files) or a "
+            "ROS map YAML")
+
 #: Per-episode columns of ``runs`` and ``summary`` (E_unrecognised, marker_returns: lmslam.metrics); a run
 #: also has ``seed``, ``reason`` where it failed, and its ``drops_<class>``, ``decisions_<class>``.
 COLUMNS = (
@@ -35,7 +39,7 @@ def register(subparsers: Any) -> None:
         "empty, online landmark SLAM) with a deployment policy, and report the data-association error E "
         "and the pose errors.",
     )
-    p.add_argument("env", metavar="ENV", help="environment name (data/environments.toml) or a ROS map YAML")
+    p.add_argument("env", metavar="ENV", help=ENV_HELP)
     p.add_argument(
         "--policy", default="never",
         help="never (the default), always, random, equidistant, density (tuned for ENV, see "

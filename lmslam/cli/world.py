@@ -18,8 +18,9 @@ def register(subparsers: Any) -> None:
     describe = sub.add_parser(
         "describe", help=summary, description=f"Print the {summary}: size, free area, features, places."
     )
-    describe.add_argument("env", metavar="ENV", help="a name from data/environments.toml, office-<seed>, "
-                          "manhattan-<rows>, or the path of a ROS map YAML")
+    describe.add_argument("env", metavar="ENV", help="a name from data/environments.toml or the files "
+                          "$LMSLAM_ENVIRONMENTS names, office-<seed>, manhattan-<rows>, or the path of a ROS "
+                          "map YAML")  # fmt: skip
     describe.add_argument(
         "--json", metavar="FILE", type=json_file, help="write the summary as JSON ('-' for stdout)"
     )
