@@ -199,3 +199,14 @@ def test_every_environment_argument_says_that_names_of_ones_own_registry_files_g
     for name in ("lmslam simulate", "lmslam consistency", "lmslam evaluate", "lmslam world describe"):
         env = next(a for a in parsers[name]._actions if a.dest == "env")
         assert "$LMSLAM_ENVIRONMENTS" in (env.help or "") and "ROS map YAML" in (env.help or ""), name
+
+
+def test_every_figure_option_names_every_format_it_takes() -> None:
+    """They all take `FIGURE_SUFFIXES` (figure_file); the helps said PNG, PNG/PDF or .png, .pdf, .svg."""
+    from lmslam.cli.outputs import FIGURE_SUFFIXES, figure_file
+
+    for name, parser in subparsers(build_parser()).items():
+        for action in parser._actions:
+            if action.type is figure_file:
+                named = set(re.findall(r"[A-Z]{3,4}", action.help or ""))
+                assert named == {s.removeprefix(".").upper() for s in FIGURE_SUFFIXES}, (name, action.help)

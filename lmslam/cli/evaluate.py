@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lmslam.cli.outputs import figure_file, output_file
+from lmslam.cli.outputs import FIGURE_KINDS, figure_file, output_file
 from lmslam.cli.simulate import ENV_HELP, add_config_arguments, add_workers_argument
 
 
@@ -29,7 +29,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--json", metavar="FILE", type=output_file, help="write runs and summary as JSON")
     add_config_arguments(p, runs=100)
     add_workers_argument(p)
-    p.add_argument("--plot", metavar="FILE", type=figure_file, help="draw the first successful episode (PNG)")
+    p.add_argument("--plot", metavar="FILE", type=figure_file,
+                   help=f"draw the first successful episode ({FIGURE_KINDS})")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 

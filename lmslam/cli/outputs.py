@@ -9,6 +9,8 @@ from pathlib import Path
 
 #: What ``--plot`` can write (matplotlib's Agg and vector backends).
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".eps", ".jpg", ".jpeg")
+#: How a figure option's help names them (the file's suffix picks the format).
+FIGURE_KINDS = "/".join(s.removeprefix(".").upper() for s in FIGURE_SUFFIXES)
 
 
 def _writable_place(path: Path, folder: bool) -> Path:

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from lmslam.cli.outputs import figure_file, output_file
+from lmslam.cli.outputs import FIGURE_KINDS, figure_file, output_file
 
 
 def register(subparsers: Any) -> None:
@@ -25,7 +25,7 @@ def register(subparsers: Any) -> None:
         "doorway, corridor, junction; 'none': places unknown, as in Victoria Park) when none has one.",
     )
     plot.add_argument("policies", nargs="+", type=Path, metavar="PATH/policy.json")
-    plot.add_argument("--out", type=figure_file, required=True, help="picture to write (.png, .pdf, .svg)")
+    plot.add_argument("--out", type=figure_file, required=True, help=f"picture to write ({FIGURE_KINDS})")
     plot.add_argument("--title", action="append", dest="titles",
                       help="a panel title, once per policy (default: the folder names)")  # fmt: skip
     plot.set_defaults(func=plot_handler)

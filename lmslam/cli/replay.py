@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from lmslam.cli.outputs import figure_file, output_file
+from lmslam.cli.outputs import FIGURE_KINDS, figure_file, output_file
 
 
 def register(subparsers: Any) -> None:
@@ -56,7 +56,8 @@ def register(subparsers: Any) -> None:
     )
     parser.add_argument("--json", metavar="FILE", type=output_file, help="also write the summary to FILE")
     parser.add_argument(
-        "--plot", metavar="FILE", type=figure_file, help="draw the estimated path and features (PNG/PDF)"
+        "--plot", metavar="FILE", type=figure_file,
+        help=f"draw the estimated path and features ({FIGURE_KINDS})",
     )
     parser.set_defaults(func=handler)
 

@@ -16,7 +16,7 @@ from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
-from lmslam.cli.outputs import figure_file, output_file
+from lmslam.cli.outputs import FIGURE_KINDS, figure_file, output_file
 
 #: The help of an environment argument: names of one's own registry files ($LMSLAM_ENVIRONMENTS) go too.
 ENV_HELP = ("environment name (lmslam world list: data/environments.toml, $LMSLAM_ENVIRONMENTS' files) or a "
@@ -48,7 +48,8 @@ def register(subparsers: Any) -> None:
     add_config_arguments(p, runs=10)
     add_workers_argument(p)
     p.add_argument("--json", metavar="FILE", type=output_file, help="write runs and summary as JSON")
-    p.add_argument("--plot", metavar="FILE", type=figure_file, help="draw the first successful episode (PNG)")
+    p.add_argument("--plot", metavar="FILE", type=figure_file,
+                   help=f"draw the first successful episode ({FIGURE_KINDS})")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=handler)
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from lmslam.cli.outputs import figure_file, json_file
+from lmslam.cli.outputs import FIGURE_KINDS, figure_file, json_file
 from lmslam.cli.simulate import seed_argument
 from lmslam.files import atomic_write_text
 
@@ -25,7 +25,7 @@ def register(subparsers: Any) -> None:
         "--json", metavar="FILE", type=json_file, help="write the summary as JSON ('-' for stdout)"
     )
     describe.add_argument("--plot", metavar="FILE", type=figure_file,
-                          help="write a Fig. 2-style picture (PNG/PDF)")  # fmt: skip
+                          help=f"write a Fig. 2-style picture ({FIGURE_KINDS})")  # fmt: skip
     describe.add_argument("--seed", type=seed_argument, default=0, help="seed of the features (default 0)")
     describe.add_argument("--features", type=int, default=None, metavar="N",
                           help="override the feature count")
