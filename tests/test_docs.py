@@ -210,3 +210,13 @@ def test_every_figure_option_names_every_format_it_takes() -> None:
             if action.type is figure_file:
                 named = set(re.findall(r"[A-Z]{3,4}", action.help or ""))
                 assert named == {s.removeprefix(".").upper() for s in FIGURE_SUFFIXES}, (name, action.help)
+
+
+def test_usage_names_every_field_a_policy_sees() -> None:
+    """Its paragraph on one's own policy is where a policy's author learns what ``act`` gets."""
+    from lmslam.sim.interfaces import DecisionState
+
+    text = (ROOT / "docs/usage.md").read_text()
+    paragraph = text[text.index("Your own policy:"):text.index("Name either by its import")]
+    named = set(re.findall(r"`(\w+)`", paragraph))
+    assert {f.name for f in dataclasses.fields(DecisionState)} <= named
