@@ -137,7 +137,8 @@ def tune_and_write(argv: list[str] | None) -> None:
                         help="episodes per grid point and scenario (default 30)")  # fmt: skip
     parser.add_argument("--workers", type=int, help="local worker processes (default: one per core)")
     parser.add_argument("--out", type=output_file, default=repo_data() / TUNED_FILE,
-                        help=f"the file to write (default data/{TUNED_FILE}, the drivers' own)")  # fmt: skip
+                        help=f"the file to write (default data/{TUNED_FILE}, which the drivers and "
+                        "--policy density read)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.runs < 1:
         raise ConfigError("--runs", f"must be >= 1, got {args.runs}")
