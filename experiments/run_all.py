@@ -71,11 +71,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from lmslam.report import write_report
 
     args = parse_args(argv)
-    chosen = [e for e in EXPERIMENTS if args.only is None or e.name in args.only.split(",")]
-    if not chosen:
+    names = None if args.only is None else [n.strip() for n in args.only.split(",") if n.strip()]
+    unknown = [n for n in names or () if n not in {e.name for e in EXPERIMENTS}]
+    if unknown or names == []:
         known = ", ".join(e.name for e in EXPERIMENTS)
-        print(f"{PROG}: error: --only names none of {known}", file=sys.stderr)
+        what = f"names no experiment: {', '.join(map(repr, unknown))}" if unknown else "names none"
+        print(f"{PROG}: error: --only {what} (the experiments: {known})", file=sys.stderr)
         return 2
+    chosen = [e for e in EXPERIMENTS if names is None or e.name in names]
     start = time.perf_counter()
     experiments = []
     try:

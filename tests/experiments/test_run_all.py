@@ -41,11 +41,15 @@ def test_the_results_root_defaults_by_mode() -> None:
     assert run_all.parse_args(["--quick", "--out", "elsewhere"]).out == Path("elsewhere")
 
 
-@pytest.mark.parametrize("only", ["real_robot2", "real", ","])
-def test_only_takes_whole_names(only: str, tmp_path, capsys) -> None:
+@pytest.mark.parametrize(("only", "why"), [("real_robot2", "names no experiment: 'real_robot2'"),
+                                          ("real", "names no experiment: 'real'"), (",", "names none"),
+                                          ("real_robot,fig-1", "names no experiment: 'fig-1'")])  # fmt: skip
+def test_only_takes_whole_names(only: str, why: str, tmp_path, capsys) -> None:
+    """A name it does not know is refused also beside one it does (``fig-1`` is a make target, not a name:
+    it ran real_robot alone)."""
     assert run_all.main(["--only", only, "--estimate", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--only names none of manhattan, real_robot" in err
+    assert err.count("\n") == 1 and f"--only {why} (the experiments: manhattan, real_robot" in err
     assert err.startswith("python -m experiments.run_all: error: ")
 
 
