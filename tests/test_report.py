@@ -194,7 +194,7 @@ def test_report_explains_with_marker_returns_and_unrecognised_features(tmp_path:
     )
     assert "0.80 of Never's E are features seen again and taken for new ones" in text
     # the same offsets on every seed: paired differences without spread, settled by any two seeds
-    assert "How far 8 paired seeds can see" in text and "Random 2, Never 2 seeds." in text
+    assert "How far 8 paired seeds can see" in text and "2 (Random), 2 (Never) seeds." in text
 
 
 def test_report_gives_victoria_parks_ratios_under_the_other_front_ends(tmp_path: Path) -> None:
@@ -428,7 +428,7 @@ def test_report_says_when_the_manhattan_ranking_does_not_replicate(tmp_path: Pat
     pooled = {r["approach"]: r for r in meta["replication"]["pooled"]}
     sd, diff = pooled["uncertainty"]["sd_paired"], pooled["uncertainty"]["diff_paired"]
     assert pooled["never"]["diff_paired"] == pytest.approx(-0.5) and pooled["never"]["n_paired"] == 16
-    assert f"Uncertainty {paired_runs_needed(diff, sd):,.0f}, Never 2 seeds." in text  # never: no spread
+    assert f"{paired_runs_needed(diff, sd):,.0f} (Uncertainty), 2 (Never) seeds." in text  # never: no spread
     assert f"differences of {paired_detectable(0.0, 16):.2f} to {paired_detectable(sd, 16):.2f} E" in text
     # the verdict list names it
     assert "- Manhattan: the differences between the approaches do not replicate: on 8 further seeds the " \
@@ -952,6 +952,8 @@ def test_how_far_two_pairs_see(tmp_path: Path) -> None:
     row = {"metric": "E", "approach": "never", "n_paired": 2, "sd_paired": 1.0, "diff_paired": 0.5}
     assert power_sentence([row]).startswith("How far 2 paired seeds can see")
     assert power_sentence([row | {"n_paired": 1}]) == ""
+    both = power_sentence([row, row | {"approach": "always", "diff_paired": 0.0}])
+    assert both.endswith("would take 34 (Never) seeds; with Always no difference was measured.")  # not ∞
 
 
 def test_diagnostics_are_averaged_only_over_groups_that_all_have_them(tmp_path: Path) -> None:
@@ -1517,3 +1519,10 @@ def test_fig_3_states_the_world_and_the_robot_it_ran_with(tmp_path: Path) -> Non
             "1.0 m and detects features within 1.5 m (range sigma 0.05 m, bearing sigma 0.02 rad; the "
             "paper's: 5 markers, 2.0 m); the SLAM front end gates at 0.99 (`manhattan/config.toml` has the "
             "rest).") in text  # fmt: skip
+
+
+def test_a_report_of_nothing_run_has_no_empty_section_and_no_pool_of_none(tmp_path: Path) -> None:
+    from lmslam.report import build_report
+
+    text = build_report(tmp_path)
+    assert "Not run here" in text and "None worker" not in text and "## Substitutions" not in text

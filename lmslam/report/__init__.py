@@ -99,8 +99,8 @@ def _learning_speed(results: Mapping[str, Results]) -> str:
         end = "policy stable" if lr.get("converged") else "stopped: " + str(lr.get("stop_reason"))
         ours.append(f"{what}, {eps:,} episodes in {wall / 60:.2f} min ({per:.2f} s per episode; {end})")
     workers = next((r.meta.get("workers") for r in results.values() if r.ok), None)
-    pool = plural(workers, "worker process", "worker processes")
-    return f"{paper} Ours, on {pool} on this machine: {'; '.join(ours)}.\n"
+    pool = "" if workers is None else f", on {plural(workers, 'worker process', 'worker processes')}"
+    return f"{paper} Ours{pool} on this machine: {'; '.join(ours)}.\n"
 
 
 def _versions(present: Mapping[str, Results]) -> str:
@@ -297,7 +297,6 @@ def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
             "which drops with the same probability at every decision. It compares with the baselines as a "
             "second Random would, and says nothing about what the learner finds.\n"
         )
-    out.append("## Substitutions\n")
     subs = _substitutions(present)
     accumulated = _learners_where(present, lambda lr: lr.get("improvement") == "accumulate")
     if accumulated:
@@ -318,7 +317,8 @@ def build_report(root: str | Path, options: Sequence[str] = ()) -> str:
             "**No real maps here**: the indoor experiments ran on procedural office buildings "
             "(office-<seed>), because the data folder with the Intel, FR079 and FR101 maps was not found."
         )
-    out += [f"- {s}" for s in subs] + [""]
+    if subs:
+        out += ["## Substitutions\n", *(f"- {s}" for s in subs), ""]
     out += ["## Learning time\n", _learning_speed(results)]
     notes: list[str] = []
     body = []

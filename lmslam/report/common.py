@@ -464,7 +464,11 @@ def power_sentence(rows: Sequence[Mapping[str, Any]], reference: str = "ours") -
         return lo if lo == hi else f"{lo} to {hi}"
 
     label = [approach_label(r["approach"]) for r in rows]
-    seeds = ", ".join(f"{a} {format_seeds(n)}" for a, n in zip(label, needed, strict=True))
+    pairs = list(zip(label, needed, strict=True))
+    seeds = ", ".join(f"{format_seeds(n)} ({a})" for a, n in pairs if math.isfinite(n))
+    same = [a for a, n in pairs if not math.isfinite(n)]
+    takes = f"; a true difference as large as each measured one would take {seeds} seeds" if seeds else ""
+    none = f"; with {' and '.join(same)} no difference was measured" if same else ""
 
     metric = rows[0]["metric"]
     others = "the others" if len(rows) > 1 else approach_label(rows[0]["approach"])
@@ -472,8 +476,7 @@ def power_sentence(rows: Sequence[Mapping[str, Any]], reference: str = "ours") -
         f"How far {span([r['n_paired'] for r in rows], 0)} paired seeds can see (two-sided paired t-test "
         f"at {ALPHA:g}, {100 * POWER:g} % power): the per-seed differences of {metric} between {reference} "
         f"and {others} have standard deviations of {span([r['sd_paired'] for r in rows], 2)}, so only true "
-        f"differences of {span(detectable, 2)} {metric} or more are found reliably; a true difference as "
-        f"large as each measured one would take {seeds} seeds."
+        f"differences of {span(detectable, 2)} {metric} or more are found reliably{takes}{none}."
     )
 
 
