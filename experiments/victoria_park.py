@@ -49,7 +49,8 @@ class VictoriaParkConfig:
     slam: SlamConfig = dataclasses.field(default_factory=SlamConfig)
     #: Scale the data set's odometry heading noise by `lmslam.slam.replay.calibrate_odometry` (a ground-truth
     #: replay) before anything else: Victoria Park understates it about ninefold, and gated association
-    #: with an over-confident heading fails wholesale (E ~370 instead of ~110 with NN, no markers).
+    #: with an over-confident heading fails wholesale (at numbers revision 1, E ~370 instead of ~110 with NN
+    #: and no markers).
     calibrate_odometry: bool = True
     learn: LearnConfig = dataclasses.field(default_factory=LearnConfig)
     evaluation: Evaluation = dataclasses.field(

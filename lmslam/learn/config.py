@@ -84,7 +84,7 @@ class LearnConfig:
     world_seed: Seed = 0  # seed of each environment's feature layout
     n_features: int = 0  # ambiguous features per environment; 0 = the environment's default
     seed: Seed = 0  # root of the SeedSequence all episode seeds derive from
-    episodes: int = 4000  # budget (about 7 minutes of manhattan episodes on two idle cores)
+    episodes: int = 4000  # budget (about 12 minutes of manhattan episodes on two idle cores: 1,409 in 4.1)
     alpha: float = 0.05
     tolerance: float = 1.0
     min_count: int = 15

@@ -17,8 +17,8 @@ class PolicyConfig:
     ``tau`` between drop and keep makes the better action e times as likely as ``prior_drop`` makes it.
     ``prior_drop`` weights the softmax (``lmslam.policy.tabular``: Eq. 6 when it is 0.5) and is p(drop | s)
     where the critic has not estimated both actions, so it is also the first actor of a learning run. 0.5
-    would be the uninformed choice per decision, but with about 140 decision points per episode it drops
-    all markers in the first few metres; the default 0.035 (about 5 markers / 140 decisions of the default
+    would be the uninformed choice per decision, but with about 150 decision points per episode it drops
+    all markers in the first few metres; the default 0.035 (about 5 markers / 150 decisions of the default
     robot) spreads them over the episode, as the Random baseline does. ``tau`` = 0.5 E, half the learner's
     default tolerance (1 E): a Q difference the convergence test can just resolve moves the odds by e^2 ~ 7,
     while differences within the noise of a converged critic do not become near-certain choices.

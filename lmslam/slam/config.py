@@ -83,8 +83,9 @@ class SlamConfig:
     #: M-estimator on the feature observations in iSAM2 ("none": Gaussian; "huber", "cauchy"), with its
     #: scale in standard deviations of the observation. Markers stay Gaussian: their identity is known, so
     #: a robust kernel lets a marker's loop closure win against features that were associated wrongly,
-    #: which a Gaussian graph averages in. Measured on the Fig. 3 driver's 200 manhattan seeds with NN
-    #: ("cauchy", 1.0 against "none"): every deploying approach's translational error fell (ours 0.190 ->
+    #: which a Gaussian graph averages in. Measured at numbers revision 1 (REPORT.md's robust back end
+    #: section has the current numbers) on the Fig. 3 driver's 200 manhattan seeds with NN ("cauchy", 1.0
+    #: against "none"): every deploying approach's translational error fell (ours 0.190 ->
     #: 0.173 m, paired p 0.001; Density 0.202 -> 0.175), Never's did not (0.181 -> 0.184), so ours is then
     #: below Never in all three errors (paired p < 0.001); E moved within the noise (ours 2.93 -> 2.72,
     #: p 0.14). Huber 1.345 changed little (100 seeds). In fr079-a (100 seeds, NN) E relative to Never fell
