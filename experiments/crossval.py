@@ -321,7 +321,8 @@ class Crossval(Experiment):
             lc = self._fold(env)
             folder = learn_folder(self.folder.path, f"fold-{env}", lc)
             ep_s = self.episode_seconds(c.timing.episode_s, env)
-            plan += self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
+            if c.evaluation.learns:
+                plan += self.estimate_learning(folder, lc, ep_s, c.timing.twins_per_episode)
             tasks, robust = self._tasks(env, planned_policy(folder, lc))
             nn = c.evaluation.associations[0]
             plan += self.estimate_tasks(tasks + robust, ep_s, c.timing.variant_factor, nn)

@@ -185,11 +185,11 @@ class Manhattan(Experiment):
         c = self.config
         lc = self._learn_config()
         folder = learn_folder(self.folder.path, c.environment, lc)
-        ep_s = self.episode_seconds(c.timing.episode_s)
-        plan = self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
+        ep_s, twins = self.episode_seconds(c.timing.episode_s), c.timing.twins_per_episode
+        plan = self.estimate_learning(folder, lc, ep_s, twins) if c.evaluation.learns else Plan()
         paired: list[EpisodeTask] = []
         if (pair := self._paired()) is not None:
-            plan += self.estimate_learning(pair[1], pair[0], ep_s)
+            plan += self.estimate_learning(pair[1], pair[0], ep_s, twins)
             paired = self._paired_tasks(planned_policy(pair[1], pair[0]))
         tasks, robust = self._tasks(planned_policy(folder, lc))
         search = self._search()

@@ -81,7 +81,9 @@ class RealRobot(Experiment):
         c = self.config
         lc = self._learn_config()
         ep_s = self.episode_seconds(c.timing.episode_s)
-        plan = self.estimate_learning(self._folder(), lc, ep_s) if c.evaluation.learns else Plan()
+        plan = Plan()
+        if c.evaluation.learns:
+            plan += self.estimate_learning(self._folder(), lc, ep_s, c.timing.twins_per_episode)
         if not self.real:
             plan.notes.append(f"real maps not found: procedural office building {self.environment}")
         tasks, robust = self._tasks(planned_policy(self._folder(), lc))

@@ -134,7 +134,7 @@ class SensorRange(Experiment):
         for radius in c.ranges:
             lc = self._learn_config(radius)
             ep_s = self.episode_seconds(c.timing.episode_s, self.environment)
-            plan += self.estimate_learning(self._folder(radius), lc, ep_s)
+            plan += self.estimate_learning(self._folder(radius), lc, ep_s, c.timing.twins_per_episode)
             tasks = self._tasks(radius, planned_policy(self._folder(radius), lc))
             plan += self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])
         return plan

@@ -197,7 +197,9 @@ class VictoriaPark(Experiment):
         n = load_dataset(c.dataset).n_poses
         share = min(c.deployment.poses, n) / n if c.deployment.poses else 1.0  # cost ~ poses replayed
         ep_s = self.episode_seconds(c.timing.episode_s * share)
-        plan = self.estimate_learning(folder, lc, ep_s) if c.evaluation.learns else Plan()
+        plan = Plan()
+        if c.evaluation.learns:
+            plan += self.estimate_learning(folder, lc, ep_s, c.timing.twins_per_episode)
         tasks, robust = self._tasks(None, planned_policy(folder, lc))
         plan += self.estimate_tasks(tasks + robust, ep_s)
         # the reference replay and Fig. 5's runs, unless kept (the runs still to do are kept as they run)

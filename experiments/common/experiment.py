@@ -59,6 +59,17 @@ class Plan:
         )
 
 
+def simulated_episodes(budget_left: int, done: int, twins_done: int, twins_per_episode: float) -> int | None:
+    """Episodes a paired critic's budget still simulates, its twins included: at the rate its run so far
+    shows (``twins_done`` over ``done`` episodes), else at ``twins_per_episode``; None when neither is
+    known."""
+    if done:
+        return round(budget_left * (1 + twins_done / done))
+    if twins_per_episode:
+        return round(budget_left * (1 + twins_per_episode))
+    return None
+
+
 def format_duration(seconds: float) -> str:
     seconds = max(float(seconds), 0.0)
     if seconds < 90:
@@ -133,9 +144,11 @@ class Experiment:
         )
         return Plan(runs=len(tasks), done=done, seconds=cost / self.workers)
 
-    def estimate_learning(self, folder: Path, config: Any, episode_s: float) -> Plan:
+    def estimate_learning(self, folder: Path, config: Any, episode_s: float, twins_per_episode: float = 0.0
+                          ) -> Plan:  # fmt: skip
         """Plan of the learning run of ``config`` in ``folder``: the episodes its budget has left, with
-        the paired critic's twins at the rate its checkpoint shows (unknown before the first)."""
+        the paired critic's twins at the rate its checkpoint shows (before the first, ``twins_per_episode``,
+        `Timing`'s)."""
         from lmslam.learn.checkpoint import load_checkpoint
 
         if self.folder.force:  # what --force would clear (an estimate only says so)
@@ -147,12 +160,13 @@ class Experiment:
             state = load_checkpoint(ckpt)["state"] if ckpt.is_file() else {}
         done = int(state.get("episode", 0))
         simulated, notes = max(config.episodes - done, 0), []
-        paired = getattr(config, "critic", "") == "paired"
-        if paired and done:
-            simulated = round(simulated * (1 + int(state.get("twins", 0)) / done))
-        elif paired:
-            notes = [f"{folder.name}: plus the paired critic's twins, about one per state an episode visits "
-                     "(their rate is known after the first checkpoint)"]
+        if getattr(config, "critic", "") == "paired":
+            twins = simulated_episodes(simulated, done, int(state.get("twins", 0)), twins_per_episode)
+            if twins is None:
+                notes = [f"{folder.name}: plus the paired critic's twins, about one per state an episode "
+                         "visits (their rate is known after the first checkpoint, or from "
+                         "timing.twins_per_episode)"]
+            simulated = simulated if twins is None else twins
         return Plan(learn_episodes=simulated, seconds=simulated * episode_s / self.workers, notes=notes)
 
     def plan(self) -> Plan:

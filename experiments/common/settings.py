@@ -217,14 +217,18 @@ class RobustVariant:
 @dataclasses.dataclass(frozen=True)
 class Timing:
     """Seconds of one episode on one core, for the estimate printed before any run of this experiment
-    finished (afterwards the journal's measured mean is used)."""
+    finished (afterwards the journal's measured mean is used), and what the estimate adds to it."""
 
     episode_s: float = 1.0
     variant_factor: float = 1.0  # the extra association methods cost this much more (JCBB: about the same)
+    #: The paired critic's twins (learn.critic = "paired") per episode of its budget, until its first
+    #: checkpoint tells its own rate; 0: not known (the estimate says it leaves them out).
+    twins_per_episode: float = 0.0
 
     def __post_init__(self) -> None:  # a negative time estimated "0 s", NaN "nan s"
         for key in ("episode_s", "variant_factor"):
             check_number(key, getattr(self, key), above=0.0)
+        check_number("twins_per_episode", self.twins_per_episode, at_least=0.0)
 
 
 def fresh_seeds(key: str, root: int, runs: int, taken: Iterable[int]) -> list[int]:

@@ -46,14 +46,15 @@ def test_a_negative_feature_count_is_refused_by_the_estimate(tmp_path, capsys, m
 
 
 @pytest.mark.parametrize(
-    "setting", ["timing.episode_s=-1", "timing.episode_s=nan", "timing.variant_factor=0"]
+    "setting", ["timing.episode_s=-1", "timing.episode_s=nan", "timing.variant_factor=0",
+                "timing.twins_per_episode=-1"],  # fmt: skip
 )
 def test_a_timing_that_is_no_duration_names_its_key(tmp_path, setting) -> None:
     """A negative episode time estimated '0 s'."""
     from experiments.manhattan import Manhattan
 
     key = setting.split("=")[0]
-    with pytest.raises(ConfigError, match=f"'{key}': must be a finite number > 0"):
+    with pytest.raises(ConfigError, match=f"'{key}': must be a finite number >=? 0"):
         Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--estimate", "--set", setting]))
 
 
@@ -145,12 +146,15 @@ def test_a_paired_critics_learning_counts_and_estimates_its_twins(tmp_path: Path
     folder = learn_folder(tmp_path, "t", config)
     fresh = exp.estimate_learning(folder, config, 1.0)
     assert fresh.learn_episodes == 40 and "twins" in fresh.notes[0]
+    counted = exp.estimate_learning(folder, config, 1.0, twins_per_episode=14.0)  # timing.twins_per_episode
+    assert counted.learn_episodes == 40 * 15 and not counted.notes
     part = ActorCritic(config, small_runner())
     part.learn_batch(SerialExecutor(), 10)
     folder.mkdir(parents=True)
     part.save(folder / "checkpoint", folder / "log.csv")
     rate = part.state.twins / part.state.episode
     assert rate > 1 and exp.estimate_learning(folder, config, 1.0).learn_episodes == round(30 * (1 + rate))
+    assert exp.estimate_learning(folder, config, 1.0, 99.0).learn_episodes == round(30 * (1 + rate))  # own
     learned = learn(folder, config, SerialExecutor(), 1, small_runner(), quiet=True)
     assert learned.twin_episodes == learned.summary()["twin_episodes"] > learned.episodes == 40
     assert f"40 episodes and {learned.twin_episodes} twins" in learned.phrase()
@@ -172,6 +176,27 @@ def test_the_estimate_uses_the_mean_episode_time_of_the_finished_runs(tmp_path: 
     assert exp.episode_seconds(0.3, "fr101") == 0.3
 
 
+def test_a_paired_critics_episodes_count_their_twins_at_the_best_rate_known() -> None:
+    from experiments.common.experiment import simulated_episodes
+
+    assert simulated_episodes(10, 0, 0, 13.5) == 145  # before its first checkpoint: the config's rate
+    assert simulated_episodes(10, 5, 20, 13.5) == 50  # then its own: 4 twins per episode so far
+    assert simulated_episodes(0, 5, 20, 13.5) == 0
+    assert simulated_episodes(10, 0, 0, 0.0) is None  # neither known: the estimate says it leaves them out
+
+
+def test_the_quick_fig3_estimate_counts_the_paired_critics_twins_from_its_config(tmp_path: Path) -> None:
+    """They were a note only until its first checkpoint: 8 budget episodes of some 14 simulated each."""
+    from experiments.manhattan import Manhattan
+
+    exp = Manhattan(parse_args("manhattan", "t", ["--quick", "--estimate", "--out", str(tmp_path / "m")]))
+    c = exp.config
+    assert c.timing.twins_per_episode > 1
+    plan = exp.plan()
+    paired = round(c.paired_critic.episodes * (1 + c.timing.twins_per_episode))
+    assert plan.learn_episodes == c.learn.episodes + paired and not plan.notes
+
+
 def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     from experiments.common.experiment import main
     from experiments.manhattan import Manhattan
@@ -181,8 +206,9 @@ def test_estimate_prints_the_plan_and_runs_nothing(tmp_path: Path, capsys: pytes
     assert "[manhattan] full run" in out and "with the learning budgets used up" in out
     # 7 x (100 + 100 replicated + 100 robust back end) NN + 7 x 50 JCBB, and the rule search: 12 rules and
     # Equidistant on 60 training seeds, the best rule on the 100 evaluation and 100 replication seeds, and
-    # the paired critic's policy on those 200 too
-    assert "3630 of 3630 evaluation runs to do" in out and "the paired critic's twins" in out
+    # the paired critic's policy on those 200 too; learning: 4000 episodes, and the paired critic's 300 with
+    # their twins (timing.twins_per_episode = 14)
+    assert "3630 of 3630 evaluation runs to do" in out and "(8500 episodes;" in out
     assert not (tmp_path / "m" / "runs.csv").exists() and not (tmp_path / "m" / "learn").exists()
 
 
