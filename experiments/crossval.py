@@ -320,7 +320,7 @@ class Crossval(Experiment):
         for env in self.environments:
             lc = self._fold(env)
             folder = learn_folder(self.folder.path, f"fold-{env}", lc)
-            ep_s = self.episode_seconds(c.timing.episode_s, env)
+            ep_s = self.episode_seconds(c.timing, env)
             if c.evaluation.learns:
                 plan += self.estimate_learning(folder, lc, ep_s, c.timing.twins_per_episode)
             tasks, robust = self._tasks(env, planned_policy(folder, lc))
@@ -335,7 +335,7 @@ class Crossval(Experiment):
             held_seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
             held = [self._rule_tasks(env, {k: r}, held_seeds)[0] for k, r in rules.items()]
             chosen = chosen_rule_tasks(held, self.journal)
-            plan += self.estimate_tasks(mine + chosen, self.episode_seconds(c.timing.episode_s, env))
+            plan += self.estimate_tasks(mine + chosen, self.episode_seconds(c.timing, env))
         return plan
 
     def run(self, executor: Executor) -> None:

@@ -185,7 +185,7 @@ class Manhattan(Experiment):
         c = self.config
         lc = self._learn_config()
         folder = learn_folder(self.folder.path, c.environment, lc)
-        ep_s, twins = self.episode_seconds(c.timing.episode_s), c.timing.twins_per_episode
+        ep_s, twins = self.episode_seconds(c.timing), c.timing.twins_per_episode
         plan = self.estimate_learning(folder, lc, ep_s, twins) if c.evaluation.learns else Plan()
         paired: list[EpisodeTask] = []
         if (pair := self._paired()) is not None:

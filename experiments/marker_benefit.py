@@ -598,7 +598,7 @@ class MarkerBenefit(Experiment):
         keys = {tuple(t.key.values()) for t in main}  # the first draw's Never and Equidistant may be main's
         extra = [t for t in headroom if tuple(t.key.values()) not in keys]
         tasks = [*main, *extra, *self._plain_tasks()]
-        return self.estimate_tasks(tasks, self.episode_seconds(c.timing.episode_s))
+        return self.estimate_tasks(tasks, self.episode_seconds(c.timing))
 
     def run(self, executor: Executor) -> None:
         c, ev = self.config, self.config.evaluation

@@ -80,7 +80,7 @@ class RealRobot(Experiment):
     def plan(self) -> Plan:
         c = self.config
         lc = self._learn_config()
-        ep_s = self.episode_seconds(c.timing.episode_s)
+        ep_s = self.episode_seconds(c.timing)
         plan = Plan()
         if c.evaluation.learns:
             plan += self.estimate_learning(self._folder(), lc, ep_s, c.timing.twins_per_episode)

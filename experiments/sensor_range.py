@@ -133,7 +133,7 @@ class SensorRange(Experiment):
             plan.notes.append(f"real maps not found: procedural office building {self.environment}")
         for radius in c.ranges:
             lc = self._learn_config(radius)
-            ep_s = self.episode_seconds(c.timing.episode_s, self.environment)
+            ep_s = self.episode_seconds(c.timing, self.environment)
             plan += self.estimate_learning(self._folder(radius), lc, ep_s, c.timing.twins_per_episode)
             tasks = self._tasks(radius, planned_policy(self._folder(radius), lc))
             plan += self.estimate_tasks(tasks, ep_s, c.timing.variant_factor, c.evaluation.associations[0])

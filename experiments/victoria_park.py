@@ -196,7 +196,7 @@ class VictoriaPark(Experiment):
 
         n = load_dataset(c.dataset).n_poses
         share = min(c.deployment.poses, n) / n if c.deployment.poses else 1.0  # cost ~ poses replayed
-        ep_s = self.episode_seconds(c.timing.episode_s * share)
+        ep_s = self.episode_seconds(c.timing, share=share)
         plan = Plan()
         if c.evaluation.learns:
             plan += self.estimate_learning(folder, lc, ep_s, c.timing.twins_per_episode)

@@ -19,7 +19,7 @@ import numpy as np
 from experiments.common.cli import load_config, located_error, parse_args
 from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task, journal_columns, journal_key
-from experiments.common.settings import episode_seeds
+from experiments.common.settings import Timing, episode_seeds
 from lmslam.config import to_dict
 from lmslam.errors import (
     LmslamError,
@@ -57,6 +57,16 @@ class Plan:
             f"{format_duration(self.seconds)} with the learning budgets used up ({self.learn_episodes} "
             f"episodes; learning usually stops earlier), {runs}"
         )
+
+
+def pool_slowdown(workers: int, cores: int, all_busy: float) -> float:
+    """How much longer one episode takes on a pool of ``workers`` processes on ``cores`` cores than alone on
+    an idle machine: ``all_busy`` (`Timing.parallel_slowdown`) once every core runs a worker, in proportion
+    to the busy cores below that; workers beyond the cores take turns on them, so each episode takes that
+    much longer again (and the pool runs no more at once than ``cores``)."""
+    busy = min(workers, cores)
+    shared = 1.0 + (all_busy - 1.0) * (busy - 1) / (cores - 1) if cores > 1 else 1.0
+    return shared * max(workers / cores, 1.0)
 
 
 def simulated_episodes(budget_left: int, done: int, twins_done: int, twins_per_episode: float) -> int | None:
@@ -113,19 +123,24 @@ class Experiment:
         self.args = args
         self.config = load_config(self.config_cls, args)
         self.workers = args.workers or default_workers()
+        self.cores = default_workers()
         self.folder = ResultsFolder(args.out, force=args.force, read_only=args.estimate)
         columns = journal_columns(self.groups, self.columns)
         self.journal = self.folder.journal(columns, journal_key(self.groups))
         self.mode = "quick" if args.quick else "full"
 
     # -- estimates ----------------------------------------------------------------------------------------
-    def episode_seconds(self, default: float, environment: str | None = None) -> float:
-        """Mean wall time of this experiment's finished runs (in ``environment``), else ``default``. The mean,
-        not the median: the estimate is a sum, and episode times are skewed to the right (the means of the
-        journals here are 0-16 % above their medians)."""
+    def episode_seconds(self, timing: Timing, environment: str | None = None, share: float = 1.0) -> float:
+        """Wall time of one episode on this experiment's pool: the mean of its finished runs (in
+        ``environment``), measured in their workers, else ``share`` of ``timing.episode_s`` (one worker's)
+        times the pool's slowdown (`pool_slowdown`). The mean, not the median: the estimate is a sum, and
+        episode times are skewed to the right (the means of the journals here are 0-16 % above their
+        medians)."""
         rows = self.journal.rows()
         walls = [r["wall_s"] for r in rows if environment is None or r["environment"] == environment]
-        return float(np.mean(walls)) if len(walls) >= 3 else default
+        if len(walls) >= 3:
+            return float(np.mean(walls))
+        return timing.episode_s * share * pool_slowdown(self.workers, self.cores, timing.parallel_slowdown)
 
     def estimate_tasks(
         self,

@@ -214,19 +214,32 @@ class RobustVariant:
         }
 
 
+#: `Timing.parallel_slowdown`, measured on the 2-core machine the configs' episode times come from (2026-12),
+#: 2 workers over 1 on the same episodes (quick runs do the same with any worker count): the quick Fig. 3
+#: run's mean wall_s (its runs.csv and learning logs) x1.11, its workers' CPU time x1.14; Fig. 4's x1.08,
+#: CPU time x0.99; the robust back end's x0.91; bench/bench_workers.py, CPU time, x1.04 (median of 18
+#: repeats). The machine was shared with others' work, which spreads these; their median is shipped. On
+#: another machine run bench/bench_workers.py there and set timing.parallel_slowdown.
+PARALLEL_SLOWDOWN = 1.06
+
+
 @dataclasses.dataclass(frozen=True)
 class Timing:
-    """Seconds of one episode on one core, for the estimate printed before any run of this experiment
-    finished (afterwards the journal's measured mean is used), and what the estimate adds to it."""
+    """Seconds of one episode of one worker on an otherwise idle machine, for the estimate printed before
+    any run of this experiment finished (afterwards the journal's measured mean is used, which holds the
+    pool's slowdown already), and what scales it: the pool's slowdown and the paired critic's twins."""
 
     episode_s: float = 1.0
     variant_factor: float = 1.0  # the extra association methods cost this much more (JCBB: about the same)
+    #: One episode's time with every core running a worker over its time alone (shared caches, memory
+    #: bandwidth, boost clocks; `experiment.pool_slowdown` scales it to fewer busy cores): PARALLEL_SLOWDOWN.
+    parallel_slowdown: float = PARALLEL_SLOWDOWN
     #: The paired critic's twins (learn.critic = "paired") per episode of its budget, until its first
     #: checkpoint tells its own rate; 0: not known (the estimate says it leaves them out).
     twins_per_episode: float = 0.0
 
     def __post_init__(self) -> None:  # a negative time estimated "0 s", NaN "nan s"
-        for key in ("episode_s", "variant_factor"):
+        for key in ("episode_s", "variant_factor", "parallel_slowdown"):
             check_number(key, getattr(self, key), above=0.0)
         check_number("twins_per_episode", self.twins_per_episode, at_least=0.0)
 

@@ -167,7 +167,7 @@ class VariantSweep(Experiment, abstract=True):
         return tasks
 
     def plan(self) -> Plan:
-        plan = self.estimate_tasks(self._tasks(), self.episode_seconds(self.config.timing.episode_s))
+        plan = self.estimate_tasks(self._tasks(), self.episode_seconds(self.config.timing))
         if not self.real and self.config.environments_procedural:
             stand_ins = ", ".join(self.config.environments_procedural)
             plan.notes.append(f"real maps not found: procedural office buildings {stand_ins}")

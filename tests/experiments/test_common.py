@@ -47,7 +47,7 @@ def test_a_negative_feature_count_is_refused_by_the_estimate(tmp_path, capsys, m
 
 @pytest.mark.parametrize(
     "setting", ["timing.episode_s=-1", "timing.episode_s=nan", "timing.variant_factor=0",
-                "timing.twins_per_episode=-1"],  # fmt: skip
+                "timing.parallel_slowdown=0", "timing.twins_per_episode=-1"],  # fmt: skip
 )
 def test_a_timing_that_is_no_duration_names_its_key(tmp_path, setting) -> None:
     """A negative episode time estimated '0 s'."""
@@ -165,15 +165,50 @@ def test_a_paired_critics_learning_counts_and_estimates_its_twins(tmp_path: Path
 def test_the_estimate_uses_the_mean_episode_time_of_the_finished_runs(tmp_path: Path) -> None:
     """The estimate is a sum over runs, so it needs their mean time; the config's default stands in until
     three runs of the environment have finished."""
+    from experiments.common.settings import Timing
     from experiments.manhattan import Manhattan
 
-    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quiet"]))
-    assert exp.episode_seconds(0.3, "manhattan") == 0.3
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quiet", "--workers", "1"]))
+    timing = Timing(episode_s=0.3)
+    assert exp.episode_seconds(timing, "manhattan") == 0.3
     key = {"approach": "never", "environment": "manhattan", "association": "nn", "fingerprint": "f"}
     for seed, wall in enumerate([1.0, 1.0, 4.0]):
         exp.journal.append({**key, "seed": seed, "wall_s": wall})
-    assert exp.episode_seconds(0.3, "manhattan") == pytest.approx(2.0)  # the median would say 1.0
-    assert exp.episode_seconds(0.3, "fr101") == 0.3
+    assert exp.episode_seconds(timing, "manhattan") == pytest.approx(2.0)  # the median would say 1.0
+    assert exp.episode_seconds(timing, "fr101") == 0.3
+
+
+def test_the_default_episode_time_is_slowed_by_the_pool_the_journals_mean_is_not(tmp_path: Path) -> None:
+    """timing.episode_s is one worker's alone; runs in the journal were timed in their pool's workers."""
+    from experiments.common.settings import Timing
+    from experiments.manhattan import Manhattan
+
+    exp = Manhattan(parse_args("manhattan", "t", ["--out", str(tmp_path), "--quiet", "--workers", "2"]))
+    exp.cores = 2
+    timing = Timing(episode_s=0.3, parallel_slowdown=1.5)
+    assert exp.episode_seconds(timing) == pytest.approx(0.45)
+    assert exp.episode_seconds(timing, share=0.5) == pytest.approx(0.225)
+    exp.workers = 1
+    assert exp.episode_seconds(timing) == pytest.approx(0.3)
+    key = {"approach": "never", "environment": "manhattan", "association": "nn", "fingerprint": "f"}
+    for seed in range(3):
+        exp.journal.append({**key, "seed": seed, "wall_s": 0.6})
+    exp.workers = 2
+    assert exp.episode_seconds(timing) == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize(
+    ("workers", "cores", "slowdown"),
+    [(1, 2, 1.0), (2, 2, 1.3), (4, 2, 2.6), (2, 16, 1.02), (16, 16, 1.3), (1, 1, 1.0), (3, 1, 3.0)],
+)
+def test_the_pool_slowdown_grows_with_the_busy_cores_and_workers_beyond_them_take_turns(
+    workers: int, cores: int, slowdown: float
+) -> None:
+    """Every core busy: the measured 1.3 here; one worker: none; twice the cores: each episode waits half the
+    time, and the estimate, which divides by the workers, then says what the cores can do."""
+    from experiments.common.experiment import pool_slowdown
+
+    assert pool_slowdown(workers, cores, 1.3) == pytest.approx(slowdown)
 
 
 def test_a_paired_critics_episodes_count_their_twins_at_the_best_rate_known() -> None:
