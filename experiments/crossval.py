@@ -41,8 +41,6 @@ from experiments.common.settings import (
     RobustVariant,
     RuleSearch,
     Timing,
-    episode_seeds,
-    fresh_seeds,
 )
 from experiments.common.tables import (
     approach_label,
@@ -86,7 +84,9 @@ class CrossvalConfig:
                                        f"others and is tested on its own), got {list(names)}")  # fmt: skip
         check_world(self, "environments_real", "environments_procedural")
         self.robust_backend.check(self.evaluation)
-        self.replication.seeds(self.evaluation)  # now, not once the run starts (the estimate passed it)
+        # the replication's and the rule search's seeds checked now, not once the run starts (--estimate
+        # passed them)
+        self.rule_search.seeds(self.evaluation, self.replication)
 
 
 #: How Table II's rule-search rows name the rule each fold chose (`RuleSearch`).
@@ -281,8 +281,7 @@ class Crossval(Experiment):
         c = self.config
         if not c.rule_search.runs:
             return {}, []
-        taken = [*episode_seeds(c.evaluation.seed, c.evaluation.runs), *c.replication.seeds(c.evaluation)]
-        seeds = fresh_seeds("rule_search.seed", c.rule_search.seed, c.rule_search.runs, taken)
+        seeds = c.rule_search.seeds(c.evaluation, c.replication)
         worlds = [
             load_environment(e, seed=c.world_seed, n_features=c.n_features or None) for e in self.environments
         ]
@@ -332,7 +331,7 @@ class Crossval(Experiment):
         for env in self.environments if rules else []:
             mine = [t for t in train if t.key["environment"] == environment_label(env)]
             # the fold's rule is chosen after the training runs: until then any rule's runs stand in for it
-            held_seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
+            held_seeds = c.replication.held_out(ev)
             held = [self._rule_tasks(env, {k: r}, held_seeds)[0] for k, r in rules.items()]
             chosen = chosen_rule_tasks(held, self.journal)
             plan += self.estimate_tasks(mine + chosen, self.episode_seconds(c.timing, env))
@@ -419,7 +418,7 @@ class Crossval(Experiment):
         training = {env: {"rule": mean_e(best[env], env), "equidistant": mean_e("equidistant", env)}
                     for env in self.environments}  # fmt: skip
         held: list[EpisodeTask] = []
-        seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
+        seeds = c.replication.held_out(ev)
         for env in self.environments:
             held += self._rule_tasks(env, {best[env]: rules[best[env]]}, seeds)[0]
         done = evaluate(held, self.journal, executor, f"[{self.name}] chosen rules", self.args.quiet)

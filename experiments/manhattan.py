@@ -40,8 +40,6 @@ from experiments.common.settings import (
     RobustVariant,
     RuleSearch,
     Timing,
-    episode_seeds,
-    fresh_seeds,
 )
 from experiments.common.tables import (
     approach_label,
@@ -96,7 +94,9 @@ class ManhattanConfig:
     def __post_init__(self) -> None:
         check_world(self, "environment")
         self.robust_backend.check(self.evaluation)
-        self.replication.seeds(self.evaluation)  # now, not once the run starts (the estimate passed it)
+        # the replication's and the rule search's seeds checked now, not once the run starts (--estimate
+        # passed them)
+        self.rule_search.seeds(self.evaluation, self.replication)
 
 
 def place_table(
@@ -143,8 +143,7 @@ class Manhattan(Experiment):
         c = self.config
         if not c.rule_search.runs:
             return RuleRuns({}, [], c.evaluation.associations[0])
-        taken = [*episode_seeds(c.evaluation.seed, c.evaluation.runs), *c.replication.seeds(c.evaluation)]
-        seeds = fresh_seeds("rule_search.seed", c.rule_search.seed, c.rule_search.runs, taken)
+        seeds = c.rule_search.seeds(c.evaluation, c.replication)
         world = load_environment(c.environment, seed=c.world_seed, n_features=c.n_features or None)
         return RuleRuns(c.rule_search.rules(world.place_classes), seeds, c.evaluation.associations[0])
 
@@ -162,7 +161,7 @@ class Manhattan(Experiment):
         """Rule ``label`` on the evaluation's seeds and the replication's."""
         c, ev = self.config, self.config.evaluation
         episode = with_association(c.episode, search.association)
-        seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
+        seeds = c.replication.held_out(ev)
         return rule_tasks(c.environment, c.world_seed, c.n_features, episode, {label: search.rules[label]},
                           seeds)[0]  # fmt: skip
 
@@ -177,7 +176,7 @@ class Manhattan(Experiment):
     def _paired_tasks(self, policy: Any) -> list[EpisodeTask]:
         """The paired critic's policy on the evaluation's seeds and the replication's (first association)."""
         c, ev = self.config, self.config.evaluation
-        seeds = [*episode_seeds(ev.seed, ev.runs), *c.replication.seeds(ev)]
+        seeds = c.replication.held_out(ev)
         episode = with_association(c.episode, ev.associations[0])
         return seed_tasks({}, c.environment, c.world_seed, c.n_features, PAIRED, policy, episode, seeds)
 

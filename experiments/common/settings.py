@@ -134,6 +134,10 @@ class Replication:
         """The replication's seeds, checked to share none with ``first``'s."""
         return fresh_seeds("replication.seed", self.seed, self.runs, episode_seeds(first.seed, first.runs))
 
+    def held_out(self, first: Evaluation) -> list[int]:
+        """The seeds no choice may be made on: ``first``'s, then the replication's."""
+        return [*episode_seeds(first.seed, first.runs), *self.seeds(first)]
+
     def meta(
         self, association: str, summary: Sequence[Mapping[str, Any]], pooled: Sequence[Mapping[str, Any]]
     ) -> dict[str, Any]:
@@ -244,18 +248,21 @@ class Timing:
         check_number("twins_per_episode", self.twins_per_episode, at_least=0.0)
 
 
-def fresh_seeds(key: str, root: int, runs: int, taken: Iterable[int]) -> list[int]:
-    """``runs`` episode seeds of ``root``, checked to share none with ``taken`` (the evaluation's: a shared
-    seed would be one run counted in two samples); a ConfigError naming ``key`` if they do."""
+def fresh_seeds(
+    key: str, root: int, runs: int, taken: Iterable[int], whose: str = "evaluation.seed's"
+) -> list[int]:
+    """``runs`` episode seeds of ``root``, checked to share none with ``taken`` (``whose``: a shared seed
+    would be one run counted in two samples); a ConfigError naming ``key`` if they do."""
     seeds = episode_seeds(root, runs)
     shared = set(seeds) & set(taken)
     if shared:
-        raise ConfigError(key, f"its seeds share {len(shared)} with evaluation.seed's; choose another root")
+        raise ConfigError(key, f"its seeds share {len(shared)} with {whose}; choose another root")
     return seeds
 
 
 def episode_seeds(root: int, n: int) -> list[int]:
-    """Evaluation seeds (``lmslam.sim.episode.run_seeds``); the first m are the same for any n >= m."""
+    """Evaluation seeds (``lmslam.sim.episode.run_seeds``); the first m are the same for any n >= m. Imported
+    when called, so that importing the settings does not import gtsam."""
     from lmslam.sim.episode import run_seeds
 
     return run_seeds(root, n)
@@ -281,6 +288,11 @@ class RuleSearch:
             raise ConfigError("runs", f"must be >= 0 (0: none), got {self.runs}")
         if not self.gaps or not all(g >= 0 and math.isfinite(g) for g in self.gaps):
             raise ConfigError("gaps", f"must be finite numbers >= 0, got {list(self.gaps)}")
+
+    def seeds(self, evaluation: Evaluation, replication: Replication) -> list[int]:
+        """The training seeds, checked to share none with the held-out ones (`Replication.held_out`)."""
+        return fresh_seeds("rule_search.seed", self.seed, self.runs, replication.held_out(evaluation),
+                           "evaluation.seed's and replication.seed's")
 
     def rules(self, place_classes: Sequence[Place]) -> dict[str, PlacePolicy]:
         """The searched rules by label: each of ``place_classes``, and all of them if there are several,

@@ -253,12 +253,12 @@ def test_bad_input_found_while_planning_skips_that_experiment_only(
     from experiments.common.experiment import run_experiments
     from experiments.manhattan import Manhattan
 
-    args = ["--out", str(tmp_path / "m"), "--set", "rule_search.seed=2013"]  # the evaluation's root
+    args = ["--out", str(tmp_path / "m"), "--set", "n_features=100000"]  # more than the world holds
     bad = Manhattan(parse_args("manhattan", "", args))
     good = Manhattan(parse_args("manhattan", "", ["--out", str(tmp_path / "g")]))
     assert run_experiments([bad, good], 1, estimate_only=True) == 2
     out, err = capsys.readouterr()
-    assert "[manhattan] failed: config key 'rule_search.seed': its seeds share 60 with" in err
+    assert "[manhattan] failed: config key 'n_features': cannot place 100000 features" in err
     assert "Traceback" not in err and out.count("[manhattan] full run") == 1 and "[all] estimate" in out
 
 

@@ -93,6 +93,20 @@ def test_replication_seeds_shared_with_the_evaluation_are_refused_by_the_estimat
                    "100 with evaluation.seed's; choose another root")  # fmt: skip
 
 
+@pytest.mark.parametrize("module", ["manhattan", "crossval"])
+def test_rule_search_seeds_shared_with_held_out_ones_are_refused_as_its_config_loads(
+    tmp_path, capsys, module
+) -> None:
+    """As the replication's: the error named only evaluation.seed's where it met the replication's, and came
+    once planning began."""
+    from tests.experiments.helpers import estimate_error
+
+    err = estimate_error(module, tmp_path, capsys, "replication.seed=3", "replication.runs=5",
+                         "rule_search.seed=3", "rule_search.runs=2")  # fmt: skip
+    assert err == (f"python -m experiments.{module}: error: config key 'rule_search.seed': its seeds share "
+                   "2 with evaluation.seed's and replication.seed's; choose another root")  # fmt: skip
+
+
 def test_a_config_without_approaches_evaluates_every_approach_and_paired_is_not_one(tmp_path) -> None:
     """The paired critic's column is the Fig. 3 driver's own section: as a default approach it made a
     config that leaves `approaches` out fail under a key the user never wrote ('policy')."""
