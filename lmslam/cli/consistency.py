@@ -31,16 +31,15 @@ def register(subparsers: Any) -> None:
 def handler(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from lmslam.cli.simulate import config_located, resolve_config
-    from lmslam.errors import ConfigError, LmslamError
+    from lmslam.cli.simulate import check_runs, config_located, resolve_config
+    from lmslam.errors import LmslamError
     from lmslam.learn.executors import as_finished, make_executor
     from lmslam.metrics import nees_summary
     from lmslam.progress import progress
-    from lmslam.sim.episode import MAX_RUNS, run_seeds
+    from lmslam.sim.episode import run_seeds
     from lmslam.world import load_environment
 
-    if not 1 <= args.runs <= MAX_RUNS:
-        raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
+    check_runs(args)
     config = resolve_config(args)
     with config_located(args):  # the episode settings the world or a route refuses: their file and line
         environment = load_environment(args.env)

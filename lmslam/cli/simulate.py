@@ -234,12 +234,17 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def handler(args: argparse.Namespace) -> int:
+def check_runs(args: argparse.Namespace) -> None:
+    """``--runs`` within what `lmslam.sim.episode.run_seeds` derives from one root seed."""
     from lmslam.errors import ConfigError
     from lmslam.sim.episode import MAX_RUNS
 
     if not 1 <= args.runs <= MAX_RUNS:
         raise ConfigError("--runs", f"must be in 1..{MAX_RUNS}, got {args.runs}")
+
+
+def handler(args: argparse.Namespace) -> int:
+    check_runs(args)
     config = resolve_config(args, policy_keys=True)
     with config_located(args):
         return _simulate(args, config)
