@@ -127,29 +127,29 @@ def cv_table(
     return markdown_table(["Approach", *(environment_title(e) for e in environments), "Average"], rows)
 
 
-def ours_vs_table(
+def versus_table(
     summary: Sequence[Mapping[str, Any]],
     approaches: Sequence[str],
     environments: Sequence[str],
     association: str,
     cell_of: Callable[[Mapping[str, Any]], str],
     metric: str = "E",
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> str:
-    """``ours`` (the evaluation's reference, the summary's) against each approach per held-out environment,
-    each cell ``cell_of`` its summary row."""
+    """``versus`` (the approach the summary t-tests every other one against: the evaluation's reference)
+    against each approach per held-out environment, each cell ``cell_of`` its summary row."""
     by = lookup(summary, "association", "environment")
     rows = []
     for a in approaches:
-        if a == ours:
+        if a == versus:
             continue
         cells = []
         for e in environments:
             r = by.get((association, e, a, metric))
             cells.append("–" if r is None else cell_of(r))
         rows.append([approach_label(a), *cells])
-    return markdown_table([f"{reference_name(ours, start=True)} vs.", *map(environment_title, environments)],
-                          rows)  # fmt: skip
+    head = [f"{reference_name(versus, start=True)} vs.", *map(environment_title, environments)]
+    return markdown_table(head, rows)
 
 
 def p_cell(r: Mapping[str, Any]) -> str:
@@ -176,17 +176,18 @@ def robust_section(
     environments: Sequence[str],
     association: str,
     robust: RobustVariant,
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> list[str]:
-    """Table II with the robust back end, ``ours`` (the evaluation's reference) against each there, and the
-    table of the Gaussian runs of the same seeds beside it."""
+    """Table II with the robust back end, ``versus`` (the approach every other one is t-tested against: the
+    evaluation's reference) against each there, and the table of the Gaussian runs of the same seeds beside
+    it."""
     return [
         "",
         *robust_intro(robust, association, " per environment"),
         cv_table(kernel, approaches, environments, association),
-        f"\nTwo-sided p-values of {reference_name(ours)} against each approach there (Welch / paired by "
+        f"\nTwo-sided p-values of {reference_name(versus)} against each approach there (Welch / paired by "
         "seed):\n",
-        ours_vs_table(kernel, approaches, environments, association, p_cell, ours=ours),
+        versus_table(kernel, approaches, environments, association, p_cell, versus=versus),
         "\nThe Gaussian back end's E on the same seeds:\n",
         cv_table(gaussian, approaches, environments, association),
     ]
@@ -449,7 +450,7 @@ class Crossval(Experiment):
         envs = self.environments
         group_by = ["association", "environment"]
         ref, name = ev.reference, reference_name(ev.reference)
-        summary = summarize_runs(rows, group_by, METRICS, ours=ref)
+        summary = summarize_runs(rows, group_by, METRICS, versus=ref)
         nn = ev.associations[0]
         repeated, pooled = replication_summaries(rows, replication, group_by, nn, ref)
         kernel, gaussian = variant_summaries(rows, robust, group_by, ref)
@@ -467,11 +468,11 @@ class Crossval(Experiment):
             f"## E, association {association_label(nn)} (the paper's Table II)\n",
             cv_table(summary, ev.approaches, envs, nn),
             f"\nTwo-sided p-values of {name} against each approach (Welch / paired by seed):\n",
-            ours_vs_table(summary, ev.approaches, envs, nn, p_cell, ours=ref),
+            versus_table(summary, ev.approaches, envs, nn, p_cell, versus=ref),
             "\nHow far these runs can see: the seeds a true difference as large as the measured one would "
             f"need for the paired test ({ALPHA:g}, {100 * POWER:g} % power), and in brackets the smallest "
             f"difference in E {ev.runs} paired seeds find that reliably:\n",
-            ours_vs_table(summary, ev.approaches, envs, nn, power_cell, ours=ref),
+            versus_table(summary, ev.approaches, envs, nn, power_cell, versus=ref),
         ]
         for assoc in ev.associations[1:]:
             text += [
@@ -487,13 +488,13 @@ class Crossval(Experiment):
                 "Beyond the paper: whether the differences above hold on fresh episodes.\n",
                 cv_table(repeated, ev.approaches, envs, nn),
                 f"\nTwo-sided p-values of {name} against each approach there (Welch / paired by seed):\n",
-                ours_vs_table(repeated, ev.approaches, envs, nn, p_cell, ours=ref),
+                versus_table(repeated, ev.approaches, envs, nn, p_cell, versus=ref),
                 f"\nBoth sets together ({ev.runs + rep.runs} seeds per approach and environment), mean E:\n",
                 cv_table(pooled, ev.approaches, envs, nn),
                 f"\n{reference_name(ref, start=True)} against each, paired by seed over both sets: the "
                 "two-sided p-value; the seeds a true difference as large as the measured one would need, and "
                 "in brackets the smallest difference these pairs find reliably:\n",
-                ours_vs_table(pooled, ev.approaches, envs, nn, paired_cell, ours=ref),
+                versus_table(pooled, ev.approaches, envs, nn, paired_cell, versus=ref),
             ]
         if robust:
             text += robust_section(kernel, gaussian, ev.approaches, envs, nn, c.robust_backend, ref)
@@ -515,7 +516,7 @@ class Crossval(Experiment):
                 "figures": ["table2.png"],
                 **ev.unlearned_meta(),
             },
-            ours=ref,
+            versus=ref,
         )
         by = lookup(summary, "association", "environment")
         cells = {(environment_title(e), a): (by[(nn, e, a, "E")]["mean"], by[(nn, e, a, "E")]["half"])

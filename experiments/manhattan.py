@@ -261,7 +261,7 @@ class Manhattan(Experiment):
             return {}
         rows = evaluate(tasks, self.journal, executor, f"[{self.name}] rule search", self.args.quiet)
         training = summarize_runs(
-            [{**r, "approach": label[r["fingerprint"]]} for r in rows], [], ("E",), ours="equidistant"
+            [{**r, "approach": label[r["fingerprint"]]} for r in rows], [], ("E",), versus="equidistant"
         )
         # fewest failed runs first: a rule whose bad episodes fail outright must not win on the rest's mean
         ranks = {r["approach"]: (r["failed"], r["mean"]) for r in training if r["approach"] in search.rules}
@@ -322,7 +322,7 @@ class Manhattan(Experiment):
 
         c, ev = self.config, self.config.evaluation
         nn, ref = ev.associations[0], ev.reference
-        summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS), ours=ref)
+        summary = summarize_runs(rows, ["association"], (*METRICS, *DIAGNOSTICS), versus=ref)
         repeated, pooled = replication_summaries(rows, replication, ["association"], nn, ref)
         kernel, gaussian_summary = variant_summaries(rows, robust, ["association"], ref)
         shares = {
@@ -366,7 +366,7 @@ class Manhattan(Experiment):
                 "figures": ["fig1.png", "fig3.png", "learning_curve"],
                 **ev.unlearned_meta(),
             },
-            ours=ref,
+            versus=ref,
         )
         return summary
 
@@ -432,11 +432,12 @@ def replication_section(
     approaches: Sequence[str],
     association: str,
     replication: Replication,
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> list[str]:
     """The replication's significance table, the order of the approaches by E on each seed set, and the
-    paired tests of ``ours`` (the evaluation's reference) against each over both sets together
-    (``pooled``) and how far they can see; no lines without a replication."""
+    paired tests of ``versus`` (the approach every other one is t-tested against: the evaluation's
+    reference) against each over both sets together (``pooled``) and how far they can see; no lines without
+    a replication."""
     if not repeated:
         return []
 
@@ -451,19 +452,19 @@ def replication_section(
     paired = ", ".join(
         f"{approach_label(a)} {format_p(by[(association, a, 'E')]['p_paired'])}"
         for a in approaches
-        if a != ours and (association, a, "E") in by
+        if a != versus and (association, a, "E") in by
     )
     return [
         f"## Replication: the same policies on {replication.runs} further seeds (root {replication.seed}, "
         f"{association_label(association)})\n",
         "Beyond the paper: whether the differences above hold on fresh episodes.\n",
-        significance_table(repeated, approaches, association, ours=ours),
+        significance_table(repeated, approaches, association, versus=versus),
         "",
         f"Order by mean E, first seeds: {order(summary)}.\n",
         f"Order by mean E, replication: {order(repeated)}.\n",
-        f"Both sets together, paired by seed: {order(pooled)}; p (paired) of {reference_name(ours)} against "
-        f"each: {paired}.\n",
-        *filter(None, [power_sentence(pooled_e, reference_name(ours))]),
+        f"Both sets together, paired by seed: {order(pooled)}; p (paired) of {reference_name(versus)} "
+        f"against each: {paired}.\n",
+        *filter(None, [power_sentence(pooled_e, reference_name(versus))]),
     ]
 
 
@@ -473,18 +474,18 @@ def robust_section(
     approaches: Sequence[str],
     association: str,
     robust: RobustVariant,
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> list[str]:
-    """The significance table of the robust back end's runs (of ``ours``, the evaluation's reference,
-    against each) and how the errors of it and Never moved from the Gaussian back end's on the same seeds
-    (``gaussian``: their summary); no lines without such runs."""
+    """The significance table of the robust back end's runs (``versus``: the approach every other one is
+    t-tested against, the evaluation's reference) and how the errors of it and Never moved from the Gaussian
+    back end's on the same seeds (``gaussian``: their summary); no lines without such runs."""
     if not kernel:
         return []
-    moves = error_moves(gaussian, kernel, [a for a in dict.fromkeys((ours, "never")) if a in approaches])
+    moves = error_moves(gaussian, kernel, [a for a in dict.fromkeys((versus, "never")) if a in approaches])
     return [
         "",
         *robust_intro(robust, association),
-        significance_table(kernel, approaches, association, ours=ours),
+        significance_table(kernel, approaches, association, versus=versus),
         "",
         f"Gaussian -> {robust.kernel}, the same seeds: {moves}.\n",
     ]
@@ -509,7 +510,7 @@ def rule_search_section(search: Mapping[str, Any], approaches: Sequence[str]) ->
         markdown_table(["Rule", "E", "p (paired)"], rows),
         "",
         f"The best there, {search['best']}, on the evaluation's seeds (p: of it against each):\n",
-        significance_table(search["held_out"], [name, *approaches], search["association"], ours=name),
+        significance_table(search["held_out"], [name, *approaches], search["association"], versus=name),
         "",
         *both_sets_line(search.get("both") or [], name, approaches),
     ]
@@ -530,7 +531,7 @@ def paired_critic_section(paired: Mapping[str, Any], approaches: Sequence[str]) 
         "at that state's first visit (`lmslam.learn.paired`), so that Q(drop) - Q(keep) is measured without "
         f"the spread of E between episodes. Learned in {paired['phrase']}. {measured}. "
         "On the evaluation's seeds (p: of it against each):\n",
-        significance_table(paired["held_out"], [PAIRED, *approaches], paired["association"], ours=PAIRED),
+        significance_table(paired["held_out"], [PAIRED, *approaches], paired["association"], versus=PAIRED),
         "",
         *both_sets_line(paired.get("both") or [], PAIRED, approaches),
     ]
@@ -566,14 +567,14 @@ def representative_seed(
     if reference == "never":
         return None
     ok = [r for r in rows if r["association"] == association and not r["failed"]]
-    ours = {r["seed"]: r["E"] for r in ok if r["approach"] == reference}
+    reference_e = {r["seed"]: r["E"] for r in ok if r["approach"] == reference}
     never = {r["seed"]: r["E"] for r in ok if r["approach"] == "never"}
     if len(never) == 1:
-        never = dict.fromkeys(ours, next(iter(never.values())))
-    seeds = sorted(set(ours) & set(never))
+        never = dict.fromkeys(reference_e, next(iter(never.values())))
+    seeds = sorted(set(reference_e) & set(never))
     if not seeds:
         return None
-    gain = np.array([never[s] - ours[s] for s in seeds])
+    gain = np.array([never[s] - reference_e[s] for s in seeds])
     return seeds[int(np.argmin(np.abs(gain - np.quantile(gain, quantile, method="nearest"))))]
 
 

@@ -613,7 +613,7 @@ class MarkerBenefit(Experiment):
         rows = evaluate(main, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
         plain_rows = evaluate(self._plain_tasks(), self.journal, executor, f"[{self.name}] plain rule",
                               self.args.quiet)  # fmt: skip
-        plain = summarize_runs(plain_rows, ["noise_scale", "association"], PLAIN_METRICS, ours="never")
+        plain = summarize_runs(plain_rows, ["noise_scale", "association"], PLAIN_METRICS, versus="never")
         # after the evaluation, which may hold the first draw's Never and Equidistant runs already
         room = evaluate(headroom, self.journal, executor, f"[{self.name}] headroom", self.args.quiet)
         by_env: dict[str, list[dict[str, Any]]] = {}
@@ -625,7 +625,9 @@ class MarkerBenefit(Experiment):
             for env, env_rows in by_env.items()
         }
         room_stats = {env: stats for env, stats in room_stats.items() if "scatter" in stats}
-        summary = summarize_runs(rows, ["noise_scale", "association"], (*METRICS, *DIAGNOSTICS), ours="never")
+        summary = summarize_runs(
+            rows, ["noise_scale", "association"], (*METRICS, *DIAGNOSTICS), versus="never"
+        )
         scales = list(c.noise_scales)
         by = lookup(summary, "noise_scale")
         nevers = ", ".join(
@@ -720,7 +722,7 @@ class MarkerBenefit(Experiment):
                     for s, b in gains.items()
                 },
             },
-            ours="never",
+            versus="never",
         )
         from experiments.figures import RATIO_BARS, gain_curves, headroom_scatter, sweep_curves
 

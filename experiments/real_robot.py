@@ -111,7 +111,7 @@ class RealRobot(Experiment):
         done = evaluate(tasks + robust, self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
         rows, kernel = split_variant(done, robust)
         ref = ev.reference
-        summary = summarize_runs(rows, ["association"], METRICS, ours=ref)
+        summary = summarize_runs(rows, ["association"], METRICS, versus=ref)
         kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"], ref)
         det = c.episode.sim.detector
         nn = ev.associations[0]
@@ -147,7 +147,7 @@ class RealRobot(Experiment):
                 "figures": ["table1.png"],
                 **ev.unlearned_meta(),
             },
-            ours=ref,
+            versus=ref,
         )
         from experiments.figures import error_bars
         from lmslam.report.paper import PAPER_TABLE1

@@ -261,7 +261,7 @@ class VictoriaPark(Experiment):
             kept=kept,
         ), robust)  # fmt: skip
         ref = ev.reference
-        summary = summarize_runs(rows, ["association"], METRICS, ours=ref)
+        summary = summarize_runs(rows, ["association"], METRICS, versus=ref)
         kernel_summary, gaussian_summary = variant_summaries(rows, kernel, ["association"], ref)
         text = [
             f"# {self.title}\n",
@@ -298,7 +298,7 @@ class VictoriaPark(Experiment):
                 "figures": ["fig5.png"],
                 **ev.unlearned_meta(),
             },
-            ours=ref,
+            versus=ref,
         )
         self.figure5(deployment, rows, tasks, kept)
 

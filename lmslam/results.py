@@ -319,15 +319,16 @@ def summarize_runs(
     rows: Iterable[Mapping[str, Any]],
     group_by: Sequence[str],
     metrics: Sequence[str],
-    ours: str = "ours",
-    reference: str = "never",
+    versus: str = "ours",
+    ratio_to: str = "never",
     confidence: float = 0.95,
 ) -> list[dict[str, Any]]:
     """One summary row per (group, approach, metric): mean and CI over the runs that did not fail, the
-    ratio of the mean to ``reference``'s in the same group, and two-sided t-tests of ``ours`` against the
-    approach (Welch, and paired by seed, with the pairs' count, mean and standard deviation of ours - it:
-    what ``lmslam.stats.paired_detectable`` and ``paired_runs_needed`` take). Groups and approaches keep
-    their first-seen order."""
+    ratio of the mean to ``ratio_to``'s in the same group (column ``ratio_to_reference``), and two-sided
+    t-tests of ``versus`` (the approach every other one is tested against) against the approach (Welch, and
+    paired by seed, with the pairs' count, mean and standard deviation of ``versus`` - it: what
+    ``lmslam.stats.paired_detectable`` and ``paired_runs_needed`` take). Groups and approaches keep their
+    first-seen order."""
     groups: dict[tuple[Any, ...], dict[str, list[Mapping[str, Any]]]] = {}
     for row in rows:
         by_approach = groups.setdefault(tuple(row[g] for g in group_by), {})
@@ -339,14 +340,14 @@ def summarize_runs(
             for metric in metrics:
                 values = [float(r[metric]) for r in ok]
                 ci = stats.mean_ci(values, confidence)
-                ref = [float(r[metric]) for r in by_approach.get(reference, []) if not r["failed"]]
-                ref_mean = stats.mean_ci(ref).mean if ref else math.nan
+                denominator = [float(r[metric]) for r in by_approach.get(ratio_to, []) if not r["failed"]]
+                denominator_mean = stats.mean_ci(denominator).mean if denominator else math.nan
                 p_welch = p_paired = math.nan
                 diff = stats.mean_ci([])
-                if approach != ours and ours in by_approach:
-                    mine = [r for r in by_approach[ours] if not r["failed"]]
-                    p_welch = stats.welch_ttest([float(r[metric]) for r in mine], values).p_value
-                    x, y = _pairs(by_approach[ours], runs, metric)
+                if approach != versus and versus in by_approach:
+                    versus_ok = [r for r in by_approach[versus] if not r["failed"]]
+                    p_welch = stats.welch_ttest([float(r[metric]) for r in versus_ok], values).p_value
+                    x, y = _pairs(by_approach[versus], runs, metric)
                     p_paired = stats.paired_ttest(x, y).p_value
                     diff = stats.mean_ci([a - b for a, b in zip(x, y, strict=True)])
                 out.append(
@@ -361,7 +362,7 @@ def summarize_runs(
                         "ci_high": ci.high,
                         "half": ci.half,
                         "std": ci.std,
-                        "ratio_to_reference": stats.ratio(ci.mean, ref_mean),
+                        "ratio_to_reference": stats.ratio(ci.mean, denominator_mean),
                         "p_welch": p_welch,
                         "p_paired": p_paired,
                         "n_paired": diff.n,

@@ -44,10 +44,10 @@ def half(runs: int, scale: float = 1.0) -> float:
 
 
 def make(
-    root: Path, name: str, rows: list[dict], group_by: list[str], meta: dict, ours: str = "ours"
+    root: Path, name: str, rows: list[dict], group_by: list[str], meta: dict, versus: str = "ours"
 ) -> None:
     folder = ResultsFolder(root / name)
-    folder.write_summary(summarize_runs(rows, group_by, METRICS, ours=ours))
+    folder.write_summary(summarize_runs(rows, group_by, METRICS, versus=versus))
     folder.write_meta({"experiment": name, "mode": "full", "workers": 2, "wall_s": 600.0, **meta})
     folder.write_table(f"# {name} table\n")
 
@@ -371,7 +371,7 @@ def test_report_says_what_a_variant_changes(
         tmp_path, experiment, rows, ["environment", column, "association"],
         {"environments": ["manhattan"], "variant_column": column, "variants": variants,
          "variant_labels": labels, "runs": 8, "approaches": ["always", "random", "never"],
-         "variant_description": "What the variants are.", **meta}, ours="never",
+         "variant_description": "What the variants are.", **meta}, versus="never",
     )  # fmt: skip
     ResultsFolder(tmp_path / experiment).figure("curves-manhattan").write_bytes(b"png")
     text = build_report(tmp_path)
@@ -617,7 +617,7 @@ def test_report_says_how_much_of_the_plain_rules_E_comes_without_drift(tmp_path:
         rows += fake_rows({"always": 0.9 * quiet, "never": quiet}, noise_scale=0.5)
         for r in rows:
             r["E_unrecognised"] = r["E"] / 2
-        return summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), ours="never")
+        return summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), versus="never")
 
     without, alike = "most of it does not come with the drift (the rule", "most of it comes with the drift"
     for quiet, verdict in ((8.0, without), (3.0, alike)):
@@ -642,9 +642,9 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
         name = f"Best rule ({best})"
         held_out = summarize_runs(
             fake_rows({name if a == "best" else a: e for a, e in held.items()}, association="nn"),
-            ["association"], METRICS, ours=name,
+            ["association"], METRICS, versus=name,
         )  # fmt: skip
-        training = summarize_runs(fake_rows(train), [], ("E",), ours="equidistant")
+        training = summarize_runs(fake_rows(train), [], ("E",), versus="equidistant")
         return {"runs": 8, "seed": 7, "rules": 2, "best": best, "best_name": name, "association": "nn",
                 "training": training, "held_out": held_out, "both": []}  # fmt: skip
 
@@ -670,7 +670,7 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
     rule = search({"a": 3.0, "equidistant": 3.0}, {"best": 3.0, "ours": 3.0, "equidistant": 3.0})
     pooled = {rule["best_name"]: 2.0, "ours": 3.0, "equidistant": 3.0}
     rule["both"] = summarize_runs(fake_rows(pooled, runs=16, association="nn"), ["association"], ("E",),
-                                  ours=rule["best_name"])  # fmt: skip
+                                  versus=rule["best_name"])  # fmt: skip
     paired = text(rule)
     assert "the replication's seeds (16 runs) it has 2.00 against ours 3.00" in paired
     assert "and Equidistant 3.00 (paired p <0.001 and <0.001)" in paired
@@ -678,7 +678,7 @@ def test_report_says_whether_a_direct_rule_search_finds_what_the_learner_misses(
     # below Never over both seed sets where ours is not (no replication of ours here): as good, not better
     level_rows = fake_rows({rule["best_name"]: 3.0, "ours": 3.0, "equidistant": 3.0, "never": 5.0}, runs=16,
                            association="nn")  # fmt: skip
-    rule["both"] = summarize_runs(level_rows, ["association"], ("E",), ours=rule["best_name"])
+    rule["both"] = summarize_runs(level_rows, ["association"], ("E",), versus=rule["best_name"])
     level = text(rule)
     assert "it is significantly below Never, where ours is not" in level
     assert level.endswith("a rule at least as good as the learned policy, but none significantly better.\n")
@@ -696,7 +696,7 @@ def test_report_says_whether_the_folds_rules_beat_the_learned_policies(tmp_path:
         rows = []  # ours has E 3 everywhere; Never 9
         for env, e in rule_e.items():
             rows += fake_rows({name: e, "ours": 3.0, "never": 9.0}, association="nn", environment=env)
-        return summarize_runs(rows, ["association", "environment"], metrics, ours=name)
+        return summarize_runs(rows, ["association", "environment"], metrics, versus=name)
 
     def text(rule_e: dict[str, float], both: dict[str, float] | None = None) -> str:
         rule = {"runs": 40, "rules": 20, "name": name, "association": "nn", "held_out": summary(rule_e),
@@ -1153,7 +1153,7 @@ def test_the_paired_critics_policy_names_who_lies_below_and_who_above_it(tmp_pat
     from lmslam.report.manhattan import _paired_critic
 
     both = summarize_runs(fake_rows({"paired": 3.0, "ours": 4.0, "never": 2.0}, runs=16, association="nn"),
-                          ["association"], ("E",), ours="paired")  # fmt: skip
+                          ["association"], ("E",), versus="paired")  # fmt: skip
     pc = {"association": "nn", "phrase": "2 generations", "states": 0, "both": both}
     make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
          {"paired_critic": pc})  # fmt: skip
@@ -1170,8 +1170,8 @@ def test_a_rule_significantly_above_an_approach_is_not_counted_below_it(tmp_path
 
     name = "Best rule (a)"
     held = summarize_runs(fake_rows({name: 5.0, "ours": 3.0, "equidistant": 8.0, "never": 9.0},
-                                    association="nn"), ["association"], METRICS, ours=name)  # fmt: skip
-    training = summarize_runs(fake_rows({"a": 2.0, "equidistant": 3.0}), [], ("E",), ours="equidistant")
+                                    association="nn"), ["association"], METRICS, versus=name)  # fmt: skip
+    training = summarize_runs(fake_rows({"a": 2.0, "equidistant": 3.0}), [], ("E",), versus="equidistant")
     rule = {"runs": 8, "seed": 7, "rules": 2, "best": "a", "best_name": name, "association": "nn",
             "training": training, "held_out": held, "both": []}  # fmt: skip
     make(tmp_path, "manhattan", fake_rows({"ours": 3.0}, association="nn"), ["association"],
@@ -1333,7 +1333,7 @@ def test_the_plain_rule_at_a_single_noise_scale_says_nothing_of_the_drift(tmp_pa
     rows = fake_rows({"always": 9.0, "never": 10.0}, noise_scale=1.0)
     for r in rows:
         r["E_unrecognised"] = r["E"] / 2
-    summary = summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), ours="never")
+    summary = summarize_runs(rows, ["noise_scale"], ("E", "E_unrecognised"), versus="never")
     rule = {"runs": 8, "new_feature_confidence": 0.95, "summary": summary}
     make(tmp_path, "marker_benefit", fake_rows({"always": 3.0, "never": 4.0}, noise_scale=1.0),
          ["noise_scale"], {"plain_rule": rule})  # fmt: skip
@@ -1438,7 +1438,7 @@ def test_a_variant_counts_only_deployments_below_nevers_e(tmp_path: Path) -> Non
     make(tmp_path, "robust_backend", rows, ["environment", column, "association"],
          {"environments": ["manhattan"], "variant_column": column, "variants": ["none", "cauchy"],
           "variant_labels": ["none", "cauchy"], "runs": 8, "approaches": ["always", "random", "never"]},
-         ours="never")  # fmt: skip
+         versus="never")  # fmt: skip
     assert "| Significantly below Never's E | 1 of 2 | 1 of 2 |" in build_report(tmp_path)
 
 

@@ -202,6 +202,17 @@ def test_summary_keeps_the_paired_differences() -> None:
     assert by["ours"]["n_paired"] == 0 and math.isnan(by["ours"]["sd_paired"])  # not paired with itself
 
 
+def test_summary_tests_against_versus_and_divides_by_ratio_to_independently() -> None:
+    e = {"ours": [3.0, 4.0, 5.0], "always": [2.0, 2.5, 4.5], "never": [6.0, 8.0, 10.0]}
+    rows = [row(a, s, v) for a, values in e.items() for s, v in enumerate(values)]
+    by = {r["approach"]: r for r in summarize_runs(rows, [], ["E"], versus="always", ratio_to="ours")}
+    assert math.isnan(by["always"]["p_welch"]) and math.isnan(by["always"]["p_paired"])  # the blank row
+    assert by["ours"]["p_welch"] == pytest.approx(stats.welch_ttest(e["always"], e["ours"]).p_value)
+    assert by["never"]["diff_paired"] == pytest.approx(np.mean(np.subtract(e["always"], e["never"])))
+    assert by["ours"]["ratio_to_reference"] == pytest.approx(1.0)  # divided by ratio_to, not by versus
+    assert by["never"]["ratio_to_reference"] == pytest.approx(2.0)
+
+
 def test_results_folder_writes_manifest_summary_and_table(tmp_path: Path) -> None:
     folder = ResultsFolder(tmp_path / "exp")
     (folder.path / "learn" / "x").mkdir(parents=True)

@@ -154,45 +154,47 @@ def replication_summaries(
     replication: Sequence[Mapping[str, Any]],
     group_by: Sequence[str],
     association: str,
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """The summary of the ``replication``'s rows, and that of both seed sets of ``association`` as one
-    sample of paired runs (the best estimate of each difference), with the tests of ``ours`` (the
-    evaluation's reference) against each; both empty without a replication."""
+    sample of paired runs (the best estimate of each difference), with the tests of ``versus`` (the
+    approach every other one is t-tested against: the evaluation's reference) against each; both empty
+    without a replication."""
     if not replication:
         return [], []
     both = [*(r for r in first if r["association"] == association), *replication]
-    return (summarize_runs(replication, group_by, METRICS, ours=ours),
-            summarize_runs(both, group_by, METRICS, ours=ours))  # fmt: skip
+    return (summarize_runs(replication, group_by, METRICS, versus=versus),
+            summarize_runs(both, group_by, METRICS, versus=versus))  # fmt: skip
 
 
 def variant_summaries(
     first: Sequence[Mapping[str, Any]],
     variant: Sequence[Mapping[str, Any]],
     group_by: Sequence[str],
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """The summary of the ``variant``'s rows and that of the ``first`` rows of the same seeds and
-    association (the comparison on equal terms), with the tests of ``ours`` (the evaluation's reference)
-    against each; both empty without variant rows."""
+    association (the comparison on equal terms), with the tests of ``versus`` (the approach every other one
+    is t-tested against: the evaluation's reference) against each; both empty without variant rows."""
     if not variant:
         return [], []
     same = {(r["association"], r["seed"]) for r in variant}
     before = [r for r in first if (r["association"], r["seed"]) in same]
-    return (summarize_runs(variant, group_by, METRICS, ours=ours),
-            summarize_runs(before, group_by, METRICS, ours=ours))  # fmt: skip
+    return (summarize_runs(variant, group_by, METRICS, versus=versus),
+            summarize_runs(before, group_by, METRICS, versus=versus))  # fmt: skip
 
 
 def association_summary(
-    rows: Sequence[Mapping[str, Any]], associations: Sequence[str], ours: str = "ours"
+    rows: Sequence[Mapping[str, Any]], associations: Sequence[str], versus: str = "ours"
 ) -> dict[str, Any]:
     """E per association method on the seeds every method ran (the other methods run only the first
-    ``variant_runs`` seeds), so that the columns compare like with like, tests of ``ours`` (the
-    evaluation's reference) against each: {"runs": per approach, "summary"}."""
+    ``variant_runs`` seeds), so that the columns compare like with like, tests of ``versus`` (the approach
+    every other one is t-tested against: the evaluation's reference) against each: {"runs": per approach,
+    "summary"}."""
     seeds = [{r["seed"] for r in rows if r["association"] == a} for a in associations]
     same = set.intersection(*seeds) if seeds else set()
     kept = [r for r in rows if r["seed"] in same and r["association"] in associations]
-    return {"runs": len(same), "summary": summarize_runs(kept, ["association"], ("E",), ours=ours)}
+    return {"runs": len(same), "summary": summarize_runs(kept, ["association"], ("E",), versus=versus)}
 
 
 def chosen_rule_summaries(
@@ -208,6 +210,6 @@ def chosen_rule_summaries(
     rows = [{**r, "approach": name} for r in held]
     fresh = {r["seed"] for r in again}
     on_first = summarize_runs([*(r for r in rows if r["seed"] not in fresh), *first], group_by, METRICS,
-                              ours=name)  # fmt: skip
-    both = summarize_runs([*rows, *first, *again], group_by, ("E",), ours=name) if again else []
+                              versus=name)  # fmt: skip
+    both = summarize_runs([*rows, *first, *again], group_by, ("E",), versus=name) if again else []
     return on_first, both

@@ -197,11 +197,11 @@ class Experiment:
         group_by: Sequence[str],
         table: str,
         meta: Mapping[str, Any],
-        ours: str = "ours",
+        versus: str = "ours",
     ) -> list[dict[str, Any]]:
-        """summary.csv (from the rows of this run's tasks; t-tests of ``ours`` against each approach),
-        table.md and meta.json."""
-        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), ours=ours)
+        """summary.csv (from the rows of this run's tasks; ``versus``: the approach every other one is
+        t-tested against), table.md and meta.json."""
+        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), versus=versus)
         self.folder.write_summary(summary)
         self.folder.write_table(table)
         self.folder.write_meta(

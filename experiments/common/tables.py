@@ -81,11 +81,12 @@ def significance_table(
     approaches: Sequence[str],
     association: str,
     group: Sequence[Any] = (),
-    ours: str = "ours",
+    versus: str = "ours",
 ) -> str:
     """Approach x (E, translational, rotational error): mean ± 95 % CI, ratio of E to Never, and the
-    two-sided Welch and paired t-tests of ``ours`` (the summary's reference) against the approach; the line
-    under it says what ± and the p columns are (`significance_legend`)."""
+    two-sided Welch and paired t-tests of ``versus`` (the approach the summary tests every other one
+    against) against the approach; the line under it says what ± and the p columns are
+    (`significance_legend`)."""
     by = lookup(summary, *(["association"] if not group else [*group]))
     head = [
         "Approach",
@@ -114,22 +115,23 @@ def significance_table(
                 f"{ratio:.2f}" if math.isfinite(ratio) else "–",
                 cell(tr, 3),
                 cell(rot, 3),
-                pw if a != ours else "",
-                pp if a != ours else "",
+                pw if a != versus else "",
+                pp if a != versus else "",
                 f"{e['n'] + e['failed']} ({e['failed']})",
             ]
         )
-    tested = ours if any(row[0] == approach_label(ours) for row in rows) else None
+    tested = versus if any(row[0] == approach_label(versus) for row in rows) else None
     return f"{markdown_table(head, rows)}\n{significance_legend(tested)}\n"
 
 
-def significance_legend(ours: str | None) -> str:
-    """The line under a significance table: what ± is, and what the p columns test (``ours``: the blank row
-    they are of; None where the table has none, and its p columns are empty)."""
+def significance_legend(versus: str | None) -> str:
+    """The line under a significance table: what ± is, and what the p columns test (``versus``: the
+    approach every row is t-tested against, the blank row; None where the table has none, and its p columns
+    are empty)."""
     ci = "± is the half-width of the 95 % confidence interval of the mean"
-    if ours is None:
+    if versus is None:
         return f"{ci}."
-    return (f"{ci}; the p columns are two-sided t-tests (Welch; paired by seed) of {reference_name(ours)} "
+    return (f"{ci}; the p columns are two-sided t-tests (Welch; paired by seed) of {reference_name(versus)} "
             "(the blank row) against each row, for E / translational / rotational error.")  # fmt: skip
 
 
@@ -154,7 +156,7 @@ def results_sections(
     nn = evaluation.associations[0]
     text = [
         f"## Association {association_label(nn)} (the paper's setting)\n",
-        significance_table(summary, evaluation.approaches, nn, ours=evaluation.reference),
+        significance_table(summary, evaluation.approaches, nn, versus=evaluation.reference),
     ]
     if len(evaluation.associations) > 1:
         same = association_summary(rows, evaluation.associations, evaluation.reference)

@@ -178,7 +178,7 @@ class VariantSweep(Experiment, abstract=True):
         self.write_manifest({"world_seed": c.world_seed, "environments": self.environments}, ev)
         rows = evaluate(self._tasks(), self.journal, executor, f"[{self.name}] evaluate", self.args.quiet)
         group_by = ["environment", self.column, "association"]
-        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), ours="never")
+        summary = summarize_runs(rows, group_by, (*METRICS, *DIAGNOSTICS), versus="never")
         labels = {value: label for value, (label, _) in self.variants().items()}
         envs = [environment_label(e) for e in self.environments]
         meta = {
@@ -207,4 +207,4 @@ class VariantSweep(Experiment, abstract=True):
                 text.append(note)
             text.append("")
         meta["figures"] = self.draw(summary, meta)
-        self.write_outputs(rows, group_by, "\n".join(text), meta, ours="never")
+        self.write_outputs(rows, group_by, "\n".join(text), meta, versus="never")

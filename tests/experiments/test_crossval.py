@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from experiments.common.experiment import main
-from experiments.crossval import Crossval, ours_vs_table, p_cell, power_cell
+from experiments.crossval import Crossval, p_cell, power_cell, versus_table
 from lmslam.report import build_report
 from lmslam.results import summarize_runs
 from lmslam.stats import format_p, paired_detectable, paired_runs_needed
@@ -30,12 +30,12 @@ def test_ours_against_each_approach_per_environment() -> None:
     summary = summarize_runs(rows, ["association", "environment"], ["E"])
     by = {(r["environment"], r["approach"]): r for r in summary}
     never = by[("intel-a", "never")]
-    powers = ours_vs_table(summary, ["ours", "density", "never"], ["intel-a", "fr101"], "nn", power_cell)
+    powers = versus_table(summary, ["ours", "density", "never"], ["intel-a", "fr101"], "nn", power_cell)
     needed = paired_runs_needed(never["diff_paired"], never["sd_paired"])
     found = paired_detectable(never["sd_paired"], 20)
     assert f"| Never | {needed:,.0f} ({found:.2f}) | 2 (0.00) |" in powers  # fr101: 3 less on every seed
     assert "| Density | ∞ (0.00) | ∞ (0.00) |" in powers  # the same E on every seed: no difference
-    ps = ours_vs_table(summary, ["ours", "never"], ["intel-a"], "nn", p_cell)
+    ps = versus_table(summary, ["ours", "never"], ["intel-a"], "nn", p_cell)
     assert f"| Never | {format_p(never['p_welch'])} / {format_p(never['p_paired'])} |" in ps
     assert "| Our approach |" not in ps  # not against itself
 

@@ -49,10 +49,10 @@ def test_the_significance_tables_line_names_the_approach_it_tests_against() -> N
     """The blank row's approach, by its row label; a table without that row says what ± is only."""
     summary = summarize_runs([row(a, s, 1.0 + s) for a in ("ours", "never", "always") for s in range(4)],
                              ["association"], ["E", "trans_err", "rot_err"])  # fmt: skip
-    text = significance_table(summary, ["always", "never"], "nn", ours="always")
+    text = significance_table(summary, ["always", "never"], "nn", versus="always")
     assert text.endswith("of Always (the blank row) against each row, for E / translational / rotational "
                          "error.\n")
-    text = significance_table(summary, ["always", "never"], "nn", ours="ours")
+    text = significance_table(summary, ["always", "never"], "nn", versus="ours")
     assert text.endswith("\n\n± is the half-width of the 95 % confidence interval of the mean.\n")
 
 

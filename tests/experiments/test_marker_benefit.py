@@ -394,7 +394,7 @@ def test_the_ratio_and_cause_tables_give_never_its_e_alone() -> None:
 
     rows = [run("never", s, 4.0 + s, 2.0, 0) for s in range(3)]
     rows += [run("always", s, 0.0, 0.0, 2) for s in range(3)]
-    summary = summarize_runs(rows, ["noise_scale", "association"], PLAIN_METRICS, ours="never")
+    summary = summarize_runs(rows, ["noise_scale", "association"], PLAIN_METRICS, versus="never")
     ratios = ratio_table(summary, ["always", "never"], [1.0]).splitlines()
     assert ratios[2].startswith("| Always | 0.00 ± 0.00 (0.00, p ") and ratios[3] == "| Never | 5.00 ± 2.48 |"
     causes = cause_table(summary, ["always", "never"], [1.0]).splitlines()
