@@ -15,6 +15,7 @@ from lmslam.errors import ConfigError
 from lmslam.plugins import is_spec, load
 from lmslam.policy.place import PlaceParams, PlacePolicy
 from lmslam.report.common import LABELS as APPROACH_LABELS
+from lmslam.report.common import approach_label, association_label
 from lmslam.world.types import Place
 
 #: The paired critic's policy: a column of the tables (`lmslam.report.common.LABELS`) that the Fig. 3 driver
@@ -24,6 +25,21 @@ PAIRED = "paired"
 APPROACHES = tuple(a for a in APPROACH_LABELS if a != PAIRED)
 #: Why a learning driver learned nothing (its table.md and meta.json say it).
 NOT_LEARNED = "'ours' is not among evaluation.approaches"
+
+
+def _each_once(names: Sequence[str], label: Any, key: str) -> None:
+    """Each name once, and no two under one label: the runs are told apart by name and the tables by label,
+    so a repeat would run its seeds twice, and a shared label (two plug-ins' `short_name`) would show two
+    approaches as one."""
+    seen: dict[str, str] = {}
+    for name in names:
+        if name in seen.values():
+            raise ConfigError(key, f"names {name!r} twice")
+        other = seen.setdefault(label(name), name)
+        if other != name:
+            raise ConfigError(
+                key, f"{other!r} and {name!r} would both be {label(name)!r} in the tables: rename one of them"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +80,8 @@ class Evaluation:
             raise ConfigError("evaluation.associations", "name at least one association method")
         for name in self.associations:
             method(name, "evaluation.associations")
+        _each_once(self.approaches, approach_label, "evaluation.approaches")
+        _each_once(self.associations, association_label, "evaluation.associations")
 
     @property
     def learns(self) -> bool:

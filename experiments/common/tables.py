@@ -11,8 +11,7 @@ from typing import Any
 from experiments.common.evaluation import association_summary
 from experiments.common.runs import METRICS
 from experiments.common.settings import NOT_LEARNED, Evaluation, RobustVariant
-from lmslam.plugins import is_spec, short_name
-from lmslam.report.common import approach_label
+from lmslam.report.common import approach_label, association_label
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 
@@ -69,11 +68,6 @@ def rule_search_heading(search: Mapping[str, Any], approaches: Sequence[str], se
     question = "Is it the learner? " if "ours" in approaches else ""
     return (f"## {question}A direct search over rules (beyond the paper, {search['runs']} training "
             f"seeds{seeds}, root {search['seed']})\n")  # fmt: skip
-
-
-def association_label(name: str) -> str:
-    """How tables name an association method: NN, JCBB; a user's by its import spec's `short_name`."""
-    return short_name(name) if is_spec(name) else name.upper()
 
 
 def significance_table(

@@ -53,6 +53,11 @@ def approach_label(approach: str) -> str:
     return short_name(approach) if is_spec(approach) else approach
 
 
+def association_label(name: str) -> str:
+    """How tables name an association method: NN, JCBB; one of one's own by its `short_name`."""
+    return short_name(name) if is_spec(name) else name.upper()
+
+
 class Results:
     """One experiment's results folder, read back."""
 

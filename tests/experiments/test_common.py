@@ -617,6 +617,33 @@ def test_the_reference_is_ours_where_it_is_evaluated_else_the_first_approach_lis
 
 
 @pytest.mark.parametrize(
+    ("key", "names", "why"),
+    [
+        ("approaches", ["never", "always", "never"], "names 'never' twice"),
+        ("associations", ["jcbb", "jcbb"], "names 'jcbb' twice"),
+        ("approaches", ["tests.plugin_examples:DropAtStart", "mine:DropAtStart"],
+         "'tests.plugin_examples:DropAtStart' and 'mine:DropAtStart' would both be 'DropAtStart' in the "
+         "tables: rename one of them$"),
+        ("approaches", ["density", "mine:Density"], "'density' and 'mine:Density' would both be 'Density'"),
+        ("associations", ["nn", "mine:NN"], "'nn' and 'mine:NN' would both be 'NN'"),
+    ],
+)
+def test_an_evaluation_names_each_approach_and_association_once_under_a_label_of_its_own(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, key, names, why
+) -> None:
+    """A repeat would run its seeds twice; two names under one label would be one row of the tables."""
+    from experiments.common.settings import Evaluation
+
+    (tmp_path / "mine.py").write_text(
+        "from tests.plugin_examples import DropAtStart, counting_nn as NN\nDensity = DropAtStart\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ConfigError, match=f"^config key 'evaluation.{key}': {why}"):
+        Evaluation(**{key: tuple(names)})
+    assert Evaluation(**{key: tuple(names[:1])})
+
+
+@pytest.mark.parametrize(
     ("swap", "line", "quick"),
     [
         (("runs = 100              # per approach", "runs = 'many' #"), 10, False),  # a bad value
