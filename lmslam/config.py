@@ -124,10 +124,14 @@ def _paths_to(cls: type, name: str, depth: int = 3) -> list[str]:
     return sorted(found, key=lambda p: p.count("."))
 
 
-def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
-    """Build dataclass ``cls`` from a (nested) mapping; unknown keys and bad types raise ConfigError."""
+def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "", base: T | None = None) -> T:
+    """Build dataclass ``cls`` from a (nested) mapping, the keys it leaves out ``base``'s (else the
+    defaults); unknown keys and bad types raise ConfigError. A table is laid over its field's default, so
+    a table that sets one key keeps the others of the enclosing config's default (a driver's
+    ``Evaluation(associations=("nn",))``), not those of the table's class."""
     hints = typing.get_type_hints(cls, include_extras=True)
-    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    names = set(fields)
     for key in data:
         if key not in names:
             full = f"{prefix}.{key}" if prefix else key
@@ -137,14 +141,26 @@ def from_dict(cls: type[T], data: dict[str, Any], prefix: str = "") -> T:
     kwargs = {}
     for name, value in data.items():
         full = f"{prefix}.{name}" if prefix else name
-        kwargs[name] = _coerce(hints[name], value, full)
+        tp = hints[name]
+        if dataclasses.is_dataclass(tp) and isinstance(value, dict):
+            under = getattr(base, name) if base is not None else _default(fields[name])
+            kwargs[name] = from_dict(tp, value, full, under)  # type: ignore[arg-type]
+        else:
+            kwargs[name] = _coerce(tp, value, full)
     try:
-        obj = cls(**kwargs)
+        obj = dataclasses.replace(base, **kwargs) if base is not None else cls(**kwargs)  # type: ignore[type-var]
     except ConfigError as err:
         raise ConfigError(qualified(prefix, err.key), err.why) from None
     except TypeError as err:
         raise ConfigError(prefix or cls.__name__, str(err)) from None
     return obj
+
+
+def _default(field: dataclasses.Field[Any]) -> Any:
+    """A field's default value, None where it has none."""
+    if field.default_factory is not dataclasses.MISSING:
+        return field.default_factory()
+    return None if field.default is dataclasses.MISSING else field.default
 
 
 def qualified(prefix: str, key: str) -> str:
@@ -186,10 +202,6 @@ def identity(obj: Any) -> dict[str, Any]:
     """`to_dict` without the `NEUTRAL_DEFAULT` options at their defaults: what decides a result, for
     fingerprints."""
     return _plain(obj, identity=True)
-
-
-def _default(f: dataclasses.Field[Any]) -> Any:
-    return f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc, operator]
 
 
 def _plain(v: Any, identity: bool) -> Any:

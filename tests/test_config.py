@@ -235,3 +235,22 @@ def test_replace_changes_nested_keys_and_names_a_bad_one_in_full() -> None:
         replace(EpisodeConfig(), **{"sim.battery.capacity_m": -3.0})
     with pytest.raises(ConfigError, match=r"^config key 'sim\.step_length': is a value \(.*\), not a table"):
         replace(EpisodeConfig(), **{"sim.step_length.x": 1.0})
+
+
+@dataclass(frozen=True)
+class _Shipped:
+    """A config whose default for a table is not that table's class defaults (as a driver's Evaluation)."""
+
+    a: _Inner = field(default_factory=lambda: _Inner(x=5.0, pair=(1.0, 2.0)))
+    deep: _Outer = field(default_factory=lambda: _Outer(b=_Inner(x=7.0)))
+
+
+def test_a_table_that_sets_some_keys_keeps_the_others_of_its_fields_default() -> None:
+    """Not the table class's defaults: a driver's partial [evaluation] kept Evaluation's two front ends,
+    which the sweeps refuse, where the driver's default has one."""
+    cfg = from_dict(_Shipped, {"a": {"pair": [3.0, 4.0]}, "deep": {"b": {"maybe": None}}})
+    assert cfg.a == _Inner(x=5.0, pair=(3.0, 4.0))
+    assert cfg.deep == _Outer(b=_Inner(x=7.0, maybe=None))
+    assert from_dict(_Shipped, {}) == _Shipped()
+    with pytest.raises(ConfigError, match=r"^config key 'deep\.b\.pair': expected 2 values, got 1"):
+        from_dict(_Shipped, {"deep": {"b": {"pair": [1.0]}}})
