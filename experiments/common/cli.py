@@ -12,6 +12,7 @@ from lmslam.cli.outputs import output_folder
 from lmslam.config import (
     config_key,
     deep_merge,
+    differences,
     from_dict,
     given_by,
     in_file,
@@ -20,6 +21,7 @@ from lmslam.config import (
     read_toml,
     set_dotted,
     sets,
+    to_dict,
 )
 from lmslam.errors import ConfigError
 
@@ -42,7 +44,8 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
         type=Path,
         help=f"results folder (default {RESULTS_DIR / name}, {QUICK_RESULTS_DIR / name} with --quick)",
     )
-    p.add_argument("--config", type=Path, help=f"TOML config (default {CONFIG_DIR / (name + '.toml')})")
+    p.add_argument("--config", type=Path, help=f"TOML config, in place of {CONFIG_DIR / (name + '.toml')} "
+                   "(not laid over it: start from a copy)")
     p.add_argument(
         "--set",
         action="append",
@@ -98,6 +101,31 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
 def config_path(args: argparse.Namespace) -> Path:
     """The driver's TOML file: ``--config``'s, or the shipped default."""
     return Path(args.config or CONFIG_DIR / f"{args.name}.toml")
+
+
+def left_to_defaults(cls: type[Any], args: argparse.Namespace, shown: int = 5) -> str | None:
+    """A note where ``--config`` names a file of one's own that leaves to the defaults values the shipped
+    file sets (it takes the shipped one's place, so they are easy to lose unawares: a driver's timing, Table
+    I's RFID detector), naming the first ``shown`` of them; None where it leaves none."""
+    shipped = CONFIG_DIR / f"{args.name}.toml"
+    if args.config is None or not shipped.is_file() or Path(args.config).resolve() == shipped.resolve():
+        return None  # a driver of one's own may ship none
+    full, mine = (read_toml(path) for path in (shipped, args.config))
+    full.pop("quick", None)
+    mine.pop("quick", None)
+    overrides = [key for key, _ in map(parse_override, args.set)]
+    try:
+        gone = [(key, was, now) for key, was, now in differences(to_dict(from_dict(cls, full)),
+                                                                 to_dict(from_dict(cls, mine)))
+                if not sets(mine, key) and not given_by(key, overrides)]  # fmt: skip
+    except ConfigError:  # a value of the file alone that --set or [quick] replaces: the load said nothing
+        return None
+    if not gone:
+        return None
+    listed = "; ".join(f"{key} {was!r} -> {now!r}" for key, was, now in gone[:shown])
+    more = f"; and {len(gone) - shown} more" if len(gone) > shown else ""
+    return (f"note: {args.config} takes the place of {shipped.name} and leaves {len(gone)} of its values to "
+            f"the defaults: {listed}{more}")  # fmt: skip
 
 
 def _in_quick_table(err: ConfigError, path: Path, quick_key: str) -> ConfigError:

@@ -16,7 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from experiments.common.cli import load_config, located_error, parse_args
+from experiments.common.cli import left_to_defaults, load_config, located_error, parse_args
 from experiments.common.learning import finished_run
 from experiments.common.runs import DIAGNOSTICS, METRICS, OPTIONAL_COLUMNS, Task, journal_columns, journal_key
 from experiments.common.settings import Timing, episode_seeds
@@ -122,6 +122,8 @@ class Experiment:
 
         self.args = args
         self.config = load_config(self.config_cls, args)
+        #: Printed under the estimate: what a config file of one's own leaves out of the shipped one.
+        self.notes = [note] if (note := left_to_defaults(self.config_cls, args)) else []
         self.workers = args.workers or default_workers()
         self.cores = default_workers()
         self.folder = ResultsFolder(args.out, force=args.force, read_only=args.estimate)
@@ -284,7 +286,7 @@ def run_experiments(
         total += plan
         pool = plural(exp.workers, "worker")
         print(f"[{exp.name}] {exp.mode} run, {pool}: estimate {plan.text()}", flush=True)
-        for note in plan.notes:
+        for note in [*exp.notes, *plan.notes]:
             print(f"[{exp.name}]   {note}", flush=True)
     if len(experiments) > 1:
         print(f"[all] estimate {total.text()}", flush=True)

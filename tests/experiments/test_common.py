@@ -792,3 +792,45 @@ def test_a_feature_count_the_world_cannot_hold_names_the_drivers_key_and_line(tm
     err = capsys.readouterr().err
     assert "[manhattan] failed: config key 'n_features': cannot place 5000 features" in err
     assert err.strip().endswith(f" ({path}:{line})")
+
+
+@pytest.mark.parametrize("name", ["robust_backend", "place_recognition", "aliasing", "marker_benefit"])
+def test_a_config_of_ones_own_that_sets_part_of_a_table_keeps_the_drivers_defaults_for_the_rest(
+    tmp_path: Path, name: str
+) -> None:
+    """The sweeps' default evaluation has one front end; a table of [evaluation] setting runs and
+    approaches alone had Evaluation's two, which they refuse."""
+    from experiments.common.cli import load_config
+    from experiments.run_all import EXPERIMENTS
+
+    path = tmp_path / "mine.toml"
+    path.write_text('[evaluation]\nruns = 2\napproaches = ["never", "always"]\n')
+    driver = next(d for d in EXPERIMENTS if d.name == name)
+    ev = load_config(driver.config_cls, parse_args(name, "t", ["--config", str(path)])).evaluation
+    assert (ev.runs, ev.approaches, ev.associations) == (2, ("never", "always"), ("nn",))
+
+
+def test_a_config_of_ones_own_is_told_which_of_the_shipped_values_it_leaves_to_the_defaults(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """It takes the shipped file's place: Table I's RFID detector would be lost unawares."""
+    from experiments.common.cli import CONFIG_DIR, left_to_defaults
+    from experiments.common.experiment import main
+    from experiments.real_robot import RealRobot, RealRobotConfig
+
+    mine = tmp_path / "mine.toml"
+    mine.write_text("[episode.sim.detector]\nradius = 0.9\n[evaluation]\nruns = 2\n")
+    note = left_to_defaults(RealRobotConfig, parse_args("real_robot", "t", ["--config", str(mine)]))
+    assert note is not None
+    assert note.startswith(f"note: {mine} takes the place of real_robot.toml and leaves ")
+    assert "episode.sim.detector.range_sigma 0.3 -> 0.05" in note and "detector.radius" not in note
+    assert "evaluation.runs" not in note and note.endswith(" more")  # its own values are not listed
+    given = ["--config", str(mine), "--set", "episode.sim.detector.range_sigma=0.3"]
+    set_here = left_to_defaults(RealRobotConfig, parse_args("real_robot", "t", given))
+    assert set_here is not None and "range_sigma" not in set_here
+    copy = tmp_path / "copy.toml"
+    copy.write_text((CONFIG_DIR / "real_robot.toml").read_text())
+    for argv in (["--config", str(copy)], []):
+        assert left_to_defaults(RealRobotConfig, parse_args("real_robot", "t", argv)) is None
+    assert main(RealRobot, ["--config", str(mine), "--out", str(tmp_path / "out"), "--estimate"]) == 0
+    assert "[real_robot]   note: " in capsys.readouterr().out
