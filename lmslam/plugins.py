@@ -9,12 +9,16 @@ with any number of workers, as long as the module is importable where the worker
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import importlib
 import os
+import re
 import sys
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 from lmslam.errors import ConfigError, LmslamError
@@ -48,6 +52,50 @@ def load(spec: str, key: str) -> Any:
         except AttributeError:
             raise ConfigError(key, f"module {module!r} has no attribute {attr!r}") from None
     return obj
+
+
+_SPEC = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+
+
+def code_digests(data: Any) -> dict[str, str]:
+    """Per import spec of user code anywhere in plain ``data`` (an association method or approach of a
+    config, a policy's class), a digest of the source file that defines it. Fingerprints hold them, so an
+    edit of that file computes its runs anew instead of reusing the old code's (the toolkit's own changes
+    have `NUMBERS_REVISION`); a file it imports from is not followed. Text that does not import is none."""
+    found = {}
+    for text in _strings(data):
+        if _SPEC.fullmatch(text) and (digest := _spec_digest(text)):
+            found[text] = digest
+    return found
+
+
+def _strings(data: Any) -> Iterator[str]:
+    if isinstance(data, str):
+        yield data
+    elif isinstance(data, dict):
+        for value in data.values():
+            yield from _strings(value)
+    elif isinstance(data, list):
+        for value in data:
+            yield from _strings(value)
+
+
+def _spec_digest(spec: str) -> str | None:
+    try:
+        obj = load(spec, "")
+    except ConfigError:
+        return None
+    path = getattr(sys.modules.get(getattr(obj, "__module__", None) or ""), "__file__", None)
+    if not is_user_code(obj) or not path:
+        return None
+    stat = os.stat(path)
+    return _file_digest(path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.cache
+def _file_digest(path: str, mtime_ns: int, size: int) -> str:
+    """The digest of a file's bytes, read again only when its time stamp or size changes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def _import_from_here() -> None:

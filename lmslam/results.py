@@ -49,6 +49,7 @@ from lmslam.files import (
     torn_tail,
     torn_text,
 )
+from lmslam.plugins import code_digests
 
 RUNS_FILE = "runs.csv"
 SUMMARY_FILE = "summary.csv"
@@ -144,10 +145,13 @@ NUMBERS_REVISION = 3
 
 
 def fingerprint(*parts: Any) -> str:
-    """A short stable hash of plain data (configs, policy files) and `NUMBERS_REVISION`: equal inputs,
-    equal fingerprints."""
+    """A short stable hash of plain data (configs, policy files), `NUMBERS_REVISION` and the source of the
+    user code they name (`lmslam.plugins.code_digests`): equal inputs, equal fingerprints."""
     tagged = [*parts, {"numbers_revision": NUMBERS_REVISION}] if NUMBERS_REVISION != 1 else list(parts)
-    text = json.dumps([_plain(p) for p in tagged], sort_keys=True, separators=(",", ":"))
+    plain = [_plain(p) for p in tagged]
+    if code := code_digests(plain):  # user code named in them: its file's edits count (none: as before)
+        plain.append({"plugin_code": code})
+    text = json.dumps(plain, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 

@@ -343,3 +343,31 @@ def test_a_plugins_error_names_the_line_of_the_plugin_it_was_raised_at(tmp_path,
     with pytest.raises(ConfigError, match=r"Singular matrix \(at deep_plugin\.py:5\)$"):
         with user_code("k", "f", fn):
             fn(np.zeros((2, 2)))
+
+
+def test_an_edit_of_a_plugins_file_changes_the_fingerprints_of_its_runs(tmp_path, monkeypatch):
+    """Else a rerun after the edit reuses the old code's runs; and two classes sharing a name are two."""
+    from lmslam.plugins import code_digests
+    from lmslam.policy import policy_identity
+    from lmslam.results import fingerprint
+
+    def fingerprints():
+        return fingerprint({"association": "editedpkg:nn"}), fingerprint(policy_identity(make_policy(early)))
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    source, early = tmp_path / "editedpkg.py", "editedpkg:Early"
+    body = ("from tests.plugin_examples import DropAtStart\n"
+            "class Early(DropAtStart):\n    pass\n"
+            "def nn(z, z_hat, C, R, confidence=0.95):\n    return [-1] * len(z)\n")  # fmt: skip
+    source.write_text(body)
+    before = fingerprints()
+    same_name = policy_identity(make_policy("tests.plugin_examples:DropAtStart"))
+    assert same_name["policy"] == policy_identity(make_policy(early))["policy"]  # only the class tells them
+    assert same_name != policy_identity(make_policy(early))
+    source.write_text(body + "# tuned\n")
+    after = fingerprints()
+    assert before[0] != after[0] and before[1] != after[1]
+    assert after == fingerprints()  # stable while the file is
+    toolkit = ["never", "nn", "lmslam.policy.place:PlacePolicy", "no_such_pkg:x", "C:/maps"]
+    assert code_digests({"a": toolkit}) == {}  # the toolkit's own, and text that is no spec: as before
+    assert policy_identity(make_policy("equidistant")).keys() == {"name", "params"}

@@ -17,7 +17,7 @@ from typing import Any
 
 from lmslam.config import from_dict, set_dotted, to_dict
 from lmslam.errors import ConfigError
-from lmslam.plugins import guarded, is_spec, load
+from lmslam.plugins import class_spec, guarded, is_spec, is_user_code, load
 from lmslam.sim.interfaces import Policy, check_policy
 
 PolicyFactory = Callable[..., Policy] | str
@@ -107,8 +107,12 @@ def with_params(policy: Policy, changes: Mapping[str, Any]) -> Policy:
 
 def policy_identity(policy: Policy) -> Any:
     """What decides a policy's behaviour, as plain data (what fingerprints of its runs hash): its table
-    (learned), its parameters (heuristics) or just its name (baselines)."""
+    (learned), its parameters (heuristics) or just its name (baselines); a policy of one's own also by its
+    class's spec, whose file's digest the fingerprint then holds (two classes may share a name)."""
     if hasattr(policy, "to_json"):
-        return policy.to_json()
-    params = getattr(policy, "params", None)
-    return {"name": policy.name, "params": to_dict(params) if dataclasses.is_dataclass(params) else params}
+        ident = policy.to_json()
+    else:
+        params = getattr(policy, "params", None)
+        plain = to_dict(params) if dataclasses.is_dataclass(params) else params
+        ident = {"name": policy.name, "params": plain}
+    return {"class": class_spec(policy), "policy": ident} if is_user_code(policy) else ident
