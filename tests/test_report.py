@@ -1526,3 +1526,15 @@ def test_a_report_of_nothing_run_has_no_empty_section_and_no_pool_of_none(tmp_pa
 
     text = build_report(tmp_path)
     assert "Not run here" in text and "None worker" not in text and "## Substitutions" not in text
+
+
+def test_the_report_names_an_association_method_of_ones_own_by_its_short_name(tmp_path: Path) -> None:
+    """As the drivers' tables do: not its whole spec in capitals."""
+    mine = "mylab.association:nn_gate_90"
+    means = {"ours": 41.0, "equidistant": 40.0, "always": 30.0, "random": 80.0, "never": 300.0}
+    rows = [r for x in ("nn", mine) for r in fake_rows(means, association=x)]
+    meta = {"dataset": "victoria-park", "runs": 8, "approaches": list(means), "associations": ["nn", mine]}
+    make(tmp_path, "victoria_park", rows, ["association"], meta)
+    text = build_report(tmp_path)
+    assert "| Approach | E (nn_gate_90) | ÷ Never (nn_gate_90) |" in text
+    assert "in victoria_park (nn_gate_90): evaluations" in text and mine.upper() not in text

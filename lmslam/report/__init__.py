@@ -28,7 +28,14 @@ from lmslam.report import (
     sensor_range,
     victoria_park,
 )
-from lmslam.report.common import Results, as_float, described, learning_runs, unlearned_section
+from lmslam.report.common import (
+    Results,
+    as_float,
+    association_label,
+    described,
+    learning_runs,
+    unlearned_section,
+)
 from lmslam.report.paper import PAPER_LEARNING
 from lmslam.results import code_sessions, git_commit, plural
 from lmslam.world.registry import environment_label
@@ -170,7 +177,7 @@ def _substitutions(present: Mapping[str, Results]) -> list[str]:
         )
     subs += _method_changes(present)
     variants = {name: res.meta.get("associations", [])[1:] for name, res in present.items()}
-    where = [f"{name} ({', '.join(a).upper()})" for name, a in variants.items() if a]
+    where = [f"{name} ({', '.join(map(association_label, a))})" for name, a in variants.items() if a]
     if where:
         subs.append(
             f"**Association variants (beyond the paper)** in {', '.join(where)}: evaluations with another "

@@ -306,8 +306,8 @@ def unlearned_section(res: Results, title: str) -> str:
         f"## {title}\n",
         mode_line(res),
         f"Nothing learned here: {m['not_learned']}, so no claim of the paper (all are about ours) is "
-        f"checked. Every comparison is of {ref} against each; E with {nn.upper()} ({res.name}/table.md below "
-        "has every section):\n",
+        f"checked. Every comparison is of {ref} against each; E with {association_label(nn)} "
+        f"({res.name}/table.md below has every section):\n",
         markdown_table(head, table),
         "",
         failures_note(res, association=nn),

@@ -14,6 +14,7 @@ from lmslam.report.common import (
     Results,
     approach_label,
     as_float,
+    association_label,
     best_baseline,
     failures_note,
     figure,
@@ -162,7 +163,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         lines += [
             "\nBeyond the paper, E with other association front ends (the NN-learned policies, on the "
             f"{m['by_association']['runs']} seeds every front end ran):\n",
-            markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
+            markdown_table(["Approach", *(f"E ({association_label(x)})" for x in assoc)], rows),
         ]
     lines += [
         failures_note(res, association=nn),

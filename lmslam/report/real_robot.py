@@ -9,6 +9,7 @@ from lmslam.report.common import (
     METRIC_NAMES,
     Results,
     approach_label,
+    association_label,
     failures_note,
     figure,
     fixed,
@@ -115,7 +116,7 @@ def section(res: Results) -> tuple[str, list[str]]:
         same = all(shown(a, x) == shown(a, nn) for a in ("ours", "never") for x in assoc)
         lines += [
             "Beyond the paper, other association front ends:\n",
-            markdown_table(["Approach", *(f"E ({x.upper()})" for x in assoc)], rows),
+            markdown_table(["Approach", *(f"E ({association_label(x)})" for x in assoc)], rows),
         ]
         if same:
             lines.append(

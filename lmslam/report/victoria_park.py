@@ -9,6 +9,7 @@ from lmslam.report.common import (
     approach_label,
     as_float,
     ascending,
+    association_label,
     failures_note,
     figure,
     fixed,
@@ -141,7 +142,7 @@ def _other_associations(res: Results, approaches: list[str], others: list[str]) 
             r = res.row(a, "E", association=x)
             cells += [with_ci(r, 1), fixed(r["ratio_to_reference"]) if r else "–"]
         rows.append([approach_label(a), *cells])
-    header = [h for x in shown for h in (f"E ({x.upper()})", f"÷ Never ({x.upper()})")]
+    header = [h for x in shown for h in (f"E ({association_label(x)})", f"÷ Never ({association_label(x)})")]
     return [
         "Beyond the paper, the same policies and seeds with other association front ends (each ratio to "
         "that front end's Never):\n",
