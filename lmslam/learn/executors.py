@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import signal
 import threading
 import time
@@ -152,6 +153,19 @@ class _Pool(ProcessPoolExecutor):
         super().__init__(max_workers=workers, mp_context=context, initializer=_worker_start,
                          initargs=(os.getpid(),))  # fmt: skip
         self.slots = workers
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> Future:
+        """Refuses a task that cannot be sent to a worker in one line, here: the pool's feeder thread would
+        fail it later with a traceback (an attribute of user code holding a lambda, say)."""
+        try:
+            pickle.dumps((fn, args, kwargs))
+        except Exception as err:  # pickling runs user code (__reduce__), which may raise anything
+            raise LmslamError(
+                f"cannot send a task to the worker processes ({type(err).__name__}: {err}): a policy or "
+                "association method of one's own must pickle, so keep lambdas, open files and locks out "
+                "of its attributes (or run in this process, with 1 worker)"
+            ) from None
+        return super().submit(fn, *args, **kwargs)
 
     def stop_workers(self) -> None:
         """End the workers now, with what they are running (the caller journals only finished runs)."""

@@ -10,7 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from lmslam.errors import ConfigError, LmslamWarning
+from lmslam.errors import ConfigError, LmslamError, LmslamWarning
 from lmslam.learn.actor_critic import ActorCritic
 from lmslam.learn.executors import (
     ClusterExecutor,
@@ -247,3 +247,18 @@ def test_pool_workers_leave_ctrl_c_to_the_parent_which_then_ends_them_without_wa
             ex.submit(time.sleep, 60.0)
             raise KeyboardInterrupt
     assert time.perf_counter() - start < 30.0  # the sleeping worker was ended, not waited for
+
+
+class _HoldsALambda:
+    def __init__(self) -> None:
+        self.rule = lambda step: step % 10 == 0
+
+
+def test_a_task_that_cannot_be_sent_to_the_workers_is_one_error_at_submission() -> None:
+    """Not the pool feeder thread's traceback later: a policy of one's own holding a lambda, say."""
+    why = (r"^cannot send a task to the worker processes \(AttributeError: Can't pickle local object "
+           r"'_HoldsALambda\.__init__\.<locals>\.<lambda>'\)")
+    with make_executor(2) as pool:
+        with pytest.raises(LmslamError, match=why):
+            pool.submit(repr, _HoldsALambda())
+        assert pool.submit(abs, -3).result() == 3  # the pool still works
