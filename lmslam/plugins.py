@@ -126,12 +126,17 @@ def user_code(
     one ConfigError naming the config ``key`` and ``what`` raised it: a bug of the user's, to be told in one
     line, not a traceback and not a failed episode. The toolkit's own errors, the exceptions of its own
     code (its bugs, with their tracebacks) and those of the kinds ``passes`` names (a numerical breakdown
-    the caller counts as a failed episode, also where a plugin calls the toolkit) pass."""
-    passing: tuple[type[BaseException], ...] = (LmslamError, *passes)
+    the caller counts as a failed episode, also where a plugin calls the toolkit) pass, the last saying
+    where in the plugin it was met: a bug of its own looks like the estimate's breakdown otherwise."""
     try:
         yield
-    except passing:
+    except LmslamError:
         raise
+    except passes as err:
+        at = _raised_at(err, code)
+        if not at:
+            raise
+        raise type(err)(f"{what} raised {type(err).__name__}: {err}{at}") from err
     except Exception as err:
         if not is_user_code(code):
             raise

@@ -148,7 +148,10 @@ def test_an_association_methods_error_is_one_short_line(association, why):
 def test_a_broken_estimate_met_in_a_method_of_ones_own_is_a_failed_episode_as_in_the_built_in_ones():
     config = replace(CONFIG, **{"slam.association": "tests.plugin_examples:breaks_down"})
     result = run_episode(ENV, make_policy("never"), config, 0)
-    assert result.failed and "positive semi-definite" in result.reason
+    assert result.failed and result.reason.startswith("SlamFailure: front end at pose ")
+    where = "method 'tests.plugin_examples:breaks_down' raised NotACovariance"  # and where it met it:
+    at = "(at tests/plugin_examples.py:84)"
+    assert result.reason.endswith(f": {where}: C must be positive semi-definite {at}")
 
 
 @pytest.mark.parametrize(("policy", "why"), [
