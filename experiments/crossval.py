@@ -91,6 +91,8 @@ class CrossvalConfig:
 
 #: How Table II's rule-search rows name the rule each fold chose (`RuleSearch`).
 FOLD_RULE = "Best rule of the fold"
+#: What the first table's heading adds where the association is the paper's, NN.
+PAPERS_TABLE = " (the paper's Table II)"
 
 
 def average_row(
@@ -465,7 +467,7 @@ class Crossval(Experiment):
             f"# {self.title}\n",
             f"Environments: {', '.join(envs)} ({where}); {ev.runs} runs per approach and environment "
             f"({self.mode} run). {columns}",
-            f"## E, association {association_label(nn)} (the paper's Table II)\n",
+            f"## E, association {association_label(nn)}{PAPERS_TABLE if nn == 'nn' else ''}\n",
             cv_table(summary, ev.approaches, envs, nn),
             f"\nTwo-sided p-values of {name} against each approach (Welch / paired by seed):\n",
             versus_table(summary, ev.approaches, envs, nn, p_cell, versus=ref),

@@ -1538,3 +1538,20 @@ def test_the_report_names_an_association_method_of_ones_own_by_its_short_name(tm
     text = build_report(tmp_path)
     assert "| Approach | E (nn_gate_90) | ÷ Never (nn_gate_90) |" in text
     assert "in victoria_park (nn_gate_90): evaluations" in text and mine.upper() not in text
+
+
+def test_a_sweeps_section_names_an_association_method_other_than_nn(tmp_path: Path) -> None:
+    """Else its numbers read as plain NN's."""
+    mine, rows = "mylab.association:nn_gate_90", []
+    for v, means in (("none", {"always": 3.0, "never": 4.0}), ("cauchy", {"always": 2.0, "never": 5.0})):
+        rows += fake_rows(means, association=mine, environment="manhattan", robust_kernel=v)
+    meta = {"environments": ["manhattan"], "variant_column": "robust_kernel", "variants": ["none", "cauchy"],
+            "variant_labels": ["none", "cauchy"], "runs": 8, "approaches": ["always", "never"],
+            "variant_description": "Kernels.", "associations": [mine]}  # fmt: skip
+    groups = ["environment", "robust_kernel", "association"]
+    make(tmp_path, "robust_backend", rows, groups, meta, versus="never")
+    text = build_report(tmp_path)
+    assert "8 runs per approach, environment and variant, association nn_gate_90, the same seeds" in text
+    nn = [{**r, "association": "nn"} for r in rows]
+    make(tmp_path, "robust_backend", nn, groups, {**meta, "associations": ["nn"]}, versus="never")
+    assert "8 runs per approach, environment and variant, the same seeds" in build_report(tmp_path)

@@ -23,6 +23,10 @@ METRIC_LABELS = {
 }
 
 
+#: What a heading adds where the paper's association method, NN, is the one evaluated.
+PAPERS_SETTING = " (the paper's setting)"
+
+
 def robust_intro(robust: RobustVariant, association: str, per: str = "") -> list[str]:
     """The heading and first sentence of a driver's robust-back-end section; ``per``: what the seeds are
     counted per (" per environment")."""
@@ -149,7 +153,7 @@ def results_sections(
     association method on the seeds all of them ran (from the evaluation's ``rows``)."""
     nn = evaluation.associations[0]
     text = [
-        f"## Association {association_label(nn)} (the paper's setting)\n",
+        f"## Association {association_label(nn)}{PAPERS_SETTING if nn == 'nn' else ''}\n",
         significance_table(summary, evaluation.approaches, nn, versus=evaluation.reference),
     ]
     if len(evaluation.associations) > 1:

@@ -9,7 +9,16 @@ import shlex
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from lmslam.report.common import ALPHA, Results, approach_label, as_float, figure, fixed, mode_line
+from lmslam.report.common import (
+    ALPHA,
+    Results,
+    approach_label,
+    as_float,
+    association_label,
+    figure,
+    fixed,
+    mode_line,
+)
 from lmslam.results import markdown_table
 from lmslam.stats import format_p
 from lmslam.world.registry import environment_title
@@ -53,8 +62,10 @@ def section(res: Results, title: str) -> tuple[str, list[str]]:
     variants, labels = list(m["variants"]), list(m.get("variant_labels", []))
     envs = list(m.get("environments", []))
     approaches = [a for a in m.get("approaches", []) if a != "never"]
+    assoc = list(m.get("associations", ["nn"]))
+    front = "" if assoc == ["nn"] else f", association {', '.join(map(association_label, assoc))}"
     lines.append(
-        f"{m.get('runs')} runs per approach, environment and variant, the same seeds everywhere. "
+        f"{m.get('runs')} runs per approach, environment and variant{front}, the same seeds everywhere. "
         f"{m.get('variant_description', '')} "
         "E relative to Never's under the same variant / translational error [m], and how many deployments "
         f"have an E significantly below Never's (paired t-test, p < {ALPHA:g}):\n"
