@@ -335,8 +335,26 @@ def clean_free(grid: RosGrid, config: CleanupConfig = CleanupConfig(), factor: i
     if radius >= 1.0:
         free = ndi.binary_opening(free, structure=_disk(radius))
     if config.largest_component:
-        free = largest_component(free)
+        kept = largest_component(free)
+        _check_left_out(grid.source, free, kept, (res * factor) ** 2)
+        free = kept
     return free
+
+
+#: The share of the free floor outside the largest region above which the map is warned about: the data
+#: folder's maps leave 0.01 to 1.7 % out (specks, the space behind a window), a closed door half a building.
+MAX_LEFT_OUT = 0.1
+
+
+def _check_left_out(source: str, free: np.ndarray, kept: np.ndarray, cell_m2: float) -> None:
+    """Warn when the largest region leaves much floor out, which is then gone from the world without a
+    word: a doorway drawn closed or too narrow cuts the rooms behind it off."""
+    total, left = float(free.sum()), float(free.sum() - kept.sum())
+    if total and left / total > MAX_LEFT_OUT:
+        warnings.warn(f"{source}: only the largest connected free region is kept, {kept.sum() * cell_m2:.1f} "
+                      f"of {total * cell_m2:.1f} m^2 of floor: is a doorway closed or drawn too narrow? "
+                      "(cleanup.largest_component = false keeps the rest, unreachable)",
+                      LmslamWarning, stacklevel=4)
 
 
 def coarsen_factor(native: float, target: float | None, source: str) -> int:

@@ -418,3 +418,17 @@ def test_a_crop_must_be_finite(tmp_path: Path, crop: tuple[float, float, float, 
     path = write_map(tmp_path, np.full((20, 20), 254, dtype=np.uint8))
     with pytest.raises(ConfigError, match="crop_m"):
         load_occupancy_map(path, crop_m=crop)
+
+
+def test_a_map_whose_largest_region_leaves_much_floor_out_is_warned_about(tmp_path: Path) -> None:
+    """Two 2 x 2 m rooms, the door between them drawn closed: the second would vanish without a word."""
+    img = np.zeros((60, 100), dtype=np.uint8)
+    img[10:50, 10:50] = img[10:50, 52:92] = 254  # a 0.1 m wall between them
+    path = write_map(tmp_path, img)
+    with pytest.warns(LmslamWarning, match=rf"^{path}: only the largest connected free region is kept, "
+                      r"4\.0 of 8\.0 m\^2 of floor: is a doorway closed"):  # fmt: skip
+        assert load_occupancy_map(path).free.sum() * 0.05**2 == pytest.approx(4.0)
+    img[20:40, 50:52] = 254  # a 1 m door open
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", LmslamWarning)
+        assert load_occupancy_map(write_map(tmp_path, img)).free.sum() > 3000
