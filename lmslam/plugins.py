@@ -29,6 +29,17 @@ def is_spec(name: str) -> bool:
     return ":" in name
 
 
+def in_worker_hint() -> str:
+    """What an unknown name's error adds in a worker process, where the cause is most likely a name
+    registered in the parent (module docstring): empty in the process that reads the config."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is None:
+        return ""
+    return ("; in a worker process, which knows only the names registered where it starts: name your own by "
+            "its import spec instead of register()")
+
+
 def short_name(spec: str) -> str:
     """The last name of a spec's attribute (``FarPolicy`` of ``"mypkg.policies:FarPolicy"``): what tables
     call user code, as short as the toolkit's own names; the journal keeps the whole spec."""

@@ -374,3 +374,18 @@ def test_an_edit_of_a_plugins_file_changes_the_fingerprints_of_its_runs(tmp_path
     toolkit = ["never", "nn", "lmslam.policy.place:PlacePolicy", "no_such_pkg:x", "C:/maps"]
     assert code_digests({"a": toolkit}) == {}  # the toolkit's own, and text that is no spec: as before
     assert policy_identity(make_policy("equidistant")).keys() == {"name", "params"}
+
+
+def test_an_unknown_name_in_a_worker_process_says_that_registered_names_stay_where_they_were_registered():
+    from lmslam.learn.executors import make_executor
+
+    register("registered_here", nearest_neighbour)
+    try:
+        assert method("registered_here") is nearest_neighbour
+        with pytest.raises(ConfigError, match=r"unknown method 'nope' \(known: .*:function\)$"):
+            method("nope")  # here: no hint
+        why = r"unknown method 'registered_here' .*; in a worker process, .*instead of register\(\)$"
+        with make_executor(2) as pool, pytest.raises(ConfigError, match=why):
+            pool.submit(method, "registered_here").result()
+    finally:
+        METHODS.pop("registered_here")

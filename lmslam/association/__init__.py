@@ -15,7 +15,7 @@ from lmslam.association.gating import IntArray
 from lmslam.association.jcbb import jcbb
 from lmslam.association.nearest_neighbour import nearest_neighbour
 from lmslam.errors import ConfigError
-from lmslam.plugins import is_spec, load
+from lmslam.plugins import in_worker_hint, is_spec, load
 
 AssociationMethod = Callable[..., IntArray]
 
@@ -45,7 +45,9 @@ def method(name: str, key: str = "association") -> AssociationMethod | None:
         return METHODS[name]
     if not is_spec(name):
         known = ", ".join(["gt", *METHODS])
-        raise ConfigError(key, f"unknown method {name!r} (known: {known}, or package.module:function)")
+        raise ConfigError(
+            key, f"unknown method {name!r} (known: {known}, or package.module:function){in_worker_hint()}"
+        )
     fn = load(name, key)
     if not callable(fn):
         raise ConfigError(key, f"{name!r} is not callable")

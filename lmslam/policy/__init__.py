@@ -17,7 +17,7 @@ from typing import Any
 
 from lmslam.config import from_dict, set_dotted, to_dict
 from lmslam.errors import ConfigError
-from lmslam.plugins import class_spec, guarded, is_spec, is_user_code, load
+from lmslam.plugins import class_spec, guarded, in_worker_hint, is_spec, is_user_code, load
 from lmslam.sim.interfaces import Policy, check_policy
 
 PolicyFactory = Callable[..., Policy] | str
@@ -66,7 +66,7 @@ def make_policy(name: str, **options: Any) -> Policy:
         raise ConfigError(
             "policy",
             f"unknown policy {name!r} (known: {', '.join(policy_names())}, package.module:attribute, or "
-            "PATH/policy.json)",
+            f"PATH/policy.json){in_worker_hint()}",
         )
     if isinstance(factory, str):
         factory = load(factory, "policy")
