@@ -216,9 +216,13 @@ def _map_path(name: str, spec: EnvironmentSpec, data_dir: str | Path | None) -> 
     """Where the map YAML of ``spec`` is; MissingDataError says where it looked and why there."""
     assert spec.map is not None
     rel = Path(spec.map)
-    if _is_yaml_path(name) or rel.is_absolute():
+    if _is_yaml_path(name):
         if not rel.is_file():
             raise MissingDataError(f"map YAML not found: {rel.resolve()}")
+        return rel
+    if rel.is_absolute():  # a table's own (one of one's own registry, from its folder): its key names it
+        if not rel.is_file():
+            raise ConfigError("map", f"map YAML not found: {rel}")
         return rel
     root = paths.data_dir(data_dir)
     tried = paths.data_candidates()

@@ -343,6 +343,7 @@ def test_a_missing_lmslam_data_folder_read_past_is_warned_of(no_data: Path, tmp_
          "mine.features.min_clearance_m", 5),
         ('kind = "map"\nmap = "maps/two.yaml"\ncrop_m = [50.0, 50.0, 60, 60]\n', "mine", "mine.crop_m", 5),
         ('kind = "map"\nmap = "maps/two.yaml"\nresolution = 0.01\n', "mine", "mine.resolution", 5),
+        ('kind = "map"\nmap = "maps/nope.yaml"\n', "mine", "mine.map", 4),  # a map that is not there
     ],
 )
 def test_what_an_own_table_is_refused_when_built_names_its_file_and_line(
