@@ -56,7 +56,8 @@ def load(spec: str, key: str) -> Any:
     try:
         obj: Any = importlib.import_module(module)
     except Exception as err:  # a user module may fail in any way while it imports
-        raise ConfigError(key, f"cannot import {module!r} ({type(err).__name__}: {err})") from None
+        why = f"cannot import {module!r} ({type(err).__name__}: {err}){_import_raised_at(err)}"
+        raise ConfigError(key, why) from None
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)
@@ -154,6 +155,22 @@ def user_code(
         raise ConfigError(key, f"{what} raised {type(err).__name__}: {err}{_raised_at(err, code)}") from err
 
 
+def _import_raised_at(err: BaseException) -> str:
+    """`` (at FILE:LINE)``: the last line of a module's own code that the error of its import passed through
+    (an import of a missing package in it, say); nothing where only the import machinery did (a misspelt
+    module name)."""
+    machinery = (os.path.realpath(__file__), os.path.dirname(os.path.realpath(importlib.__file__)) + os.sep)
+    lines = [f for f in traceback.extract_tb(err.__traceback__)
+             if not f.filename.startswith("<") and not os.path.realpath(f.filename).startswith(machinery)]
+    return f" (at {_shown(lines[-1].filename)}:{lines[-1].lineno})" if lines else ""
+
+
+def _shown(path: str) -> str:
+    """``path`` relative to the current folder where it lies below it (as a user would type it)."""
+    path = os.path.realpath(path)
+    return os.path.relpath(path) if path.startswith(os.getcwd() + os.sep) else path
+
+
 def _raised_at(err: BaseException, code: object) -> str:
     """`` (at FILE:LINE)``: the last line of ``code``'s own module that ``err`` passed through, so that the
     one-line error, which shows no traceback, names where to look in the plugin; else nothing."""
@@ -165,8 +182,7 @@ def _raised_at(err: BaseException, code: object) -> str:
     lines = [f for f in traceback.extract_tb(err.__traceback__) if os.path.realpath(f.filename) == source]
     if not lines:
         return ""
-    shown = os.path.relpath(source) if source.startswith(os.getcwd() + os.sep) else source
-    return f" (at {shown}:{lines[-1].lineno})"
+    return f" (at {_shown(source)}:{lines[-1].lineno})"
 
 
 def guarded(

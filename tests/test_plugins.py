@@ -2,6 +2,7 @@ import concurrent.futures
 import math
 import multiprocessing
 import os.path
+import re
 import sys
 
 import numpy as np
@@ -389,3 +390,14 @@ def test_an_unknown_name_in_a_worker_process_says_that_registered_names_stay_whe
             pool.submit(method, "registered_here").result()
     finally:
         METHODS.pop("registered_here")
+
+
+def test_a_module_that_fails_as_it_imports_is_named_with_the_line_it_failed_at(tmp_path, monkeypatch):
+    (tmp_path / "failingpkg.py").write_text("import math\nimport numpyy  # a typo\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    at = re.escape(f" (at {tmp_path / 'failingpkg.py'}:2)")
+    with pytest.raises(ConfigError, match=r"^config key 'policy': cannot import 'failingpkg' \(ModuleNotFound"
+                       rf"Error: No module named 'numpyy'\){at}$"):  # fmt: skip
+        load("failingpkg:X", "policy")
+    with pytest.raises(ConfigError, match=r"No module named 'failingpkgg'\)$"):  # a misspelt spec: no line
+        load("failingpkgg:X", "policy")
