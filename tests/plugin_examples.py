@@ -86,3 +86,17 @@ def breaks_down(z, z_hat, C, R, confidence=0.95):
 
 calls = 0
 not_callable = 42
+
+
+class NoReset:
+    """A policy without its reset method."""
+
+    name = "no-reset"
+
+    def act(self, state, rng):
+        return False
+
+
+def makes_a_dict():
+    """A factory that makes no policy."""
+    return {}

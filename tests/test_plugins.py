@@ -61,8 +61,11 @@ def test_make_policy_by_import_spec():
     assert isinstance(policy, plugin_examples.DropAtStart)
     with pytest.raises(ConfigError, match="not callable"):
         make_policy("tests.plugin_examples:not_callable")
-    with pytest.raises(ConfigError, match="policy 'builtins:dict' made a builtins:dict, which is not a"):
+    with pytest.raises(ConfigError, match="policy 'builtins:dict' is not a policy: .* has no name and"):
         make_policy("builtins:dict")  # a callable, but what it makes is no policy
+    with pytest.raises(ConfigError, match="policy 'tests.plugin_examples:makes_a_dict' made a builtins:dict, "
+                                          "which is not a policy"):  # a factory: what it made, too
+        make_policy("tests.plugin_examples:makes_a_dict")
     with pytest.raises(ConfigError, match="unknown policy 'nope'.*package.module:attribute"):
         make_policy("nope")
 
@@ -272,11 +275,16 @@ class SaysNo:
 
 
 def test_a_policy_must_answer_true_or_false_and_have_the_protocol():
-    with pytest.raises(ConfigError, match=r"says-no: act\(\) must return True \(drop\) or False \(keep\)"):
+    why = r"policy tests\.test_plugins:SaysNo: act\(\) must return True \(drop\) or False \(keep\), got 'no'"
+    with pytest.raises(ConfigError, match=why):  # by its class: its name may be any
         run_episode(ENV, SaysNo(), CONFIG, 0)
     with pytest.raises(ConfigError, match=r"'policy': builtins:object is not a policy: it needs a name and "
-                                          r"the methods reset\(info, rng\) and act\(state, rng\)$"):
+                                          r"the methods reset\(info, rng\) and act\(state, rng\), and has no "
+                                          r"name and reset and act$"):  # fmt: skip
         run_episode(ENV, object(), CONFIG, 0)  # type: ignore[arg-type]
+    why = r"^config key 'policy': policy 'tests\.plugin_examples:NoReset' is not a policy: .* has no reset$"
+    with pytest.raises(ConfigError, match=why):  # its spec once, and what it lacks
+        make_policy("tests.plugin_examples:NoReset")
 
 
 def test_only_the_lmslam_package_itself_is_the_toolkit():

@@ -69,7 +69,7 @@ from lmslam.metrics import (
     marker_returns,
     pose_errors,
 )
-from lmslam.plugins import class_spec, guarded
+from lmslam.plugins import class_spec, guarded, is_user_code
 from lmslam.sim import loop_closures, motion, navigation, sensors
 from lmslam.sim.config import SimConfig
 from lmslam.sim.interfaces import (
@@ -498,6 +498,7 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     # a plugin's bug is one error naming it, not a failed episode
     guarded(policy.reset, "policy", f"policy {spec} reset()", policy)(episode_info(plan, config), rng)
     act = guarded(policy.act, "policy", f"policy {spec} act()", policy)
+    who = f"policy {spec}" if is_user_code(policy) else policy.name  # where its answer is refused
     steps = episode_steps(
         environment,
         config,
@@ -510,7 +511,7 @@ def run_episode(environment: Environment, policy: Policy, config: EpisodeConfig,
     try:
         state = next(steps)
         while True:
-            state = steps.send(_decision(act(state, rng), policy.name))
+            state = steps.send(_decision(act(state, rng), who))
     except StopIteration as stop:
         return stop.value
 

@@ -58,9 +58,11 @@ def check_policy(obj: object, made_by: str = "") -> None:
     """A ConfigError naming ``policy`` unless ``obj`` has what the episode loop calls (``made_by``: the
     policy name or spec it was made from)."""
     if not isinstance(obj, Policy):
-        what = f"{made_by} made a {class_spec(obj)}, which" if made_by else class_spec(obj)
+        spec = class_spec(obj)
+        what = f"{made_by} made a {spec}, which" if made_by and spec not in made_by else made_by or spec
+        lacks = " and ".join(n for n in ("name", "reset", "act") if not hasattr(obj, n))
         raise ConfigError("policy", f"{what} is not a policy: it needs a name and the methods "
-                          "reset(info, rng) and act(state, rng)")  # fmt: skip
+                          f"reset(info, rng) and act(state, rng), and has no {lacks}")  # fmt: skip
 
 
 #: Columns of ``EpisodeResult.decisions``.

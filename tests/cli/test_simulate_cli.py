@@ -474,16 +474,16 @@ def test_runs_that_all_fail_end_with_an_error_after_their_json(tmp_path, capsys)
             "--association", "tests.plugin_examples:breaks_down", "--json", str(out), *SHORT]  # fmt: skip
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["lmslam: error: all 2 runs failed (the first: SlamFailure: front end at pose 1: C must be "
-                   "positive semi-definite)"]  # fmt: skip
+    met = ("method 'tests.plugin_examples:breaks_down' raised NotACovariance: C must be positive "
+           "semi-definite (at tests/plugin_examples.py:84)")  # where the method met the broken estimate
+    assert err == [f"lmslam: error: all 2 runs failed (the first: SlamFailure: front end at pose 1: {met})"]
     assert [r["failed"] for r in json.loads(out.read_text())["runs"]] == [True, True]
     capsys.readouterr()
     consistency = ["consistency", "manhattan", "--runs", "2", "--workers", "1", "--association",
                    "tests.plugin_examples:breaks_down", *SHORT]  # fmt: skip
     assert main(consistency) == 2  # it was 1, with no error line
     err = capsys.readouterr().err.strip()
-    assert err == ("lmslam: error: all 2 runs failed (the first: seed 2968811710: front end at pose 1: C "
-                   "must be positive semi-definite)")  # fmt: skip
+    assert err == f"lmslam: error: all 2 runs failed (the first: seed 2968811710: front end at pose 1: {met})"
 
 
 @pytest.mark.parametrize("command", [["simulate", "manhattan"], ["consistency", "manhattan"]])
