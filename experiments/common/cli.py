@@ -91,7 +91,9 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
     try:
         return from_dict(cls, data)
     except ConfigError as err:
-        if given_by(err.key, [key for key, _ in overrides]):
+        given = [key for key, _ in overrides]
+        below = any(key.startswith(f"{err.key}.") for key in given)  # --set a.b where a is unknown, say
+        if given_by(err.key, given) or (below and not sets(read_toml(path), err.key)):
             raise
         if args.quick and (quick_key := given_by(err.key, _dotted_keys(quick))):
             raise _in_quick_table(err, path, quick_key) from None

@@ -834,3 +834,13 @@ def test_a_config_of_ones_own_is_told_which_of_the_shipped_values_it_leaves_to_t
         assert left_to_defaults(RealRobotConfig, parse_args("real_robot", "t", argv)) is None
     assert main(RealRobot, ["--config", str(mine), "--out", str(tmp_path / "out"), "--estimate"]) == 0
     assert "[real_robot]   note: " in capsys.readouterr().out
+
+
+def test_an_unknown_table_that_set_gives_blames_no_file() -> None:
+    """--set policy.min_gap_m=5 (as lmslam simulate takes it) named the driver's file, which has no policy."""
+    from experiments.common.cli import load_config
+    from experiments.robust_backend import RobustBackendConfig
+
+    with pytest.raises(ConfigError) as err:
+        load_config(RobustBackendConfig, parse_args("robust_backend", "t", ["--set", "policy.min_gap_m=5"]))
+    assert err.value.key == "policy" and str(err.value).endswith("world_seed)")  # no (FILE) after it
