@@ -146,9 +146,13 @@ def user_code(
         raise
     except passes as err:
         at = _raised_at(err, code)
-        if not at:
+        try:
+            told = type(err)(f"{what} raised {type(err).__name__}: {err}{at}")
+        except Exception:  # a kind whose constructor takes other arguments: as it was raised
+            told = err
+        if not at or told is err:
             raise
-        raise type(err)(f"{what} raised {type(err).__name__}: {err}{at}") from err
+        raise told from err
     except Exception as err:
         if not is_user_code(code):
             raise
