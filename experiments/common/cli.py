@@ -44,7 +44,7 @@ def parse_args(name: str, description: str, argv: Sequence[str] | None = None) -
         type=Path,
         help=f"results folder (default {RESULTS_DIR / name}, {QUICK_RESULTS_DIR / name} with --quick)",
     )
-    p.add_argument("--config", type=Path, help=f"TOML config, in place of {CONFIG_DIR / (name + '.toml')} "
+    p.add_argument("--config", type=Path, help=f"TOML config, in place of {shipped_config(name)} "
                    "(not laid over it: start from a copy)")
     p.add_argument(
         "--set",
@@ -102,14 +102,19 @@ def load_config(cls: type[Any], args: argparse.Namespace) -> Any:
 
 def config_path(args: argparse.Namespace) -> Path:
     """The driver's TOML file: ``--config``'s, or the shipped default."""
-    return Path(args.config or CONFIG_DIR / f"{args.name}.toml")
+    return Path(args.config or shipped_config(args.name))
+
+
+def shipped_config(name: str) -> Path:
+    """The TOML file driver ``name`` ships with (`CONFIG_DIR`)."""
+    return CONFIG_DIR / f"{name}.toml"
 
 
 def left_to_defaults(cls: type[Any], args: argparse.Namespace, shown: int = 5) -> str | None:
     """A note where ``--config`` names a file of one's own that leaves to the defaults values the shipped
     file sets (it takes the shipped one's place, so they are easy to lose unawares: a driver's timing, Table
     I's RFID detector), naming the first ``shown`` of them; None where it leaves none."""
-    shipped = CONFIG_DIR / f"{args.name}.toml"
+    shipped = shipped_config(args.name)
     if args.config is None or not shipped.is_file() or Path(args.config).resolve() == shipped.resolve():
         return None  # a driver of one's own may ship none
     full, mine = (read_toml(path) for path in (shipped, args.config))

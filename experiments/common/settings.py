@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 from lmslam.association import method
@@ -27,7 +27,7 @@ APPROACHES = tuple(a for a in APPROACH_LABELS if a != PAIRED)
 NOT_LEARNED = "'ours' is not among evaluation.approaches"
 
 
-def _each_once(names: Sequence[str], label: Any, key: str) -> None:
+def _each_once(names: Sequence[str], label: Callable[[str], str], key: str) -> None:
     """Each name once, and no two under one label: the runs are told apart by name and the tables by label,
     so a repeat would run its seeds twice, and a shared label (two plug-ins' `short_name`) would show two
     approaches as one."""

@@ -349,9 +349,9 @@ MAX_LEFT_OUT = 0.1
 def _check_left_out(source: str, free: np.ndarray, kept: np.ndarray, cell_m2: float) -> None:
     """Warn when the largest region leaves much floor out, which is then gone from the world without a
     word: a doorway drawn closed or too narrow cuts the rooms behind it off."""
-    total, left = float(free.sum()), float(free.sum() - kept.sum())
-    if total and left / total > MAX_LEFT_OUT:
-        warnings.warn(f"{source}: only the largest connected free region is kept, {kept.sum() * cell_m2:.1f} "
+    total, held = int(free.sum()), int(kept.sum())
+    if total and (total - held) / total > MAX_LEFT_OUT:
+        warnings.warn(f"{source}: only the largest connected free region is kept, {held * cell_m2:.1f} "
                       f"of {total * cell_m2:.1f} m^2 of floor: is a doorway closed or drawn too narrow? "
                       "(cleanup.largest_component = false keeps the rest, unreachable)",
                       LmslamWarning, stacklevel=4)
